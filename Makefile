@@ -1,0 +1,37 @@
+# Set-up and the two everyday commands. Everything runs inside .venv.
+#   make report   set up, then build reports/table_6_1.csv and the figures (default config)
+#   make test     set up, then run the test suite
+PYTHON ?= python3
+VENV ?= .venv
+CONFIG ?= config/config.yaml
+# Rules call the `ikrl` command: put the venv first on PATH for Snakemake and its jobs.
+export PATH := $(abspath $(VENV))/bin:$(PATH)
+
+.PHONY: setup report test lint benchmark mlflow-ui clean
+
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11) and "ikrl needs Python >= 3.11")'
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet -e ".[dev]"
+	touch $@
+
+report: setup
+	snakemake --cores 2 reports/table_6_1.csv --configfile $(CONFIG)
+
+test: setup
+	pytest
+
+lint: setup
+	snakemake --lint
+
+benchmark: setup
+	python benchmarks/bench_env.py
+	python benchmarks/bench_solvers.py
+
+mlflow-ui: setup
+	mlflow ui --backend-store-uri sqlite:///mlflow.db --host 127.0.0.1 --port 5000
+
+clean:
+	rm -rf results logs .snakemake reports/table_*.csv reports/figures

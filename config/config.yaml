@@ -1,0 +1,33 @@
+# The default configuration: what `snakemake --cores 2 reports/table_6_1.csv` runs.
+# Sized for a laptop (2 cores). Every key is described in workflow/schemas/config.schema.yaml.
+name: default
+mlflow:
+  experiment: ikrl-default
+
+env:                   # Table 9.1
+  segment_length: 1.0
+  n_time_steps: 400
+  epsilon: 0.1
+  bonus: 0.0
+  normalize: true
+
+evaluation:
+  grid_size: 17        # 17 x 17 polar cell centres, as in the thesis
+
+stats:
+  confidence: 0.95
+  n_resamples: 10000
+  seed: 0
+
+solvers:
+  variants: [ccd, fabrik, dls]
+  n_joints: [2, 5, 10, 15, 20]
+  budget_factor: 20
+
+ccd_runtime:
+  n_joints: [2, 5, 10, 15, 20]
+  n_targets: 200
+  seed: 0
+
+figures:
+  trajectory_n_joints: [2, 5, 10]

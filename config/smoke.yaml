@@ -1,0 +1,24 @@
+# A tiny configuration for the tests: every stage runs, in seconds.
+name: smoke
+mlflow:
+  experiment: ikrl-smoke
+
+env:
+  n_time_steps: 100
+
+evaluation:
+  grid_size: 5
+
+stats:
+  n_resamples: 1000
+
+solvers:
+  variants: [ccd, fabrik, dls]
+  n_joints: [2, 3]
+
+ccd_runtime:
+  n_joints: [2, 3]
+  n_targets: 10
+
+figures:
+  trajectory_n_joints: [3]

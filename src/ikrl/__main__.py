@@ -1,0 +1,5 @@
+import sys
+
+from ikrl.cli import main
+
+sys.exit(main())

@@ -1,0 +1,254 @@
+"""The one evaluation protocol of Table 6.1, shared by every row (policies and solvers).
+
+From the start pose (all angles 0, end effector at (N*l, 0)) the policy is rolled out
+towards each target of a K x K polar grid of cell centres, with the environment's
+rules: budget ``n_time_steps`` (400) steps, success when the distance is <= epsilon
+(0.1). Per target we record whether it was solved, the steps it took and the closest
+distance reached during the episode (start included); per run the solved ratio and
+the mean closest distance ("max eval R" of the thesis, lower is better).
+
+The thesis's grid put 17 targets at the origin and counted the angle 0 twice
+(FACTS §8.8); here every target is the centre of one polar cell:
+radius ``(i + 1/2) * R / K`` for i < K and angle ``(j + 1/2) * 2*pi / K`` for j < K,
+with ``R`` the arm's reach. Targets are ordered radius-major: ``index = i * K + j``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gymnasium
+import numpy as np
+import pandas as pd
+
+from ikrl import ENV_ID
+from ikrl.kinematics import reach, segment_lengths
+
+Policy = Callable[[np.ndarray], np.ndarray]
+"""Maps an observation batch (B, 4+N) to an action batch (B, N)."""
+
+DEFAULT_GRID_SIZE = 17
+
+
+@dataclass(frozen=True)
+class PolarGrid:
+    """Cell centres of a polar grid over the disc of radius ``max_radius``."""
+
+    radii: np.ndarray  # (K_r,)
+    angles: np.ndarray  # (K_a,)
+    max_radius: float
+
+    @classmethod
+    def cell_centres(cls, max_radius: float, size: int = DEFAULT_GRID_SIZE) -> PolarGrid:
+        if size < 1:
+            raise ValueError(f"grid size must be >= 1, got {size}")
+        if not max_radius > 0:
+            raise ValueError(f"max_radius must be > 0, got {max_radius}")
+        cells = (np.arange(size) + 0.5) / size
+        return cls(radii=cells * max_radius, angles=cells * 2.0 * np.pi, max_radius=float(max_radius))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.radii.size, self.angles.size)
+
+    @property
+    def polar(self) -> tuple[np.ndarray, np.ndarray]:
+        """Radius and angle of every target, flattened radius-major."""
+        radius, angle = np.meshgrid(self.radii, self.angles, indexing="ij")
+        return radius.ravel(), angle.ravel()
+
+    @property
+    def targets(self) -> np.ndarray:
+        """Cartesian targets, shape (K_r * K_a, 2), radius-major."""
+        radius, angle = self.polar
+        return np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=-1)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Per-target outcome of one evaluation on a polar grid."""
+
+    grid: PolarGrid
+    solved: np.ndarray  # (T,) bool
+    steps: np.ndarray  # (T,) int: steps until success; the budget where unsolved
+    min_distance: np.ndarray  # (T,) closest distance reached in the episode
+    final_distance: np.ndarray  # (T,) distance at the episode's end
+
+    @property
+    def solved_ratio(self) -> float:
+        return float(self.solved.mean())
+
+    @property
+    def mean_min_distance(self) -> float:
+        return float(self.min_distance.mean())
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per target, the format of ``results/.../evaluation/*.csv``."""
+        radius, angle = self.grid.polar
+        targets = self.grid.targets
+        return pd.DataFrame(
+            {
+                "radius_index": np.repeat(np.arange(self.grid.shape[0]), self.grid.shape[1]),
+                "angle_index": np.tile(np.arange(self.grid.shape[1]), self.grid.shape[0]),
+                "radius": radius,
+                "angle": angle,
+                "max_radius": self.grid.max_radius,
+                "target_x": targets[:, 0],
+                "target_y": targets[:, 1],
+                "solved": self.solved,
+                "steps": self.steps,
+                "min_distance": self.min_distance,
+                "final_distance": self.final_distance,
+            }
+        )
+
+    @classmethod
+    def from_frame(cls, frame: pd.DataFrame) -> Evaluation:
+        """Inverse of ``to_frame`` (grid recovered from the stored cell centres)."""
+        required = {"radius_index", "angle_index", "radius", "angle", "max_radius", "solved", "steps", "min_distance"}
+        missing = required - set(frame)
+        if missing:
+            raise ValueError(f"evaluation table lacks columns {sorted(missing)}")
+        frame = frame.sort_values(["radius_index", "angle_index"])
+        radii = frame.groupby("radius_index")["radius"].first().to_numpy()
+        angles = frame.groupby("angle_index")["angle"].first().to_numpy()
+        if len(frame) != radii.size * angles.size:
+            raise ValueError(f"evaluation table has {len(frame)} rows, not a full {radii.size} x {angles.size} grid")
+        return cls(
+            grid=PolarGrid(radii=radii, angles=angles, max_radius=float(frame["max_radius"].iloc[0])),
+            solved=frame["solved"].to_numpy(dtype=bool),
+            steps=frame["steps"].to_numpy(dtype=int),
+            min_distance=frame["min_distance"].to_numpy(dtype=float),
+            final_distance=frame.get("final_distance", frame["min_distance"]).to_numpy(dtype=float),
+        )
+
+
+def evaluate_policy(
+    policy: Policy,
+    n_joints: int,
+    *,
+    segment_length: float = 1.0,
+    grid_size: int = DEFAULT_GRID_SIZE,
+    n_time_steps: int = 400,
+    epsilon: float = 0.1,
+    env_kwargs: dict | None = None,
+) -> Evaluation:
+    """Roll ``policy`` out from the zero pose to every target of the polar grid at once.
+
+    All targets run in one batched environment; an arm's outcome is frozen at its first
+    success (the vector env's next-step autoreset then restarts it, which is ignored).
+    """
+    lengths = segment_lengths(n_joints, segment_length)
+    grid = PolarGrid.cell_centres(reach(lengths), grid_size)
+    targets = grid.targets
+    n_targets = targets.shape[0]
+    envs = gymnasium.make_vec(
+        ENV_ID,
+        num_envs=n_targets,
+        vectorization_mode="vector_entry_point",
+        n_joints=n_joints,
+        segment_length=segment_length,
+        n_time_steps=n_time_steps,
+        epsilon=epsilon,
+        **(env_kwargs or {}),
+    )
+    try:
+        observation, info = envs.reset(options={"target": targets, "angles": np.zeros((n_targets, n_joints))})
+        distance = np.asarray(info["distance"], dtype=float)
+        min_distance = distance.copy()
+        final_distance = distance.copy()
+        steps = np.full(n_targets, n_time_steps, dtype=int)
+        solved = np.zeros(n_targets, dtype=bool)
+        running = np.ones(n_targets, dtype=bool)
+        for step in range(1, n_time_steps + 1):
+            observation, _, terminated, truncated, info = envs.step(policy(observation))
+            distance = np.asarray(info["distance"], dtype=float)
+            min_distance[running] = np.minimum(min_distance[running], distance[running])
+            final_distance[running] = distance[running]
+            newly_solved = running & terminated
+            solved |= newly_solved
+            steps[newly_solved] = step
+            running &= ~(terminated | truncated)
+            if not running.any():
+                break
+    finally:
+        envs.close()
+    return Evaluation(grid=grid, solved=solved, steps=steps, min_distance=min_distance, final_distance=final_distance)
+
+
+def solve_grid(
+    solver: str,
+    n_joints: int,
+    *,
+    segment_length: float = 1.0,
+    grid_size: int = DEFAULT_GRID_SIZE,
+    budget_factor: int = 20,
+    epsilon: float = 0.1,
+) -> pd.DataFrame:
+    """Solve every grid target unconstrained from the zero pose (Fig. 3.12 / 6.1).
+
+    Unlike :func:`evaluate_policy` the solver is not bound by the env's action limits:
+    this is how many iterations (CCD sweeps) the expert itself needs, with the thesis's
+    budget of ``budget_factor * N``.
+    """
+    from ikrl.solvers import SOLVERS
+
+    if solver not in SOLVERS:
+        raise ValueError(f"unknown solver {solver!r}; expected one of {sorted(SOLVERS)}")
+    lengths = segment_lengths(n_joints, segment_length)
+    grid = PolarGrid.cell_centres(reach(lengths), grid_size)
+    budget = budget_factor * n_joints
+    result = SOLVERS[solver].solve(
+        grid.targets, np.zeros((grid.targets.shape[0], n_joints)), lengths, max_iterations=budget, epsilon=epsilon
+    )
+    frame = Evaluation(
+        grid=grid, solved=result.solved, steps=result.iterations, min_distance=result.error, final_distance=result.error
+    ).to_frame()
+    frame = frame.drop(columns=["min_distance"]).rename(columns={"steps": "iterations", "final_distance": "error"})
+    frame.insert(0, "budget", budget)
+    frame.insert(0, "n_joints", n_joints)
+    frame.insert(0, "solver", solver)
+    return frame
+
+
+def ccd_runtime(
+    n_joints_values: list[int],
+    *,
+    n_targets: int = 200,
+    seed: int = 0,
+    budget_factor: int = 20,
+    epsilon: float = 0.1,
+) -> pd.DataFrame:
+    """Wall time of single-target CCD solves from the zero pose, per N (Fig. 4.6).
+
+    Targets are drawn by eq. 4.4 from a generator seeded by ``seed``. Each target is
+    solved alone (batch of one), as the thesis timed it, so the numbers are per-target
+    latencies, not the batched throughput of ``benchmarks/bench_solvers.py``.
+    """
+    import time
+
+    from ikrl.solvers import ccd
+    from ikrl.targets import sample_targets
+
+    rng = np.random.default_rng(seed)
+    rows = []
+    for n_joints in n_joints_values:
+        lengths = segment_lengths(n_joints)
+        targets = sample_targets(rng, n_targets, reach(lengths))
+        q0 = np.zeros((1, n_joints))
+        ccd(targets[:1], q0, lengths, max_iterations=budget_factor * n_joints, epsilon=epsilon)  # warm-up
+        for index, target in enumerate(targets):
+            start = time.perf_counter()
+            result = ccd(target[None], q0, lengths, max_iterations=budget_factor * n_joints, epsilon=epsilon)
+            seconds = time.perf_counter() - start
+            rows.append(
+                {
+                    "n_joints": n_joints,
+                    "target_index": index,
+                    "seconds": seconds,
+                    "sweeps": int(result.iterations[0]),
+                    "solved": bool(result.solved[0]),
+                }
+            )
+    return pd.DataFrame(rows)

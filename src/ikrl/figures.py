@@ -1,0 +1,166 @@
+"""The thesis's figures, one function each, drawn from results files into PNGs.
+
+Polar heatmaps are drawn the right way round (the thesis's code swapped the axes,
+FACTS §8.8): the angle of a cell is the polar angle, its radius the distance from the
+base. Unsolved cells are grey with a cross.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; never needs a display
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from ikrl.evaluate import Evaluation, PolarGrid  # noqa: E402
+from ikrl.io import atomic_output  # noqa: E402
+from ikrl.kinematics import joint_positions  # noqa: E402
+
+DPI = 120
+
+
+def _save(fig: plt.Figure, out: str | Path) -> Path:
+    with atomic_output(out) as tmp:
+        fig.savefig(tmp, dpi=DPI, bbox_inches="tight", format="png")
+    plt.close(fig)
+    return Path(out)
+
+
+def _cell_edges(centres: np.ndarray, upper: float) -> np.ndarray:
+    """Edges of equally wide cells whose centres are given, from 0 to ``upper``."""
+    return np.linspace(0.0, upper, centres.size + 1)
+
+
+def polar_heatmap(
+    grid: PolarGrid,
+    values: np.ndarray,
+    unsolved: np.ndarray,
+    *,
+    title: str,
+    colorbar_label: str,
+    cmap: str = "viridis",
+    vmin: float | None = None,
+    vmax: float | None = None,
+) -> plt.Figure:
+    """A polar heatmap of one value per grid cell; ``unsolved`` cells greyed and crossed."""
+    values = np.asarray(values, dtype=float).reshape(grid.shape)
+    unsolved = np.asarray(unsolved, dtype=bool).reshape(grid.shape)
+    theta_edges = _cell_edges(grid.angles, 2 * np.pi)
+    radius_edges = _cell_edges(grid.radii, grid.max_radius)
+    fig = plt.figure(figsize=(6.4, 5.4))
+    ax = fig.add_subplot(projection="polar")
+    mesh = ax.pcolormesh(
+        theta_edges, radius_edges, np.ma.masked_where(unsolved, values), cmap=cmap, vmin=vmin, vmax=vmax, shading="flat"
+    )
+    if unsolved.any():
+        ax.pcolormesh(
+            theta_edges, radius_edges, np.ma.masked_where(~unsolved, np.ones_like(values)), cmap="Greys", vmin=0, vmax=2
+        )
+        radius, angle = grid.polar
+        flat = unsolved.ravel()
+        ax.scatter(angle[flat], radius[flat], marker="x", color="black", s=12, linewidths=0.8, label="unsolved")
+        ax.legend(loc="upper right", bbox_to_anchor=(1.25, 1.1), fontsize=8)
+    ax.set_ylim(0, grid.max_radius)
+    ax.set_title(title, pad=18)
+    ax.set_xlabel("target angle (polar), radius = distance from the base")
+    fig.colorbar(mesh, ax=ax, pad=0.1, label=colorbar_label)
+    return fig
+
+
+def ccd_sweeps(grid_file: str | Path, out: str | Path) -> Path:
+    """Fig. 3.12 / 6.1: CCD sweeps needed from (N, 0) to each grid target."""
+    frame = pd.read_csv(grid_file)
+    evaluation = Evaluation.from_frame(frame.rename(columns={"iterations": "steps", "error": "min_distance"}))
+    n_joints = int(frame["n_joints"].iloc[0])
+    budget = int(frame["budget"].iloc[0])
+    fig = polar_heatmap(
+        evaluation.grid,
+        evaluation.steps,
+        ~evaluation.solved,
+        title=f"CCD sweeps to each target from ({n_joints}, 0), N = {n_joints} (budget {budget})",
+        colorbar_label="CCD sweeps needed",
+        vmin=0,
+    )
+    return _save(fig, out)
+
+
+def min_distance(evaluation_files: list[str | Path], out: str | Path) -> Path:
+    """Fig. 6.3: closest distance reached per grid target (mean over the given runs)."""
+    frames = [pd.read_csv(path) for path in evaluation_files]
+    evaluations = [Evaluation.from_frame(frame) for frame in frames]
+    variant, n_joints = frames[0]["variant"].iloc[0], int(frames[0]["n_joints"].iloc[0])
+    distance = np.mean([e.min_distance for e in evaluations], axis=0)
+    solved_share = np.mean([e.solved for e in evaluations], axis=0)
+    runs = f"mean of {len(evaluations)} seeds, " if len(evaluations) > 1 else ""
+    fig = polar_heatmap(
+        evaluations[0].grid,
+        distance,
+        solved_share == 0,
+        title=f"Closest distance to each target, {variant}, N = {n_joints}\n"
+        f"({runs}solved ratio {solved_share.mean():.2f})",
+        colorbar_label="closest distance reached",
+        cmap="magma_r",
+        vmin=0,
+    )
+    return _save(fig, out)
+
+
+def ccd_trajectory(
+    angles: np.ndarray, target: np.ndarray, lengths: np.ndarray, epsilon: float, out: str | Path
+) -> Path:
+    """Fig. 3.11: the end-effector path of CCD, one point per joint update.
+
+    ``angles`` is (T, N): the arm's pose after every joint update, the start pose first.
+    """
+    positions = joint_positions(angles, lengths)  # (T, N+1, 2)
+    path = positions[:, -1]
+    n_joints, total = angles.shape[1], float(np.sum(lengths))
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ax.add_patch(plt.Circle((0, 0), total, fill=False, ls="--", color="grey", label="reach"))
+    ax.plot(path[:, 0], path[:, 1], ".-", color="tab:blue", ms=3, lw=1, label="end effector")
+    for pose, style, name in ((positions[0], ":", "start pose"), (positions[-1], "-", "final pose")):
+        ax.plot(pose[:, 0], pose[:, 1], style, marker="o", ms=4, color="black", lw=1.5, label=name)
+    ax.add_patch(plt.Circle(target, epsilon, color="tab:red", alpha=0.3))
+    ax.plot(*target, "*", color="tab:red", ms=12, label=f"target ({target[0]:g}, {target[1]:g})")
+    ax.set_aspect("equal")
+    margin = 0.1 * total
+    ax.set_xlim(-total - margin, total + margin)
+    ax.set_ylim(-total - margin, total + margin)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_title(f"CCD trajectory, N = {n_joints}: {len(path) - 1} joint updates")
+    ax.legend(loc="lower left", fontsize=8)
+    return _save(fig, out)
+
+
+def ccd_runtime(runtime_file: str | Path, out: str | Path) -> Path:
+    """Fig. 4.6: distribution of CCD runtime per target for each N, and the mean vs N."""
+    frame = pd.read_csv(runtime_file)
+    n_values = sorted(frame["n_joints"].unique())
+    per_n = [frame.loc[frame["n_joints"] == n, "seconds"].to_numpy() * 1e3 for n in n_values]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
+    left.boxplot(per_n, tick_labels=[str(n) for n in n_values], showfliers=True)
+    left.set_yscale("log")
+    left.set_xlabel("number of joints N")
+    left.set_ylabel("runtime per target [ms], log scale")
+    left.set_title("CCD runtime per target")
+    means = np.array([values.mean() for values in per_n])
+    right.plot(n_values, means, "o-", label="mean runtime (ours)")
+    # A cubic through the first mean, for comparison with the thesis's O(N^3) observation.
+    reference = means[0] * (np.asarray(n_values, dtype=float) / n_values[0]) ** 3
+    right.plot(n_values, reference, "--", color="grey", label="O(N³) through the first point")
+    right.set_xscale("log")
+    right.set_yscale("log")
+    right.set_xticks(n_values, [str(n) for n in n_values])
+    right.minorticks_off()
+    right.set_xlabel("number of joints N")
+    right.set_ylabel("mean runtime per target [ms]")
+    right.set_title("Mean CCD runtime vs N")
+    right.legend()
+    fig.tight_layout()
+    return _save(fig, out)

@@ -1,0 +1,132 @@
+"""The thesis's tables, rebuilt from per-run results, with the published values beside ours."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ikrl.stats import summarize
+
+# Variant names used everywhere in the project (rules, results, tables, MLflow tags).
+POLICY_VARIANTS = (
+    "baseline",
+    "latent_2",
+    "latent_4",
+    "latent_8",
+    "latent_imitation_4",
+    "super_distance",
+    "super_imitation",
+)
+SOLVER_VARIANTS = ("ccd", "fabrik", "dls")
+VARIANTS = POLICY_VARIANTS + SOLVER_VARIANTS
+
+# Table 6.1 of the thesis (FACTS §7): (solved ratio, mean closest distance) per (variant, N),
+# one seed per cell. The thesis has no classical-solver rows.
+THESIS_TABLE_6_1: dict[tuple[str, int], tuple[float, float]] = {
+    ("baseline", 2): (0.73, 0.09), ("baseline", 5): (0.83, 0.10), ("baseline", 10): (0.57, 0.32),
+    ("baseline", 15): (0.42, 0.74), ("baseline", 20): (0.30, 0.82),
+    ("latent_2", 2): (0.66, 0.11), ("latent_2", 5): (0.78, 0.15), ("latent_2", 10): (0.33, 0.83),
+    ("latent_2", 15): (0.04, 3.62),
+    ("latent_4", 2): (0.76, 0.09), ("latent_4", 5): (0.84, 0.09), ("latent_4", 10): (0.54, 0.50),
+    ("latent_4", 15): (0.04, 3.89),
+    ("latent_8", 2): (0.72, 0.09), ("latent_8", 5): (0.88, 0.08), ("latent_8", 10): (0.22, 2.97),
+    ("latent_8", 15): (0.06, 4.22),
+    ("latent_imitation_4", 2): (0.85, 0.08), ("latent_imitation_4", 5): (0.85, 0.10),
+    ("latent_imitation_4", 10): (0.45, 0.44), ("latent_imitation_4", 15): (0.11, 2.01),
+    ("super_distance", 2): (0.62, 0.11), ("super_distance", 5): (0.60, 0.20), ("super_distance", 10): (0.53, 0.64),
+    ("super_imitation", 2): (0.19, 0.37), ("super_imitation", 5): (0.25, 0.34), ("super_imitation", 10): (0.21, 0.71),
+}  # fmt: skip
+
+TABLE_6_1_COLUMNS = (
+    "variant",
+    "n_joints",
+    "n_seeds",
+    "solved_ratio_mean",
+    "solved_ratio_std",
+    "solved_ratio_ci_low",
+    "solved_ratio_ci_high",
+    "min_distance_mean",
+    "min_distance_std",
+    "min_distance_ci_low",
+    "min_distance_ci_high",
+    "thesis_solved_ratio",
+    "thesis_min_distance",
+    "config",
+)
+EVALUATION_KEYS = ("variant", "n_joints", "seed")
+
+
+def read_evaluations(paths: Iterable[str | Path]) -> pd.DataFrame:
+    """Per-run summaries (one row per evaluation file) from per-target evaluation tables.
+
+    Each file carries its variant, n_joints and seed as columns, so the table is built
+    from what the files say they are, not from their names.
+    """
+    rows = []
+    for path in paths:
+        try:
+            frame = pd.read_csv(path)
+        except Exception as error:  # a truncated or garbled file: name it
+            raise ValueError(f"cannot read evaluation file {path}: {error}") from error
+        missing = set(EVALUATION_KEYS + ("solved", "min_distance")) - set(frame.columns)
+        if missing or frame.empty:
+            raise ValueError(f"evaluation file {path} is incomplete: missing columns {sorted(missing)} or no rows")
+        keys = frame[list(EVALUATION_KEYS)].drop_duplicates()
+        if len(keys) != 1:
+            raise ValueError(f"evaluation file {path} mixes runs: {keys.to_dict('records')}")
+        rows.append(
+            {
+                **keys.iloc[0].to_dict(),
+                "solved_ratio": frame["solved"].astype(bool).mean(),
+                "min_distance": frame["min_distance"].mean(),
+                "path": str(path),
+            }
+        )
+    runs = pd.DataFrame(rows, columns=[*EVALUATION_KEYS, "solved_ratio", "min_distance", "path"])
+    duplicated = runs.duplicated(list(EVALUATION_KEYS), keep=False)
+    if duplicated.any():
+        raise ValueError(f"several evaluation files for the same run: {runs.loc[duplicated, 'path'].tolist()}")
+    return runs
+
+
+def table_6_1(
+    runs: pd.DataFrame,
+    config_name: str,
+    confidence: float = 0.95,
+    n_resamples: int = 10_000,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Table 6.1: solved ratio and mean closest distance per (variant, N), over seeds."""
+    unknown = set(runs["variant"]) - set(VARIANTS)
+    if unknown:
+        raise ValueError(f"unknown variants {sorted(unknown)}; known: {VARIANTS}")
+    rows = []
+    for (variant, n_joints), group in runs.groupby(["variant", "n_joints"], sort=False):
+        solved = summarize(group["solved_ratio"], confidence, n_resamples, seed)
+        distance = summarize(group["min_distance"], confidence, n_resamples, seed)
+        thesis = THESIS_TABLE_6_1.get((variant, int(n_joints)), (np.nan, np.nan))
+        rows.append(
+            {
+                "variant": variant,
+                "n_joints": int(n_joints),
+                "n_seeds": solved.n,
+                "solved_ratio_mean": solved.mean,
+                "solved_ratio_std": solved.std,
+                "solved_ratio_ci_low": solved.ci_low,
+                "solved_ratio_ci_high": solved.ci_high,
+                "min_distance_mean": distance.mean,
+                "min_distance_std": distance.std,
+                "min_distance_ci_low": distance.ci_low,
+                "min_distance_ci_high": distance.ci_high,
+                "thesis_solved_ratio": thesis[0],
+                "thesis_min_distance": thesis[1],
+                "config": config_name,
+            }
+        )
+    table = pd.DataFrame(rows, columns=list(TABLE_6_1_COLUMNS))
+    order = {variant: index for index, variant in enumerate(VARIANTS)}
+    table = table.sort_values(["variant", "n_joints"], key=lambda c: c.map(order) if c.name == "variant" else c)
+    return table.reset_index(drop=True)

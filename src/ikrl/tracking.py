@@ -1,0 +1,476 @@
+"""MLflow tracking for the benchmark: the one module of ikrl that imports mlflow.
+
+What you find where in MLflow (``mlflow ui --backend-store-uri sqlite:///mlflow.db``
+in the project root, or the server named by ``MLFLOW_TRACKING_URI``):
+
+* **Experiment** -- one per benchmark configuration (the workflow passes the
+  config name). Created once by :func:`init_tracking` before jobs fan out.
+* **Parent run** -- one per workflow invocation (:func:`start_parent_run` /
+  :func:`end_parent_run`); it holds the invocation's tags (config, git commit).
+* **Child runs** -- one per workflow job (:func:`job_run`), nested under the
+  parent through the ``mlflow.parentRunId`` tag. A child run carries
+
+  - *tags*: whatever the workflow passes (Snakemake rule, each wildcard, config
+    name, git commit); ``error`` when the job failed or was killed;
+  - *params*: the job's resolved settings, nested keys flattened with dots
+    (``agent.lr``), values as strings truncated to MLflow's length limit;
+  - *metrics*: scalars and per-step series (``log_metric_series``);
+  - *artifacts*: files the job logs, stored under the experiment's artifact
+    location (``<project_root>/mlartifacts/<experiment>/<run_id>/artifacts``
+    for the default SQLite store; proxied by the server otherwise);
+  - *status*: FINISHED, FAILED (exception in the job) or KILLED (SIGTERM or
+    Ctrl-C, e.g. Snakemake or SLURM cancelling the job).
+
+Storage: by default ``sqlite:///<project_root>/mlflow.db``; ``MLFLOW_TRACKING_URI``
+overrides it (e.g. ``http://127.0.0.1:5000`` of an ``mlflow server``).
+
+Concurrency: Snakemake runs several jobs at once, all writing to one SQLite
+file. Only :func:`init_tracking` creates the schema and the experiment; jobs
+only look them up. Every write goes through :func:`_retry`, which backs off and
+retries when SQLite reports the database as locked (MLflow already sets a 20 s
+``busy_timeout``; the retry covers the cases where SQLite refuses at once to
+avoid a deadlock). Writes are batched (``log_batch``) and no transaction stays
+open while the job computes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import getpass
+import logging
+import os
+import random
+import re
+import signal
+import subprocess
+import threading
+import time
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+from mlflow import MlflowClient
+from mlflow.entities import Metric, Param, RunStatus, RunTag
+from mlflow.exceptions import MlflowException
+
+__all__ = [
+    "JobKilled",
+    "JobRun",
+    "TrackingNotInitialized",
+    "end_parent_run",
+    "flatten_params",
+    "git_commit",
+    "init_tracking",
+    "job_run",
+    "resolve_tracking_uri",
+    "start_parent_run",
+]
+
+_log = logging.getLogger(__name__)
+
+PathLike = str | os.PathLike[str]
+T = TypeVar("T")
+
+DB_FILENAME = "mlflow.db"
+ARTIFACTS_DIRNAME = "mlartifacts"
+PARENT_RUN_ID_TAG = "mlflow.parentRunId"  # the tag the MLflow UI nests runs by
+# The workflow opens the parent run in onstart and hands its id to the jobs through this variable.
+PARENT_RUN_ENV = "IKRL_MLFLOW_PARENT_RUN_ID"
+
+# MLflow's limits (mlflow.utils.validation): values past them are rejected.
+_MAX_PARAM_VALUE = 6000
+_MAX_TAG_VALUE = 5000  # below MLflow's 8000 so an error message never trips it
+_MAX_PARAMS_PER_BATCH = 100
+_MAX_METRICS_PER_BATCH = 1000
+
+# Retry budget for "database is locked": each attempt already waits up to
+# SQLite's busy_timeout, so a handful of attempts rides out any real contention.
+_RETRY_ATTEMPTS = 10
+_RETRY_BASE_DELAY = 0.05
+_RETRY_MAX_DELAY = 3.0
+_LOCK_MARKERS = ("database is locked", "database table is locked", "database is busy")
+
+
+class TrackingNotInitialized(RuntimeError):
+    """The tracking database or the experiment does not exist yet."""
+
+
+class JobKilled(SystemExit):
+    """Raised inside :func:`job_run` when the process receives SIGTERM.
+
+    A ``SystemExit`` so that ``except Exception`` in job code does not swallow
+    it, and so that, left unhandled, the process exits with the conventional
+    code 128 + signal number.
+    """
+
+    def __init__(self, signum: int = signal.SIGTERM) -> None:
+        super().__init__(128 + signum)
+        self.signum = signum
+
+    def __str__(self) -> str:
+        return f"received {signal.Signals(self.signum).name}"
+
+
+# --------------------------------------------------------------------------- URIs
+
+
+def resolve_tracking_uri(project_root: PathLike) -> str:
+    """``MLFLOW_TRACKING_URI`` if set, else ``sqlite:///<abs project_root>/mlflow.db``."""
+    env_uri = os.environ.get("MLFLOW_TRACKING_URI", "").strip()
+    if env_uri:
+        return env_uri
+    return "sqlite:///" + str(Path(project_root).resolve() / DB_FILENAME)
+
+
+def _sqlite_path(uri: str) -> Path | None:
+    """The database file of a ``sqlite:///`` URI, None for other backends."""
+    if not uri.startswith("sqlite:///"):
+        return None
+    return Path(uri[len("sqlite:///") :].split("?", 1)[0])
+
+
+def _is_local_store(uri: str) -> bool:
+    # A tracking server chooses (and proxies) artifact locations itself; only a
+    # store we write directly needs one pointed into the project.
+    return uri.startswith(("sqlite:", "file:")) or "://" not in uri
+
+
+def _artifact_location(project_root: PathLike, experiment_name: str) -> str:
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", experiment_name).strip("._") or "experiment"
+    return (Path(project_root).resolve() / ARTIFACTS_DIRNAME / safe).as_uri()
+
+
+# -------------------------------------------------------------------------- retry
+
+
+def _is_locked_error(exc: BaseException) -> bool:
+    return any(marker in str(exc).lower() for marker in _LOCK_MARKERS)
+
+
+def _retry(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+    """Call ``fn``, retrying with jittered exponential backoff while SQLite is locked.
+
+    Safe for writes: a locked SQLite transaction is rolled back, so nothing was
+    written by the failed attempt.
+    """
+    for attempt in range(1, _RETRY_ATTEMPTS + 1):
+        try:
+            return fn(*args, **kwargs)
+        except MlflowException as exc:
+            if attempt == _RETRY_ATTEMPTS or not _is_locked_error(exc):
+                raise
+            delay = min(_RETRY_MAX_DELAY, _RETRY_BASE_DELAY * 2**attempt)
+            delay *= random.uniform(0.5, 1.5)  # de-synchronise the competing jobs
+            _log.warning(
+                "MLflow store is locked (%s, attempt %d/%d); retrying in %.2f s",
+                getattr(fn, "__name__", "call"), attempt, _RETRY_ATTEMPTS, delay,
+            )
+            time.sleep(delay)
+    raise AssertionError("unreachable")
+
+
+class _DropLockedTracebacks(logging.Filter):
+    """MLflow logs a full traceback for every locked-database error; we retry
+    those and log one line instead, so the job logs stay readable."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not _is_locked_error(record.getMessage())
+
+
+logging.getLogger("mlflow.store.db.utils").addFilter(_DropLockedTracebacks())
+
+
+# ------------------------------------------------------------------------ clients
+
+
+def _client(project_root: PathLike, *, create: bool = False) -> MlflowClient:
+    """A client for the project's store. Only ``create=True`` (init) may create
+    the SQLite file: opening an empty file runs MLflow's schema migration, which
+    must never happen in parallel jobs."""
+    uri = resolve_tracking_uri(project_root)
+    db = _sqlite_path(uri)
+    if db is not None and not create and not db.is_file():
+        raise TrackingNotInitialized(
+            f"No MLflow database at {db}. Run ikrl.tracking.init_tracking(...) once "
+            "before the jobs (the workflow does so on start)."
+        )
+    if db is not None:
+        db.parent.mkdir(parents=True, exist_ok=True)
+    return _retry(MlflowClient, tracking_uri=uri)
+
+
+def _lookup_experiment(client: MlflowClient, experiment_name: str) -> str:
+    exp = _retry(client.get_experiment_by_name, experiment_name)
+    if exp is None or exp.lifecycle_stage != "active":
+        raise TrackingNotInitialized(
+            f"MLflow experiment {experiment_name!r} does not exist (or is deleted) at "
+            f"{client.tracking_uri}. Run ikrl.tracking.init_tracking({experiment_name!r}, "
+            "project_root) once before starting jobs."
+        )
+    return exp.experiment_id
+
+
+def init_tracking(
+    experiment_name: str,
+    project_root: PathLike,
+    tags: Mapping[str, Any] | None = None,
+) -> str:
+    """Create the database schema and the experiment if needed; return its id.
+
+    Idempotent. Call it once before jobs fan out (Snakefile ``onstart`` or a
+    first rule); jobs only look the experiment up.
+    """
+    client = _client(project_root, create=True)
+    exp = _retry(client.get_experiment_by_name, experiment_name)
+    if exp is None:
+        location = (
+            _artifact_location(project_root, experiment_name)
+            if _is_local_store(client.tracking_uri)
+            else None
+        )
+        try:
+            exp_id = _retry(
+                client.create_experiment, experiment_name, artifact_location=location
+            )
+        except MlflowException as exc:
+            # Another init won the race: fine, use its experiment.
+            if exc.error_code != "RESOURCE_ALREADY_EXISTS":
+                raise
+            exp_id = _lookup_experiment(client, experiment_name)
+    else:
+        exp_id = exp.experiment_id
+        if exp.lifecycle_stage != "active":
+            # A deleted experiment still owns its name; bring it back rather than
+            # fail every future workflow run with "already exists".
+            _retry(client.restore_experiment, exp_id)
+    for key, value in (tags or {}).items():
+        _retry(client.set_experiment_tag, exp_id, key, _truncate(str(value), _MAX_TAG_VALUE))
+    return exp_id
+
+
+# --------------------------------------------------------------------- parent run
+
+
+def start_parent_run(
+    experiment_name: str,
+    project_root: PathLike,
+    run_name: str,
+    tags: Mapping[str, Any] | None = None,
+) -> str:
+    """Open the run that stands for one workflow invocation; return its id.
+
+    It stays RUNNING until :func:`end_parent_run`; pass its id to the jobs as
+    ``parent_run_id``.
+    """
+    client = _client(project_root)
+    exp_id = _lookup_experiment(client, experiment_name)
+    run = _retry(client.create_run, exp_id, run_name=run_name, tags=_tags(tags))
+    return run.info.run_id
+
+
+def end_parent_run(
+    run_id: str,
+    status: str = "FINISHED",
+    project_root: PathLike = ".",
+) -> None:
+    """Close the workflow's parent run with ``status`` (FINISHED, FAILED or KILLED).
+
+    ``project_root`` must be the one given to :func:`start_parent_run`; the
+    default, the current directory, is the workflow's working directory in
+    Snakemake's ``onsuccess``/``onerror`` hooks.
+    """
+    status = status.upper()
+    RunStatus.from_string(status)  # fail on a typo before touching the store
+    _retry(_client(project_root).set_terminated, run_id, status=status)
+
+
+# ------------------------------------------------------------------------ job run
+
+
+def flatten_params(params: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
+    """Flatten nested mappings to dotted keys with string values fit for MLflow."""
+    flat: dict[str, str] = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping) and value:
+            flat.update(flatten_params(value, prefix=f"{name}."))
+        else:
+            flat[name] = _truncate(str(value), _MAX_PARAM_VALUE)
+    return flat
+
+
+def _truncate(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _tags(tags: Mapping[str, Any] | None) -> dict[str, str]:
+    out = {k: _truncate(str(v), _MAX_TAG_VALUE) for k, v in (tags or {}).items()}
+    with contextlib.suppress(Exception):  # no user name in some containers
+        out.setdefault("mlflow.user", getpass.getuser())
+    return out
+
+
+def _now_ms() -> int:
+    return int(time.time() * 1000)
+
+
+def _chunks(items: list[T], size: int) -> Iterator[list[T]]:
+    for start in range(0, len(items), size):
+        yield items[start : start + size]
+
+
+class JobRun:
+    """Handle on the MLflow run of one job; every write is retried and batched."""
+
+    def __init__(self, client: MlflowClient, run_id: str, experiment_id: str, artifact_uri: str):
+        self._client = client
+        self.run_id = run_id
+        self.experiment_id = experiment_id
+        self.artifact_uri = artifact_uri
+
+    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+        """Log several scalar metrics at one step in a single write."""
+        ts = _now_ms()
+        batch = [Metric(k, float(v), ts, step or 0) for k, v in metrics.items()]
+        for chunk in _chunks(batch, _MAX_METRICS_PER_BATCH):
+            _retry(self._client.log_batch, self.run_id, metrics=chunk)
+
+    def log_metric_series(self, name: str, values: Iterable[float], start_step: int = 0) -> None:
+        """Log ``values`` as steps ``start_step, start_step + 1, ...`` of one metric."""
+        ts = _now_ms()
+        batch = [Metric(name, float(v), ts, start_step + i) for i, v in enumerate(values)]
+        for chunk in _chunks(batch, _MAX_METRICS_PER_BATCH):
+            _retry(self._client.log_batch, self.run_id, metrics=chunk)
+
+    def log_params(self, params: Mapping[str, Any]) -> None:
+        """Log more params (nested keys flattened); MLflow params cannot change later."""
+        batch = [Param(k, v) for k, v in flatten_params(params).items()]
+        for chunk in _chunks(batch, _MAX_PARAMS_PER_BATCH):
+            _retry(self._client.log_batch, self.run_id, params=chunk)
+
+    def set_tag(self, key: str, value: Any) -> None:
+        _retry(self._client.set_tag, self.run_id, key, _truncate(str(value), _MAX_TAG_VALUE))
+
+    def log_artifact(self, path: PathLike, artifact_path: str | None = None) -> None:
+        """Copy a file (or a directory's contents) into the run's artifacts."""
+        path = os.fspath(path)
+        if os.path.isdir(path):
+            self._client.log_artifacts(self.run_id, path, artifact_path)
+        else:
+            self._client.log_artifact(self.run_id, path, artifact_path)
+
+
+class _SigtermGuard:
+    """Turns SIGTERM into :class:`JobKilled` while a job runs.
+
+    Once the job is finishing (the run is being closed), a SIGTERM is only
+    remembered, so the status write is not cut off half-way; it is re-delivered
+    to the previous handler after that handler is back in place.
+    """
+
+    def __init__(self) -> None:
+        self.installed = False
+        self.finishing = False
+        self.pending: int | None = None
+        self._previous: Any = None
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.finishing:
+            self.pending = signum
+            return
+        self.finishing = True  # a second SIGTERM must not interrupt the cleanup
+        raise JobKilled(signum)
+
+    def install(self) -> None:
+        # Python only lets the main thread set signal handlers; elsewhere the
+        # job simply keeps the default behaviour.
+        if threading.current_thread() is not threading.main_thread():
+            return
+        self._previous = signal.signal(signal.SIGTERM, self._handle)
+        self.installed = True
+
+    def restore(self) -> None:
+        if not self.installed:
+            return
+        previous = signal.SIG_DFL if self._previous is None else self._previous
+        signal.signal(signal.SIGTERM, previous)
+        self.installed = False
+        if self.pending is not None:
+            os.kill(os.getpid(), self.pending)
+
+
+@contextlib.contextmanager
+def job_run(
+    experiment_name: str,
+    project_root: PathLike,
+    run_name: str,
+    *,
+    tags: Mapping[str, Any] | None = None,
+    params: Mapping[str, Any] | None = None,
+    parent_run_id: str | None = None,
+) -> Iterator[JobRun]:
+    """One MLflow run for one workflow job.
+
+    The run ends FINISHED on normal exit, FAILED on an exception and KILLED on
+    SIGTERM or KeyboardInterrupt; for the latter two the ``error`` tag says why
+    and the exception propagates. The experiment must exist
+    (:func:`init_tracking`); otherwise :class:`TrackingNotInitialized` is raised.
+    """
+    client = _client(project_root)
+    exp_id = _lookup_experiment(client, experiment_name)
+    run_tags = _tags(tags)
+    if parent_run_id:
+        run_tags[PARENT_RUN_ID_TAG] = parent_run_id
+    run = _retry(client.create_run, exp_id, run_name=run_name, tags=run_tags)
+    job = JobRun(client, run.info.run_id, exp_id, run.info.artifact_uri)
+
+    guard = _SigtermGuard()
+    guard.install()
+    try:
+        if params:
+            job.log_params(params)
+        yield job
+    except (JobKilled, KeyboardInterrupt) as exc:
+        guard.finishing = True
+        _close_run(job, "KILLED", exc)
+        raise
+    except BaseException as exc:
+        guard.finishing = True
+        _close_run(job, "FAILED", exc)
+        raise
+    else:
+        guard.finishing = True
+        _retry(client.set_terminated, job.run_id, status="FINISHED")
+    finally:
+        guard.restore()
+
+
+def _close_run(job: JobRun, status: str, exc: BaseException) -> None:
+    """Record why the job ended; never mask the job's own exception."""
+    try:
+        job.set_tag("error", f"{type(exc).__name__}: {exc}")
+        _retry(job._client.set_terminated, job.run_id, status=status)
+    except Exception:
+        _log.exception("could not mark MLflow run %s as %s", job.run_id, status)
+
+
+# --------------------------------------------------------------------------- git
+
+
+def git_commit(project_root: PathLike) -> str:
+    """HEAD's commit hash, with ``-dirty`` if tracked files changed; else ``unknown``."""
+
+    def git(*args: str) -> str:
+        return subprocess.run(
+            ["git", "-C", os.fspath(project_root), *args],
+            capture_output=True, text=True, check=True, timeout=10,
+        ).stdout.strip()
+
+    try:
+        commit = git("rev-parse", "HEAD")
+        # Untracked files (outputs, mlflow.db) do not make the code dirty.
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return f"{commit}-dirty" if dirty else commit
+

@@ -1,0 +1,346 @@
+"""Tests of ikrl.tracking against a temporary SQLite store and a real mlflow server."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from mlflow import MlflowClient
+
+from ikrl import tracking
+from ikrl.tracking import (
+    JobKilled,
+    TrackingNotInitialized,
+    end_parent_run,
+    flatten_params,
+    git_commit,
+    init_tracking,
+    job_run,
+    resolve_tracking_uri,
+    start_parent_run,
+)
+from mlflow_server import running_mlflow_server
+
+EXP = "unit-config"
+
+
+@pytest.fixture
+def empty_project(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """A project root without a store; the default (SQLite) store applies."""
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    return tmp_path
+
+
+@pytest.fixture(scope="module")
+def schema_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An mlflow.db with the schema only: MLflow's migrations take seconds, so
+    they run once here and once in the test of init on an empty project."""
+    root = tmp_path_factory.mktemp("schema")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.delenv("MLFLOW_TRACKING_URI", raising=False)
+        init_tracking("schema-only", root)
+    return root / "mlflow.db"
+
+
+@pytest.fixture
+def project(empty_project: Path, schema_db: Path) -> Path:
+    """A project root whose store has the schema but not yet the experiment."""
+    shutil.copyfile(schema_db, empty_project / "mlflow.db")
+    return empty_project
+
+
+def client_for(root: Path) -> MlflowClient:
+    return MlflowClient(resolve_tracking_uri(root))
+
+
+def child_env(tracking_uri: str | None = None) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != "MLFLOW_TRACKING_URI"}
+    if tracking_uri:
+        env["MLFLOW_TRACKING_URI"] = tracking_uri
+    return env
+
+
+# ------------------------------------------------------------------ helpers, URIs
+
+
+def test_default_uri_is_absolute_sqlite_in_project(empty_project: Path, monkeypatch):
+    project = empty_project
+    monkeypatch.chdir(project)
+    assert resolve_tracking_uri(".") == f"sqlite:///{project.resolve()}/mlflow.db"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", "http://127.0.0.1:5999")
+    assert resolve_tracking_uri(project) == "http://127.0.0.1:5999"
+
+
+def test_flatten_params_dots_and_truncates():
+    flat = flatten_params({"agent": {"lr": 1e-3, "net": {"hidden": [64, 64]}}, "seed": 3,
+                           "empty": {}, "long": "x" * 7000})
+    assert flat["agent.lr"] == "0.001"
+    assert flat["agent.net.hidden"] == "[64, 64]"
+    assert flat["seed"] == "3"
+    assert flat["empty"] == "{}"
+    assert len(flat["long"]) == 6000 and flat["long"].endswith("...")
+
+
+def test_git_commit(tmp_path: Path):
+    assert git_commit(tmp_path) == "unknown"
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    (tmp_path / "a.txt").write_text("1")
+    subprocess.run([*git, "add", "a.txt"], check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "c"], check=True)
+    head = subprocess.run([*git, "rev-parse", "HEAD"], check=True, capture_output=True,
+                          text=True).stdout.strip()
+    (tmp_path / "untracked.db").write_text("outputs do not count")
+    assert git_commit(tmp_path) == head
+    (tmp_path / "a.txt").write_text("2")
+    assert git_commit(tmp_path) == f"{head}-dirty"
+
+
+# -------------------------------------------------------------------- init, runs
+
+
+def test_init_creates_db_and_is_idempotent(empty_project: Path):
+    project = empty_project
+    exp_id = init_tracking(EXP, project, tags={"config": "unit"})
+    assert (project / "mlflow.db").is_file()
+    assert init_tracking(EXP, project) == exp_id
+    exp = client_for(project).get_experiment(exp_id)
+    assert exp.name == EXP and exp.tags["config"] == "unit"
+    assert exp.artifact_location == (project.resolve() / "mlartifacts" / EXP).as_uri()
+
+
+def test_job_run_records_tags_params_metrics_artifacts(project: Path):
+    init_tracking(EXP, project)
+    parent_id = start_parent_run(EXP, project, "workflow", tags={"config": "unit"})
+    artifact = project / "result.json"
+    artifact.write_text('{"ok": true}')
+
+    with job_run(EXP, project, "train-seed0",
+                 tags={"snakemake.rule": "train", "wildcard.seed": 0},
+                 params={"agent": {"lr": 0.01, "gamma": 0.99}, "seed": 0},
+                 parent_run_id=parent_id) as run:
+        run.log_metrics({"return": 1.5, "success": 0.25}, step=3)
+        run.log_metric_series("loss", [1.0 / (i + 1) for i in range(1500)])
+        run.set_tag("phase", "done")
+        run.log_artifact(artifact)
+    end_parent_run(parent_id, "FINISHED", project)
+
+    client = client_for(project)
+    got = client.get_run(run.run_id)
+    assert got.info.status == "FINISHED"
+    assert got.info.run_name == "train-seed0"
+    assert got.data.tags["snakemake.rule"] == "train"
+    assert got.data.tags["wildcard.seed"] == "0"
+    assert got.data.tags["phase"] == "done"
+    assert got.data.tags["mlflow.parentRunId"] == parent_id
+    assert got.data.params == {"agent.lr": "0.01", "agent.gamma": "0.99", "seed": "0"}
+    assert got.data.metrics["return"] == 1.5
+    history = client.get_metric_history(run.run_id, "loss")
+    assert sorted(m.step for m in history) == list(range(1500))
+    assert min(history, key=lambda m: m.step).value == 1.0
+
+    # The artifact is stored under the project, not under the cwd's ./mlruns.
+    stored = list((project / "mlartifacts").rglob("result.json"))
+    assert len(stored) == 1 and run.run_id in str(stored[0])
+    assert [a.path for a in client.list_artifacts(run.run_id)] == ["result.json"]
+
+    parent = client.get_run(parent_id)
+    assert parent.info.status == "FINISHED"
+    children = client.search_runs([parent.info.experiment_id],
+                                  f"tags.`mlflow.parentRunId` = '{parent_id}'")
+    assert [c.info.run_id for c in children] == [run.run_id]
+
+
+def test_exception_ends_run_failed_and_propagates(project: Path):
+    init_tracking(EXP, project)
+    with pytest.raises(ValueError, match="diverged"):
+        with job_run(EXP, project, "bad", tags={}, params={}) as run:
+            run.log_metrics({"loss": 1.0})
+            raise ValueError("loss diverged")
+    got = client_for(project).get_run(run.run_id)
+    assert got.info.status == "FAILED"
+    assert got.data.tags["error"] == "ValueError: loss diverged"
+
+
+def test_job_without_init_fails_clearly(empty_project: Path, schema_db: Path):
+    project = empty_project
+    with pytest.raises(TrackingNotInitialized, match="init_tracking"):
+        with job_run(EXP, project, "orphan", tags={}, params={}):
+            pass
+    # A job must never create the store itself.
+    assert not (project / "mlflow.db").exists()
+
+    shutil.copyfile(schema_db, project / "mlflow.db")  # initialised, but not for EXP
+    with pytest.raises(TrackingNotInitialized, match=EXP):
+        with job_run(EXP, project, "orphan", tags={}, params={}):
+            pass
+    with pytest.raises(TrackingNotInitialized):
+        start_parent_run(EXP, project, "workflow", tags={})
+
+
+def test_sigterm_handler_is_restored(project: Path):
+    init_tracking(EXP, project)
+    before = signal.getsignal(signal.SIGTERM)
+    with job_run(EXP, project, "quick", tags={}, params={}):
+        assert signal.getsignal(signal.SIGTERM) is not before
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert issubclass(JobKilled, SystemExit) and JobKilled().code == 143
+
+
+SIGTERM_CHILD = textwrap.dedent("""
+    import sys, time
+    from ikrl.tracking import job_run
+    with job_run("unit-config", sys.argv[1], "victim", tags={}, params={}) as run:
+        print("RUN_ID=" + run.run_id, flush=True)
+        while True:
+            run.log_metrics({"t": time.time()})
+            time.sleep(0.05)
+""")
+
+
+def test_sigterm_ends_run_killed(project: Path):
+    init_tracking(EXP, project)
+    proc = subprocess.Popen([sys.executable, "-c", SIGTERM_CHILD, str(project)],
+                            env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("RUN_ID="), proc.stderr.read()
+        time.sleep(0.3)  # let it log a few metrics first
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    got = client_for(project).get_run(line.strip().removeprefix("RUN_ID="))
+    assert got.info.status == "KILLED"
+    assert got.data.tags["error"] == "JobKilled: received SIGTERM"
+
+
+# ------------------------------------------------------------------- concurrency
+
+# One launcher imports mlflow once and forks the writers (before any database
+# connection exists, so each child opens its own, like separate Snakemake jobs):
+# six cold Python starts would cost ~20 s of CPU on two cores.
+CONCURRENT_JOBS = textwrap.dedent("""
+    import os, pathlib, sys, time, traceback
+    import mlflow.store.tracking.sqlalchemy_store  # warm the slow import before forking
+    from ikrl.tracking import job_run
+    root, n = pathlib.Path(sys.argv[1]), int(sys.argv[2])
+    pids = []
+    for i in range(n):
+        pid = os.fork()
+        if pid == 0:
+            code = 1
+            try:
+                while not (root / "go").exists():  # start all writers at once
+                    time.sleep(0.005)
+                with job_run("unit-config", root, f"job{i}", tags={"i": i},
+                             params={"i": i}) as run:
+                    for step in range(50):
+                        run.log_metrics({"loss": 1.0 / (step + 1)}, step=step)
+                    out = root / f"out{i}.txt"
+                    out.write_text(str(i))
+                    run.log_artifact(out)
+                code = 0
+            except BaseException:
+                traceback.print_exc()
+            finally:
+                os._exit(code)
+        pids.append(pid)
+    (root / "go").touch()
+    codes = [os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) for pid in pids]
+    print(codes)
+    sys.exit(any(codes))
+""")
+
+
+def test_concurrent_jobs_share_sqlite_store(project: Path):
+    n = 6
+    init_tracking(EXP, project)
+    proc = subprocess.run([sys.executable, "-c", CONCURRENT_JOBS, str(project), str(n)],
+                          env=child_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+    client = client_for(project)
+    runs = client.search_runs([client.get_experiment_by_name(EXP).experiment_id])
+    assert sorted(r.info.run_name for r in runs) == sorted(f"job{i}" for i in range(n))
+    assert all(r.info.status == "FINISHED" for r in runs)
+    for r in runs:
+        assert len(client.get_metric_history(r.info.run_id, "loss")) == 50
+        assert [a.path for a in client.list_artifacts(r.info.run_id)] == [
+            f"out{r.data.params['i']}.txt"]
+
+
+def test_retry_rides_out_locked_database(monkeypatch):
+    from mlflow.exceptions import MlflowException
+
+    monkeypatch.setattr(tracking, "_RETRY_BASE_DELAY", 0.001)
+    calls = []
+
+    def flaky():
+        calls.append(1)
+        if len(calls) < 3:
+            raise MlflowException("(sqlite3.OperationalError) database is locked")
+        return "ok"
+
+    assert tracking._retry(flaky) == "ok" and len(calls) == 3
+
+    def broken():
+        raise MlflowException("no such table: runs")
+
+    with pytest.raises(MlflowException, match="no such table"):
+        tracking._retry(broken)
+
+
+# ------------------------------------------------------------------ mlflow server
+
+
+@pytest.fixture(scope="module")
+def mlflow_server(tmp_path_factory: pytest.TempPathFactory):
+    server_dir = tmp_path_factory.mktemp("mlflow_server")
+    with running_mlflow_server(server_dir) as url:
+        yield url, server_dir
+
+
+def test_same_api_against_mlflow_server(mlflow_server, tmp_path: Path, monkeypatch):
+    url, server_dir = mlflow_server
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", url)
+    exp_id = init_tracking(EXP, tmp_path)
+    assert init_tracking(EXP, tmp_path) == exp_id
+    parent_id = start_parent_run(EXP, tmp_path, "workflow", tags={"config": "unit"})
+    artifact = tmp_path / "curve.csv"
+    artifact.write_text("step,loss\n0,1.0\n")
+
+    with job_run(EXP, tmp_path, "train", tags={"snakemake.rule": "train"},
+                 params={"agent": {"lr": 0.01}}, parent_run_id=parent_id) as run:
+        run.log_metric_series("loss", [float(i) for i in range(1500)])
+        run.log_artifact(artifact)
+    with pytest.raises(RuntimeError):
+        with job_run(EXP, tmp_path, "crash", tags={}, params={}) as bad:
+            raise RuntimeError("boom")
+    end_parent_run(parent_id, "failed", tmp_path)
+
+    client = MlflowClient(url)
+    got = client.get_run(run.run_id)
+    assert got.info.status == "FINISHED"
+    assert got.data.params == {"agent.lr": "0.01"}
+    assert got.data.tags["mlflow.parentRunId"] == parent_id
+    assert len(client.get_metric_history(run.run_id, "loss")) == 1500
+    assert client.get_run(bad.run_id).info.status == "FAILED"
+    assert client.get_run(parent_id).info.status == "FAILED"
+    # Artifacts went through the server's proxy into its destination; nothing
+    # was written into the project.
+    assert list((server_dir / "artifacts").rglob("curve.csv"))
+    assert not (tmp_path / "mlflow.db").exists() and not (tmp_path / "mlartifacts").exists()
+
+    with pytest.raises(TrackingNotInitialized):
+        with job_run("never-initialised", tmp_path, "x", tags={}, params={}):
+            pass

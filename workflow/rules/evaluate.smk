@@ -1,0 +1,20 @@
+# Evaluation on the polar grid of Table 6.1, by the environment's rules.
+
+
+rule evaluate_solver:
+    output:
+        f"{RESULTS}/evaluation/{{solver}}/N{{n_joints}}_seed{{seed}}.csv",
+    log:
+        f"{LOGS}/evaluate_solver/{{solver}}_N{{n_joints}}_seed{{seed}}.log",
+    benchmark:
+        f"{BENCH}/evaluate_solver/{{solver}}_N{{n_joints}}_seed{{seed}}.tsv"
+    params:
+        job=job("evaluate_solver"),
+        env=env_args(),
+        grid_size=config["evaluation"]["grid_size"],
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl evaluate-solver --solver {wildcards.solver} --n-joints {wildcards.n_joints}"
+        " --seed {wildcards.seed} --grid-size {params.grid_size} {params.env}"
+        " --out {output} --job {params.job:q} > {log} 2>&1"

@@ -1,0 +1,93 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: >-
+  Configuration of the ikrl workflow. Every key is documented here; unknown keys are
+  errors (additionalProperties false), so a typo fails before any job runs.
+type: object
+additionalProperties: false
+required: [name, mlflow]
+properties:
+  name:
+    description: Config name. Results go to results/<name>/; tables record it.
+    type: string
+    pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+  mlflow:
+    type: object
+    additionalProperties: false
+    required: [experiment]
+    properties:
+      experiment:
+        description: MLflow experiment that receives every run of this config.
+        type: string
+        minLength: 1
+  env:
+    description: The environment's rules (Table 9.1); evaluation plays by them too.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      segment_length: {type: number, exclusiveMinimum: 0, default: 1.0}
+      n_time_steps: {type: integer, minimum: 1, default: 400}
+      epsilon: {type: number, exclusiveMinimum: 0, default: 0.1}
+      bonus: {type: number, default: 0.0}
+      normalize: {type: boolean, default: true}
+  evaluation:
+    description: The polar target grid of Table 6.1.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      grid_size: {description: "K of the K x K polar grid", type: integer, minimum: 1, default: 17}
+  stats:
+    description: Aggregation over seeds.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.95}
+      n_resamples: {type: integer, minimum: 100, default: 10000}
+      seed: {type: integer, minimum: 0, default: 0}
+  solvers:
+    description: Classical IK solvers evaluated as env policies (rows of Table 6.1).
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      variants:
+        type: array
+        items: {enum: [ccd, fabrik, dls]}
+        uniqueItems: true
+        default: [ccd, fabrik, dls]
+      n_joints:
+        type: array
+        items: {type: integer, minimum: 1}
+        uniqueItems: true
+        default: [2, 5, 10]
+      budget_factor:
+        description: Unconstrained solves get budget_factor * N iterations (thesis Fig. 6.1 uses 20).
+        type: integer
+        minimum: 1
+        default: 20
+  ccd_runtime:
+    description: Fig. 4.6, CCD runtime per single target.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      n_joints:
+        type: array
+        items: {type: integer, minimum: 1}
+        uniqueItems: true
+        default: [2, 5, 10, 15, 20]
+      n_targets: {type: integer, minimum: 1, default: 200}
+      seed: {type: integer, minimum: 0, default: 0}
+  figures:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      trajectory_n_joints:
+        description: N values for which Fig. 3.11 (CCD trajectory) is drawn.
+        type: array
+        items: {type: integer, minimum: 2}
+        uniqueItems: true
+        default: [2, 5, 10]
