@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import socket
 import subprocess
@@ -81,10 +82,20 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 @contextlib.contextmanager
-def running_mlflow_server(tmp_dir: Path | str, timeout: float = 90.0) -> Iterator[str]:
-    """Run ``mlflow server`` with a SQLite store in ``tmp_dir``; yield its URL."""
+def running_mlflow_server(
+    tmp_dir: Path | str,
+    timeout: float = 90.0,
+    schema_db: Path | str | None = None,
+) -> Iterator[str]:
+    """Run ``mlflow server`` with a SQLite store in ``tmp_dir``; yield its URL.
+
+    ``schema_db``: an existing ``mlflow.db`` to copy as the server's store, which
+    skips MLflow's schema migrations (a few seconds of the start-up).
+    """
     tmp_dir = Path(tmp_dir).resolve()
     tmp_dir.mkdir(parents=True, exist_ok=True)
+    if schema_db is not None:
+        shutil.copyfile(schema_db, tmp_dir / "mlflow.db")
     port = free_port()
     url = f"http://127.0.0.1:{port}"
     log = tmp_dir / "server.log"

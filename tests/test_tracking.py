@@ -168,6 +168,13 @@ def test_exception_ends_run_failed_and_propagates(project: Path):
     assert got.info.status == "FAILED"
     assert got.data.tags["error"] == "ValueError: loss diverged"
 
+    # sys.exit inside a job: code 0 is a normal end, any other code a failure.
+    for code, status in [(0, "FINISHED"), (3, "FAILED")]:
+        with pytest.raises(SystemExit):
+            with job_run(EXP, project, f"exit{code}", tags={}, params={}) as run:
+                sys.exit(code)
+        assert client_for(project).get_run(run.run_id).info.status == status
+
 
 def test_job_without_init_fails_clearly(empty_project: Path, schema_db: Path):
     project = empty_project
@@ -304,9 +311,9 @@ def test_retry_rides_out_locked_database(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def mlflow_server(tmp_path_factory: pytest.TempPathFactory):
+def mlflow_server(tmp_path_factory: pytest.TempPathFactory, schema_db: Path):
     server_dir = tmp_path_factory.mktemp("mlflow_server")
-    with running_mlflow_server(server_dir) as url:
+    with running_mlflow_server(server_dir, schema_db=schema_db) as url:
         yield url, server_dir
 
 

@@ -124,6 +124,29 @@ class Evaluation:
         )
 
 
+RUN_KEYS = ("variant", "n_joints", "seed")
+"""Columns that say which run an evaluation file belongs to."""
+
+
+def read_evaluation_file(path) -> pd.DataFrame:
+    """Read one per-target evaluation CSV; a missing, truncated or garbled file is named.
+
+    The file must describe exactly one run (``RUN_KEYS``) over a full polar grid.
+    """
+    try:
+        frame = pd.read_csv(path)
+        missing = set(RUN_KEYS) - set(frame.columns)
+        if missing:
+            raise ValueError(f"missing columns {sorted(missing)}")
+        runs = frame[list(RUN_KEYS)].drop_duplicates()
+        if len(runs) != 1:
+            raise ValueError(f"it mixes runs {runs.to_dict('records')}")
+        Evaluation.from_frame(frame)  # checks the grid columns and completeness
+    except (ValueError, OSError, pd.errors.ParserError) as error:
+        raise ValueError(f"evaluation file {path} is unreadable or incomplete: {error}") from error
+    return frame
+
+
 def evaluate_policy(
     policy: Policy,
     n_joints: int,

@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from ikrl.evaluate import Evaluation, PolarGrid  # noqa: E402
+from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file  # noqa: E402
 from ikrl.io import atomic_output  # noqa: E402
 from ikrl.kinematics import joint_positions  # noqa: E402
 
@@ -91,7 +91,7 @@ def ccd_sweeps(grid_file: str | Path, out: str | Path) -> Path:
 
 def min_distance(evaluation_files: list[str | Path], out: str | Path) -> Path:
     """Fig. 6.3: closest distance reached per grid target (mean over the given runs)."""
-    frames = [pd.read_csv(path) for path in evaluation_files]
+    frames = [read_evaluation_file(path) for path in evaluation_files]
     evaluations = [Evaluation.from_frame(frame) for frame in frames]
     variant, n_joints = frames[0]["variant"].iloc[0], int(frames[0]["n_joints"].iloc[0])
     distance = np.mean([e.min_distance for e in evaluations], axis=0)

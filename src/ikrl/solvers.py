@@ -404,13 +404,17 @@ def _dls_step(
     # Equal headings get equal updates (see the module docstring), so a collinear arm must
     # be bent before it can fold toward a target inside its reach, or off its line.
     collinear, stuck = _line_degeneracy(q, targets, lengths)
-    inside = np.linalg.norm(targets, axis=-1) < reach(lengths)
-    q = _bend(q, (collinear & inside) | stuck)
+    total = reach(lengths)
+    distance = np.linalg.norm(targets, axis=-1)
+    q = _bend(q, (collinear & (distance < total)) | stuck)
+    # Aim at the nearest reachable point: the full Gauss-Newton step toward a target far
+    # beyond reach overshoots the pointing direction and can cycle around it.
+    aim = targets * np.minimum(1.0, total / np.maximum(distance, total))[:, None]
     jac_x, jac_y = _jacobian(q, lengths)
     # Entries of the symmetric 2 x 2 matrix J J^T = [[a, b], [b, d]].
     a, b, d = (jac_x**2).sum(-1), (jac_x * jac_y).sum(-1), (jac_y**2).sum(-1)
     # ee = sum_i l_i (cos q_i, sin q_i) = (J_y, -J_x) summed over the joints.
-    error = targets - np.stack((jac_y.sum(-1), -jac_x.sum(-1)), axis=-1)
+    error = aim - np.stack((jac_y.sum(-1), -jac_x.sum(-1)), axis=-1)
     a, d = a + damping**2, d + damping**2
     det = a * d - b * b  # >= damping^4 > 0: damping makes the 2 x 2 solve always well posed
     w_x = (d * error[:, 0] - b * error[:, 1]) / det

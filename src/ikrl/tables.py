@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ikrl.evaluate import RUN_KEYS, read_evaluation_file
 from ikrl.stats import summarize
 
 # Variant names used everywhere in the project (rules, results, tables, MLflow tags).
@@ -56,7 +57,6 @@ TABLE_6_1_COLUMNS = (
     "thesis_min_distance",
     "config",
 )
-EVALUATION_KEYS = ("variant", "n_joints", "seed")
 
 
 def read_evaluations(paths: Iterable[str | Path]) -> pd.DataFrame:
@@ -67,26 +67,17 @@ def read_evaluations(paths: Iterable[str | Path]) -> pd.DataFrame:
     """
     rows = []
     for path in paths:
-        try:
-            frame = pd.read_csv(path)
-        except Exception as error:  # a truncated or garbled file: name it
-            raise ValueError(f"cannot read evaluation file {path}: {error}") from error
-        missing = set(EVALUATION_KEYS + ("solved", "min_distance")) - set(frame.columns)
-        if missing or frame.empty:
-            raise ValueError(f"evaluation file {path} is incomplete: missing columns {sorted(missing)} or no rows")
-        keys = frame[list(EVALUATION_KEYS)].drop_duplicates()
-        if len(keys) != 1:
-            raise ValueError(f"evaluation file {path} mixes runs: {keys.to_dict('records')}")
+        frame = read_evaluation_file(path)
         rows.append(
             {
-                **keys.iloc[0].to_dict(),
+                **frame[list(RUN_KEYS)].iloc[0].to_dict(),
                 "solved_ratio": frame["solved"].astype(bool).mean(),
                 "min_distance": frame["min_distance"].mean(),
                 "path": str(path),
             }
         )
-    runs = pd.DataFrame(rows, columns=[*EVALUATION_KEYS, "solved_ratio", "min_distance", "path"])
-    duplicated = runs.duplicated(list(EVALUATION_KEYS), keep=False)
+    runs = pd.DataFrame(rows, columns=[*RUN_KEYS, "solved_ratio", "min_distance", "path"])
+    duplicated = runs.duplicated(list(RUN_KEYS), keep=False)
     if duplicated.any():
         raise ValueError(f"several evaluation files for the same run: {runs.loc[duplicated, 'path'].tolist()}")
     return runs

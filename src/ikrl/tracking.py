@@ -129,10 +129,10 @@ def _sqlite_path(uri: str) -> Path | None:
     return Path(uri[len("sqlite:///") :].split("?", 1)[0])
 
 
-def _is_local_store(uri: str) -> bool:
+def _writes_store_directly(uri: str) -> bool:
     # A tracking server chooses (and proxies) artifact locations itself; only a
-    # store we write directly needs one pointed into the project.
-    return uri.startswith(("sqlite:", "file:")) or "://" not in uri
+    # database or directory we write directly needs one pointed into the project.
+    return not uri.startswith(("http://", "https://", "databricks"))
 
 
 def _artifact_location(project_root: PathLike, experiment_name: str) -> str:
@@ -225,7 +225,7 @@ def init_tracking(
     if exp is None:
         location = (
             _artifact_location(project_root, experiment_name)
-            if _is_local_store(client.tracking_uri)
+            if _writes_store_directly(client.tracking_uri)
             else None
         )
         try:
@@ -433,6 +433,14 @@ def job_run(
     except (JobKilled, KeyboardInterrupt) as exc:
         guard.finishing = True
         _close_run(job, "KILLED", exc)
+        raise
+    except SystemExit as exc:
+        guard.finishing = True
+        # sys.exit(0) inside a job is a normal end, not a failure.
+        if exc.code in (0, None):
+            _retry(client.set_terminated, job.run_id, status="FINISHED")
+        else:
+            _close_run(job, "FAILED", exc)
         raise
     except BaseException as exc:
         guard.finishing = True

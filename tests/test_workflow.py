@@ -1,0 +1,186 @@
+"""End to end: the smoke config through Snakemake, tracked by a real MLflow server.
+
+The workflow is copied into a temporary project, run with 2 cores, and checked as a
+user would: the table, a second run that does nothing, one FINISHED MLflow run per
+job, an invalid config that fails before any job, and a failing job that leaves a
+FAILED run and no output that looks complete.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from mlflow import MlflowClient
+from mlflow_server import running_mlflow_server
+
+from ikrl.tables import TABLE_6_1_COLUMNS
+
+pytestmark = pytest.mark.slow
+
+PROJECT = Path(__file__).resolve().parents[1]
+TABLE = "reports/table_6_1.csv"
+EXPERIMENT = "ikrl-smoke"
+
+
+def copy_project(dest: Path) -> Path:
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("workflow", "config"):
+        shutil.copytree(PROJECT / name, dest / name)
+    return dest
+
+
+def snakemake(project: Path, *args: str, tracking_uri: str | None = None) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    # Rules call `ikrl`: the interpreter's bin directory (the venv) comes first.
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    env.pop("MLFLOW_TRACKING_URI", None)
+    if tracking_uri:
+        env["MLFLOW_TRACKING_URI"] = tracking_uri
+    return subprocess.run(
+        [sys.executable, "-m", "snakemake", *args],
+        cwd=project,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def finished_steps(output: str) -> int:
+    """Number of jobs Snakemake ran, from its "k of n steps (100%) done" line."""
+    done = re.findall(r"(\d+) of (\d+) steps \(100%\) done", output)
+    assert done, output[-3000:]
+    return int(done[-1][0])
+
+
+def job_runs(client: MlflowClient) -> list:
+    experiment = client.get_experiment_by_name(EXPERIMENT)
+    runs = client.search_runs([experiment.experiment_id], max_results=5000)
+    return [run for run in runs if "snakemake.rule" in run.data.tags]
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    with running_mlflow_server(tmp_path_factory.mktemp("mlflow-server")) as url:
+        yield url
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory, server):
+    """The smoke workflow run once, against the server; shared by the tests below."""
+    project = copy_project(tmp_path_factory.mktemp("project"))
+    result = snakemake(project, "--cores", "2", TABLE, "--configfile", "config/smoke.yaml", tracking_uri=server)
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    return project, result
+
+
+def test_table_has_every_solver_row(smoke_run):
+    project, _ = smoke_run
+    table = pd.read_csv(project / TABLE)
+    assert tuple(table.columns) == TABLE_6_1_COLUMNS
+    expected = {(solver, n) for solver in ("ccd", "fabrik", "dls") for n in (2, 3)}
+    assert set(zip(table["variant"], table["n_joints"])) == expected
+    assert (table["config"] == "smoke").all()
+    # 100 steps of at most 1 rad per joint are plenty for CCD on N <= 3.
+    assert (table.loc[table["variant"] == "ccd", "solved_ratio_mean"] >= 0.95).all()
+    assert table[["thesis_solved_ratio", "thesis_min_distance"]].isna().all().all()  # no solver rows in the thesis
+    for figure in ("fig_4_6_ccd_runtime.png", "fig_3_11_ccd_trajectory_N3.png", "fig_6_1_ccd_sweeps_N2.png"):
+        assert (project / "reports/figures" / figure).stat().st_size > 10_000
+
+
+def test_one_finished_mlflow_run_per_job(smoke_run, server):
+    project, result = smoke_run
+    client = MlflowClient(server)
+    runs = job_runs(client)
+    assert len(runs) == finished_steps(result.stdout + result.stderr)
+    assert {run.info.status for run in runs} == {"FINISHED"}
+    assert len({run.info.run_name for run in runs}) == len(runs)  # run name = rule + wildcards
+    parents = {run.data.tags.get("mlflow.parentRunId") for run in runs}
+    assert len(parents) == 1 and None not in parents
+    parent = client.get_run(parents.pop())
+    assert parent.info.status == "FINISHED"
+    evaluation = next(
+        run
+        for run in runs
+        if run.data.tags["snakemake.rule"] == "evaluate_solver"
+        and run.data.tags["wildcard.solver"] == "ccd"
+        and run.data.tags["wildcard.n_joints"] == "3"
+    )
+    assert evaluation.data.tags["config"] == "smoke"
+    assert evaluation.data.params["grid_size"] == "5" and evaluation.data.params["n_time_steps"] == "100"
+    assert evaluation.data.metrics["solved_ratio"] >= 0.95
+    artifacts = [item.path for item in client.list_artifacts(evaluation.info.run_id)]
+    assert artifacts == ["N3_seed0.csv"]
+
+
+def test_second_run_does_nothing(smoke_run, server):
+    project, _ = smoke_run
+    before = len(job_runs(MlflowClient(server)))
+    again = snakemake(project, "--cores", "2", TABLE, "--configfile", "config/smoke.yaml", tracking_uri=server)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert "Nothing to be done" in again.stdout + again.stderr
+    assert len(job_runs(MlflowClient(server))) == before
+
+
+def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path):
+    project = tmp_path / "project"
+    shutil.copytree(smoke_run[0], project, symlinks=True)
+    # A garbled input: the jobs that read it (its Fig. 6.3 and the table) must fail, naming it.
+    broken = project / "results/smoke/evaluation/dls/N2_seed0.csv"
+    broken.write_text("variant,n_joints\nnot a table")
+    figure = project / "reports/figures/fig_6_3_min_distance_dls_N2.png"
+    failed = snakemake(project, "--cores", "1", TABLE, "--configfile", "config/smoke.yaml", tracking_uri=server)
+    assert failed.returncode != 0
+    runs = [run for run in job_runs(MlflowClient(server)) if run.info.status == "FAILED"]
+    assert [run.data.tags["snakemake.rule"] for run in runs] in (["figure_min_distance"], ["table_6_1"])
+    assert "N2_seed0.csv" in runs[0].data.tags["error"]
+    # The failed job left nothing a rerun would take as complete: its output is gone,
+    # no temporary file is left behind, and a dry run still schedules it.
+    output = figure if runs[0].data.tags["snakemake.rule"] == "figure_min_distance" else project / TABLE
+    assert not output.exists()
+    assert not list(project.rglob("*.partial*"))
+    dry = snakemake(project, "-n", TABLE, "--configfile", "config/smoke.yaml")
+    assert runs[0].data.tags["snakemake.rule"] in dry.stdout
+
+
+@pytest.mark.parametrize(
+    ("patch", "named"),
+    [
+        ({"evaluation": {"grid_size": 5, "gird": 3}}, "gird"),
+        ({"evaluation": {"grid_size": "five"}}, "grid_size"),
+        ({"solvers": {"variants": ["ccd", "newton"]}}, "newton"),
+    ],
+)
+def test_invalid_config_fails_before_any_job(tmp_path, patch, named):
+    import yaml
+
+    project = copy_project(tmp_path / "project")
+    config = yaml.safe_load((project / "config/smoke.yaml").read_text())
+    config.update(patch)
+    (project / "config/bad.yaml").write_text(yaml.safe_dump(config))
+    result = snakemake(project, "--cores", "2", TABLE, "--configfile", "config/bad.yaml")
+    assert result.returncode != 0
+    assert named in result.stdout + result.stderr
+    assert not (project / "results").exists() and not (project / "mlflow.db").exists()
+
+
+@pytest.mark.parametrize("config", ["config/config.yaml", "config/smoke.yaml", "config/thesis.yaml"])
+def test_dry_run_of_every_config(tmp_path, config):
+    project = copy_project(tmp_path / "project")
+    result = snakemake(project, "-n", TABLE, "--configfile", config)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "table_6_1" in result.stdout
+
+
+def test_lint_is_clean(tmp_path):
+    project = copy_project(tmp_path / "project")
+    result = snakemake(project, "--lint")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "Lints for" not in result.stdout + result.stderr
