@@ -270,10 +270,9 @@ def test_frame_round_trip_through_csv_with_shuffled_rows(tmp_path):
     _assert_same_evaluation(evaluation, Evaluation.from_frame(pd.read_csv(path)))
 
 
-def test_from_frame_without_final_distance_uses_min_distance():
-    evaluation = _random_evaluation()
-    restored = Evaluation.from_frame(evaluation.to_frame().drop(columns=["final_distance"]))
-    np.testing.assert_allclose(restored.final_distance, evaluation.min_distance)
+def test_from_frame_requires_final_distance():
+    with pytest.raises(ValueError, match="final_distance"):
+        Evaluation.from_frame(_random_evaluation().to_frame().drop(columns=["final_distance"]))
 
 
 def test_evaluation_summaries_by_hand():
@@ -303,22 +302,12 @@ def test_from_frame_refuses_missing_rows(drop):
         Evaluation.from_frame(frame)
 
 
-@pytest.mark.xfail(
-    reason="from_frame only compares the row count with n_radii * n_angles: a frame missing a whole "
-    "interior radius ring is accepted as a smaller grid",
-    strict=True,
-)
 def test_from_frame_refuses_a_missing_ring():
     frame = _random_evaluation(size=4).to_frame()
     with pytest.raises(ValueError):
         Evaluation.from_frame(frame[frame["radius_index"] != 1])
 
 
-@pytest.mark.xfail(
-    reason="from_frame does not check that (radius_index, angle_index) pairs are unique: a duplicated "
-    "row that replaces another keeps the row count and is accepted",
-    strict=True,
-)
 def test_from_frame_refuses_duplicated_cells():
     frame = _random_evaluation(size=4).to_frame()
     frame.iloc[5] = frame.iloc[4]

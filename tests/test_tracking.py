@@ -38,15 +38,26 @@ def empty_project(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     return tmp_path
 
 
+SCHEMA_EXP = "schema-only"
+
+
 @pytest.fixture(scope="module")
-def schema_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An mlflow.db with the schema only: MLflow's migrations take seconds, so
-    they run once here and once in the test of init on an empty project."""
-    root = tmp_path_factory.mktemp("schema")
+def fresh_init(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """init_tracking on an empty project root: (root, experiment id).
+
+    MLflow's schema migrations take seconds, so they run once, here; other
+    tests copy the resulting mlflow.db (schema plus an unrelated experiment).
+    """
+    root = tmp_path_factory.mktemp("fresh")
     with pytest.MonkeyPatch.context() as mp:
         mp.delenv("MLFLOW_TRACKING_URI", raising=False)
-        init_tracking("schema-only", root)
-    return root / "mlflow.db"
+        exp_id = init_tracking(SCHEMA_EXP, root, tags={"config": "unit"})
+    return root, exp_id
+
+
+@pytest.fixture(scope="module")
+def schema_db(fresh_init: tuple[Path, str]) -> Path:
+    return fresh_init[0] / "mlflow.db"
 
 
 @pytest.fixture
@@ -106,14 +117,14 @@ def test_git_commit(tmp_path: Path):
 # -------------------------------------------------------------------- init, runs
 
 
-def test_init_creates_db_and_is_idempotent(empty_project: Path):
-    project = empty_project
-    exp_id = init_tracking(EXP, project, tags={"config": "unit"})
+def test_init_creates_db_and_is_idempotent(fresh_init, monkeypatch):
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    project, exp_id = fresh_init
     assert (project / "mlflow.db").is_file()
-    assert init_tracking(EXP, project) == exp_id
+    assert init_tracking(SCHEMA_EXP, project) == exp_id
     exp = client_for(project).get_experiment(exp_id)
-    assert exp.name == EXP and exp.tags["config"] == "unit"
-    assert exp.artifact_location == (project.resolve() / "mlartifacts" / EXP).as_uri()
+    assert exp.name == SCHEMA_EXP and exp.tags["config"] == "unit"
+    assert exp.artifact_location == (project.resolve() / "mlartifacts" / SCHEMA_EXP).as_uri()
 
 
 def test_job_run_records_tags_params_metrics_artifacts(project: Path):

@@ -40,13 +40,16 @@ class PolarGrid:
     max_radius: float
 
     @classmethod
-    def cell_centres(cls, max_radius: float, size: int = DEFAULT_GRID_SIZE) -> PolarGrid:
-        if size < 1:
-            raise ValueError(f"grid size must be >= 1, got {size}")
+    def cell_centres(cls, max_radius: float, size: int = DEFAULT_GRID_SIZE, n_angles: int | None = None) -> PolarGrid:
+        """``size`` radii x ``n_angles`` (default ``size``) angles, at the centres of equal cells."""
+        n_angles = size if n_angles is None else n_angles
+        if size < 1 or n_angles < 1:
+            raise ValueError(f"grid size must be >= 1, got {size} x {n_angles}")
         if not max_radius > 0:
             raise ValueError(f"max_radius must be > 0, got {max_radius}")
-        cells = (np.arange(size) + 0.5) / size
-        return cls(radii=cells * max_radius, angles=cells * 2.0 * np.pi, max_radius=float(max_radius))
+        radii = (np.arange(size) + 0.5) / size * max_radius
+        angles = (np.arange(n_angles) + 0.5) / n_angles * 2.0 * np.pi
+        return cls(radii=radii, angles=angles, max_radius=float(max_radius))
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -105,22 +108,39 @@ class Evaluation:
 
     @classmethod
     def from_frame(cls, frame: pd.DataFrame) -> Evaluation:
-        """Inverse of ``to_frame`` (grid recovered from the stored cell centres)."""
-        required = {"radius_index", "angle_index", "radius", "angle", "max_radius", "solved", "steps", "min_distance"}
-        missing = required - set(frame)
+        """Inverse of ``to_frame``; refuses a table that is not one complete, clean grid.
+
+        A file cut short can still parse (a missing ring, a half row of NaN), so the
+        cells must cover the grid exactly once, sit at the cell centres the grid's size
+        implies, and hold no empty values.
+        """
+        required = [
+            *("radius_index", "angle_index", "radius", "angle", "max_radius"),
+            *("solved", "steps", "min_distance", "final_distance"),
+        ]
+        missing = sorted(set(required) - set(frame))
         if missing:
-            raise ValueError(f"evaluation table lacks columns {sorted(missing)}")
+            raise ValueError(f"evaluation table lacks columns {missing}")
+        empty = [column for column in required if frame[column].isna().any()]
+        if empty or frame.empty:
+            raise ValueError(f"evaluation table has empty values in columns {empty}" if empty else "evaluation table is empty")
+        if not frame["solved"].isin([True, False]).all():
+            raise ValueError("evaluation table's 'solved' column is not boolean")
+        n_radii, n_angles = int(frame["radius_index"].max()) + 1, int(frame["angle_index"].max()) + 1
+        cells = set(zip(frame["radius_index"].astype(int), frame["angle_index"].astype(int)))
+        if len(frame) != n_radii * n_angles or cells != {(i, j) for i in range(n_radii) for j in range(n_angles)}:
+            raise ValueError(f"evaluation table does not cover a {n_radii} x {n_angles} polar grid exactly once")
         frame = frame.sort_values(["radius_index", "angle_index"])
-        radii = frame.groupby("radius_index")["radius"].first().to_numpy()
-        angles = frame.groupby("angle_index")["angle"].first().to_numpy()
-        if len(frame) != radii.size * angles.size:
-            raise ValueError(f"evaluation table has {len(frame)} rows, not a full {radii.size} x {angles.size} grid")
+        grid = PolarGrid.cell_centres(float(frame["max_radius"].iloc[0]), n_radii, n_angles)
+        radius, angle = grid.polar
+        if not (np.allclose(frame["radius"], radius) and np.allclose(frame["angle"], angle)):
+            raise ValueError(f"evaluation table's targets are not the cell centres of a {n_radii} x {n_angles} grid")
         return cls(
-            grid=PolarGrid(radii=radii, angles=angles, max_radius=float(frame["max_radius"].iloc[0])),
+            grid=grid,
             solved=frame["solved"].to_numpy(dtype=bool),
             steps=frame["steps"].to_numpy(dtype=int),
             min_distance=frame["min_distance"].to_numpy(dtype=float),
-            final_distance=frame.get("final_distance", frame["min_distance"]).to_numpy(dtype=float),
+            final_distance=frame["final_distance"].to_numpy(dtype=float),
         )
 
 

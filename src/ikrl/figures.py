@@ -75,7 +75,9 @@ def polar_heatmap(
 def ccd_sweeps(grid_file: str | Path, out: str | Path) -> Path:
     """Fig. 3.12 / 6.1: CCD sweeps needed from (N, 0) to each grid target."""
     frame = pd.read_csv(grid_file)
-    evaluation = Evaluation.from_frame(frame.rename(columns={"iterations": "steps", "error": "min_distance"}))
+    evaluation = Evaluation.from_frame(
+        frame.assign(steps=frame["iterations"], min_distance=frame["error"], final_distance=frame["error"])
+    )
     n_joints = int(frame["n_joints"].iloc[0])
     budget = int(frame["budget"].iloc[0])
     fig = polar_heatmap(

@@ -50,12 +50,13 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from mlflow import MlflowClient
-from mlflow.entities import Metric, Param, RunStatus, RunTag
+from mlflow.entities import Metric, Param, RunStatus
 from mlflow.exceptions import MlflowException
 
 __all__ = [
     "JobKilled",
     "JobRun",
+    "PARENT_RUN_ENV",
     "TrackingNotInitialized",
     "end_parent_run",
     "flatten_params",

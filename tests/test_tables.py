@@ -1,0 +1,371 @@
+"""Tests of ikrl.tables: per-run summaries from evaluation CSVs and the Table 6.1 aggregation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ikrl.evaluate import Evaluation, PolarGrid
+from ikrl.tables import (
+    POLICY_VARIANTS,
+    SOLVER_VARIANTS,
+    TABLE_6_1_COLUMNS,
+    THESIS_TABLE_6_1,
+    read_evaluations,
+    table_6_1,
+)
+
+
+def _evaluation_frame(variant, n_joints, seed, solved, min_distance):
+    """A per-target table as the CLI writes it: Evaluation.to_frame() plus the run's keys."""
+    size = int(math.isqrt(len(solved)))
+    assert size * size == len(solved)
+    solved = np.asarray(solved, dtype=bool)
+    min_distance = np.asarray(min_distance, dtype=float)
+    frame = Evaluation(
+        grid=PolarGrid.cell_centres(float(n_joints), size),
+        solved=solved,
+        steps=np.where(solved, 7, 400),
+        min_distance=min_distance,
+        final_distance=min_distance + 0.01,
+    ).to_frame()
+    frame.insert(0, "seed", seed)
+    frame.insert(0, "n_joints", n_joints)
+    frame.insert(0, "variant", variant)
+    return frame
+
+
+def _write(tmp_path, name, frame):
+    path = tmp_path / name
+    frame.to_csv(path, index=False)
+    return path
+
+
+# Two seeds of baseline N = 2 on a 2 x 2 grid, numbers chosen for hand computation.
+SEED0 = ([True, False, True, True], [0.05, 0.30, 0.08, 0.07])  # solved 0.75, distance 0.125
+SEED1 = ([True, False, False, True], [0.04, 0.50, 0.20, 0.06])  # solved 0.50, distance 0.200
+
+
+@pytest.fixture
+def two_seed_paths(tmp_path):
+    return [
+        _write(tmp_path, "baseline_2_0.csv", _evaluation_frame("baseline", 2, 0, *SEED0)),
+        _write(tmp_path, "baseline_2_1.csv", _evaluation_frame("baseline", 2, 1, *SEED1)),
+    ]
+
+
+# --------------------------------------------------------------------------- read_evaluations
+
+
+def test_read_evaluations_per_run(two_seed_paths):
+    runs = read_evaluations(two_seed_paths)
+    assert len(runs) == 2
+    assert {"variant", "n_joints", "seed", "solved_ratio", "min_distance", "path"} <= set(runs)
+    by_seed = runs.set_index("seed")
+    assert by_seed.loc[0, "solved_ratio"] == pytest.approx(0.75)
+    assert by_seed.loc[0, "min_distance"] == pytest.approx(0.125)
+    assert by_seed.loc[1, "solved_ratio"] == pytest.approx(0.50)
+    assert by_seed.loc[1, "min_distance"] == pytest.approx(0.20)
+    assert (runs["variant"] == "baseline").all() and (runs["n_joints"] == 2).all()
+    assert by_seed.loc[1, "path"] == str(two_seed_paths[1])
+
+
+def test_read_evaluations_uses_file_contents_not_names(tmp_path):
+    # The file name claims another run; the columns win.
+    path = _write(tmp_path, "latent_4_N10_seed9.csv", _evaluation_frame("ccd", 5, 3, [True] * 4, [0.01] * 4))
+    runs = read_evaluations([path])
+    assert runs.loc[0, ["variant", "n_joints", "seed"]].tolist() == ["ccd", 5, 3]
+    assert runs.loc[0, "solved_ratio"] == 1.0
+
+
+def test_read_evaluations_accepts_integer_solved_column(tmp_path):
+    frame = _evaluation_frame("baseline", 2, 0, *SEED0)
+    frame["solved"] = frame["solved"].astype(int)
+    runs = read_evaluations([_write(tmp_path, "a.csv", frame)])
+    assert runs.loc[0, "solved_ratio"] == pytest.approx(0.75)
+
+
+def test_duplicated_run_raises(tmp_path):
+    a = _write(tmp_path, "a.csv", _evaluation_frame("baseline", 2, 0, *SEED0))
+    b = _write(tmp_path, "b.csv", _evaluation_frame("baseline", 2, 0, *SEED1))
+    with pytest.raises(ValueError, match="same run") as info:
+        read_evaluations([a, b])
+    assert "a.csv" in str(info.value) and "b.csv" in str(info.value)
+
+
+def test_same_file_twice_raises(two_seed_paths):
+    with pytest.raises(ValueError):
+        read_evaluations([two_seed_paths[0], two_seed_paths[0]])
+
+
+@pytest.mark.parametrize("column", ["seed", "n_joints", "variant"])
+def test_file_mixing_two_runs_raises(tmp_path, column):
+    frame = _evaluation_frame("baseline", 2, 0, *SEED0)
+    frame.loc[3, column] = {"seed": 1, "n_joints": 5, "variant": "latent_2"}[column]
+    path = _write(tmp_path, "mixed.csv", frame)
+    with pytest.raises(ValueError, match="mixes runs") as info:
+        read_evaluations([path])
+    assert "mixed.csv" in str(info.value)
+
+
+@pytest.mark.parametrize("column", ["variant", "n_joints", "seed", "solved", "min_distance"])
+def test_missing_column_raises_naming_the_file(tmp_path, column):
+    frame = _evaluation_frame("baseline", 2, 0, *SEED0).drop(columns=[column])
+    path = _write(tmp_path, "lacking.csv", frame)
+    with pytest.raises(ValueError, match="lacking.csv"):
+        read_evaluations([path])
+
+
+def test_header_only_file_raises(tmp_path):
+    frame = _evaluation_frame("baseline", 2, 0, *SEED0).iloc[:0]
+    path = _write(tmp_path, "header.csv", frame)
+    with pytest.raises(ValueError, match="header.csv"):
+        read_evaluations([path])
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"",  # empty file
+        b"\x00\xff\xfe garbage \x89PNG\r\n\x1a\n\x00\x00",  # binary junk
+        b"variant,n_joints,seed,solved,min_distance\nbaseline,2,0,True,0.1,9,9,9\n",  # too many fields
+        b"variant,n_joints,seed,solved,min_di",  # cut inside the header
+    ],
+    ids=["empty", "binary", "extra-fields", "cut-header"],
+)
+def test_garbled_file_raises_naming_the_file(tmp_path, content):
+    path = tmp_path / "garbled.csv"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match="garbled.csv"):
+        read_evaluations([path])
+
+
+def test_missing_file_raises_naming_the_file(tmp_path):
+    with pytest.raises(ValueError, match="nowhere.csv"):
+        read_evaluations([tmp_path / "nowhere.csv"])
+
+
+def _truncated_copy(tmp_path, keep_rows, partial=None):
+    """A 4 x 4 evaluation file cut after ``keep_rows`` complete rows (plus a partial row).
+
+    ``partial`` cuts the next row: "fields:k" keeps its first k fields (and the comma after
+    them), "half" keeps half of its characters.
+    """
+    text = _evaluation_frame("baseline", 2, 0, [True, False] * 8, np.linspace(0.05, 1.5, 16)).to_csv(index=False)
+    lines = text.splitlines(keepends=True)
+    cut = "".join(lines[: 1 + keep_rows])
+    if partial is not None:
+        row = lines[1 + keep_rows]
+        if partial == "half":
+            cut += row[: len(row) // 2]
+        else:
+            k = int(partial.split(":")[1])
+            cut += ",".join(row.split(",")[:k]) + ","
+    path = tmp_path / "truncated.csv"
+    path.write_text(cut)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("keep_rows", "partial"),
+    [(15, None), (10, None), (5, None), (13, "fields:6"), (14, "half")],
+)
+def test_truncated_file_raises_naming_the_file(tmp_path, keep_rows, partial):
+    # The surviving rows do not form a full grid.
+    path = _truncated_copy(tmp_path, keep_rows, partial)
+    with pytest.raises(ValueError, match="truncated.csv"):
+        read_evaluations([path])
+
+
+@pytest.mark.parametrize("keep_rows", [1, 2, 4, 8])
+def test_file_truncated_at_ring_boundary_raises(tmp_path, keep_rows):
+    path = _truncated_copy(tmp_path, keep_rows)
+    with pytest.raises(ValueError, match="truncated.csv"):
+        read_evaluations([path])
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered in cast:RuntimeWarning")
+@pytest.mark.parametrize(
+    ("keep_rows", "partial"),
+    [
+        (15, "fields:12"),  # last row loses min_distance and final_distance
+        (15, "fields:13"),  # last row loses final_distance only
+        (7, "half"),  # second ring's last row cut inside max_radius: a "full" 2 x 4 grid
+    ],
+)
+def test_file_truncated_mid_row_raises(tmp_path, keep_rows, partial):
+    path = _truncated_copy(tmp_path, keep_rows, partial)
+    with pytest.raises(ValueError, match="truncated.csv"):
+        read_evaluations([path])
+
+
+def test_truncated_summary_would_be_wrong(tmp_path):
+    # Documents why the truncation checks above matter: the intact file gives 0.5 / mean(linspace).
+    intact = _truncated_copy(tmp_path, 16)
+    runs = read_evaluations([intact])
+    assert runs.loc[0, "solved_ratio"] == pytest.approx(0.5)
+    assert runs.loc[0, "min_distance"] == pytest.approx(np.linspace(0.05, 1.5, 16).mean())
+
+
+# --------------------------------------------------------------------------- table_6_1
+
+
+def test_table_two_seeds_by_hand(two_seed_paths):
+    table = table_6_1(read_evaluations(two_seed_paths), "thesis")
+    assert tuple(table.columns) == TABLE_6_1_COLUMNS
+    assert len(table) == 1
+    row = table.iloc[0]
+    assert row["variant"] == "baseline" and row["n_joints"] == 2 and row["n_seeds"] == 2
+    assert row["config"] == "thesis"
+    assert row["solved_ratio_mean"] == pytest.approx(0.625)
+    assert row["solved_ratio_std"] == pytest.approx(0.25 / math.sqrt(2))  # |0.75 - 0.5| / sqrt(2), ddof 1
+    assert row["min_distance_mean"] == pytest.approx(0.1625)
+    assert row["min_distance_std"] == pytest.approx(0.075 / math.sqrt(2))
+    # Bootstrap means of two values: the smaller, the mean or the larger, with probabilities
+    # 1/4, 1/2, 1/4, so the 95 % interval spans the two values.
+    assert (row["solved_ratio_ci_low"], row["solved_ratio_ci_high"]) == pytest.approx((0.5, 0.75))
+    assert (row["min_distance_ci_low"], row["min_distance_ci_high"]) == pytest.approx((0.125, 0.2))
+    # The thesis's Table 6.1 value for baseline, N = 2.
+    assert (row["thesis_solved_ratio"], row["thesis_min_distance"]) == (0.73, 0.09)
+
+
+def test_table_one_seed_has_nan_std_and_collapsed_ci():
+    runs = pd.DataFrame(
+        [{"variant": "latent_4", "n_joints": 10, "seed": 0, "solved_ratio": 0.4, "min_distance": 0.6, "path": "x"}]
+    )
+    row = table_6_1(runs, "cfg").iloc[0]
+    assert row["n_seeds"] == 1
+    assert math.isnan(row["solved_ratio_std"]) and math.isnan(row["min_distance_std"])
+    assert row["solved_ratio_ci_low"] == row["solved_ratio_ci_high"] == pytest.approx(0.4)
+    assert (row["thesis_solved_ratio"], row["thesis_min_distance"]) == (0.54, 0.50)
+
+
+def _runs(records):
+    return pd.DataFrame(
+        [
+            {"variant": v, "n_joints": n, "seed": s, "solved_ratio": r, "min_distance": d, "path": f"{v}_{n}_{s}"}
+            for v, n, s, r, d in records
+        ]
+    )
+
+
+def test_table_rows_are_ordered_and_thesis_values_attached():
+    runs = _runs(
+        [
+            ("ccd", 2, 0, 1.0, 0.05),
+            ("super_imitation", 5, 0, 0.3, 0.3),
+            ("baseline", 20, 0, 0.2, 0.9),
+            ("latent_2", 15, 0, 0.1, 3.0),
+            ("baseline", 5, 0, 0.8, 0.1),
+            ("baseline", 5, 1, 0.9, 0.2),
+            ("latent_imitation_4", 2, 0, 0.9, 0.07),
+            ("baseline", 10, 0, 0.5, 0.4),
+            ("fabrik", 3, 0, 1.0, 0.05),
+        ]
+    )
+    table = table_6_1(runs, "thesis", n_resamples=500)
+    keys = list(zip(table["variant"], table["n_joints"]))
+    assert keys == [
+        ("baseline", 5),
+        ("baseline", 10),
+        ("baseline", 20),
+        ("latent_2", 15),
+        ("latent_imitation_4", 2),
+        ("super_imitation", 5),
+        ("ccd", 2),
+        ("fabrik", 3),
+    ]
+    assert table["n_seeds"].tolist() == [2, 1, 1, 1, 1, 1, 1, 1]
+    expected_thesis = {
+        ("baseline", 5): (0.83, 0.10),
+        ("baseline", 10): (0.57, 0.32),
+        ("baseline", 20): (0.30, 0.82),
+        ("latent_2", 15): (0.04, 3.62),
+        ("latent_imitation_4", 2): (0.85, 0.08),
+        ("super_imitation", 5): (0.25, 0.34),
+    }
+    for _, row in table.iterrows():
+        key = (row["variant"], row["n_joints"])
+        if key in expected_thesis:
+            assert (row["thesis_solved_ratio"], row["thesis_min_distance"]) == expected_thesis[key]
+        else:  # classical solvers: not in the thesis
+            assert math.isnan(row["thesis_solved_ratio"]) and math.isnan(row["thesis_min_distance"])
+    assert (table["config"] == "thesis").all()
+    assert table.index.tolist() == list(range(len(table)))
+
+
+def test_policy_cell_without_thesis_value_is_nan():
+    table = table_6_1(_runs([("latent_8", 20, 0, 0.1, 4.0)]), "ext")
+    assert math.isnan(table.loc[0, "thesis_solved_ratio"]) and math.isnan(table.loc[0, "thesis_min_distance"])
+
+
+def test_table_groups_by_variant_and_n(tmp_path):
+    paths = [
+        _write(tmp_path, f"{v}_{n}_{s}.csv", _evaluation_frame(v, n, s, solved, [d] * 4))
+        for v, n, s, solved, d in [
+            ("baseline", 2, 0, [True, True, False, False], 0.2),
+            ("baseline", 2, 1, [True, True, True, False], 0.4),
+            ("baseline", 5, 0, [True, False, False, False], 1.0),
+            ("latent_4", 2, 0, [True, True, True, True], 0.05),
+        ]
+    ]
+    table = table_6_1(read_evaluations(paths), "c", n_resamples=500).set_index(["variant", "n_joints"])
+    assert table.loc[("baseline", 2), "n_seeds"] == 2
+    assert table.loc[("baseline", 2), "solved_ratio_mean"] == pytest.approx(0.625)
+    assert table.loc[("baseline", 2), "min_distance_mean"] == pytest.approx(0.3)
+    assert table.loc[("baseline", 5), "solved_ratio_mean"] == pytest.approx(0.25)
+    assert table.loc[("latent_4", 2), "min_distance_mean"] == pytest.approx(0.05)
+    assert (table.loc[("latent_4", 2), "thesis_solved_ratio"], table.loc[("latent_4", 2), "thesis_min_distance"]) == (
+        0.76,
+        0.09,
+    )
+
+
+def test_table_unknown_variant_raises():
+    with pytest.raises(ValueError, match="latent_16"):
+        table_6_1(_runs([("baseline", 2, 0, 0.5, 0.1), ("latent_16", 2, 0, 0.5, 0.1)]), "x")
+
+
+def test_table_confidence_is_passed_through():
+    runs = _runs([("baseline", 2, s, r, 0.1) for s, r in enumerate([0.2, 0.4, 0.5, 0.7, 0.9])])
+    narrow = table_6_1(runs, "x", confidence=0.5, n_resamples=2000).iloc[0]
+    wide = table_6_1(runs, "x", confidence=0.99, n_resamples=2000).iloc[0]
+    assert wide["solved_ratio_ci_low"] < narrow["solved_ratio_ci_low"] < 0.54 < narrow["solved_ratio_ci_high"]
+    assert narrow["solved_ratio_ci_high"] < wide["solved_ratio_ci_high"]
+    with pytest.raises(ValueError):
+        table_6_1(runs, "x", confidence=1.0)
+
+
+# --------------------------------------------------------------------------- published values
+
+
+def test_thesis_table_matches_facts():
+    # FACTS §7, Table 6.1: a few cells spelled out, and the shape of the table.
+    assert THESIS_TABLE_6_1[("baseline", 2)] == (0.73, 0.09)
+    assert THESIS_TABLE_6_1[("baseline", 20)] == (0.30, 0.82)
+    assert THESIS_TABLE_6_1[("latent_8", 15)] == (0.06, 4.22)
+    assert THESIS_TABLE_6_1[("latent_imitation_4", 10)] == (0.45, 0.44)
+    assert THESIS_TABLE_6_1[("super_distance", 5)] == (0.60, 0.20)
+    assert THESIS_TABLE_6_1[("super_imitation", 10)] == (0.21, 0.71)
+    counts = {variant: sum(1 for v, _ in THESIS_TABLE_6_1 if v == variant) for variant in POLICY_VARIANTS}
+    assert counts == {
+        "baseline": 5,
+        "latent_2": 4,
+        "latent_4": 4,
+        "latent_8": 4,
+        "latent_imitation_4": 4,
+        "super_distance": 3,
+        "super_imitation": 3,
+    }
+    assert not any(v in SOLVER_VARIANTS for v, _ in THESIS_TABLE_6_1)
+    for solved, distance in THESIS_TABLE_6_1.values():
+        assert 0.0 <= solved <= 1.0 and distance > 0.0
+
+
+def test_table_columns_constant():
+    assert TABLE_6_1_COLUMNS[:3] == ("variant", "n_joints", "n_seeds")
+    assert len(set(TABLE_6_1_COLUMNS)) == len(TABLE_6_1_COLUMNS)
+    assert {"thesis_solved_ratio", "thesis_min_distance", "config"} <= set(TABLE_6_1_COLUMNS)
