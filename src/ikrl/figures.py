@@ -46,28 +46,35 @@ def polar_heatmap(
     cmap: str = "viridis",
     vmin: float | None = None,
     vmax: float | None = None,
+    grey_unsolved: bool = True,
 ) -> plt.Figure:
-    """A polar heatmap of one value per grid cell; ``unsolved`` cells greyed and crossed."""
+    """A polar heatmap of one value per grid cell; ``unsolved`` cells crossed.
+
+    With ``grey_unsolved`` their value is hidden (greyed): right for "steps needed",
+    which an unsolved target has none of; wrong for "closest distance", which it has.
+    """
     values = np.asarray(values, dtype=float).reshape(grid.shape)
     unsolved = np.asarray(unsolved, dtype=bool).reshape(grid.shape)
     theta_edges = _cell_edges(grid.angles, 2 * np.pi)
     radius_edges = _cell_edges(grid.radii, grid.max_radius)
     fig = plt.figure(figsize=(6.4, 5.4))
     ax = fig.add_subplot(projection="polar")
-    mesh = ax.pcolormesh(
-        theta_edges, radius_edges, np.ma.masked_where(unsolved, values), cmap=cmap, vmin=vmin, vmax=vmax, shading="flat"
-    )
+    shown = np.ma.masked_where(unsolved, values) if grey_unsolved else values
+    mesh = ax.pcolormesh(theta_edges, radius_edges, shown, cmap=cmap, vmin=vmin, vmax=vmax, shading="flat")
     if unsolved.any():
-        ax.pcolormesh(
-            theta_edges, radius_edges, np.ma.masked_where(~unsolved, np.ones_like(values)), cmap="Greys", vmin=0, vmax=2
-        )
+        if grey_unsolved:
+            grey = np.ma.masked_where(~unsolved, np.ones_like(values))
+            ax.pcolormesh(theta_edges, radius_edges, grey, cmap="Greys", vmin=0, vmax=2, shading="flat")
         radius, angle = grid.polar
         flat = unsolved.ravel()
-        ax.scatter(angle[flat], radius[flat], marker="x", color="black", s=12, linewidths=0.8, label="unsolved")
-        ax.legend(loc="upper right", bbox_to_anchor=(1.25, 1.1), fontsize=8)
+        ax.scatter(angle[flat], radius[flat], marker="x", color="tab:cyan", s=14, linewidths=1.0,
+                   label=f"unsolved ({flat.sum()} of {flat.size})")
+        ax.legend(loc="upper left", bbox_to_anchor=(-0.18, 1.08), fontsize=8, frameon=False)
     ax.set_ylim(0, grid.max_radius)
+    ax.set_rticks(np.linspace(0, grid.max_radius, 5)[1:])
+    ax.set_rlabel_position(67.5)
     ax.set_title(title, pad=18)
-    ax.set_xlabel("target angle (polar), radius = distance from the base")
+    fig.text(0.45, 0.02, "polar angle = target angle, radius = target distance from the base", ha="center", fontsize=9)
     fig.colorbar(mesh, ax=ax, pad=0.1, label=colorbar_label)
     return fig
 
@@ -108,6 +115,7 @@ def min_distance(evaluation_files: list[str | Path], out: str | Path) -> Path:
         colorbar_label="closest distance reached",
         cmap="magma_r",
         vmin=0,
+        grey_unsolved=False,
     )
     return _save(fig, out)
 
