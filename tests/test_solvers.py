@@ -54,6 +54,15 @@ def test_solves_thesis_targets_from_straight_pose(name: str, n_joints: int) -> N
     assert result.angles.shape == (1000, n_joints) and result.iterations.dtype.kind == "i"
 
 
+@pytest.mark.parametrize(("name", "n_joints"), sorted(MIN_SOLVED))
+def test_success_rate_at_least_98_percent_over_ten_seeds(name: str, n_joints: int) -> None:
+    # The two cells that sit at the 98 % bar with one seed of 1,000 targets: estimated on
+    # 10 x 1,000 targets (seeds 0-9) the success rate clears it (CCD N=10 98.06 %, FABRIK N=2 98.2 %).
+    targets = np.concatenate([sample_targets(np.random.default_rng(seed), 1000, n_joints) for seed in range(10)])
+    result = SOLVERS[name].solve(targets, _straight(len(targets), n_joints))
+    assert result.solved.mean() >= 0.98
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_target_at_end_effector_needs_no_iteration(name: str) -> None:
     rng = np.random.default_rng(1)

@@ -1,0 +1,189 @@
+"""The latent action models (thesis Sec. 4.1, 4.5, Table 4.1, Table 9.2; FACTS §4).
+
+* :class:`CVAE`, a conditional VAE. Encoder: ``x = p_target`` (2) with the condition
+  ``c = (p_current, q)`` (2+N) -> hidden [128, 128] ReLU -> ``mu``, ``log_sigma`` (latent_dim
+  each). Decoder: ``(z, c)`` -> hidden [256, 256] ReLU -> N, then the :class:`PostProcessor`.
+  In training mode ``z = mu + sigma * eps`` (reparameterised, eps ~ N(0, I)); in eval mode,
+  or with ``sample=False``, ``z = mu`` (FACTS §8.5: the thesis's VAE never sampled).
+* :class:`Regressor`, the supervised model: ``s = (p_target, p_current, q)`` (4+N) ->
+  hidden [256, 256] ReLU -> N -> the :class:`PostProcessor` (tanh).
+* :class:`PostProcessor`: tanh scaled to [min, max] (thesis: [-1, 1], i.e. plain tanh),
+  on while the model is trained, switchable off (``enabled=False`` or per call
+  ``postprocess=False``) for SAC, whose policy applies its own tanh.
+
+Inputs are the raw observation parts, as in the thesis (angles in [0, 2*pi), positions in
+the arm's units), float32, any leading batch shape. The entry points the actors call:
+``CVAE.decode(z, ee, q, postprocess=...)`` and ``Regressor.predict(target, ee, q,
+postprocess=...)``; both are differentiable in every input.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import torch
+from torch import nn
+
+ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+
+
+def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str = "relu") -> nn.Sequential:
+    """Linear layers ``in_dim -> hidden... -> out_dim`` with ``activation`` between them."""
+    if activation not in ACTIVATIONS:
+        raise ValueError(f"unknown activation {activation!r}; expected one of {sorted(ACTIVATIONS)}")
+    layers: list[nn.Module] = []
+    width = in_dim
+    for size in hidden:
+        layers += [nn.Linear(width, int(size)), ACTIVATIONS[activation]()]
+        width = int(size)
+    layers.append(nn.Linear(width, out_dim))
+    return nn.Sequential(*layers)
+
+
+class PostProcessor(nn.Module):
+    """``min + (max - min) * (tanh(x) + 1) / 2``; the identity when disabled."""
+
+    def __init__(self, enabled: bool = True, action_min: float = -1.0, action_max: float = 1.0) -> None:
+        super().__init__()
+        if not action_min < action_max:
+            raise ValueError(f"action_min must be < action_max, got {action_min} and {action_max}")
+        self.enabled = bool(enabled)
+        self.action_min = float(action_min)
+        self.action_max = float(action_max)
+
+    def forward(self, x: torch.Tensor, enabled: bool | None = None) -> torch.Tensor:
+        if not (self.enabled if enabled is None else enabled):
+            return x
+        return self.action_min + (self.action_max - self.action_min) * (torch.tanh(x) + 1.0) / 2.0
+
+    def extra_repr(self) -> str:
+        return f"enabled={self.enabled}, min={self.action_min}, max={self.action_max}"
+
+
+class VAEOutput(NamedTuple):
+    action: torch.Tensor  # (..., N) decoded action (post-processed if enabled)
+    mu: torch.Tensor  # (..., latent_dim)
+    log_sigma: torch.Tensor  # (..., latent_dim), log of the standard deviation
+    z: torch.Tensor  # (..., latent_dim), the latent the decoder received
+
+
+class CVAE(nn.Module):
+    """Conditional VAE: x = target (2), condition c = (ee (2), q (N)); output N joint actions."""
+
+    kind = "vae"
+
+    def __init__(
+        self,
+        n_joints: int,
+        latent_dim: int,
+        encoder_hidden: Sequence[int] = (128, 128),
+        decoder_hidden: Sequence[int] = (256, 256),
+        activation: str = "relu",
+        postprocess: bool = True,
+        action_min: float = -1.0,
+        action_max: float = 1.0,
+    ) -> None:
+        super().__init__()
+        if n_joints < 1 or latent_dim < 1:
+            raise ValueError(f"n_joints and latent_dim must be >= 1, got {n_joints} and {latent_dim}")
+        self.n_joints = int(n_joints)
+        self.latent_dim = int(latent_dim)
+        self.hparams: dict[str, Any] = {
+            "n_joints": self.n_joints,
+            "latent_dim": self.latent_dim,
+            "encoder_hidden": [int(h) for h in encoder_hidden],
+            "decoder_hidden": [int(h) for h in decoder_hidden],
+            "activation": activation,
+            "postprocess": bool(postprocess),
+            "action_min": float(action_min),
+            "action_max": float(action_max),
+        }
+        condition = 2 + self.n_joints
+        self.encoder = mlp(2 + condition, encoder_hidden, 2 * self.latent_dim, activation)
+        self.decoder = mlp(self.latent_dim + condition, decoder_hidden, self.n_joints, activation)
+        self.postprocessor = PostProcessor(postprocess, action_min, action_max)
+
+    def encode(self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(mu, log_sigma)`` of q(z | x = target, c = (ee, q))."""
+        mu, log_sigma = self.encoder(torch.cat((target, ee, q), dim=-1)).chunk(2, dim=-1)
+        return mu, log_sigma
+
+    def decode(
+        self, z: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None
+    ) -> torch.Tensor:
+        """Joint actions (..., N) of latent ``z`` under condition (ee, q).
+
+        ``postprocess`` None follows ``self.postprocessor.enabled``; False returns the raw
+        decoder output (the LatentActor applies its own tanh).
+        """
+        return self.postprocessor(self.decoder(torch.cat((z, ee, q), dim=-1)), postprocess)
+
+    def forward(
+        self,
+        target: torch.Tensor,
+        ee: torch.Tensor,
+        q: torch.Tensor,
+        sample: bool | None = None,
+        generator: torch.Generator | None = None,
+        postprocess: bool | None = None,
+    ) -> VAEOutput:
+        """Encode, draw z, decode. ``sample`` None means "sample in training mode, mu in eval mode"."""
+        mu, log_sigma = self.encode(target, ee, q)
+        if self.training if sample is None else sample:
+            eps = torch.randn(mu.shape, generator=generator, dtype=mu.dtype, device=mu.device)
+            z = mu + torch.exp(log_sigma) * eps
+        else:
+            z = mu
+        return VAEOutput(self.decode(z, ee, q, postprocess), mu, log_sigma, z)
+
+
+class Regressor(nn.Module):
+    """Supervised model: state (target (2), ee (2), q (N)) -> N joint actions."""
+
+    kind = "supervised"
+    latent_dim = None
+
+    def __init__(
+        self,
+        n_joints: int,
+        hidden: Sequence[int] = (256, 256),
+        activation: str = "relu",
+        postprocess: bool = True,
+        action_min: float = -1.0,
+        action_max: float = 1.0,
+    ) -> None:
+        super().__init__()
+        if n_joints < 1:
+            raise ValueError(f"n_joints must be >= 1, got {n_joints}")
+        self.n_joints = int(n_joints)
+        self.hparams: dict[str, Any] = {
+            "n_joints": self.n_joints,
+            "hidden": [int(h) for h in hidden],
+            "activation": activation,
+            "postprocess": bool(postprocess),
+            "action_min": float(action_min),
+            "action_max": float(action_max),
+        }
+        self.net = mlp(4 + self.n_joints, hidden, self.n_joints, activation)
+        self.postprocessor = PostProcessor(postprocess, action_min, action_max)
+
+    def predict(
+        self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None
+    ) -> torch.Tensor:
+        """Joint actions (..., N) for the desired position ``target`` from state (ee, q)."""
+        return self.postprocessor(self.net(torch.cat((target, ee, q), dim=-1)), postprocess)
+
+    def forward(
+        self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None
+    ) -> torch.Tensor:
+        return self.predict(target, ee, q, postprocess)
+
+
+def build_model(kind: str, hparams: dict[str, Any]) -> CVAE | Regressor:
+    """Rebuild a model from its ``kind`` and ``hparams`` (as stored in a checkpoint)."""
+    if kind == "vae":
+        return CVAE(**hparams)
+    if kind == "supervised":
+        return Regressor(**hparams)
+    raise ValueError(f"unknown latent model kind {kind!r}; expected 'vae' or 'supervised'")

@@ -1,0 +1,65 @@
+"""Soft Actor-Critic for the planar-arm IK task (thesis Sec. 3.3, Alg. 1, Table 9.3).
+
+Modules, SB3-like in their split and CleanRL-like in their reading:
+
+* ``config``     -- :class:`SACConfig`, every hyperparameter (Table 9.3 defaults);
+* ``policies``   -- the :class:`Actor` interface, :class:`GaussianActor`, :class:`TwinQ` critics;
+* ``buffer``     -- :class:`ReplayBuffer`, a seeded numpy ring buffer;
+* ``agent``      -- :class:`SACAgent` and its ``update`` (eqs. 3.20-3.27), :class:`NonFiniteError`;
+* ``train``      -- :func:`train_sac` and the episode loop (:class:`SACTrainer`);
+* ``checkpoint`` -- :func:`save_checkpoint`, :func:`load_checkpoint`, :func:`policy_from_checkpoint`.
+
+Typical use::
+
+    from ikrl.sac import SACConfig, train_sac, policy_from_checkpoint
+    from ikrl.evaluate import evaluate_policy
+
+    result = train_sac(SACConfig.thesis(n_episodes=200), n_joints=2, seed=0, checkpoint="sac.pt")
+    evaluation = evaluate_policy(policy_from_checkpoint("sac.pt", expected_n_joints=2), 2)
+"""
+
+from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
+from ikrl.sac.buffer import Batch, ReplayBuffer
+from ikrl.sac.checkpoint import Checkpoint, load_checkpoint, policy_from_checkpoint, save_checkpoint
+from ikrl.sac.config import SCHEDULES, THESIS_TARGET_ENTROPY, SACConfig
+from ikrl.sac.policies import (
+    ACTOR_TYPES,
+    Actor,
+    DeterministicPolicy,
+    EnsembleMLP,
+    GaussianActor,
+    SquashedGaussian,
+    TwinQ,
+    register_actor,
+    squashed_gaussian_log_prob,
+    tanh_log_abs_det_jacobian,
+)
+from ikrl.sac.train import SACTrainer, TrainingResult, train_sac
+
+__all__ = [
+    "ACTOR_TYPES",
+    "Actor",
+    "Batch",
+    "Checkpoint",
+    "DeterministicPolicy",
+    "EnsembleMLP",
+    "GaussianActor",
+    "NonFiniteError",
+    "ReplayBuffer",
+    "SACAgent",
+    "SACConfig",
+    "SACTrainer",
+    "SCHEDULES",
+    "STATS",
+    "SquashedGaussian",
+    "THESIS_TARGET_ENTROPY",
+    "TrainingResult",
+    "TwinQ",
+    "load_checkpoint",
+    "policy_from_checkpoint",
+    "register_actor",
+    "save_checkpoint",
+    "squashed_gaussian_log_prob",
+    "tanh_log_abs_det_jacobian",
+    "train_sac",
+]

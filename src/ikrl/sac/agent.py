@@ -1,0 +1,159 @@
+"""The SAC update (thesis Alg. 1, eqs. 3.20-3.27), readable top to bottom in ``SACAgent.update``.
+
+One update on a minibatch (s, a, r, s', terminated):
+
+1. TD target (eq. 3.21), no gradient:
+   ``y = r + gamma (1 - terminated) (min_j Q_targ_j(s', a') - alpha log pi(a'|s'))``, ``a' ~ pi(.|s')``.
+   ``terminated`` (not ``done``): a truncated transition still bootstraps (FACTS §8.1).
+2. Critic loss (eq. 3.20): the mean over both critics of ``mean (Q_j(s, a) - y)^2``; one Adam step.
+3. Policy loss (eq. 3.23), with the critics just updated: ``mean(alpha log pi(a~|s) - min_j Q_j(s, a~))``
+   for the reparameterised ``a~ ~ pi(.|s)``; gradients flow to the actor's parameters only.
+4. Temperature loss (eq. 3.24): ``-mean(alpha (log pi(a~|s) + target_entropy))`` with alpha = exp(log alpha)
+   learned (log pi detached); alpha in steps 1 and 3 is the value before this step.
+5. Soft target update: ``phi_targ <- (1 - tau) phi_targ + tau phi``.
+
+The actor's weights do not change between steps 1 and 3, so ``a'`` and ``a~`` come from one actor
+pass over the stacked (s, s') batch (fewer kernels; the same distribution as two passes).
+``update`` returns the step's statistics as one small tensor (``STATS``) without any
+``.item()``; the training loop checks it for non-finite values.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import torch
+
+from ikrl.sac.buffer import Batch
+from ikrl.sac.config import SACConfig
+from ikrl.sac.policies import Actor, TwinQ
+
+STATS = ("q_value", "td_target", "critic_loss", "log_prob", "actor_loss", "alpha_loss", "alpha")
+"""Per-update statistics, in the order the non-finite guard names them: means over the batch of
+Q_j(s, a) (both critics) and y, the three losses, the mean log pi(a~|s), and alpha after its step."""
+
+
+class NonFiniteError(ValueError):
+    """A loss, Q value, alpha, reward or action became NaN or infinite; the run cannot go on."""
+
+
+def _adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
+    return torch.optim.Adam(params, lr=lr, foreach=True)
+
+
+class SACAgent:
+    """The actor, the twin critics and their targets, log alpha, and their optimisers."""
+
+    def __init__(self, actor: Actor, critic: TwinQ, config: SACConfig) -> None:
+        if critic.action_dim != actor.action_dim or critic.obs_dim != actor.obs_dim:
+            raise ValueError(
+                f"critic (obs {critic.obs_dim}, action {critic.action_dim}) does not match "
+                f"actor (obs {actor.obs_dim}, action {actor.action_dim})"
+            )
+        self.config = config
+        self.actor = actor
+        self.critic = critic
+        self.critic_target = copy.deepcopy(critic).requires_grad_(False)
+        self.log_alpha = torch.tensor(math.log(config.init_alpha), requires_grad=config.learn_alpha)
+        self.target_entropy = config.resolve_target_entropy(actor.output_dim)
+        self.gamma, self.tau = float(config.gamma), float(config.tau)
+        self._actor_params = [p for p in actor.parameters() if p.requires_grad]
+        self._critic_params = list(critic.parameters())
+        self._target_params = list(self.critic_target.parameters())
+        self.critic_optimizer = _adam(self._critic_params, config.lr_q)
+        self.actor_optimizer = _adam(self._actor_params, config.lr_actor)
+        self.alpha_optimizer = _adam([self.log_alpha], config.lr_alpha) if config.learn_alpha else None
+
+    @property
+    def n_joints(self) -> int:
+        return self.actor.action_dim
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.exp())
+
+    def update(self, batch: Batch) -> torch.Tensor:
+        """One gradient step on critics, actor and alpha, then the soft target update; returns STATS."""
+        obs, action, reward, terminated, next_obs = batch
+        n = obs.shape[0]
+        alpha = self.log_alpha.detach().exp()
+
+        # One actor pass for s (policy loss, with gradient) and s' (TD target, detached).
+        sampled, log_prob = self.actor(torch.cat((obs, next_obs)))
+        pi_action, pi_log_prob = sampled[:n], log_prob[:n]
+        next_action, next_log_prob = sampled[n:].detach(), log_prob[n:].detach()
+
+        # 1. TD target (eq. 3.21).
+        with torch.no_grad():
+            next_q = self.critic_target.min_q(next_obs, next_action)
+            td_target = reward + self.gamma * (1.0 - terminated) * (next_q - alpha * next_log_prob)
+
+        # 2. Critic step (eq. 3.20 for both critics).
+        q = self.critic(obs, action)  # (2, B)
+        critic_loss = (q - td_target).square().mean()
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optimizer.step()
+
+        # 3. Policy step (eq. 3.23), through the updated critics; only the actor's gradients are computed.
+        actor_loss = (alpha * pi_log_prob - self.critic.min_q(obs, pi_action)).mean()
+        self.actor_optimizer.zero_grad(set_to_none=True)
+        actor_loss.backward(inputs=self._actor_params)
+        self.actor_optimizer.step()
+
+        # 4. Temperature step (eq. 3.24).
+        pi_log_prob = pi_log_prob.detach()
+        if self.alpha_optimizer is not None:
+            alpha_loss = -(self.log_alpha.exp() * (pi_log_prob + self.target_entropy)).mean()
+            self.alpha_optimizer.zero_grad(set_to_none=True)
+            alpha_loss.backward()
+            self.alpha_optimizer.step()
+        else:
+            alpha_loss = -(alpha * (pi_log_prob + self.target_entropy)).mean()
+
+        # 5. Soft target update.
+        with torch.no_grad():
+            torch._foreach_lerp_(self._target_params, self._critic_params, self.tau)
+
+        return torch.stack(
+            (
+                q.detach().mean(),
+                td_target.mean(),
+                critic_loss.detach(),
+                pi_log_prob.mean(),
+                actor_loss.detach(),
+                alpha_loss.detach(),
+                self.log_alpha.detach().exp(),
+            )
+        )
+
+    # ------------------------------------------------------------------ state
+
+    def state_dict(self) -> dict[str, Any]:
+        """Plain tensors and containers only (``torch.load(weights_only=True)`` reads them)."""
+        optimizers = {"critic": self.critic_optimizer.state_dict(), "actor": self.actor_optimizer.state_dict()}
+        if self.alpha_optimizer is not None:
+            optimizers["alpha"] = self.alpha_optimizer.state_dict()
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "log_alpha": self.log_alpha.detach().clone(),
+            "optimizers": optimizers,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        optimizers = state.get("optimizers", {})
+        if "critic" in optimizers:
+            self.critic_optimizer.load_state_dict(optimizers["critic"])
+        if "actor" in optimizers:
+            self.actor_optimizer.load_state_dict(optimizers["actor"])
+        if self.alpha_optimizer is not None and "alpha" in optimizers:
+            self.alpha_optimizer.load_state_dict(optimizers["alpha"])

@@ -1,0 +1,75 @@
+"""The replay buffer: a fixed-capacity numpy ring of transitions (s, a, r, s', terminated).
+
+One float32 row per transition, ``[obs | action | reward | terminated | next_obs]``, so a
+minibatch is a single fancy-indexing gather and a single numpy -> torch conversion (the
+tensors handed out are views into one (B, width) block). ``terminated`` is stored, not
+``done``: a transition that ended only because the episode was truncated still bootstraps
+(FACTS §8.1). Sampling draws indices uniformly with replacement from a seeded
+``np.random.Generator``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+
+class Batch(NamedTuple):
+    obs: torch.Tensor  # (B, obs_dim)
+    action: torch.Tensor  # (B, action_dim)
+    reward: torch.Tensor  # (B,)
+    terminated: torch.Tensor  # (B,) 1.0 where s' is terminal
+    next_obs: torch.Tensor  # (B, obs_dim)
+
+
+class ReplayBuffer:
+    """Ring buffer of ``capacity`` transitions; the oldest is overwritten once full."""
+
+    def __init__(self, capacity: int, obs_dim: int, action_dim: int, rng: np.random.Generator) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.capacity, self.obs_dim, self.action_dim = int(capacity), int(obs_dim), int(action_dim)
+        self.rng = rng
+        o, a = self.obs_dim, self.action_dim
+        self._obs = slice(0, o)
+        self._action = slice(o, o + a)
+        self._reward = o + a
+        self._terminated = o + a + 1
+        self._next_obs = slice(o + a + 2, 2 * o + a + 2)
+        self.data = np.zeros((self.capacity, 2 * o + a + 2), dtype=np.float32)
+        self.position = 0  # next row to write
+        self.size = 0
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool) -> None:
+        row = self.data[self.position]
+        row[self._obs] = obs
+        row[self._action] = action
+        row[self._reward] = reward
+        row[self._terminated] = terminated
+        row[self._next_obs] = next_obs
+        self.position = (self.position + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample_indices(self, batch_size: int) -> np.ndarray:
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        return self.rng.integers(0, self.size, size=batch_size)
+
+    def sample(self, batch_size: int) -> Batch:
+        """``batch_size`` transitions drawn uniformly with replacement, as torch tensors."""
+        return self.batch(self.sample_indices(batch_size))
+
+    def batch(self, indices: np.ndarray) -> Batch:
+        block = torch.from_numpy(self.data[indices])
+        return Batch(
+            obs=block[:, self._obs],
+            action=block[:, self._action],
+            reward=block[:, self._reward],
+            terminated=block[:, self._terminated],
+            next_obs=block[:, self._next_obs],
+        )

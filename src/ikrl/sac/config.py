@@ -1,0 +1,186 @@
+"""Every SAC hyperparameter in one typed, frozen object (thesis Table 9.3).
+
+The defaults are Table 9.3's values and Alg. 1's schedule, with one exception taken on
+purpose (FACTS §8.4): ``target_entropy`` defaults to ``"auto"`` (= minus the dimension of
+what the policy samples) instead of the thesis's -40 for every action size.
+``SACConfig.thesis()`` is Table 9.3 verbatim, -40 included.
+
+``to_dict`` / ``from_dict`` round-trip through plain Python types (lists, not tuples),
+so a config can live in YAML, an MLflow run or a ``weights_only`` checkpoint;
+``from_dict`` refuses unknown keys and wrong types with a message naming the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+SCHEDULES = ("episode", "step")
+ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")
+
+THESIS_TARGET_ENTROPY = -40.0
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """Hyperparameters of one SAC run.
+
+    Networks
+        actor_hidden: hidden layer sizes of the policy MLP (Table 9.3: [128, 128]).
+        critic_hidden: hidden layer sizes of each of the twin Q MLPs. The thesis states one
+            architecture only, the actor's; the critics mirror it ([128, 128]). Set [256, 256]
+            for the usual SAC critics.
+        activation: hidden activation of both (Table 9.3: ReLU).
+        log_std_min, log_std_max: bounds of the policy's log standard deviation. The raw
+            output is mapped smoothly into them, ``min + (max - min) * (tanh(x) + 1) / 2``
+            (no dead gradient as with a hard clamp).
+
+    Optimisation (Table 9.3)
+        lr_q, lr_actor, lr_alpha: Adam learning rates of the critics, the policy, log alpha.
+        init_alpha: initial temperature alpha.
+        learn_alpha: learn log alpha toward ``target_entropy`` (eq. 3.24); else alpha stays fixed.
+        target_entropy: a number, or "auto" = -(dimension of what the policy samples).
+        gamma: discount. tau: soft target-update rate. batch_size: minibatch size.
+        buffer_size: replay capacity ("buffer limit"). start_buffer_size: no update until the
+            buffer holds *more* than this many transitions.
+
+    Schedule
+        schedule: "episode" (Alg. 1, the thesis's: after each episode, once the buffer holds
+            more than ``start_buffer_size`` transitions, ``train_iterations`` updates) or "step"
+            (the usual SAC schedule: every ``update_every`` env steps, ``gradient_steps`` updates).
+        n_episodes: episodes to run (one epoch = one episode, Table 9.3: 5000).
+        max_env_steps: optional cap on env steps; the run stops at whichever limit comes first
+            (the episode in progress is cut and recorded).
+        random_steps: the first ``random_steps`` env steps act uniformly at random (0: thesis).
+
+    Runtime
+        torch_threads: ``torch.set_num_threads`` during training (jobs run 2 per 2 cores).
+    """
+
+    # networks
+    actor_hidden: tuple[int, ...] = (128, 128)
+    critic_hidden: tuple[int, ...] = (128, 128)
+    activation: str = "relu"
+    log_std_min: float = -5.0
+    log_std_max: float = 2.0
+    # optimisation
+    lr_q: float = 1e-3
+    lr_actor: float = 5e-4
+    lr_alpha: float = 1e-3
+    init_alpha: float = 0.01
+    learn_alpha: bool = True
+    target_entropy: float | str = "auto"
+    gamma: float = 0.98
+    tau: float = 0.01
+    batch_size: int = 32
+    buffer_size: int = 50_000
+    start_buffer_size: int = 1000
+    # schedule
+    schedule: str = "episode"
+    train_iterations: int = 20
+    update_every: int = 1
+    gradient_steps: int = 1
+    n_episodes: int = 5000
+    max_env_steps: int | None = None
+    random_steps: int = 0
+    # runtime
+    torch_threads: int | None = 1
+
+    _TUPLE_FIELDS = ("actor_hidden", "critic_hidden")
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # numpy scalars (e.g. from a sweep) become plain Python
+            value = getattr(self, f.name)
+            if isinstance(value, np.integer) and not isinstance(value, np.bool_):
+                object.__setattr__(self, f.name, int(value))
+            elif isinstance(value, np.floating):
+                object.__setattr__(self, f.name, float(value))
+        for name in self._TUPLE_FIELDS:
+            value = getattr(self, name)
+            if isinstance(value, (list, tuple)):
+                value = tuple(int(v) if isinstance(v, np.integer) else v for v in value)
+                object.__setattr__(self, name, value)
+            value = getattr(self, name)
+            if not isinstance(value, tuple) or not all(_is_int(v) and v >= 1 for v in value):
+                raise ValueError(f"SACConfig.{name} must be a sequence of positive ints, got {value!r}")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"SACConfig.activation must be one of {ACTIVATIONS}, got {self.activation!r}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"SACConfig.schedule must be one of {SCHEDULES}, got {self.schedule!r}")
+        for name in ("log_std_min", "log_std_max", "gamma", "tau", "lr_q", "lr_actor", "lr_alpha", "init_alpha"):
+            value = getattr(self, name)
+            if not _is_real(value) or not math.isfinite(value):
+                raise ValueError(f"SACConfig.{name} must be a finite number, got {value!r}")
+        if not self.log_std_min < self.log_std_max:
+            raise ValueError(f"SACConfig.log_std_min must be < log_std_max, got {self.log_std_min} >= {self.log_std_max}")
+        for name in ("lr_q", "lr_actor", "lr_alpha", "init_alpha"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"SACConfig.{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"SACConfig.gamma must lie in [0, 1], got {self.gamma}")
+        if not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"SACConfig.tau must lie in (0, 1], got {self.tau}")
+        if not isinstance(self.learn_alpha, bool):
+            raise ValueError(f"SACConfig.learn_alpha must be a bool, got {self.learn_alpha!r}")
+        if isinstance(self.target_entropy, str):
+            if self.target_entropy != "auto":
+                raise ValueError(f"SACConfig.target_entropy must be a number or 'auto', got {self.target_entropy!r}")
+        elif not _is_real(self.target_entropy) or not math.isfinite(self.target_entropy):
+            raise ValueError(f"SACConfig.target_entropy must be a finite number or 'auto', got {self.target_entropy!r}")
+        minimum = {"batch_size": 1, "buffer_size": 1, "start_buffer_size": 0, "train_iterations": 0,
+                   "update_every": 1, "gradient_steps": 0, "n_episodes": 1, "random_steps": 0}  # fmt: skip
+        for name, low in minimum.items():
+            value = getattr(self, name)
+            if not _is_int(value) or value < low:
+                raise ValueError(f"SACConfig.{name} must be an int >= {low}, got {value!r}")
+        if self.max_env_steps is not None and (not _is_int(self.max_env_steps) or self.max_env_steps < 1):
+            raise ValueError(f"SACConfig.max_env_steps must be None or an int >= 1, got {self.max_env_steps!r}")
+        if self.torch_threads is not None and (not _is_int(self.torch_threads) or self.torch_threads < 1):
+            raise ValueError(f"SACConfig.torch_threads must be None or an int >= 1, got {self.torch_threads!r}")
+        if self.batch_size > self.buffer_size:
+            raise ValueError(f"SACConfig.batch_size ({self.batch_size}) exceeds buffer_size ({self.buffer_size})")
+
+    @classmethod
+    def thesis(cls, **overrides: Any) -> SACConfig:
+        """Table 9.3 verbatim (target entropy -40, the episode schedule), with ``overrides``."""
+        return cls(**{"target_entropy": THESIS_TARGET_ENTROPY, "schedule": "episode", **overrides})
+
+    def resolve_target_entropy(self, output_dim: int) -> float:
+        """The number behind ``target_entropy``: "auto" is -(dimension of what the policy samples)."""
+        return -float(output_dim) if self.target_entropy == "auto" else float(self.target_entropy)
+
+    def replace(self, **changes: Any) -> SACConfig:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain Python values (tuples as lists), e.g. for YAML, MLflow params or a checkpoint."""
+        out = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> SACConfig:
+        """Inverse of ``to_dict``; missing keys take their defaults, unknown keys are refused."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"SACConfig.from_dict needs a mapping, got {type(data).__name__}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown SACConfig keys {unknown}; known keys: {sorted(known)}")
+        return cls(**dict(data))
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+

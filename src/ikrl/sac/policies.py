@@ -1,0 +1,288 @@
+"""Networks of SAC: the actor interface, the plain tanh-Gaussian actor, the fused twin Q critics.
+
+The update (``ikrl.sac.agent``) only ever sees an :class:`Actor`:
+
+* ``actor(obs) -> (env_action, log_prob)``: a reparameterised sample (differentiable with
+  respect to the actor's trainable parameters) of the action the environment receives,
+  shape (B, N), and the log-density, shape (B,), of *what the policy sampled*;
+* ``actor.act(obs, deterministic)``: an action without autograd (the mean path when
+  ``deterministic``);
+* ``actor.output_dim``: the dimension of what the policy samples, for ``target_entropy="auto"``.
+
+:class:`GaussianActor` (the thesis's "Actor") samples the joint actions themselves, so
+``output_dim = N``. A later ``LatentActor`` samples a latent ``z`` (``output_dim = latent_dim``)
+and maps ``(z, p_current, q)`` through a frozen decoder and a tanh to the N joint actions; a
+``SuperActor`` samples a 2-D desired position (``output_dim = 2``) and maps it through a frozen
+regressor and a tanh. Both reuse :class:`SquashedGaussian` for the sample and its log-density
+(over the latent / position, with the tanh correction over *those* dimensions, FACTS §8.3), keep
+the frozen model as a submodule with ``requires_grad = False`` (the agent optimises only trainable
+parameters; the frozen weights still travel in the checkpoint's state dict), and register
+themselves with :func:`register_actor` so checkpoints can rebuild them.
+"""
+
+from __future__ import annotations
+
+import abc
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from ikrl.sac.config import SACConfig
+
+_LOG2 = math.log(2.0)
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+_ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+_ACTIVATION_FNS = {"relu": F.relu, "tanh": torch.tanh, "elu": F.elu, "leaky_relu": F.leaky_relu}
+
+
+def mlp(in_dim: int, hidden: tuple[int, ...] | list[int], out_dim: int, activation: str = "relu") -> nn.Sequential:
+    """in_dim -> hidden[0] -> ... -> out_dim, the activation after every hidden layer."""
+    layers: list[nn.Module] = []
+    sizes = [in_dim, *hidden]
+    for a, b in zip(sizes[:-1], sizes[1:]):
+        layers += [nn.Linear(a, b), _ACTIVATIONS[activation]()]
+    layers.append(nn.Linear(sizes[-1], out_dim))
+    return nn.Sequential(*layers)
+
+
+def tanh_log_abs_det_jacobian(u: torch.Tensor) -> torch.Tensor:
+    """log(1 - tanh(u)^2), elementwise, in the stable form 2 (log 2 - u - softplus(-2u)).
+
+    The naive ``log(1 - tanh(u)**2)`` is -inf once tanh(u) rounds to +-1 (|u| > ~9 in float32);
+    this form stays finite (about -2|u| + 2 log 2) for any finite u.
+    """
+    return 2.0 * (_LOG2 - u - F.softplus(-2.0 * u))
+
+
+def squashed_gaussian_log_prob(noise: torch.Tensor, log_std: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Log-density of ``tanh(u)``, ``u = mean + exp(log_std) * noise``, summed over the last axis.
+
+    ``log N(u; mean, std) = -noise^2/2 - log_std - log(2 pi)/2`` per dimension, minus the tanh
+    correction ``log(1 - tanh(u)^2)`` (eq. 3.22's log-likelihood adaptation, Haarnoja et al. App. C).
+    """
+    gaussian = -0.5 * noise.square() - log_std - _HALF_LOG_2PI
+    return (gaussian - tanh_log_abs_det_jacobian(u)).sum(-1)
+
+
+class SquashedGaussian(nn.Module):
+    """An MLP from an input to a diagonal Gaussian over ``out_dim`` dimensions, squashed by tanh.
+
+    The log standard deviation is bounded smoothly: ``log_std = min + (max - min)(tanh(x) + 1)/2``
+    with the raw output x, so std lies in [e^min, e^max] and the gradient never dies (a hard clamp
+    would cut it). Defaults [-5, 2]: std in [0.0067, 7.4].
+    """
+
+    def __init__(
+        self,
+        in_dim: int,
+        out_dim: int,
+        hidden: tuple[int, ...] | list[int] = (128, 128),
+        activation: str = "relu",
+        log_std_min: float = -5.0,
+        log_std_max: float = 2.0,
+    ) -> None:
+        super().__init__()
+        self.in_dim, self.out_dim = int(in_dim), int(out_dim)
+        self.net = mlp(in_dim, tuple(hidden), 2 * out_dim, activation)
+        self.log_std_min, self.log_std_max = float(log_std_min), float(log_std_max)
+        self.generator: torch.Generator | None = None  # the noise source; None = torch's global RNG
+
+    def mean_and_log_std(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, raw = self.net(x).chunk(2, dim=-1)
+        half_range = 0.5 * (self.log_std_max - self.log_std_min)
+        return mean, self.log_std_min + half_range * (torch.tanh(raw) + 1.0)
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """A reparameterised sample ``tanh(mean + std * noise)`` (B, out_dim) and its log-density (B,)."""
+        mean, log_std = self.mean_and_log_std(x)
+        noise = torch.randn(mean.shape, generator=self.generator, dtype=mean.dtype, device=mean.device)
+        u = mean + log_std.exp() * noise
+        return torch.tanh(u), squashed_gaussian_log_prob(noise, log_std, u)
+
+    def mode(self, x: torch.Tensor) -> torch.Tensor:
+        """The deterministic output tanh(mean)."""
+        return torch.tanh(self.mean_and_log_std(x)[0])
+
+
+ACTOR_TYPES: dict[str, type[Actor]] = {}
+
+
+def register_actor(cls: type[Actor]) -> type[Actor]:
+    """Class decorator: make an actor type known to checkpoints under ``cls.actor_type``."""
+    name = cls.actor_type
+    if name in ACTOR_TYPES and ACTOR_TYPES[name] is not cls:
+        raise ValueError(f"actor type {name!r} is already registered by {ACTOR_TYPES[name].__qualname__}")
+    ACTOR_TYPES[name] = cls
+    return cls
+
+
+class Actor(nn.Module, abc.ABC):
+    """What the SAC update needs from a policy (see the module docstring).
+
+    Subclasses set ``actor_type`` (the checkpoint's name for them), ``obs_dim``, ``action_dim``
+    (N, what the env receives) and ``output_dim`` (what the policy samples), implement
+    ``forward`` and ``deterministic``, and ``init_kwargs`` (plain values that rebuild them:
+    ``cls(**init_kwargs())`` followed by ``load_state_dict``).
+    """
+
+    actor_type: ClassVar[str]
+    obs_dim: int
+    action_dim: int
+    output_dim: int
+
+    @abc.abstractmethod
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(B, obs_dim) -> env action (B, action_dim) in (-1, 1), log-prob (B,) of the sampled output."""
+
+    @abc.abstractmethod
+    def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
+        """(B, obs_dim) -> the evaluation action (B, action_dim): the policy's mean mapped like a sample."""
+
+    @abc.abstractmethod
+    def init_kwargs(self) -> dict[str, Any]:
+        """Constructor arguments (plain Python values) for rebuilding this actor from a checkpoint."""
+
+    @abc.abstractmethod
+    def set_generator(self, generator: torch.Generator | None) -> None:
+        """Draw the sampling noise from ``generator`` (None: torch's global RNG)."""
+
+    def act(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
+        """An env action without autograd: sampled, or the mean path when ``deterministic``."""
+        with torch.inference_mode():
+            return self.deterministic(obs) if deterministic else self(obs)[0]
+
+
+@register_actor
+class GaussianActor(Actor):
+    """The plain SAC actor (the thesis's "Actor"): a tanh-squashed Gaussian over the N joint actions.
+
+    Observation (4 + N) -> MLP (Table 9.3: [128, 128] ReLU) -> mean and bounded log-std of N
+    dimensions; the action is tanh(mean + std * noise) in (-1, 1)^N, the env's action space in the
+    "strategic" mode (Table 9.1: rescale actions off, bounds [-1, 1]).
+    """
+
+    actor_type = "gaussian"
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        hidden: tuple[int, ...] | list[int] = (128, 128),
+        activation: str = "relu",
+        log_std_min: float = -5.0,
+        log_std_max: float = 2.0,
+    ) -> None:
+        super().__init__()
+        self.obs_dim, self.action_dim, self.output_dim = int(obs_dim), int(action_dim), int(action_dim)
+        self.policy = SquashedGaussian(obs_dim, action_dim, hidden, activation, log_std_min, log_std_max)
+        self._kwargs = {
+            "obs_dim": self.obs_dim,
+            "action_dim": self.action_dim,
+            "hidden": [int(h) for h in hidden],
+            "activation": activation,
+            "log_std_min": float(log_std_min),
+            "log_std_max": float(log_std_max),
+        }
+
+    @classmethod
+    def from_config(cls, obs_dim: int, action_dim: int, config: SACConfig) -> GaussianActor:
+        return cls(obs_dim, action_dim, config.actor_hidden, config.activation, config.log_std_min, config.log_std_max)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.policy(obs)
+
+    def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.policy.mode(obs)
+
+    def init_kwargs(self) -> dict[str, Any]:
+        return dict(self._kwargs)
+
+    def set_generator(self, generator: torch.Generator | None) -> None:
+        self.policy.generator = generator
+
+
+class EnsembleMLP(nn.Module):
+    """``n`` independent MLPs of one shape evaluated as one batched module.
+
+    Weights are stacked, (n, in, out) per layer, and each layer is one ``baddbmm`` for all
+    members, so the twin critics cost one kernel per layer instead of two. Initialisation
+    matches ``nn.Linear`` (weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in))) per member.
+    """
+
+    def __init__(self, n: int, in_dim: int, hidden: tuple[int, ...] | list[int], out_dim: int, activation: str = "relu"):
+        super().__init__()
+        self.n = int(n)
+        self.activation = activation
+        self._act = _ACTIVATION_FNS[activation]
+        sizes = [int(in_dim), *(int(h) for h in hidden), int(out_dim)]
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for a, b in zip(sizes[:-1], sizes[1:]):
+            bound = 1.0 / math.sqrt(a)
+            self.weights.append(nn.Parameter(torch.empty(self.n, a, b).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(self.n, 1, b).uniform_(-bound, bound)))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, in) shared by all members, or (n, B, in) per member -> (n, B, out)."""
+        if x.dim() == 2:
+            x = x.expand(self.n, *x.shape)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)
+            if i < last:
+                x = self._act(x)
+        return x
+
+
+class TwinQ(nn.Module):
+    """The twin (clipped double-Q) critics Q_j(s, a), j = 0, 1, on concat(obs, action).
+
+    Each critic is an MLP (obs_dim + action_dim) -> hidden -> 1 (default [128, 128] ReLU,
+    ``SACConfig.critic_hidden``); both live in one :class:`EnsembleMLP`.
+    ``forward`` returns (n_critics, B).
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        hidden: tuple[int, ...] | list[int] = (128, 128),
+        activation: str = "relu",
+        n_critics: int = 2,
+    ) -> None:
+        super().__init__()
+        self.obs_dim, self.action_dim, self.n_critics = int(obs_dim), int(action_dim), int(n_critics)
+        self.net = EnsembleMLP(n_critics, obs_dim + action_dim, hidden, 1, activation)
+
+    @classmethod
+    def from_config(cls, obs_dim: int, action_dim: int, config: SACConfig) -> TwinQ:
+        return cls(obs_dim, action_dim, config.critic_hidden, config.activation)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat((obs, action), dim=-1)).squeeze(-1)
+
+    def min_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """min_j Q_j(s, a), shape (B,)."""
+        return self(obs, action).amin(0)
+
+
+class DeterministicPolicy:
+    """numpy in, numpy out: ``policy(obs)`` with obs (B, obs_dim) or (obs_dim,) -> tanh(mean) actions."""
+
+    def __init__(self, actor: Actor) -> None:
+        self.actor = actor.eval()
+        self.n_joints = actor.action_dim
+        self.obs_dim = actor.obs_dim
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.shape[-1:] != (self.obs_dim,) or obs.ndim not in (1, 2):
+            raise ValueError(f"expected observations of shape (B, {self.obs_dim}) or ({self.obs_dim},), got {obs.shape}")
+        batch = obs[None] if obs.ndim == 1 else obs
+        action = self.actor.act(torch.from_numpy(batch), deterministic=True).numpy()
+        return action[0] if obs.ndim == 1 else action

@@ -1,0 +1,337 @@
+"""The SAC training loop: one environment, one epoch = one episode (thesis Alg. 1).
+
+``train_sac(config, n_joints, seed)`` runs ``config.n_episodes`` episodes (or stops at
+``config.max_env_steps``) and returns a :class:`TrainingResult` with the agent and the
+per-episode history. The loop lives in :class:`SACTrainer` (state + ``run_episode``) so that
+periodic checkpoints and resumption can be added around it without touching the episode logic.
+
+Per episode the history (and the logger, one ``log_metrics`` call) gets: ``score_per_step``
+(mean reward per step), ``episode_length``, ``success``, ``return``, ``final_distance``,
+``log_prob`` (mean log pi of the actions sampled in the episode), ``alpha`` (at the episode's
+end), the means over the episode's updates of ``critic_loss``, ``actor_loss``, ``alpha_loss``,
+``q_value``, ``td_target`` (NaN in the history and left out of the logger when no update ran),
+``n_updates``, the cumulative ``env_steps`` and ``updates``, and the running means over the last
+20 episodes ``score_per_step_mean20`` and ``episode_length_mean20`` (as the thesis plots them).
+
+Reproducibility: the run's seed spawns (numpy ``SeedSequence``) the env's reset seed, the replay
+buffer's generator, the random-action generator, the network initialisation seed (under
+``torch.random.fork_rng``, so the caller's global torch RNG is untouched) and a ``torch.Generator``
+for the policy's sampling noise. Same config + seed -> the same history on one machine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import gymnasium
+import numpy as np
+import pandas as pd
+import torch
+
+import ikrl
+from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
+from ikrl.sac.buffer import ReplayBuffer
+from ikrl.sac.config import SACConfig
+from ikrl.sac.policies import Actor, DeterministicPolicy, GaussianActor, TwinQ
+
+ActorFactory = Callable[[int, int, SACConfig], Actor]
+"""(obs_dim, n_joints, config) -> a fresh actor; called under the run's seeded torch RNG."""
+
+RUNNING_WINDOW = 20
+
+_STAT_LABELS = {
+    "q_value": "Q value",
+    "td_target": "TD target",
+    "critic_loss": "critic_loss",
+    "log_prob": "log_prob (policy update)",
+    "actor_loss": "actor_loss",
+    "alpha_loss": "alpha_loss",
+    "alpha": "alpha",
+}
+
+
+class MetricsLogger(Protocol):
+    def log_metrics(self, metrics: dict[str, float], step: int | None = None) -> None: ...
+
+
+@dataclass
+class TrainingResult:
+    """What a finished run returns: the agent, its per-episode history and where it came from."""
+
+    agent: SACAgent
+    history: pd.DataFrame
+    config: SACConfig
+    n_joints: int
+    seed: int
+    episodes: int
+    env_steps: int
+    updates: int
+    wall_seconds: float
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def save_checkpoint(self, path: str | Path) -> Path:
+        """Write the final agent with its config and provenance (see ``ikrl.sac.checkpoint``)."""
+        from ikrl.sac.checkpoint import save_checkpoint
+
+        return save_checkpoint(
+            path,
+            self.agent,
+            seed=self.seed,
+            episodes_trained=self.episodes,
+            env_steps=self.env_steps,
+            updates=self.updates,
+            env_kwargs=self.env_kwargs,
+        )
+
+    def policy(self) -> DeterministicPolicy:
+        """The deterministic policy, obs batch (B, 4+N) -> actions (B, N), for ``evaluate_policy``."""
+        return DeterministicPolicy(self.agent.actor)
+
+
+def _check_action_space(env: gymnasium.Env, n_joints: int) -> None:
+    space = env.action_space
+    if space.shape != (n_joints,) or not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
+        raise ValueError(
+            f"SAC's tanh policy acts in [-1, 1]^{n_joints}, but the environment's action space is {space}; "
+            "use the 'strategic' mode with action_min=-1, action_max=1, or rescale_actions=True"
+        )
+
+
+class SACTrainer:
+    """The state of one training run and its episode step; ``train_sac`` drives it."""
+
+    def __init__(
+        self,
+        config: SACConfig,
+        n_joints: int,
+        seed: int,
+        *,
+        env_kwargs: dict[str, Any] | None = None,
+        make_actor: ActorFactory | None = None,
+    ) -> None:
+        if not isinstance(config, SACConfig):
+            raise TypeError(f"config must be a SACConfig, got {type(config).__name__}")
+        self.config = config
+        self.n_joints = int(n_joints)
+        self.seed = int(seed)
+        self.env_kwargs = dict(env_kwargs or {})
+        self.env = gymnasium.make(ikrl.ENV_ID, n_joints=self.n_joints, **self.env_kwargs)
+        _check_action_space(self.env, self.n_joints)
+        obs_dim = int(self.env.observation_space.shape[0])
+
+        env_ss, buffer_ss, random_ss, init_ss, noise_ss = np.random.SeedSequence(self.seed).spawn(5)
+        self._env_seed = int(env_ss.generate_state(1)[0])
+        self._random_rng = np.random.default_rng(random_ss)
+        make_actor = make_actor or GaussianActor.from_config
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(int(init_ss.generate_state(1, dtype=np.uint64)[0]))
+            actor = make_actor(obs_dim, self.n_joints, config)
+            critic = TwinQ.from_config(obs_dim, self.n_joints, config)
+        if not isinstance(actor, Actor) or actor.action_dim != self.n_joints or actor.obs_dim != obs_dim:
+            raise ValueError(f"make_actor must return an Actor for obs {obs_dim} -> {self.n_joints} actions")
+        self.generator = torch.Generator().manual_seed(int(noise_ss.generate_state(1, dtype=np.uint64)[0]))
+        actor.set_generator(self.generator)
+        self.agent = SACAgent(actor, critic, config)
+        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, np.random.default_rng(buffer_ss))
+
+        self.episode = 0  # episodes finished
+        self.env_steps = 0
+        self.updates = 0
+        self.rows: list[dict[str, float]] = []
+        self._recent_score: deque[float] = deque(maxlen=RUNNING_WINDOW)
+        self._recent_length: deque[float] = deque(maxlen=RUNNING_WINDOW)
+        self._stats_sum = torch.zeros(len(STATS))
+
+    @property
+    def done(self) -> bool:
+        limit = self.config.max_env_steps
+        return self.episode >= self.config.n_episodes or (limit is not None and self.env_steps >= limit)
+
+    @property
+    def history(self) -> pd.DataFrame:
+        return pd.DataFrame(self.rows)
+
+    def close(self) -> None:
+        self.env.close()
+
+    # ------------------------------------------------------------------ one episode
+
+    def run_episode(self) -> dict[str, float]:
+        """Play one episode (sampled actions), updating by the schedule; returns its history row."""
+        config, agent, buffer, actor = self.config, self.agent, self.buffer, self.agent.actor
+        episode = self.episode + 1
+        step_schedule = config.schedule == "step"
+        limit = config.max_env_steps if config.max_env_steps is not None else math.inf
+        obs, info = self.env.reset(seed=self._env_seed if self.episode == 0 else None)
+        self._stats_sum.zero_()
+        n_updates = 0
+        total_reward = 0.0
+        log_prob_sum, log_prob_count = 0.0, 0
+        length = 0
+        terminated = False
+        actor.train()
+        while True:
+            if self.env_steps < config.random_steps:
+                action = self._random_rng.uniform(-1.0, 1.0, self.n_joints).astype(np.float32)
+            else:
+                with torch.inference_mode():
+                    action_t, log_prob_t = actor(torch.from_numpy(obs).unsqueeze(0))
+                action = action_t[0].numpy()
+                log_prob_sum += float(log_prob_t)
+                log_prob_count += 1
+                if not np.isfinite(action).all():
+                    raise NonFiniteError(
+                        f"non-finite action {action} from the policy at episode {episode}, step {length + 1} "
+                        f"(after {self.updates} updates)"
+                    )
+            next_obs, reward, terminated, truncated, info = self.env.step(action)
+            if not math.isfinite(reward):
+                raise NonFiniteError(f"non-finite reward {reward} at episode {episode}, step {length + 1}")
+            buffer.add(obs, action, reward, next_obs, terminated)
+            obs = next_obs
+            total_reward += reward
+            length += 1
+            self.env_steps += 1
+            if step_schedule and self.env_steps % config.update_every == 0 and len(buffer) > config.start_buffer_size:
+                for _ in range(config.gradient_steps):
+                    n_updates += 1
+                    self._update(episode, n_updates)
+            if terminated or truncated or self.env_steps >= limit:
+                break
+        if not step_schedule and len(buffer) > config.start_buffer_size:
+            for _ in range(config.train_iterations):
+                n_updates += 1
+                self._update(episode, n_updates)
+
+        log_prob = log_prob_sum / log_prob_count if log_prob_count else math.nan
+        if log_prob_count and not math.isfinite(log_prob):
+            raise NonFiniteError(f"non-finite log_prob {log_prob} of the sampled actions at episode {episode}")
+        means = (self._stats_sum / n_updates).tolist() if n_updates else [math.nan] * len(STATS)
+        stats = dict(zip(STATS, means))
+        alpha = agent.alpha
+        if not math.isfinite(alpha):
+            raise NonFiniteError(f"non-finite alpha {alpha} at the end of episode {episode}")
+        score = total_reward / length
+        self._recent_score.append(score)
+        self._recent_length.append(length)
+        self.episode = episode
+        row = {
+            "episode": episode,
+            "env_steps": self.env_steps,
+            "updates": self.updates,
+            "episode_length": length,
+            "return": total_reward,
+            "score_per_step": score,
+            "success": float(terminated),
+            "final_distance": float(info["distance"]),
+            "log_prob": log_prob,
+            "alpha": alpha,
+            "critic_loss": stats["critic_loss"],
+            "actor_loss": stats["actor_loss"],
+            "alpha_loss": stats["alpha_loss"],
+            "q_value": stats["q_value"],
+            "td_target": stats["td_target"],
+            "n_updates": n_updates,
+            "score_per_step_mean20": float(np.mean(self._recent_score)),
+            "episode_length_mean20": float(np.mean(self._recent_length)),
+        }
+        self.rows.append(row)
+        return row
+
+    def _update(self, episode: int, index: int) -> None:
+        stats = self.agent.update(self.buffer.sample(self.config.batch_size))
+        self.updates += 1
+        if not bool(torch.isfinite(stats).all()):
+            bad = [i for i, ok in enumerate(torch.isfinite(stats).tolist()) if not ok]
+            names = ", ".join(f"{_STAT_LABELS[STATS[i]]} = {float(stats[i])}" for i in bad)
+            raise NonFiniteError(
+                f"non-finite {_STAT_LABELS[STATS[bad[0]]]} at episode {episode}, update {index} of the episode "
+                f"(update {self.updates} of the run): {names}"
+            )
+        self._stats_sum += stats
+
+
+@contextlib.contextmanager
+def torch_threads(n: int | None) -> Iterator[None]:
+    """Run with ``torch.set_num_threads(n)`` (None: leave it), restoring the previous value."""
+    if n is None:
+        yield
+        return
+    previous = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+def _metrics_for_logger(row: dict[str, float]) -> dict[str, float]:
+    return {k: float(v) for k, v in row.items() if k != "episode" and math.isfinite(v)}
+
+
+def train_sac(
+    config: SACConfig,
+    n_joints: int,
+    seed: int,
+    *,
+    env_kwargs: dict[str, Any] | None = None,
+    logger: MetricsLogger | None = None,
+    progress: bool | None = None,
+    make_actor: ActorFactory | None = None,
+    checkpoint: str | Path | None = None,
+) -> TrainingResult:
+    """Train SAC on ``gymnasium.make("ikrl/PlanarArm-v0", n_joints=n_joints, **env_kwargs)``.
+
+    ``logger.log_metrics(metrics, step=episode)`` is called once per episode (episodes count from 1;
+    NaN metrics are left out). ``progress``: a tqdm bar on stderr (None: only when stderr is a TTY).
+    ``make_actor`` builds another actor type (default :class:`GaussianActor`). ``checkpoint``: if
+    given, the final checkpoint is written there (atomically) after the run succeeded.
+    A NaN or infinite loss, Q value, alpha, reward or action raises :class:`NonFiniteError`
+    naming it and the episode (and update); nothing is written then.
+    """
+    if progress is None:
+        progress = sys.stderr.isatty()
+    start = time.perf_counter()
+    with torch_threads(config.torch_threads):
+        trainer = SACTrainer(config, n_joints, seed, env_kwargs=env_kwargs, make_actor=make_actor)
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=config.n_episodes, desc=f"SAC N={n_joints} seed={seed}", unit="ep", file=sys.stderr)
+        try:
+            while not trainer.done:
+                row = trainer.run_episode()
+                if logger is not None:
+                    logger.log_metrics(_metrics_for_logger(row), step=row["episode"])
+                if bar is not None:
+                    bar.update(1)
+                    if row["episode"] % 10 == 0:
+                        bar.set_postfix(score=f"{row['score_per_step_mean20']:.3f}", len=f"{row['episode_length_mean20']:.0f}")
+        finally:
+            if bar is not None:
+                bar.close()
+            trainer.close()
+    result = TrainingResult(
+        agent=trainer.agent,
+        history=trainer.history,
+        config=config,
+        n_joints=trainer.n_joints,
+        seed=trainer.seed,
+        episodes=trainer.episode,
+        env_steps=trainer.env_steps,
+        updates=trainer.updates,
+        wall_seconds=time.perf_counter() - start,
+        env_kwargs=trainer.env_kwargs,
+    )
+    if checkpoint is not None:
+        result.save_checkpoint(checkpoint)
+    return result
