@@ -77,6 +77,7 @@ class Evaluation:
     steps: np.ndarray  # (T,) int: steps until success; the budget where unsolved
     min_distance: np.ndarray  # (T,) closest distance reached in the episode
     final_distance: np.ndarray  # (T,) distance at the episode's end
+    visited_angles: np.ndarray | None = None  # (M, N) every state's angles, when recorded
 
     @property
     def solved_ratio(self) -> float:
@@ -176,11 +177,14 @@ def evaluate_policy(
     n_time_steps: int = 400,
     epsilon: float = 0.1,
     env_kwargs: dict | None = None,
+    record_angles: bool = False,
 ) -> Evaluation:
     """Roll ``policy`` out from the zero pose to every target of the polar grid at once.
 
     All targets run in one batched environment; an arm's outcome is frozen at its first
     success (the vector env's next-step autoreset then restarts it, which is ignored).
+    With ``record_angles`` the joint angles of every state an arm visits (start
+    included) are kept, for the angle-pair histograms (Fig. 5.13 / 6.2).
     """
     lengths = segment_lengths(n_joints, segment_length)
     grid = PolarGrid.cell_centres(reach(lengths), grid_size)
@@ -204,8 +208,11 @@ def evaluate_policy(
         steps = np.full(n_targets, n_time_steps, dtype=int)
         solved = np.zeros(n_targets, dtype=bool)
         running = np.ones(n_targets, dtype=bool)
+        visited = [observation[:, 4:].copy()] if record_angles else None
         for step in range(1, n_time_steps + 1):
             observation, _, terminated, truncated, info = envs.step(policy(observation))
+            if record_angles:
+                visited.append(observation[running, 4:].copy())
             distance = np.asarray(info["distance"], dtype=float)
             min_distance[running] = np.minimum(min_distance[running], distance[running])
             final_distance[running] = distance[running]
@@ -217,7 +224,59 @@ def evaluate_policy(
                 break
     finally:
         envs.close()
-    return Evaluation(grid=grid, solved=solved, steps=steps, min_distance=min_distance, final_distance=final_distance)
+    return Evaluation(
+        grid=grid,
+        solved=solved,
+        steps=steps,
+        min_distance=min_distance,
+        final_distance=final_distance,
+        visited_angles=np.concatenate(visited) if record_angles else None,
+    )
+
+
+def rollout(
+    policy: Policy,
+    n_joints: int,
+    target: tuple[float, float] | np.ndarray,
+    *,
+    segment_length: float = 1.0,
+    n_time_steps: int = 400,
+    epsilon: float = 0.1,
+    env_kwargs: dict | None = None,
+) -> pd.DataFrame:
+    """One episode from the zero pose to ``target`` (Fig. 5.7 / 5.8): a row per state.
+
+    Row 0 is the start; columns step, distance, reward (NaN at the start), target_x,
+    target_y, ee_x, ee_y, q_0 .. q_{N-1}. The episode ends at success or after ``n_time_steps`` steps.
+    """
+    env = gymnasium.make(
+        ENV_ID,
+        n_joints=n_joints,
+        segment_length=segment_length,
+        n_time_steps=n_time_steps,
+        epsilon=epsilon,
+        **(env_kwargs or {}),
+    )
+    try:
+        observation, info = env.reset(options={"target": np.asarray(target, dtype=float), "angles": np.zeros(n_joints)})
+        states, rewards, distances = [observation], [np.nan], [info["distance"]]
+        for _ in range(n_time_steps):
+            action = np.asarray(policy(observation[None]))[0]
+            observation, reward, terminated, truncated, info = env.step(action)
+            states.append(observation)
+            rewards.append(reward)
+            distances.append(info["distance"])
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    states = np.asarray(states, dtype=float)
+    frame = pd.DataFrame({"step": np.arange(len(states)), "distance": distances, "reward": rewards})
+    frame["target_x"], frame["target_y"] = states[:, 0], states[:, 1]
+    frame["ee_x"], frame["ee_y"] = states[:, 2], states[:, 3]
+    for joint in range(n_joints):
+        frame[f"q_{joint}"] = states[:, 4 + joint]
+    return frame
 
 
 def solve_grid(

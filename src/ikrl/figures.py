@@ -14,6 +14,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only; never needs a display
 
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.colors import LogNorm  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
@@ -172,5 +173,158 @@ def ccd_runtime(runtime_file: str | Path, out: str | Path) -> Path:
     right.set_ylabel("mean runtime per target [ms]")
     right.set_title("Mean CCD runtime vs N")
     right.legend()
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+# ----------------------------------------------------------------------- SAC figures
+
+
+def _read_histories(files: list[str | Path]) -> list[pd.DataFrame]:
+    histories = []
+    for path in files:
+        try:
+            histories.append(pd.read_csv(path))
+        except Exception as error:  # name the file a user has to look at
+            raise ValueError(f"cannot read training history {path}: {error}") from error
+    return histories
+
+
+def _mean_std_band(ax: plt.Axes, histories: list[pd.DataFrame], column: str, label: str, **style) -> None:
+    """Mean ± std over seeds of one per-episode column (seeds aligned by episode)."""
+    values = pd.concat([h.set_index("episode")[column] for h in histories], axis=1)
+    mean, std = values.mean(axis=1), values.std(axis=1, ddof=1) if values.shape[1] > 1 else 0 * values.mean(axis=1)
+    (line,) = ax.plot(mean.index, mean, label=f"{label} ({values.shape[1]} seeds)", **style)
+    ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+
+
+def training_curves(groups: dict[str, list[str | Path]], out: str | Path, title: str) -> Path:
+    """Fig. 5.6 / 5.9-5.12 / 5.14-5.15: mean reward per step and episode length over training.
+
+    ``groups`` maps a curve label (e.g. "N = 5" or "latent 4") to the history CSVs of its
+    seeds; each curve is the mean ± std over seeds of the running mean over the last 20
+    episodes, as the thesis plots them.
+    """
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for label, files in groups.items():
+        histories = _read_histories(files)
+        _mean_std_band(top, histories, "score_per_step_mean20", label)
+        _mean_std_band(bottom, histories, "episode_length_mean20", label)
+    top.set_ylabel("mean reward per step\n(last 20 episodes)")
+    bottom.set_ylabel("episode length\n(last 20 episodes)")
+    bottom.set_xlabel("episode")
+    top.set_title(title)
+    top.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def alpha_loss(history_files: list[str | Path], out: str | Path, title: str) -> Path:
+    """Fig. 9.1: the temperature loss and α per episode, one line per seed."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for path, history in zip(history_files, _read_histories(history_files)):
+        label = f"seed {int(history['seed'].iloc[0])}" if "seed" in history else Path(path).stem
+        top.plot(history["episode"], history["alpha_loss"], lw=0.8, label=label)
+        bottom.plot(history["episode"], history["alpha"], lw=0.8, label=label)
+    top.set_ylabel("α loss (mean per episode)")
+    bottom.set_ylabel("α")
+    bottom.set_yscale("log")
+    bottom.set_xlabel("episode")
+    top.set_title(title)
+    top.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def _angles(frame: pd.DataFrame) -> np.ndarray:
+    return frame[[c for c in frame.columns if c.startswith("q_")]].to_numpy()
+
+
+def inference(trajectory_file: str | Path, out: str | Path, title: str, segment_length: float = 1.0) -> Path:
+    """Fig. 5.7: the arm along one evaluation episode, start and target marked."""
+    frame = pd.read_csv(trajectory_file)
+    angles = _angles(frame)
+    n_joints = angles.shape[1]
+    lengths = np.full(n_joints, segment_length)
+    positions = joint_positions(angles, lengths)
+    total = lengths.sum()
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ax.add_patch(plt.Circle((0, 0), total, fill=False, ls="--", color="grey", label="reach"))
+    shown = np.unique(np.linspace(0, len(frame) - 1, min(len(frame), 12)).astype(int))
+    colours = plt.cm.viridis(np.linspace(0, 1, shown.size))
+    for colour, index in zip(colours, shown):
+        ax.plot(positions[index, :, 0], positions[index, :, 1], "-o", ms=2.5, lw=1.2, color=colour, alpha=0.8)
+    ax.plot(frame["ee_x"], frame["ee_y"], ":", color="black", lw=1, label="end effector")
+    target = (frame["target_x"].iloc[0], frame["target_y"].iloc[0])
+    ax.plot(*positions[0, -1], "s", color="tab:blue", ms=8, label="start")
+    ax.plot(*target, "*", color="tab:red", ms=14, label=f"target ({target[0]:g}, {target[1]:g})")
+    sm = plt.cm.ScalarMappable(cmap="viridis", norm=plt.Normalize(0, frame["step"].iloc[-1]))
+    fig.colorbar(sm, ax=ax, shrink=0.7, label="step")
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.1 * total, 1.1 * total)
+    ax.set_ylim(-1.1 * total, 1.1 * total)
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_title(f"{title}: {len(frame) - 1} steps, final distance {frame['distance'].iloc[-1]:.3f}")
+    ax.legend(loc="lower left", fontsize=8)
+    return _save(fig, out)
+
+
+def distance_per_step(trajectory_file: str | Path, out: str | Path, title: str, epsilon: float = 0.1) -> Path:
+    """Fig. 5.8: distance to the target at every step of one episode, with the threshold."""
+    frame = pd.read_csv(trajectory_file)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(frame["step"], frame["distance"], "-", label="distance to target")
+    ax.axhline(epsilon, color="tab:red", ls="--", label=f"success threshold {epsilon:g}")
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_ylabel("distance to target")
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def steps_needed(evaluation_files: list[str | Path], out: str | Path) -> Path:
+    """Fig. 6.4: steps needed per grid target, mean over the seeds that solved it."""
+    frames = [read_evaluation_file(path) for path in evaluation_files]
+    evaluations = [Evaluation.from_frame(frame) for frame in frames]
+    solved = np.array([e.solved for e in evaluations])  # (seeds, targets)
+    steps = np.array([e.steps for e in evaluations], dtype=float)
+    solved_by = solved.sum(axis=0)
+    any_solved = solved_by > 0
+    mean_steps = np.divide((steps * solved).sum(axis=0), solved_by, out=np.zeros(solved_by.shape), where=any_solved)
+    variant, n_joints = frames[0]["variant"].iloc[0], int(frames[0]["n_joints"].iloc[0])
+    fig = polar_heatmap(
+        evaluations[0].grid,
+        mean_steps,
+        ~any_solved,
+        title=f"Steps needed per target, {variant}, N = {n_joints}\n"
+        f"({len(evaluations)} seed{'s' if len(evaluations) > 1 else ''}; grey: solved by none)",
+        colorbar_label="steps to reach the target (mean over seeds that did)",
+        vmin=0,
+    )
+    return _save(fig, out)
+
+
+def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title: str) -> Path:
+    """Fig. 5.13 / 6.2: 2-D histograms of the joint-angle pair (q_0, q_1) of visited states.
+
+    ``groups`` maps a panel label to ``.npy`` files of visited angles (M, N), e.g. the
+    seeds of one variant.
+    """
+    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.2), squeeze=False)
+    bins = np.linspace(0, 2 * np.pi, 49)
+    for ax, (label, files) in zip(axes[0], groups.items()):
+        angles = np.concatenate([np.load(path) for path in files])
+        if angles.shape[1] < 2:
+            raise ValueError(f"angle histograms need N >= 2, got {angles.shape[1]} joints in {files[0]}")
+        # Log colours: the start pose and slow convergence pile up states in a few bins.
+        histogram = ax.hist2d(angles[:, 0], angles[:, 1], bins=[bins, bins], cmap="viridis", norm=LogNorm(), cmin=1)
+        fig.colorbar(histogram[3], ax=ax, label="states per bin (log scale)")
+        ax.set_xlabel("q₀ [rad]")
+        ax.set_ylabel("q₁ [rad]")
+        ax.set_title(f"{label} ({len(angles):,} states)")
+    fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, out)

@@ -41,6 +41,23 @@ THESIS_TABLE_6_1: dict[tuple[str, int], tuple[float, float]] = {
     ("super_imitation", 2): (0.19, 0.37), ("super_imitation", 5): (0.25, 0.34), ("super_imitation", 10): (0.21, 0.71),
 }  # fmt: skip
 
+# Table 5.2 of the thesis: policy log-probability over the last 50 episodes, (mean, std) over 10 seeds.
+THESIS_TABLE_5_2: dict[tuple[str, int], tuple[float, float]] = {
+    ("baseline", 2): (-5.2, 1.0), ("baseline", 5): (-15.2, 1.6), ("baseline", 10): (-32.5, 2.6),
+    ("baseline", 15): (-47.8, 3.6),
+    ("latent_4", 2): (-13.5, 2.9), ("latent_4", 5): (-15.6, 2.5), ("latent_4", 10): (-15.5, 4.4),
+    ("latent_4", 15): (32.8, 102.4),
+    ("latent_imitation_4", 2): (-12.6, 4.0), ("latent_imitation_4", 5): (-12.4, 1.5),
+    ("latent_imitation_4", 10): (-13.2, 0.8), ("latent_imitation_4", 15): (-23.2, 3.3),
+    ("super_distance", 2): (-9.0, 1.0), ("super_distance", 5): (-10.5, 0.4), ("super_distance", 10): (-10.9, 1.0),
+    ("super_imitation", 2): (11.0, 2.1), ("super_imitation", 5): (41.8, 2.8), ("super_imitation", 10): (39.7, 2.9),
+}  # fmt: skip
+
+TABLE_5_2_COLUMNS = (
+    "variant", "n_joints", "n_seeds", "log_prob_mean", "log_prob_std", "log_prob_ci_low", "log_prob_ci_high",
+    "thesis_log_prob_mean", "thesis_log_prob_std", "config",
+)  # fmt: skip
+
 TABLE_6_1_COLUMNS = (
     "variant",
     "n_joints",
@@ -117,7 +134,51 @@ def table_6_1(
                 "config": config_name,
             }
         )
-    table = pd.DataFrame(rows, columns=list(TABLE_6_1_COLUMNS))
+    return _in_variant_order(pd.DataFrame(rows, columns=list(TABLE_6_1_COLUMNS)))
+
+
+def table_5_2(
+    histories: pd.DataFrame,
+    config_name: str,
+    last_episodes: int = 50,
+    confidence: float = 0.95,
+    n_resamples: int = 10_000,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """Table 5.2: the policy's log-probability over the last ``last_episodes`` episodes.
+
+    ``histories`` has one row per (variant, n_joints, seed, episode) with a ``log_prob``
+    column (the mean log-probability of the actions sampled in that episode). Per run we
+    average the last episodes, then summarise over seeds.
+    """
+    required = {"variant", "n_joints", "seed", "episode", "log_prob"}
+    if missing := required - set(histories.columns):
+        raise ValueError(f"training histories lack columns {sorted(missing)}")
+    rows = []
+    for (variant, n_joints), group in histories.groupby(["variant", "n_joints"], sort=False):
+        per_seed = [
+            run.sort_values("episode")["log_prob"].tail(last_episodes).mean() for _, run in group.groupby("seed")
+        ]
+        summary = summarize(per_seed, confidence, n_resamples, seed)
+        thesis = THESIS_TABLE_5_2.get((variant, int(n_joints)), (np.nan, np.nan))
+        rows.append(
+            {
+                "variant": variant,
+                "n_joints": int(n_joints),
+                "n_seeds": summary.n,
+                "log_prob_mean": summary.mean,
+                "log_prob_std": summary.std,
+                "log_prob_ci_low": summary.ci_low,
+                "log_prob_ci_high": summary.ci_high,
+                "thesis_log_prob_mean": thesis[0],
+                "thesis_log_prob_std": thesis[1],
+                "config": config_name,
+            }
+        )
+    return _in_variant_order(pd.DataFrame(rows, columns=list(TABLE_5_2_COLUMNS)))
+
+
+def _in_variant_order(table: pd.DataFrame) -> pd.DataFrame:
     order = {variant: index for index, variant in enumerate(VARIANTS)}
     table = table.sort_values(["variant", "n_joints"], key=lambda c: c.map(order) if c.name == "variant" else c)
     return table.reset_index(drop=True)
