@@ -180,13 +180,16 @@ def ccd_runtime(runtime_file: str | Path, out: str | Path) -> Path:
 # ----------------------------------------------------------------------- SAC figures
 
 
-def _read_histories(files: list[str | Path]) -> list[pd.DataFrame]:
+def _read_histories(files: list[str | Path], columns: tuple[str, ...]) -> list[pd.DataFrame]:
     histories = []
     for path in files:
         try:
-            histories.append(pd.read_csv(path))
+            history = pd.read_csv(path)
         except Exception as error:  # name the file a user has to look at
             raise ValueError(f"cannot read training history {path}: {error}") from error
+        if missing := {"episode", *columns} - set(history.columns):
+            raise ValueError(f"training history {path} lacks columns {sorted(missing)}")
+        histories.append(history)
     return histories
 
 
@@ -207,7 +210,7 @@ def training_curves(groups: dict[str, list[str | Path]], out: str | Path, title:
     """
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     for label, files in groups.items():
-        histories = _read_histories(files)
+        histories = _read_histories(files, ("score_per_step_mean20", "episode_length_mean20"))
         _mean_std_band(top, histories, "score_per_step_mean20", label)
         _mean_std_band(bottom, histories, "episode_length_mean20", label)
     top.set_ylabel("mean reward per step\n(last 20 episodes)")
@@ -222,7 +225,7 @@ def training_curves(groups: dict[str, list[str | Path]], out: str | Path, title:
 def alpha_loss(history_files: list[str | Path], out: str | Path, title: str) -> Path:
     """Fig. 9.1: the temperature loss and α per episode, one line per seed."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for path, history in zip(history_files, _read_histories(history_files)):
+    for path, history in zip(history_files, _read_histories(history_files, ("alpha_loss", "alpha"))):
         label = f"seed {int(history['seed'].iloc[0])}" if "seed" in history else Path(path).stem
         top.plot(history["episode"], history["alpha_loss"], lw=0.8, label=label)
         bottom.plot(history["episode"], history["alpha"], lw=0.8, label=label)
