@@ -31,3 +31,17 @@ ccd_runtime:
 
 figures:
   trajectory_n_joints: [2, 5, 10]
+
+sac:
+  variants: [baseline]
+  n_joints: [2, 5, 10]
+  seeds: [0, 1, 2]
+  # The usual SAC schedule (an update every env step) instead of the thesis's 20 updates per
+  # episode: far more sample-efficient, so a laptop budget reaches a good table.
+  hyperparameters:
+    schedule: step
+    n_episodes: 100
+    start_buffer_size: 1000
+    target_entropy: auto
+  by_n_joints: {}
+  log_prob_last_episodes: 50

@@ -14,7 +14,7 @@ stats:
 
 solvers:
   variants: [ccd, fabrik, dls]
-  n_joints: [2, 3]
+  n_joints: [3]
 
 ccd_runtime:
   n_joints: [2, 3]
@@ -22,3 +22,13 @@ ccd_runtime:
 
 figures:
   trajectory_n_joints: [3]
+
+sac:
+  variants: [baseline]
+  n_joints: [2]
+  seeds: [0, 1]
+  hyperparameters:
+    schedule: step
+    n_episodes: 4
+    start_buffer_size: 100
+  log_prob_last_episodes: 2

@@ -31,3 +31,25 @@ ccd_runtime:
 
 figures:
   trajectory_n_joints: [2, 5, 10, 15, 20]
+
+sac:                   # Table 9.3 and Alg. 1's schedule, 10 seeds (FACTS §6)
+  variants: [baseline]
+  n_joints: [2, 5, 10, 15, 20]
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+  hyperparameters:
+    schedule: episode
+    n_episodes: 5000
+    train_iterations: 20
+    batch_size: 32
+    buffer_size: 50000
+    start_buffer_size: 1000
+    lr_q: 0.001
+    lr_actor: 0.0005
+    lr_alpha: 0.001
+    init_alpha: 0.01
+    gamma: 0.98
+    tau: 0.01
+    target_entropy: -40.0
+    actor_hidden: [128, 128]
+    critic_hidden: [128, 128]
+  log_prob_last_episodes: 50

@@ -85,14 +85,23 @@ def test_table_has_every_solver_row(smoke_run):
     project, _ = smoke_run
     table = pd.read_csv(project / TABLE)
     assert tuple(table.columns) == TABLE_6_1_COLUMNS
-    expected = {(solver, n) for solver in ("ccd", "fabrik", "dls") for n in (2, 3)}
+    expected = {(solver, n) for solver in ("ccd", "fabrik", "dls") for n in (3,)} | {("baseline", 2)}
     assert set(zip(table["variant"], table["n_joints"])) == expected
     assert (table["config"] == "smoke").all()
     # 100 steps of at most 1 rad per joint are plenty for CCD on N <= 3.
     assert (table.loc[table["variant"] == "ccd", "solved_ratio_mean"] >= 0.95).all()
-    assert table[["thesis_solved_ratio", "thesis_min_distance"]].isna().all().all()  # no solver rows in the thesis
-    for figure in ("fig_4_6_ccd_runtime.png", "fig_3_11_ccd_trajectory_N3.png", "fig_6_1_ccd_sweeps_N2.png"):
-        assert (project / "reports/figures" / figure).stat().st_size > 10_000
+    solvers = table[table["variant"] != "baseline"]
+    assert solvers[["thesis_solved_ratio", "thesis_min_distance"]].isna().all().all()  # no solver rows in the thesis
+    baseline = table[table["variant"] == "baseline"].iloc[0]
+    assert baseline["n_seeds"] == 2 and (baseline["thesis_solved_ratio"], baseline["thesis_min_distance"]) == (0.73, 0.09)
+    table_5_2 = pd.read_csv(project / "reports/table_5_2.csv")
+    assert table_5_2[["variant", "n_joints", "n_seeds"]].values.tolist() == [["baseline", 2, 2]]
+    for figure in (
+        "fig_4_6_ccd_runtime.png", "fig_3_11_ccd_trajectory_N3.png", "fig_6_1_ccd_sweeps_N3.png",
+        "fig_5_6_training_baseline.png", "fig_5_7_inference_baseline_N2.png", "fig_6_4_steps_baseline_N2.png",
+        "fig_6_2_angles_N2.png", "fig_9_1_alpha_loss_baseline_N2.png",
+    ):  # fmt: skip
+        assert (project / "reports/figures" / figure).stat().st_size > 10_000, figure
 
 
 def test_one_finished_mlflow_run_per_job(smoke_run, server):
@@ -133,14 +142,14 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
     project = tmp_path / "project"
     shutil.copytree(smoke_run[0], project, symlinks=True)
     # A garbled input: the jobs that read it (its Fig. 6.3 and the table) must fail, naming it.
-    broken = project / "results/smoke/evaluation/dls/N2_seed0.csv"
+    broken = project / "results/smoke/evaluation/dls/N3_seed0.csv"
     broken.write_text("variant,n_joints\nnot a table")
-    figure = project / "reports/figures/fig_6_3_min_distance_dls_N2.png"
+    figure = project / "reports/figures/fig_6_3_min_distance_dls_N3.png"
     failed = snakemake(project, "--cores", "1", TABLE, "--configfile", "config/smoke.yaml", tracking_uri=server)
     assert failed.returncode != 0
     runs = [run for run in job_runs(MlflowClient(server)) if run.info.status == "FAILED"]
     assert [run.data.tags["snakemake.rule"] for run in runs] in (["figure_min_distance"], ["table_6_1"])
-    assert "N2_seed0.csv" in runs[0].data.tags["error"]
+    assert "N3_seed0.csv" in runs[0].data.tags["error"]
     # The failed job left nothing a rerun would take as complete: its output is gone,
     # no temporary file is left behind, and a dry run still schedules it.
     output = figure if runs[0].data.tags["snakemake.rule"] == "figure_min_distance" else project / TABLE

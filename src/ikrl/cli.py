@@ -4,7 +4,9 @@
     ikrl solve-grid --solver ccd --n-joints 5 --out grid.csv
     ikrl ccd-runtime --n-joints 2 5 10 --out runtime.csv
     ikrl table-6-1 --evaluations results/*/evaluation/*/*.csv --out table.csv
-    ikrl figure {ccd-sweeps,min-distance,ccd-trajectory,ccd-runtime} ...
+    ikrl train-sac --variant baseline --n-joints 2 --seed 0 --history h.csv --out policy.pt
+    ikrl evaluate-policy --checkpoint policy.pt --variant baseline --n-joints 2 --seed 0 --out ev.csv
+    ikrl figure {ccd-sweeps,min-distance,training-curves,inference,...} ...
 
 With ``--job JSON`` (what the workflow's rules pass: experiment, config name, rule,
 wildcards) the command is also one MLflow run: the parsed arguments become its
@@ -33,6 +35,9 @@ class _NoTracking:
         _log.info("metrics%s: %s", "" if step is None else f" @ {step}", dict(metrics))
 
     def log_metric_series(self, name: str, values, start_step: int = 0) -> None:
+        pass
+
+    def log_metric_rows(self, rows) -> None:
         pass
 
     def log_artifact(self, path, artifact_path: str | None = None) -> None:
@@ -105,6 +110,143 @@ def cmd_ccd_runtime(args: argparse.Namespace, run) -> Path:
     return out
 
 
+class _BufferedMetrics:
+    """Collects per-episode metrics and writes them in batches (one DB write per ``every``)."""
+
+    def __init__(self, run, every: int = 50) -> None:
+        self.run, self.every, self.rows = run, every, []
+
+    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+        self.rows.append((step or 0, dict(metrics)))
+        if len(self.rows) >= self.every:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.rows:
+            self.run.log_metric_rows(self.rows)
+            self.rows = []
+
+
+def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "segment_length": args.segment_length,
+        "n_time_steps": args.n_time_steps,
+        "epsilon": args.epsilon,
+        "bonus": args.bonus,
+        "normalize": args.normalize,
+    }
+
+
+def cmd_train_sac(args: argparse.Namespace, run) -> Path:
+    from ikrl.sac import SACConfig, train_sac
+
+    config = SACConfig.from_dict(json.loads(args.hyperparameters))
+    metrics = _BufferedMetrics(run)
+    try:
+        result = train_sac(config, args.n_joints, args.seed, env_kwargs=_env_kwargs(args), logger=metrics)
+    finally:
+        metrics.flush()  # what was learnt before a failure stays visible in MLflow
+    history = result.history.copy()
+    history.insert(0, "seed", args.seed)
+    history.insert(0, "n_joints", args.n_joints)
+    history.insert(0, "variant", args.variant)
+    history_file = _write_csv(history, args.history)
+    out = result.save_checkpoint(args.out)
+    last = history.tail(20)
+    run.log_metrics(
+        {
+            "final_score_per_step_mean20": float(last["score_per_step"].mean()),
+            "final_success_rate_last20": float(last["success"].mean()),
+            "env_steps": result.env_steps,
+            "updates": result.updates,
+            "wall_seconds": result.wall_seconds,
+        }
+    )
+    run.log_artifact(history_file)
+    return out
+
+
+def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
+    import numpy as np
+
+    from ikrl.evaluate import evaluate_policy, rollout
+    from ikrl.io import atomic_output
+    from ikrl.sac import policy_from_checkpoint
+
+    policy = policy_from_checkpoint(args.checkpoint, expected_n_joints=args.n_joints)
+    env_kwargs = {"bonus": args.bonus, "normalize": args.normalize}
+    evaluation = evaluate_policy(
+        policy,
+        args.n_joints,
+        segment_length=args.segment_length,
+        grid_size=args.grid_size,
+        n_time_steps=args.n_time_steps,
+        epsilon=args.epsilon,
+        env_kwargs=env_kwargs,
+        record_angles=args.visited_angles is not None,
+    )
+    frame = evaluation.to_frame()
+    frame.insert(0, "seed", args.seed)
+    frame.insert(0, "n_joints", args.n_joints)
+    frame.insert(0, "variant", args.variant)
+    out = _write_csv(frame, args.out)
+    if args.visited_angles:
+        with atomic_output(args.visited_angles) as tmp:
+            with open(tmp, "wb") as handle:
+                np.save(handle, evaluation.visited_angles.astype(np.float32))
+    if args.trajectory:
+        # Fig. 5.7 / 5.8: from (N, 0) to (-0.5, 0.5) * reach.
+        reach = args.n_joints * args.segment_length
+        trajectory = rollout(
+            policy,
+            args.n_joints,
+            (-0.5 * reach, 0.5 * reach),
+            segment_length=args.segment_length,
+            n_time_steps=args.n_time_steps,
+            epsilon=args.epsilon,
+            env_kwargs=env_kwargs,
+        )
+        run.log_artifact(_write_csv(trajectory, args.trajectory))
+    run.log_metrics({"solved_ratio": evaluation.solved_ratio, "mean_min_distance": evaluation.mean_min_distance})
+    run.log_artifact(out)
+    return out
+
+
+def cmd_table_5_2(args: argparse.Namespace, run) -> Path:
+    import pandas as pd
+
+    from ikrl.tables import table_5_2
+
+    histories = []
+    for path in args.histories:
+        try:
+            histories.append(pd.read_csv(path, usecols=["variant", "n_joints", "seed", "episode", "log_prob"]))
+        except Exception as error:
+            raise ValueError(f"cannot read training history {path}: {error}") from error
+    table = table_5_2(
+        pd.concat(histories),
+        config_name=args.config_name,
+        last_episodes=args.last_episodes,
+        confidence=args.confidence,
+        n_resamples=args.n_resamples,
+        seed=args.seed,
+    )
+    out = _write_csv(table, args.out)
+    run.log_artifact(out)
+    return out
+
+
+def _groups(specs: list[str]) -> dict[str, list[str]]:
+    """``LABEL=FILE[,FILE...]`` arguments as {label: [files]} (insertion order kept)."""
+    groups: dict[str, list[str]] = {}
+    for spec in specs:
+        label, sep, files = spec.rpartition("=")  # labels may hold "=", file names do not
+        if not sep or not files:
+            raise ValueError(f"expected LABEL=FILE[,FILE...], got {spec!r}")
+        groups.setdefault(label, []).extend(files.split(","))
+    return groups
+
+
 def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
     from ikrl.tables import read_evaluations, table_6_1
 
@@ -136,6 +278,18 @@ def cmd_figure(args: argparse.Namespace, run) -> Path:
         out = figures.min_distance(args.evaluations, args.out)
     elif args.figure == "ccd-runtime":
         out = figures.ccd_runtime(args.runtime, args.out)
+    elif args.figure == "training-curves":
+        out = figures.training_curves(_groups(args.group), args.out, args.title)
+    elif args.figure == "alpha-loss":
+        out = figures.alpha_loss(args.histories, args.out, args.title)
+    elif args.figure == "inference":
+        out = figures.inference(args.trajectory, args.out, args.title, args.segment_length)
+    elif args.figure == "distance-per-step":
+        out = figures.distance_per_step(args.trajectory, args.out, args.title, args.epsilon)
+    elif args.figure == "steps-needed":
+        out = figures.steps_needed(args.evaluations, args.out)
+    elif args.figure == "angle-histograms":
+        out = figures.angle_histograms(_groups(args.group), args.out, args.title)
     elif args.figure == "ccd-trajectory":
         import numpy as np
 
@@ -169,6 +323,12 @@ def _add_env_args(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--epsilon", type=float, default=0.1)
     group.add_argument("--bonus", type=float, default=0.0)
     group.add_argument("--no-normalize", dest="normalize", action="store_false", help="reward not divided by N")
+
+
+FIGURES = (
+    "ccd-sweeps", "min-distance", "ccd-trajectory", "ccd-runtime", "training-curves", "alpha-loss",
+    "inference", "distance-per-step", "steps-needed", "angle-histograms",
+)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -205,6 +365,32 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--budget-factor", type=int, default=20)
     sub.add_argument("--epsilon", type=float, default=0.1)
 
+    sub = command("train-sac", cmd_train_sac, "train SAC for one (variant, N, seed); --out is the checkpoint")
+    sub.add_argument("--variant", required=True, choices=("baseline",))
+    sub.add_argument("--n-joints", type=int, required=True)
+    sub.add_argument("--seed", type=int, required=True)
+    sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.sac.SACConfig fields (others: defaults)")
+    sub.add_argument("--history", required=True, help="per-episode training history (CSV)")
+    _add_env_args(sub)
+
+    sub = command("evaluate-policy", cmd_evaluate_policy, "evaluate a trained policy on the grid (Table 6.1)")
+    sub.add_argument("--checkpoint", required=True)
+    sub.add_argument("--variant", required=True)
+    sub.add_argument("--n-joints", type=int, required=True)
+    sub.add_argument("--seed", type=int, required=True, help="the training seed, recorded with the result")
+    sub.add_argument("--grid-size", type=int, default=17)
+    sub.add_argument("--visited-angles", help="also write the angles of every visited state (.npy)")
+    sub.add_argument("--trajectory", help="also write the episode from (N, 0) to (-N/2, N/2) (CSV)")
+    _add_env_args(sub)
+
+    sub = command("table-5-2", cmd_table_5_2, "policy log-probabilities over the last episodes (Table 5.2)")
+    sub.add_argument("--histories", nargs="+", required=True, help="training histories (CSV)")
+    sub.add_argument("--config-name", required=True)
+    sub.add_argument("--last-episodes", type=int, default=50)
+    sub.add_argument("--confidence", type=float, default=0.95)
+    sub.add_argument("--n-resamples", type=int, default=10_000)
+    sub.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+
     sub = command("table-6-1", cmd_table_6_1, "aggregate evaluations over seeds into Table 6.1")
     sub.add_argument("--evaluations", nargs="+", required=True, help="per-run evaluation CSVs")
     sub.add_argument("--config-name", required=True)
@@ -213,9 +399,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
 
     sub = command("figure", cmd_figure, "draw one of the thesis's figures")
-    sub.add_argument("figure", choices=("ccd-sweeps", "min-distance", "ccd-trajectory", "ccd-runtime"))
+    sub.add_argument("figure", choices=FIGURES)
     sub.add_argument("--grid", help="ccd-sweeps: output of solve-grid")
-    sub.add_argument("--evaluations", nargs="+", help="min-distance: evaluation CSVs of one (variant, N)")
+    sub.add_argument("--evaluations", nargs="+", help="min-distance, steps-needed: evaluation CSVs of one (variant, N)")
+    sub.add_argument("--group", action="append", default=[], help="training-curves, angle-histograms: LABEL=FILE[,FILE]")
+    sub.add_argument("--histories", nargs="+", help="alpha-loss: training histories")
+    sub.add_argument("--trajectory", help="inference, distance-per-step: a trajectory CSV of evaluate-policy")
+    sub.add_argument("--title", default="", help="figure title")
     sub.add_argument("--runtime", help="ccd-runtime: output of ccd-runtime")
     sub.add_argument("--n-joints", type=int, help="ccd-trajectory")
     sub.add_argument("--budget-factor", type=int, default=20)

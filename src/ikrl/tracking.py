@@ -336,6 +336,13 @@ class JobRun:
         for chunk in _chunks(batch, _MAX_METRICS_PER_BATCH):
             _retry(self._client.log_batch, self.run_id, metrics=chunk)
 
+    def log_metric_rows(self, rows: Iterable[tuple[int, Mapping[str, float]]]) -> None:
+        """Log many steps' metrics at once: ``(step, {name: value})`` pairs, in batched writes."""
+        ts = _now_ms()
+        batch = [Metric(k, float(v), ts, step) for step, metrics in rows for k, v in metrics.items()]
+        for chunk in _chunks(batch, _MAX_METRICS_PER_BATCH):
+            _retry(self._client.log_batch, self.run_id, metrics=chunk)
+
     def log_metric_series(self, name: str, values: Iterable[float], start_step: int = 0) -> None:
         """Log ``values`` as steps ``start_step, start_step + 1, ...`` of one metric."""
         ts = _now_ms()

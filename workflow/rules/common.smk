@@ -15,6 +15,8 @@ BENCH = f"{RESULTS}/benchmarks"
 FIGURES = "reports/figures"
 
 SOLVERS = ["ccd", "fabrik", "dls"]
+# SAC variants built so far; the latent actors join with their stage.
+SAC_VARIANTS = ["baseline"]
 VARIANTS = [
     "baseline",
     "latent_2",
@@ -64,6 +66,52 @@ def evaluation_file(variant, n_joints, seed):
     return f"{RESULTS}/evaluation/{variant}/N{n_joints}_seed{seed}.csv"
 
 
+def history_file(variant, n_joints, seed):
+    return f"{RESULTS}/sac/{variant}/N{n_joints}_seed{seed}/history.csv"
+
+
+def trajectory_file(variant, n_joints, seed):
+    return f"{RESULTS}/trajectories/{variant}/N{n_joints}_seed{seed}.csv"
+
+
+def angles_file(variant, n_joints, seed):
+    return f"{RESULTS}/visited_angles/{variant}/N{n_joints}_seed{seed}.npy"
+
+
+def sac_runs():
+    """Every (variant, N, seed) the config trains."""
+    sac = config["sac"]
+    return [(v, n, s) for v in sac["variants"] for n in sac["n_joints"] for s in sac["seeds"]]
+
+
+def sac_hyperparameters(n_joints):
+    """The SACConfig fields for one N, as JSON: `hyperparameters`, then `by_n_joints[N]` over it."""
+    sac = config["sac"]
+    by_n = {int(n): overrides for n, overrides in sac["by_n_joints"].items()}  # YAML keys may be int or str
+    merged = {**sac["hyperparameters"], **by_n.get(int(n_joints), {})}
+    return json.dumps(merged, sort_keys=True)
+
+
+def check_sac_config():
+    """Fail before any job when the SAC hyperparameters are not valid SACConfig fields."""
+    from ikrl.sac.config import SACConfig
+
+    for n in config["sac"]["n_joints"]:
+        try:
+            SACConfig.from_dict(json.loads(sac_hyperparameters(n)))
+        except ValueError as error:
+            raise ValueError(f"config key sac.hyperparameters (N = {n}): {error}") from None
+
+
+def seeds_of(variant):
+    """Solvers are deterministic (seed 0 only); policies have the config's seeds."""
+    return [0] if variant in SOLVERS else config["sac"]["seeds"]
+
+
+def policy_evaluations():
+    return [evaluation_file(v, n, s) for v, n, s in sac_runs()]
+
+
 def solver_evaluations():
     """Classical solvers are deterministic: one evaluation (seed 0) per (solver, N)."""
     return [
@@ -84,4 +132,17 @@ def report_figures():
         for solver in solvers["variants"]
         for n in solvers["n_joints"]
     ]
+    sac = config["sac"]
+    if sac["variants"]:
+        figures += [f"{FIGURES}/fig_5_6_training_{v}.png" for v in sac["variants"]]
+        figures += [f"{FIGURES}/fig_6_2_angles_N{n}.png" for n in sac["n_joints"] if n >= 2]
+    for variant in sac["variants"]:
+        for n in sac["n_joints"]:
+            figures += [
+                f"{FIGURES}/fig_5_7_inference_{variant}_N{n}.png",
+                f"{FIGURES}/fig_5_8_distance_{variant}_N{n}.png",
+                f"{FIGURES}/fig_6_3_min_distance_{variant}_N{n}.png",
+                f"{FIGURES}/fig_6_4_steps_{variant}_N{n}.png",
+                f"{FIGURES}/fig_9_1_alpha_loss_{variant}_N{n}.png",
+            ]
     return figures

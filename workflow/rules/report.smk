@@ -4,8 +4,9 @@
 
 rule table_6_1:
     input:
-        evaluations=solver_evaluations(),
+        evaluations=solver_evaluations() + policy_evaluations(),
         figures=report_figures(),
+        tables=["reports/table_5_2.csv"] if config["sac"]["variants"] else [],
     output:
         report(
             "reports/table_6_1.csv",
@@ -53,7 +54,7 @@ rule figure_ccd_sweeps:
 
 rule figure_min_distance:
     input:
-        lambda w: [evaluation_file(w.variant, w.n_joints, 0)],
+        lambda w: [evaluation_file(w.variant, w.n_joints, s) for s in seeds_of(w.variant)],
     output:
         report(
             f"{FIGURES}/fig_6_3_min_distance_{{variant}}_N{{n_joints}}.png",
@@ -115,3 +116,169 @@ rule figure_ccd_runtime:
         "../envs/ikrl.yaml"
     shell:
         "ikrl figure ccd-runtime --runtime {input} --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule table_5_2:
+    input:
+        histories=[history_file(v, n, s) for v, n, s in sac_runs()],
+    output:
+        report("reports/table_5_2.csv", caption="../report/table_5_2.rst", category="5 Experiments"),
+    log:
+        f"{LOGS}/table_5_2.log",
+    benchmark:
+        f"{BENCH}/table_5_2.tsv"
+    params:
+        job=job("table_5_2"),
+        config_name=CONFIG_NAME,
+        last_episodes=config["sac"]["log_prob_last_episodes"],
+        confidence=config["stats"]["confidence"],
+        n_resamples=config["stats"]["n_resamples"],
+        seed=config["stats"]["seed"],
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl table-5-2 --histories {input.histories} --config-name {params.config_name}"
+        " --last-episodes {params.last_episodes} --confidence {params.confidence}"
+        " --n-resamples {params.n_resamples} --seed {params.seed}"
+        " --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_training:
+    input:
+        lambda w: [history_file(w.variant, n, s) for n in config["sac"]["n_joints"] for s in config["sac"]["seeds"]],
+    output:
+        report(
+            f"{FIGURES}/fig_5_6_training_{{variant}}.png",
+            caption="../report/fig_5_6.rst",
+            category="5 Experiments",
+        ),
+    log:
+        f"{LOGS}/figure_training/{{variant}}.log",
+    benchmark:
+        f"{BENCH}/figure_training/{{variant}}.tsv"
+    params:
+        job=job("figure_training"),
+        groups=lambda w: " ".join(
+            f"--group 'N = {n}={','.join(history_file(w.variant, n, s) for s in config['sac']['seeds'])}'"
+            for n in config["sac"]["n_joints"]
+        ),
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure training-curves {params.groups} --title 'SAC {wildcards.variant}'"
+        " --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_alpha_loss:
+    input:
+        lambda w: [history_file(w.variant, w.n_joints, s) for s in config["sac"]["seeds"]],
+    output:
+        report(
+            f"{FIGURES}/fig_9_1_alpha_loss_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_9_1.rst",
+            category="9 Appendix",
+        ),
+    log:
+        f"{LOGS}/figure_alpha_loss/{{variant}}_N{{n_joints}}.log",
+    benchmark:
+        f"{BENCH}/figure_alpha_loss/{{variant}}_N{{n_joints}}.tsv"
+    params:
+        job=job("figure_alpha_loss"),
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure alpha-loss --histories {input} --title 'SAC {wildcards.variant}, N = {wildcards.n_joints}'"
+        " --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_inference:
+    input:
+        lambda w: trajectory_file(w.variant, w.n_joints, config["sac"]["seeds"][0]),
+    output:
+        report(
+            f"{FIGURES}/fig_5_7_inference_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_5_7.rst",
+            category="5 Experiments",
+        ),
+    log:
+        f"{LOGS}/figure_inference/{{variant}}_N{{n_joints}}.log",
+    benchmark:
+        f"{BENCH}/figure_inference/{{variant}}_N{{n_joints}}.tsv"
+    params:
+        job=job("figure_inference"),
+        segment_length=config["env"]["segment_length"],
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure inference --trajectory {input} --segment-length {params.segment_length}"
+        " --title 'SAC {wildcards.variant}, N = {wildcards.n_joints}' --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_distance_per_step:
+    input:
+        lambda w: trajectory_file(w.variant, w.n_joints, config["sac"]["seeds"][0]),
+    output:
+        report(
+            f"{FIGURES}/fig_5_8_distance_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_5_8.rst",
+            category="5 Experiments",
+        ),
+    log:
+        f"{LOGS}/figure_distance_per_step/{{variant}}_N{{n_joints}}.log",
+    benchmark:
+        f"{BENCH}/figure_distance_per_step/{{variant}}_N{{n_joints}}.tsv"
+    params:
+        job=job("figure_distance_per_step"),
+        epsilon=config["env"]["epsilon"],
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure distance-per-step --trajectory {input} --epsilon {params.epsilon}"
+        " --title 'SAC {wildcards.variant}, N = {wildcards.n_joints}' --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_steps_needed:
+    input:
+        lambda w: [evaluation_file(w.variant, w.n_joints, s) for s in seeds_of(w.variant)],
+    output:
+        report(
+            f"{FIGURES}/fig_6_4_steps_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_6_4.rst",
+            category="6 Evaluation",
+        ),
+    log:
+        f"{LOGS}/figure_steps_needed/{{variant}}_N{{n_joints}}.log",
+    benchmark:
+        f"{BENCH}/figure_steps_needed/{{variant}}_N{{n_joints}}.tsv"
+    params:
+        job=job("figure_steps_needed"),
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure steps-needed --evaluations {input} --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_angles:
+    input:
+        lambda w: [angles_file(v, w.n_joints, s) for v in config["sac"]["variants"] for s in config["sac"]["seeds"]],
+    output:
+        report(
+            f"{FIGURES}/fig_6_2_angles_N{{n_joints}}.png",
+            caption="../report/fig_6_2.rst",
+            category="6 Evaluation",
+        ),
+    log:
+        f"{LOGS}/figure_angles/N{{n_joints}}.log",
+    benchmark:
+        f"{BENCH}/figure_angles/N{{n_joints}}.tsv"
+    params:
+        job=job("figure_angles"),
+        groups=lambda w: " ".join(
+            f"--group '{v}={','.join(angles_file(v, w.n_joints, s) for s in config['sac']['seeds'])}'"
+            for v in config["sac"]["variants"]
+        ),
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure angle-histograms {params.groups} --title 'Joint angles (q0, q1) of visited states, N = {wildcards.n_joints}'"
+        " --out {output} --job {params.job:q} > {log} 2>&1"

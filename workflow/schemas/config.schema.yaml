@@ -91,3 +91,42 @@ properties:
         items: {type: integer, minimum: 2}
         uniqueItems: true
         default: [2, 5, 10]
+  sac:
+    description: Soft Actor-Critic runs, one per (variant, N, seed); evaluated into Table 6.1.
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      variants:
+        description: SAC variants to train (the latent actors join with their stage).
+        type: array
+        items: {enum: [baseline]}
+        uniqueItems: true
+        default: []
+      n_joints:
+        type: array
+        items: {type: integer, minimum: 1}
+        uniqueItems: true
+        default: [2, 5, 10]
+      seeds:
+        type: array
+        items: {type: integer, minimum: 0}
+        uniqueItems: true
+        minItems: 1
+        default: [0, 1, 2]
+      hyperparameters:
+        description: >-
+          Fields of ikrl.sac.SACConfig (Table 9.3 defaults; see its docstring). Checked against
+          SACConfig when the workflow starts, so a typo fails before any job runs.
+        type: object
+        default: {}
+      by_n_joints:
+        description: "Per-N overrides of hyperparameters, e.g. {10: {n_episodes: 600}}."
+        type: object
+        default: {}
+        additionalProperties: {type: object}
+      log_prob_last_episodes:
+        description: Table 5.2 averages the policy log-probability over this many last episodes.
+        type: integer
+        minimum: 1
+        default: 50

@@ -22,6 +22,7 @@ def checkpoint_summary(path: str | os.PathLike) -> dict:
     """One row of :data:`COLUMNS` from a checkpoint's metadata (ValueError naming a bad file)."""
     metadata = load_checkpoint(path)["metadata"]
     row = {k: metadata.get(k) for k in COLUMNS if k != "checkpoint"}
+    row["latent_dim"] = row["latent_dim"] or None  # supervised: None (0 in older metadata)
     row["checkpoint"] = str(path)
     row["role"] = metadata.get("role")
     val_loss = row["val_loss"]

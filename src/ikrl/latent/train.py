@@ -56,7 +56,7 @@ CHECKPOINT_FORMAT_VERSION = 1
 KINDS = ("vae", "supervised")
 LOSSES = ("distance", "imitation")
 TERMS = ("loss", "reconstruction", "distance", "imitation", "kl", "log_sigma")
-"""Reported quantities, in the order the history's columns and the non-finite guard use."""
+"""Reported quantities, in the order of the history's columns."""
 
 THESIS_IMITATION_WEIGHT = 0.01
 THESIS_SUPERVISED = {"learning_rate": 0.0015, "num_epochs": 3001}
@@ -309,12 +309,16 @@ def objective(
     return loss, terms
 
 
-def _check_finite(terms: Mapping[str, torch.Tensor], epoch: int, split: str) -> None:
-    values = torch.stack([terms[k].detach() for k in TERMS if k in terms])
-    if not bool(torch.isfinite(values).all()):
-        for k in TERMS:
-            if k in terms and not math.isfinite(float(terms[k])):
-                raise NonFiniteLossError(epoch, k, float(terms[k]), split)
+_GUARD_ORDER = ("distance", "imitation", "kl", "log_sigma", "reconstruction", "loss")
+"""The non-finite guard names the first bad term in this order: the parts before their sums."""
+
+
+def _check_finite(terms: Mapping[str, float | torch.Tensor], epoch: int, split: str) -> None:
+    for k in _GUARD_ORDER:
+        if k in terms:
+            value = float(terms[k].detach()) if isinstance(terms[k], torch.Tensor) else float(terms[k])
+            if not math.isfinite(value):
+                raise NonFiniteLossError(epoch, k, value, split)
 
 
 @torch.no_grad()
@@ -442,7 +446,7 @@ def train_latent(
     ``progress`` None shows a tqdm bar only when stderr is a terminal.
     """
     import pandas as pd
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from ikrl import __version__
 
@@ -498,9 +502,7 @@ def train_latent(
                 if epoch % config.val_interval and epoch != last_epoch:
                     continue
                 val_terms = evaluate_model(model, val, config, lengths)
-                for k, v in val_terms.items():
-                    if not math.isfinite(v):
-                        raise NonFiniteLossError(epoch, k, v, "val")
+                _check_finite(val_terms, epoch, "val")
                 row = {"epoch": epoch, **{f"train_{k}": float(v) for k, v in sums.items()},
                        **{f"val_{k}": v for k, v in val_terms.items()}}  # fmt: skip
                 history.append(row)

@@ -14,20 +14,21 @@ One update on a minibatch (s, a, r, s', terminated):
 
 The actor's weights do not change between steps 1 and 3, so ``a'`` and ``a~`` come from one actor
 pass over the stacked (s, s') batch (fewer kernels; the same distribution as two passes).
-``update`` returns the step's statistics as one small tensor (``STATS``) without any
-``.item()``; the training loop checks it for non-finite values.
+``update`` returns the step's statistics (``UpdateStats``, Python floats: on the CPU reading a
+scalar costs a microsecond); the training loop checks them for non-finite values.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
+from ikrl.sac.optim import FlatAdam, FlatParameters, ScalarAdam
 from ikrl.sac.policies import Actor, TwinQ
 
 STATS = ("q_value", "td_target", "critic_loss", "log_prob", "actor_loss", "alpha_loss", "alpha")
@@ -39,16 +40,31 @@ class NonFiniteError(ValueError):
     """A loss, Q value, alpha, reward or action became NaN or infinite; the run cannot go on."""
 
 
-def _adam(params: list[torch.nn.Parameter], lr: float) -> torch.optim.Adam:
-    """Adam with the fused kernel where torch has one for CPU (>= 2.4): ~2.5x faster than foreach here."""
+class UpdateStats(NamedTuple):
+    q_value: float
+    td_target: float
+    critic_loss: float
+    log_prob: float
+    actor_loss: float
+    alpha_loss: float
+    alpha: float
+
+
+def _exp(x: float) -> float:
+    """math.exp that overflows to inf (an exploding log alpha must reach the non-finite guard)."""
     try:
-        return torch.optim.Adam(params, lr=lr, fused=True)
-    except (RuntimeError, TypeError, ValueError):
-        return torch.optim.Adam(params, lr=lr, foreach=True)
+        return math.exp(x)
+    except OverflowError:
+        return math.inf
 
 
 class SACAgent:
-    """The actor, the twin critics and their targets, log alpha, and their optimisers."""
+    """The actor, the twin critics and their targets, log alpha, and their optimisers.
+
+    The critics', the targets' and the actor's trainable parameters each live in one flat buffer
+    (``ikrl.sac.optim.FlatParameters``), so zeroing gradients, Adam and the soft target update
+    are whole-buffer ops; log alpha is a Python float with a scalar Adam.
+    """
 
     def __init__(self, actor: Actor, critic: TwinQ, config: SACConfig) -> None:
         if critic.action_dim != actor.action_dim or critic.obs_dim != actor.obs_dim:
@@ -60,15 +76,16 @@ class SACAgent:
         self.actor = actor
         self.critic = critic
         self.critic_target = copy.deepcopy(critic).requires_grad_(False)
-        self.log_alpha = torch.tensor(math.log(config.init_alpha), requires_grad=config.learn_alpha)
+        self.log_alpha = math.log(config.init_alpha)
         self.target_entropy = config.resolve_target_entropy(actor.output_dim)
         self.gamma, self.tau = float(config.gamma), float(config.tau)
-        self._actor_params = [p for p in actor.parameters() if p.requires_grad]
-        self._critic_params = list(critic.parameters())
-        self._target_params = list(self.critic_target.parameters())
-        self.critic_optimizer = _adam(self._critic_params, config.lr_q)
-        self.actor_optimizer = _adam(self._actor_params, config.lr_actor)
-        self.alpha_optimizer = _adam([self.log_alpha], config.lr_alpha) if config.learn_alpha else None
+        self._actor_flat = FlatParameters(p for p in actor.parameters() if p.requires_grad)
+        self._critic_flat = FlatParameters(critic.parameters())
+        self._target_flat = FlatParameters(self.critic_target.parameters(), with_grad=False)
+        self._actor_params = self._actor_flat.params
+        self.critic_optimizer = FlatAdam(self._critic_flat, config.lr_q)
+        self.actor_optimizer = FlatAdam(self._actor_flat, config.lr_actor)
+        self.alpha_optimizer = ScalarAdam(config.lr_alpha) if config.learn_alpha else None
 
     @property
     def n_joints(self) -> int:
@@ -76,13 +93,13 @@ class SACAgent:
 
     @property
     def alpha(self) -> float:
-        return float(self.log_alpha.detach().exp())
+        return _exp(self.log_alpha)
 
-    def update(self, batch: Batch) -> torch.Tensor:
-        """One gradient step on critics, actor and alpha, then the soft target update; returns STATS."""
+    def update(self, batch: Batch) -> UpdateStats:
+        """One gradient step on critics, actor and alpha, then the soft target update."""
         obs, action, reward, terminated, next_obs = batch
         n = obs.shape[0]
-        alpha = self.log_alpha.detach().exp()
+        alpha = _exp(self.log_alpha)
 
         # One actor pass for s (policy loss, with gradient) and s' (TD target, detached).
         sampled, log_prob = self.actor(torch.cat((obs, next_obs)))
@@ -97,40 +114,34 @@ class SACAgent:
         # 2. Critic step (eq. 3.20 for both critics).
         q = self.critic(obs, action)  # (2, B)
         critic_loss = (q - td_target).square().mean()
-        self.critic_optimizer.zero_grad(set_to_none=True)
+        self.critic_optimizer.zero_grad()
         critic_loss.backward()
         self.critic_optimizer.step()
 
         # 3. Policy step (eq. 3.23), through the updated critics; only the actor's gradients are computed.
         actor_loss = (alpha * pi_log_prob - self.critic.min_q(obs, pi_action)).mean()
-        self.actor_optimizer.zero_grad(set_to_none=True)
+        self.actor_optimizer.zero_grad()
         actor_loss.backward(inputs=self._actor_params)
         self.actor_optimizer.step()
 
-        # 4. Temperature step (eq. 3.24).
-        pi_log_prob = pi_log_prob.detach()
+        # 4. Temperature step (eq. 3.24): L = -alpha (mean log pi + H), alpha = exp(log alpha),
+        #    so dL/d(log alpha) = L.
+        mean_log_prob = float(pi_log_prob.detach().mean())
+        alpha_loss = -alpha * (mean_log_prob + self.target_entropy)
         if self.alpha_optimizer is not None:
-            alpha_loss = -(self.log_alpha.exp() * (pi_log_prob + self.target_entropy)).mean()
-            self.alpha_optimizer.zero_grad(set_to_none=True)
-            alpha_loss.backward()
-            self.alpha_optimizer.step()
-        else:
-            alpha_loss = -(alpha * (pi_log_prob + self.target_entropy)).mean()
+            self.log_alpha = self.alpha_optimizer.step(self.log_alpha, alpha_loss)
 
         # 5. Soft target update.
-        with torch.no_grad():
-            torch._foreach_lerp_(self._target_params, self._critic_params, self.tau)
+        self._target_flat.data.lerp_(self._critic_flat.data, self.tau)
 
-        return torch.stack(
-            (
-                q.detach().mean(),
-                td_target.mean(),
-                critic_loss.detach(),
-                pi_log_prob.mean(),
-                actor_loss.detach(),
-                alpha_loss.detach(),
-                self.log_alpha.detach().exp(),
-            )
+        return UpdateStats(
+            q_value=float(q.detach().mean()),
+            td_target=float(td_target.mean()),
+            critic_loss=float(critic_loss.detach()),
+            log_prob=mean_log_prob,
+            actor_loss=float(actor_loss.detach()),
+            alpha_loss=alpha_loss,
+            alpha=_exp(self.log_alpha),
         )
 
     # ------------------------------------------------------------------ state
@@ -144,7 +155,7 @@ class SACAgent:
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "critic_target": self.critic_target.state_dict(),
-            "log_alpha": self.log_alpha.detach().clone(),
+            "log_alpha": float(self.log_alpha),
             "optimizers": optimizers,
         }
 
@@ -152,8 +163,7 @@ class SACAgent:
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         self.critic_target.load_state_dict(state["critic_target"])
-        with torch.no_grad():
-            self.log_alpha.copy_(state["log_alpha"])
+        self.log_alpha = float(state["log_alpha"])
         optimizers = state.get("optimizers", {})
         if "critic" in optimizers:
             self.critic_optimizer.load_state_dict(optimizers["critic"])

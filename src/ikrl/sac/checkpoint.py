@@ -70,7 +70,7 @@ def checkpoint_dict(
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "ikrl_version": ikrl.__version__,
-        "torch_version": torch.__version__,
+        "torch_version": str(torch.__version__),  # TorchVersion is not weights_only-loadable
         "actor_type": actor.actor_type,
         "actor_kwargs": _plain(actor.init_kwargs(), "actor_kwargs"),
         "n_joints": int(actor.action_dim),

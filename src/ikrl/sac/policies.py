@@ -36,18 +36,35 @@ from ikrl.sac.config import SACConfig
 _LOG2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
-_ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
 _ACTIVATION_FNS = {"relu": F.relu, "tanh": torch.tanh, "elu": F.elu, "leaky_relu": F.leaky_relu}
+_NUMPY_ACTIVATIONS = {
+    "relu": lambda x: np.maximum(x, 0.0, out=x),
+    "tanh": lambda x: np.tanh(x, out=x),
+    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "leaky_relu": lambda x: np.where(x > 0, x, 0.01 * x),
+}
 
 
-def mlp(in_dim: int, hidden: tuple[int, ...] | list[int], out_dim: int, activation: str = "relu") -> nn.Sequential:
-    """in_dim -> hidden[0] -> ... -> out_dim, the activation after every hidden layer."""
-    layers: list[nn.Module] = []
-    sizes = [in_dim, *hidden]
-    for a, b in zip(sizes[:-1], sizes[1:]):
-        layers += [nn.Linear(a, b), _ACTIVATIONS[activation]()]
-    layers.append(nn.Linear(sizes[-1], out_dim))
-    return nn.Sequential(*layers)
+class MLP(nn.Module):
+    """in_dim -> hidden[0] -> ... -> out_dim of ``nn.Linear`` layers, the activation after every hidden one.
+
+    ``forward`` calls ``F.linear`` on the layers' weights directly instead of going through each
+    submodule's ``__call__`` (hooks machinery): with 32-row batches that overhead is a measurable
+    share of the update and of acting.
+    """
+
+    def __init__(self, in_dim: int, hidden: tuple[int, ...] | list[int], out_dim: int, activation: str = "relu"):
+        super().__init__()
+        sizes = [int(in_dim), *(int(h) for h in hidden), int(out_dim)]
+        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+        self.activation = activation
+        self._act = _ACTIVATION_FNS[activation]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        *hidden, last = self.layers
+        for layer in hidden:
+            x = self._act(F.linear(x, layer.weight, layer.bias))
+        return F.linear(x, last.weight, last.bias)
 
 
 def tanh_log_abs_det_jacobian(u: torch.Tensor) -> torch.Tensor:
@@ -62,11 +79,16 @@ def tanh_log_abs_det_jacobian(u: torch.Tensor) -> torch.Tensor:
 def squashed_gaussian_log_prob(noise: torch.Tensor, log_std: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
     """Log-density of ``tanh(u)``, ``u = mean + exp(log_std) * noise``, summed over the last axis.
 
-    ``log N(u; mean, std) = -noise^2/2 - log_std - log(2 pi)/2`` per dimension, minus the tanh
-    correction ``log(1 - tanh(u)^2)`` (eq. 3.22's log-likelihood adaptation, Haarnoja et al. App. C).
+    Per dimension, ``log N(u; mean, std) = -noise^2/2 - log_std - log(2 pi)/2`` minus the tanh
+    correction ``log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u))`` (eq. 3.22's adaptation,
+    Haarnoja et al. 2018, App. C). Collected, that is
+    ``-[(log_std + noise^2/2) - 2 (u + softplus(-2u))] - (log(2 pi)/2 + 2 log 2)``,
+    which this evaluates in 6 tensor ops instead of 11 (the update is op-overhead bound).
     """
-    gaussian = -0.5 * noise.square() - log_std - _HALF_LOG_2PI
-    return (gaussian - tanh_log_abs_det_jacobian(u)).sum(-1)
+    gaussian_part = torch.addcmul(log_std, noise, noise, value=0.5)  # log_std + noise^2 / 2
+    jacobian_part = F.softplus(-2.0 * u) + u  # (2 log 2 - log(1 - tanh(u)^2)) / 2
+    per_dim_sum = torch.sub(gaussian_part, jacobian_part, alpha=2.0).sum(-1)
+    return torch.rsub(per_dim_sum, -noise.shape[-1] * (_HALF_LOG_2PI + 2.0 * _LOG2))
 
 
 class SquashedGaussian(nn.Module):
@@ -88,25 +110,57 @@ class SquashedGaussian(nn.Module):
     ) -> None:
         super().__init__()
         self.in_dim, self.out_dim = int(in_dim), int(out_dim)
-        self.net = mlp(in_dim, tuple(hidden), 2 * out_dim, activation)
+        self.net = MLP(in_dim, tuple(hidden), 2 * out_dim, activation)
         self.log_std_min, self.log_std_max = float(log_std_min), float(log_std_max)
         self.generator: torch.Generator | None = None  # the noise source; None = torch's global RNG
 
     def mean_and_log_std(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         mean, raw = self.net(x).chunk(2, dim=-1)
+        # log_std_min + (log_std_max - log_std_min) * (tanh(raw) + 1) / 2, in two ops
         half_range = 0.5 * (self.log_std_max - self.log_std_min)
-        return mean, self.log_std_min + half_range * (torch.tanh(raw) + 1.0)
+        return mean, torch.tanh(raw).mul(half_range).add(self.log_std_min + half_range)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """A reparameterised sample ``tanh(mean + std * noise)`` (B, out_dim) and its log-density (B,)."""
         mean, log_std = self.mean_and_log_std(x)
         noise = torch.randn(mean.shape, generator=self.generator, dtype=mean.dtype, device=mean.device)
-        u = mean + log_std.exp() * noise
+        u = torch.addcmul(mean, log_std.exp(), noise)
         return torch.tanh(u), squashed_gaussian_log_prob(noise, log_std, u)
 
     def mode(self, x: torch.Tensor) -> torch.Tensor:
         """The deterministic output tanh(mean)."""
         return torch.tanh(self.mean_and_log_std(x)[0])
+
+    def sample_numpy(self, x: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        """``forward`` for one input (in_dim,) in numpy, the noise drawn from ``rng``; no autograd.
+
+        The weights are read through numpy views of the parameters (shared memory, so they always
+        see the latest update). A single observation is too small for torch: its per-op overhead
+        made acting ~4x slower than this.
+        """
+        layers = self._numpy_layers()
+        act = _NUMPY_ACTIVATIONS[self.net.activation]
+        for weight, bias in layers[:-1]:
+            x = act(weight @ x + bias)
+        weight, bias = layers[-1]
+        out = weight @ x + bias
+        d = self.out_dim
+        half_range = 0.5 * (self.log_std_max - self.log_std_min)
+        log_std = np.tanh(out[d:]) * half_range + (self.log_std_min + half_range)
+        noise = rng.standard_normal(d, dtype=np.float32)
+        u = out[:d] + np.exp(log_std) * noise
+        # the same collected form as squashed_gaussian_log_prob
+        log_prob = 2.0 * float(np.sum(u + np.logaddexp(0.0, -2.0 * u))) - float(np.sum(log_std + 0.5 * noise * noise))
+        return np.tanh(u), log_prob - d * (_HALF_LOG_2PI + 2.0 * _LOG2)
+
+    def _numpy_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        key = tuple(p.data_ptr() for p in self.net.parameters())
+        cache = self.__dict__.get("_numpy_cache")
+        if cache is None or cache[0] != key:  # parameters re-homed (e.g. flattened): new views
+            layers = [(layer.weight.detach().numpy(), layer.bias.detach().numpy()) for layer in self.net.layers]
+            cache = (key, layers)
+            self.__dict__["_numpy_cache"] = cache
+        return cache[1]
 
 
 ACTOR_TYPES: dict[str, type[Actor]] = {}
@@ -156,6 +210,17 @@ class Actor(nn.Module, abc.ABC):
         with torch.inference_mode():
             return self.deterministic(obs) if deterministic else self(obs)[0]
 
+    def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        """The training loop's action for one observation (obs_dim,): a sample (action_dim,) and its log-prob.
+
+        The default runs ``forward`` under inference mode, its noise from the torch generator.
+        An actor may override it with a cheaper path that draws the noise from ``rng``
+        (``GaussianActor`` does, in numpy); it must sample from the same distribution.
+        """
+        with torch.inference_mode():
+            action, log_prob = self(torch.from_numpy(obs).unsqueeze(0))
+        return action[0].numpy(), float(log_prob)
+
 
 @register_actor
 class GaussianActor(Actor):
@@ -199,6 +264,9 @@ class GaussianActor(Actor):
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
         return self.policy.mode(obs)
 
+    def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        return self.policy.sample_numpy(obs, rng)
+
     def init_kwargs(self) -> dict[str, Any]:
         return dict(self._kwargs)
 
@@ -226,17 +294,18 @@ class EnsembleMLP(nn.Module):
             bound = 1.0 / math.sqrt(a)
             self.weights.append(nn.Parameter(torch.empty(self.n, a, b).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(self.n, 1, b).uniform_(-bound, bound)))
+        # Plain lists of the same Parameter objects: iterating a ParameterList costs ~10 us a layer.
+        # (deepcopy maps them to the copy's parameters through its memo; load_state_dict copies in place.)
+        self._layers = (list(self.weights), list(self.biases))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(B, in) shared by all members, or (n, B, in) per member -> (n, B, out)."""
         if x.dim() == 2:
             x = x.expand(self.n, *x.shape)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            x = torch.baddbmm(b, x, w)
-            if i < last:
-                x = self._act(x)
-        return x
+        weights, biases = self._layers
+        for w, b in zip(weights[:-1], biases[:-1]):
+            x = self._act(torch.baddbmm(b, x, w))
+        return torch.baddbmm(biases[-1], x, weights[-1])
 
 
 class TwinQ(nn.Module):

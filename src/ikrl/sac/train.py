@@ -14,9 +14,10 @@ end), the means over the episode's updates of ``critic_loss``, ``actor_loss``, `
 20 episodes ``score_per_step_mean20`` and ``episode_length_mean20`` (as the thesis plots them).
 
 Reproducibility: the run's seed spawns (numpy ``SeedSequence``) the env's reset seed, the replay
-buffer's generator, the random-action generator, the network initialisation seed (under
-``torch.random.fork_rng``, so the caller's global torch RNG is untouched) and a ``torch.Generator``
-for the policy's sampling noise. Same config + seed -> the same history on one machine.
+buffer's generator, the random-action generator, the exploration-noise generator (acting, see
+``Actor.explore``), the network initialisation seed (under ``torch.random.fork_rng``, so the
+caller's global torch RNG is untouched) and a ``torch.Generator`` for the policy's sampling noise
+in the updates. Same config + seed -> the same history on one machine.
 """
 
 from __future__ import annotations
@@ -127,9 +128,10 @@ class SACTrainer:
         _check_action_space(self.env, self.n_joints)
         obs_dim = int(self.env.observation_space.shape[0])
 
-        env_ss, buffer_ss, random_ss, init_ss, noise_ss = np.random.SeedSequence(self.seed).spawn(5)
+        env_ss, buffer_ss, random_ss, init_ss, noise_ss, explore_ss = np.random.SeedSequence(self.seed).spawn(6)
         self._env_seed = int(env_ss.generate_state(1)[0])
         self._random_rng = np.random.default_rng(random_ss)
+        self._explore_rng = np.random.default_rng(explore_ss)
         make_actor = make_actor or GaussianActor.from_config
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(int(init_ss.generate_state(1, dtype=np.uint64)[0]))
@@ -148,7 +150,6 @@ class SACTrainer:
         self.rows: list[dict[str, float]] = []
         self._recent_score: deque[float] = deque(maxlen=RUNNING_WINDOW)
         self._recent_length: deque[float] = deque(maxlen=RUNNING_WINDOW)
-        self._stats_sum = torch.zeros(len(STATS))
 
     @property
     def done(self) -> bool:
@@ -171,7 +172,7 @@ class SACTrainer:
         step_schedule = config.schedule == "step"
         limit = config.max_env_steps if config.max_env_steps is not None else math.inf
         obs, info = self.env.reset(seed=self._env_seed if self.episode == 0 else None)
-        self._stats_sum.zero_()
+        self._stats_sum = [0.0] * len(STATS)
         n_updates = 0
         total_reward = 0.0
         log_prob_sum, log_prob_count = 0.0, 0
@@ -182,10 +183,8 @@ class SACTrainer:
             if self.env_steps < config.random_steps:
                 action = self._random_rng.uniform(-1.0, 1.0, self.n_joints).astype(np.float32)
             else:
-                with torch.inference_mode():
-                    action_t, log_prob_t = actor(torch.from_numpy(obs).unsqueeze(0))
-                action = action_t[0].numpy()
-                log_prob_sum += float(log_prob_t)
+                action, log_prob = actor.explore(obs, self._explore_rng)
+                log_prob_sum += log_prob
                 log_prob_count += 1
                 if not np.isfinite(action).all():
                     raise NonFiniteError(
@@ -214,7 +213,7 @@ class SACTrainer:
         log_prob = log_prob_sum / log_prob_count if log_prob_count else math.nan
         if log_prob_count and not math.isfinite(log_prob):
             raise NonFiniteError(f"non-finite log_prob {log_prob} of the sampled actions at episode {episode}")
-        means = (self._stats_sum / n_updates).tolist() if n_updates else [math.nan] * len(STATS)
+        means = [total / n_updates for total in self._stats_sum] if n_updates else [math.nan] * len(STATS)
         stats = dict(zip(STATS, means))
         alpha = agent.alpha
         if not math.isfinite(alpha):
@@ -249,14 +248,14 @@ class SACTrainer:
     def _update(self, episode: int, index: int) -> None:
         stats = self.agent.update(self.buffer.sample(self.config.batch_size))
         self.updates += 1
-        if not bool(torch.isfinite(stats).all()):
-            bad = [i for i, ok in enumerate(torch.isfinite(stats).tolist()) if not ok]
-            names = ", ".join(f"{_STAT_LABELS[STATS[i]]} = {float(stats[i])}" for i in bad)
-            raise NonFiniteError(
-                f"non-finite {_STAT_LABELS[STATS[bad[0]]]} at episode {episode}, update {index} of the episode "
-                f"(update {self.updates} of the run): {names}"
-            )
-        self._stats_sum += stats
+        for i, value in enumerate(stats):
+            if not math.isfinite(value):
+                names = ", ".join(f"{_STAT_LABELS[name]} = {v}" for name, v in zip(STATS, stats) if not math.isfinite(v))
+                raise NonFiniteError(
+                    f"non-finite {_STAT_LABELS[STATS[i]]} at episode {episode}, update {index} of the episode "
+                    f"(update {self.updates} of the run): {names}"
+                )
+            self._stats_sum[i] += value
 
 
 @contextlib.contextmanager

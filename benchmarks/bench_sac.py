@@ -1,0 +1,229 @@
+"""SAC training throughput: ikrl.sac against Stable-Baselines3's SAC, configured alike, in one run.
+
+Both train on ``gymnasium.make("ikrl/PlanarArm-v0", n_joints=N)`` with Table 9.3's hyperparameters
+where both libraries have them: batch 32, buffer 50,000, gamma 0.98, tau 0.01, updates start once
+the buffer holds more than 1,000 transitions, initial alpha 0.01 learned toward -N ("auto"),
+actor [128, 128] ReLU and two critics [128, 128] ReLU, Adam; one gradient update per env step
+(ours: ``schedule="step"``, ``update_every=1``, ``gradient_steps=1``; SB3: ``train_freq=1``,
+``gradient_steps=1``), one torch thread each. Learning rates: ours 1e-3 (critics), 5e-4 (actor),
+1e-3 (alpha); SB3 has one rate for all three, 1e-3 (it does not change the cost of an update).
+
+Each measurement runs the warm-up (the first 1,000 steps, no updates, plus the rest of that
+episode for ours, which measures at episode boundaries) and then times ``--steps`` further env
+steps, all of them with an update; env steps/s and updates/s are over that window of wall time.
+The two libraries alternate within each repeat (ours, SB3, ours, SB3, ...) so that load from
+other processes hits both alike; the median over repeats is reported, with the ratio ours / SB3.
+
+A second table times the thesis configuration itself (``SACConfig.thesis()``: after each episode,
+20 updates; 400-step episodes while the policy fails) for ``--thesis-episodes`` episodes, to
+extrapolate a 5,000-episode run.
+
+    python benchmarks/bench_sac.py [--quick] [--repeats 3] [--steps 5000] [--out benchmarks/results/sac.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import ikrl
+from ikrl.sac import SACConfig, SACTrainer
+
+N_JOINTS = (2, 10)
+WARMUP = 1000  # = start_buffer_size = SB3's learning_starts
+
+
+def bench_config(steps: int) -> SACConfig:
+    return SACConfig(
+        schedule="step",
+        update_every=1,
+        gradient_steps=1,
+        start_buffer_size=WARMUP,
+        n_episodes=10**9,
+        max_env_steps=WARMUP + 400 + steps,  # the window starts at the first episode end after the warm-up
+        torch_threads=1,
+    )
+
+
+def time_ours(n_joints: int, steps: int, seed: int) -> dict[str, float]:
+    """Throughput of ikrl.sac over ``steps`` env steps after the warm-up, at episode boundaries."""
+    config = bench_config(steps)
+    trainer = SACTrainer(config, n_joints, seed)
+    try:
+        while trainer.env_steps < WARMUP:
+            trainer.run_episode()
+        start, steps0, updates0 = time.perf_counter(), trainer.env_steps, trainer.updates
+        while trainer.env_steps < steps0 + steps and not trainer.done:
+            trainer.run_episode()
+        elapsed = time.perf_counter() - start
+        return {
+            "env_steps_per_s": (trainer.env_steps - steps0) / elapsed,
+            "updates_per_s": (trainer.updates - updates0) / elapsed,
+            "window_env_steps": trainer.env_steps - steps0,
+            "window_seconds": elapsed,
+        }
+    finally:
+        trainer.close()
+
+
+def time_sb3(n_joints: int, steps: int, seed: int) -> dict[str, float]:
+    """Throughput of SB3's SAC over ``steps`` env steps after its ``learning_starts`` warm-up."""
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Window(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.marks: dict[str, tuple[float, int, int]] = {}
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps == WARMUP:
+                self.marks["start"] = (time.perf_counter(), self.num_timesteps, self.model._n_updates)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.marks["end"] = (time.perf_counter(), self.num_timesteps, self.model._n_updates)
+
+    env = gym.make(ikrl.ENV_ID, n_joints=n_joints)
+    model = SAC(
+        "MlpPolicy",
+        env,
+        learning_rate=1e-3,
+        buffer_size=50_000,
+        learning_starts=WARMUP,
+        batch_size=32,
+        tau=0.01,
+        gamma=0.98,
+        train_freq=1,
+        gradient_steps=1,
+        ent_coef="auto_0.01",
+        target_entropy="auto",
+        policy_kwargs={"net_arch": {"pi": [128, 128], "qf": [128, 128]}, "activation_fn": torch.nn.ReLU},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+    window = Window()
+    model.learn(total_timesteps=WARMUP + steps, callback=window)
+    env.close()
+    (t0, s0, u0), (t1, s1, u1) = window.marks["start"], window.marks["end"]
+    return {
+        "env_steps_per_s": (s1 - s0) / (t1 - t0),
+        "updates_per_s": (u1 - u0) / (t1 - t0),
+        "window_env_steps": s1 - s0,
+        "window_seconds": t1 - t0,
+    }
+
+
+def time_thesis(n_joints: int, episodes: int, seed: int) -> dict[str, float]:
+    """Wall time of ``episodes`` episodes of the thesis configuration (episode schedule)."""
+    config = SACConfig.thesis(n_episodes=episodes, torch_threads=1)
+    start = time.perf_counter()
+    trainer = SACTrainer(config, n_joints, seed)
+    try:
+        while not trainer.done:
+            trainer.run_episode()
+    finally:
+        trainer.close()
+    elapsed = time.perf_counter() - start
+    history = trainer.history
+    trained = history[history["n_updates"] > 0]
+    return {
+        "episodes": episodes,
+        "seconds": elapsed,
+        "env_steps": trainer.env_steps,
+        "updates": trainer.updates,
+        "mean_episode_length": float(history["episode_length"].mean()),
+        "seconds_per_episode": elapsed / episodes,
+        "extrapolated_5000_episodes_s": 5000 * elapsed / episodes,
+        "first_training_episode": int(trained["episode"].iloc[0]) if len(trained) else None,
+    }
+
+
+def machine() -> dict[str, object]:
+    import stable_baselines3
+
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "load_average_at_start": os.getloadavg(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gym.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "ikrl": ikrl.__version__,
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/sac.json"))
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=5000)
+    parser.add_argument("--n-joints", type=int, nargs="+", default=list(N_JOINTS))
+    parser.add_argument("--thesis-episodes", type=int, default=100)
+    parser.add_argument("--quick", action="store_true", help="1 repeat, 1,000 steps, 20 thesis episodes")
+    args = parser.parse_args()
+    if args.quick:
+        args.repeats, args.steps, args.thesis_episodes = 1, 1000, 20
+    torch.set_num_threads(1)
+    info = machine()
+
+    throughput = []
+    for n_joints in args.n_joints:
+        runs: dict[str, list[dict[str, float]]] = {"ikrl": [], "sb3": []}
+        for repeat in range(args.repeats):
+            runs["ikrl"].append(time_ours(n_joints, args.steps, seed=repeat))
+            runs["sb3"].append(time_sb3(n_joints, args.steps, seed=repeat))
+        row: dict[str, object] = {"n_joints": n_joints, "steps": args.steps}
+        for name, results in runs.items():
+            for key in ("env_steps_per_s", "updates_per_s"):
+                row[f"{name}_{key}"] = statistics.median(r[key] for r in results)
+                row[f"{name}_{key}_repeats"] = [r[key] for r in results]
+        row["ratio_env_steps_per_s"] = row["ikrl_env_steps_per_s"] / row["sb3_env_steps_per_s"]
+        row["ratio_updates_per_s"] = row["ikrl_updates_per_s"] / row["sb3_updates_per_s"]
+        throughput.append(row)
+        print(
+            f"N={n_joints:2d}  ikrl {row['ikrl_env_steps_per_s']:7.1f} steps/s {row['ikrl_updates_per_s']:7.1f} upd/s  "
+            f"SB3 {row['sb3_env_steps_per_s']:7.1f} steps/s {row['sb3_updates_per_s']:7.1f} upd/s  "
+            f"ratio ours/SB3 {row['ratio_env_steps_per_s']:.2f} (steps) {row['ratio_updates_per_s']:.2f} (updates)",
+            flush=True,
+        )
+
+    thesis = []
+    for n_joints in args.n_joints:
+        result = {"n_joints": n_joints, **time_thesis(n_joints, args.thesis_episodes, seed=0)}
+        thesis.append(result)
+        print(
+            f"thesis config N={n_joints:2d}: {result['episodes']} episodes in {result['seconds']:.1f} s "
+            f"({result['env_steps']} env steps, {result['updates']} updates); "
+            f"5000 episodes ~ {result['extrapolated_5000_episodes_s'] / 60:.1f} min",
+            flush=True,
+        )
+
+    out = {
+        "machine": info,
+        "settings": {"repeats": args.repeats, "steps": args.steps, "warmup": WARMUP, "statistic": "median",
+                     "thesis_episodes": args.thesis_episodes, "quick": args.quick},  # fmt: skip
+        "throughput": throughput,
+        "thesis_config": thesis,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
