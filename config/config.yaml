@@ -45,3 +45,21 @@ sac:
     target_entropy: auto
   by_n_joints: {}
   log_prob_last_episodes: 50
+
+datasets:
+  sizes: {train: 10000, val: 2000, test: 1000}
+  std: 0.2
+  truncation: 0.0
+  seed: 0
+
+latent:
+  # A reduced grid (thesis: 10 seeds, 5001 / 3001 epochs); see README "Configs".
+  seeds: [0, 1]
+  experiments:
+    - {kind: vae, loss: distance, n_joints: [2, 5, 10], latent_dims: [2, 4, 8]}
+    - {kind: vae, loss: imitation, n_joints: [2, 5, 10], latent_dims: [4]}
+    - {kind: supervised, loss: distance, n_joints: [2, 5, 10]}
+    - {kind: supervised, loss: imitation, n_joints: [2, 5, 10]}
+  hyperparameters:
+    vae: {num_epochs: 300, batch_size: 2096, val_interval: 10}
+    supervised: {num_epochs: 300, batch_size: 2096, val_interval: 10}

@@ -32,3 +32,15 @@ sac:
     n_episodes: 4
     start_buffer_size: 100
   log_prob_last_episodes: 2
+
+datasets:
+  sizes: {train: 200, val: 100, test: 100}
+
+latent:
+  seeds: [0, 1]
+  experiments:
+    - {kind: vae, loss: distance, n_joints: [2], latent_dims: [2]}
+    - {kind: supervised, loss: imitation, n_joints: [2]}
+  hyperparameters:
+    vae: {num_epochs: 6, batch_size: 100, val_interval: 2}
+    supervised: {num_epochs: 6, batch_size: 100, val_interval: 2}

@@ -53,3 +53,20 @@ sac:                   # Table 9.3 and Alg. 1's schedule, 10 seeds (FACTS §6)
     actor_hidden: [128, 128]
     critic_hidden: [128, 128]
   log_prob_last_episodes: 50
+
+datasets:              # Sec. 4.5: TargetGaussian, std 0.2, no truncation
+  sizes: {train: 10000, val: 2000, test: 1000}
+  std: 0.2
+  truncation: 0.0
+  seed: 0
+
+latent:                # FACTS §6; Table 9.2 (LatentConfig.thesis fills in the rest)
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+  experiments:
+    - {kind: vae, loss: distance, n_joints: [2, 5, 10, 15], latent_dims: [2, 4, 8]}
+    - {kind: vae, loss: imitation, n_joints: [2, 5, 10, 15], latent_dims: [4]}
+    - {kind: supervised, loss: distance, n_joints: [2, 5, 10, 15, 20]}
+    - {kind: supervised, loss: imitation, n_joints: [2, 5, 10, 15, 20]}
+  hyperparameters:
+    vae: {num_epochs: 5001, learning_rate: 0.003, batch_size: 2096, val_interval: 5}
+    supervised: {num_epochs: 3001, learning_rate: 0.0015, batch_size: 2096, val_interval: 5}

@@ -94,12 +94,18 @@ def test_table_has_every_solver_row(smoke_run):
     assert solvers[["thesis_solved_ratio", "thesis_min_distance"]].isna().all().all()  # no solver rows in the thesis
     baseline = table[table["variant"] == "baseline"].iloc[0]
     assert baseline["n_seeds"] == 2 and (baseline["thesis_solved_ratio"], baseline["thesis_min_distance"]) == (0.73, 0.09)
+    table_5_1 = pd.read_csv(project / "reports/table_5_1.csv")
+    assert table_5_1[["kind", "loss", "n_joints"]].values.tolist() == [["supervised", "imitation", 2], ["vae", "distance", 2]]
+    assert table_5_1["latent_dim"].tolist()[1] == 2 and pd.isna(table_5_1["latent_dim"].tolist()[0])
+    for row in table_5_1.itertuples():  # the selected checkpoint is the seed with the lowest validation loss
+        assert (project / row.checkpoint).exists() and row.seed in (0, 1)
     table_5_2 = pd.read_csv(project / "reports/table_5_2.csv")
     assert table_5_2[["variant", "n_joints", "n_seeds"]].values.tolist() == [["baseline", 2, 2]]
     for figure in (
         "fig_4_6_ccd_runtime.png", "fig_3_11_ccd_trajectory_N3.png", "fig_6_1_ccd_sweeps_N3.png",
         "fig_5_6_training_baseline.png", "fig_5_7_inference_baseline_N2.png", "fig_6_4_steps_baseline_N2.png",
-        "fig_6_2_angles_N2.png", "fig_9_1_alpha_loss_baseline_N2.png",
+        "fig_6_2_angles_N2.png", "fig_9_1_alpha_loss_baseline_N2.png", "fig_4_4_uniform_end_effectors.png",
+        "fig_4_5_ccd_angle_pairs.png", "fig_5_latent_vae_distance.png", "fig_5_latent_supervised_imitation.png",
     ):  # fmt: skip
         assert (project / "reports/figures" / figure).stat().st_size > 10_000, figure
 

@@ -247,6 +247,90 @@ def _groups(specs: list[str]) -> dict[str, list[str]]:
     return groups
 
 
+def cmd_make_dataset(args: argparse.Namespace, run) -> Path:
+    from ikrl.data import generate_dataset, save_dataset
+
+    dataset = generate_dataset(
+        args.n_joints,
+        args.mode,
+        seed=args.seed,
+        target_mode=args.target_mode,
+        sizes={"train": args.train, "val": args.val, "test": args.test},
+        std=args.std,
+        truncation=args.truncation,
+        segment_length=args.segment_length,
+    )
+    out = save_dataset(args.out, dataset)
+    run.log_metrics({"samples": len(dataset.q), "redrawn": dataset.metadata.get("redrawn", 0)})
+    return out
+
+
+def cmd_train_latent(args: argparse.Namespace, run) -> Path:
+    from ikrl.latent import LatentConfig, train_latent
+
+    config = LatentConfig.thesis(
+        args.kind,
+        args.n_joints,
+        latent_dim=args.latent_dim or None,  # 0 in paths and flags: no latent (supervised)
+        loss=args.loss,
+        **json.loads(args.hyperparameters),
+    )
+    metrics = _BufferedMetrics(run)
+    try:
+        result = train_latent(config, args.dataset, Path(args.out).parent, seed=args.seed, logger=metrics)
+    finally:
+        metrics.flush()
+    history = result.history.copy()
+    for column, value in (("seed", args.seed), ("latent_dim", args.latent_dim), ("loss", args.loss),
+                          ("n_joints", args.n_joints), ("kind", args.kind)):  # fmt: skip
+        history.insert(0, column, value)
+    run.log_artifact(_write_csv(history, args.history))
+    run.log_metrics({"best_val_loss": result.best_val_loss, "best_epoch": result.best_epoch,
+                     "test_loss": result.test_loss, "test_distance": result.test_distance})  # fmt: skip
+    return Path(result.best_checkpoint)
+
+
+def cmd_select_latent(args: argparse.Namespace, run) -> Path:
+    from ikrl.latent import select_best
+
+    selected = select_best(args.checkpoints)
+    if len(selected) != 1:
+        raise ValueError(f"expected checkpoints of one (kind, N, latent dim, loss), got {len(selected)} groups")
+    out = _write_csv(selected, args.out)
+    row = selected.iloc[0]
+    run.log_metrics({"val_loss": row["val_loss"], "test_loss": row["test_loss"], "seed": row["seed"]})
+    return out
+
+
+def cmd_table_5_1(args: argparse.Namespace, run) -> Path:
+    import pandas as pd
+
+    tables = []
+    for path in args.selections:
+        try:
+            tables.append(pd.read_csv(path))
+        except Exception as error:
+            raise ValueError(f"cannot read selection {path}: {error}") from error
+    table = pd.concat(tables, ignore_index=True).sort_values(["kind", "loss", "n_joints", "latent_dim"])
+    table["latent_dim"] = table["latent_dim"].astype("Int64")  # empty for supervised, not 2.0 for a VAE
+    table["config"] = args.config_name
+    out = _write_csv(table, args.out)
+    run.log_artifact(out)
+    return out
+
+
+def _panels(specs: list[str]) -> dict[str, dict[str, list[str]]]:
+    """``PANEL::CURVE=FILE[,FILE...]`` arguments as {panel: {curve: [files]}}."""
+    panels: dict[str, dict[str, list[str]]] = {}
+    for spec in specs:
+        panel, sep, rest = spec.partition("::")
+        if not sep:
+            raise ValueError(f"expected PANEL::CURVE=FILE[,FILE...], got {spec!r}")
+        for curve, files in _groups([rest]).items():
+            panels.setdefault(panel, {}).setdefault(curve, []).extend(files)
+    return panels
+
+
 def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
     from ikrl.tables import read_evaluations, table_6_1
 
@@ -290,6 +374,19 @@ def cmd_figure(args: argparse.Namespace, run) -> Path:
         out = figures.steps_needed(args.evaluations, args.out)
     elif args.figure == "angle-histograms":
         out = figures.angle_histograms(_groups(args.group), args.out, args.title)
+    elif args.figure == "validation-curves":
+        out = figures.validation_curves(_panels(args.group), args.out, args.title, args.column)
+    elif args.figure == "uniform-ee":
+        from ikrl.data import uniform_end_effector_std, uniform_end_effectors
+
+        samples = {n: uniform_end_effectors(n, seed=args.seed) for n in args.n_joints_list}
+        stds = uniform_end_effector_std(args.n_joints_list, seed=args.seed)
+        out = figures.uniform_end_effectors(samples, stds, args.out)
+    elif args.figure == "ccd-angle-pairs":
+        from ikrl.data import ccd_angle_pairs
+
+        pairs = ccd_angle_pairs(seed=args.seed, n_joints=args.n_joints or 2)
+        out = figures.ccd_angle_pairs(pairs, args.out, args.title or "Joint angles of CCD solutions")
     elif args.figure == "ccd-trajectory":
         import numpy as np
 
@@ -327,7 +424,8 @@ def _add_env_args(parser: argparse.ArgumentParser) -> None:
 
 FIGURES = (
     "ccd-sweeps", "min-distance", "ccd-trajectory", "ccd-runtime", "training-curves", "alpha-loss",
-    "inference", "distance-per-step", "steps-needed", "angle-histograms",
+    "inference", "distance-per-step", "steps-needed", "angle-histograms", "validation-curves",
+    "uniform-ee", "ccd-angle-pairs",
 )  # fmt: skip
 
 
@@ -391,6 +489,35 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--n-resamples", type=int, default=10_000)
     sub.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
 
+    sub = command("make-dataset", cmd_make_dataset, "generate a latent-model dataset (.npz with metadata)")
+    sub.add_argument("--n-joints", type=int, required=True)
+    sub.add_argument("--mode", default="target_gaussian", choices=("uniform", "expert_guided", "target_gaussian"))
+    sub.add_argument("--target-mode", choices=("position", "action"))
+    sub.add_argument("--seed", type=int, required=True)
+    sub.add_argument("--train", type=int, default=10_000)
+    sub.add_argument("--val", type=int, default=2_000)
+    sub.add_argument("--test", type=int, default=1_000)
+    sub.add_argument("--std", type=float, default=0.2)
+    sub.add_argument("--truncation", type=float, default=0.0)
+    sub.add_argument("--segment-length", type=float, default=1.0)
+
+    sub = command("train-latent", cmd_train_latent, "train one VAE or regressor; --out is its best.pt")
+    sub.add_argument("--kind", required=True, choices=("vae", "supervised"))
+    sub.add_argument("--n-joints", type=int, required=True)
+    sub.add_argument("--latent-dim", type=int, default=0, help="VAE latent size; 0 for supervised")
+    sub.add_argument("--loss", required=True, choices=("distance", "imitation"))
+    sub.add_argument("--seed", type=int, required=True)
+    sub.add_argument("--dataset", required=True)
+    sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.latent.LatentConfig fields")
+    sub.add_argument("--history", required=True, help="validation history (CSV)")
+
+    sub = command("select-latent", cmd_select_latent, "best checkpoint by validation loss across seeds (Table 5.1)")
+    sub.add_argument("--checkpoints", nargs="+", required=True)
+
+    sub = command("table-5-1", cmd_table_5_1, "collect the selected checkpoints into Table 5.1")
+    sub.add_argument("--selections", nargs="+", required=True)
+    sub.add_argument("--config-name", required=True)
+
     sub = command("table-6-1", cmd_table_6_1, "aggregate evaluations over seeds into Table 6.1")
     sub.add_argument("--evaluations", nargs="+", required=True, help="per-run evaluation CSVs")
     sub.add_argument("--config-name", required=True)
@@ -406,6 +533,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--histories", nargs="+", help="alpha-loss: training histories")
     sub.add_argument("--trajectory", help="inference, distance-per-step: a trajectory CSV of evaluate-policy")
     sub.add_argument("--title", default="", help="figure title")
+    sub.add_argument("--column", default="val_distance", help="validation-curves: the history column to plot")
+    sub.add_argument("--n-joints-list", type=int, nargs="+", default=[2, 5, 10, 15, 20], help="uniform-ee")
+    sub.add_argument("--seed", type=int, default=0, help="uniform-ee, ccd-angle-pairs: sampling seed")
     sub.add_argument("--runtime", help="ccd-runtime: output of ccd-runtime")
     sub.add_argument("--n-joints", type=int, help="ccd-trajectory")
     sub.add_argument("--budget-factor", type=int, default=20)

@@ -180,14 +180,14 @@ def ccd_runtime(runtime_file: str | Path, out: str | Path) -> Path:
 # ----------------------------------------------------------------------- SAC figures
 
 
-def _read_histories(files: list[str | Path], columns: tuple[str, ...]) -> list[pd.DataFrame]:
+def _read_histories(files: list[str | Path], columns: tuple[str, ...], index: str = "episode") -> list[pd.DataFrame]:
     histories = []
     for path in files:
         try:
             history = pd.read_csv(path)
         except Exception as error:  # name the file a user has to look at
             raise ValueError(f"cannot read training history {path}: {error}") from error
-        if missing := {"episode", *columns} - set(history.columns):
+        if missing := {index, *columns} - set(history.columns):
             raise ValueError(f"training history {path} lacks columns {sorted(missing)}")
         histories.append(history)
     return histories
@@ -328,6 +328,77 @@ def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title
         ax.set_xlabel("q₀ [rad]")
         ax.set_ylabel("q₁ [rad]")
         ax.set_title(f"{label} ({len(angles):,} states)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+# ------------------------------------------------------------ dataset and latent figures
+
+
+def uniform_end_effectors(samples: dict[int, np.ndarray], stds: pd.DataFrame, out: str | Path) -> Path:
+    """Fig. 4.4: end effectors of uniformly sampled angles, divided by N, and their std vs N.
+
+    ``samples`` maps N to (K, 2) normalised end effectors; ``stds`` has n_joints, std_x, std_y.
+    """
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.8))
+    for n_joints, points in samples.items():
+        left.scatter(points[:, 0], points[:, 1], s=2, alpha=0.35, label=f"N = {n_joints}")
+    left.add_patch(plt.Circle((0, 0), 1.0, fill=False, ls="--", color="grey"))
+    left.set_aspect("equal")
+    left.set_xlim(-1.05, 1.05)
+    left.set_ylim(-1.05, 1.05)
+    left.set_xlabel("x / N")
+    left.set_ylabel("y / N")
+    left.set_title("End effector of uniform random angles (reach = 1)")
+    left.legend(markerscale=5, fontsize=8)
+    right.plot(stds["n_joints"], stds["std_x"], "o-", label="std of x / N")
+    right.plot(stds["n_joints"], stds["std_y"], "s--", label="std of y / N")
+    n = stds["n_joints"].to_numpy(dtype=float)
+    right.plot(n, 1 / np.sqrt(2 * n), ":", color="grey", label="1/√(2N) (independent angles)")
+    right.set_xlabel("number of joints N")
+    right.set_ylabel("standard deviation")
+    right.set_title("Spread of the end effector shrinks with N")
+    right.legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def ccd_angle_pairs(pairs: np.ndarray, out: str | Path, title: str) -> Path:
+    """Fig. 4.5: 2-D histogram of the joint angles (q_0, q_1) of CCD solutions."""
+    fig, ax = plt.subplots(figsize=(5.6, 4.8))
+    bins = np.linspace(0, 2 * np.pi, 61)
+    histogram = ax.hist2d(pairs[:, 0], pairs[:, 1], bins=[bins, bins], cmap="viridis", cmin=1)
+    fig.colorbar(histogram[3], ax=ax, label="samples per bin")
+    ax.set_xlabel("q₀ [rad]")
+    ax.set_ylabel("q₁ [rad]")
+    ax.set_title(f"{title} ({len(pairs):,} samples)")
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def validation_curves(
+    panels: dict[str, dict[str, list[str | Path]]], out: str | Path, title: str, column: str = "val_distance"
+) -> Path:
+    """Fig. 5.1-5.5: a validation loss over epochs, mean ± std over seeds.
+
+    ``panels`` maps a panel title (e.g. "N = 5") to curves: label (e.g. "latent 4") to the
+    history CSVs of its seeds.
+    """
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.8 * len(panels), 4.0), squeeze=False, sharey=False)
+    for ax, (panel, curves) in zip(axes[0], panels.items()):
+        for label, files in curves.items():
+            histories = _read_histories(files, (column,), index="epoch")
+            values = pd.concat([h.set_index("epoch")[column] for h in histories], axis=1)
+            mean = values.mean(axis=1)
+            std = values.std(axis=1, ddof=1) if values.shape[1] > 1 else 0 * mean
+            (line,) = ax.plot(mean.index, mean, label=f"{label} ({values.shape[1]} seeds)")
+            ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+        ax.set_yscale("log")
+        ax.set_xlabel("epoch")
+        ax.set_ylabel(column.replace("_", " "))
+        ax.set_title(panel)
+        ax.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, out)

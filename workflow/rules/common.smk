@@ -78,6 +78,34 @@ def angles_file(variant, n_joints, seed):
     return f"{RESULTS}/visited_angles/{variant}/N{n_joints}_seed{seed}.npy"
 
 
+def dataset_file(loss, n_joints):
+    """Distance-loss models learn from POSITION datasets, imitation ones from ACTION datasets."""
+    target_mode = "action" if loss == "imitation" else "position"
+    return f"{RESULTS}/datasets/target_gaussian_{target_mode}/N{n_joints}_seed{config['datasets']['seed']}.npz"
+
+
+def latent_run_file(kind, loss, n_joints, latent_dim, seed, name):
+    """A file of one latent training run: best.pt, last.pt or history.csv."""
+    return f"{RESULTS}/latent/{kind}_{loss}/N{n_joints}_z{latent_dim}_seed{seed}/{name}"
+
+
+def latent_groups():
+    """Every (kind, loss, N, latent dim) of the config's latent experiments (latent dim 0: supervised)."""
+    groups = []
+    for experiment in config["latent"]["experiments"]:
+        dims = experiment.get("latent_dims", [0]) if experiment["kind"] == "vae" else [0]
+        groups += [(experiment["kind"], experiment["loss"], n, d) for n in experiment["n_joints"] for d in dims]
+    return groups
+
+
+def latent_selections():
+    return [f"{RESULTS}/latent/selected/{k}_{l}_N{n}_z{d}.csv" for k, l, n, d in latent_groups()]
+
+
+def latent_kinds_and_losses():
+    return sorted({(kind, loss) for kind, loss, _, _ in latent_groups()})
+
+
 def sac_runs():
     """Every (variant, N, seed) the config trains."""
     sac = config["sac"]
@@ -103,6 +131,17 @@ def check_sac_config():
             raise ValueError(f"config key sac.hyperparameters (N = {n}): {error}") from None
 
 
+def check_latent_config():
+    """Fail before any job when a latent experiment's hyperparameters are not LatentConfig fields."""
+    from ikrl.latent import LatentConfig
+
+    for kind, loss, n, d in latent_groups():
+        try:
+            LatentConfig.thesis(kind, n, latent_dim=d or None, loss=loss, **config["latent"]["hyperparameters"][kind])
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"config key latent.hyperparameters.{kind} ({kind}, {loss}, N = {n}): {error}") from None
+
+
 def seeds_of(variant):
     """Solvers are deterministic (seed 0 only); policies have the config's seeds."""
     return [0] if variant in SOLVERS else config["sac"]["seeds"]
@@ -121,6 +160,12 @@ def solver_evaluations():
     ]
 
 
+def report_tables():
+    """The other tables the main target brings along, for the stages the config runs."""
+    tables = ["reports/table_5_1.csv"] if config["latent"]["experiments"] else []
+    return tables + (["reports/table_5_2.csv"] if config["sac"]["variants"] else [])
+
+
 def report_figures():
     solvers = config["solvers"]
     figures = [f"{FIGURES}/fig_4_6_ccd_runtime.png"]
@@ -132,6 +177,9 @@ def report_figures():
         for solver in solvers["variants"]
         for n in solvers["n_joints"]
     ]
+    if config["latent"]["experiments"]:
+        figures += [f"{FIGURES}/fig_4_4_uniform_end_effectors.png", f"{FIGURES}/fig_4_5_ccd_angle_pairs.png"]
+        figures += [f"{FIGURES}/fig_5_latent_{kind}_{loss}.png" for kind, loss in latent_kinds_and_losses()]
     sac = config["sac"]
     if sac["variants"]:
         figures += [f"{FIGURES}/fig_5_6_training_{v}.png" for v in sac["variants"]]

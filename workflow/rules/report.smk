@@ -6,7 +6,7 @@ rule table_6_1:
     input:
         evaluations=solver_evaluations() + policy_evaluations(),
         figures=report_figures(),
-        tables=["reports/table_5_2.csv"] if config["sac"]["variants"] else [],
+        tables=report_tables(),
     output:
         report(
             "reports/table_6_1.csv",
@@ -281,4 +281,103 @@ rule figure_angles:
         "../envs/ikrl.yaml"
     shell:
         "ikrl figure angle-histograms {params.groups} --title 'Joint angles (q0, q1) of visited states, N = {wildcards.n_joints}'"
+        " --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule table_5_1:
+    input:
+        latent_selections(),
+    output:
+        report("reports/table_5_1.csv", caption="../report/table_5_1.rst", category="5 Experiments"),
+    log:
+        f"{LOGS}/table_5_1.log",
+    benchmark:
+        f"{BENCH}/table_5_1.tsv"
+    params:
+        job=job("table_5_1"),
+        config_name=CONFIG_NAME,
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl table-5-1 --selections {input} --config-name {params.config_name}"
+        " --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_uniform_end_effectors:
+    output:
+        report(
+            f"{FIGURES}/fig_4_4_uniform_end_effectors.png",
+            caption="../report/fig_4_4.rst",
+            category="4 Method",
+        ),
+    log:
+        f"{LOGS}/figure_uniform_end_effectors.log",
+    benchmark:
+        f"{BENCH}/figure_uniform_end_effectors.tsv"
+    params:
+        job=job("figure_uniform_end_effectors"),
+        seed=config["datasets"]["seed"],
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure uniform-ee --n-joints-list 2 5 10 15 20 --seed {params.seed}"
+        " --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_ccd_angle_pairs:
+    output:
+        report(
+            f"{FIGURES}/fig_4_5_ccd_angle_pairs.png",
+            caption="../report/fig_4_5.rst",
+            category="4 Method",
+        ),
+    log:
+        f"{LOGS}/figure_ccd_angle_pairs.log",
+    benchmark:
+        f"{BENCH}/figure_ccd_angle_pairs.tsv"
+    params:
+        job=job("figure_ccd_angle_pairs"),
+        seed=config["datasets"]["seed"],
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure ccd-angle-pairs --n-joints 2 --seed {params.seed}"
+        " --title 'Joint angles of CCD solutions, N = 2' --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_validation_curves:
+    input:
+        lambda w: [
+            latent_run_file(w.kind, w.loss, n, d, s, "history.csv")
+            for k, l, n, d in latent_groups()
+            if (k, l) == (w.kind, w.loss)
+            for s in config["latent"]["seeds"]
+        ],
+    output:
+        report(
+            f"{FIGURES}/fig_5_latent_{{kind}}_{{loss}}.png",
+            caption="../report/fig_5_latent.rst",
+            category="5 Experiments",
+        ),
+    log:
+        f"{LOGS}/figure_validation_curves/{{kind}}_{{loss}}.log",
+    benchmark:
+        f"{BENCH}/figure_validation_curves/{{kind}}_{{loss}}.tsv"
+    wildcard_constraints:
+        kind="vae|supervised",
+        loss="distance|imitation",
+    params:
+        job=job("figure_validation_curves"),
+        panels=lambda w: " ".join(
+            f"--group 'N = {n}::{'latent ' + str(d) if d else 'regressor'}="
+            + ",".join(latent_run_file(w.kind, w.loss, n, d, s, "history.csv") for s in config["latent"]["seeds"])
+            + "'"
+            for k, l, n, d in latent_groups()
+            if (k, l) == (w.kind, w.loss)
+        ),
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure validation-curves {params.panels} --column val_distance"
+        " --title '{wildcards.kind} models, {wildcards.loss} loss: validation distance (mean ± std over seeds)'"
         " --out {output} --job {params.job:q} > {log} 2>&1"

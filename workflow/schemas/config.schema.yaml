@@ -130,3 +130,55 @@ properties:
         type: integer
         minimum: 1
         default: 50
+  datasets:
+    description: TargetGaussian datasets of the latent models (Fig. 4.7, Sec. 4.5).
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      sizes:
+        type: object
+        additionalProperties: false
+        properties:
+          train: {type: integer, minimum: 1, default: 10000}
+          val: {type: integer, minimum: 1, default: 2000}
+          test: {type: integer, minimum: 1, default: 1000}
+        default: {train: 10000, val: 2000, test: 1000}
+      std: {description: std of the target's distance from the end effector, type: number, exclusiveMinimum: 0, default: 0.2}
+      truncation: {description: "0 = none; else the radius is redrawn above it", type: number, minimum: 0, default: 0.0}
+      seed: {description: one dataset per (N, target mode), drawn with this seed, type: integer, minimum: 0, default: 0}
+  latent:
+    description: Latent models (VAE / supervised), trained per (kind, loss, N, latent dim, seed).
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      seeds:
+        type: array
+        items: {type: integer, minimum: 0}
+        uniqueItems: true
+        minItems: 1
+        default: [0, 1, 2]
+      experiments:
+        description: "Groups of the grid (FACTS §6), e.g. {kind: vae, loss: distance, n_joints: [2, 5], latent_dims: [2, 4, 8]}."
+        type: array
+        default: []
+        items:
+          type: object
+          additionalProperties: false
+          required: [kind, loss, n_joints]
+          properties:
+            kind: {enum: [vae, supervised]}
+            loss: {enum: [distance, imitation]}
+            n_joints: {type: array, items: {type: integer, minimum: 1}, uniqueItems: true, minItems: 1}
+            latent_dims: {type: array, items: {type: integer, minimum: 1}, uniqueItems: true, minItems: 1}
+      hyperparameters:
+        description: >-
+          ikrl.latent.LatentConfig fields per kind, over the thesis's (Table 9.2; supervised lr 0.0015 and
+          3001 epochs); checked when the workflow starts.
+        type: object
+        additionalProperties: false
+        default: {vae: {}, supervised: {}}
+        properties:
+          vae: {type: object, default: {}}
+          supervised: {type: object, default: {}}

@@ -31,9 +31,10 @@ from ikrl.sac.config import SACConfig
 from ikrl.sac.optim import FlatAdam, FlatParameters, ScalarAdam
 from ikrl.sac.policies import Actor, TwinQ
 
-STATS = ("q_value", "td_target", "critic_loss", "log_prob", "actor_loss", "alpha_loss", "alpha")
-"""Per-update statistics, in the order the non-finite guard names them: means over the batch of
-Q_j(s, a) (both critics) and y, the three losses, the mean log pi(a~|s), and alpha after its step."""
+STATS = ("alpha", "q_value", "td_target", "critic_loss", "log_prob", "actor_loss", "alpha_loss")
+"""Per-update statistics, in the order the non-finite guard names them (the likeliest cause first):
+alpha after its step, the means over the batch of Q_j(s, a) (both critics) and of y, the critic
+loss, the mean log pi(a~|s), the actor and the temperature losses."""
 
 
 class NonFiniteError(ValueError):
@@ -41,13 +42,13 @@ class NonFiniteError(ValueError):
 
 
 class UpdateStats(NamedTuple):
+    alpha: float
     q_value: float
     td_target: float
     critic_loss: float
     log_prob: float
     actor_loss: float
     alpha_loss: float
-    alpha: float
 
 
 def _exp(x: float) -> float:
@@ -95,6 +96,24 @@ class SACAgent:
     def alpha(self) -> float:
         return _exp(self.log_alpha)
 
+    @torch.no_grad()
+    def td_target(
+        self,
+        reward: torch.Tensor,
+        terminated: torch.Tensor,
+        next_obs: torch.Tensor,
+        next_action: torch.Tensor,
+        next_log_prob: torch.Tensor,
+        alpha: float,
+    ) -> torch.Tensor:
+        """Eq. 3.21: ``r + gamma (1 - terminated) (min_j Q_targ_j(s', a') - alpha log pi(a'|s'))``, (B,).
+
+        Only a terminal s' (success) cuts the bootstrap; a transition that ended the episode by
+        truncation (the 400-step limit) is stored with terminated = 0 and bootstraps.
+        """
+        next_q = self.critic_target.min_q(next_obs, next_action)
+        return reward + self.gamma * (1.0 - terminated) * (next_q - alpha * next_log_prob)
+
     def update(self, batch: Batch) -> UpdateStats:
         """One gradient step on critics, actor and alpha, then the soft target update."""
         obs, action, reward, terminated, next_obs = batch
@@ -107,9 +126,7 @@ class SACAgent:
         next_action, next_log_prob = sampled[n:].detach(), log_prob[n:].detach()
 
         # 1. TD target (eq. 3.21).
-        with torch.no_grad():
-            next_q = self.critic_target.min_q(next_obs, next_action)
-            td_target = reward + self.gamma * (1.0 - terminated) * (next_q - alpha * next_log_prob)
+        td_target = self.td_target(reward, terminated, next_obs, next_action, next_log_prob, alpha)
 
         # 2. Critic step (eq. 3.20 for both critics).
         q = self.critic(obs, action)  # (2, B)
@@ -134,14 +151,17 @@ class SACAgent:
         # 5. Soft target update.
         self._target_flat.data.lerp_(self._critic_flat.data, self.tau)
 
+        q_value, td_mean, critic_value, actor_value = torch.stack(
+            (q.detach().mean(), td_target.mean(), critic_loss.detach(), actor_loss.detach())
+        ).tolist()
         return UpdateStats(
-            q_value=float(q.detach().mean()),
-            td_target=float(td_target.mean()),
-            critic_loss=float(critic_loss.detach()),
-            log_prob=mean_log_prob,
-            actor_loss=float(actor_loss.detach()),
-            alpha_loss=alpha_loss,
             alpha=_exp(self.log_alpha),
+            q_value=q_value,
+            td_target=td_mean,
+            critic_loss=critic_value,
+            log_prob=mean_log_prob,
+            actor_loss=actor_value,
+            alpha_loss=alpha_loss,
         )
 
     # ------------------------------------------------------------------ state

@@ -7,7 +7,10 @@ Profiling the update (cProfile and ``torch.profiler``, see ``benchmarks/bench_sa
 fused). Here each network's trainable parameters are moved into one contiguous buffer (the
 ``Parameter`` objects stay, their ``.data`` become views into it) and their gradients into a
 second one, so zeroing the gradients, an Adam step and the soft target update are a handful of
-whole-buffer tensor ops. The arithmetic is ``torch.optim.Adam``'s (no weight decay, no amsgrad):
+whole-buffer tensor ops -- one fused kernel for Adam where torch has it for the CPU
+(``torch._fused_adam_``, the kernel behind ``Adam(fused=True)``; about 3x faster here than
+the same update in separate ops, which remain as the fallback). The arithmetic is
+``torch.optim.Adam``'s (no weight decay, no amsgrad):
 
     m <- b1 m + (1 - b1) g;  v <- b2 v + (1 - b2) g^2
     p <- p - lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)
@@ -22,6 +25,26 @@ from collections.abc import Iterable
 from typing import Any
 
 import torch
+
+
+def _probe_fused_adam() -> bool:
+    """Whether this torch has the one-kernel CPU Adam (``torch._fused_adam_``, torch >= 2.4) that
+    computes exactly the update below; a one-element check against the reference formula."""
+    fused = getattr(torch, "_fused_adam_", None)
+    if fused is None:
+        return False
+    try:
+        p, g = torch.tensor([1.0]), torch.tensor([0.5])
+        m, v, t = torch.zeros(1), torch.zeros(1), torch.ones(())
+        fused([p], [g], [m], [v], [], [t], amsgrad=False, lr=0.1, beta1=0.9, beta2=0.999, weight_decay=0.0,
+              eps=1e-8, maximize=False)  # fmt: skip
+    except Exception:
+        return False
+    # first step: m = 0.05, v = 0.00025, m_hat = 0.5, v_hat = 0.25 -> p = 1 - 0.1 * 0.5 / (0.5 + 1e-8)
+    return bool(torch.allclose(p, torch.tensor([0.9]), atol=1e-6))
+
+
+_HAS_FUSED_ADAM = _probe_fused_adam()
 
 
 class FlatParameters:
@@ -74,6 +97,7 @@ class FlatAdam:
         self.step_count = 0
         self.exp_avg = torch.zeros_like(flat.data)
         self.exp_avg_sq = torch.zeros_like(flat.data)
+        self._step_tensor = torch.zeros((), dtype=flat.data.dtype)
 
     def zero_grad(self) -> None:
         self.flat.zero_grad()
@@ -81,6 +105,14 @@ class FlatAdam:
     @torch.no_grad()
     def step(self) -> None:
         self.step_count += 1
+        if _HAS_FUSED_ADAM:
+            self._step_tensor.fill_(self.step_count)
+            torch._fused_adam_(
+                [self.flat.data], [self.flat.grad], [self.exp_avg], [self.exp_avg_sq], [], [self._step_tensor],
+                amsgrad=False, lr=self.lr, beta1=self.beta1, beta2=self.beta2, weight_decay=0.0, eps=self.eps,
+                maximize=False,
+            )  # fmt: skip
+            return
         grad = self.flat.grad
         self.exp_avg.lerp_(grad, 1.0 - self.beta1)
         self.exp_avg_sq.mul_(self.beta2).addcmul_(grad, grad, value=1.0 - self.beta2)
