@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import torch
 from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
 
@@ -98,7 +99,13 @@ def test_table_has_every_solver_row(smoke_run):
     assert table_5_1[["kind", "loss", "n_joints"]].values.tolist() == [["supervised", "imitation", 2], ["vae", "distance", 2]]
     assert table_5_1["latent_dim"].tolist()[1] == 2 and pd.isna(table_5_1["latent_dim"].tolist()[0])
     for row in table_5_1.itertuples():  # the selected checkpoint is the seed with the lowest validation loss
-        assert (project / row.checkpoint).exists() and row.seed in (0, 1)
+        run_dir = (project / row.checkpoint).parent
+        prefix = run_dir.name.rsplit("_seed", 1)[0]
+        val_losses = [
+            torch.load(run_dir.parent / f"{prefix}_seed{seed}" / "best.pt", weights_only=True)["metadata"]["val_loss"]
+            for seed in (0, 1)
+        ]
+        assert row.val_loss == pytest.approx(min(val_losses))
     table_5_2 = pd.read_csv(project / "reports/table_5_2.csv")
     assert table_5_2[["variant", "n_joints", "n_seeds"]].values.tolist() == [["baseline", 2, 2]]
     for figure in (

@@ -160,10 +160,58 @@ def solver_evaluations():
     ]
 
 
+def table_evaluations():
+    return [*solver_evaluations(), *policy_evaluations()]
+
+
+def _group_flag(label, files):
+    """One `--group 'LABEL=FILE,FILE'` flag of `ikrl figure`."""
+    return f"--group '{label}={','.join(files)}'"
+
+
+def training_groups(variant):
+    """Fig. 5.6: a curve per N, over the config's seeds."""
+    seeds = config["sac"]["seeds"]
+    return " ".join(
+        _group_flag(f"N = {n}", [history_file(variant, n, s) for s in seeds]) for n in config["sac"]["n_joints"]
+    )
+
+
+def angle_groups(n_joints):
+    """Fig. 6.2: a panel per SAC variant, its seeds pooled."""
+    seeds = config["sac"]["seeds"]
+    return " ".join(
+        _group_flag(v, [angles_file(v, n_joints, s) for s in seeds]) for v in config["sac"]["variants"]
+    )
+
+
+def _latent_curves(kind, loss):
+    """(N, latent dim, history files over seeds) of one (kind, loss) experiment."""
+    seeds = config["latent"]["seeds"]
+    return [
+        (n, d, [latent_run_file(kind, loss, n, d, s, "history.csv") for s in seeds])
+        for k, l, n, d in latent_groups()
+        if (k, l) == (kind, loss)
+    ]
+
+
+def validation_histories(kind, loss):
+    return [path for _, _, files in _latent_curves(kind, loss) for path in files]
+
+
+def validation_panels(kind, loss):
+    """Fig. 5.1-5.5: a panel per N, a curve per latent dim (or the regressor)."""
+    return " ".join(
+        _group_flag(f"N = {n}::{f'latent {d}' if d else 'regressor'}", files)
+        for n, d, files in _latent_curves(kind, loss)
+    )
+
+
 def report_tables():
     """The other tables the main target brings along, for the stages the config runs."""
-    tables = ["reports/table_5_1.csv"] if config["latent"]["experiments"] else []
-    return tables + (["reports/table_5_2.csv"] if config["sac"]["variants"] else [])
+    latent = ["reports/table_5_1.csv"] if config["latent"]["experiments"] else []
+    sac = ["reports/table_5_2.csv"] if config["sac"]["variants"] else []
+    return [*latent, *sac]
 
 
 def report_figures():

@@ -4,7 +4,7 @@
 
 rule table_6_1:
     input:
-        evaluations=solver_evaluations() + policy_evaluations(),
+        evaluations=table_evaluations(),
         figures=report_figures(),
         tables=report_tables(),
     output:
@@ -158,10 +158,7 @@ rule figure_training:
         f"{BENCH}/figure_training/{{variant}}.tsv"
     params:
         job=job("figure_training"),
-        groups=lambda w: " ".join(
-            f"--group 'N = {n}={','.join(history_file(w.variant, n, s) for s in config['sac']['seeds'])}'"
-            for n in config["sac"]["n_joints"]
-        ),
+        groups=lambda w: training_groups(w.variant),
     conda:
         "../envs/ikrl.yaml"
     shell:
@@ -273,10 +270,7 @@ rule figure_angles:
         f"{BENCH}/figure_angles/N{{n_joints}}.tsv"
     params:
         job=job("figure_angles"),
-        groups=lambda w: " ".join(
-            f"--group '{v}={','.join(angles_file(v, w.n_joints, s) for s in config['sac']['seeds'])}'"
-            for v in config["sac"]["variants"]
-        ),
+        groups=lambda w: angle_groups(w.n_joints),
     conda:
         "../envs/ikrl.yaml"
     shell:
@@ -347,12 +341,7 @@ rule figure_ccd_angle_pairs:
 
 rule figure_validation_curves:
     input:
-        lambda w: [
-            latent_run_file(w.kind, w.loss, n, d, s, "history.csv")
-            for k, l, n, d in latent_groups()
-            if (k, l) == (w.kind, w.loss)
-            for s in config["latent"]["seeds"]
-        ],
+        lambda w: validation_histories(w.kind, w.loss),
     output:
         report(
             f"{FIGURES}/fig_5_latent_{{kind}}_{{loss}}.png",
@@ -368,13 +357,7 @@ rule figure_validation_curves:
         loss="distance|imitation",
     params:
         job=job("figure_validation_curves"),
-        panels=lambda w: " ".join(
-            f"--group 'N = {n}::{'latent ' + str(d) if d else 'regressor'}="
-            + ",".join(latent_run_file(w.kind, w.loss, n, d, s, "history.csv") for s in config["latent"]["seeds"])
-            + "'"
-            for k, l, n, d in latent_groups()
-            if (k, l) == (w.kind, w.loss)
-        ),
+        panels=lambda w: validation_panels(w.kind, w.loss),
     conda:
         "../envs/ikrl.yaml"
     shell:
