@@ -56,6 +56,18 @@ def _write_csv(frame, out: str) -> Path:
     return Path(out)
 
 
+def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, run) -> Path:
+    """The per-target table, keyed by the run it belongs to (variant, N, seed)."""
+    frame = evaluation.to_frame()
+    frame.insert(0, "seed", args.seed)
+    frame.insert(0, "n_joints", args.n_joints)
+    frame.insert(0, "variant", variant)
+    out = _write_csv(frame, args.out)
+    run.log_metrics({"solved_ratio": evaluation.solved_ratio, "mean_min_distance": evaluation.mean_min_distance})
+    run.log_artifact(out)
+    return out
+
+
 def cmd_evaluate_solver(args: argparse.Namespace, run) -> Path:
     from ikrl.evaluate import evaluate_policy
     from ikrl.solvers import SolverPolicy
@@ -70,14 +82,7 @@ def cmd_evaluate_solver(args: argparse.Namespace, run) -> Path:
         epsilon=args.epsilon,
         env_kwargs={"bonus": args.bonus, "normalize": args.normalize},
     )
-    frame = evaluation.to_frame()
-    frame.insert(0, "seed", args.seed)
-    frame.insert(0, "n_joints", args.n_joints)
-    frame.insert(0, "variant", args.solver)
-    out = _write_csv(frame, args.out)
-    run.log_metrics({"solved_ratio": evaluation.solved_ratio, "mean_min_distance": evaluation.mean_min_distance})
-    run.log_artifact(out)
-    return out
+    return _write_evaluation(evaluation, args, args.solver, run)
 
 
 def cmd_solve_grid(args: argparse.Namespace, run) -> Path:
@@ -185,11 +190,7 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
         env_kwargs=env_kwargs,
         record_angles=args.visited_angles is not None,
     )
-    frame = evaluation.to_frame()
-    frame.insert(0, "seed", args.seed)
-    frame.insert(0, "n_joints", args.n_joints)
-    frame.insert(0, "variant", args.variant)
-    out = _write_csv(frame, args.out)
+    out = _write_evaluation(evaluation, args, args.variant, run)
     if args.visited_angles:
         with atomic_output(args.visited_angles) as tmp:
             with open(tmp, "wb") as handle:
@@ -207,22 +208,17 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
             env_kwargs=env_kwargs,
         )
         run.log_artifact(_write_csv(trajectory, args.trajectory))
-    run.log_metrics({"solved_ratio": evaluation.solved_ratio, "mean_min_distance": evaluation.mean_min_distance})
-    run.log_artifact(out)
     return out
 
 
 def cmd_table_5_2(args: argparse.Namespace, run) -> Path:
     import pandas as pd
 
+    from ikrl.io import read_table
     from ikrl.tables import table_5_2
 
-    histories = []
-    for path in args.histories:
-        try:
-            histories.append(pd.read_csv(path, usecols=["variant", "n_joints", "seed", "episode", "log_prob"]))
-        except Exception as error:
-            raise ValueError(f"cannot read training history {path}: {error}") from error
+    columns = ["variant", "n_joints", "seed", "episode", "log_prob"]
+    histories = [read_table(path, columns, what="training history")[columns] for path in args.histories]
     table = table_5_2(
         pd.concat(histories),
         config_name=args.config_name,
@@ -305,12 +301,9 @@ def cmd_select_latent(args: argparse.Namespace, run) -> Path:
 def cmd_table_5_1(args: argparse.Namespace, run) -> Path:
     import pandas as pd
 
-    tables = []
-    for path in args.selections:
-        try:
-            tables.append(pd.read_csv(path))
-        except Exception as error:
-            raise ValueError(f"cannot read selection {path}: {error}") from error
+    from ikrl.io import read_table
+
+    tables = [read_table(path, ("kind", "loss", "n_joints", "latent_dim"), what="selection") for path in args.selections]
     table = pd.concat(tables, ignore_index=True).sort_values(["kind", "loss", "n_joints", "latent_dim"])
     table["latent_dim"] = table["latent_dim"].astype("Int64")  # empty for supervised, not 2.0 for a VAE
     table["config"] = args.config_name

@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file  # noqa: E402
-from ikrl.io import atomic_output  # noqa: E402
+from ikrl.io import atomic_output, read_table  # noqa: E402
 from ikrl.kinematics import joint_positions  # noqa: E402
 
 DPI = 120
@@ -181,16 +181,7 @@ def ccd_runtime(runtime_file: str | Path, out: str | Path) -> Path:
 
 
 def _read_histories(files: list[str | Path], columns: tuple[str, ...], index: str = "episode") -> list[pd.DataFrame]:
-    histories = []
-    for path in files:
-        try:
-            history = pd.read_csv(path)
-        except Exception as error:  # name the file a user has to look at
-            raise ValueError(f"cannot read training history {path}: {error}") from error
-        if missing := {index, *columns} - set(history.columns):
-            raise ValueError(f"training history {path} lacks columns {sorted(missing)}")
-        histories.append(history)
-    return histories
+    return [read_table(path, (index, *columns), what="training history") for path in files]
 
 
 def _mean_std_band(ax: plt.Axes, histories: list[pd.DataFrame], column: str, label: str, **style) -> None:

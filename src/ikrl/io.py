@@ -6,6 +6,7 @@ import contextlib
 import os
 import tempfile
 from collections.abc import Iterator
+from collections.abc import Iterable
 from pathlib import Path
 
 
@@ -27,6 +28,19 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         os.replace(tmp, final)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def read_table(path: str | os.PathLike, columns: Iterable[str] = (), what: str = "table"):
+    """Read a CSV that a job needs; an unreadable file or a missing column is named."""
+    import pandas as pd
+
+    try:
+        frame = pd.read_csv(path)
+    except Exception as error:  # truncated, garbled, missing: say which file
+        raise ValueError(f"cannot read {what} {path}: {error}") from error
+    if missing := sorted(set(columns) - set(frame.columns)):
+        raise ValueError(f"{what} {path} lacks columns {missing}")
+    return frame
 
 
 def _umask() -> int:

@@ -60,6 +60,11 @@ class SACConfig:
 
     Runtime
         torch_threads: ``torch.set_num_threads`` during training (jobs run 2 per 2 cores).
+        flush_denormal: flush denormal floats to zero while an episode runs
+            (``torch.set_flush_denormal``). Adam's first moment of a weight whose gradient is
+            exactly 0 (a dead ReLU unit) decays geometrically into the denormal range, where CPU
+            arithmetic is ~10x slower: a fifth of the critic's moments were denormal after 3,000
+            updates and the Adam step took 12x longer. Changes results only below 1e-38.
     """
 
     # networks
@@ -90,6 +95,7 @@ class SACConfig:
     random_steps: int = 0
     # runtime
     torch_threads: int | None = 1
+    flush_denormal: bool = True
 
     _TUPLE_FIELDS = ("actor_hidden", "critic_hidden")
 
@@ -125,8 +131,9 @@ class SACConfig:
             raise ValueError(f"SACConfig.gamma must lie in [0, 1], got {self.gamma}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"SACConfig.tau must lie in (0, 1], got {self.tau}")
-        if not isinstance(self.learn_alpha, bool):
-            raise ValueError(f"SACConfig.learn_alpha must be a bool, got {self.learn_alpha!r}")
+        for name in ("learn_alpha", "flush_denormal"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"SACConfig.{name} must be a bool, got {getattr(self, name)!r}")
         if isinstance(self.target_entropy, str):
             if self.target_entropy != "auto":
                 raise ValueError(f"SACConfig.target_entropy must be a number or 'auto', got {self.target_entropy!r}")

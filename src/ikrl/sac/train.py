@@ -167,6 +167,15 @@ class SACTrainer:
 
     def run_episode(self) -> dict[str, float]:
         """Play one episode (sampled actions), updating by the schedule; returns its history row."""
+        if not self.config.flush_denormal:
+            return self._run_episode()
+        torch.set_flush_denormal(True)
+        try:
+            return self._run_episode()
+        finally:
+            torch.set_flush_denormal(False)
+
+    def _run_episode(self) -> dict[str, float]:
         config, agent, buffer, actor = self.config, self.agent, self.buffer, self.agent.actor
         episode = self.episode + 1
         step_schedule = config.schedule == "step"
