@@ -36,13 +36,17 @@ sac:
   variants: [baseline]
   n_joints: [2, 5, 10]
   seeds: [0, 1, 2]
-  # The usual SAC schedule (an update every env step) instead of the thesis's 20 updates per
-  # episode: far more sample-efficient, so a laptop budget reaches a good table.
+  # The usual SAC schedule (an update every env step, batch 64) instead of the thesis's 20
+  # updates per episode: far more sample-efficient, so a laptop budget reaches a good table.
+  # Training episodes last 100 steps (more targets per env step); evaluation keeps env.n_time_steps.
   hyperparameters:
     schedule: step
-    n_episodes: 100
+    batch_size: 64
+    n_episodes: 1000000      # the env-step budget below ends the run
+    max_env_steps: 40000
     start_buffer_size: 1000
     target_entropy: auto
+  train_n_time_steps: 100
   by_n_joints: {}
   log_prob_last_episodes: 50
 
@@ -61,5 +65,5 @@ latent:
     - {kind: supervised, loss: distance, n_joints: [2, 5, 10]}
     - {kind: supervised, loss: imitation, n_joints: [2, 5, 10]}
   hyperparameters:
-    vae: {num_epochs: 300, batch_size: 2096, val_interval: 10}
-    supervised: {num_epochs: 300, batch_size: 2096, val_interval: 10}
+    vae: {num_epochs: 200, batch_size: 2096, val_interval: 10}
+    supervised: {num_epochs: 200, batch_size: 2096, val_interval: 10}

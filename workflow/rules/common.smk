@@ -52,11 +52,11 @@ def job(rule_name):
     return describe
 
 
-def env_args():
-    """The environment's rules (config `env`), as `ikrl` flags."""
+def env_args(n_time_steps=None):
+    """The environment's rules (config `env`), as `ikrl` flags; `n_time_steps` overrides the episode length."""
     env = config["env"]
     flags = (
-        f"--segment-length {env['segment_length']} --n-time-steps {env['n_time_steps']} "
+        f"--segment-length {env['segment_length']} --n-time-steps {n_time_steps or env['n_time_steps']} "
         f"--epsilon {env['epsilon']} --bonus {env['bonus']}"
     )
     return flags + ("" if env["normalize"] else " --no-normalize")

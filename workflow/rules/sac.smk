@@ -15,7 +15,7 @@ rule train_sac:
     params:
         job=job("train_sac"),
         hyperparameters=lambda w: sac_hyperparameters(w.n_joints),
-        env=env_args(),
+        env=env_args(n_time_steps=config["sac"]["train_n_time_steps"]),
     threads: 1
     conda:
         "../envs/ikrl.yaml"

@@ -120,6 +120,11 @@ properties:
           SACConfig when the workflow starts, so a typo fails before any job runs.
         type: object
         default: {}
+      train_n_time_steps:
+        description: Length of a training episode; null = env.n_time_steps (evaluation always uses env's).
+        type: [integer, "null"]
+        minimum: 1
+        default: null
       by_n_joints:
         description: "Per-N overrides of hyperparameters, e.g. {10: {n_episodes: 600}}."
         type: object
