@@ -75,8 +75,12 @@ def time_ours(n_joints: int, steps: int, seed: int) -> dict[str, float]:
         trainer.close()
 
 
-def time_sb3(n_joints: int, steps: int, seed: int) -> dict[str, float]:
-    """Throughput of SB3's SAC over ``steps`` env steps after its ``learning_starts`` warm-up."""
+def time_sb3(n_joints: int, steps: int, seed: int, flush_denormal: bool = False) -> dict[str, float]:
+    """Throughput of SB3's SAC over ``steps`` env steps after its ``learning_starts`` warm-up.
+
+    ``flush_denormal``: run SB3 with denormals flushed to zero too (ours does by default, see
+    ``SACConfig.flush_denormal``), to show how much of the gap that one setting explains.
+    """
     from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -113,8 +117,12 @@ def time_sb3(n_joints: int, steps: int, seed: int) -> dict[str, float]:
         verbose=0,
     )
     window = Window()
-    model.learn(total_timesteps=WARMUP + steps, callback=window)
-    env.close()
+    torch.set_flush_denormal(flush_denormal)
+    try:
+        model.learn(total_timesteps=WARMUP + steps, callback=window)
+    finally:
+        torch.set_flush_denormal(False)
+        env.close()
     (t0, s0, u0), (t1, s1, u1) = window.marks["start"], window.marks["end"]
     return {
         "env_steps_per_s": (s1 - s0) / (t1 - t0),
@@ -175,6 +183,9 @@ def main() -> None:
     parser.add_argument("--n-joints", type=int, nargs="+", default=list(N_JOINTS))
     parser.add_argument("--thesis-episodes", type=int, default=100)
     parser.add_argument("--quick", action="store_true", help="1 repeat, 1,000 steps, 20 thesis episodes")
+    parser.add_argument(
+        "--sb3-flush-denormal", action="store_true", help="also time SB3 with denormals flushed to zero (as ours)"
+    )
     args = parser.parse_args()
     if args.quick:
         args.repeats, args.steps, args.thesis_episodes = 1, 1000, 20
@@ -184,9 +195,13 @@ def main() -> None:
     throughput = []
     for n_joints in args.n_joints:
         runs: dict[str, list[dict[str, float]]] = {"ikrl": [], "sb3": []}
+        if args.sb3_flush_denormal:
+            runs["sb3_ftz"] = []
         for repeat in range(args.repeats):
             runs["ikrl"].append(time_ours(n_joints, args.steps, seed=repeat))
             runs["sb3"].append(time_sb3(n_joints, args.steps, seed=repeat))
+            if args.sb3_flush_denormal:
+                runs["sb3_ftz"].append(time_sb3(n_joints, args.steps, seed=repeat, flush_denormal=True))
         row: dict[str, object] = {"n_joints": n_joints, "steps": args.steps}
         for name, results in runs.items():
             for key in ("env_steps_per_s", "updates_per_s"):
@@ -194,6 +209,8 @@ def main() -> None:
                 row[f"{name}_{key}_repeats"] = [r[key] for r in results]
         row["ratio_env_steps_per_s"] = row["ikrl_env_steps_per_s"] / row["sb3_env_steps_per_s"]
         row["ratio_updates_per_s"] = row["ikrl_updates_per_s"] / row["sb3_updates_per_s"]
+        if args.sb3_flush_denormal:
+            row["ratio_updates_per_s_vs_sb3_ftz"] = row["ikrl_updates_per_s"] / row["sb3_ftz_updates_per_s"]
         throughput.append(row)
         print(
             f"N={n_joints:2d}  ikrl {row['ikrl_env_steps_per_s']:7.1f} steps/s {row['ikrl_updates_per_s']:7.1f} upd/s  "
@@ -201,6 +218,12 @@ def main() -> None:
             f"ratio ours/SB3 {row['ratio_env_steps_per_s']:.2f} (steps) {row['ratio_updates_per_s']:.2f} (updates)",
             flush=True,
         )
+        if args.sb3_flush_denormal:
+            print(
+                f"      SB3 with denormals flushed {row['sb3_ftz_env_steps_per_s']:7.1f} steps/s; "
+                f"ratio ours/that {row['ratio_updates_per_s_vs_sb3_ftz']:.2f}",
+                flush=True,
+            )
 
     thesis = []
     for n_joints in args.n_joints:
@@ -216,7 +239,8 @@ def main() -> None:
     out = {
         "machine": info,
         "settings": {"repeats": args.repeats, "steps": args.steps, "warmup": WARMUP, "statistic": "median",
-                     "thesis_episodes": args.thesis_episodes, "quick": args.quick},  # fmt: skip
+                     "thesis_episodes": args.thesis_episodes, "quick": args.quick,
+                     "sb3_flush_denormal": args.sb3_flush_denormal},  # fmt: skip
         "throughput": throughput,
         "thesis_config": thesis,
     }

@@ -43,7 +43,7 @@ sac:
     schedule: step
     batch_size: 64
     n_episodes: 1000000      # the env-step budget below ends the run
-    max_env_steps: 40000
+    max_env_steps: 35000
     start_buffer_size: 1000
     target_entropy: auto
   train_n_time_steps: 100
@@ -51,7 +51,7 @@ sac:
   log_prob_last_episodes: 50
 
 datasets:
-  sizes: {train: 10000, val: 2000, test: 1000}
+  sizes: {train: 5000, val: 1000, test: 1000}   # thesis: 10,000 / 2,000 / 1,000
   std: 0.2
   truncation: 0.0
   seed: 0
@@ -65,5 +65,5 @@ latent:
     - {kind: supervised, loss: distance, n_joints: [2, 5, 10]}
     - {kind: supervised, loss: imitation, n_joints: [2, 5, 10]}
   hyperparameters:
-    vae: {num_epochs: 200, batch_size: 2096, val_interval: 10}
-    supervised: {num_epochs: 200, batch_size: 2096, val_interval: 10}
+    vae: {num_epochs: 150, batch_size: 1024, val_interval: 10}
+    supervised: {num_epochs: 150, batch_size: 1024, val_interval: 10}

@@ -18,7 +18,7 @@ Typical use::
     evaluation = evaluate_policy(policy_from_checkpoint("sac.pt", expected_n_joints=2), 2)
 """
 
-from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
+from ikrl.sac.agent import STATS, NonFiniteError, SACAgent, UpdateStats
 from ikrl.sac.buffer import Batch, ReplayBuffer
 from ikrl.sac.checkpoint import Checkpoint, load_checkpoint, policy_from_checkpoint, save_checkpoint
 from ikrl.sac.config import SCHEDULES, THESIS_TARGET_ENTROPY, SACConfig
@@ -34,7 +34,7 @@ from ikrl.sac.policies import (
     squashed_gaussian_log_prob,
     tanh_log_abs_det_jacobian,
 )
-from ikrl.sac.train import SACTrainer, TrainingResult, train_sac
+from ikrl.sac.train import SACTrainer, TrainingResult, runtime, train_sac
 
 __all__ = [
     "ACTOR_TYPES",
@@ -55,9 +55,11 @@ __all__ = [
     "THESIS_TARGET_ENTROPY",
     "TrainingResult",
     "TwinQ",
+    "UpdateStats",
     "load_checkpoint",
     "policy_from_checkpoint",
     "register_actor",
+    "runtime",
     "save_checkpoint",
     "squashed_gaussian_log_prob",
     "tanh_log_abs_det_jacobian",

@@ -145,14 +145,17 @@ def _read(path: Path) -> dict[str, Any]:
     except (FileNotFoundError, IsADirectoryError, PermissionError):
         raise
     except Exception as error:  # truncated zip, garbage bytes, disallowed pickle globals, ...
-        raise ValueError(f"checkpoint {path} is unreadable (corrupt or truncated?): {type(error).__name__}: {error}") from error
+        reason = f"{type(error).__name__}: {error}"
+        raise ValueError(f"checkpoint {path} is unreadable (corrupt or truncated?): {reason}") from error
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{path} is not an ikrl SAC checkpoint (no format {FORMAT!r} marker)")
     missing = [key for key in _REQUIRED if key not in data]
     if missing:
         raise ValueError(f"checkpoint {path} lacks the keys {missing}")
     if data["format_version"] != FORMAT_VERSION:
-        raise ValueError(f"checkpoint {path} has format version {data['format_version']}, this ikrl reads {FORMAT_VERSION}")
+        raise ValueError(
+            f"checkpoint {path} has format version {data['format_version']}, this ikrl reads {FORMAT_VERSION}"
+        )
     return data
 
 

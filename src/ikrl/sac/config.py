@@ -123,7 +123,9 @@ class SACConfig:
             if not _is_real(value) or not math.isfinite(value):
                 raise ValueError(f"SACConfig.{name} must be a finite number, got {value!r}")
         if not self.log_std_min < self.log_std_max:
-            raise ValueError(f"SACConfig.log_std_min must be < log_std_max, got {self.log_std_min} >= {self.log_std_max}")
+            raise ValueError(
+                f"SACConfig.log_std_min must be < log_std_max, got {self.log_std_min} >= {self.log_std_max}"
+            )
         for name in ("lr_q", "lr_actor", "lr_alpha", "init_alpha"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"SACConfig.{name} must be > 0, got {getattr(self, name)}")

@@ -133,7 +133,9 @@ class FlatAdam:
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if state["exp_avg"].shape != self.exp_avg.shape:
-            raise ValueError(f"optimizer state for {state['exp_avg'].numel()} parameters, expected {self.exp_avg.numel()}")
+            raise ValueError(
+                f"optimizer state for {state['exp_avg'].numel()} parameters, expected {self.exp_avg.numel()}"
+            )
         self.step_count = int(state["step"])
         self.exp_avg.copy_(state["exp_avg"])
         self.exp_avg_sq.copy_(state["exp_avg_sq"])

@@ -282,7 +282,9 @@ class EnsembleMLP(nn.Module):
     matches ``nn.Linear`` (weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in))) per member.
     """
 
-    def __init__(self, n: int, in_dim: int, hidden: tuple[int, ...] | list[int], out_dim: int, activation: str = "relu"):
+    def __init__(
+        self, n: int, in_dim: int, hidden: tuple[int, ...] | list[int], out_dim: int, activation: str = "relu"
+    ) -> None:
         super().__init__()
         self.n = int(n)
         self.activation = activation
@@ -351,7 +353,8 @@ class DeterministicPolicy:
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
         if obs.shape[-1:] != (self.obs_dim,) or obs.ndim not in (1, 2):
-            raise ValueError(f"expected observations of shape (B, {self.obs_dim}) or ({self.obs_dim},), got {obs.shape}")
+            expected = f"(B, {self.obs_dim}) or ({self.obs_dim},)"
+            raise ValueError(f"expected observations of shape {expected}, got {obs.shape}")
         batch = obs[None] if obs.ndim == 1 else obs
         action = self.actor.act(torch.from_numpy(batch), deterministic=True).numpy()
         return action[0] if obs.ndim == 1 else action

@@ -125,6 +125,13 @@ class SACTrainer:
         self.seed = int(seed)
         self.env_kwargs = dict(env_kwargs or {})
         self.env = gymnasium.make(ikrl.ENV_ID, n_joints=self.n_joints, **self.env_kwargs)
+        try:
+            self._build(config, make_actor)
+        except BaseException:
+            self.env.close()
+            raise
+
+    def _build(self, config: SACConfig, make_actor: ActorFactory | None = None) -> None:
         _check_action_space(self.env, self.n_joints)
         obs_dim = int(self.env.observation_space.shape[0])
 
@@ -166,14 +173,14 @@ class SACTrainer:
     # ------------------------------------------------------------------ one episode
 
     def run_episode(self) -> dict[str, float]:
-        """Play one episode (sampled actions), updating by the schedule; returns its history row."""
-        if not self.config.flush_denormal:
+        """Play one episode (sampled actions), updating by the schedule; returns its history row.
+
+        Runs under the config's runtime settings (``torch_threads``, ``flush_denormal``), restored
+        afterwards: torch's default of one thread per core costs ~10x per op on these tiny tensors
+        when the other core is busy.
+        """
+        with runtime(self.config):
             return self._run_episode()
-        torch.set_flush_denormal(True)
-        try:
-            return self._run_episode()
-        finally:
-            torch.set_flush_denormal(False)
 
     def _run_episode(self) -> dict[str, float]:
         config, agent, buffer, actor = self.config, self.agent, self.buffer, self.agent.actor
@@ -259,7 +266,8 @@ class SACTrainer:
         self.updates += 1
         for i, value in enumerate(stats):
             if not math.isfinite(value):
-                names = ", ".join(f"{_STAT_LABELS[name]} = {v}" for name, v in zip(STATS, stats) if not math.isfinite(v))
+                bad = [f"{_STAT_LABELS[name]} = {v}" for name, v in zip(STATS, stats) if not math.isfinite(v)]
+                names = ", ".join(bad)
                 raise NonFiniteError(
                     f"non-finite {_STAT_LABELS[STATS[i]]} at episode {episode}, update {index} of the episode "
                     f"(update {self.updates} of the run): {names}"
@@ -279,6 +287,20 @@ def torch_threads(n: int | None) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(previous)
+
+
+@contextlib.contextmanager
+def runtime(config: SACConfig) -> Iterator[None]:
+    """``torch_threads(config.torch_threads)`` and, if ``config.flush_denormal``, denormals flushed to zero."""
+    with torch_threads(config.torch_threads):
+        if not config.flush_denormal:
+            yield
+            return
+        torch.set_flush_denormal(True)
+        try:
+            yield
+        finally:
+            torch.set_flush_denormal(False)
 
 
 def _metrics_for_logger(row: dict[str, float]) -> dict[str, float]:
@@ -323,7 +345,8 @@ def train_sac(
                 if bar is not None:
                     bar.update(1)
                     if row["episode"] % 10 == 0:
-                        bar.set_postfix(score=f"{row['score_per_step_mean20']:.3f}", len=f"{row['episode_length_mean20']:.0f}")
+                        score, length = row["score_per_step_mean20"], row["episode_length_mean20"]
+                        bar.set_postfix(score=f"{score:.3f}", length=f"{length:.0f}")
         finally:
             if bar is not None:
                 bar.close()
