@@ -1,8 +1,8 @@
 """The replay buffer: a fixed-capacity numpy ring of transitions (s, a, r, s', terminated).
 
 One float32 row per transition, ``[obs | action | reward | terminated | next_obs]``, so a
-minibatch is a single fancy-indexing gather and a single numpy -> torch conversion (the
-tensors handed out are views into one (B, width) block). ``terminated`` is stored, not
+minibatch is a single fancy-indexing gather; the tensors handed out share the memory of that
+one (B, width) block. ``terminated`` is stored, not
 ``done``: a transition that ended only because the episode was truncated still bootstraps
 (FACTS §8.1). Sampling draws indices uniformly with replacement from a seeded
 ``np.random.Generator``.
@@ -65,11 +65,11 @@ class ReplayBuffer:
         return self.batch(self.sample_indices(batch_size))
 
     def batch(self, indices: np.ndarray) -> Batch:
-        block = torch.from_numpy(self.data[indices])
+        block = self.data[indices]  # one gather; the columns below are views of it (numpy slices are cheaper)
         return Batch(
-            obs=block[:, self._obs],
-            action=block[:, self._action],
-            reward=block[:, self._reward],
-            terminated=block[:, self._terminated],
-            next_obs=block[:, self._next_obs],
+            obs=torch.from_numpy(block[:, self._obs]),
+            action=torch.from_numpy(block[:, self._action]),
+            reward=torch.from_numpy(block[:, self._reward]),
+            terminated=torch.from_numpy(block[:, self._terminated]),
+            next_obs=torch.from_numpy(block[:, self._next_obs]),
         )

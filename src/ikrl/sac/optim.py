@@ -2,9 +2,9 @@
 
 Why not ``torch.optim.Adam``: SAC's networks here are tiny (tens of thousands of weights) and
 updated with minibatches of 32, so an update is dominated by per-call overhead, not arithmetic.
-Profiling the update (cProfile and ``torch.profiler``, see ``benchmarks/bench_sac.py``) showed
-``Optimizer.step`` + ``zero_grad`` at about 1/3 of its time with three optimisers (foreach or
-fused). Here each network's trainable parameters are moved into one contiguous buffer (the
+Profiling the update (cProfile and ``torch.profiler``) showed ``Optimizer.step`` + ``zero_grad``
+at 46 % of its time with three foreach Adams (~30 % with ``fused=True``), mostly Python overhead
+per parameter tensor. Here each network's trainable parameters are moved into one contiguous buffer (the
 ``Parameter`` objects stay, their ``.data`` become views into it) and their gradients into a
 second one, so zeroing the gradients, an Adam step and the soft target update are a handful of
 whole-buffer tensor ops -- one fused kernel for Adam where torch has it for the CPU
