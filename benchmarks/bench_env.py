@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 from collections.abc import Callable
@@ -21,6 +19,8 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+
+from machine import machine_info
 
 import ikrl
 
@@ -64,15 +64,7 @@ def measure(fn: Callable[..., float], repeats: int, **kwargs: int) -> dict[str, 
 
 
 def machine() -> dict[str, object]:
-    return {
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "python": platform.python_version(),
-        "cpu_count": os.cpu_count(),
-        "numpy": np.__version__,
-        "gymnasium": gym.__version__,
-        "ikrl": ikrl.__version__,
-    }
+    return machine_info(gymnasium=gym.__version__)
 
 
 def main() -> None:

@@ -25,15 +25,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 import torch
+from machine import machine_info
 
 import ikrl
 from ikrl.sac import SACConfig, SACTrainer
@@ -160,19 +158,12 @@ def time_thesis(n_joints: int, episodes: int, seed: int) -> dict[str, float]:
 def machine() -> dict[str, object]:
     import stable_baselines3
 
-    return {
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "python": platform.python_version(),
-        "cpu_count": os.cpu_count(),
-        "load_average_at_start": os.getloadavg(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-        "gymnasium": gym.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "ikrl": ikrl.__version__,
-        "torch_threads": torch.get_num_threads(),
-    }
+    return machine_info(
+        torch=torch.__version__,
+        gymnasium=gym.__version__,
+        stable_baselines3=stable_baselines3.__version__,
+        torch_threads=torch.get_num_threads(),
+    )
 
 
 def main() -> None:

@@ -15,28 +15,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 from pathlib import Path
 
 import numpy as np
 
+from machine import machine_info
+
 from ikrl.solvers import DEFAULT_EPSILON, SOLVERS, default_max_iterations
 from ikrl.targets import sample_targets
 
 JOINT_COUNTS = (2, 5, 10, 15, 20)
 
-
-def machine_info() -> dict[str, object]:
-    return {
-        "platform": platform.platform(),
-        "processor": platform.processor() or platform.machine(),
-        "python": platform.python_version(),
-        "cpu_count": os.cpu_count(),
-        "numpy": np.__version__,
-    }
 
 
 def bench_cell(name: str, n_joints: int, batch: int, repeats: int, seed: int) -> dict[str, object]:
