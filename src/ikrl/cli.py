@@ -25,6 +25,8 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from ikrl.variants import POLICY_VARIANTS
+
 _log = logging.getLogger("ikrl")
 
 
@@ -42,6 +44,9 @@ class _NoTracking:
 
     def log_artifact(self, path, artifact_path: str | None = None) -> None:
         pass
+
+    def log_params(self, params: Mapping[str, Any]) -> None:
+        _log.info("params: %s", dict(params))
 
 
 # ----------------------------------------------------------------------------- commands
@@ -142,13 +147,40 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def _actor_factory(args: argparse.Namespace, run):
+    """None for the plain actor; else the frozen-model actor of the variant, its checkpoint checked now."""
+    from ikrl.sac import frozen_model_actor_factory
+    from ikrl.variants import policy_variant, selected_checkpoint
+
+    variant = policy_variant(args.variant)
+    if not variant.uses_latent_model:
+        if args.latent_table or args.latent_checkpoint:
+            raise ValueError(f"SAC variant {variant.name!r} uses no latent model; drop --latent-table/--latent-checkpoint")
+        return None
+    if bool(args.latent_table) == bool(args.latent_checkpoint):
+        raise ValueError(f"SAC variant {variant.name!r} needs exactly one of --latent-table and --latent-checkpoint")
+    checkpoint = args.latent_checkpoint or selected_checkpoint(args.latent_table, variant, args.n_joints)
+    make_actor = frozen_model_actor_factory(
+        checkpoint,
+        kind=variant.latent_kind,
+        n_joints=args.n_joints,
+        latent_dim=variant.latent_dim,
+        position_scale=args.segment_length * args.n_joints,  # the arm's reach
+    )
+    run.log_params({"latent_checkpoint_used": checkpoint})
+    return make_actor
+
+
 def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     from ikrl.sac import SACConfig, train_sac
 
     config = SACConfig.from_dict(json.loads(args.hyperparameters))
+    make_actor = _actor_factory(args, run)  # before training: a bad latent checkpoint fails at once
     metrics = _BufferedMetrics(run)
     try:
-        result = train_sac(config, args.n_joints, args.seed, env_kwargs=_env_kwargs(args), logger=metrics)
+        result = train_sac(
+            config, args.n_joints, args.seed, env_kwargs=_env_kwargs(args), logger=metrics, make_actor=make_actor
+        )
     finally:
         metrics.flush()  # what was learnt before a failure stays visible in MLflow
     history = result.history.copy()
@@ -178,7 +210,10 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     from ikrl.io import atomic_output
     from ikrl.sac import policy_from_checkpoint
 
-    policy = policy_from_checkpoint(args.checkpoint, expected_n_joints=args.n_joints)
+    from ikrl.variants import policy_variant
+
+    expected_actor = policy_variant(args.variant).actor if args.variant in POLICY_VARIANTS else None
+    policy = policy_from_checkpoint(args.checkpoint, expected_n_joints=args.n_joints, expected_actor=expected_actor)
     env_kwargs = {"bonus": args.bonus, "normalize": args.normalize}
     evaluation = evaluate_policy(
         policy,
@@ -457,10 +492,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--epsilon", type=float, default=0.1)
 
     sub = command("train-sac", cmd_train_sac, "train SAC for one (variant, N, seed); --out is the checkpoint")
-    sub.add_argument("--variant", required=True, choices=("baseline",))
+    sub.add_argument("--variant", required=True, choices=tuple(POLICY_VARIANTS))
     sub.add_argument("--n-joints", type=int, required=True)
     sub.add_argument("--seed", type=int, required=True)
     sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.sac.SACConfig fields (others: defaults)")
+    sub.add_argument("--latent-table", help="latent variants: Table 5.1 (CSV) whose selected checkpoint to freeze")
+    sub.add_argument("--latent-checkpoint", help="latent variants: a latent-model checkpoint to freeze instead")
     sub.add_argument("--history", required=True, help="per-episode training history (CSV)")
     _add_env_args(sub)
 

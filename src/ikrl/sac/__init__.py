@@ -4,6 +4,7 @@ Modules, SB3-like in their split and CleanRL-like in their reading:
 
 * ``config``     -- :class:`SACConfig`, every hyperparameter (Table 9.3 defaults);
 * ``policies``   -- the :class:`Actor` interface, :class:`GaussianActor`, :class:`TwinQ` critics;
+* ``latent_actors`` -- :class:`LatentActor` (frozen VAE decoder), :class:`SuperActor` (frozen regressor);
 * ``buffer``     -- :class:`ReplayBuffer`, a seeded numpy ring buffer;
 * ``agent``      -- :class:`SACAgent` and its ``update`` (eqs. 3.20-3.27), :class:`NonFiniteError`;
 * ``train``      -- :func:`train_sac` and the episode loop (:class:`SACTrainer`);
@@ -22,6 +23,7 @@ from ikrl.sac.agent import STATS, NonFiniteError, SACAgent, UpdateStats
 from ikrl.sac.buffer import Batch, ReplayBuffer
 from ikrl.sac.checkpoint import Checkpoint, load_checkpoint, policy_from_checkpoint, save_checkpoint
 from ikrl.sac.config import SCHEDULES, THESIS_TARGET_ENTROPY, SACConfig
+from ikrl.sac.latent_actors import LatentActor, SuperActor, frozen_model_actor_factory
 from ikrl.sac.policies import (
     ACTOR_TYPES,
     Actor,
@@ -44,6 +46,7 @@ __all__ = [
     "DeterministicPolicy",
     "EnsembleMLP",
     "GaussianActor",
+    "LatentActor",
     "NonFiniteError",
     "ReplayBuffer",
     "SACAgent",
@@ -52,10 +55,12 @@ __all__ = [
     "SCHEDULES",
     "STATS",
     "SquashedGaussian",
+    "SuperActor",
     "THESIS_TARGET_ENTROPY",
     "TrainingResult",
     "TwinQ",
     "UpdateStats",
+    "frozen_model_actor_factory",
     "load_checkpoint",
     "policy_from_checkpoint",
     "register_actor",

@@ -39,6 +39,9 @@ class SACConfig:
         log_std_min, log_std_max: bounds of the policy's log standard deviation. The raw
             output is mapped smoothly into them, ``min + (max - min) * (tanh(x) + 1) / 2``
             (no dead gradient as with a hard clamp).
+        latent_scale: LatentActor only: the policy's squashed output y in (-1, 1)^d becomes the
+            latent z = latent_scale * y fed to the frozen decoder (1.0: the thesis's tanh range;
+            the VAE's prior N(0, I) puts about 68 % of its mass per dimension inside it).
 
     Optimisation (Table 9.3)
         lr_q, lr_actor, lr_alpha: Adam learning rates of the critics, the policy, log alpha.
@@ -73,6 +76,7 @@ class SACConfig:
     activation: str = "relu"
     log_std_min: float = -5.0
     log_std_max: float = 2.0
+    latent_scale: float = 1.0
     # optimisation
     lr_q: float = 1e-3
     lr_actor: float = 5e-4
@@ -126,6 +130,8 @@ class SACConfig:
             raise ValueError(
                 f"SACConfig.log_std_min must be < log_std_max, got {self.log_std_min} >= {self.log_std_max}"
             )
+        if not _is_real(self.latent_scale) or not 0 < self.latent_scale < math.inf:
+            raise ValueError(f"SACConfig.latent_scale must be a finite number > 0, got {self.latent_scale!r}")
         for name in ("lr_q", "lr_actor", "lr_alpha", "init_alpha"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"SACConfig.{name} must be > 0, got {getattr(self, name)}")

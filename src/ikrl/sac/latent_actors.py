@@ -1,0 +1,292 @@
+"""SAC actors that act through a frozen latent model (thesis Sec. 4.1, Table 9.3; FACTS §5, §8.3).
+
+Both sample a low-dimensional output ``y`` with a tanh-squashed Gaussian policy and map it,
+with a frozen pre-trained network, to the N joint actions the environment receives:
+
+* :class:`LatentActor` (the thesis's "LatentActor"): ``y`` is a latent action of the VAE's
+  latent dimension, ``z = latent_scale * y``; the frozen CVAE decoder maps ``(z, ee, q)`` to N
+  raw outputs and a tanh makes them joint actions in (-1, 1)^N (the decoder's own
+  post-processor is bypassed: SAC applies its own tanh, FACTS §4).
+* :class:`SuperActor` (the thesis's "SuperActor"): ``y`` is a desired end-effector position,
+  ``p = position_scale * y`` with ``position_scale`` = the arm's reach, so ``p`` covers the
+  square around the workspace; the frozen supervised regressor maps ``(p, ee, q)`` to N raw
+  outputs, then tanh.
+
+The log-probability (FACTS §8.3). ``forward`` returns ``log pi(y | s)``, the density of what the
+policy samples, with the tanh correction over *y's own* dimensions: exactly
+``squashed_gaussian_log_prob`` of the plain actor, over ``output_dim = latent_dim`` (or 2)
+dimensions. Everything after ``y`` -- the fixed scale, the frozen network, the last tanh -- is a
+deterministic map ``a = g(y, s)`` from a low-dimensional sample to the N-D env action; the N-D
+action has no density of its own (it lies on a latent_dim-dimensional surface), so the entropy SAC
+regularises is that of ``y``, and ``target_entropy="auto"`` is ``-output_dim``. The critics see
+``(s, a)``, so ``Q(s, g(y, s))`` is a critic of the latent action through ``g``; the SAC update
+needs no special case. (The thesis summed the tanh correction over the N decoded dimensions
+while the density was over the latent: a log-probability of nothing that was sampled.)
+
+Frozen means: the latent model is a submodule whose parameters have ``requires_grad = False``
+(the agent builds its optimiser from trainable parameters only), it stays in eval mode whatever
+``train()`` is called with, and gradients still flow *through* it into the policy. Its weights
+travel in the SAC checkpoint's state dict, so a checkpoint is self-contained.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
+from ikrl.latent.models import CVAE, Regressor
+from ikrl.sac.config import SACConfig
+from ikrl.sac.policies import Actor, SquashedGaussian, register_actor
+
+_NUMPY_MODULES = {
+    nn.ReLU: lambda x: np.maximum(x, 0.0),
+    nn.Tanh: np.tanh,
+    nn.ELU: lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    nn.LeakyReLU: lambda x: np.where(x > 0, x, 0.01 * x),
+}
+
+
+def _numpy_sequential(net: nn.Sequential) -> list:
+    """``net`` (Linear and activation modules) as numpy steps over views of its weights."""
+    steps = []
+    for module in net:
+        if isinstance(module, nn.Linear):
+            steps.append((module.weight.detach().numpy(), module.bias.detach().numpy()))
+        elif type(module) in _NUMPY_MODULES:
+            steps.append(_NUMPY_MODULES[type(module)])
+        else:
+            raise TypeError(f"no numpy form for {type(module).__name__}")
+    return steps
+
+
+def _run_numpy(steps: list, x: np.ndarray) -> np.ndarray:
+    for step in steps:
+        x = step[0] @ x + step[1] if isinstance(step, tuple) else step(x)
+    return x
+
+
+class _FrozenModelActor(Actor):
+    """The shared part: a policy over ``output_dim`` dims, a scale, a frozen network, a tanh.
+
+    Subclasses set ``actor_type``, build ``self.model`` and implement ``_raw_action(scaled_y, obs)``
+    (torch) and ``_numpy_net`` (the network for the numpy acting path).
+    """
+
+    model: nn.Module
+
+    def _setup(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        output_dim: int,
+        scale: float,
+        hidden: tuple[int, ...] | list[int],
+        activation: str,
+        log_std_min: float,
+        log_std_max: float,
+    ) -> None:
+        self.obs_dim, self.action_dim, self.output_dim = int(obs_dim), int(action_dim), int(output_dim)
+        if self.obs_dim != 4 + self.action_dim:
+            raise ValueError(f"observations of an N = {self.action_dim} arm have {4 + self.action_dim} entries, got {obs_dim}")
+        if not scale > 0:
+            raise ValueError(f"the scale of the policy's output must be > 0, got {scale}")
+        self.scale = float(scale)
+        self.policy = SquashedGaussian(obs_dim, output_dim, hidden, activation, log_std_min, log_std_max)
+        self.model.requires_grad_(False)
+        self.model.eval()
+
+    def train(self, mode: bool = True) -> _FrozenModelActor:
+        super().train(mode)
+        self.model.eval()  # frozen: never in training mode
+        return self
+
+    def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError
+
+    def _numpy_net(self) -> nn.Sequential:
+        raise NotImplementedError
+
+    def env_action(self, y: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """The deterministic map g(y, s): the policy's output y in (-1, 1)^d -> joint actions (-1, 1)^N."""
+        return torch.tanh(self._raw_action(y * self.scale, obs))
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        y, log_prob = self.policy(obs)
+        return self.env_action(y, obs), log_prob
+
+    def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.env_action(self.policy.mode(obs), obs)
+
+    def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+        # The numpy path (see SquashedGaussian.sample_numpy): one observation is too small for torch.
+        y, log_prob = self.policy.sample_numpy(obs, rng)
+        cache = self.__dict__.get("_numpy_cache")
+        key = tuple(p.data_ptr() for p in self.model.parameters())
+        if cache is None or cache[0] != key:
+            cache = (key, _numpy_sequential(self._numpy_net()))
+            self.__dict__["_numpy_cache"] = cache
+        x = np.concatenate((y.astype(np.float32) * np.float32(self.scale), obs[OBS_END_EFFECTOR], obs[OBS_ANGLES]))
+        return np.tanh(_run_numpy(cache[1], x)), log_prob
+
+    def set_generator(self, generator: torch.Generator | None) -> None:
+        self.policy.generator = generator
+
+
+@register_actor
+class LatentActor(_FrozenModelActor):
+    """SAC policy over the latent space of a frozen CVAE decoder (see the module docstring).
+
+    ``vae`` holds the CVAE's constructor arguments (its checkpoint's ``metadata["model"]``);
+    the weights come with ``load_state_dict`` or :meth:`from_model`. ``source`` records where
+    the decoder came from (checkpoint path, seed, epoch, validation loss), for provenance only.
+    """
+
+    actor_type = "latent"
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        vae: dict[str, Any],
+        latent_scale: float = 1.0,
+        hidden: tuple[int, ...] | list[int] = (128, 128),
+        activation: str = "relu",
+        log_std_min: float = -5.0,
+        log_std_max: float = 2.0,
+        source: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__()
+        self.model = CVAE(**vae)
+        if self.model.n_joints != int(action_dim):
+            raise ValueError(f"the VAE decodes N = {self.model.n_joints} joint actions, the arm has N = {action_dim}")
+        self._setup(obs_dim, action_dim, self.model.latent_dim, latent_scale, hidden, activation, log_std_min, log_std_max)
+        self._kwargs = {
+            "obs_dim": self.obs_dim, "action_dim": self.action_dim, "vae": dict(self.model.hparams),
+            "latent_scale": self.scale, "hidden": [int(h) for h in hidden], "activation": activation,
+            "log_std_min": float(log_std_min), "log_std_max": float(log_std_max), "source": dict(source or {}),
+        }  # fmt: skip
+
+    @classmethod
+    def from_model(cls, model: CVAE, obs_dim: int, config: SACConfig, source: dict[str, Any] | None = None) -> LatentActor:
+        """A LatentActor around a copy of ``model``'s weights (the caller's model is not touched)."""
+        actor = cls(
+            obs_dim, model.n_joints, model.hparams, config.latent_scale, config.actor_hidden,
+            config.activation, config.log_std_min, config.log_std_max, source,
+        )  # fmt: skip
+        actor.model.load_state_dict(model.state_dict())
+        return actor
+
+    @property
+    def latent_dim(self) -> int:
+        return self.output_dim
+
+    def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        return self.model.decode(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES], postprocess=False)
+
+    def _numpy_net(self) -> nn.Sequential:
+        return self.model.decoder
+
+    def init_kwargs(self) -> dict[str, Any]:
+        return dict(self._kwargs)
+
+
+@register_actor
+class SuperActor(_FrozenModelActor):
+    """SAC policy over desired end-effector positions, mapped by a frozen supervised regressor.
+
+    ``regressor`` holds the Regressor's constructor arguments; ``position_scale`` is the arm's
+    reach (the policy's y in (-1, 1)^2 becomes p = reach * y).
+    """
+
+    actor_type = "super"
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        regressor: dict[str, Any],
+        position_scale: float,
+        hidden: tuple[int, ...] | list[int] = (128, 128),
+        activation: str = "relu",
+        log_std_min: float = -5.0,
+        log_std_max: float = 2.0,
+        source: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__()
+        self.model = Regressor(**regressor)
+        if self.model.n_joints != int(action_dim):
+            raise ValueError(f"the regressor predicts N = {self.model.n_joints} joint actions, the arm has N = {action_dim}")
+        self._setup(obs_dim, action_dim, 2, position_scale, hidden, activation, log_std_min, log_std_max)
+        self._kwargs = {
+            "obs_dim": self.obs_dim, "action_dim": self.action_dim, "regressor": dict(self.model.hparams),
+            "position_scale": self.scale, "hidden": [int(h) for h in hidden], "activation": activation,
+            "log_std_min": float(log_std_min), "log_std_max": float(log_std_max), "source": dict(source or {}),
+        }  # fmt: skip
+
+    @classmethod
+    def from_model(
+        cls, model: Regressor, obs_dim: int, config: SACConfig, position_scale: float, source: dict[str, Any] | None = None
+    ) -> SuperActor:
+        """A SuperActor around a copy of ``model``'s weights."""
+        actor = cls(
+            obs_dim, model.n_joints, model.hparams, position_scale, config.actor_hidden,
+            config.activation, config.log_std_min, config.log_std_max, source,
+        )  # fmt: skip
+        actor.model.load_state_dict(model.state_dict())
+        return actor
+
+    def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        return self.model.predict(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES], postprocess=False)
+
+    def _numpy_net(self) -> nn.Sequential:
+        return self.model.net
+
+    def init_kwargs(self) -> dict[str, Any]:
+        return dict(self._kwargs)
+
+
+def frozen_model_actor_factory(
+    checkpoint: str | os.PathLike,
+    *,
+    kind: str,
+    n_joints: int,
+    latent_dim: int | None = None,
+    position_scale: float | None = None,
+):
+    """An ``ActorFactory`` for ``train_sac`` around the latent-model checkpoint at ``checkpoint``.
+
+    The checkpoint is loaded (``weights_only``) and checked *now*, before any training: its kind,
+    N and latent dimension must be the ones asked for, else ValueError naming the file.
+    ``kind`` "vae" -> :class:`LatentActor`; "supervised" -> :class:`SuperActor` (needs
+    ``position_scale``, the arm's reach).
+    """
+    from ikrl.latent.train import load_latent_model
+
+    if kind not in ("vae", "supervised"):
+        raise ValueError(f"unknown latent model kind {kind!r}; expected 'vae' or 'supervised'")
+    if kind == "vae" and latent_dim is None:
+        raise ValueError("a LatentActor needs the decoder's latent_dim")
+    if kind == "supervised" and position_scale is None:
+        raise ValueError("a SuperActor needs position_scale (the arm's reach)")
+    path = os.fspath(checkpoint)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"latent-model checkpoint {path} does not exist")
+    model, metadata = load_latent_model(
+        path, expect_kind=kind, expect_n_joints=int(n_joints), expect_latent_dim=latent_dim if kind == "vae" else None
+    )
+    source = {k: metadata.get(k) for k in ("kind", "loss", "n_joints", "latent_dim", "seed", "epoch", "val_loss")}
+    source["checkpoint"] = path
+
+    def make_actor(obs_dim: int, action_dim: int, config: SACConfig) -> Actor:
+        if action_dim != model.n_joints:
+            raise ValueError(f"{path}: the latent model is for N = {model.n_joints}, the arm has N = {action_dim}")
+        if kind == "vae":
+            return LatentActor.from_model(model, obs_dim, config, source)
+        return SuperActor.from_model(model, obs_dim, config, float(position_scale), source)
+
+    return make_actor

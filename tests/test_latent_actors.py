@@ -1,0 +1,242 @@
+"""LatentActor and SuperActor: the frozen latent model, the action map, the log-probability."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from ikrl.latent.models import CVAE, Regressor
+from ikrl.latent.train import save_checkpoint as save_latent_checkpoint
+from ikrl.sac import (
+    LatentActor,
+    SACConfig,
+    SuperActor,
+    frozen_model_actor_factory,
+    load_checkpoint,
+    squashed_gaussian_log_prob,
+    train_sac,
+)
+from ikrl.sac.agent import SACAgent
+from ikrl.sac.policies import TwinQ
+
+N = 3
+OBS_DIM = 4 + N
+
+
+def observations(batch: int = 16, seed: int = 0) -> torch.Tensor:
+    rng = np.random.default_rng(seed)
+    obs = np.concatenate(
+        (rng.uniform(-N, N, (batch, 4)), rng.uniform(0, 2 * math.pi, (batch, N))), axis=1
+    ).astype(np.float32)
+    return torch.from_numpy(obs)
+
+
+def make_vae(latent_dim: int = 4, seed: int = 0) -> CVAE:
+    torch.manual_seed(seed)
+    return CVAE(N, latent_dim).eval()
+
+
+def make_regressor(seed: int = 0) -> Regressor:
+    torch.manual_seed(seed)
+    return Regressor(N).eval()
+
+
+def latent_actor(latent_dim: int = 4, **config) -> LatentActor:
+    return LatentActor.from_model(make_vae(latent_dim), OBS_DIM, SACConfig(**config))
+
+
+def super_actor(**config) -> SuperActor:
+    return SuperActor.from_model(make_regressor(), OBS_DIM, SACConfig(**config), position_scale=float(N))
+
+
+# --------------------------------------------------------------------------- the action map
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.5])
+def test_latent_actor_action_is_tanh_of_the_decoder_output_for_the_policys_latent(scale):
+    vae = make_vae()
+    actor = LatentActor.from_model(vae, OBS_DIM, SACConfig(latent_scale=scale))
+    obs = observations()
+    ee, q = obs[:, 2:4], obs[:, 4:]
+
+    # deterministic: the policy's mean latent, through the decoder (no post-processor), then tanh
+    y = actor.policy.mode(obs)
+    expected = torch.tanh(vae.decode(scale * y, ee, q, postprocess=False))
+    torch.testing.assert_close(actor.deterministic(obs), expected)
+
+    # sampled: the same noise drawn again gives the latent the actor used
+    actor.set_generator(torch.Generator().manual_seed(7))
+    action, log_prob = actor(obs)
+    actor.policy.generator = torch.Generator().manual_seed(7)
+    y_sampled, y_log_prob = actor.policy(obs)
+    torch.testing.assert_close(action, torch.tanh(vae.decode(scale * y_sampled, ee, q, postprocess=False)))
+    # the log-probability is that of the sampled latent, nothing else
+    torch.testing.assert_close(log_prob, y_log_prob)
+    assert action.shape == (16, N) and log_prob.shape == (16,)
+
+
+def test_super_actor_action_is_tanh_of_the_regressor_for_the_desired_position():
+    regressor = make_regressor()
+    actor = SuperActor.from_model(regressor, OBS_DIM, SACConfig(), position_scale=float(N))
+    obs = observations()
+    position = N * actor.policy.mode(obs)
+    expected = torch.tanh(regressor.predict(position, obs[:, 2:4], obs[:, 4:], postprocess=False))
+    torch.testing.assert_close(actor.deterministic(obs), expected)
+    assert actor.output_dim == 2
+
+
+def test_log_prob_is_the_squashed_gaussian_density_over_the_latent_dimensions():
+    actor = latent_actor(latent_dim=2)
+    obs = observations(8)
+    mean, log_std = actor.policy.mean_and_log_std(obs)
+    noise = torch.randn(mean.shape, generator=torch.Generator().manual_seed(3))
+    actor.set_generator(torch.Generator().manual_seed(3))
+    _, log_prob = actor(obs)
+    u = mean + log_std.exp() * noise
+    direct = (
+        torch.distributions.Normal(mean, log_std.exp()).log_prob(u) - torch.log1p(-torch.tanh(u) ** 2 + 1e-12)
+    ).sum(-1)
+    torch.testing.assert_close(log_prob, direct, rtol=1e-4, atol=1e-3)
+    torch.testing.assert_close(log_prob, squashed_gaussian_log_prob(noise, log_std, u))
+
+
+@pytest.mark.parametrize("make", [latent_actor, super_actor], ids=["latent", "super"])
+def test_numpy_exploration_samples_what_forward_samples(make):
+    """``explore`` (numpy, for acting) draws from the same distribution and maps like ``forward``."""
+    actor = make()
+    obs = observations(1, seed=5)[0].numpy()
+    action, log_prob = actor.explore(obs, np.random.default_rng(0))
+    # reproduce the numpy noise in torch
+    noise = np.random.default_rng(0).standard_normal(actor.output_dim, dtype=np.float32)
+    mean, log_std = actor.policy.mean_and_log_std(torch.from_numpy(obs)[None])
+    mean, log_std = mean.detach(), log_std.detach()
+    u = mean + log_std.exp() * torch.from_numpy(noise)
+    y = torch.tanh(u)
+    expected = actor.env_action(y, torch.from_numpy(obs)[None])[0]
+    np.testing.assert_allclose(action, expected.numpy(), rtol=1e-4, atol=1e-5)
+    expected_log_prob = squashed_gaussian_log_prob(torch.from_numpy(noise)[None], log_std, u)
+    assert log_prob == pytest.approx(float(expected_log_prob), rel=1e-4, abs=1e-4)
+
+
+def test_target_entropy_auto_is_minus_the_sampled_dimension():
+    for actor, dim in ((latent_actor(latent_dim=8), 8), (super_actor(), 2)):
+        agent = SACAgent(actor, TwinQ(OBS_DIM, N), SACConfig(target_entropy="auto"))
+        assert agent.target_entropy == -dim
+
+
+# --------------------------------------------------------------------------- frozen
+
+
+@pytest.mark.parametrize("make", [latent_actor, super_actor], ids=["latent", "super"])
+def test_frozen_model_gets_no_optimiser_but_passes_gradients(make):
+    actor = make()
+    agent = SACAgent(actor, TwinQ(OBS_DIM, N), SACConfig())
+    frozen = {id(p) for p in actor.model.parameters()}
+    assert all(not p.requires_grad for p in actor.model.parameters())
+    trainable = [p for p in actor.parameters() if p.requires_grad]
+    assert trainable and not frozen & {id(p) for p in trainable}
+    assert agent._actor_flat.data.numel() == sum(p.numel() for p in actor.policy.parameters())
+    # gradients flow through the frozen network into the policy
+    action, _ = actor(observations())
+    action.sum().backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in actor.policy.parameters())
+    assert all(p.grad is None for p in actor.model.parameters())
+
+
+def test_train_mode_leaves_the_frozen_model_in_eval_mode():
+    actor = latent_actor()
+    actor.train()
+    assert actor.policy.training and not actor.model.training
+
+
+def _trained(make_actor, n_joints: int):
+    config = SACConfig(schedule="step", batch_size=32, start_buffer_size=100, n_episodes=10**6, max_env_steps=400)
+    return train_sac(config, n_joints, seed=0, env_kwargs={"n_time_steps": 50}, make_actor=make_actor)
+
+
+@pytest.mark.parametrize("kind", ["vae", "supervised"])
+def test_sac_training_leaves_the_frozen_model_bit_identical_and_changes_the_policy(kind):
+    model = make_vae() if kind == "vae" else make_regressor()
+    before_model = {k: v.clone() for k, v in model.state_dict().items()}
+    if kind == "vae":
+        make = lambda obs_dim, n, config: LatentActor.from_model(model, obs_dim, config)  # noqa: E731
+    else:
+        make = lambda obs_dim, n, config: SuperActor.from_model(model, obs_dim, config, float(N))  # noqa: E731
+    initial = {}
+
+    def recording(obs_dim, n, config):  # the actor as the trainer built it, before any update
+        actor = make(obs_dim, n, config)
+        initial.update({k: v.clone() for k, v in actor.state_dict().items()})
+        return actor
+
+    result = _trained(recording, N)
+    actor = result.agent.actor
+    assert result.updates > 0
+    after = actor.state_dict()
+    for name, value in before_model.items():
+        assert torch.equal(after[f"model.{name}"], value), name  # frozen: bit-identical to the source model
+        assert torch.equal(initial[f"model.{name}"], value), name
+    policy_changed = [not torch.equal(after[k], initial[k]) for k in initial if k.startswith("policy.")]
+    assert policy_changed and all(policy_changed)
+    for name, value in before_model.items():
+        assert torch.equal(model.state_dict()[name], value)  # the caller's model is untouched
+
+
+def test_checkpoint_round_trip_rebuilds_the_latent_actor(tmp_path):
+    result = _trained(lambda obs_dim, n, config: LatentActor.from_model(make_vae(), obs_dim, config), N)
+    path = result.save_checkpoint(tmp_path / "policy.pt")
+    torch.load(path, weights_only=True)  # plain tensors and values only
+    loaded = load_checkpoint(path, expected_n_joints=N, expected_actor="latent")
+    obs = observations()
+    torch.testing.assert_close(loaded.actor.deterministic(obs), result.agent.actor.deterministic(obs))
+    assert isinstance(loaded.actor, LatentActor) and loaded.actor.latent_dim == 4
+
+
+# --------------------------------------------------------------------------- the checkpoint it consumes
+
+
+def _latent_checkpoint(tmp_path, model, **metadata):
+    meta = {
+        "kind": model.kind, "n_joints": model.n_joints, "latent_dim": getattr(model, "latent_dim", None),
+        "loss": "distance", "seed": 0, "epoch": 10, "val_loss": 0.1, "role": "best", "model": model.hparams,
+        **metadata,
+    }  # fmt: skip
+    path = tmp_path / f"{model.kind}.pt"
+    save_latent_checkpoint(path, model, meta)
+    return path
+
+
+def test_factory_builds_actors_from_a_checkpoint(tmp_path):
+    vae_path = _latent_checkpoint(tmp_path, make_vae(latent_dim=2))
+    make = frozen_model_actor_factory(vae_path, kind="vae", n_joints=N, latent_dim=2)
+    actor = make(OBS_DIM, N, SACConfig())
+    assert isinstance(actor, LatentActor) and actor.output_dim == 2
+    assert actor.init_kwargs()["source"]["checkpoint"] == str(vae_path)
+    reg_path = _latent_checkpoint(tmp_path, make_regressor())
+    actor = frozen_model_actor_factory(reg_path, kind="supervised", n_joints=N, position_scale=3.0)(
+        OBS_DIM, N, SACConfig()
+    )
+    assert isinstance(actor, SuperActor) and actor.scale == 3.0
+
+
+def test_factory_refuses_a_missing_or_mismatched_checkpoint_before_training(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nowhere.pt"):
+        frozen_model_actor_factory(tmp_path / "nowhere.pt", kind="vae", n_joints=N, latent_dim=4)
+    path = _latent_checkpoint(tmp_path, make_vae(latent_dim=4))
+    with pytest.raises(ValueError, match=r"vae.pt.*n_joints=3.*n_joints=5"):
+        frozen_model_actor_factory(path, kind="vae", n_joints=5, latent_dim=4)
+    with pytest.raises(ValueError, match=r"vae.pt.*latent_dim=4.*latent_dim=8"):
+        frozen_model_actor_factory(path, kind="vae", n_joints=N, latent_dim=8)
+    with pytest.raises(ValueError, match=r"vae.pt.*kind='vae'.*kind='supervised'"):
+        frozen_model_actor_factory(path, kind="supervised", n_joints=N, position_scale=3.0)
+    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="garbage.pt"):
+        frozen_model_actor_factory(tmp_path / "garbage.pt", kind="vae", n_joints=N, latent_dim=4)
+
+
+def test_actor_refuses_a_model_of_another_arm():
+    with pytest.raises(ValueError, match="N = 3.*N = 5"):
+        LatentActor(9, 5, make_vae().hparams)
