@@ -33,17 +33,22 @@ figures:
   trajectory_n_joints: [2, 5, 10]
 
 sac:
-  variants: [baseline]
+  # Every variant of Table 6.1 (FACTS §6: the thesis ran the VAE ones up to N = 15, the
+  # supervised ones up to N = 10, the baseline up to 20; this laptop config stops at 10).
+  variants: [baseline, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
   n_joints: [2, 5, 10]
   seeds: [0, 1, 2]
-  # The usual SAC schedule (an update every env step, batch 64) instead of the thesis's 20
-  # updates per episode: far more sample-efficient, so a laptop budget reaches a good table.
-  # Training episodes last 100 steps (more targets per env step); evaluation keeps env.n_time_steps.
+  # The usual off-policy schedule (an update every few env steps) instead of the thesis's
+  # 20 updates per episode: far more sample-efficient, so a laptop budget reaches a table.
+  # 63 runs must fit ~20 minutes of 2 cores: one update of 128 transitions every 4 env steps,
+  # 25,000 env steps per run. Training episodes last 100 steps (more targets per env step);
+  # evaluation keeps env.n_time_steps.
   hyperparameters:
     schedule: step
-    batch_size: 64
+    update_every: 4
+    batch_size: 128
     n_episodes: 1000000      # the env-step budget below ends the run
-    max_env_steps: 35000
+    max_env_steps: 25000
     start_buffer_size: 1000
     target_entropy: auto
   train_n_time_steps: 100
@@ -65,5 +70,7 @@ latent:
     - {kind: supervised, loss: distance, n_joints: [2, 5, 10]}
     - {kind: supervised, loss: imitation, n_joints: [2, 5, 10]}
   hyperparameters:
-    vae: {num_epochs: 150, batch_size: 1024, val_interval: 10}
-    supervised: {num_epochs: 150, batch_size: 1024, val_interval: 10}
+    # batch 256: 20 updates per epoch of 5,000 samples (the thesis: ~5 of 2,096 per epoch,
+    # over 5,001 epochs); 100 epochs = 2,000 updates, ~10 s a run.
+    vae: {num_epochs: 100, batch_size: 256, val_interval: 5}
+    supervised: {num_epochs: 100, batch_size: 256, val_interval: 5}

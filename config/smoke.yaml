@@ -24,7 +24,7 @@ figures:
   trajectory_n_joints: [3]
 
 sac:
-  variants: [baseline]
+  variants: [baseline, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
   n_joints: [2]
   seeds: [0, 1]
   hyperparameters:
@@ -39,7 +39,9 @@ datasets:
 latent:
   seeds: [0, 1]
   experiments:
-    - {kind: vae, loss: distance, n_joints: [2], latent_dims: [2]}
+    - {kind: vae, loss: distance, n_joints: [2], latent_dims: [2, 4, 8]}
+    - {kind: vae, loss: imitation, n_joints: [2], latent_dims: [4]}
+    - {kind: supervised, loss: distance, n_joints: [2]}
     - {kind: supervised, loss: imitation, n_joints: [2]}
   hyperparameters:
     vae: {num_epochs: 6, batch_size: 100, val_interval: 2}

@@ -33,8 +33,15 @@ figures:
   trajectory_n_joints: [2, 5, 10, 15, 20]
 
 sac:                   # Table 9.3 and Alg. 1's schedule, 10 seeds (FACTS §6)
-  variants: [baseline]
+  variants: [baseline, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
   n_joints: [2, 5, 10, 15, 20]
+  n_joints_by_variant:   # FACTS §6: SAC + VAE up to N = 15, SAC + supervised up to N = 10
+    latent_2: [2, 5, 10, 15]
+    latent_4: [2, 5, 10, 15]
+    latent_8: [2, 5, 10, 15]
+    latent_imitation_4: [2, 5, 10, 15]
+    super_distance: [2, 5, 10]
+    super_imitation: [2, 5, 10]
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   hyperparameters:
     schedule: episode
@@ -52,6 +59,7 @@ sac:                   # Table 9.3 and Alg. 1's schedule, 10 seeds (FACTS §6)
     target_entropy: -40.0
     actor_hidden: [128, 128]
     critic_hidden: [128, 128]
+    latent_scale: 1.0    # the latent action is the policy's tanh output, as in the thesis's LatentActor
   log_prob_last_episodes: 50
 
 datasets:              # Sec. 4.5: TargetGaussian, std 0.2, no truncation

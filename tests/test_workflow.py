@@ -22,6 +22,7 @@ from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
 
 from ikrl.tables import TABLE_6_1_COLUMNS
+from ikrl.variants import POLICY_VARIANTS
 
 pytestmark = pytest.mark.slow
 
@@ -86,18 +87,23 @@ def test_table_has_every_solver_row(smoke_run):
     project, _ = smoke_run
     table = pd.read_csv(project / TABLE)
     assert tuple(table.columns) == TABLE_6_1_COLUMNS
-    expected = {(solver, n) for solver in ("ccd", "fabrik", "dls") for n in (3,)} | {("baseline", 2)}
+    expected = {(solver, 3) for solver in ("ccd", "fabrik", "dls")} | {(variant, 2) for variant in POLICY_VARIANTS}
     assert set(zip(table["variant"], table["n_joints"])) == expected
     assert (table["config"] == "smoke").all()
     # 100 steps of at most 1 rad per joint are plenty for CCD on N <= 3.
     assert (table.loc[table["variant"] == "ccd", "solved_ratio_mean"] >= 0.95).all()
-    solvers = table[table["variant"] != "baseline"]
+    solvers = table[table["variant"].isin(["ccd", "fabrik", "dls"])]
     assert solvers[["thesis_solved_ratio", "thesis_min_distance"]].isna().all().all()  # no solver rows in the thesis
-    baseline = table[table["variant"] == "baseline"].iloc[0]
-    assert baseline["n_seeds"] == 2 and (baseline["thesis_solved_ratio"], baseline["thesis_min_distance"]) == (0.73, 0.09)
+    policies = table[table["variant"].isin(list(POLICY_VARIANTS))].set_index("variant")
+    assert (policies["n_seeds"] == 2).all()
+    assert (policies.loc["baseline", "thesis_solved_ratio"], policies.loc["baseline", "thesis_min_distance"]) == (0.73, 0.09)
+    assert policies.loc["latent_8", "thesis_solved_ratio"] == 0.72
     table_5_1 = pd.read_csv(project / "reports/table_5_1.csv")
-    assert table_5_1[["kind", "loss", "n_joints"]].values.tolist() == [["supervised", "imitation", 2], ["vae", "distance", 2]]
-    assert table_5_1["latent_dim"].tolist()[1] == 2 and pd.isna(table_5_1["latent_dim"].tolist()[0])
+    assert table_5_1[["kind", "loss", "n_joints"]].values.tolist() == [
+        ["supervised", "distance", 2], ["supervised", "imitation", 2],
+        ["vae", "distance", 2], ["vae", "distance", 2], ["vae", "distance", 2], ["vae", "imitation", 2],
+    ]  # fmt: skip
+    assert table_5_1["latent_dim"].tolist()[2:] == [2, 4, 8, 4] and table_5_1["latent_dim"].iloc[:2].isna().all()
     for row in table_5_1.itertuples():  # the selected checkpoint is the seed with the lowest validation loss
         run_dir = (project / row.checkpoint).parent
         prefix = run_dir.name.rsplit("_seed", 1)[0]
@@ -107,7 +113,9 @@ def test_table_has_every_solver_row(smoke_run):
         ]
         assert row.val_loss == pytest.approx(min(val_losses))
     table_5_2 = pd.read_csv(project / "reports/table_5_2.csv")
-    assert table_5_2[["variant", "n_joints", "n_seeds"]].values.tolist() == [["baseline", 2, 2]]
+    assert sorted(table_5_2[["variant", "n_joints", "n_seeds"]].values.tolist()) == sorted(
+        [variant, 2, 2] for variant in POLICY_VARIANTS
+    )
     for figure in (
         "fig_4_6_ccd_runtime.png", "fig_3_11_ccd_trajectory_N3.png", "fig_6_1_ccd_sweeps_N3.png",
         "fig_5_6_training_baseline.png", "fig_5_7_inference_baseline_N2.png", "fig_6_4_steps_baseline_N2.png",
@@ -178,6 +186,13 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
         ({"evaluation": {"grid_size": 5, "gird": 3}}, "gird"),
         ({"evaluation": {"grid_size": "five"}}, "grid_size"),
         ({"solvers": {"variants": ["ccd", "newton"]}}, "newton"),
+        ({"sac": {"variants": ["actor_critic"], "n_joints": [2], "seeds": [0]}}, "actor_critic"),
+        # latent_4 needs a VAE of latent dim 4 at N = 2, which this latent grid does not train
+        (
+            {"latent": {"seeds": [0], "experiments": [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]}]},
+             "sac": {"variants": ["latent_4"], "n_joints": [2], "seeds": [0]}},
+            "sac.variants: latent_4 at N = 2",
+        ),
     ],
 )
 def test_invalid_config_fails_before_any_job(tmp_path, patch, named):

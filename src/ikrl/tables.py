@@ -10,17 +10,10 @@ import pandas as pd
 
 from ikrl.evaluate import RUN_KEYS, read_evaluation_file
 from ikrl.stats import summarize
+from ikrl.variants import POLICY_VARIANTS as _POLICY_VARIANT_REGISTRY
 
 # Variant names used everywhere in the project (rules, results, tables, MLflow tags).
-POLICY_VARIANTS = (
-    "baseline",
-    "latent_2",
-    "latent_4",
-    "latent_8",
-    "latent_imitation_4",
-    "super_distance",
-    "super_imitation",
-)
+POLICY_VARIANTS = tuple(_POLICY_VARIANT_REGISTRY)
 SOLVER_VARIANTS = ("ccd", "fabrik", "dls")
 VARIANTS = POLICY_VARIANTS + SOLVER_VARIANTS
 

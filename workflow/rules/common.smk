@@ -3,6 +3,8 @@
 import json
 from pathlib import Path
 
+from ikrl.variants import POLICY_VARIANTS
+
 CONFIG_NAME = config["name"]
 EXPERIMENT = config["mlflow"]["experiment"]
 # Jobs run in the working directory; MLflow's default store and artifacts live there.
@@ -15,17 +17,11 @@ BENCH = f"{RESULTS}/benchmarks"
 FIGURES = "reports/figures"
 
 SOLVERS = ["ccd", "fabrik", "dls"]
-# SAC variants built so far; the latent actors join with their stage.
-SAC_VARIANTS = ["baseline"]
-VARIANTS = [
-    "baseline",
-    "latent_2",
-    "latent_4",
-    "latent_8",
-    "latent_imitation_4",
-    "super_distance",
-    "super_imitation",
-] + SOLVERS
+# Every SAC variant (src/ikrl/variants.py); a config trains the ones in `sac.variants`.
+SAC_VARIANTS = list(POLICY_VARIANTS)
+VARIANTS = SAC_VARIANTS + SOLVERS
+# The latent actors freeze the checkpoint this table selected for their (kind, loss, N, latent dim).
+TABLE_5_1 = "reports/table_5_1.csv"
 
 
 wildcard_constraints:
@@ -106,10 +102,25 @@ def latent_kinds_and_losses():
     return sorted({(kind, loss) for kind, loss, _, _ in latent_groups()})
 
 
+def sac_n_joints(variant):
+    """The N values a variant trains on: `sac.n_joints_by_variant[variant]`, else `sac.n_joints`."""
+    sac = config["sac"]
+    return sac["n_joints_by_variant"].get(variant, sac["n_joints"])
+
+
 def sac_runs():
     """Every (variant, N, seed) the config trains."""
     sac = config["sac"]
-    return [(v, n, s) for v in sac["variants"] for n in sac["n_joints"] for s in sac["seeds"]]
+    return [(v, n, s) for v in sac["variants"] for n in sac_n_joints(v) for s in sac["seeds"]]
+
+
+def latent_table_input(variant):
+    """train_sac's input: Table 5.1 for the variants that act through a latent model, else nothing."""
+    return [TABLE_5_1] if POLICY_VARIANTS[variant].uses_latent_model else []
+
+
+def latent_table_flag(wildcards, input):
+    return f"--latent-table {input.latent_table}" if input.latent_table else ""
 
 
 def sac_hyperparameters(n_joints):
@@ -124,11 +135,24 @@ def check_sac_config():
     """Fail before any job when the SAC hyperparameters are not valid SACConfig fields."""
     from ikrl.sac.config import SACConfig
 
-    for n in config["sac"]["n_joints"]:
+    sac = config["sac"]
+    for n in sorted({n for v in sac["variants"] for n in sac_n_joints(v)} | set(sac["n_joints"])):
         try:
             SACConfig.from_dict(json.loads(sac_hyperparameters(n)))
         except ValueError as error:
             raise ValueError(f"config key sac.hyperparameters (N = {n}): {error}") from None
+    if unused := sorted(set(sac["n_joints_by_variant"]) - set(sac["variants"])):
+        raise ValueError(f"config key sac.n_joints_by_variant names variants not in sac.variants: {unused}")
+    # A latent variant needs its latent-model group trained at each of its N (Table 5.1 row).
+    groups = set(latent_groups())
+    for variant in sac["variants"]:
+        v = POLICY_VARIANTS[variant]
+        for n in sac_n_joints(variant) if v.uses_latent_model else []:
+            if (v.latent_kind, v.loss, n, v.latent_dim or 0) not in groups:
+                raise ValueError(
+                    f"config key sac.variants: {variant} at N = {n} acts through the {v.latent_kind} model "
+                    f"(loss {v.loss}, latent dim {v.latent_dim}), but latent.experiments trains no such model"
+                )
 
 
 def check_latent_config():

@@ -1,8 +1,11 @@
 # Soft Actor-Critic: one training job per (variant, N, seed), then its evaluation on the
-# polar grid of Table 6.1 (the same protocol as the classical solvers).
+# polar grid of Table 6.1 (the same protocol as the classical solvers). The latent variants
+# freeze the latent model that Table 5.1 selected for them (ikrl.variants).
 
 
 rule train_sac:
+    input:
+        latent_table=lambda w: latent_table_input(w.variant),
     output:
         checkpoint=f"{RESULTS}/sac/{{variant}}/N{{n_joints}}_seed{{seed}}/policy.pt",
         history=f"{RESULTS}/sac/{{variant}}/N{{n_joints}}_seed{{seed}}/history.csv",
@@ -16,12 +19,13 @@ rule train_sac:
         job=job("train_sac"),
         hyperparameters=lambda w: sac_hyperparameters(w.n_joints),
         env=env_args(n_time_steps=config["sac"]["train_n_time_steps"]),
+        latent=latent_table_flag,
     threads: 1
     conda:
         "../envs/ikrl.yaml"
     shell:
         "ikrl train-sac --variant {wildcards.variant} --n-joints {wildcards.n_joints} --seed {wildcards.seed}"
-        " --hyperparameters {params.hyperparameters:q} {params.env}"
+        " --hyperparameters {params.hyperparameters:q} {params.env} {params.latent}"
         " --history {output.history} --out {output.checkpoint} --job {params.job:q} > {log} 2>&1"
 
 

@@ -98,9 +98,12 @@ properties:
     default: {}
     properties:
       variants:
-        description: SAC variants to train (the latent actors join with their stage).
+        description: >-
+          SAC variants to train (ikrl.variants): baseline (plain actor), latent_2/4/8 and
+          latent_imitation_4 (frozen VAE decoder), super_distance / super_imitation (frozen regressor).
+          A latent variant needs its latent model in latent.experiments at each of its N.
         type: array
-        items: {enum: [baseline]}
+        items: {enum: [baseline, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]}
         uniqueItems: true
         default: []
       n_joints:
@@ -108,6 +111,14 @@ properties:
         items: {type: integer, minimum: 1}
         uniqueItems: true
         default: [2, 5, 10]
+      n_joints_by_variant:
+        description: "Per-variant N values instead of n_joints, e.g. {super_distance: [2, 5, 10]} (FACTS §6)."
+        type: object
+        default: {}
+        additionalProperties:
+          type: array
+          items: {type: integer, minimum: 1}
+          uniqueItems: true
       seeds:
         type: array
         items: {type: integer, minimum: 0}
