@@ -51,6 +51,7 @@ sac:
     max_env_steps: 25000
     start_buffer_size: 1000
     target_entropy: auto
+    latent_scale: 2.0        # LatentActor: z = 2 tanh(u), +-2 prior std (N = 2: 0.80 of the grid vs 0.72 with 1)
   train_n_time_steps: 100
   by_n_joints: {}
   log_prob_last_episodes: 50

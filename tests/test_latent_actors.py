@@ -237,6 +237,73 @@ def test_factory_refuses_a_missing_or_mismatched_checkpoint_before_training(tmp_
         frozen_model_actor_factory(tmp_path / "garbage.pt", kind="vae", n_joints=N, latent_dim=4)
 
 
+def _table_5_1(tmp_path, rows):
+    import pandas as pd
+
+    path = tmp_path / "table_5_1.csv"
+    pd.DataFrame(rows, columns=["kind", "loss", "n_joints", "latent_dim", "checkpoint"]).to_csv(path, index=False)
+    return path
+
+
+def test_train_sac_command_fails_before_training_without_its_table_5_1_row(tmp_path, capsys):
+    from ikrl.cli import main
+
+    vae = _latent_checkpoint(tmp_path, make_vae(latent_dim=2))
+    table = _table_5_1(tmp_path, [["vae", "distance", N, 2, str(vae)]])
+    history, out = tmp_path / "history.csv", tmp_path / "policy.pt"
+    common = ["train-sac", "--n-joints", str(N), "--seed", "0", "--history", str(history), "--out", str(out)]
+    # latent_4 needs a latent-4 VAE at N = 3: the table has none
+    assert main([*common, "--variant", "latent_4", "--latent-table", str(table)]) == 2
+    assert f"{table} has no row for kind=vae, loss=distance, N=3, latent_dim=4" in capsys.readouterr().err
+    # a table row pointing at a checkpoint of another latent size
+    wrong = _table_5_1(tmp_path, [["vae", "distance", N, 4, str(vae)]])
+    assert main([*common, "--variant", "latent_4", "--latent-table", str(wrong)]) == 2
+    assert "latent_dim=2, expected latent_dim=4" in capsys.readouterr().err
+    # the checkpoint file is gone
+    gone = _table_5_1(tmp_path, [["vae", "distance", N, 2, str(tmp_path / "deleted.pt")]])
+    assert main([*common, "--variant", "latent_2", "--latent-table", str(gone)]) == 2
+    assert "deleted.pt does not exist" in capsys.readouterr().err
+    assert not history.exists() and not out.exists()
+
+
 def test_actor_refuses_a_model_of_another_arm():
     with pytest.raises(ValueError, match="N = 3.*N = 5"):
         LatentActor(9, 5, make_vae().hparams)
+
+
+# --------------------------------------------------------------------------- it learns
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path):
+    """A VAE decoder trained here (N = 2, latent 4, distance loss, ~15 s), frozen inside a
+    LatentActor; SAC then trains the latent policy (~60-90 s here). The deterministic policy must
+    solve >= 80 % of the 9 x 9 evaluation grid (from (2, 0), 400-step budget, epsilon 0.1).
+
+    Settings: the per-step schedule with an update of 128 transitions every 2 env steps, tau 0.005,
+    25,000 env steps in 100-step training episodes, latent scale 2 (z = 2 tanh(u): +-2 prior
+    standard deviations); target entropy "auto" (-4, the latent size). Measured here: 0.84 of the
+    grid (with latent scale 1 and 20,000 steps: 0.72).
+    """
+    from ikrl.data import generate_dataset, save_dataset
+    from ikrl.evaluate import evaluate_policy
+    from ikrl.latent import LatentConfig
+    from ikrl.latent.train import train_latent
+
+    dataset = tmp_path / "N2_position.npz"
+    sizes = {"train": 5000, "val": 1000, "test": 1000}
+    save_dataset(dataset, generate_dataset(2, target_mode="position", seed=0, sizes=sizes))
+    vae_config = LatentConfig.thesis("vae", 2, latent_dim=4, num_epochs=150, batch_size=256, val_interval=10)
+    vae = train_latent(vae_config, dataset, tmp_path / "vae", seed=0, progress=False)
+    assert vae.best_val_loss < 0.1, vae.history.tail(3)  # the decoder learnt to reach (the zero action: ~0.16)
+
+    make_actor = frozen_model_actor_factory(vae.best_checkpoint, kind="vae", n_joints=2, latent_dim=4)
+    config = SACConfig(
+        schedule="step", update_every=2, batch_size=128, tau=0.005, start_buffer_size=1000,
+        n_episodes=10**6, max_env_steps=25_000, latent_scale=2.0,
+    )  # fmt: skip
+    result = train_sac(config, 2, seed=0, env_kwargs={"n_time_steps": 100}, make_actor=make_actor)
+    assert isinstance(result.agent.actor, LatentActor)
+    evaluation = evaluate_policy(result.policy(), 2, grid_size=9)
+    assert evaluation.solved_ratio >= 0.8, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))

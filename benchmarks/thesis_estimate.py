@@ -1,0 +1,202 @@
+"""How long the thesis config (config/thesis.yaml) takes: measured per-job costs times the job counts.
+
+Each expensive kind of job is run here in a shortened form at the thesis's settings and
+extrapolated linearly to its full length:
+
+* train_sac: ``SACConfig`` of config/thesis.yaml (Table 9.3, 20 updates per episode) for
+  ``--sac-episodes`` episodes after the warm-up, per actor type and N, with a latent model of the
+  right shape (its weights do not change the cost); x 5,000 episodes. Episodes are timed at full
+  length (400 steps, the policy never succeeds): an upper bound, a trained policy's episodes end
+  earlier.
+* train_latent: Table 9.2 (10,000 training samples, batch 2,096) for ``--latent-epochs`` epochs,
+  per kind and N; x 5,001 (VAE) or 3,001 (supervised) epochs.
+* make_dataset, evaluate_policy: one full-size job per N (evaluation of a never-succeeding policy:
+  the 400-step worst case).
+* every job: ``--small-job`` seconds of start-up (interpreter, imports, its MLflow run) on top;
+  that is all the cheap jobs (solvers, selections, tables, figures) cost (see
+  ``results/<config>/benchmarks``).
+
+The job counts come from ``snakemake -n`` on the thesis config. Wall time on this machine assumes
+the jobs pack perfectly onto ``--cores`` cores (a lower bound), and on a cluster with unlimited
+nodes the critical path: dataset -> the longest latent run -> selection -> the longest SAC run
+-> evaluation -> table.
+
+    python benchmarks/thesis_estimate.py [--cores 2] [--sac-episodes 30] [--latent-epochs 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from machine import machine_info
+
+ROOT = Path(__file__).resolve().parents[1]
+WARMUP_EPISODES = 3  # 3 x 400 steps > start_buffer_size 1,000: updates run from episode 4
+
+
+def thesis_config() -> dict:
+    return yaml.safe_load((ROOT / "config/thesis.yaml").read_text())
+
+
+def job_counts() -> Counter:
+    """Jobs per rule (and per train_sac / train_latent wildcard group) of the thesis config."""
+    result = subprocess.run(
+        [sys.executable, "-m", "snakemake", "-n", "reports/table_6_1.csv",
+         "--configfile", "config/thesis.yaml"],
+        cwd=ROOT, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    counts: Counter = Counter()
+    stats = result.stdout.split("Job stats:", 1)[1].split("total", 1)[0]  # the first job-stats table
+    for line in stats.splitlines():
+        match = re.match(r"^(\w+)\s+(\d+)$", line.strip())
+        if match:
+            counts[match.group(1)] = int(match.group(2))
+    return counts
+
+
+def sac_seconds_per_episode(actor: str, n_joints: int, sac: dict, episodes: int) -> float:
+    from ikrl.latent.models import CVAE, Regressor
+    from ikrl.sac import LatentActor, SACConfig, SACTrainer, SuperActor
+
+    config = SACConfig.from_dict({**sac["hyperparameters"], "n_episodes": WARMUP_EPISODES + episodes})
+    make = None
+    if actor == "latent":
+        make = lambda obs, n, c: LatentActor.from_model(CVAE(n, 4), obs, c)  # noqa: E731
+    elif actor == "super":
+        make = lambda obs, n, c: SuperActor.from_model(Regressor(n), obs, c, float(n))  # noqa: E731
+    # a fixed target at the rim that the untrained policy does not reach: full-length episodes
+    trainer = SACTrainer(config, n_joints, seed=0, make_actor=make, env_kwargs={"epsilon": 1e-9})
+    try:
+        for _ in range(WARMUP_EPISODES):
+            trainer.run_episode()
+        start = time.perf_counter()
+        for _ in range(episodes):
+            trainer.run_episode()
+        return (time.perf_counter() - start) / episodes
+    finally:
+        trainer.close()
+
+
+def latent_seconds_per_epoch(kind: str, n_joints: int, hyper: dict, epochs: int, tmp: Path) -> float:
+    from ikrl.data import generate_dataset, save_dataset
+    from ikrl.latent import LatentConfig
+    from ikrl.latent.train import train_latent
+
+    target_mode = "position"
+    path = tmp / f"N{n_joints}_{target_mode}.npz"
+    if not path.exists():
+        save_dataset(path, generate_dataset(n_joints, target_mode=target_mode, seed=0))
+    config = LatentConfig.thesis(kind, n_joints, latent_dim=4 if kind == "vae" else None, **{**hyper, "num_epochs": epochs})
+    start = time.perf_counter()
+    train_latent(config, path, tmp / f"{kind}_N{n_joints}", seed=0, progress=False)
+    return (time.perf_counter() - start) / epochs
+
+
+def dataset_seconds(n_joints: int) -> float:
+    from ikrl.data import generate_dataset
+
+    start = time.perf_counter()
+    generate_dataset(n_joints, target_mode="action", seed=0)  # ACTION labels: the costlier mode
+    return time.perf_counter() - start
+
+
+def evaluation_seconds(n_joints: int, grid_size: int) -> float:
+    from ikrl.evaluate import evaluate_policy
+
+    still = lambda obs: np.zeros((len(obs), n_joints), np.float32)  # noqa: E731  never succeeds
+    start = time.perf_counter()
+    evaluate_policy(still, n_joints, grid_size=grid_size, record_angles=True)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--cores", type=int, default=2)
+    parser.add_argument("--sac-episodes", type=int, default=30)
+    parser.add_argument("--latent-epochs", type=int, default=20)
+    parser.add_argument("--small-job", type=float, default=8.0, help="seconds per cheap job (start-up bound)")
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/thesis_estimate.json")
+    args = parser.parse_args()
+    torch.set_num_threads(1)  # jobs run one thread each
+
+    config = thesis_config()
+    sac, latent = config["sac"], config["latent"]
+    from ikrl.variants import POLICY_VARIANTS
+
+    n_episodes = sac["hyperparameters"]["n_episodes"]
+    seeds = len(sac["seeds"])
+    sac_runs = [
+        (POLICY_VARIANTS[v].actor, n) for v in sac["variants"] for n in sac.get("n_joints_by_variant", {}).get(v, sac["n_joints"])
+    ]
+    latent_runs = []
+    for experiment in latent["experiments"]:
+        dims = experiment.get("latent_dims", [0]) if experiment["kind"] == "vae" else [0]
+        latent_runs += [(experiment["kind"], n) for n in experiment["n_joints"] for _ in dims]
+
+    import tempfile
+
+    per_sac = {}
+    for actor, n in sorted(set(sac_runs)):
+        per_sac[(actor, n)] = sac_seconds_per_episode(actor, n, sac, args.sac_episodes) * n_episodes
+        print(f"train_sac {actor:8s} N={n:2d}: {per_sac[(actor, n)] / 60:6.1f} min per run", flush=True)
+    per_latent = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind, n in sorted(set(latent_runs)):
+            hyper = latent["hyperparameters"][kind]
+            epochs = hyper["num_epochs"]
+            per_latent[(kind, n)] = latent_seconds_per_epoch(kind, n, hyper, args.latent_epochs, Path(tmp)) * epochs
+            print(f"train_latent {kind:10s} N={n:2d}: {per_latent[(kind, n)] / 60:6.1f} min per run", flush=True)
+    ns = sorted({n for _, n in sac_runs} | {n for _, n in latent_runs})
+    per_dataset = {n: dataset_seconds(n) for n in sorted({n for _, n in latent_runs})}
+    per_eval = {n: evaluation_seconds(n, config["evaluation"]["grid_size"]) for n in sorted({n for _, n in sac_runs})}
+
+    counts = job_counts()
+    sac_total = seeds * sum(per_sac[run] for run in sac_runs)
+    latent_total = len(latent["seeds"]) * sum(per_latent[run] for run in latent_runs)
+    dataset_total = 2 * sum(per_dataset.values())  # a POSITION and an ACTION dataset per N
+    eval_total = seeds * sum(per_eval[n] for _, n in sac_runs)
+    # every job pays the start-up (interpreter, imports, MLflow run) on top of its measured work
+    small_total = sum(counts.values()) * args.small_job
+    total = sac_total + latent_total + dataset_total + eval_total + small_total
+    critical = (
+        max(per_dataset.values()) + max(per_latent.values()) + 2 * args.small_job + max(per_sac.values())
+        + max(per_eval.values()) + 2 * args.small_job
+    )  # fmt: skip
+    summary = {
+        "jobs": dict(counts),
+        "core_hours": {
+            "train_sac": sac_total / 3600, "train_latent": latent_total / 3600, "make_dataset": dataset_total / 3600,
+            "evaluate_policy": eval_total / 3600, "other": small_total / 3600, "total": total / 3600,
+        },
+        "wall_hours_this_machine": total / 3600 / args.cores,
+        "wall_hours_cluster_unlimited": critical / 3600,
+        "wall_hours_cluster": {
+            f"{cores} cores": max(critical, total / cores) / 3600 for cores in (16, 64, 256)
+        },  # a lower bound: perfect packing, no queueing
+        "per_run_minutes": {
+            **{f"train_sac {a} N={n}": s / 60 for (a, n), s in per_sac.items()},
+            **{f"train_latent {k} N={n}": s / 60 for (k, n), s in per_latent.items()},
+        },
+        "method": {"sac_episodes_timed": args.sac_episodes, "latent_epochs_timed": args.latent_epochs,
+                   "small_job_seconds": args.small_job, "cores": args.cores, "n_joints": ns},
+        "machine": machine_info(torch=torch.__version__),
+    }  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(summary, indent=2))
+    keys = ("jobs", "core_hours", "wall_hours_this_machine", "wall_hours_cluster_unlimited", "wall_hours_cluster")
+    print(json.dumps({k: summary[k] for k in keys}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
