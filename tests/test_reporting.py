@@ -105,3 +105,123 @@ def test_angle_histograms_refuse_one_joint(tmp_path):
     np.save(tmp_path / "one.npy", np.zeros((10, 1)))
     with pytest.raises(ValueError, match="N >= 2"):
         figures.angle_histograms({"x": [tmp_path / "one.npy"]}, tmp_path / "h.png", "x")
+
+
+# ------------------------------------------------- new figures: comparisons, summary, batch
+
+
+def _training_history(path, seed, episode_lengths, score=-0.5):
+    """A history whose episodes have the given lengths (env_steps is their running sum)."""
+    lengths = np.asarray(episode_lengths, dtype=float)
+    pd.DataFrame(
+        {"episode": np.arange(1, len(lengths) + 1), "seed": seed, "env_steps": np.cumsum(lengths),
+         "score_per_step_mean20": np.full(len(lengths), score), "episode_length_mean20": lengths}
+    ).to_csv(path, index=False)  # fmt: skip
+    return path
+
+
+def test_training_comparison_has_a_column_per_n_and_a_curve_per_variant(tmp_path):
+    h = [_training_history(tmp_path / f"h{i}.csv", i, [100] * 10, score=-i / 10) for i in range(5)]
+    panels = {"N = 2": {"baseline": h[:2], "latent 4": h[2:4]}, "N = 5": {"baseline": h[4:], "latent 4": h[:1]}}
+    fig = figures.draw_training_comparison(panels, "comparison", x="episode")
+    axes = np.array(fig.axes).reshape(2, 2)
+    assert [ax.get_title() for ax in axes[0]] == ["N = 2", "N = 5"]
+    for ax in axes.ravel():
+        assert len(ax.get_lines()) == 2  # baseline + latent 4, in every panel and row
+    legend = [t.get_text() for t in axes[0, 0].get_legend().get_texts()]
+    assert legend == ["baseline (2 seeds)", "latent 4 (2 seeds)"]
+    baseline = axes[0, 0].get_lines()[0]
+    assert baseline.get_linestyle() == "--"  # the reference is dashed
+    np.testing.assert_allclose(baseline.get_ydata(), -0.05)  # mean of seeds 0 and 1
+    assert axes[1, 0].get_xlabel() == "training episode"
+    matplotlib.pyplot.close(fig)
+
+
+def test_env_steps_axis_puts_seeds_on_common_steps(tmp_path):
+    # Seed 0: ten episodes of 10 steps; seed 1: five of 20. By episode they disagree on x; by env steps they align.
+    a = _training_history(tmp_path / "a.csv", 0, [10] * 10)
+    b = _training_history(tmp_path / "b.csv", 1, [20] * 5)
+    histories = figures._read_histories([a, b], ("env_steps", "episode_length_mean20"))
+    by_steps = figures._aligned(histories, "episode_length_mean20", "env_steps")
+    assert by_steps.index[0] == 20 and by_steps.index[-1] == 100  # the steps every seed covers
+    assert not by_steps.isna().any().any()
+    np.testing.assert_allclose(by_steps.mean(axis=1), 15.0)
+    by_episode = figures._aligned(histories, "episode_length_mean20", "episode")
+    assert by_episode.iloc[:, 1].isna().sum() == 5  # seed 1 has no episodes 6-10
+    fig = figures.draw_training_comparison({"N = 2": {"baseline": [a, b]}}, "t", x="env_steps")
+    assert fig.axes[1].get_xlabel() == "environment steps"
+    matplotlib.pyplot.close(fig)
+
+
+def test_training_comparison_names_a_history_without_env_steps(tmp_path):
+    path = tmp_path / "old.csv"
+    pd.read_csv(_training_history(path, 0, [5] * 3)).drop(columns="env_steps").to_csv(path, index=False)
+    with pytest.raises(ValueError, match=r"old\.csv lacks columns \['env_steps'\]"):
+        figures.training_comparison({"N = 2": {"baseline": [path]}}, tmp_path / "x.png", "t", x="env_steps")
+    assert not (tmp_path / "x.png").exists()
+
+
+def _table_6_1(path):
+    rows = [
+        ("baseline", 2, 3, 0.9, 0.8, 0.95, 0.73), ("baseline", 5, 3, 0.5, 0.4, 0.6, 0.83),
+        ("latent_4", 2, 3, 0.7, 0.65, 0.72, 0.76),
+        ("ccd", 2, 1, 1.0, 1.0, 1.0, np.nan), ("ccd", 5, 1, 0.98, 0.98, 0.98, np.nan),
+    ]  # fmt: skip
+    pd.DataFrame(rows, columns=["variant", "n_joints", "n_seeds", "solved_ratio_mean", "solved_ratio_ci_low",
+                                "solved_ratio_ci_high", "thesis_solved_ratio"]).to_csv(path, index=False)  # fmt: skip
+    return path
+
+
+def test_summary_figure_draws_the_table_confidence_intervals(tmp_path):
+    table = pd.read_csv(_table_6_1(tmp_path / "table.csv"))
+    fig = figures.draw_solved_ratio(table)
+    ax = fig.axes[0]
+    containers = {c.get_label().split(" (")[0]: c for c in ax.containers}
+    assert list(containers) == ["baseline", "latent_4", "ccd"]  # policies first, then solvers
+    bars = containers["baseline"].lines[2][0].get_segments()  # one vertical segment per N: (x, low), (x, high)
+    np.testing.assert_allclose([(s[0][1], s[1][1]) for s in bars], [(0.8, 0.95), (0.4, 0.6)])
+    offsets = {v: c.lines[0].get_xdata() - [2, 5][: len(c.lines[0].get_xdata())] for v, c in containers.items()}
+    assert len({round(o[0], 6) for o in offsets.values()}) == 3  # series side by side, not on top of each other
+    assert containers["ccd"].get_label() == "ccd (deterministic)"
+    assert containers["baseline"].get_label() == "baseline (3 seeds)"
+    np.testing.assert_allclose(np.ptp([s[:, 1] for s in containers["ccd"].lines[2][0].get_segments()], axis=1), 0)
+    matplotlib.pyplot.close(fig)
+    assert _is_picture(figures.solved_ratio_summary(tmp_path / "table.csv", tmp_path / "summary.png"))
+
+
+def test_summary_figure_names_a_table_without_intervals(tmp_path):
+    path = tmp_path / "table_6_1.csv"
+    pd.read_csv(_table_6_1(path)).drop(columns="solved_ratio_ci_high").to_csv(path, index=False)
+    with pytest.raises(ValueError, match=r"table_6_1\.csv lacks columns \['solved_ratio_ci_high'\]"):
+        figures.solved_ratio_summary(path, tmp_path / "s.png")
+
+
+def test_figure_batch_draws_every_spec_in_one_process(tmp_path):
+    from ikrl import cli
+
+    history = _history_csv(tmp_path / "h.csv", 0)
+    table = _table_6_1(tmp_path / "t.csv")
+    code = cli.main(["figure", "batch",
+                     "--spec", f"alpha-loss --histories {history} --title 'SAC x, N = 2' --out {tmp_path / 'a.png'}",
+                     "--spec", f"solved-ratio --table {table} --out {tmp_path / 's.png'}"])  # fmt: skip
+    assert code == 0 and _is_picture(tmp_path / "a.png") and _is_picture(tmp_path / "s.png")
+
+
+def test_figure_batch_checks_every_spec_before_drawing(tmp_path, capsys):
+    from ikrl import cli
+
+    table = _table_6_1(tmp_path / "t.csv")
+    good = f"solved-ratio --table {table} --out {tmp_path / 's.png'}"
+    assert cli.main(["figure", "batch", "--spec", good, "--spec", "no-such-figure --out x.png"]) == 2
+    assert "no-such-figure" in capsys.readouterr().err
+    assert not (tmp_path / "s.png").exists()  # nothing drawn when a later spec is malformed
+    missing = tmp_path / "missing.csv"
+    assert cli.main(["figure", "batch", "--spec", f"solved-ratio --table {missing} --out {tmp_path / 'm.png'}"]) == 2
+    assert "missing.csv" in capsys.readouterr().err
+    assert cli.main(["figure", "batch"]) == 2 and "--spec" in capsys.readouterr().err
+
+
+def test_angle_histograms_name_a_bad_angles_file(tmp_path):
+    (tmp_path / "bad.npy").write_bytes(b"not numpy")
+    with pytest.raises(ValueError, match="bad.npy"):
+        figures.angle_histograms({"x": [tmp_path / "bad.npy"]}, tmp_path / "h.png", "x")

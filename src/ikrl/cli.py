@@ -20,6 +20,7 @@ import argparse
 import json
 import logging
 import os
+import shlex
 import sys
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -382,8 +383,40 @@ def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
 
 
 def cmd_figure(args: argparse.Namespace, run) -> Path:
+    """One figure, or with ``batch`` several (``--spec 'KIND FLAGS... --out FILE'`` each) in one process."""
+    if args.figure != "batch":
+        if args.spec:
+            raise ValueError("--spec is for `ikrl figure batch`")
+        return _draw_figure(args, run)
+    if not args.spec:
+        raise ValueError("ikrl figure batch needs at least one --spec 'KIND FLAGS... --out FILE'")
+    parser = _figure_spec_parser()
+    specs = []
+    for spec in args.spec:
+        try:
+            specs.append(parser.parse_args(shlex.split(spec)))
+        except argparse.ArgumentError as error:
+            raise ValueError(f"bad figure spec {spec!r}: {error}") from None
+        except SystemExit:  # argparse has printed what is wrong with the spec
+            raise ValueError(f"bad figure spec {spec!r}") from None
+        if specs[-1].figure == "batch":
+            raise ValueError(f"a figure spec cannot be a batch: {spec!r}")
+    outs = []
+    for spec in specs:  # all parsed before any is drawn: a typo fails before minutes of drawing
+        try:
+            outs.append(_draw_figure(spec, run))
+        except (ValueError, FileNotFoundError) as error:
+            raise ValueError(f"figure {spec.figure} -> {spec.out}: {error}") from error
+        _log.info("wrote %s", outs[-1])
+    run.log_metrics({"figures": len(outs)})
+    return outs[0]
+
+
+def _draw_figure(args: argparse.Namespace, run) -> Path:
     from ikrl import figures
 
+    if not args.out:
+        raise ValueError(f"ikrl figure {args.figure} needs --out")
     if args.figure == "ccd-sweeps":
         out = figures.ccd_sweeps(args.grid, args.out)
     elif args.figure == "min-distance":
@@ -391,7 +424,13 @@ def cmd_figure(args: argparse.Namespace, run) -> Path:
     elif args.figure == "ccd-runtime":
         out = figures.ccd_runtime(args.runtime, args.out)
     elif args.figure == "training-curves":
-        out = figures.training_curves(_groups(args.group), args.out, args.title)
+        out = figures.training_curves(_groups(args.group), args.out, args.title, args.x)
+    elif args.figure == "training-comparison":
+        out = figures.training_comparison(_panels(args.group), args.out, args.title, args.x)
+    elif args.figure == "solved-ratio":
+        if not args.table:
+            raise ValueError("ikrl figure solved-ratio needs --table (reports/table_6_1.csv)")
+        out = figures.solved_ratio_summary(args.table, args.out, args.title)
     elif args.figure == "alpha-loss":
         out = figures.alpha_loss(args.histories, args.out, args.title)
     elif args.figure == "inference":
@@ -453,8 +492,43 @@ def _add_env_args(parser: argparse.ArgumentParser) -> None:
 FIGURES = (
     "ccd-sweeps", "min-distance", "ccd-trajectory", "ccd-runtime", "training-curves", "alpha-loss",
     "inference", "distance-per-step", "steps-needed", "angle-histograms", "validation-curves",
-    "uniform-ee", "ccd-angle-pairs",
+    "uniform-ee", "ccd-angle-pairs", "training-comparison", "solved-ratio",
+    "batch",  # several of the above in one process: --spec 'KIND FLAGS... --out FILE', repeated
 )  # fmt: skip
+
+
+def _add_figure_args(sub: argparse.ArgumentParser) -> None:
+    """The flags of `ikrl figure`, shared by the command and the specs of `ikrl figure batch`."""
+    sub.add_argument("figure", choices=FIGURES)
+    sub.add_argument("--out", help="output PNG (written atomically); every figure but batch needs it")
+    sub.add_argument("--spec", action="append", default=[],
+                     help="batch: one figure as 'KIND FLAGS... --out FILE' (shell-quoted), repeated")
+    sub.add_argument("--grid", help="ccd-sweeps: output of solve-grid")
+    sub.add_argument("--evaluations", nargs="+", help="min-distance, steps-needed: evaluation CSVs of one (variant, N)")
+    sub.add_argument("--group", action="append", default=[],
+                     help="training-curves, angle-histograms: LABEL=FILE[,FILE];"
+                          " validation-curves, training-comparison: PANEL::CURVE=FILE[,FILE]")
+    sub.add_argument("--x", default="episode", choices=("episode", "env_steps"),
+                     help="training-curves, training-comparison: x axis")
+    sub.add_argument("--table", help="solved-ratio: Table 6.1 CSV (reports/table_6_1.csv)")
+    sub.add_argument("--histories", nargs="+", help="alpha-loss: training histories")
+    sub.add_argument("--trajectory", help="inference, distance-per-step: a trajectory CSV of evaluate-policy")
+    sub.add_argument("--title", default="", help="figure title")
+    sub.add_argument("--column", default="val_distance", help="validation-curves: the history column to plot")
+    sub.add_argument("--n-joints-list", type=int, nargs="+", default=[2, 5, 10, 15, 20], help="uniform-ee")
+    sub.add_argument("--seed", type=int, default=0, help="uniform-ee, ccd-angle-pairs: sampling seed")
+    sub.add_argument("--runtime", help="ccd-runtime: output of ccd-runtime")
+    sub.add_argument("--n-joints", type=int, help="ccd-trajectory")
+    sub.add_argument("--budget-factor", type=int, default=20)
+    sub.add_argument("--segment-length", type=float, default=1.0)
+    sub.add_argument("--epsilon", type=float, default=0.1)
+
+
+def _figure_spec_parser() -> argparse.ArgumentParser:
+    """Parses one --spec of `ikrl figure batch`."""
+    parser = argparse.ArgumentParser(prog="ikrl figure batch --spec", exit_on_error=False)
+    _add_figure_args(parser)
+    return parser
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -555,22 +629,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--n-resamples", type=int, default=10_000)
     sub.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
 
-    sub = command("figure", cmd_figure, "draw one of the thesis's figures")
-    sub.add_argument("figure", choices=FIGURES)
-    sub.add_argument("--grid", help="ccd-sweeps: output of solve-grid")
-    sub.add_argument("--evaluations", nargs="+", help="min-distance, steps-needed: evaluation CSVs of one (variant, N)")
-    sub.add_argument("--group", action="append", default=[], help="training-curves, angle-histograms: LABEL=FILE[,FILE]")
-    sub.add_argument("--histories", nargs="+", help="alpha-loss: training histories")
-    sub.add_argument("--trajectory", help="inference, distance-per-step: a trajectory CSV of evaluate-policy")
-    sub.add_argument("--title", default="", help="figure title")
-    sub.add_argument("--column", default="val_distance", help="validation-curves: the history column to plot")
-    sub.add_argument("--n-joints-list", type=int, nargs="+", default=[2, 5, 10, 15, 20], help="uniform-ee")
-    sub.add_argument("--seed", type=int, default=0, help="uniform-ee, ccd-angle-pairs: sampling seed")
-    sub.add_argument("--runtime", help="ccd-runtime: output of ccd-runtime")
-    sub.add_argument("--n-joints", type=int, help="ccd-trajectory")
-    sub.add_argument("--budget-factor", type=int, default=20)
-    sub.add_argument("--segment-length", type=float, default=1.0)
-    sub.add_argument("--epsilon", type=float, default=0.1)
+    sub = commands.add_parser("figure", help="draw thesis figures", description="draw one of the thesis's figures,"
+                              " or several in one process (batch)")
+    sub.set_defaults(handler=cmd_figure)
+    sub.add_argument("--job", help="JSON job description from the workflow: makes this run an MLflow run")
+    _add_figure_args(sub)
     return parser
 
 

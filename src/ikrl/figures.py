@@ -184,33 +184,110 @@ def _read_histories(files: list[str | Path], columns: tuple[str, ...], index: st
     return [read_table(path, (index, *columns), what="training history") for path in files]
 
 
-def _mean_std_band(ax: plt.Axes, histories: list[pd.DataFrame], column: str, label: str, **style) -> None:
-    """Mean ± std over seeds of one per-episode column (seeds aligned by episode)."""
-    values = pd.concat([h.set_index("episode")[column] for h in histories], axis=1)
+X_AXES = {
+    "episode": "training episode",
+    "env_steps": "environment steps",
+}
+
+
+def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> pd.DataFrame:
+    """One column of several seeds' histories side by side, one column per seed.
+
+    ``x="episode"`` aligns seeds by episode number (the thesis's x axis; seeds that stopped
+    earlier leave gaps). ``x="env_steps"`` puts every seed on a common grid of environment
+    steps (linear interpolation between episode ends), from the latest first point to the
+    earliest last point of the seeds, so the mean always has every seed.
+    """
+    if x not in X_AXES:
+        raise ValueError(f"x axis must be one of {sorted(X_AXES)}, got {x!r}")
+    if x == "episode":
+        return pd.concat([h.set_index("episode")[column] for h in histories], axis=1)
+    curves = [h[["env_steps", column]].dropna().sort_values("env_steps") for h in histories]
+    start = max(c["env_steps"].iloc[0] for c in curves)
+    stop = min(c["env_steps"].iloc[-1] for c in curves)
+    grid = np.linspace(start, stop, 200) if stop > start else np.array([start], dtype=float)
+    values = {i: np.interp(grid, c["env_steps"], c[column]) for i, c in enumerate(curves)}
+    return pd.DataFrame(values, index=pd.Index(grid, name="env_steps"))
+
+
+def _mean_std_band(
+    ax: plt.Axes, histories: list[pd.DataFrame], column: str, label: str, x: str = "episode", **style
+) -> plt.Line2D:
+    """Mean ± std over seeds of one per-episode column; returns the mean's line."""
+    values = _aligned(histories, column, x)
     mean, std = values.mean(axis=1), values.std(axis=1, ddof=1) if values.shape[1] > 1 else 0 * values.mean(axis=1)
     (line,) = ax.plot(mean.index, mean, label=f"{label} ({values.shape[1]} seeds)", **style)
     ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+    return line
 
 
-def training_curves(groups: dict[str, list[str | Path]], out: str | Path, title: str) -> Path:
-    """Fig. 5.6 / 5.9-5.12 / 5.14-5.15: mean reward per step and episode length over training.
+def _history_columns(x: str) -> tuple[str, ...]:
+    return ("score_per_step_mean20", "episode_length_mean20", *(("env_steps",) if x == "env_steps" else ()))
 
-    ``groups`` maps a curve label (e.g. "N = 5" or "latent 4") to the history CSVs of its
-    seeds; each curve is the mean ± std over seeds of the running mean over the last 20
-    episodes, as the thesis plots them.
+
+def training_curves(groups: dict[str, list[str | Path]], out: str | Path, title: str, x: str = "episode") -> Path:
+    """Fig. 5.6: mean reward per step and episode length over training, a curve per group.
+
+    ``groups`` maps a curve label (e.g. "N = 5") to the history CSVs of its seeds; each
+    curve is the mean ± std over seeds of the running mean over the last 20 episodes, as
+    the thesis plots them, against training episodes or environment steps (``x``).
     """
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     for label, files in groups.items():
-        histories = _read_histories(files, ("score_per_step_mean20", "episode_length_mean20"))
-        _mean_std_band(top, histories, "score_per_step_mean20", label)
-        _mean_std_band(bottom, histories, "episode_length_mean20", label)
+        histories = _read_histories(files, _history_columns(x))
+        _mean_std_band(top, histories, "score_per_step_mean20", label, x)
+        _mean_std_band(bottom, histories, "episode_length_mean20", label, x)
     top.set_ylabel("mean reward per step\n(last 20 episodes)")
     bottom.set_ylabel("episode length\n(last 20 episodes)")
-    bottom.set_xlabel("episode")
+    bottom.set_xlabel(X_AXES[x])
     top.set_title(title)
     top.legend(fontsize=8)
     fig.tight_layout()
     return _save(fig, out)
+
+
+REFERENCE_CURVE = "baseline"
+
+
+def training_comparison(
+    panels: dict[str, dict[str, list[str | Path]]], out: str | Path, title: str, x: str = "episode"
+) -> Path:
+    """Fig. 5.9-5.12, 5.14, 5.15: SAC variants against the baseline, a column per N.
+
+    ``panels`` maps a panel title (e.g. "N = 5") to curves: a variant label to the history
+    CSVs of its seeds. The top row is the mean reward per step, the bottom row the episode
+    length (running means over the last 20 episodes), each mean ± std over seeds; a curve
+    labelled "baseline" is drawn black and dashed, as the reference.
+    """
+    return _save(draw_training_comparison(panels, title, x), out)
+
+
+def draw_training_comparison(
+    panels: dict[str, dict[str, list[str | Path]]], title: str, x: str = "episode"
+) -> plt.Figure:
+    """The figure of :func:`training_comparison`, not saved (axes[0, j] score, axes[1, j] length of panel j)."""
+    if not panels:
+        raise ValueError("training comparison: no panels to draw")
+    # Every file read before drawing: a bad one fails with its name and leaves no open figure.
+    read = {panel: {label: _read_histories(files, _history_columns(x)) for label, files in curves.items()}
+            for panel, curves in panels.items()}  # fmt: skip
+    fig, axes = plt.subplots(2, len(panels), figsize=(4.6 * len(panels), 6.6), squeeze=False, sharex="col")
+    labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
+    colours = {label: f"C{i}" for i, label in enumerate(labels)}
+    for column, (panel, curves) in enumerate(read.items()):
+        top, bottom = axes[0, column], axes[1, column]
+        for label, histories in curves.items():
+            style = {"color": "black", "ls": "--", "lw": 1.2} if label == REFERENCE_CURVE else {"color": colours[label]}
+            _mean_std_band(top, histories, "score_per_step_mean20", label, x, **style)
+            _mean_std_band(bottom, histories, "episode_length_mean20", label, x, **style)
+        top.set_title(panel)
+        bottom.set_xlabel(X_AXES[x])
+        top.legend(fontsize=7)
+    axes[0, 0].set_ylabel("mean reward per step\n(last 20 episodes)")
+    axes[1, 0].set_ylabel("episode length\n(last 20 episodes)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
 
 
 def alpha_loss(history_files: list[str | Path], out: str | Path, title: str) -> Path:
@@ -234,9 +311,13 @@ def _angles(frame: pd.DataFrame) -> np.ndarray:
     return frame[[c for c in frame.columns if c.startswith("q_")]].to_numpy()
 
 
+def _read_trajectory(path: str | Path) -> pd.DataFrame:
+    return read_table(path, ("step", "distance", "ee_x", "ee_y", "target_x", "target_y"), what="trajectory")
+
+
 def inference(trajectory_file: str | Path, out: str | Path, title: str, segment_length: float = 1.0) -> Path:
     """Fig. 5.7: the arm along one evaluation episode, start and target marked."""
-    frame = pd.read_csv(trajectory_file)
+    frame = _read_trajectory(trajectory_file)
     angles = _angles(frame)
     n_joints = angles.shape[1]
     lengths = np.full(n_joints, segment_length)
@@ -266,7 +347,7 @@ def inference(trajectory_file: str | Path, out: str | Path, title: str, segment_
 
 def distance_per_step(trajectory_file: str | Path, out: str | Path, title: str, epsilon: float = 0.1) -> Path:
     """Fig. 5.8: distance to the target at every step of one episode, with the threshold."""
-    frame = pd.read_csv(trajectory_file)
+    frame = _read_trajectory(trajectory_file)
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot(frame["step"], frame["distance"], "-", label="distance to target")
     ax.axhline(epsilon, color="tab:red", ls="--", label=f"success threshold {epsilon:g}")
@@ -301,6 +382,16 @@ def steps_needed(evaluation_files: list[str | Path], out: str | Path) -> Path:
     return _save(fig, out)
 
 
+def _load_angles(path: str | Path) -> np.ndarray:
+    try:
+        angles = np.load(path)
+    except Exception as error:  # missing, truncated, not an .npy
+        raise ValueError(f"cannot read visited angles {path}: {error}") from error
+    if angles.ndim != 2:
+        raise ValueError(f"visited angles {path}: expected an (M, N) array, got shape {angles.shape}")
+    return angles
+
+
 def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title: str) -> Path:
     """Fig. 5.13 / 6.2: 2-D histograms of the joint-angle pair (q_0, q_1) of visited states.
 
@@ -310,7 +401,7 @@ def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title
     fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.2), squeeze=False)
     bins = np.linspace(0, 2 * np.pi, 49)
     for ax, (label, files) in zip(axes[0], groups.items()):
-        angles = np.concatenate([np.load(path) for path in files])
+        angles = np.concatenate([_load_angles(path) for path in files])
         if angles.shape[1] < 2:
             raise ValueError(f"angle histograms need N >= 2, got {angles.shape[1]} joints in {files[0]}")
         # Log colours: the start pose and slow convergence pile up states in a few bins.
@@ -322,6 +413,70 @@ def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title
     fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, out)
+
+
+SUMMARY_COLUMNS = ("variant", "n_joints", "n_seeds", "solved_ratio_mean", "solved_ratio_ci_low", "solved_ratio_ci_high")
+
+
+def solved_ratio_summary(table_file: str | Path, out: str | Path, title: str = "") -> Path:
+    """Summary figure (not in the thesis): solved ratio against N for every variant and solver.
+
+    Read from Table 6.1 (``reports/table_6_1.csv``): a line per variant through its mean over
+    seeds, the error bars its confidence interval over seeds (the table's ``ci`` columns);
+    solvers (one deterministic run each, no interval) dashed; the thesis's values, where it
+    has them, as hollow markers of the variant's colour.
+    """
+    table = read_table(table_file, SUMMARY_COLUMNS, what="Table 6.1")
+    if table.empty:
+        raise ValueError(f"Table 6.1 {table_file} has no rows")
+    return _save(draw_solved_ratio(table, title), out)
+
+
+def draw_solved_ratio(table: pd.DataFrame, title: str = "") -> plt.Figure:
+    """The figure of :func:`solved_ratio_summary` from Table 6.1's rows, not saved.
+
+    One errorbar container per variant, labelled "VARIANT (K seeds)" or "SOLVER (deterministic)".
+    """
+    from ikrl.tables import SOLVER_VARIANTS
+
+    fig, ax = plt.subplots(figsize=(8.5, 5.2))
+    policies = [v for v in table["variant"].unique() if v not in SOLVER_VARIANTS]
+    solvers = [v for v in table["variant"].unique() if v in SOLVER_VARIANTS]
+    ordered = [*policies, *solvers]
+    # Side by side around each N, within half the smallest gap between N values, so that
+    # equal values (solvers at 1.0) stay visible.
+    ns = np.unique(table["n_joints"].to_numpy())
+    step = 0.5 * (np.diff(ns).min() if len(ns) > 1 else 1.0) / max(len(ordered), 1)
+    for i, variant in enumerate(ordered):
+        rows = table[table["variant"] == variant].sort_values("n_joints")
+        offset = step * (i - (len(ordered) - 1) / 2)
+        n, mean = rows["n_joints"].to_numpy() + offset, rows["solved_ratio_mean"].to_numpy()
+        low = np.clip(mean - rows["solved_ratio_ci_low"].to_numpy(), 0, None)
+        high = np.clip(rows["solved_ratio_ci_high"].to_numpy() - mean, 0, None)
+        seeds = rows["n_seeds"].to_numpy()
+        solver = variant in SOLVER_VARIANTS
+        label = f"{variant} ({'deterministic' if solver else _seeds_label(seeds)})"
+        colour = f"C{i % 10}"
+        ax.errorbar(n, mean, yerr=np.vstack([np.nan_to_num(low), np.nan_to_num(high)]), fmt="s--" if solver else "o-",
+                    color=colour, ms=4, lw=1.2, capsize=3, label=label, alpha=0.75 if solver else 1.0)
+        if "thesis_solved_ratio" in rows and rows["thesis_solved_ratio"].notna().any():
+            ax.plot(n, rows["thesis_solved_ratio"], "o", mfc="none", color=colour, ms=8, mew=1.0)
+    ax.plot([], [], "o", mfc="none", color="grey", ms=8, label="thesis (one seed), same colour")
+    ns = sorted(table["n_joints"].unique())
+    ax.set_xticks(ns, [str(n) for n in ns])
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_xlabel("number of joints N")
+    ax.set_ylabel("solved ratio on the polar grid")
+    ax.set_title(title or "Solved ratio vs N; error bars: confidence interval over seeds")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.tight_layout()
+    return fig
+
+
+def _seeds_label(seeds: np.ndarray) -> str:
+    low, high = int(seeds.min()), int(seeds.max())
+    return f"{low} seeds" if low == high else f"{low}-{high} seeds"
 
 
 # ------------------------------------------------------------ dataset and latent figures

@@ -1,5 +1,10 @@
-# What people look at: reports/table_6_1.csv and reports/figures/*.png.
-# Asking for the table builds every figure too, so the one main command yields the report.
+# What people look at: reports/table_6_1.csv, reports/figures/*.png and the HTML report
+# (`snakemake --report reports/report.html`). Asking for the table builds every figure too, so the
+# one main command yields the report; the summary figure is drawn from the table (rule all).
+#
+# Figure rules draw many figures in one job (`ikrl figure batch --spec ...`, specs built in
+# report_common.smk from the rule's own input and output): a job per (variant, N) for the
+# per-policy figures, one per solver for every N, one for each family of the rest.
 
 
 rule table_6_1:
@@ -12,6 +17,8 @@ rule table_6_1:
             "reports/table_6_1.csv",
             caption="../report/table_6_1.rst",
             category="6 Evaluation",
+            subcategory="Tables",
+            labels={"table": "Table 6.1"},
         ),
     log:
         f"{LOGS}/table_6_1.log",
@@ -31,98 +38,261 @@ rule table_6_1:
         " --out {output} --job {params.job:q} > {log} 2>&1"
 
 
-rule figure_ccd_sweeps:
+rule figure_solved_ratio:
     input:
-        f"{RESULTS}/solvers/ccd/N{{n_joints}}_grid.csv",
+        "reports/table_6_1.csv",
     output:
         report(
-            f"{FIGURES}/fig_6_1_ccd_sweeps_N{{n_joints}}.png",
-            caption="../report/fig_6_1.rst",
-            category="3 Inverse kinematics",
+            SUMMARY_FIGURE,
+            caption="../report/fig_summary.rst",
+            category="0 Summary",
+            labels={"figure": "solved ratio vs N (not in the thesis)"},
         ),
     log:
-        f"{LOGS}/figure_ccd_sweeps/N{{n_joints}}.log",
+        f"{LOGS}/figure_solved_ratio.log",
     benchmark:
-        f"{BENCH}/figure_ccd_sweeps/N{{n_joints}}.tsv"
+        f"{BENCH}/figure_solved_ratio.tsv"
     params:
-        job=job("figure_ccd_sweeps"),
+        job=job("figure_solved_ratio"),
+        config_name=CONFIG_NAME,
+        confidence_percent=round(100 * config["stats"]["confidence"]),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure ccd-sweeps --grid {input} --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_min_distance:
-    input:
-        lambda w: [evaluation_file(w.variant, w.n_joints, s) for s in seeds_of(w.variant)],
-    output:
-        report(
-            f"{FIGURES}/fig_6_3_min_distance_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_6_3.rst",
-            category="6 Evaluation",
-        ),
-    log:
-        f"{LOGS}/figure_min_distance/{{variant}}_N{{n_joints}}.log",
-    benchmark:
-        f"{BENCH}/figure_min_distance/{{variant}}_N{{n_joints}}.tsv"
-    params:
-        job=job("figure_min_distance"),
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure min-distance --evaluations {input} --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_ccd_trajectory:
-    output:
-        report(
-            f"{FIGURES}/fig_3_11_ccd_trajectory_N{{n_joints}}.png",
-            caption="../report/fig_3_11.rst",
-            category="3 Inverse kinematics",
-        ),
-    log:
-        f"{LOGS}/figure_ccd_trajectory/N{{n_joints}}.log",
-    benchmark:
-        f"{BENCH}/figure_ccd_trajectory/N{{n_joints}}.tsv"
-    params:
-        job=job("figure_ccd_trajectory"),
-        budget_factor=config["solvers"]["budget_factor"],
-        segment_length=config["env"]["segment_length"],
-        epsilon=config["env"]["epsilon"],
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure ccd-trajectory --n-joints {wildcards.n_joints} --budget-factor {params.budget_factor}"
-        " --segment-length {params.segment_length} --epsilon {params.epsilon}"
+        "ikrl figure solved-ratio --table {input}"
+        " --title 'Solved ratio vs N (config {params.config_name}); error bars: {params.confidence_percent} % CI over seeds'"
         " --out {output} --job {params.job:q} > {log} 2>&1"
 
 
-rule figure_ccd_runtime:
+rule figure_classical:
     input:
-        f"{RESULTS}/solvers/ccd/runtime.csv",
+        runtime=f"{RESULTS}/solvers/ccd/runtime.csv",
+        grids=[f"{RESULTS}/solvers/ccd/N{n}_grid.csv" for n in ccd_sweep_n_joints()],
     output:
-        report(
+        runtime=report(
             f"{FIGURES}/fig_4_6_ccd_runtime.png",
             caption="../report/fig_4_6.rst",
             category="4 Method",
+            subcategory="CCD and datasets",
+            labels={"figure": "Fig. 4.6", "N": "all"},
         ),
+        trajectories=[
+            report(
+                f"{FIGURES}/fig_3_11_ccd_trajectory_N{n}.png",
+                caption="../report/fig_3_11.rst",
+                category="3 Inverse kinematics",
+                labels={"figure": "Fig. 3.11", "N": str(n)},
+            )
+            for n in config["figures"]["trajectory_n_joints"]
+        ],
+        sweeps=[
+            report(
+                f"{FIGURES}/fig_6_1_ccd_sweeps_N{n}.png",
+                caption="../report/fig_6_1.rst",
+                category="3 Inverse kinematics",
+                labels={"figure": "Fig. 3.12 / 6.1", "N": str(n)},
+            )
+            for n in ccd_sweep_n_joints()
+        ],
+        datasets=[
+            report(
+                path,
+                caption=caption,
+                category="4 Method",
+                subcategory="CCD and datasets",
+                labels={"figure": number, "N": "2" if number == "Fig. 4.5" else "all"},
+            )
+            for path, caption, number in dataset_figures()
+        ],
     log:
-        f"{LOGS}/figure_ccd_runtime.log",
+        f"{LOGS}/figure_classical.log",
     benchmark:
-        f"{BENCH}/figure_ccd_runtime.tsv"
+        f"{BENCH}/figure_classical.tsv"
     params:
-        job=job("figure_ccd_runtime"),
+        job=job("figure_classical"),
+        specs=classical_specs,
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure ccd-runtime --runtime {input} --out {output} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_solver_maps:
+    input:
+        solver_map_inputs,
+    output:
+        min_distance=solver_map_outputs("fig_6_3_min_distance", "../report/fig_6_3.rst"),
+        steps=solver_map_outputs("fig_6_4_steps", "../report/fig_6_4.rst"),
+    log:
+        f"{LOGS}/figure_solver_maps/{{solver}}.log",
+    benchmark:
+        f"{BENCH}/figure_solver_maps/{{solver}}.tsv"
+    params:
+        job=job("figure_solver_maps"),
+        specs=solver_map_specs,
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_validation_curves:
+    input:
+        all_validation_histories(),
+    output:
+        curves=[
+            report(
+                validation_figure(kind, loss),
+                caption="../report/fig_5_latent.rst",
+                category="5 Experiments",
+                subcategory="Latent models",
+                labels={"figure": VALIDATION_FIGURE_NUMBERS[(kind, loss)], "model": f"{kind}, {loss} loss"},
+            )
+            for kind, loss in latent_kinds_and_losses()
+        ],
+    log:
+        f"{LOGS}/figure_validation_curves.log",
+    benchmark:
+        f"{BENCH}/figure_validation_curves.tsv"
+    params:
+        job=job("figure_validation_curves"),
+        specs=validation_specs,
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_training:
+    input:
+        all_histories(),
+    output:
+        curves=[
+            report(
+                training_figure(v),
+                caption="../report/fig_5_6.rst",
+                category="5 Experiments",
+                subcategory="SAC training curves",
+                labels={"figure": "Fig. 5.6", "variants": v},
+            )
+            for v in sac_variants()
+        ],
+        comparisons=training_comparison_outputs(),
+    log:
+        f"{LOGS}/figure_training.log",
+    benchmark:
+        f"{BENCH}/figure_training.tsv"
+    params:
+        job=job("figure_training"),
+        specs=training_specs,
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_angles:
+    input:
+        all_angle_files(),
+    output:
+        all_variants=[
+            report(
+                f"{FIGURES}/fig_6_2_angles_N{n}.png",
+                caption="../report/fig_6_2.rst",
+                category="6 Evaluation",
+                subcategory="Visited joint angles",
+                labels={"figure": "Fig. 6.2", "N": str(n)},
+            )
+            for n in angle_n_joints()
+        ],
+        latent=[
+            report(
+                f"{FIGURES}/fig_5_13_angles_N{n}.png",
+                caption="../report/fig_5_13.rst",
+                category="5 Experiments",
+                subcategory="Visited joint angles",
+                labels={"figure": "Fig. 5.13", "N": str(n)},
+            )
+            for n in angle_5_13_n_joints()
+        ],
+    log:
+        f"{LOGS}/figure_angles.log",
+    benchmark:
+        f"{BENCH}/figure_angles.tsv"
+    params:
+        job=job("figure_angles"),
+        specs=angle_specs,
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+
+
+rule figure_policy_panels:
+    input:
+        unpack(policy_panel_inputs),
+    output:
+        inference=report(
+            f"{FIGURES}/fig_5_7_inference_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_5_7.rst",
+            category="5 Experiments",
+            subcategory="SAC inference: {variant}",
+            labels={"figure": "Fig. 5.7", "variant": "{variant}", "N": "{n_joints}"},
+        ),
+        distance=report(
+            f"{FIGURES}/fig_5_8_distance_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_5_8.rst",
+            category="5 Experiments",
+            subcategory="SAC inference: {variant}",
+            labels={"figure": "Fig. 5.8", "variant": "{variant}", "N": "{n_joints}"},
+        ),
+        min_distance=report(
+            f"{FIGURES}/fig_6_3_min_distance_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_6_3.rst",
+            category="6 Evaluation",
+            subcategory="Grid maps: {variant}",
+            labels={"figure": "Fig. 6.3", "variant": "{variant}", "N": "{n_joints}"},
+        ),
+        steps=report(
+            f"{FIGURES}/fig_6_4_steps_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_6_4.rst",
+            category="6 Evaluation",
+            subcategory="Grid maps: {variant}",
+            labels={"figure": "Fig. 6.4", "variant": "{variant}", "N": "{n_joints}"},
+        ),
+        alpha_loss=report(
+            f"{FIGURES}/fig_9_1_alpha_loss_{{variant}}_N{{n_joints}}.png",
+            caption="../report/fig_9_1.rst",
+            category="9 Appendix",
+            subcategory="Temperature loss: {variant}",
+            labels={"figure": "Fig. 9.1", "variant": "{variant}", "N": "{n_joints}"},
+        ),
+    log:
+        f"{LOGS}/figure_policy_panels/{{variant}}_N{{n_joints}}.log",
+    benchmark:
+        f"{BENCH}/figure_policy_panels/{{variant}}_N{{n_joints}}.tsv"
+    wildcard_constraints:
+        variant="|".join(SAC_VARIANTS),
+    params:
+        job=job("figure_policy_panels"),
+        specs=policy_panel_specs,
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
 
 
 rule table_5_2:
     input:
         histories=[history_file(v, n, s) for v, n, s in sac_runs()],
     output:
-        report("reports/table_5_2.csv", caption="../report/table_5_2.rst", category="5 Experiments"),
+        report(
+            "reports/table_5_2.csv",
+            caption="../report/table_5_2.rst",
+            category="5 Experiments",
+            subcategory="Tables",
+            labels={"table": "Table 5.2"},
+        ),
     log:
         f"{LOGS}/table_5_2.log",
     benchmark:
@@ -143,146 +313,17 @@ rule table_5_2:
         " --out {output} --job {params.job:q} > {log} 2>&1"
 
 
-rule figure_training:
-    input:
-        lambda w: [history_file(w.variant, n, s) for n in config["sac"]["n_joints"] for s in config["sac"]["seeds"]],
-    output:
-        report(
-            f"{FIGURES}/fig_5_6_training_{{variant}}.png",
-            caption="../report/fig_5_6.rst",
-            category="5 Experiments",
-        ),
-    log:
-        f"{LOGS}/figure_training/{{variant}}.log",
-    benchmark:
-        f"{BENCH}/figure_training/{{variant}}.tsv"
-    params:
-        job=job("figure_training"),
-        groups=lambda w: training_groups(w.variant),
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure training-curves {params.groups} --title 'SAC {wildcards.variant}'"
-        " --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_alpha_loss:
-    input:
-        lambda w: [history_file(w.variant, w.n_joints, s) for s in config["sac"]["seeds"]],
-    output:
-        report(
-            f"{FIGURES}/fig_9_1_alpha_loss_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_9_1.rst",
-            category="9 Appendix",
-        ),
-    log:
-        f"{LOGS}/figure_alpha_loss/{{variant}}_N{{n_joints}}.log",
-    benchmark:
-        f"{BENCH}/figure_alpha_loss/{{variant}}_N{{n_joints}}.tsv"
-    params:
-        job=job("figure_alpha_loss"),
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure alpha-loss --histories {input} --title 'SAC {wildcards.variant}, N = {wildcards.n_joints}'"
-        " --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_inference:
-    input:
-        lambda w: trajectory_file(w.variant, w.n_joints, config["sac"]["seeds"][0]),
-    output:
-        report(
-            f"{FIGURES}/fig_5_7_inference_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_5_7.rst",
-            category="5 Experiments",
-        ),
-    log:
-        f"{LOGS}/figure_inference/{{variant}}_N{{n_joints}}.log",
-    benchmark:
-        f"{BENCH}/figure_inference/{{variant}}_N{{n_joints}}.tsv"
-    params:
-        job=job("figure_inference"),
-        segment_length=config["env"]["segment_length"],
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure inference --trajectory {input} --segment-length {params.segment_length}"
-        " --title 'SAC {wildcards.variant}, N = {wildcards.n_joints}' --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_distance_per_step:
-    input:
-        lambda w: trajectory_file(w.variant, w.n_joints, config["sac"]["seeds"][0]),
-    output:
-        report(
-            f"{FIGURES}/fig_5_8_distance_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_5_8.rst",
-            category="5 Experiments",
-        ),
-    log:
-        f"{LOGS}/figure_distance_per_step/{{variant}}_N{{n_joints}}.log",
-    benchmark:
-        f"{BENCH}/figure_distance_per_step/{{variant}}_N{{n_joints}}.tsv"
-    params:
-        job=job("figure_distance_per_step"),
-        epsilon=config["env"]["epsilon"],
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure distance-per-step --trajectory {input} --epsilon {params.epsilon}"
-        " --title 'SAC {wildcards.variant}, N = {wildcards.n_joints}' --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_steps_needed:
-    input:
-        lambda w: [evaluation_file(w.variant, w.n_joints, s) for s in seeds_of(w.variant)],
-    output:
-        report(
-            f"{FIGURES}/fig_6_4_steps_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_6_4.rst",
-            category="6 Evaluation",
-        ),
-    log:
-        f"{LOGS}/figure_steps_needed/{{variant}}_N{{n_joints}}.log",
-    benchmark:
-        f"{BENCH}/figure_steps_needed/{{variant}}_N{{n_joints}}.tsv"
-    params:
-        job=job("figure_steps_needed"),
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure steps-needed --evaluations {input} --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_angles:
-    input:
-        lambda w: [angles_file(v, w.n_joints, s) for v in config["sac"]["variants"] for s in config["sac"]["seeds"]],
-    output:
-        report(
-            f"{FIGURES}/fig_6_2_angles_N{{n_joints}}.png",
-            caption="../report/fig_6_2.rst",
-            category="6 Evaluation",
-        ),
-    log:
-        f"{LOGS}/figure_angles/N{{n_joints}}.log",
-    benchmark:
-        f"{BENCH}/figure_angles/N{{n_joints}}.tsv"
-    params:
-        job=job("figure_angles"),
-        groups=lambda w: angle_groups(w.n_joints),
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure angle-histograms {params.groups} --title 'Joint angles (q0, q1) of visited states, N = {wildcards.n_joints}'"
-        " --out {output} --job {params.job:q} > {log} 2>&1"
-
-
 rule table_5_1:
     input:
         latent_selections(),
     output:
-        report("reports/table_5_1.csv", caption="../report/table_5_1.rst", category="5 Experiments"),
+        report(
+            "reports/table_5_1.csv",
+            caption="../report/table_5_1.rst",
+            category="5 Experiments",
+            subcategory="Tables",
+            labels={"table": "Table 5.1"},
+        ),
     log:
         f"{LOGS}/table_5_1.log",
     benchmark:
@@ -294,73 +335,4 @@ rule table_5_1:
         "../envs/ikrl.yaml"
     shell:
         "ikrl table-5-1 --selections {input} --config-name {params.config_name}"
-        " --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_uniform_end_effectors:
-    output:
-        report(
-            f"{FIGURES}/fig_4_4_uniform_end_effectors.png",
-            caption="../report/fig_4_4.rst",
-            category="4 Method",
-        ),
-    log:
-        f"{LOGS}/figure_uniform_end_effectors.log",
-    benchmark:
-        f"{BENCH}/figure_uniform_end_effectors.tsv"
-    params:
-        job=job("figure_uniform_end_effectors"),
-        seed=config["datasets"]["seed"],
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure uniform-ee --n-joints-list 2 5 10 15 20 --seed {params.seed}"
-        " --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_ccd_angle_pairs:
-    output:
-        report(
-            f"{FIGURES}/fig_4_5_ccd_angle_pairs.png",
-            caption="../report/fig_4_5.rst",
-            category="4 Method",
-        ),
-    log:
-        f"{LOGS}/figure_ccd_angle_pairs.log",
-    benchmark:
-        f"{BENCH}/figure_ccd_angle_pairs.tsv"
-    params:
-        job=job("figure_ccd_angle_pairs"),
-        seed=config["datasets"]["seed"],
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure ccd-angle-pairs --n-joints 2 --seed {params.seed}"
-        " --title 'Joint angles of CCD solutions, N = 2' --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_validation_curves:
-    input:
-        lambda w: validation_histories(w.kind, w.loss),
-    output:
-        report(
-            f"{FIGURES}/fig_5_latent_{{kind}}_{{loss}}.png",
-            caption="../report/fig_5_latent.rst",
-            category="5 Experiments",
-        ),
-    log:
-        f"{LOGS}/figure_validation_curves/{{kind}}_{{loss}}.log",
-    benchmark:
-        f"{BENCH}/figure_validation_curves/{{kind}}_{{loss}}.tsv"
-    wildcard_constraints:
-        kind="vae|supervised",
-        loss="distance|imitation",
-    params:
-        job=job("figure_validation_curves"),
-        panels=lambda w: validation_panels(w.kind, w.loss),
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure validation-curves {params.panels} --column val_distance"
-        " --title '{wildcards.kind} models, {wildcards.loss} loss: validation distance (mean ± std over seeds)'"
         " --out {output} --job {params.job:q} > {log} 2>&1"
