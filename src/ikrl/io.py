@@ -43,6 +43,35 @@ def read_table(path: str | os.PathLike, columns: Iterable[str] = (), what: str =
     return frame
 
 
+def load_weights_only(path: str | os.PathLike, what: str = "checkpoint"):
+    """``torch.load(path, weights_only=True)`` with errors that name the file and say why.
+
+    A truncated or garbage file, and one holding pickled Python objects (code a plain
+    ``torch.load`` would run, e.g. through ``__reduce__``), raise ValueError; nothing in the
+    file is executed. A missing file stays FileNotFoundError.
+    """
+    import pickle
+
+    import torch
+
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except (FileNotFoundError, IsADirectoryError, PermissionError):
+        raise
+    except pickle.UnpicklingError as error:
+        # torch names a refused class or function as a "GLOBAL"; other unpickling errors are garbage bytes
+        refused = [line.strip() for line in str(error).splitlines() if "global" in line.lower()]
+        if refused:
+            raise ValueError(
+                f"{what} {path} refused: it holds pickled Python objects, not only tensors and plain values, "
+                f"and weights_only loading does not run them (a foreign or tampered file?): {refused[0]}"
+            ) from error
+        reason = next((line.strip() for line in str(error).splitlines() if "Unsupported" in line), "UnpicklingError")
+        raise ValueError(f"{what} {path} is unreadable (corrupt or truncated?): {reason}") from error
+    except Exception as error:  # truncated zip, garbage bytes, ...
+        raise ValueError(f"{what} {path} is unreadable (corrupt or truncated?): {type(error).__name__}: {error}") from error
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

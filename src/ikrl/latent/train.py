@@ -39,7 +39,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -48,7 +48,9 @@ import numpy as np
 import torch
 
 from ikrl.data import IKDataset, load_dataset
-from ikrl.io import atomic_output
+from ikrl.io import atomic_output, load_weights_only
+from ikrl.resume import ResumeInfo, write_progress
+from ikrl.latent import resume as latent_resume
 from ikrl.latent.losses import ik_loss, kl_divergence
 from ikrl.latent.models import ACTIVATIONS, CVAE, Regressor, build_model
 
@@ -354,12 +356,7 @@ REQUIRED_METADATA = ("kind", "n_joints", "latent_dim", "loss", "seed", "epoch", 
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     """The checkpoint's payload (``weights_only=True``); ValueError naming the file if it is unusable."""
     path = Path(path)
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise
-    except Exception as exc:  # torch raises several types for truncated or foreign files
-        raise ValueError(f"{path}: not a readable ikrl latent checkpoint ({type(exc).__name__}: {exc})") from exc
+    payload = load_weights_only(path, "latent checkpoint")  # names the file: corrupt, truncated, pickled code
     if not isinstance(payload, dict) or not isinstance(payload.get("metadata"), dict):
         raise ValueError(f"{path}: not an ikrl latent checkpoint (no metadata)")
     if payload.get("format_version") != CHECKPOINT_FORMAT_VERSION:
@@ -438,12 +435,20 @@ def train_latent(
     seed: int,
     logger: MetricsLogger | None = None,
     progress: bool | None = None,
+    resume: str | os.PathLike | None = None,
+    checkpoint_interval: int = 0,
+    on_resume: Callable[[ResumeInfo], None] | None = None,
 ) -> LatentTrainingResult:
     """Train one latent model; write ``best.pt`` and ``last.pt`` in ``out_dir``.
 
     The dataset must have ``n_joints``, ``mode`` and ``target_mode`` of ``config``
     (else ValueError from :func:`ikrl.data.load_dataset`) and a non-empty validation split.
     ``progress`` None shows a tqdm bar only when stderr is a terminal.
+
+    ``resume``: a resume-state file (``ikrl.latent.resume``). If it exists, training continues
+    from it (``on_resume`` gets the :class:`ikrl.resume.ResumeInfo`; the restored history is
+    replayed into ``logger``); another run's state is refused. With ``checkpoint_interval`` > 0
+    it is rewritten after every that many epochs. The caller deletes it once its outputs exist.
     """
     import pandas as pd
     from tqdm import tqdm
@@ -481,10 +486,20 @@ def train_latent(
         history: list[dict[str, float]] = []
         best_val, best_epoch, best_state = math.inf, -1, None
         last_epoch = config.num_epochs - 1
-        bar = tqdm(total=config.num_epochs, disable=not _show_progress(progress), file=sys.stderr,
-                   desc=f"{config.kind} N={config.n_joints}", mininterval=1.0)  # fmt: skip
+        start_epoch = 0
+        run_identity = latent_resume.identity(config.to_dict(), seed, dataset.metadata)
+        if resume is not None and Path(resume).exists():
+            info, loop = latent_resume.load(resume, run_identity, model=model, optimizer=optimizer, generator=generator)
+            start_epoch, history = loop["epochs_done"], loop["history"]
+            best_val, best_epoch, best_state = loop["best_val"], loop["best_epoch"], loop["best_state"]
+            if on_resume is not None:
+                on_resume(info)
+            for row in history if logger is not None else ():  # the new run's metrics cover the whole history
+                logger.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=row["epoch"])
+        bar = tqdm(total=config.num_epochs, initial=start_epoch, disable=not _show_progress(progress),
+                   file=sys.stderr, desc=f"{config.kind} N={config.n_joints}", mininterval=1.0)  # fmt: skip
         try:
-            for epoch in range(config.num_epochs):
+            for epoch in range(start_epoch, config.num_epochs):
                 order = torch.randperm(n_train, generator=generator) if config.shuffle else None
                 sums: dict[str, torch.Tensor] = {}
                 for start in starts:
@@ -499,19 +514,25 @@ def train_latent(
                     for k, v in terms.items():
                         sums[k] = sums.get(k, 0.0) + v.detach() * weight
                 bar.update(1)
-                if epoch % config.val_interval and epoch != last_epoch:
-                    continue
-                val_terms = evaluate_model(model, val, config, lengths)
-                _check_finite(val_terms, epoch, "val")
-                row = {"epoch": epoch, **{f"train_{k}": float(v) for k, v in sums.items()},
-                       **{f"val_{k}": v for k, v in val_terms.items()}}  # fmt: skip
-                history.append(row)
-                if logger is not None:
-                    logger.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=epoch)
-                if val_terms["loss"] < best_val:
-                    best_val, best_epoch = val_terms["loss"], epoch
-                    best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-                bar.set_postfix(val_loss=f"{val_terms['loss']:.4f}", best=f"{best_val:.4f}", refresh=False)
+                checkpointing = resume is not None and checkpoint_interval > 0
+                if checkpointing:
+                    write_progress(resume, epoch + 1)
+                if epoch % config.val_interval == 0 or epoch == last_epoch:
+                    val_terms = evaluate_model(model, val, config, lengths)
+                    _check_finite(val_terms, epoch, "val")
+                    row = {"epoch": epoch, **{f"train_{k}": float(v) for k, v in sums.items()},
+                           **{f"val_{k}": v for k, v in val_terms.items()}}  # fmt: skip
+                    history.append(row)
+                    if logger is not None:
+                        logger.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=epoch)
+                    if val_terms["loss"] < best_val:
+                        best_val, best_epoch = val_terms["loss"], epoch
+                        best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+                    bar.set_postfix(val_loss=f"{val_terms['loss']:.4f}", best=f"{best_val:.4f}", refresh=False)
+                if checkpointing and (epoch + 1) % checkpoint_interval == 0 and epoch != last_epoch:
+                    latent_resume.save(resume, run_identity, model=model, optimizer=optimizer, generator=generator,
+                                       epochs_done=epoch + 1, history=history, best_val=best_val,
+                                       best_epoch=best_epoch, best_state=best_state)  # fmt: skip
         finally:
             bar.close()
 

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 import ikrl
-from ikrl.io import atomic_output
+from ikrl.io import atomic_output, load_weights_only
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.config import SACConfig
 from ikrl.sac.policies import ACTOR_TYPES, Actor, DeterministicPolicy, TwinQ
@@ -140,13 +140,7 @@ class Checkpoint:
 
 
 def _read(path: Path) -> dict[str, Any]:
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except (FileNotFoundError, IsADirectoryError, PermissionError):
-        raise
-    except Exception as error:  # truncated zip, garbage bytes, disallowed pickle globals, ...
-        reason = f"{type(error).__name__}: {error}"
-        raise ValueError(f"checkpoint {path} is unreadable (corrupt or truncated?): {reason}") from error
+    data = load_weights_only(path, "checkpoint")  # ValueError naming the file: corrupt, truncated, pickled code
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{path} is not an ikrl SAC checkpoint (no format {FORMAT!r} marker)")
     missing = [key for key in _REQUIRED if key not in data]

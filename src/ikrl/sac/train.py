@@ -38,6 +38,8 @@ import pandas as pd
 import torch
 
 import ikrl
+from ikrl.resume import ResumeInfo, write_progress
+from ikrl.sac import resume as sac_resume
 from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
 from ikrl.sac.buffer import ReplayBuffer
 from ikrl.sac.config import SACConfig
@@ -317,6 +319,9 @@ def train_sac(
     progress: bool | None = None,
     make_actor: ActorFactory | None = None,
     checkpoint: str | Path | None = None,
+    resume: str | Path | None = None,
+    checkpoint_interval: int = 0,
+    on_resume: Callable[[ResumeInfo], None] | None = None,
 ) -> TrainingResult:
     """Train SAC on ``gymnasium.make("ikrl/PlanarArm-v0", n_joints=n_joints, **env_kwargs)``.
 
@@ -324,6 +329,12 @@ def train_sac(
     NaN metrics are left out). ``progress``: a tqdm bar on stderr (None: only when stderr is a TTY).
     ``make_actor`` builds another actor type (default :class:`GaussianActor`). ``checkpoint``: if
     given, the final checkpoint is written there (atomically) after the run succeeded.
+
+    ``resume``: a resume-state file (see ``ikrl.sac.resume``). If it exists, the run continues
+    from it (``on_resume`` gets a :class:`ikrl.resume.ResumeInfo` first; the restored history rows
+    are replayed into ``logger``); a state of another run is refused. With
+    ``checkpoint_interval`` > 0 the state is rewritten there every that many episodes. The caller
+    deletes it (``ikrl.resume.discard``) once its outputs are written.
     A NaN or infinite loss, Q value, alpha, reward or action raises :class:`NonFiniteError`
     naming it and the episode (and update); nothing is written then.
     """
@@ -333,13 +344,25 @@ def train_sac(
     with torch_threads(config.torch_threads):
         trainer = SACTrainer(config, n_joints, seed, env_kwargs=env_kwargs, make_actor=make_actor)
         bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=config.n_episodes, desc=f"SAC N={n_joints} seed={seed}", unit="ep", file=sys.stderr)
         try:
+            if resume is not None and Path(resume).exists():
+                info = sac_resume.load(trainer, resume)
+                if on_resume is not None:
+                    on_resume(info)
+                if logger is not None:  # the new run's metrics cover the whole history
+                    for row in trainer.rows:
+                        logger.log_metrics(_metrics_for_logger(row), step=row["episode"])
+            if progress:
+                from tqdm.auto import tqdm
+
+                bar = tqdm(total=config.n_episodes, initial=trainer.episode, desc=f"SAC N={n_joints} seed={seed}",
+                           unit="ep", file=sys.stderr)  # fmt: skip
             while not trainer.done:
                 row = trainer.run_episode()
+                if resume is not None and checkpoint_interval > 0:
+                    if trainer.episode % checkpoint_interval == 0 and not trainer.done:
+                        sac_resume.save(trainer, resume)
+                    write_progress(resume, trainer.episode)
                 if logger is not None:
                     logger.log_metrics(_metrics_for_logger(row), step=row["episode"])
                 if bar is not None:

@@ -1,0 +1,97 @@
+"""Resume states of a latent-model run (see ``ikrl.resume``), written between two epochs.
+
+The state: the model's weights, Adam's state, the torch generator (reparameterisation noise and
+shuffling), the number of epochs done, the validation history so far and the best-so-far
+weights with their epoch and validation loss. The model is initialised and everything random is
+drawn from that one generator, so a resumed run ends with the same ``best.pt``, ``last.pt`` and
+history as an uninterrupted one, bit for bit.
+
+A state is used only by its own run: same ``LatentConfig``, seed and dataset (by its metadata);
+otherwise loading refuses, naming the file and what differs.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ikrl import resume as common
+
+FORMAT = "ikrl.latent.resume"
+FORMAT_VERSION = 1
+
+
+def identity(config_dict: Mapping[str, Any], seed: int, dataset_metadata: Mapping[str, Any]) -> dict[str, Any]:
+    """What must match for a resume state to belong to this run."""
+    return {"config": dict(config_dict), "seed": int(seed), "dataset": dict(dataset_metadata)}
+
+
+def _clone(state: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in state.items()}
+
+
+def save(
+    path: str | os.PathLike,
+    run_identity: Mapping[str, Any],
+    *,
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    generator: torch.Generator,
+    epochs_done: int,
+    history: list[dict[str, float]],
+    best_val: float,
+    best_epoch: int,
+    best_state: Mapping[str, torch.Tensor] | None,
+) -> Path:
+    return common.save_state(
+        path,
+        {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "identity": dict(run_identity),
+            "model": _clone(model.state_dict()),
+            "optimizer": optimizer.state_dict(),
+            "generator": generator.get_state(),
+            "epochs_done": int(epochs_done),
+            "history": [dict(row) for row in history],
+            "best": {"val_loss": float(best_val), "epoch": int(best_epoch),
+                     "state": None if best_state is None else _clone(best_state)},  # fmt: skip
+        },
+    )
+
+
+def load(
+    path: str | os.PathLike,
+    run_identity: Mapping[str, Any],
+    *,
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    generator: torch.Generator,
+) -> tuple[common.ResumeInfo, dict[str, Any]]:
+    """Restore model, optimiser and generator in place; return the info and the loop's state.
+
+    The loop's state: ``epochs_done``, ``history`` (list of rows), ``best_val``, ``best_epoch``,
+    ``best_state``.
+    """
+    path = Path(path)
+    data = common.load_state(path, FORMAT, FORMAT_VERSION)
+    common.check_identity(path, data.get("identity", {}), run_identity)
+    try:
+        model.load_state_dict(data["model"])
+        optimizer.load_state_dict(data["optimizer"])
+        generator.set_state(data["generator"])
+        best = data["best"]
+        loop = {
+            "epochs_done": int(data["epochs_done"]),
+            "history": [dict(row) for row in data["history"]],
+            "best_val": float(best["val_loss"]),
+            "best_epoch": int(best["epoch"]),
+            "best_state": best["state"],
+        }
+    except (KeyError, TypeError, ValueError, RuntimeError) as error:
+        raise ValueError(f"resume state {path} does not restore this run: {type(error).__name__}: {error}") from error
+    return common.ResumeInfo(path, "epoch", loop["epochs_done"], common.read_progress(path)), loop
