@@ -53,6 +53,7 @@ sac:                   # Table 9.3 and Alg. 1's schedule, 10 seeds (FACTS §6)
     actor_hidden: [128, 128]
     critic_hidden: [128, 128]
   log_prob_last_episodes: 50
+  checkpoint_interval: 250   # a resume state every 250 episodes (~30-60 s of work): a preempted job loses at most that
 
 datasets:              # Sec. 4.5: TargetGaussian, std 0.2, no truncation
   sizes: {train: 10000, val: 2000, test: 1000}
@@ -70,3 +71,4 @@ latent:                # FACTS §6; Table 9.2 (LatentConfig.thesis fills in the 
   hyperparameters:
     vae: {num_epochs: 5001, learning_rate: 0.003, batch_size: 2096, val_interval: 5}
     supervised: {num_epochs: 3001, learning_rate: 0.0015, batch_size: 2096, val_interval: 5}
+  checkpoint_interval: 500   # a resume state every 500 epochs

@@ -8,17 +8,20 @@ in a copied project and kill them for real (SIGTERM, SIGKILL, SIGKILL to Snakema
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import torch
+from workflow_helpers import copy_project, ikrl_pids, job_runs, pid_alive, snakemake, start_snakemake, wait_for
+from workflow_helpers import workflow_env
 
 from ikrl.data import generate_dataset, load_dataset, save_dataset
 from ikrl.latent import LatentConfig, train_latent
@@ -258,3 +261,212 @@ def test_dataset_loader_names_damaged_files_and_refuses_pickles(dataset_file, tm
     with pytest.raises(ValueError, match=rf"{evil}: not a readable ikrl dataset .*allow_pickle"):
         load_dataset(evil)
     assert not marker.exists()
+
+
+# ------------------------------------------------------------------- killed jobs (slow)
+# The smoke config with one longer SAC run that writes a resume state every 3 episodes, in a
+# copied project with the default SQLite store (its schema copied from a template: MLflow's
+# migrations take seconds). Each Snakemake start costs ~6 s here, so each test is one sequence.
+
+FAULTS = "ikrl-faults"
+SAC_DIR = "results/faults/sac/baseline/N2_seed0"
+POLICY = f"{SAC_DIR}/policy.pt"
+EVALUATION = "results/faults/evaluation/baseline/N2_seed0.csv"
+N_EPISODES, INTERVAL = 12, 3
+
+
+@pytest.fixture(scope="module")
+def schema_db(tmp_path_factory, monkeypatch_module):
+    from ikrl import tracking
+
+    root = tmp_path_factory.mktemp("schema")
+    monkeypatch_module.delenv("MLFLOW_TRACKING_URI", raising=False)
+    tracking.init_tracking(FAULTS, root)
+    return root / "mlflow.db"
+
+
+@pytest.fixture(scope="module")
+def monkeypatch_module():
+    with pytest.MonkeyPatch.context() as patch:
+        yield patch
+
+
+def faults_project(tmp_path: Path, schema_db: Path, checkpoint_interval: int = INTERVAL) -> Path:
+    import shutil
+
+    import yaml
+
+    project = copy_project(tmp_path / "project")
+    shutil.copyfile(schema_db, project / "mlflow.db")
+    config = yaml.safe_load((project / "config/smoke.yaml").read_text())
+    config["name"], config["mlflow"] = "faults", {"experiment": FAULTS}
+    config["sac"].update(seeds=[0], train_n_time_steps=25, checkpoint_interval=checkpoint_interval)
+    config["sac"]["hyperparameters"].update(n_episodes=N_EPISODES)
+    (project / "config/faults.yaml").write_text(yaml.safe_dump(config))
+    return project
+
+
+def run_faults(project: Path, target: str = POLICY) -> subprocess.CompletedProcess:
+    return snakemake(project, "--cores", "2", target, "--configfile", "config/faults.yaml")
+
+
+def start_faults(project: Path, target: str = POLICY) -> subprocess.Popen:
+    return start_snakemake(project, "--cores", "2", target, "--configfile", "config/faults.yaml",
+                           log=project / "background-snakemake.log")  # fmt: skip
+
+
+def faults_client(project: Path):
+    from mlflow import MlflowClient
+
+    return MlflowClient(f"sqlite:///{project / 'mlflow.db'}")
+
+
+def runs_of(project: Path, rule: str) -> list:
+    runs = job_runs(faults_client(project), FAULTS)
+    return sorted((r for r in runs if r.data.tags["snakemake.rule"] == rule), key=lambda r: r.info.start_time)
+
+
+def kill_past(project: Path, proc: subprocess.Popen, episode: int, signum: int) -> tuple[int, int]:
+    """Once the train_sac job has finished ``episode`` episodes (and has a resume state), send ``signum``.
+
+    Returns the job's pid and the episode its progress file showed just before the signal.
+    """
+    resume = project / SAC_DIR / "resume.pt"
+
+    def reached():
+        done = read_progress(resume)
+        return resume.exists() and done is not None and done >= episode and done
+
+    seen = wait_for(reached, 120, f"episode {episode} with a resume state", proc)
+    (pid,) = ikrl_pids(project, "train-sac")
+    os.kill(pid, signum)
+    assert proc.wait(timeout=120) != 0  # the job failed, so did the invocation
+    return pid, seen
+
+
+def assert_no_declared_output(project: Path) -> None:
+    for name in ("policy.pt", "history.csv"):
+        assert not (project / SAC_DIR / name).exists(), name
+    assert not list((project / SAC_DIR).glob("*.partial*"))
+
+
+def resumed_at(project: Path) -> tuple[int, int]:
+    """(episode resumed from, episodes redone) as the last attempt's job log reports them."""
+    log = (project / "logs/faults/train_sac/baseline_N2_seed0.log").read_text()
+    match = re.search(r"resuming from .*resume\.pt after episode (\d+); .*episodes redone: (\d+)", log)
+    assert match, log[-2000:]
+    return int(match[1]), int(match[2])
+
+
+def cleanup(project: Path, monkeypatch, capsys, *flags: str) -> str:
+    from ikrl.cli import main
+
+    monkeypatch.chdir(project)
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    capsys.readouterr()
+    assert main(["mlflow-cleanup", *flags]) == 0
+    return capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, schema_db, monkeypatch, capsys):
+    """SIGKILL: the run stays RUNNING until mlflow-cleanup marks it; SIGTERM: KILLED. Both reruns resume."""
+    project = faults_project(tmp_path, schema_db)
+    resume = project / SAC_DIR / "resume.pt"
+
+    # 1. SIGKILL two episodes after the first resume state.
+    proc = start_faults(project)
+    try:
+        pid, _ = kill_past(project, proc, INTERVAL + 2, signal.SIGKILL)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert_no_declared_output(project)
+    (orphan,) = runs_of(project, "train_sac")
+    assert orphan.info.status == "RUNNING"  # nobody could close it
+    assert orphan.data.tags["ikrl.pid"] == str(pid) and orphan.data.tags["ikrl.host"]
+    dry = cleanup(project, monkeypatch, capsys)
+    assert orphan.info.run_id in dry and "dry run" in dry
+    assert "1 orphaned RUNNING run(s) left unchanged" in dry  # the parent run ended FAILED (onerror)
+    assert runs_of(project, "train_sac")[0].info.status == "RUNNING"
+    applied = cleanup(project, monkeypatch, capsys, "--experiment", FAULTS, "--apply")
+    assert orphan.info.run_id in applied
+    (marked,) = runs_of(project, "train_sac")
+    assert marked.info.status == "FAILED" and f"process {pid}" in marked.data.tags["error"]
+
+    # 2. The rerun resumes from that state; SIGTERM it once it has written a newer one.
+    killed_at = read_progress(resume)
+    proc = start_faults(project)
+    try:
+        _, seen = kill_past(project, proc, 2 * INTERVAL + 2, signal.SIGTERM)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert resumed_at(project) == (INTERVAL * (killed_at // INTERVAL), killed_at % INTERVAL)
+    assert_no_declared_output(project)
+    second = runs_of(project, "train_sac")[-1]
+    assert second.info.status == "KILLED" and "SIGTERM" in second.data.tags["error"]
+    assert second.data.params["resumed_from_episode"] == str(INTERVAL * (killed_at // INTERVAL))
+
+    # 3. The last rerun resumes again and completes; the state is gone afterwards.
+    killed_at = read_progress(resume)
+    assert killed_at >= seen
+    rerun = run_faults(project)
+    assert rerun.returncode == 0, rerun.stdout[-3000:] + rerun.stderr[-3000:]
+    resumed_from, redone = resumed_at(project)
+    assert (resumed_from, redone) == (INTERVAL * (killed_at // INTERVAL), killed_at % INTERVAL)
+    history = pd.read_csv(project / SAC_DIR / "history.csv")
+    assert history["episode"].tolist() == list(range(1, N_EPISODES + 1))
+    assert not resume.exists() and not progress_path(resume).exists()
+    final = runs_of(project, "train_sac")[-1]
+    assert final.info.status == "FINISHED" and final.data.tags["resumed"] == "true"
+    assert (final.data.params["resumed_from_episode"], final.data.params["episodes_redone"]) == (
+        str(resumed_from), str(redone))  # fmt: skip
+    # the new run's metrics cover the whole history, the restored episodes included
+    steps = [m.step for m in faults_client(project).get_metric_history(final.info.run_id, "score_per_step")]
+    assert sorted(steps) == list(range(1, N_EPISODES + 1))
+    print(f"SIGTERM after episode {killed_at}: resumed from {resumed_from}, {redone} episode(s) redone")
+
+
+@pytest.mark.slow
+def test_sigkill_to_snakemake_then_a_checkpoint_with_pickled_code(tmp_path, schema_db, monkeypatch, capsys):
+    """Snakemake killed mid-job: the rerun redoes the job it never saw end. Then a planted checkpoint
+    with pickled code fails its evaluation job by name, without running the code."""
+    project = faults_project(tmp_path, schema_db, checkpoint_interval=0)
+    proc = start_faults(project)
+    try:
+        (pid,) = wait_for(lambda: ikrl_pids(project, "train-sac"), 120, "the train-sac job", proc)
+        os.kill(proc.pid, signal.SIGKILL)  # Snakemake only: its job runs on as an orphan
+        proc.wait(timeout=30)
+        wait_for(lambda: not pid_alive(pid), 120, "the orphaned job to end")
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    # The orphan completed its outputs, but Snakemake never recorded the job as done,
+    assert (project / POLICY).exists()
+    assert [r.info.status for r in runs_of(project, "train_sac")] == ["FINISHED"]
+    # nor closed the workflow's parent run: cleanup finds it (its process, Snakemake, is gone).
+    (parent,) = [r for r in faults_client(project).search_runs([runs_of(project, "train_sac")[0].info.experiment_id])
+                 if "snakemake.rule" not in r.data.tags]  # fmt: skip
+    assert parent.info.status == "RUNNING"
+    assert parent.info.run_id in cleanup(project, monkeypatch, capsys)
+
+    assert snakemake(project, "--unlock", "--configfile", "config/faults.yaml").returncode == 0  # its stale lock
+    rerun = run_faults(project)
+    assert rerun.returncode == 0, rerun.stdout[-3000:] + rerun.stderr[-3000:]
+    # rerun-incomplete: the job is redone, its complete-looking outputs not trusted
+    assert "rule train_sac:" in rerun.stdout + rerun.stderr
+    assert [r.info.status for r in runs_of(project, "train_sac")] == ["FINISHED", "FINISHED"]
+
+    marker = tmp_path / "code-ran"
+    policy = project / POLICY
+    torch.save({**torch.load(policy, weights_only=True), "actor_kwargs": _RunsCode(marker)}, policy)
+    failed = run_faults(project, EVALUATION)
+    assert failed.returncode != 0
+    assert not marker.exists()  # never unpickled
+    assert not (project / EVALUATION).exists()
+    log = (project / "logs/faults/evaluate_policy/baseline_N2_seed0.log").read_text()
+    assert f"checkpoint {POLICY} refused: it holds pickled Python objects" in log
+    evaluations = runs_of(project, "evaluate_policy")
+    assert [r.info.status for r in evaluations] == ["FAILED"]
+    assert f"{POLICY} refused" in evaluations[-1].data.tags["error"]

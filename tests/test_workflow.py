@@ -8,63 +8,25 @@ FAILED run and no output that looks complete.
 
 from __future__ import annotations
 
-import os
-import re
 import shutil
-import subprocess
-import sys
-from pathlib import Path
 
 import pandas as pd
 import pytest
 import torch
+import workflow_helpers
 from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
+from workflow_helpers import TABLE, copy_project, finished_steps, snakemake
 
 from ikrl.tables import TABLE_6_1_COLUMNS
 
 pytestmark = pytest.mark.slow
 
-PROJECT = Path(__file__).resolve().parents[1]
-TABLE = "reports/table_6_1.csv"
 EXPERIMENT = "ikrl-smoke"
 
 
-def copy_project(dest: Path) -> Path:
-    dest.mkdir(parents=True, exist_ok=True)
-    for name in ("workflow", "config"):
-        shutil.copytree(PROJECT / name, dest / name)
-    return dest
-
-
-def snakemake(project: Path, *args: str, tracking_uri: str | None = None) -> subprocess.CompletedProcess:
-    env = dict(os.environ)
-    # Rules call `ikrl`: the interpreter's bin directory (the venv) comes first.
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
-    env.pop("MLFLOW_TRACKING_URI", None)
-    if tracking_uri:
-        env["MLFLOW_TRACKING_URI"] = tracking_uri
-    return subprocess.run(
-        [sys.executable, "-m", "snakemake", *args],
-        cwd=project,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-
-
-def finished_steps(output: str) -> int:
-    """Number of jobs Snakemake ran, from its "k of n steps (100%) done" line."""
-    done = re.findall(r"(\d+) of (\d+) steps \(100%\) done", output)
-    assert done, output[-3000:]
-    return int(done[-1][0])
-
-
 def job_runs(client: MlflowClient) -> list:
-    experiment = client.get_experiment_by_name(EXPERIMENT)
-    runs = client.search_runs([experiment.experiment_id], max_results=5000)
-    return [run for run in runs if "snakemake.rule" in run.data.tags]
+    return workflow_helpers.job_runs(client, EXPERIMENT)
 
 
 @pytest.fixture(scope="module")

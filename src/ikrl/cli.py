@@ -43,6 +43,12 @@ class _NoTracking:
     def log_artifact(self, path, artifact_path: str | None = None) -> None:
         pass
 
+    def log_params(self, params: Mapping[str, Any]) -> None:
+        _log.info("params: %s", dict(params))
+
+    def set_tag(self, key: str, value: Any) -> None:
+        pass
+
 
 # ----------------------------------------------------------------------------- commands
 # Each takes the parsed arguments and a run to log to, writes its output, and returns it.
@@ -142,13 +148,29 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def _report_resume(run) -> Callable:
+    """on_resume callback: a resumed job says so in its log and in its MLflow run."""
+
+    def report(info) -> None:
+        _log.info("%s", info.describe())
+        run.log_params({f"resumed_from_{info.unit}": info.completed,
+                        f"{info.unit}s_redone": "unknown" if info.redone is None else info.redone})  # fmt: skip
+        run.set_tag("resumed", "true")
+
+    return report
+
+
 def cmd_train_sac(args: argparse.Namespace, run) -> Path:
+    from ikrl.resume import discard, resume_path
     from ikrl.sac import SACConfig, train_sac
 
     config = SACConfig.from_dict(json.loads(args.hyperparameters))
     metrics = _BufferedMetrics(run)
+    resume = resume_path(Path(args.out).parent)  # beside the outputs, not one of them: survives a rerun
     try:
-        result = train_sac(config, args.n_joints, args.seed, env_kwargs=_env_kwargs(args), logger=metrics)
+        result = train_sac(config, args.n_joints, args.seed, env_kwargs=_env_kwargs(args), logger=metrics,
+                           resume=resume, checkpoint_interval=args.checkpoint_interval,
+                           on_resume=_report_resume(run))  # fmt: skip
     finally:
         metrics.flush()  # what was learnt before a failure stays visible in MLflow
     history = result.history.copy()
@@ -157,6 +179,7 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     history.insert(0, "variant", args.variant)
     history_file = _write_csv(history, args.history)
     out = result.save_checkpoint(args.out)
+    discard(resume)
     last = history.tail(20)
     run.log_metrics(
         {
@@ -263,6 +286,7 @@ def cmd_make_dataset(args: argparse.Namespace, run) -> Path:
 
 def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     from ikrl.latent import LatentConfig, train_latent
+    from ikrl.resume import discard, resume_path
 
     config = LatentConfig.thesis(
         args.kind,
@@ -272,8 +296,11 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
         **json.loads(args.hyperparameters),
     )
     metrics = _BufferedMetrics(run)
+    resume = resume_path(Path(args.out).parent)
     try:
-        result = train_latent(config, args.dataset, Path(args.out).parent, seed=args.seed, logger=metrics)
+        result = train_latent(config, args.dataset, Path(args.out).parent, seed=args.seed, logger=metrics,
+                              resume=resume, checkpoint_interval=args.checkpoint_interval,
+                              on_resume=_report_resume(run))  # fmt: skip
     finally:
         metrics.flush()
     history = result.history.copy()
@@ -283,7 +310,24 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     run.log_artifact(_write_csv(history, args.history))
     run.log_metrics({"best_val_loss": result.best_val_loss, "best_epoch": result.best_epoch,
                      "test_loss": result.test_loss, "test_distance": result.test_distance})  # fmt: skip
+    discard(resume)
     return Path(result.best_checkpoint)
+
+
+def cmd_mlflow_cleanup(args: argparse.Namespace, run) -> None:
+    """List (or, with --apply, end as FAILED) RUNNING runs whose process is gone."""
+    from ikrl import tracking
+
+    runs = tracking.orphaned_runs(Path.cwd(), args.experiment or None)
+    verb = "marking FAILED" if args.apply else "would mark FAILED (dry run; --apply to change)"
+    for orphan in runs:
+        tags = orphan.data.tags
+        print(f"{verb}: {orphan.info.run_id} {orphan.info.run_name} "
+              f"(pid {tags.get('ikrl.pid')} on {tags.get('ikrl.host')} is gone)")  # fmt: skip
+        if args.apply:
+            tracking.mark_orphaned(orphan, Path.cwd())
+    print(f"{len(runs)} orphaned RUNNING run(s){'' if args.apply or not runs else ' left unchanged'}")
+    return None
 
 
 def cmd_select_latent(args: argparse.Namespace, run) -> Path:
@@ -462,6 +506,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--seed", type=int, required=True)
     sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.sac.SACConfig fields (others: defaults)")
     sub.add_argument("--history", required=True, help="per-episode training history (CSV)")
+    sub.add_argument("--checkpoint-interval", type=int, default=0,
+                     help="write a resume state (resume.pt beside --out) every this many episodes; 0: never")  # fmt: skip
     _add_env_args(sub)
 
     sub = command("evaluate-policy", cmd_evaluate_policy, "evaluate a trained policy on the grid (Table 6.1)")
@@ -503,6 +549,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--dataset", required=True)
     sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.latent.LatentConfig fields")
     sub.add_argument("--history", required=True, help="validation history (CSV)")
+    sub.add_argument("--checkpoint-interval", type=int, default=0,
+                     help="write a resume state (resume.pt beside --out) every this many epochs; 0: never")  # fmt: skip
 
     sub = command("select-latent", cmd_select_latent, "best checkpoint by validation loss across seeds (Table 5.1)")
     sub.add_argument("--checkpoints", nargs="+", required=True)
@@ -517,6 +565,16 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--confidence", type=float, default=0.95)
     sub.add_argument("--n-resamples", type=int, default=10_000)
     sub.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+
+    sub = commands.add_parser(
+        "mlflow-cleanup",
+        help="find RUNNING MLflow runs whose process is gone (SIGKILL) and mark them FAILED",
+        description="List RUNNING runs of this host whose process (tags ikrl.host, ikrl.pid, ikrl.pid_start) "
+        "no longer exists; with --apply, end them as FAILED. Uses MLFLOW_TRACKING_URI or ./mlflow.db.",
+    )
+    sub.set_defaults(handler=cmd_mlflow_cleanup, job=None)
+    sub.add_argument("--experiment", action="append", default=[], help="only this experiment (repeatable); default: all")
+    sub.add_argument("--apply", action="store_true", help="change the runs (default: only list them)")
 
     sub = command("figure", cmd_figure, "draw one of the thesis's figures")
     sub.add_argument("figure", choices=FIGURES)
@@ -587,7 +645,8 @@ def main(argv: list[str] | None = None) -> int:
         _log.error("%s", error)
         print(f"ikrl {args.command}: error: {error}", file=sys.stderr)
         return 2
-    _log.info("wrote %s", out)
+    if out is not None:
+        _log.info("wrote %s", out)
     return 0
 
 

@@ -53,6 +53,8 @@ from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunStatus
 from mlflow.exceptions import MlflowException
 
+from ikrl.process import GONE, process_state, process_tags
+
 __all__ = [
     "JobKilled",
     "JobRun",
@@ -308,6 +310,8 @@ def _tags(tags: Mapping[str, Any] | None) -> dict[str, str]:
     out = {k: _truncate(str(v), _MAX_TAG_VALUE) for k, v in (tags or {}).items()}
     with contextlib.suppress(Exception):  # no user name in some containers
         out.setdefault("mlflow.user", getpass.getuser())
+    for key, value in process_tags().items():  # lets mlflow-cleanup tell a SIGKILLed run from a live one
+        out.setdefault(key, value)
     return out
 
 
@@ -490,3 +494,36 @@ def git_commit(project_root: PathLike) -> str:
         return "unknown"
     return f"{commit}-dirty" if dirty else commit
 
+
+
+# ------------------------------------------------------------------ orphaned runs
+
+
+def orphaned_runs(project_root: PathLike, experiment_names: Iterable[str] | None = None) -> list[Any]:
+    """RUNNING runs whose process is gone: killed with SIGKILL (or its machine died).
+
+    Judged by the runs' ``ikrl.host`` / ``ikrl.pid`` / ``ikrl.pid_start`` tags, so only runs
+    started on this host are found; runs of other hosts and live processes are left alone.
+    ``experiment_names`` None: every active experiment.
+    """
+    client = _client(project_root)
+    if experiment_names is None:
+        ids = [exp.experiment_id for exp in _retry(client.search_experiments)]
+    else:
+        ids = [_lookup_experiment(client, name) for name in experiment_names]
+    if not ids:
+        return []
+    runs = _retry(client.search_runs, ids, filter_string="attributes.status = 'RUNNING'", max_results=50_000)
+    return [run for run in runs if process_state(run.data.tags) == GONE]
+
+
+def mark_orphaned(run: Any, project_root: PathLike, status: str = "FAILED") -> None:
+    """End an orphaned run with ``status``, saying why in its ``error`` tag."""
+    client = _client(project_root)
+    tags = run.data.tags
+    reason = (
+        f"process {tags.get('ikrl.pid')} on {tags.get('ikrl.host')} is gone (killed with SIGKILL?); "
+        "marked by ikrl mlflow-cleanup"
+    )
+    _retry(client.set_tag, run.info.run_id, "error", reason)
+    _retry(client.set_terminated, run.info.run_id, status=status)

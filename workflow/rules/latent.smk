@@ -27,6 +27,7 @@ rule make_dataset:
         " --out {output} --job {params.job:q} > {log} 2>&1"
 
 
+# --checkpoint-interval: from the config in the command, not a param, so changing it reruns nothing.
 rule train_latent:
     input:
         lambda w: dataset_file(w.loss, w.n_joints),
@@ -52,6 +53,7 @@ rule train_latent:
         "ikrl train-latent --kind {wildcards.kind} --n-joints {wildcards.n_joints}"
         " --latent-dim {wildcards.latent_dim} --loss {wildcards.loss} --seed {wildcards.seed}"
         " --dataset {input} --hyperparameters {params.hyperparameters:q} --history {output.history}"
+        " --checkpoint-interval {config[latent][checkpoint_interval]}"
         " --out {output.best} --job {params.job:q} > {log} 2>&1"
 
 

@@ -2,6 +2,8 @@
 # polar grid of Table 6.1 (the same protocol as the classical solvers).
 
 
+# The resume-state interval is read from the config in the shell command, not a param: it does
+# not change results, so changing it must not make Snakemake rerun finished jobs.
 rule train_sac:
     output:
         checkpoint=f"{RESULTS}/sac/{{variant}}/N{{n_joints}}_seed{{seed}}/policy.pt",
@@ -22,7 +24,8 @@ rule train_sac:
     shell:
         "ikrl train-sac --variant {wildcards.variant} --n-joints {wildcards.n_joints} --seed {wildcards.seed}"
         " --hyperparameters {params.hyperparameters:q} {params.env}"
-        " --history {output.history} --out {output.checkpoint} --job {params.job:q} > {log} 2>&1"
+        " --history {output.history} --checkpoint-interval {config[sac][checkpoint_interval]}"
+        " --out {output.checkpoint} --job {params.job:q} > {log} 2>&1"
 
 
 rule evaluate_policy:

@@ -135,6 +135,13 @@ properties:
         type: integer
         minimum: 1
         default: 50
+      checkpoint_interval:
+        description: >-
+          Every this many episodes a train_sac job writes a resume state (resume.pt beside its
+          outputs); a rerun after a kill continues from it. 0 = off.
+        type: integer
+        minimum: 0
+        default: 0
   datasets:
     description: TargetGaussian datasets of the latent models (Fig. 4.7, Sec. 4.5).
     type: object
@@ -187,3 +194,10 @@ properties:
         properties:
           vae: {type: object, default: {}}
           supervised: {type: object, default: {}}
+      checkpoint_interval:
+        description: >-
+          Every this many epochs a train_latent job writes a resume state (resume.pt beside its
+          checkpoints); a rerun after a kill continues from it. 0 = off.
+        type: integer
+        minimum: 0
+        default: 0
