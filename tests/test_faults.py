@@ -93,8 +93,10 @@ def test_sac_resume_is_bit_identical_to_an_uninterrupted_run(tmp_path):
     pd.testing.assert_frame_equal(resumed.history, reference.history, check_exact=True)
     assert (resumed.episodes, resumed.env_steps, resumed.updates) == (10, reference.env_steps, reference.updates)
     assert_same_state(sac_state(resumed), sac_state(reference))
+    leftover = tmp_path / ".resume.pt.abc123.partial.pt"  # what a SIGKILL during a write leaves
+    leftover.write_bytes(b"half")
     discard(resume)
-    assert not resume.exists() and not progress_path(resume).exists()
+    assert not resume.exists() and not progress_path(resume).exists() and not leftover.exists()
 
 
 def test_sac_resume_with_the_episode_schedule(tmp_path):
@@ -470,3 +472,34 @@ def test_sigkill_to_snakemake_then_a_checkpoint_with_pickled_code(tmp_path, sche
     evaluations = runs_of(project, "evaluate_policy")
     assert [r.info.status for r in evaluations] == ["FAILED"]
     assert f"{POLICY} refused" in evaluations[-1].data.tags["error"]
+
+
+def test_orphaned_runs_are_told_apart_by_host_pid_and_start_time(tmp_path, schema_db, monkeypatch):
+    import shutil
+
+    from ikrl import tracking
+    from ikrl.process import HOST_TAG, PID_TAG, START_TAG
+
+    shutil.copyfile(schema_db, tmp_path / "mlflow.db")
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    exited = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead = exited.stdout.strip()
+    runs = {
+        "alive": {},  # tagged with this (live) process
+        "gone": {PID_TAG: dead},
+        "pid reused": {START_TAG: "1"},  # this pid, but another process's start time
+        "other host": {HOST_TAG: "elsewhere", PID_TAG: dead},
+        "finished": {PID_TAG: dead},
+    }
+    ids = {name: tracking.start_parent_run(FAULTS, tmp_path, name, tags=tags) for name, tags in runs.items()}
+    tracking.end_parent_run(ids["finished"], "FINISHED", tmp_path)
+    orphans = tracking.orphaned_runs(tmp_path, [FAULTS])
+    assert sorted(run.info.run_name for run in orphans) == ["gone", "pid reused"]
+    for run in orphans:
+        tracking.mark_orphaned(run, tmp_path)
+    assert tracking.orphaned_runs(tmp_path) == []
+    from mlflow import MlflowClient
+
+    client = MlflowClient(tracking.resolve_tracking_uri(tmp_path))
+    assert client.get_run(ids["gone"]).info.status == "FAILED"
+    assert client.get_run(ids["alive"]).info.status == "RUNNING"

@@ -135,9 +135,15 @@ def read_progress(resume: str | os.PathLike) -> int | None:
 
 
 def discard(resume: str | os.PathLike) -> None:
-    """Delete a resume state and its progress file (after the job's outputs are written)."""
+    """Delete a resume state and its progress file (after the job's outputs are written).
+
+    Also the temporary files of a write that a SIGKILL cut short (``atomic_output`` names them
+    ``.<name>.*.partial*``).
+    """
     for path in (Path(resume), progress_path(resume)):
         path.unlink(missing_ok=True)
+        for leftover in path.parent.glob(f".{path.name}.*.partial*"):
+            leftover.unlink(missing_ok=True)
 
 
 def _clip(text: str, limit: int = 600) -> str:
