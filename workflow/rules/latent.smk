@@ -27,7 +27,6 @@ rule make_dataset:
         " --out {output} --job {params.job:q} > {log} 2>&1"
 
 
-# --checkpoint-interval: from the config in the command, not a param, so changing it reruns nothing.
 rule train_latent:
     input:
         lambda w: dataset_file(w.loss, w.n_joints),
@@ -46,6 +45,7 @@ rule train_latent:
     params:
         job=job("train_latent"),
         hyperparameters=lambda w: json.dumps(config["latent"]["hyperparameters"][w.kind], sort_keys=True),
+        checkpoint_interval=config["latent"]["checkpoint_interval"],
     threads: 1
     conda:
         "../envs/ikrl.yaml"
@@ -53,7 +53,7 @@ rule train_latent:
         "ikrl train-latent --kind {wildcards.kind} --n-joints {wildcards.n_joints}"
         " --latent-dim {wildcards.latent_dim} --loss {wildcards.loss} --seed {wildcards.seed}"
         " --dataset {input} --hyperparameters {params.hyperparameters:q} --history {output.history}"
-        " --checkpoint-interval {config[latent][checkpoint_interval]}"
+        " --checkpoint-interval {params.checkpoint_interval}"
         " --out {output.best} --job {params.job:q} > {log} 2>&1"
 
 

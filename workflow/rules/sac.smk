@@ -2,8 +2,6 @@
 # polar grid of Table 6.1 (the same protocol as the classical solvers).
 
 
-# The resume-state interval is read from the config in the shell command, not a param: it does
-# not change results, so changing it must not make Snakemake rerun finished jobs.
 rule train_sac:
     output:
         checkpoint=f"{RESULTS}/sac/{{variant}}/N{{n_joints}}_seed{{seed}}/policy.pt",
@@ -18,13 +16,14 @@ rule train_sac:
         job=job("train_sac"),
         hyperparameters=lambda w: sac_hyperparameters(w.n_joints),
         env=env_args(n_time_steps=config["sac"]["train_n_time_steps"]),
+        checkpoint_interval=config["sac"]["checkpoint_interval"],
     threads: 1
     conda:
         "../envs/ikrl.yaml"
     shell:
         "ikrl train-sac --variant {wildcards.variant} --n-joints {wildcards.n_joints} --seed {wildcards.seed}"
         " --hyperparameters {params.hyperparameters:q} {params.env}"
-        " --history {output.history} --checkpoint-interval {config[sac][checkpoint_interval]}"
+        " --history {output.history} --checkpoint-interval {params.checkpoint_interval}"
         " --out {output.checkpoint} --job {params.job:q} > {log} 2>&1"
 
 
