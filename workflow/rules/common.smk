@@ -3,6 +3,8 @@
 import json
 from pathlib import Path
 
+from ikrl.variants import POLICY_VARIANTS
+
 CONFIG_NAME = config["name"]
 EXPERIMENT = config["mlflow"]["experiment"]
 # Jobs run in the working directory; MLflow's default store and artifacts live there.
@@ -15,17 +17,11 @@ BENCH = f"{RESULTS}/benchmarks"
 FIGURES = "reports/figures"
 
 SOLVERS = ["ccd", "fabrik", "dls"]
-# SAC variants built so far; the latent actors join with their stage.
-SAC_VARIANTS = ["baseline"]
-VARIANTS = [
-    "baseline",
-    "latent_2",
-    "latent_4",
-    "latent_8",
-    "latent_imitation_4",
-    "super_distance",
-    "super_imitation",
-] + SOLVERS
+# Every SAC variant (src/ikrl/variants.py); a config trains the ones in `sac.variants`.
+SAC_VARIANTS = list(POLICY_VARIANTS)
+VARIANTS = SAC_VARIANTS + SOLVERS
+# The latent actors freeze the checkpoint this table selected for their (kind, loss, N, latent dim).
+TABLE_5_1 = "reports/table_5_1.csv"
 
 
 wildcard_constraints:
@@ -106,10 +102,25 @@ def latent_kinds_and_losses():
     return sorted({(kind, loss) for kind, loss, _, _ in latent_groups()})
 
 
+def sac_n_joints(variant):
+    """The N values a variant trains on: `sac.n_joints_by_variant[variant]`, else `sac.n_joints`."""
+    sac = config["sac"]
+    return sac["n_joints_by_variant"].get(variant, sac["n_joints"])
+
+
 def sac_runs():
     """Every (variant, N, seed) the config trains."""
     sac = config["sac"]
-    return [(v, n, s) for v in sac["variants"] for n in sac["n_joints"] for s in sac["seeds"]]
+    return [(v, n, s) for v in sac["variants"] for n in sac_n_joints(v) for s in sac["seeds"]]
+
+
+def latent_table_input(variant):
+    """train_sac's input: Table 5.1 for the variants that act through a latent model, else nothing."""
+    return [TABLE_5_1] if POLICY_VARIANTS[variant].uses_latent_model else []
+
+
+def latent_table_flag(wildcards, input):
+    return f"--latent-table {input.latent_table}" if input.latent_table else ""
 
 
 def sac_hyperparameters(n_joints):
@@ -124,11 +135,24 @@ def check_sac_config():
     """Fail before any job when the SAC hyperparameters are not valid SACConfig fields."""
     from ikrl.sac.config import SACConfig
 
-    for n in config["sac"]["n_joints"]:
+    sac = config["sac"]
+    for n in sorted({n for v in sac["variants"] for n in sac_n_joints(v)} | set(sac["n_joints"])):
         try:
             SACConfig.from_dict(json.loads(sac_hyperparameters(n)))
         except ValueError as error:
             raise ValueError(f"config key sac.hyperparameters (N = {n}): {error}") from None
+    if unused := sorted(set(sac["n_joints_by_variant"]) - set(sac["variants"])):
+        raise ValueError(f"config key sac.n_joints_by_variant names variants not in sac.variants: {unused}")
+    # A latent variant needs its latent-model group trained at each of its N (Table 5.1 row).
+    groups = set(latent_groups())
+    for variant in sac["variants"]:
+        v = POLICY_VARIANTS[variant]
+        for n in sac_n_joints(variant) if v.uses_latent_model else []:
+            if (v.latent_kind, v.loss, n, v.latent_dim or 0) not in groups:
+                raise ValueError(
+                    f"config key sac.variants: {variant} at N = {n} acts through the {v.latent_kind} model "
+                    f"(loss {v.loss}, latent dim {v.latent_dim}), but latent.experiments trains no such model"
+                )
 
 
 def check_latent_config():
@@ -162,83 +186,3 @@ def solver_evaluations():
 
 def table_evaluations():
     return [*solver_evaluations(), *policy_evaluations()]
-
-
-def _group_flag(label, files):
-    """One `--group 'LABEL=FILE,FILE'` flag of `ikrl figure`."""
-    return f"--group '{label}={','.join(files)}'"
-
-
-def training_groups(variant):
-    """Fig. 5.6: a curve per N, over the config's seeds."""
-    seeds = config["sac"]["seeds"]
-    return " ".join(
-        _group_flag(f"N = {n}", [history_file(variant, n, s) for s in seeds]) for n in config["sac"]["n_joints"]
-    )
-
-
-def angle_groups(n_joints):
-    """Fig. 6.2: a panel per SAC variant, its seeds pooled."""
-    seeds = config["sac"]["seeds"]
-    return " ".join(
-        _group_flag(v, [angles_file(v, n_joints, s) for s in seeds]) for v in config["sac"]["variants"]
-    )
-
-
-def _latent_curves(kind, loss):
-    """(N, latent dim, history files over seeds) of one (kind, loss) experiment."""
-    seeds = config["latent"]["seeds"]
-    return [
-        (n, d, [latent_run_file(kind, loss, n, d, s, "history.csv") for s in seeds])
-        for k, l, n, d in latent_groups()
-        if (k, l) == (kind, loss)
-    ]
-
-
-def validation_histories(kind, loss):
-    return [path for _, _, files in _latent_curves(kind, loss) for path in files]
-
-
-def validation_panels(kind, loss):
-    """Fig. 5.1-5.5: a panel per N, a curve per latent dim (or the regressor)."""
-    return " ".join(
-        _group_flag(f"N = {n}::{f'latent {d}' if d else 'regressor'}", files)
-        for n, d, files in _latent_curves(kind, loss)
-    )
-
-
-def report_tables():
-    """The other tables the main target brings along, for the stages the config runs."""
-    latent = ["reports/table_5_1.csv"] if config["latent"]["experiments"] else []
-    sac = ["reports/table_5_2.csv"] if config["sac"]["variants"] else []
-    return [*latent, *sac]
-
-
-def report_figures():
-    solvers = config["solvers"]
-    figures = [f"{FIGURES}/fig_4_6_ccd_runtime.png"]
-    figures += [f"{FIGURES}/fig_3_11_ccd_trajectory_N{n}.png" for n in config["figures"]["trajectory_n_joints"]]
-    if "ccd" in solvers["variants"]:
-        figures += [f"{FIGURES}/fig_6_1_ccd_sweeps_N{n}.png" for n in solvers["n_joints"]]
-    figures += [
-        f"{FIGURES}/fig_6_3_min_distance_{solver}_N{n}.png"
-        for solver in solvers["variants"]
-        for n in solvers["n_joints"]
-    ]
-    if config["latent"]["experiments"]:
-        figures += [f"{FIGURES}/fig_4_4_uniform_end_effectors.png", f"{FIGURES}/fig_4_5_ccd_angle_pairs.png"]
-        figures += [f"{FIGURES}/fig_5_latent_{kind}_{loss}.png" for kind, loss in latent_kinds_and_losses()]
-    sac = config["sac"]
-    if sac["variants"]:
-        figures += [f"{FIGURES}/fig_5_6_training_{v}.png" for v in sac["variants"]]
-        figures += [f"{FIGURES}/fig_6_2_angles_N{n}.png" for n in sac["n_joints"] if n >= 2]
-    for variant in sac["variants"]:
-        for n in sac["n_joints"]:
-            figures += [
-                f"{FIGURES}/fig_5_7_inference_{variant}_N{n}.png",
-                f"{FIGURES}/fig_5_8_distance_{variant}_N{n}.png",
-                f"{FIGURES}/fig_6_3_min_distance_{variant}_N{n}.png",
-                f"{FIGURES}/fig_6_4_steps_{variant}_N{n}.png",
-                f"{FIGURES}/fig_9_1_alpha_loss_{variant}_N{n}.png",
-            ]
-    return figures
