@@ -1,85 +1,32 @@
 """End to end: the smoke config through Snakemake, tracked by a real MLflow server.
 
-The workflow is copied into a temporary project, run with 2 cores, and checked as a
-user would: the table, a second run that does nothing, one FINISHED MLflow run per
-job, an invalid config that fails before any job, and a failing job that leaves a
-FAILED run and no output that looks complete.
+The workflow is copied into a temporary project, run with 8 parallel jobs on this machine's cores
+(``conftest.py``), and checked as a user would: the table, a second run that does nothing, exactly
+one FINISHED MLflow run per job against a server and against the default SQLite store (many
+writers at once, none lost, none duplicated, no "database is locked"), an invalid config that fails
+before any job, and a failing job that leaves a FAILED run and no output that looks complete.
 """
 
 from __future__ import annotations
 
-import os
-import re
 import shutil
-import subprocess
-import sys
-from pathlib import Path
 
 import pandas as pd
 import pytest
 import torch
 from mlflow import MlflowClient
-from mlflow_server import running_mlflow_server
+from workflow_run import (
+    SMOKE,
+    TABLE,
+    check_one_finished_run_per_job,
+    copy_project,
+    job_runs,
+    snakemake,
+)
 
 from ikrl.tables import TABLE_6_1_COLUMNS
 
 pytestmark = pytest.mark.slow
-
-PROJECT = Path(__file__).resolve().parents[1]
-TABLE = "reports/table_6_1.csv"
-EXPERIMENT = "ikrl-smoke"
-
-
-def copy_project(dest: Path) -> Path:
-    dest.mkdir(parents=True, exist_ok=True)
-    for name in ("workflow", "config"):
-        shutil.copytree(PROJECT / name, dest / name)
-    return dest
-
-
-def snakemake(project: Path, *args: str, tracking_uri: str | None = None) -> subprocess.CompletedProcess:
-    env = dict(os.environ)
-    # Rules call `ikrl`: the interpreter's bin directory (the venv) comes first.
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
-    env.pop("MLFLOW_TRACKING_URI", None)
-    if tracking_uri:
-        env["MLFLOW_TRACKING_URI"] = tracking_uri
-    return subprocess.run(
-        [sys.executable, "-m", "snakemake", *args],
-        cwd=project,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-
-
-def finished_steps(output: str) -> int:
-    """Number of jobs Snakemake ran, from its "k of n steps (100%) done" line."""
-    done = re.findall(r"(\d+) of (\d+) steps \(100%\) done", output)
-    assert done, output[-3000:]
-    return int(done[-1][0])
-
-
-def job_runs(client: MlflowClient) -> list:
-    experiment = client.get_experiment_by_name(EXPERIMENT)
-    runs = client.search_runs([experiment.experiment_id], max_results=5000)
-    return [run for run in runs if "snakemake.rule" in run.data.tags]
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    with running_mlflow_server(tmp_path_factory.mktemp("mlflow-server")) as url:
-        yield url
-
-
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory, server):
-    """The smoke workflow run once, against the server; shared by the tests below."""
-    project = copy_project(tmp_path_factory.mktemp("project"))
-    result = snakemake(project, "--cores", "2", TABLE, "--configfile", "config/smoke.yaml", tracking_uri=server)
-    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
-    return project, result
 
 
 def test_table_has_every_solver_row(smoke_run):
@@ -120,14 +67,8 @@ def test_table_has_every_solver_row(smoke_run):
 def test_one_finished_mlflow_run_per_job(smoke_run, server):
     project, result = smoke_run
     client = MlflowClient(server)
-    runs = job_runs(client)
-    assert len(runs) == finished_steps(result.stdout + result.stderr)
-    assert {run.info.status for run in runs} == {"FINISHED"}
+    runs = check_one_finished_run_per_job(client, project, result)
     assert len({run.info.run_name for run in runs}) == len(runs)  # run name = rule + wildcards
-    parents = {run.data.tags.get("mlflow.parentRunId") for run in runs}
-    assert len(parents) == 1 and None not in parents
-    parent = client.get_run(parents.pop())
-    assert parent.info.status == "FINISHED"
     evaluation = next(
         run
         for run in runs
@@ -142,10 +83,19 @@ def test_one_finished_mlflow_run_per_job(smoke_run, server):
     assert artifacts == ["N3_seed0.csv"]
 
 
+def test_parallel_jobs_on_sqlite_store_lose_no_run(sqlite_smoke_run):
+    """8 jobs at once on 2 cores, all writing to the project's mlflow.db: one FINISHED run each."""
+    project, result = sqlite_smoke_run
+    client = MlflowClient(f"sqlite:///{project / 'mlflow.db'}")
+    runs = check_one_finished_run_per_job(client, project, result)
+    # The default store keeps artifacts in the project, next to the database.
+    assert all(run.info.artifact_uri.startswith((project / "mlartifacts").as_uri()) for run in runs)
+
+
 def test_second_run_does_nothing(smoke_run, server):
     project, _ = smoke_run
     before = len(job_runs(MlflowClient(server)))
-    again = snakemake(project, "--cores", "2", TABLE, "--configfile", "config/smoke.yaml", tracking_uri=server)
+    again = snakemake(project, "--cores", "2", TABLE, "--configfile", SMOKE, tracking_uri=server)
     assert again.returncode == 0, again.stderr[-3000:]
     assert "Nothing to be done" in again.stdout + again.stderr
     assert len(job_runs(MlflowClient(server))) == before
@@ -158,7 +108,7 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
     broken = project / "results/smoke/evaluation/dls/N3_seed0.csv"
     broken.write_text("variant,n_joints\nnot a table")
     figure = project / "reports/figures/fig_6_3_min_distance_dls_N3.png"
-    failed = snakemake(project, "--cores", "1", TABLE, "--configfile", "config/smoke.yaml", tracking_uri=server)
+    failed = snakemake(project, "--cores", "1", TABLE, "--configfile", SMOKE, tracking_uri=server)
     assert failed.returncode != 0
     runs = [run for run in job_runs(MlflowClient(server)) if run.info.status == "FAILED"]
     assert [run.data.tags["snakemake.rule"] for run in runs] in (["figure_min_distance"], ["table_6_1"])
@@ -168,7 +118,7 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
     output = figure if runs[0].data.tags["snakemake.rule"] == "figure_min_distance" else project / TABLE
     assert not output.exists()
     assert not list(project.rglob("*.partial*"))
-    dry = snakemake(project, "-n", TABLE, "--configfile", "config/smoke.yaml")
+    dry = snakemake(project, "-n", TABLE, "--configfile", SMOKE)
     assert runs[0].data.tags["snakemake.rule"] in dry.stdout
 
 

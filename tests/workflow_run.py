@@ -1,0 +1,126 @@
+"""Running the workflow in a temporary project, and reading what it did (import: ``from workflow_run import ...``).
+
+Shared by the end-to-end tests (``test_workflow.py``, ``test_slurm.py``) and their fixtures in ``conftest.py``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+from mlflow import MlflowClient
+
+PROJECT = Path(__file__).resolve().parents[1]
+TABLE = "reports/table_6_1.csv"
+SMOKE = "config/smoke.yaml"
+EXPERIMENT = "ikrl-smoke"
+
+
+def copy_project(dest: Path) -> Path:
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("workflow", "config"):
+        shutil.copytree(PROJECT / name, dest / name)
+    return dest
+
+
+def snakemake(
+    project: Path,
+    *args: str,
+    tracking_uri: str | None = None,
+    env: dict[str, str] | None = None,
+    timeout: float = 600,
+) -> subprocess.CompletedProcess:
+    env = dict(os.environ if env is None else env)
+    # Rules call `ikrl`: the interpreter's bin directory (the venv) comes first.
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    env.pop("MLFLOW_TRACKING_URI", None)
+    if tracking_uri:
+        env["MLFLOW_TRACKING_URI"] = tracking_uri
+    return subprocess.run(
+        [sys.executable, "-m", "snakemake", *args],
+        cwd=project,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def finished_steps(output: str) -> int:
+    """Number of jobs Snakemake ran, from its "k of n steps (100%) done" line."""
+    done = re.findall(r"(\d+) of (\d+) steps \(100%\) done", output)
+    assert done, output[-3000:]
+    return int(done[-1][0])
+
+
+def job_key(rule: str, wildcards: dict[str, str]) -> tuple:
+    return (rule, tuple(sorted(wildcards.items())))
+
+
+def scheduled_jobs(output: str) -> Counter:
+    """The jobs Snakemake scheduled, from the ``--job '{...}'`` JSON of each printed shell command."""
+    jobs = Counter()
+    for text in re.findall(r"--job '(\{.*?\})'", output):
+        described = json.loads(text)
+        jobs[job_key(described["rule"], described["wildcards"])] += 1
+    return jobs
+
+
+def job_runs(client: MlflowClient) -> list:
+    experiment = client.get_experiment_by_name(EXPERIMENT)
+    runs = client.search_runs([experiment.experiment_id], max_results=5000)
+    return [run for run in runs if "snakemake.rule" in run.data.tags]
+
+
+def run_keys(runs: list) -> Counter:
+    """(rule, wildcards) of each job run, counted: a job with two runs shows up as 2."""
+    return Counter(
+        job_key(
+            run.data.tags["snakemake.rule"],
+            {k.removeprefix("wildcard."): v for k, v in run.data.tags.items() if k.startswith("wildcard.")},
+        )
+        for run in runs
+    )
+
+
+def lock_failures(project: Path, *outputs: str) -> list[str]:
+    """Lines saying "database is locked" in Snakemake's output and every log under the project.
+
+    ikrl.tracking retries a locked SQLite store and logs "MLflow store is locked ... retrying", which
+    is not this message; "database is locked" only appears when a write gave up.
+    """
+    texts = [("snakemake output", text) for text in outputs]
+    for pattern in ("logs/**/*.log", ".snakemake/log/*.log", ".snakemake/slurm_logs/**/*.log"):
+        texts += [(str(path), path.read_text(errors="replace")) for path in project.glob(pattern)]
+    return [
+        f"{where}: {line.strip()}" for where, text in texts for line in text.splitlines() if "database is locked" in line
+    ]
+
+
+def check_one_finished_run_per_job(client: MlflowClient, project: Path, result: subprocess.CompletedProcess) -> list:
+    """Every job Snakemake ran has exactly one MLflow run, FINISHED, under one FINISHED parent; return the runs.
+
+    The expected jobs come from Snakemake's own output (its step count and the job description each
+    printed shell command carries), so the check follows the config's job list as it changes.
+    """
+    output = result.stdout + result.stderr
+    runs = job_runs(client)
+    expected = scheduled_jobs(output)
+    assert sum(expected.values()) == finished_steps(output), "a job's shell command was not printed"
+    got = run_keys(runs)
+    lost, duplicated = expected - got, {key: n for key, n in got.items() if n > 1}
+    assert not lost and not duplicated and got == expected, f"lost: {dict(lost)}, duplicated: {duplicated}"
+    assert {run.info.status for run in runs} == {"FINISHED"}, [
+        (run.info.run_name, run.info.status) for run in runs if run.info.status != "FINISHED"
+    ]
+    parents = {run.data.tags.get("mlflow.parentRunId") for run in runs}
+    assert len(parents) == 1 and None not in parents, parents
+    assert client.get_run(parents.pop()).info.status == "FINISHED"
+    assert lock_failures(project, output) == []
+    return runs
