@@ -160,6 +160,25 @@ def _cancel_jobs(env: dict[str, str]) -> None:
         subprocess.run(["scancel", "--user", "root"], env=env, capture_output=True, timeout=15)
 
 
+def _srun_with_conf(root: Path, conf: Path) -> Path:
+    """A directory with an ``srun`` that runs the real one with ``SLURM_CONF`` set to our slurm.conf.
+
+    Inside an sbatch job the slurm-jobstep plugin (0.6) starts each job step with an ``srun`` whose
+    environment has every ``SLURM_*`` variable removed, ``SLURM_CONF`` too. A real cluster keeps its
+    configuration where srun looks by default (``/etc/slurm``) or serves it (configless); this test
+    cluster keeps it in a temporary directory and must not write to /etc, so srun gets it back here.
+    """
+    bin_dir = root / "bin"
+    bin_dir.mkdir(exist_ok=True)
+    real = shutil.which("srun")
+    if real is None:
+        raise RuntimeError("srun not found on PATH")
+    wrapper = bin_dir / "srun"
+    wrapper.write_text(f'#!/bin/sh\nSLURM_CONF="{conf}" exec "{real}" "$@"\n')
+    wrapper.chmod(0o755)
+    return bin_dir
+
+
 @contextlib.contextmanager
 def running_slurm_cluster(tmp_dir: Path | str, timeout: float = 60.0) -> Iterator[dict[str, str]]:
     """Start munged, slurmctld and slurmd with their files in ``tmp_dir``; yield the client environment.
@@ -180,7 +199,7 @@ def running_slurm_cluster(tmp_dir: Path | str, timeout: float = 60.0) -> Iterato
     conf = root / "slurm.conf"
     cpus = os.cpu_count() or 1
     conf.write_text(slurm_conf(root, node, cpus, _real_memory_mb(), _free_ports(2), munge_socket))
-    env = {**os.environ, "SLURM_CONF": str(conf)}
+    env = {**os.environ, "SLURM_CONF": str(conf), "PATH": f"{_srun_with_conf(root, conf)}{os.pathsep}{os.environ['PATH']}"}
 
     daemons = _Daemons()
     try:
