@@ -156,3 +156,17 @@ def test_lint_is_clean(tmp_path):
     result = snakemake(project, "--lint")
     assert result.returncode == 0, result.stdout + result.stderr
     assert "Lints for" not in result.stdout + result.stderr
+
+
+def test_spawned_jobs_see_the_same_config(tmp_path):
+    """A remote executor's job re-reads the workflow with --configfiles but without the profile's
+    replace-workflow-config; it must still plan exactly the commands the main process planned."""
+    project = copy_project(tmp_path / "project")
+    main = snakemake(project, "-n", "-p", TABLE, "--configfile", SMOKE)
+    spawned = snakemake(project, "-n", "-p", TABLE, "--workflow-profile", "none", "--configfiles", SMOKE)
+    assert main.returncode == 0 and spawned.returncode == 0, main.stderr[-2000:] + spawned.stderr[-2000:]
+
+    def commands(result):
+        return sorted(line for line in result.stdout.splitlines() if line.startswith("ikrl ") or "Shell command:" in line)
+
+    assert commands(main) and commands(main) == commands(spawned)
