@@ -20,8 +20,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from workflow_helpers import copy_project, ikrl_pids, job_runs, pid_alive, snakemake, start_snakemake, wait_for
-from workflow_helpers import workflow_env
+from workflow_run import copy_project, ikrl_pids, job_runs, pid_alive, snakemake, start_snakemake, wait_for, workflow_env
 
 from ikrl.data import generate_dataset, load_dataset, save_dataset
 from ikrl.latent import LatentConfig, train_latent
