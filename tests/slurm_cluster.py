@@ -102,6 +102,7 @@ MailProg=/bin/true
 ReturnToService=2
 SchedulerParameters=sched_interval=2
 MessageTimeout=30
+SlurmdParameters=config_overrides
 NodeName={node} NodeAddr=127.0.0.1 CPUs={cpus} RealMemory={memory_mb} State=UNKNOWN
 PartitionName=debug Nodes={node} Default=YES MaxTime=INFINITE State=UP
 """
@@ -197,7 +198,10 @@ def running_slurm_cluster(tmp_dir: Path | str, timeout: float = 60.0) -> Iterato
     os.chmod(key, 0o600)
 
     conf = root / "slurm.conf"
-    cpus = os.cpu_count() or 1
+    # 8 job slots on this machine's cores (config_overrides lets slurmd declare more CPUs than it
+    # has): the run is I/O- and start-up-bound, and 8 jobs at once also make it the test of many
+    # parallel writers against the tracking server.
+    cpus = max(8, os.cpu_count() or 1)
     conf.write_text(slurm_conf(root, node, cpus, _real_memory_mb(), _free_ports(2), munge_socket))
     env = {**os.environ, "SLURM_CONF": str(conf), "PATH": f"{_srun_with_conf(root, conf)}{os.pathsep}{os.environ['PATH']}"}
 
