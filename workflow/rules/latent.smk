@@ -45,6 +45,7 @@ rule train_latent:
     params:
         job=job("train_latent"),
         hyperparameters=lambda w: json.dumps(config["latent"]["hyperparameters"][w.kind], sort_keys=True),
+        checkpoint_interval=config["latent"]["checkpoint_interval"],
     threads: 1
     conda:
         "../envs/ikrl.yaml"
@@ -52,6 +53,7 @@ rule train_latent:
         "ikrl train-latent --kind {wildcards.kind} --n-joints {wildcards.n_joints}"
         " --latent-dim {wildcards.latent_dim} --loss {wildcards.loss} --seed {wildcards.seed}"
         " --dataset {input} --hyperparameters {params.hyperparameters:q} --history {output.history}"
+        " --checkpoint-interval {params.checkpoint_interval}"
         " --out {output.best} --job {params.job:q} > {log} 2>&1"
 
 

@@ -19,6 +19,7 @@ rule train_sac:
         job=job("train_sac"),
         hyperparameters=lambda w: sac_hyperparameters(w.n_joints),
         env=env_args(n_time_steps=config["sac"]["train_n_time_steps"]),
+        checkpoint_interval=config["sac"]["checkpoint_interval"],
         latent=latent_table_flag,
     threads: 1
     conda:
@@ -26,7 +27,8 @@ rule train_sac:
     shell:
         "ikrl train-sac --variant {wildcards.variant} --n-joints {wildcards.n_joints} --seed {wildcards.seed}"
         " --hyperparameters {params.hyperparameters:q} {params.env} {params.latent}"
-        " --history {output.history} --out {output.checkpoint} --job {params.job:q} > {log} 2>&1"
+        " --history {output.history} --checkpoint-interval {params.checkpoint_interval}"
+        " --out {output.checkpoint} --job {params.job:q} > {log} 2>&1"
 
 
 rule evaluate_policy:

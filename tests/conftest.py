@@ -1,0 +1,49 @@
+"""Session fixtures for the end-to-end tests: one MLflow server and the smoke runs they share.
+
+Each full smoke run costs about a minute of both cores, so each is made once per session and
+shared: ``smoke_run`` (8 parallel jobs against the server; ``test_slurm.py``'s local reference too)
+and ``sqlite_smoke_run`` (8 parallel jobs of its short-job stages against the default SQLite store).
+"""
+
+from __future__ import annotations
+
+import pytest
+from mlflow_server import running_mlflow_server
+from workflow_run import SMOKE, TABLE, copy_project, snakemake
+
+# More jobs than cores: the point is many processes writing to one store at once.
+PARALLEL_JOBS = "8"
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory):
+    with running_mlflow_server(tmp_path_factory.mktemp("mlflow-server")) as url:
+        yield url
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory, server):
+    """The smoke workflow run once with 8 parallel jobs, against the server."""
+    project = copy_project(tmp_path_factory.mktemp("project"))
+    result = snakemake(project, "--cores", PARALLEL_JOBS, TABLE, "--configfile", SMOKE, tracking_uri=server)
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    return project, result
+
+
+# The SQLite run covers the stages with the most short jobs at once (datasets, latent models and
+# their selection, the classical solvers): ~25 jobs, 8 at a time, without paying for a second
+# full smoke run (the full run against the server above is the reference for every other check).
+SQLITE_TARGETS = (
+    "reports/table_5_1.csv",
+    *(f"results/smoke/evaluation/{solver}/N3_seed0.csv" for solver in ("ccd", "fabrik", "dls")),
+    "results/smoke/solvers/ccd/runtime.csv",
+)
+
+
+@pytest.fixture(scope="session")
+def sqlite_smoke_run(tmp_path_factory):
+    """Part of the smoke workflow with 8 parallel jobs, against the default store (the project's mlflow.db)."""
+    project = copy_project(tmp_path_factory.mktemp("project-sqlite"))
+    result = snakemake(project, "--cores", PARALLEL_JOBS, *SQLITE_TARGETS, "--configfile", SMOKE)
+    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+    return project, result
