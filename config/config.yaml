@@ -40,15 +40,15 @@ sac:
   seeds: [0, 1, 2]
   # The usual off-policy schedule (an update every few env steps) instead of the thesis's
   # 20 updates per episode: far more sample-efficient, so a laptop budget reaches a table.
-  # 63 runs must fit ~20 minutes of 2 cores: one update of 128 transitions every 4 env steps,
-  # 25,000 env steps per run. Training episodes last 100 steps (more targets per env step);
+  # 63 runs must fit ~15 minutes of 2 cores: one update of 128 transitions every 4 env steps,
+  # 15,000 env steps per run (measured: ~20-30 s a run with two jobs side by side). Training episodes last 100 steps (more targets per env step);
   # evaluation keeps env.n_time_steps.
   hyperparameters:
     schedule: step
     update_every: 4
     batch_size: 128
     n_episodes: 1000000      # the env-step budget below ends the run
-    max_env_steps: 25000
+    max_env_steps: 15000
     start_buffer_size: 1000
     target_entropy: auto
     latent_scale: 2.0        # LatentActor: z = 2 tanh(u), +-2 prior std (N = 2: 0.80 of the grid vs 0.72 with 1)
@@ -63,8 +63,9 @@ datasets:
   seed: 0
 
 latent:
-  # A reduced grid (thesis: 10 seeds, 5001 / 3001 epochs); see README "Configs".
-  seeds: [0, 1]
+  # A reduced grid (thesis: 10 seeds, 5001 / 3001 epochs); see README "Configs". One seed: the
+  # 30-minute budget goes to the decoders' quality (epochs) rather than to a choice among seeds.
+  seeds: [0]
   experiments:
     - {kind: vae, loss: distance, n_joints: [2, 5, 10], latent_dims: [2, 4, 8]}
     - {kind: vae, loss: imitation, n_joints: [2, 5, 10], latent_dims: [4]}

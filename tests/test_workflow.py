@@ -68,6 +68,9 @@ def test_table_has_every_solver_row(smoke_run):
         "fig_5_6_training_baseline.png", "fig_5_7_inference_baseline_N2.png", "fig_6_4_steps_baseline_N2.png",
         "fig_6_2_angles_N2.png", "fig_9_1_alpha_loss_baseline_N2.png", "fig_4_4_uniform_end_effectors.png",
         "fig_4_5_ccd_angle_pairs.png", "fig_5_latent_vae_distance.png", "fig_5_latent_supervised_imitation.png",
+        "fig_5_9_sac_vae.png", "fig_5_12_sac_vae_imitation.png", "fig_5_13_angles_N2.png",
+        "fig_5_14_sac_super_distance.png", "fig_5_15_sac_super_imitation.png", "fig_summary_solved_ratio.png",
+        "fig_6_3_min_distance_latent_8_N2.png", "fig_6_4_steps_super_imitation_N2.png", "fig_6_3_min_distance_ccd_N3.png",
     ):  # fmt: skip
         assert (project / "reports/figures" / figure).stat().st_size > 10_000, figure
 
@@ -119,11 +122,11 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
     failed = snakemake(project, "--cores", "1", TABLE, "--configfile", SMOKE, tracking_uri=server)
     assert failed.returncode != 0
     runs = [run for run in job_runs(MlflowClient(server)) if run.info.status == "FAILED"]
-    assert [run.data.tags["snakemake.rule"] for run in runs] in (["figure_min_distance"], ["table_6_1"])
+    assert [run.data.tags["snakemake.rule"] for run in runs] in (["figure_solver_maps"], ["table_6_1"])
     assert "N3_seed0.csv" in runs[0].data.tags["error"]
     # The failed job left nothing a rerun would take as complete: its output is gone,
     # no temporary file is left behind, and a dry run still schedules it.
-    output = figure if runs[0].data.tags["snakemake.rule"] == "figure_min_distance" else project / TABLE
+    output = figure if runs[0].data.tags["snakemake.rule"] == "figure_solver_maps" else project / TABLE
     assert not output.exists()
     assert not list(project.rglob("*.partial*"))
     dry = snakemake(project, "-n", TABLE, "--configfile", SMOKE)

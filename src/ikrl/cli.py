@@ -5,8 +5,11 @@
     ikrl ccd-runtime --n-joints 2 5 10 --out runtime.csv
     ikrl table-6-1 --evaluations results/*/evaluation/*/*.csv --out table.csv
     ikrl train-sac --variant baseline --n-joints 2 --seed 0 --history h.csv --out policy.pt
+    ikrl train-sac --variant latent_4 --latent-table reports/table_5_1.csv --n-joints 2 --seed 0 ...
     ikrl evaluate-policy --checkpoint policy.pt --variant baseline --n-joints 2 --seed 0 --out ev.csv
     ikrl figure {ccd-sweeps,min-distance,training-curves,inference,...} ...
+    ikrl figure batch --spec 'inference --trajectory t.csv --out a.png' --spec '...'
+    ikrl mlflow-cleanup [--apply]      # RUNNING runs whose process is gone -> FAILED
 
 With ``--job JSON`` (what the workflow's rules pass: experiment, config name, rule,
 wildcards) the command is also one MLflow run: the parsed arguments become its
@@ -379,7 +382,14 @@ def cmd_table_5_1(args: argparse.Namespace, run) -> Path:
 
     from ikrl.io import read_table
 
-    tables = [read_table(path, ("kind", "loss", "n_joints", "latent_dim"), what="selection") for path in args.selections]
+    if bool(args.selections) == bool(args.checkpoints):
+        raise ValueError("table-5-1 needs exactly one of --selections and --checkpoints")
+    if args.checkpoints:  # select here: the best per (kind, loss, N, latent dim) across seeds
+        from ikrl.latent import select_best
+
+        tables = [select_best(args.checkpoints)]
+    else:
+        tables = [read_table(path, ("kind", "loss", "n_joints", "latent_dim"), what="selection") for path in args.selections]
     table = pd.concat(tables, ignore_index=True).sort_values(["kind", "loss", "n_joints", "latent_dim"])
     table["latent_dim"] = table["latent_dim"].astype("Int64")  # empty for supervised, not 2.0 for a VAE
     table["config"] = args.config_name
@@ -411,6 +421,10 @@ def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
         seed=args.seed,
     )
     out = _write_csv(table, args.out)
+    if args.summary_figure:
+        from ikrl import figures
+
+        run.log_artifact(figures.solved_ratio_summary(out, args.summary_figure, args.summary_title))
     for row in table.itertuples():
         run.log_metrics(
             {
@@ -662,8 +676,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = command("select-latent", cmd_select_latent, "best checkpoint by validation loss across seeds (Table 5.1)")
     sub.add_argument("--checkpoints", nargs="+", required=True)
 
-    sub = command("table-5-1", cmd_table_5_1, "collect the selected checkpoints into Table 5.1")
-    sub.add_argument("--selections", nargs="+", required=True)
+    sub = command("table-5-1", cmd_table_5_1, "the best checkpoint per latent-model group: Table 5.1")
+    sub.add_argument("--checkpoints", nargs="+", help="best.pt of every run (selected here across seeds)")
+    sub.add_argument("--selections", nargs="+", help="or: outputs of select-latent, one per group")
     sub.add_argument("--config-name", required=True)
 
     sub = command("table-6-1", cmd_table_6_1, "aggregate evaluations over seeds into Table 6.1")
@@ -672,6 +687,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--confidence", type=float, default=0.95)
     sub.add_argument("--n-resamples", type=int, default=10_000)
     sub.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+    sub.add_argument("--summary-figure", help="also draw the solved ratio vs N of the table (PNG)")
+    sub.add_argument("--summary-title", default="", help="its title")
 
     sub = commands.add_parser(
         "mlflow-cleanup",

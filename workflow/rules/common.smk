@@ -94,8 +94,10 @@ def latent_groups():
     return groups
 
 
-def latent_selections():
-    return [f"{RESULTS}/latent/selected/{k}_{l}_N{n}_z{d}.csv" for k, l, n, d in latent_groups()]
+def latent_best_checkpoints():
+    """best.pt of every latent run: Table 5.1 selects among them per (kind, loss, N, latent dim)."""
+    seeds = config["latent"]["seeds"]
+    return [latent_run_file(k, l, n, d, s, "best.pt") for k, l, n, d in latent_groups() for s in seeds]
 
 
 def latent_kinds_and_losses():

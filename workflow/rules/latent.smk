@@ -55,24 +55,3 @@ rule train_latent:
         " --dataset {input} --hyperparameters {params.hyperparameters:q} --history {output.history}"
         " --checkpoint-interval {params.checkpoint_interval}"
         " --out {output.best} --job {params.job:q} > {log} 2>&1"
-
-
-rule select_latent:
-    input:
-        lambda w: [latent_run_file(w.kind, w.loss, w.n_joints, w.latent_dim, s, "best.pt") for s in config["latent"]["seeds"]],
-    output:
-        f"{RESULTS}/latent/selected/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}.csv",
-    log:
-        f"{LOGS}/select_latent/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}.log",
-    benchmark:
-        f"{BENCH}/select_latent/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}.tsv"
-    wildcard_constraints:
-        kind="vae|supervised",
-        loss="distance|imitation",
-        latent_dim=r"\d+",
-    params:
-        job=job("select_latent"),
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl select-latent --checkpoints {input} --out {output} --job {params.job:q} > {log} 2>&1"

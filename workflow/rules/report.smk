@@ -1,6 +1,6 @@
 # What people look at: reports/table_6_1.csv, reports/figures/*.png and the HTML report
 # (`snakemake --report reports/report.html`). Asking for the table builds every figure too, so the
-# one main command yields the report; the summary figure is drawn from the table (rule all).
+# one main command yields the report; the summary figure is drawn from the table in its job.
 #
 # Figure rules draw many figures in one job (`ikrl figure batch --spec ...`, specs built in
 # report_common.smk from the rule's own input and output): a job per (variant, N) for the
@@ -13,12 +13,19 @@ rule table_6_1:
         figures=report_figures(),
         tables=report_tables(),
     output:
-        report(
+        table=report(
             "reports/table_6_1.csv",
             caption="../report/table_6_1.rst",
             category="6 Evaluation",
             subcategory="Tables",
             labels={"table": "Table 6.1"},
+        ),
+        # drawn from the table in the same job: it is the table, as a picture
+        summary=report(
+            SUMMARY_FIGURE,
+            caption="../report/fig_summary.rst",
+            category="0 Summary",
+            labels={"figure": "solved ratio vs N (not in the thesis)"},
         ),
     log:
         f"{LOGS}/table_6_1.log",
@@ -30,38 +37,15 @@ rule table_6_1:
         confidence=config["stats"]["confidence"],
         n_resamples=config["stats"]["n_resamples"],
         seed=config["stats"]["seed"],
+        confidence_percent=round(100 * config["stats"]["confidence"]),
     conda:
         "../envs/ikrl.yaml"
     shell:
         "ikrl table-6-1 --evaluations {input.evaluations} --config-name {params.config_name}"
         " --confidence {params.confidence} --n-resamples {params.n_resamples} --seed {params.seed}"
-        " --out {output} --job {params.job:q} > {log} 2>&1"
-
-
-rule figure_solved_ratio:
-    input:
-        "reports/table_6_1.csv",
-    output:
-        report(
-            SUMMARY_FIGURE,
-            caption="../report/fig_summary.rst",
-            category="0 Summary",
-            labels={"figure": "solved ratio vs N (not in the thesis)"},
-        ),
-    log:
-        f"{LOGS}/figure_solved_ratio.log",
-    benchmark:
-        f"{BENCH}/figure_solved_ratio.tsv"
-    params:
-        job=job("figure_solved_ratio"),
-        config_name=CONFIG_NAME,
-        confidence_percent=round(100 * config["stats"]["confidence"]),
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl figure solved-ratio --table {input}"
-        " --title 'Solved ratio vs N (config {params.config_name}); error bars: {params.confidence_percent} % CI over seeds'"
-        " --out {output} --job {params.job:q} > {log} 2>&1"
+        " --summary-figure {output.summary}"
+        " --summary-title 'Solved ratio vs N (config {params.config_name}); error bars: {params.confidence_percent} % CI over seeds'"
+        " --out {output.table} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_classical:
@@ -315,7 +299,7 @@ rule table_5_2:
 
 rule table_5_1:
     input:
-        latent_selections(),
+        latent_best_checkpoints(),
     output:
         report(
             "reports/table_5_1.csv",
@@ -334,5 +318,5 @@ rule table_5_1:
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl table-5-1 --selections {input} --config-name {params.config_name}"
+        "ikrl table-5-1 --checkpoints {input} --config-name {params.config_name}"
         " --out {output} --job {params.job:q} > {log} 2>&1"

@@ -341,8 +341,3 @@ def report_figures():
         figures += [f"{FIGURES}/fig_5_13_angles_N{n}.png" for n in angle_5_13_n_joints()]
     figures += [policy_figure(name, v, n) for v, n in policy_runs() for name in POLICY_PANELS]
     return figures
-
-
-def report_targets():
-    """The inputs of the default target (all): Table 6.1, which brings every figure and table, and the summary."""
-    return ["reports/table_6_1.csv", SUMMARY_FIGURE]
