@@ -14,7 +14,7 @@ import pytest
 from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
 from slurm_cluster import SlurmUnavailable, ensure_slurm_installed, running_slurm_cluster
-from workflow_run import SMOKE, TABLE, check_one_finished_run_per_job, copy_project, snakemake
+from workflow_run import SMOKE, TABLE, check_one_finished_run_per_job, copy_project, scheduled_jobs, snakemake
 
 pytestmark = [pytest.mark.slurm, pytest.mark.slow]
 
@@ -56,11 +56,15 @@ def slurm_run(tmp_path_factory, slurm_env, slurm_server):
 
 
 def test_every_job_went_through_slurm(slurm_run):
+    """Every job but the tables and figures (the workflow's `localrules`, run beside Snakemake) went
+    through sbatch."""
     project, result = slurm_run
     output = result.stdout + result.stderr
+    jobs = scheduled_jobs(output)  # (rule, wildcards) of every job, from its printed command
+    local = sum(n for (rule, _), n in jobs.items() if rule.startswith(("table_", "figure_")))
     submitted = output.count("has been submitted with SLURM jobid")
-    assert submitted > 0, output[-3000:]
-    assert f"{submitted} of {submitted} steps (100%) done" in output
+    assert local > 0 and submitted == sum(jobs.values()) - local > 0, (submitted, local, output[-3000:])
+    assert f"{sum(jobs.values())} of {sum(jobs.values())} steps (100%) done" in output
 
 
 def test_one_finished_run_per_slurm_job_in_the_server(slurm_run, slurm_server):

@@ -7,6 +7,20 @@
 # per-policy figures, one per solver for every N, one for each family of the rest.
 
 
+# Tables and figures take seconds and little memory: on a cluster they run beside Snakemake on the
+# login node instead of waiting in the queue (no effect when running locally).
+localrules:
+    table_6_1,
+    table_5_1,
+    table_5_2,
+    figure_classical,
+    figure_solver_maps,
+    figure_validation_curves,
+    figure_training,
+    figure_angles,
+    figure_policy_panels,
+
+
 rule table_6_1:
     input:
         evaluations=table_evaluations(),
