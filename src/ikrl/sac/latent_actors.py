@@ -89,7 +89,11 @@ class _FrozenModelActor(Actor):
         activation: str,
         log_std_min: float,
         log_std_max: float,
+        *,
+        kwargs: dict[str, Any],
     ) -> None:
+        """Build the policy and freeze the model; ``kwargs``: the subclass's own constructor arguments
+        (its model's hparams, its scale's name), merged into what ``init_kwargs`` returns."""
         self.obs_dim, self.action_dim, self.output_dim = int(obs_dim), int(action_dim), int(output_dim)
         if self.obs_dim != 4 + self.action_dim:
             raise ValueError(f"observations of an N = {self.action_dim} arm have {4 + self.action_dim} entries, got {obs_dim}")
@@ -99,6 +103,24 @@ class _FrozenModelActor(Actor):
         self.policy = SquashedGaussian(obs_dim, output_dim, hidden, activation, log_std_min, log_std_max)
         self.model.requires_grad_(False)
         self.model.eval()
+        self._kwargs = {
+            "obs_dim": self.obs_dim, "action_dim": self.action_dim, **kwargs, "hidden": [int(h) for h in hidden],
+            "activation": activation, "log_std_min": float(log_std_min), "log_std_max": float(log_std_max),
+        }  # fmt: skip
+
+    @classmethod
+    def _around(cls, model: nn.Module, obs_dim: int, config: SACConfig, *args: Any, source: dict[str, Any] | None):
+        """An actor around a copy of ``model``'s weights (the caller's model is not touched);
+        ``args``: what the subclass's constructor takes between the model's hparams and ``hidden``."""
+        actor = cls(
+            obs_dim, model.n_joints, model.hparams, *args, config.actor_hidden,
+            config.activation, config.log_std_min, config.log_std_max, source,
+        )  # fmt: skip
+        actor.model.load_state_dict(model.state_dict())
+        return actor
+
+    def init_kwargs(self) -> dict[str, Any]:
+        return dict(self._kwargs)
 
     def train(self, mode: bool = True) -> _FrozenModelActor:
         super().train(mode)
@@ -164,22 +186,16 @@ class LatentActor(_FrozenModelActor):
         self.model = CVAE(**vae)
         if self.model.n_joints != int(action_dim):
             raise ValueError(f"the VAE decodes N = {self.model.n_joints} joint actions, the arm has N = {action_dim}")
-        self._setup(obs_dim, action_dim, self.model.latent_dim, latent_scale, hidden, activation, log_std_min, log_std_max)
-        self._kwargs = {
-            "obs_dim": self.obs_dim, "action_dim": self.action_dim, "vae": dict(self.model.hparams),
-            "latent_scale": self.scale, "hidden": [int(h) for h in hidden], "activation": activation,
-            "log_std_min": float(log_std_min), "log_std_max": float(log_std_max), "source": dict(source or {}),
-        }  # fmt: skip
+        kwargs = {"vae": dict(self.model.hparams), "latent_scale": float(latent_scale), "source": dict(source or {})}
+        self._setup(
+            obs_dim, action_dim, self.model.latent_dim, latent_scale, hidden, activation, log_std_min, log_std_max,
+            kwargs=kwargs,
+        )  # fmt: skip
 
     @classmethod
     def from_model(cls, model: CVAE, obs_dim: int, config: SACConfig, source: dict[str, Any] | None = None) -> LatentActor:
         """A LatentActor around a copy of ``model``'s weights (the caller's model is not touched)."""
-        actor = cls(
-            obs_dim, model.n_joints, model.hparams, config.latent_scale, config.actor_hidden,
-            config.activation, config.log_std_min, config.log_std_max, source,
-        )  # fmt: skip
-        actor.model.load_state_dict(model.state_dict())
-        return actor
+        return cls._around(model, obs_dim, config, config.latent_scale, source=source)
 
     @property
     def latent_dim(self) -> int:
@@ -190,9 +206,6 @@ class LatentActor(_FrozenModelActor):
 
     def _numpy_net(self) -> nn.Sequential:
         return self.model.decoder
-
-    def init_kwargs(self) -> dict[str, Any]:
-        return dict(self._kwargs)
 
 
 @register_actor
@@ -221,33 +234,23 @@ class SuperActor(_FrozenModelActor):
         self.model = Regressor(**regressor)
         if self.model.n_joints != int(action_dim):
             raise ValueError(f"the regressor predicts N = {self.model.n_joints} joint actions, the arm has N = {action_dim}")
-        self._setup(obs_dim, action_dim, 2, position_scale, hidden, activation, log_std_min, log_std_max)
-        self._kwargs = {
-            "obs_dim": self.obs_dim, "action_dim": self.action_dim, "regressor": dict(self.model.hparams),
-            "position_scale": self.scale, "hidden": [int(h) for h in hidden], "activation": activation,
-            "log_std_min": float(log_std_min), "log_std_max": float(log_std_max), "source": dict(source or {}),
+        kwargs = {
+            "regressor": dict(self.model.hparams), "position_scale": float(position_scale), "source": dict(source or {}),
         }  # fmt: skip
+        self._setup(obs_dim, action_dim, 2, position_scale, hidden, activation, log_std_min, log_std_max, kwargs=kwargs)
 
     @classmethod
     def from_model(
         cls, model: Regressor, obs_dim: int, config: SACConfig, position_scale: float, source: dict[str, Any] | None = None
     ) -> SuperActor:
         """A SuperActor around a copy of ``model``'s weights."""
-        actor = cls(
-            obs_dim, model.n_joints, model.hparams, position_scale, config.actor_hidden,
-            config.activation, config.log_std_min, config.log_std_max, source,
-        )  # fmt: skip
-        actor.model.load_state_dict(model.state_dict())
-        return actor
+        return cls._around(model, obs_dim, config, float(position_scale), source=source)
 
     def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         return self.model.predict(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES], postprocess=False)
 
     def _numpy_net(self) -> nn.Sequential:
         return self.model.net
-
-    def init_kwargs(self) -> dict[str, Any]:
-        return dict(self._kwargs)
 
 
 def frozen_model_actor_factory(
