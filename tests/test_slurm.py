@@ -1,16 +1,27 @@
 """The smoke config through a real SLURM: Debian's slurm-wlm on this machine, the SLURM profile, an MLflow server.
 
-A one-node cluster (slurmctld + slurmd on this host, ``slurm_cluster.py``) runs every job of the smoke
-config as an sbatch job with the profile in ``workflow/profiles/slurm``, logging to an ``mlflow server``
-on 127.0.0.1 through ``MLFLOW_TRACKING_URI``. Checked: the same Table 6.1 as a local run, and exactly
-one FINISHED run per job under the workflow's parent run, which proves the tracking URI and the parent
-run id reached the jobs through SLURM. Skips only where SLURM cannot be installed (no root, no apt-get).
+A one-node cluster (slurmctld + slurmd on this host, ``slurm_cluster.py``) runs the jobs of the smoke
+config as sbatch jobs with the profile in ``workflow/profiles/slurm``, logging to an ``mlflow server``
+on 127.0.0.1 through ``MLFLOW_TRACKING_URI``. Checked: the same numbers as the local smoke run (every
+evaluation file byte for byte, Table 5.1 and Table 6.1 row for row), and exactly one FINISHED run per
+job under the workflow's parent run, which proves the tracking URI and the parent run id reached the
+jobs through SLURM. Skips only where SLURM cannot be installed (no root, no apt-get).
+
+The SLURM run takes one SAC variant per actor type (plain, VAE latent, supervised) with the latent
+models they need, every stage's rule at least once, up to the evaluations and Table 5.1: the figures
+and Table 6.1 are `localrules` (they run beside Snakemake, not through sbatch), and the other four
+variants differ from these only in numbers the local run checks. Each sbatch job costs a Snakemake
+start-up on top of its work, so the full smoke config here took 5 of the suite's 13 minutes.
 """
 
 from __future__ import annotations
 
+import filecmp
+
 import pandas as pd
 import pytest
+import yaml
+from ikrl import tables
 from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
 from slurm_cluster import SlurmUnavailable, ensure_slurm_installed, running_slurm_cluster
@@ -19,6 +30,30 @@ from workflow_run import SMOKE, TABLE, check_one_finished_run_per_job, copy_proj
 pytestmark = [pytest.mark.slurm, pytest.mark.slow]
 
 PROFILE = "workflow/profiles/slurm"
+SLURM_CONFIG = "config/smoke_slurm.yaml"
+# One SAC variant per actor type, and the latent-model groups they freeze.
+VARIANTS = ("baseline", "latent_2", "super_distance")
+LATENT_EXPERIMENTS = [
+    {"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]},
+    {"kind": "supervised", "loss": "distance", "n_joints": [2]},
+]
+SOLVERS = ("ccd", "fabrik", "dls")
+
+
+def slurm_config(project) -> dict:
+    """The smoke config cut to VARIANTS (same name and settings, so the same paths and numbers)."""
+    config = yaml.safe_load((project / SMOKE).read_text())
+    config["sac"]["variants"] = list(VARIANTS)
+    config["latent"]["experiments"] = LATENT_EXPERIMENTS
+    assert config["solvers"]["variants"] == list(SOLVERS)
+    return config
+
+
+def evaluation_files(config: dict) -> list[str]:
+    results = f"results/{config['name']}/evaluation"
+    sac, solvers = config["sac"], config["solvers"]
+    policies = [f"{results}/{v}/N{n}_seed{s}.csv" for v in VARIANTS for n in sac["n_joints"] for s in sac["seeds"]]
+    return policies + [f"{results}/{solver}/N{n}_seed0.csv" for solver in SOLVERS for n in solvers["n_joints"]]
 
 
 @pytest.fixture(scope="module")
@@ -43,38 +78,62 @@ def slurm_server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def slurm_run(tmp_path_factory, slurm_env, slurm_server):
     project = copy_project(tmp_path_factory.mktemp("project-slurm"))
+    config = slurm_config(project)
+    (project / SLURM_CONFIG).write_text(yaml.safe_dump(config, sort_keys=False))
+    targets = [*evaluation_files(config), "reports/table_5_1.csv"]
     result = snakemake(
         project,
-        "--workflow-profile", PROFILE, TABLE, "--configfile", SMOKE,
+        "--workflow-profile", PROFILE, *targets, "--configfile", SLURM_CONFIG,
         # The smoke jobs take seconds: check their status often, not every 20 s as the profile does.
         "--slurm-init-seconds-before-status-checks", "2",
         tracking_uri=slurm_server,
         env=slurm_env,
     )  # fmt: skip
     assert result.returncode == 0, result.stdout[-5000:] + result.stderr[-5000:]
-    return project, result
+    return project, result, config
 
 
 def test_every_job_went_through_slurm(slurm_run):
     """Every job but the tables and figures (the workflow's `localrules`, run beside Snakemake) went
-    through sbatch."""
-    project, result = slurm_run
+    through sbatch, each SAC run and its evaluation as one sbatch job (the profile's job group), and
+    every stage's rule ran."""
+    project, result, _ = slurm_run
     output = result.stdout + result.stderr
     jobs = scheduled_jobs(output)  # (rule, wildcards) of every job, from its printed command
     local = sum(n for (rule, _), n in jobs.items() if rule.startswith(("table_", "figure_")))
+    evaluations = sum(n for (rule, _), n in jobs.items() if rule == "evaluate_policy")
     submitted = output.count("has been submitted with SLURM jobid")
-    assert local > 0 and submitted == sum(jobs.values()) - local > 0, (submitted, local, output[-3000:])
+    assert output.count("Group job sac_run") == evaluations > 0
+    assert local > 0 and submitted == sum(jobs.values()) - local - evaluations > 0, (submitted, output[-3000:])
     assert f"{sum(jobs.values())} of {sum(jobs.values())} steps (100%) done" in output
+    rules = {rule for rule, _ in jobs}
+    assert rules >= {"make_dataset", "train_latent", "table_5_1", "train_sac", "evaluate_policy", "evaluate_solver"}
 
 
 def test_one_finished_run_per_slurm_job_in_the_server(slurm_run, slurm_server):
-    project, result = slurm_run
+    project, result, _ = slurm_run
     runs = check_one_finished_run_per_job(MlflowClient(slurm_server), project, result)
     assert {run.data.tags["config"] for run in runs} == {"smoke"}
 
 
-def test_slurm_table_equals_local_table(slurm_run, smoke_run):
+def test_slurm_numbers_equal_local_numbers(slurm_run, smoke_run):
     """Every job is seeded and single-threaded, so SLURM and local runs give the same numbers."""
-    slurm_table = pd.read_csv(slurm_run[0] / TABLE)
-    local_table = pd.read_csv(smoke_run[0] / TABLE)
-    pd.testing.assert_frame_equal(slurm_table, local_table, check_exact=True)
+    project, _, config = slurm_run
+    local = smoke_run[0]
+    files = evaluation_files(config)
+    _, different, missing = filecmp.cmpfiles(project, local, files, shallow=False)
+    assert not different and not missing, (different, missing)
+
+    # so the local workflow's Table 6.1 has the rows these files give (through its CSV: to printing precision)
+    runs = tables.read_evaluations(project / path for path in files)
+    slurm_6_1 = tables.table_6_1(runs, config["name"], n_resamples=config["stats"]["n_resamples"])
+    assert set(slurm_6_1["variant"]) == {*VARIANTS, *SOLVERS}
+    local_6_1 = slurm_6_1[["variant", "n_joints"]].merge(pd.read_csv(local / TABLE), how="left")
+    pd.testing.assert_frame_equal(local_6_1, slurm_6_1, check_dtype=False)
+
+    # and the same latent-model selection
+    slurm_5_1 = pd.read_csv(project / "reports/table_5_1.csv")
+    assert len(slurm_5_1) == len(LATENT_EXPERIMENTS)
+    keys = ["kind", "loss", "n_joints", "latent_dim"]
+    local_5_1 = slurm_5_1[keys].merge(pd.read_csv(local / "reports/table_5_1.csv"), how="left")
+    pd.testing.assert_frame_equal(local_5_1[slurm_5_1.columns], slurm_5_1, check_exact=True)

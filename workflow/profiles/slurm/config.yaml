@@ -38,6 +38,15 @@ show-failed-logs: true
 rerun-incomplete: true
 replace-workflow-config: true
 
+# --- job groups -----------------------------------------------------------------------------------------
+# A SAC run and its evaluation go as one sbatch job: train_sac, then evaluate_policy on the checkpoint it
+# wrote, in one allocation (Snakemake job groups: each train_sac job and the evaluate_policy job reading
+# its policy.pt are one connected group). Half the SAC submissions, and no second wait in the queue for a
+# job of seconds. The group's runtime is the sum of both rules' runtimes below.
+groups:
+  train_sac: sac_run
+  evaluate_policy: sac_run
+
 # --- resources ----------------------------------------------------------------------------------------
 # Sized for config/thesis.yaml from the measured `benchmark:` files (benchmarks/job_times.py) and
 # timings at thesis size; the README's "Running on a cluster" has the table and the arithmetic.
