@@ -132,17 +132,14 @@ def main() -> None:
 
     config = thesis_config()
     sac, latent = config["sac"], config["latent"]
+    from ikrl import grid
     from ikrl.variants import POLICY_VARIANTS
 
     n_episodes = sac["hyperparameters"]["n_episodes"]
     seeds = len(sac["seeds"])
-    sac_runs = [
-        (POLICY_VARIANTS[v].actor, n) for v in sac["variants"] for n in sac.get("n_joints_by_variant", {}).get(v, sac["n_joints"])
-    ]
-    latent_runs = []
-    for experiment in latent["experiments"]:
-        dims = experiment.get("latent_dims", [0]) if experiment["kind"] == "vae" else [0]
-        latent_runs += [(experiment["kind"], n) for n in experiment["n_joints"] for _ in dims]
+    # one entry per (variant, N), one per (group, N): the seeds multiply below
+    sac_runs = [(POLICY_VARIANTS[v].actor, n) for v, n, s in grid.sac_runs(config) if s == sac["seeds"][0]]
+    latent_runs = [(kind, n) for kind, _, n, _ in grid.latent_groups(config)]
 
     import tempfile
 

@@ -9,11 +9,13 @@ before any job, and a failing job that leaves a FAILED run and no output that lo
 
 from __future__ import annotations
 
+import re
 import shutil
 
 import pandas as pd
 import pytest
 import torch
+import yaml
 from mlflow import MlflowClient
 from workflow_run import (
     SMOKE,
@@ -24,6 +26,7 @@ from workflow_run import (
     snakemake,
 )
 
+from ikrl import grid
 from ikrl.tables import TABLE_6_1_COLUMNS
 from ikrl.variants import POLICY_VARIANTS
 
@@ -149,8 +152,6 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
     ],
 )
 def test_invalid_config_fails_before_any_job(tmp_path, patch, named):
-    import yaml
-
     project = copy_project(tmp_path / "project")
     config = yaml.safe_load((project / "config/smoke.yaml").read_text())
     config.update(patch)
@@ -167,6 +168,12 @@ def test_dry_run_of_every_config(tmp_path, config):
     result = snakemake(project, "-n", TABLE, "--configfile", config)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "table_6_1" in result.stdout
+    # the DAG trains what ikrl.grid says the config asks for (the benchmarks count on it)
+    settings = yaml.safe_load((project / config).read_text())
+    stats = result.stdout.split("Job stats:", 1)[1].split("total", 1)[0]
+    counts = {m[0]: int(m[1]) for m in re.findall(r"^(\w+)\s+(\d+)$", stats, flags=re.M)}
+    assert counts["train_sac"] == counts["evaluate_policy"] == len(grid.sac_runs(settings))
+    assert counts["train_latent"] == len(grid.latent_groups(settings)) * len(settings["latent"]["seeds"])
 
 
 def test_lint_is_clean(tmp_path):

@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+from ikrl import grid
 from ikrl.variants import POLICY_VARIANTS
 
 CONFIG_NAME = config["name"]
@@ -87,11 +88,7 @@ def latent_run_file(kind, loss, n_joints, latent_dim, seed, name):
 
 def latent_groups():
     """Every (kind, loss, N, latent dim) of the config's latent experiments (latent dim 0: supervised)."""
-    groups = []
-    for experiment in config["latent"]["experiments"]:
-        dims = experiment.get("latent_dims", [0]) if experiment["kind"] == "vae" else [0]
-        groups += [(experiment["kind"], experiment["loss"], n, d) for n in experiment["n_joints"] for d in dims]
-    return groups
+    return grid.latent_groups(config)
 
 
 def latent_best_checkpoints():
@@ -106,14 +103,12 @@ def latent_kinds_and_losses():
 
 def sac_n_joints(variant):
     """The N values a variant trains on: `sac.n_joints_by_variant[variant]`, else `sac.n_joints`."""
-    sac = config["sac"]
-    return sac["n_joints_by_variant"].get(variant, sac["n_joints"])
+    return grid.sac_n_joints(config, variant)
 
 
 def sac_runs():
     """Every (variant, N, seed) the config trains."""
-    sac = config["sac"]
-    return [(v, n, s) for v in sac["variants"] for n in sac_n_joints(v) for s in sac["seeds"]]
+    return grid.sac_runs(config)
 
 
 def latent_table_input(variant):

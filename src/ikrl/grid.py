@@ -1,0 +1,37 @@
+"""The experiment grid of a workflow config: which SAC runs and which latent-model groups it trains.
+
+One enumeration for everything that needs it: the workflow's rules (``workflow/rules/common.smk``)
+and ``benchmarks/thesis_estimate.py``. ``config`` is a workflow config as a dict (``config/*.yaml``);
+keys the schema gives defaults for may be missing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+Config = Mapping[str, Any]
+
+
+def sac_n_joints(config: Config, variant: str) -> list[int]:
+    """The N values ``variant`` trains on: ``sac.n_joints_by_variant[variant]``, else ``sac.n_joints``."""
+    sac = config["sac"]
+    return list(sac.get("n_joints_by_variant", {}).get(variant, sac["n_joints"]))
+
+
+def sac_runs(config: Config) -> list[tuple[str, int, int]]:
+    """Every (variant, N, seed) the config trains, in config order."""
+    sac = config["sac"]
+    return [(v, n, s) for v in sac["variants"] for n in sac_n_joints(config, v) for s in sac["seeds"]]
+
+
+def latent_groups(config: Config) -> list[tuple[str, str, int, int]]:
+    """Every (kind, loss, N, latent dim) of ``latent.experiments`` (latent dim 0: a supervised model).
+
+    Each group is trained once per ``latent.seeds`` seed, and Table 5.1 selects one checkpoint per group.
+    """
+    groups = []
+    for experiment in config["latent"]["experiments"]:
+        dims = experiment.get("latent_dims", [0]) if experiment["kind"] == "vae" else [0]
+        groups += [(experiment["kind"], experiment["loss"], n, d) for n in experiment["n_joints"] for d in dims]
+    return groups

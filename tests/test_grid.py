@@ -1,0 +1,55 @@
+"""ikrl.grid: the SAC runs and latent-model groups a config asks for."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from ikrl import grid
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_sac_runs_follow_n_joints_by_variant():
+    config = {
+        "sac": {
+            "variants": ["baseline", "latent_2"],
+            "n_joints": [2, 5],
+            "n_joints_by_variant": {"baseline": [2, 5, 10]},
+            "seeds": [0, 1],
+        }
+    }
+    assert grid.sac_n_joints(config, "baseline") == [2, 5, 10]
+    assert grid.sac_n_joints(config, "latent_2") == [2, 5]
+    runs = grid.sac_runs(config)
+    assert len(runs) == (3 + 2) * 2 and len(set(runs)) == len(runs)
+    assert runs[:2] == [("baseline", 2, 0), ("baseline", 2, 1)]
+    assert ("latent_2", 10, 0) not in runs and ("baseline", 10, 1) in runs
+    del config["sac"]["n_joints_by_variant"]  # optional: the schema's default is {}
+    assert grid.sac_n_joints(config, "baseline") == [2, 5]
+
+
+def test_latent_groups_give_supervised_models_latent_dim_0():
+    config = {
+        "latent": {
+            "experiments": [
+                {"kind": "vae", "loss": "distance", "n_joints": [2, 5], "latent_dims": [2, 8]},
+                {"kind": "supervised", "loss": "imitation", "n_joints": [5]},
+            ]
+        }
+    }
+    assert grid.latent_groups(config) == [
+        ("vae", "distance", 2, 2), ("vae", "distance", 2, 8), ("vae", "distance", 5, 2), ("vae", "distance", 5, 8),
+        ("supervised", "imitation", 5, 0),
+    ]  # fmt: skip
+
+
+def test_thesis_grid_sizes():
+    """FACTS §6: 7 variants, VAE variants to N = 15, supervised to 10, baseline to 20; 10 seeds."""
+    config = yaml.safe_load((ROOT / "config/thesis.yaml").read_text())
+    runs = grid.sac_runs(config)
+    by_variant = {v: sorted({n for w, n, _ in runs if w == v}) for v in config["sac"]["variants"]}
+    assert by_variant["baseline"][-1] == 20 and by_variant["latent_4"][-1] == 15
+    assert by_variant["super_distance"][-1] == 10
+    assert len(runs) == 10 * sum(len(ns) for ns in by_variant.values())
