@@ -41,7 +41,7 @@ from torch import nn
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
 from ikrl.latent.models import CVAE, Regressor
 from ikrl.sac.config import SACConfig
-from ikrl.sac.policies import Actor, SquashedGaussian, register_actor
+from ikrl.sac.policies import Actor, SquashedGaussian, numpy_views, register_actor
 
 _NUMPY_MODULES = {
     nn.ReLU: lambda x: np.maximum(x, 0.0),
@@ -147,13 +147,9 @@ class _FrozenModelActor(Actor):
     def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
         # The numpy path (see SquashedGaussian.sample_numpy): one observation is too small for torch.
         y, log_prob = self.policy.sample_numpy(obs, rng)
-        cache = self.__dict__.get("_numpy_cache")
-        key = tuple(p.data_ptr() for p in self.model.parameters())
-        if cache is None or cache[0] != key:
-            cache = (key, _numpy_sequential(self._numpy_net()))
-            self.__dict__["_numpy_cache"] = cache
+        steps = numpy_views(self, self.model, lambda: _numpy_sequential(self._numpy_net()))
         x = np.concatenate((y.astype(np.float32) * np.float32(self.scale), obs[OBS_END_EFFECTOR], obs[OBS_ANGLES]))
-        return np.tanh(_run_numpy(cache[1], x)), log_prob
+        return np.tanh(_run_numpy(steps, x)), log_prob
 
     def set_generator(self, generator: torch.Generator | None) -> None:
         self.policy.generator = generator

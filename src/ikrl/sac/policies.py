@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import abc
 import math
-from typing import Any, ClassVar
+from collections.abc import Callable
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch
@@ -32,6 +33,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from ikrl.sac.config import SACConfig
+
+T = TypeVar("T")
 
 _LOG2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -154,13 +157,25 @@ class SquashedGaussian(nn.Module):
         return np.tanh(u), log_prob - d * (_HALF_LOG_2PI + 2.0 * _LOG2)
 
     def _numpy_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        key = tuple(p.data_ptr() for p in self.net.parameters())
-        cache = self.__dict__.get("_numpy_cache")
-        if cache is None or cache[0] != key:  # parameters re-homed (e.g. flattened): new views
-            layers = [(layer.weight.detach().numpy(), layer.bias.detach().numpy()) for layer in self.net.layers]
-            cache = (key, layers)
-            self.__dict__["_numpy_cache"] = cache
-        return cache[1]
+        def views() -> list[tuple[np.ndarray, np.ndarray]]:
+            return [(layer.weight.detach().numpy(), layer.bias.detach().numpy()) for layer in self.net.layers]
+
+        return numpy_views(self, self.net, views)
+
+
+def numpy_views(owner: nn.Module, net: nn.Module, build: Callable[[], T]) -> T:
+    """``build()`` (numpy views of ``net``'s parameters), cached on ``owner`` for the numpy acting paths.
+
+    Views share memory with the parameters, so they see every optimiser step without copying; they are
+    rebuilt only when the parameters move to new memory (e.g. flattened or loaded anew), which is what
+    the key of data pointers detects. Kept out of the module's state (``__dict__``, not a buffer).
+    """
+    key = tuple(p.data_ptr() for p in net.parameters())
+    cache = owner.__dict__.get("_numpy_cache")
+    if cache is None or cache[0] != key:
+        cache = (key, build())
+        owner.__dict__["_numpy_cache"] = cache
+    return cache[1]
 
 
 ACTOR_TYPES: dict[str, type[Actor]] = {}
