@@ -19,10 +19,11 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
+
+from polling import poll
 
 
 def free_port() -> int:
@@ -55,18 +56,18 @@ def _server_env() -> dict[str, str]:
 
 
 def _wait_healthy(url: str, proc: subprocess.Popen, log: Path, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise RuntimeError(
-                f"mlflow server exited with {proc.returncode}:\n{log.read_text()[-3000:]}"
-            )
+    def healthy() -> bool:
         with contextlib.suppress(OSError):
             with urllib.request.urlopen(f"{url}/health", timeout=2) as resp:
-                if resp.status == 200:
-                    return
-        time.sleep(0.2)
-    raise TimeoutError(f"mlflow server not healthy after {timeout} s:\n{log.read_text()[-3000:]}")
+                return resp.status == 200
+        return False
+
+    def alive() -> None:
+        if proc.poll() is not None:
+            raise RuntimeError(f"mlflow server exited with {proc.returncode}:\n{log.read_text()[-3000:]}")
+
+    poll(healthy, timeout, "a healthy mlflow server", alive=alive, interval=0.2,
+         details=lambda: f":\n{log.read_text()[-3000:]}")  # fmt: skip
 
 
 def _stop(proc: subprocess.Popen) -> None:

@@ -23,6 +23,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+from polling import poll
+
 PACKAGES = ("slurm-wlm", "munge")
 BINARIES = ("munged", "mungekey", "slurmctld", "slurmd", "sbatch", "squeue", "sinfo", "scontrol", "srun")
 
@@ -146,13 +148,8 @@ def _tail(root: Path, name: str) -> str:
 
 
 def _wait(predicate, what: str, timeout: float, daemons: _Daemons, root: Path) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        daemons.check_alive(root)
-        if predicate():
-            return
-        time.sleep(0.5)
-    raise TimeoutError(f"{what} not reached after {timeout} s:\n{_tail(root, 'slurm')}{_tail(root, 'munged')}")
+    poll(predicate, timeout, what, alive=lambda: daemons.check_alive(root), interval=0.5,
+         details=lambda: f":\n{_tail(root, 'slurm')}{_tail(root, 'munged')}")  # fmt: skip
 
 
 def _cancel_jobs(env: dict[str, str]) -> None:

@@ -11,12 +11,12 @@ import re
 import shutil
 import subprocess
 import sys
-import time
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
 from mlflow import MlflowClient
+from polling import poll
 
 PROJECT = Path(__file__).resolve().parents[1]
 TABLE = "reports/table_6_1.csv"
@@ -101,15 +101,12 @@ def pid_alive(pid: int) -> bool:
 
 def wait_for(condition: Callable[[], object], timeout: float, what: str, proc: subprocess.Popen | None = None):
     """Poll ``condition`` until it returns something truthy; fail naming ``what`` (or if ``proc`` exits)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
+
+    def alive() -> None:
         if proc is not None and proc.poll() is not None:
             raise AssertionError(f"process exited ({proc.returncode}) while waiting for {what}")
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    return poll(condition, timeout, what, alive=alive)
 
 
 def finished_steps(output: str) -> int:
