@@ -138,7 +138,7 @@ def main() -> None:
     n_episodes = sac["hyperparameters"]["n_episodes"]
     seeds = len(sac["seeds"])
     # one entry per (variant, N), one per (group, N): the seeds multiply below
-    sac_runs = [(POLICY_VARIANTS[v].actor, n) for v, n, s in grid.sac_runs(config) if s == sac["seeds"][0]]
+    sac_runs = [(POLICY_VARIANTS[v].actor, n) for v in sac["variants"] for n in grid.sac_n_joints(config, v)]
     latent_runs = [(kind, n) for kind, _, n, _ in grid.latent_groups(config)]
 
     import tempfile
