@@ -21,7 +21,7 @@ import filecmp
 import pandas as pd
 import pytest
 import yaml
-from ikrl import tables
+from ikrl import grid, tables
 from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
 from slurm_cluster import SlurmUnavailable, ensure_slurm_installed, running_slurm_cluster
@@ -51,9 +51,9 @@ def slurm_config(project) -> dict:
 
 def evaluation_files(config: dict) -> list[str]:
     results = f"results/{config['name']}/evaluation"
-    sac, solvers = config["sac"], config["solvers"]
-    policies = [f"{results}/{v}/N{n}_seed{s}.csv" for v in VARIANTS for n in sac["n_joints"] for s in sac["seeds"]]
-    return policies + [f"{results}/{solver}/N{n}_seed0.csv" for solver in SOLVERS for n in solvers["n_joints"]]
+    policies = [f"{results}/{v}/N{n}_seed{s}.csv" for v, n, s in grid.sac_runs(config)]
+    solvers = [f"{results}/{solver}/N{n}_seed0.csv" for solver in SOLVERS for n in config["solvers"]["n_joints"]]
+    return policies + solvers
 
 
 @pytest.fixture(scope="module")
