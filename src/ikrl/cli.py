@@ -436,8 +436,10 @@ def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
     return out
 
 
-def cmd_figure(args: argparse.Namespace, run) -> Path:
-    """One figure, or with ``batch`` several (``--spec 'KIND FLAGS... --out FILE'`` each) in one process."""
+def cmd_figure(args: argparse.Namespace, run) -> Path | None:
+    """One figure, or with ``batch`` several (``--spec 'KIND FLAGS... --out FILE'`` each) in one process.
+
+    A batch logs each figure as it is written and returns None (nothing left for main to report)."""
     if args.figure != "batch":
         if args.spec:
             raise ValueError("--spec is for `ikrl figure batch`")
@@ -463,7 +465,7 @@ def cmd_figure(args: argparse.Namespace, run) -> Path:
             raise ValueError(f"figure {spec.figure} -> {spec.out}: {error}") from error
         _log.info("wrote %s", outs[-1])
     run.log_metrics({"figures": len(outs)})
-    return outs[0]
+    return None
 
 
 def _draw_figure(args: argparse.Namespace, run) -> Path:

@@ -3,8 +3,8 @@
 # one main command yields the report; the summary figure is drawn from the table in its job.
 #
 # Figure rules draw many figures in one job (`ikrl figure batch --spec ...`, specs built in
-# report_common.smk from the rule's own input and output): a job per (variant, N) for the
-# per-policy figures, one per solver for every N, one for each family of the rest.
+# report_common.smk from the rule's own input and output): one per solver for every N, one for
+# each family of the rest (the per-policy figures of every (variant, N) are one family).
 
 
 # Tables and figures take seconds and little memory: on a cluster they run beside Snakemake on the
@@ -228,49 +228,13 @@ rule figure_angles:
 
 rule figure_policy_panels:
     input:
-        unpack(policy_panel_inputs),
+        **policy_panel_inputs(),
     output:
-        inference=report(
-            f"{FIGURES}/fig_5_7_inference_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_5_7.rst",
-            category="5 Experiments",
-            subcategory="SAC inference: {variant}",
-            labels={"figure": "Fig. 5.7", "variant": "{variant}", "N": "{n_joints}"},
-        ),
-        distance=report(
-            f"{FIGURES}/fig_5_8_distance_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_5_8.rst",
-            category="5 Experiments",
-            subcategory="SAC inference: {variant}",
-            labels={"figure": "Fig. 5.8", "variant": "{variant}", "N": "{n_joints}"},
-        ),
-        min_distance=report(
-            f"{FIGURES}/fig_6_3_min_distance_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_6_3.rst",
-            category="6 Evaluation",
-            subcategory="Grid maps: {variant}",
-            labels={"figure": "Fig. 6.3", "variant": "{variant}", "N": "{n_joints}"},
-        ),
-        steps=report(
-            f"{FIGURES}/fig_6_4_steps_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_6_4.rst",
-            category="6 Evaluation",
-            subcategory="Grid maps: {variant}",
-            labels={"figure": "Fig. 6.4", "variant": "{variant}", "N": "{n_joints}"},
-        ),
-        alpha_loss=report(
-            f"{FIGURES}/fig_9_1_alpha_loss_{{variant}}_N{{n_joints}}.png",
-            caption="../report/fig_9_1.rst",
-            category="9 Appendix",
-            subcategory="Temperature loss: {variant}",
-            labels={"figure": "Fig. 9.1", "variant": "{variant}", "N": "{n_joints}"},
-        ),
+        **{name: policy_panel_outputs(name) for name in POLICY_PANELS},
     log:
-        f"{LOGS}/figure_policy_panels/{{variant}}_N{{n_joints}}.log",
+        f"{LOGS}/figure_policy_panels.log",
     benchmark:
-        f"{BENCH}/figure_policy_panels/{{variant}}_N{{n_joints}}.tsv"
-    wildcard_constraints:
-        variant="|".join(SAC_VARIANTS),
+        f"{BENCH}/figure_policy_panels.tsv"
     params:
         job=job("figure_policy_panels"),
         specs=policy_panel_specs,

@@ -56,45 +56,63 @@ def training_x():
     return "env_steps" if any(b.get("max_env_steps") for b in budgets) else "episode"
 
 
-# ------------------------------------------------------- per (variant, N): Fig. 5.7-6.4, 9.1
+# -------------------------------------------- every (variant, N): Fig. 5.7, 5.8, 6.3, 6.4, 9.1
 
-POLICY_PANELS = {  # output name: file stem
-    "inference": "fig_5_7_inference",
-    "distance": "fig_5_8_distance",
-    "min_distance": "fig_6_3_min_distance",
-    "steps": "fig_6_4_steps",
-    "alpha_loss": "fig_9_1_alpha_loss",
-}
+# output name: (file stem, figure number, caption, report category, subcategory prefix)
+POLICY_PANELS = {
+    "inference": ("fig_5_7_inference", "Fig. 5.7", "../report/fig_5_7.rst", "5 Experiments", "SAC inference"),
+    "distance": ("fig_5_8_distance", "Fig. 5.8", "../report/fig_5_8.rst", "5 Experiments", "SAC inference"),
+    "min_distance": ("fig_6_3_min_distance", "Fig. 6.3", "../report/fig_6_3.rst", "6 Evaluation", "Grid maps"),
+    "steps": ("fig_6_4_steps", "Fig. 6.4", "../report/fig_6_4.rst", "6 Evaluation", "Grid maps"),
+    "alpha_loss": ("fig_9_1_alpha_loss", "Fig. 9.1", "../report/fig_9_1.rst", "9 Appendix", "Temperature loss"),
+}  # fmt: skip
 
 
 def policy_figure(name, variant, n_joints):
-    return f"{FIGURES}/{POLICY_PANELS[name]}_{variant}_N{n_joints}.png"
+    return f"{FIGURES}/{POLICY_PANELS[name][0]}_{variant}_N{n_joints}.png"
 
 
-def policy_panel_inputs(wildcards):
-    v, n, seeds = wildcards.variant, wildcards.n_joints, config["sac"]["seeds"]
+def policy_panel_outputs(name):
+    """A report item per (variant, N) of panel `name`, in policy_runs() order."""
+    _, number, caption, category, subcategory = POLICY_PANELS[name]
+    items = [report(policy_figure(name, v, n), caption=caption, category=category, subcategory=f"{subcategory}: {v}",
+                    labels={"figure": number, "variant": v, "N": str(n)})
+             for v, n in policy_runs()]  # fmt: skip
+    return items
+
+
+def policy_panel_inputs():
+    seeds = config["sac"]["seeds"]
     return {
-        "evaluations": [evaluation_file(v, n, s) for s in seeds],
-        "histories": [history_file(v, n, s) for s in seeds],
-        "trajectory": trajectory_file(v, n, seeds[0]),
+        "evaluations": [evaluation_file(v, n, s) for v, n in policy_runs() for s in seeds],
+        "histories": [history_file(v, n, s) for v, n in policy_runs() for s in seeds],
+        "trajectories": [trajectory_file(v, n, seeds[0]) for v, n in policy_runs()],
     }
 
 
 def policy_panel_specs(wildcards, input, output):
-    """Fig. 5.7, 5.8, 6.3, 6.4 and 9.1 of one (variant, N), from the rule's own input and output."""
-    first = config["sac"]["seeds"][0]
-    title = f"SAC {_label(wildcards.variant)}, N = {wildcards.n_joints}"
-    return " ".join(
-        [
-            _spec("inference", "--trajectory", input.trajectory, "--segment-length", config["env"]["segment_length"],
-                  "--title", f"{title} (seed {first})", "--out", output.inference),
-            _spec("distance-per-step", "--trajectory", input.trajectory, "--epsilon", config["env"]["epsilon"],
-                  "--title", f"{title} (seed {first})", "--out", output.distance),
-            _spec("min-distance", "--evaluations", *input.evaluations, "--out", output.min_distance),
-            _spec("steps-needed", "--evaluations", *input.evaluations, "--out", output.steps),
-            _spec("alpha-loss", "--histories", *input.histories, "--title", title, "--out", output.alpha_loss),
-        ]
-    )  # fmt: skip
+    """Fig. 5.7, 5.8, 6.3, 6.4 and 9.1 of every (variant, N), from the rule's own input and output.
+
+    One job draws them all: each figure takes ~0.5 s, a job's start-up (Python, matplotlib,
+    MLflow) ~4 s, and the table waits for every policy anyway."""
+    seeds = config["sac"]["seeds"]
+    per_run = len(seeds)
+    specs = []
+    for i, (variant, n) in enumerate(policy_runs()):
+        evaluations = input.evaluations[i * per_run : (i + 1) * per_run]
+        histories = input.histories[i * per_run : (i + 1) * per_run]
+        trajectory = input.trajectories[i]
+        title = f"SAC {_label(variant)}, N = {n}"
+        specs += [
+            _spec("inference", "--trajectory", trajectory, "--segment-length", config["env"]["segment_length"],
+                  "--title", f"{title} (seed {seeds[0]})", "--out", output.inference[i]),
+            _spec("distance-per-step", "--trajectory", trajectory, "--epsilon", config["env"]["epsilon"],
+                  "--title", f"{title} (seed {seeds[0]})", "--out", output.distance[i]),
+            _spec("min-distance", "--evaluations", *evaluations, "--out", output.min_distance[i]),
+            _spec("steps-needed", "--evaluations", *evaluations, "--out", output.steps[i]),
+            _spec("alpha-loss", "--histories", *histories, "--title", title, "--out", output.alpha_loss[i]),
+        ]  # fmt: skip
+    return " ".join(specs)
 
 
 # ------------------------------------------------------- per solver, every N: Fig. 6.3, 6.4
