@@ -7,6 +7,7 @@ except what the options change, on a TargetGaussian POSITION dataset made here, 
 
     python benchmarks/latent_generalization.py --kind vae --n-joints 10 --latent-dim 4 --epochs 600
     python benchmarks/latent_generalization.py --kind supervised --n-joints 10 --epochs 600
+    python benchmarks/latent_generalization.py --kind vae --n-joints 10 --features relative
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import torch
 
 from ikrl.data import generate_dataset, save_dataset
 from ikrl.latent import LatentConfig
+from ikrl.latent.models import FEATURES
 from ikrl.latent.train import train_latent
 
 
@@ -33,12 +35,14 @@ def main() -> None:
     parser.add_argument("--train", type=int, default=10_000, help="training samples (thesis: 10,000)")
     parser.add_argument("--val", type=int, default=1_000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--features", choices=FEATURES, default="raw", help="what the networks see (raw = Table 4.1)")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
     config = LatentConfig.thesis(
         args.kind, args.n_joints, args.latent_dim if args.kind == "vae" else None,
         num_epochs=args.epochs, batch_size=args.batch_size, val_interval=max(1, args.epochs // 20),
+        features=args.features,
     )  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         dataset = Path(tmp) / "dataset.npz"
@@ -53,7 +57,8 @@ def main() -> None:
     best = history.loc[history["epoch"] == result.best_epoch].iloc[0]
     last = history.iloc[-1]
     print(
-        f"{args.kind} N={args.n_joints}{f' z={args.latent_dim}' if args.kind == 'vae' else ''} batch={args.batch_size}"
+        f"{args.kind} N={args.n_joints}{f' z={args.latent_dim}' if args.kind == 'vae' else ''} {args.features}"
+        f" batch={args.batch_size}"
         f" train={args.train}: best epoch {result.best_epoch} (train {best['train_distance']:.3f},"
         f" val {best['val_distance']:.3f}); last epoch {int(last['epoch'])} (train {last['train_distance']:.3f},"
         f" val {last['val_distance']:.3f}); {seconds:.0f} s"

@@ -146,6 +146,35 @@ def test_regressor_and_gradients():
     assert z.grad is not None and z.grad.abs().sum() > 0
 
 
+@pytest.mark.parametrize("kind", ["vae", "supervised"])
+def test_relative_features_see_the_targets_offset_and_the_headings(kind):
+    """features="relative": input widths 2 + 2N; the output depends on target - ee (shifting both
+    changes nothing), on q only through cos / sin (q + 2 pi changes nothing), and it does depend on
+    the offset. The raw model sees the target itself (the same shift changes its output)."""
+    torch.manual_seed(0)
+    n = 3
+    make = (lambda f: CVAE(n, 4, features=f)) if kind == "vae" else (lambda f: Regressor(n, features=f))
+    relative, raw = make("relative").eval(), make("raw").eval()
+    first = (relative.encoder if kind == "vae" else relative.net)[0]
+    assert first.in_features == 2 + 2 * n  # goal (2) + cos, sin of N headings
+    if kind == "vae":
+        assert relative.decoder[0].in_features == 4 + 2 * n
+    assert relative.hparams["features"] == "relative" and raw.hparams["features"] == "raw"
+
+    def out(model, target, ee, q):
+        return model(target, ee, q).action if kind == "vae" else model(target, ee, q)
+
+    target, ee, q = _inputs()
+    shift = torch.tensor([0.7, -1.3])
+    base = out(relative, target, ee, q)
+    torch.testing.assert_close(out(relative, target + shift, ee + shift, q), base)
+    torch.testing.assert_close(out(relative, target, ee, q + 2 * PI), base, rtol=1e-4, atol=1e-5)
+    assert not torch.allclose(out(relative, target + shift, ee, q), base)
+    assert not torch.allclose(out(raw, target + shift, ee + shift, q), out(raw, target, ee, q))
+    with pytest.raises(ValueError, match="features 'cartesian'"):
+        make("cartesian")
+
+
 # --------------------------------------------------------------------------- config
 
 
@@ -178,6 +207,9 @@ def test_config_round_trip_and_refusals():
     assert LatentConfig(n_joints=3, kind="supervised", latent_dim=0).latent_dim is None
     with pytest.raises(ValueError, match="batch_size"):
         LatentConfig(n_joints=3, latent_dim=4, batch_size=0)
+    with pytest.raises(ValueError, match="LatentConfig.features"):
+        LatentConfig(n_joints=3, latent_dim=4, features="angles")
+    assert LatentConfig(n_joints=3, latent_dim=4, features="relative").build_model().features == "relative"
 
 
 # --------------------------------------------------------------------------- training

@@ -34,22 +34,23 @@ def observations(batch: int = 16, seed: int = 0) -> torch.Tensor:
     return torch.from_numpy(obs)
 
 
-def make_vae(latent_dim: int = 4, seed: int = 0) -> CVAE:
+def make_vae(latent_dim: int = 4, seed: int = 0, features: str = "raw") -> CVAE:
     torch.manual_seed(seed)
-    return CVAE(N, latent_dim).eval()
+    return CVAE(N, latent_dim, features=features).eval()
 
 
-def make_regressor(seed: int = 0) -> Regressor:
+def make_regressor(seed: int = 0, features: str = "raw") -> Regressor:
     torch.manual_seed(seed)
-    return Regressor(N).eval()
+    return Regressor(N, features=features).eval()
 
 
-def latent_actor(latent_dim: int = 4, **config) -> LatentActor:
-    return LatentActor.from_model(make_vae(latent_dim), OBS_DIM, SACConfig(**config))
+def latent_actor(latent_dim: int = 4, features: str = "raw", **config) -> LatentActor:
+    return LatentActor.from_model(make_vae(latent_dim, features=features), OBS_DIM, SACConfig(**config))
 
 
-def super_actor(**config) -> SuperActor:
-    return SuperActor.from_model(make_regressor(), OBS_DIM, SACConfig(**config), position_scale=float(N))
+def super_actor(features: str = "raw", **config) -> SuperActor:
+    model = make_regressor(features=features)
+    return SuperActor.from_model(model, OBS_DIM, SACConfig(**config), position_scale=float(N))
 
 
 # --------------------------------------------------------------------------- the action map
@@ -103,10 +104,12 @@ def test_log_prob_is_the_squashed_gaussian_density_over_the_latent_dimensions():
     torch.testing.assert_close(log_prob, squashed_gaussian_log_prob(noise, log_std, u))
 
 
+@pytest.mark.parametrize("features", ["raw", "relative"])
 @pytest.mark.parametrize("make", [latent_actor, super_actor], ids=["latent", "super"])
-def test_numpy_exploration_samples_what_forward_samples(make):
-    """``explore`` (numpy, for acting) draws from the same distribution and maps like ``forward``."""
-    actor = make()
+def test_numpy_exploration_samples_what_forward_samples(make, features):
+    """``explore`` (numpy, for acting) draws from the same distribution and maps like ``forward``
+    (also with the relative features: the numpy path must build the input the model was trained on)."""
+    actor = make(features=features)
     obs = observations(1, seed=5)[0].numpy()
     action, log_prob = actor.explore(obs, np.random.default_rng(0))
     # reproduce the numpy noise in torch

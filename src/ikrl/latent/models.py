@@ -5,14 +5,25 @@
   each). Decoder: ``(z, c)`` -> hidden [256, 256] ReLU -> N, then the :class:`PostProcessor`.
   In training mode ``z = mu + sigma * eps`` (reparameterised, eps ~ N(0, I)); in eval mode,
   or with ``sample=False``, ``z = mu`` (FACTS §8.5: the thesis's VAE never sampled).
-* :class:`Regressor`, the supervised model: ``s = (p_target, p_current, q)`` (4+N) ->
+* :class:`Regressor`, the supervised model: ``s = (p_target, p_current, q)`` (4+N with raw features) ->
   hidden [256, 256] ReLU -> N -> the :class:`PostProcessor` (tanh).
 * :class:`PostProcessor`: tanh scaled to [min, max] (thesis: [-1, 1], i.e. plain tanh),
   on while the model is trained, switchable off (``enabled=False`` or per call
   ``postprocess=False``) for SAC, whose policy applies its own tanh.
 
-Inputs are the raw observation parts, as in the thesis (angles in [0, 2*pi), positions in
-the arm's units), float32, any leading batch shape. The entry points the actors call:
+What the networks see is the model's ``features`` (a constructor argument, stored in its hparams):
+
+* ``"raw"`` (default; Table 4.1): the observation parts as they are, angles in [0, 2*pi) and
+  positions in the arm's units: goal ``target`` (2), state ``(ee, q)`` (2+N).
+* ``"relative"`` (not in the thesis): goal ``target - ee`` (2), state ``(cos q, sin q)`` (2N).
+  What an action must do depends only on the target's offset from the end effector and on the
+  segments' headings, and the arm's geometry is sums of cos and sin of the (absolute) angles;
+  with raw angles the network must learn that trigonometry itself, and at N >= 10 it does
+  not generalise (README, "What limits the latent models at N >= 10").
+
+The same functions serve training and the SAC actors (:func:`goal_features`,
+:func:`state_features` and their numpy twins), so a frozen model sees what it was trained on.
+Inputs are float32, any leading batch shape. The entry points the actors call:
 ``CVAE.decode(z, ee, q, postprocess=...)`` and ``Regressor.predict(target, ee, q,
 postprocess=...)``; both are differentiable in every input.
 """
@@ -22,10 +33,44 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
+import numpy as np
 import torch
 from torch import nn
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
+FEATURES = ("raw", "relative")
+"""What the networks see of (target, ee, q); see the module docstring."""
+
+
+def check_features(features: str) -> str:
+    if features not in FEATURES:
+        raise ValueError(f"unknown latent-model features {features!r}; expected one of {FEATURES}")
+    return features
+
+
+def state_dim(features: str, n_joints: int) -> int:
+    """Width of :func:`state_features` for an N-joint arm."""
+    return 2 + n_joints if check_features(features) == "raw" else 2 * n_joints
+
+
+def goal_features(target: torch.Tensor, ee: torch.Tensor, features: str) -> torch.Tensor:
+    """The goal part (2): the target itself ("raw") or its offset from the end effector ("relative")."""
+    return target if features == "raw" else target - ee
+
+
+def state_features(ee: torch.Tensor, q: torch.Tensor, features: str) -> torch.Tensor:
+    """The state part: ``(ee, q)`` ("raw") or ``(cos q, sin q)`` ("relative")."""
+    return torch.cat((ee, q) if features == "raw" else (torch.cos(q), torch.sin(q)), dim=-1)
+
+
+def goal_features_numpy(target: np.ndarray, ee: np.ndarray, features: str) -> np.ndarray:
+    """:func:`goal_features` for one numpy observation (the actors' acting path)."""
+    return target if features == "raw" else target - ee
+
+
+def state_features_numpy(ee: np.ndarray, q: np.ndarray, features: str) -> np.ndarray:
+    """:func:`state_features` for one numpy observation (the actors' acting path)."""
+    return np.concatenate((ee, q) if features == "raw" else (np.cos(q), np.sin(q)), axis=-1)
 
 
 def mlp(in_dim: int, hidden: Sequence[int], out_dim: int, activation: str = "relu") -> nn.Sequential:
@@ -69,7 +114,7 @@ class VAEOutput(NamedTuple):
 
 
 class CVAE(nn.Module):
-    """Conditional VAE: x = target (2), condition c = (ee (2), q (N)); output N joint actions."""
+    """Conditional VAE: x = goal (2), condition c = state features; output N joint actions."""
 
     kind = "vae"
 
@@ -83,12 +128,14 @@ class CVAE(nn.Module):
         postprocess: bool = True,
         action_min: float = -1.0,
         action_max: float = 1.0,
+        features: str = "raw",
     ) -> None:
         super().__init__()
         if n_joints < 1 or latent_dim < 1:
             raise ValueError(f"n_joints and latent_dim must be >= 1, got {n_joints} and {latent_dim}")
         self.n_joints = int(n_joints)
         self.latent_dim = int(latent_dim)
+        self.features = check_features(features)
         self.hparams: dict[str, Any] = {
             "n_joints": self.n_joints,
             "latent_dim": self.latent_dim,
@@ -98,15 +145,17 @@ class CVAE(nn.Module):
             "postprocess": bool(postprocess),
             "action_min": float(action_min),
             "action_max": float(action_max),
+            "features": self.features,
         }
-        condition = 2 + self.n_joints
+        condition = state_dim(self.features, self.n_joints)
         self.encoder = mlp(2 + condition, encoder_hidden, 2 * self.latent_dim, activation)
         self.decoder = mlp(self.latent_dim + condition, decoder_hidden, self.n_joints, activation)
         self.postprocessor = PostProcessor(postprocess, action_min, action_max)
 
     def encode(self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(mu, log_sigma)`` of q(z | x = target, c = (ee, q))."""
-        mu, log_sigma = self.encoder(torch.cat((target, ee, q), dim=-1)).chunk(2, dim=-1)
+        """``(mu, log_sigma)`` of q(z | x = goal, c = state features)."""
+        x = torch.cat((goal_features(target, ee, self.features), state_features(ee, q, self.features)), dim=-1)
+        mu, log_sigma = self.encoder(x).chunk(2, dim=-1)
         return mu, log_sigma
 
     def decode(
@@ -117,7 +166,8 @@ class CVAE(nn.Module):
         ``postprocess`` None follows ``self.postprocessor.enabled``; False returns the raw
         decoder output (the LatentActor applies its own tanh).
         """
-        return self.postprocessor(self.decoder(torch.cat((z, ee, q), dim=-1)), postprocess)
+        x = torch.cat((z, state_features(ee, q, self.features)), dim=-1)
+        return self.postprocessor(self.decoder(x), postprocess)
 
     def forward(
         self,
@@ -139,7 +189,7 @@ class CVAE(nn.Module):
 
 
 class Regressor(nn.Module):
-    """Supervised model: state (target (2), ee (2), q (N)) -> N joint actions."""
+    """Supervised model: (goal, state features) of (target, ee, q) -> N joint actions."""
 
     kind = "supervised"
     latent_dim = None
@@ -152,11 +202,13 @@ class Regressor(nn.Module):
         postprocess: bool = True,
         action_min: float = -1.0,
         action_max: float = 1.0,
+        features: str = "raw",
     ) -> None:
         super().__init__()
         if n_joints < 1:
             raise ValueError(f"n_joints must be >= 1, got {n_joints}")
         self.n_joints = int(n_joints)
+        self.features = check_features(features)
         self.hparams: dict[str, Any] = {
             "n_joints": self.n_joints,
             "hidden": [int(h) for h in hidden],
@@ -164,15 +216,17 @@ class Regressor(nn.Module):
             "postprocess": bool(postprocess),
             "action_min": float(action_min),
             "action_max": float(action_max),
+            "features": self.features,
         }
-        self.net = mlp(4 + self.n_joints, hidden, self.n_joints, activation)
+        self.net = mlp(2 + state_dim(self.features, self.n_joints), hidden, self.n_joints, activation)
         self.postprocessor = PostProcessor(postprocess, action_min, action_max)
 
     def predict(
         self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None
     ) -> torch.Tensor:
         """Joint actions (..., N) for the desired position ``target`` from state (ee, q)."""
-        return self.postprocessor(self.net(torch.cat((target, ee, q), dim=-1)), postprocess)
+        x = torch.cat((goal_features(target, ee, self.features), state_features(ee, q, self.features)), dim=-1)
+        return self.postprocessor(self.net(x), postprocess)
 
     def forward(
         self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None

@@ -52,7 +52,7 @@ from ikrl.io import atomic_output, load_weights_only
 from ikrl.resume import ResumeInfo, write_progress
 from ikrl.latent import resume as latent_resume
 from ikrl.latent.losses import ik_loss, kl_divergence
-from ikrl.latent.models import ACTIVATIONS, CVAE, Regressor, build_model
+from ikrl.latent.models import ACTIVATIONS, CVAE, FEATURES, Regressor, build_model
 
 CHECKPOINT_FORMAT_VERSION = 1
 KINDS = ("vae", "supervised")
@@ -90,6 +90,8 @@ class LatentConfig:
         regressor_hidden: the supervised model's hidden sizes ([256, 256], thesis code).
         activation: hidden activation ("relu").
         postprocess, action_min, action_max: the PostProcessor (tanh to [-1, 1]) in training.
+        features: what the networks see: "raw" (Table 4.1: target, ee, q as they are) or
+            "relative" (target - ee, cos q, sin q; not in the thesis), see ``ikrl.latent.models``.
     Loss
         loss: "distance" (distance loss only) or "imitation" (distance + imitation; needs
             target_mode "action"). imitation_loss_weight is used only for "imitation"
@@ -123,6 +125,7 @@ class LatentConfig:
     postprocess: bool = True
     action_min: float = -1.0
     action_max: float = 1.0
+    features: str = "raw"
     # loss weights (Table 9.2)
     kl_loss_weight: float = 0.001
     reconstruction_loss_weight: float = 1.0
@@ -153,7 +156,7 @@ class LatentConfig:
             if not isinstance(value, tuple) or not value or not all(_is_int(v) and v >= 1 for v in value):
                 raise ValueError(f"LatentConfig.{name} must be a non-empty sequence of positive ints, got {value!r}")
         choices = {"kind": KINDS, "loss": LOSSES, "activation": tuple(ACTIVATIONS), "dataset_mode": MODES,
-                   "target_mode": TARGET_MODES}  # fmt: skip
+                   "target_mode": TARGET_MODES, "features": FEATURES}  # fmt: skip
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"LatentConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
@@ -240,7 +243,7 @@ class LatentConfig:
     def build_model(self) -> CVAE | Regressor:
         """A freshly initialised model (uses torch's global generator)."""
         common = {"activation": self.activation, "postprocess": self.postprocess,
-                  "action_min": self.action_min, "action_max": self.action_max}  # fmt: skip
+                  "action_min": self.action_min, "action_max": self.action_max, "features": self.features}  # fmt: skip
         if self.kind == "vae":
             return CVAE(self.n_joints, self.latent_dim, self.encoder_hidden, self.decoder_hidden, **common)
         return Regressor(self.n_joints, self.regressor_hidden, **common)

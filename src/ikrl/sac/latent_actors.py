@@ -39,7 +39,7 @@ import torch
 from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
-from ikrl.latent.models import CVAE, Regressor
+from ikrl.latent.models import CVAE, Regressor, goal_features_numpy, state_features_numpy
 from ikrl.sac.config import SACConfig
 from ikrl.sac.policies import Actor, SquashedGaussian, numpy_views, register_actor
 
@@ -74,7 +74,7 @@ class _FrozenModelActor(Actor):
     """The shared part: a policy over ``output_dim`` dims, a scale, a frozen network, a tanh.
 
     Subclasses set ``actor_type``, build ``self.model`` and implement ``_raw_action(scaled_y, obs)``
-    (torch) and ``_numpy_net`` (the network for the numpy acting path).
+    (torch), ``_numpy_net`` (the network for the numpy acting path) and ``_numpy_input`` (its input).
     """
 
     model: nn.Module
@@ -133,6 +133,9 @@ class _FrozenModelActor(Actor):
     def _numpy_net(self) -> nn.Sequential:
         raise NotImplementedError
 
+    def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
     def env_action(self, y: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         """The deterministic map g(y, s): the policy's output y in (-1, 1)^d -> joint actions (-1, 1)^N."""
         return torch.tanh(self._raw_action(y * self.scale, obs))
@@ -148,7 +151,7 @@ class _FrozenModelActor(Actor):
         # The numpy path (see SquashedGaussian.sample_numpy): one observation is too small for torch.
         y, log_prob = self.policy.sample_numpy(obs, rng)
         steps = numpy_views(self, self.model, lambda: _numpy_sequential(self._numpy_net()))
-        x = np.concatenate((y.astype(np.float32) * np.float32(self.scale), obs[OBS_END_EFFECTOR], obs[OBS_ANGLES]))
+        x = self._numpy_input(y.astype(np.float32) * np.float32(self.scale), obs[OBS_END_EFFECTOR], obs[OBS_ANGLES])
         return np.tanh(_run_numpy(steps, x)), log_prob
 
     def set_generator(self, generator: torch.Generator | None) -> None:
@@ -203,6 +206,9 @@ class LatentActor(_FrozenModelActor):
     def _numpy_net(self) -> nn.Sequential:
         return self.model.decoder
 
+    def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.concatenate((scaled, state_features_numpy(ee, q, self.model.features)))
+
 
 @register_actor
 class SuperActor(_FrozenModelActor):
@@ -247,6 +253,10 @@ class SuperActor(_FrozenModelActor):
 
     def _numpy_net(self) -> nn.Sequential:
         return self.model.net
+
+    def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
+        features = self.model.features
+        return np.concatenate((goal_features_numpy(scaled, ee, features), state_features_numpy(ee, q, features)))
 
 
 def frozen_model_actor_factory(
