@@ -74,5 +74,8 @@ latent:
   hyperparameters:
     # batch 256: 20 updates per epoch of 5,000 samples (the thesis: ~5 of 2,096 per epoch,
     # over 5,001 epochs); 100 epochs = 2,000 updates, ~10 s a run.
-    vae: {num_epochs: 100, batch_size: 256, val_interval: 5}
-    supervised: {num_epochs: 100, batch_size: 256, val_interval: 5}
+    # features "relative" (target - ee, cos q, sin q), not Table 4.1's raw inputs: with raw
+    # angles the models at N >= 5 learn little in this budget, at N = 10 nothing that generalises
+    # (README, "Latent-model inputs"). `features: raw` is the thesis's.
+    vae: {num_epochs: 100, batch_size: 256, val_interval: 5, features: relative}
+    supervised: {num_epochs: 100, batch_size: 256, val_interval: 5, features: relative}

@@ -44,5 +44,5 @@ latent:
     - {kind: supervised, loss: distance, n_joints: [2]}
     - {kind: supervised, loss: imitation, n_joints: [2]}
   hyperparameters:
-    vae: {num_epochs: 6, batch_size: 100, val_interval: 2}
-    supervised: {num_epochs: 6, batch_size: 100, val_interval: 2}
+    vae: {num_epochs: 6, batch_size: 100, val_interval: 2, features: relative}      # as config.yaml
+    supervised: {num_epochs: 6, batch_size: 100, val_interval: 2, features: relative}

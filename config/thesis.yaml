@@ -77,6 +77,8 @@ latent:                # FACTS §6; Table 9.2 (LatentConfig.thesis fills in the 
     - {kind: supervised, loss: distance, n_joints: [2, 5, 10, 15, 20]}
     - {kind: supervised, loss: imitation, n_joints: [2, 5, 10, 15, 20]}
   hyperparameters:
-    vae: {num_epochs: 5001, learning_rate: 0.003, batch_size: 2096, val_interval: 5}
-    supervised: {num_epochs: 3001, learning_rate: 0.0015, batch_size: 2096, val_interval: 5}
+    # features raw = Table 4.1's inputs; at N >= 10 such models do not generalise (README,
+    # "Latent-model inputs"); `features: relative` in both lines gives models that do.
+    vae: {num_epochs: 5001, learning_rate: 0.003, batch_size: 2096, val_interval: 5, features: raw}
+    supervised: {num_epochs: 3001, learning_rate: 0.0015, batch_size: 2096, val_interval: 5, features: raw}
   checkpoint_interval: 500   # a resume state every 500 epochs

@@ -342,8 +342,11 @@ def test_non_finite_loss_stops_the_run(data_n2, tmp_path, monkeypatch):
 # --------------------------------------------------------------------------- selection
 
 
-def _fake_checkpoint(path, kind, n_joints, latent_dim, loss, seed, val_loss, role="best"):
-    model = CVAE(n_joints, latent_dim, (8,), (8,)) if kind == "vae" else Regressor(n_joints, (8,))
+def _fake_checkpoint(path, kind, n_joints, latent_dim, loss, seed, val_loss, role="best", features="raw"):
+    if kind == "vae":
+        model = CVAE(n_joints, latent_dim, (8,), (8,), features=features)
+    else:
+        model = Regressor(n_joints, (8,), features=features)
     metadata = {"kind": kind, "n_joints": n_joints, "latent_dim": latent_dim, "loss": loss, "seed": seed,
                 "epoch": 10 * seed, "val_loss": val_loss, "test_loss": val_loss + 0.5, "role": role,
                 "model": model.hparams}  # fmt: skip
@@ -360,14 +363,15 @@ def test_select_best_reads_metadata_not_file_names(tmp_path):
         _fake_checkpoint(tmp_path / "vae_n5_latent_4_seed2.pt", "vae", 5, 4, "distance", 2, 0.25),
         _fake_checkpoint(tmp_path / "x1.pt", "vae", 5, 40, "distance", 1, 0.05),
         _fake_checkpoint(tmp_path / "x2.pt", "vae", 5, 4, "imitation", 3, 0.40),
-        _fake_checkpoint(tmp_path / "x3.pt", "vae", 10, 4, "distance", 0, 0.70),
+        _fake_checkpoint(tmp_path / "x3.pt", "vae", 10, 4, "distance", 0, 0.70, features="relative"),
         _fake_checkpoint(tmp_path / "s1.pt", "supervised", 5, None, "distance", 0, 0.15),
         _fake_checkpoint(tmp_path / "s2.pt", "supervised", 5, None, "distance", 1, 0.12),
         _fake_checkpoint(tmp_path / "s2_last.pt", "supervised", 5, None, "distance", 1, 0.12, role="last"),
     ]
     table = select_best(paths + paths[:2])  # duplicates are harmless
-    assert list(table.columns) == ["kind", "n_joints", "latent_dim", "loss", "seed", "epoch", "val_loss",
+    assert list(table.columns) == ["kind", "n_joints", "latent_dim", "loss", "features", "seed", "epoch", "val_loss",
                                    "test_loss", "checkpoint"]  # fmt: skip
+    assert list(table["features"]) == ["raw"] * 4 + ["relative"]  # from the model's hparams (vae N = 10 last)
     rows = {(r.kind, r.n_joints, None if pd.isna(r.latent_dim) else int(r.latent_dim), r.loss): r
             for r in table.itertuples()}  # fmt: skip
     assert set(rows) == {("supervised", 5, None, "distance"), ("vae", 5, 4, "distance"), ("vae", 5, 40, "distance"),

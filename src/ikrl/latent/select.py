@@ -14,14 +14,15 @@ from pathlib import Path
 
 from ikrl.latent.train import load_checkpoint
 
-COLUMNS = ["kind", "n_joints", "latent_dim", "loss", "seed", "epoch", "val_loss", "test_loss", "checkpoint"]
+COLUMNS = ["kind", "n_joints", "latent_dim", "loss", "features", "seed", "epoch", "val_loss", "test_loss", "checkpoint"]
 GROUP = ("kind", "n_joints", "latent_dim", "loss")
 
 
 def checkpoint_summary(path: str | os.PathLike) -> dict:
     """One row of :data:`COLUMNS` from a checkpoint's metadata (ValueError naming a bad file)."""
     metadata = load_checkpoint(path)["metadata"]
-    row = {k: metadata.get(k) for k in COLUMNS if k != "checkpoint"}
+    row = {k: metadata.get(k) for k in COLUMNS if k not in ("features", "checkpoint")}
+    row["features"] = metadata.get("model", {}).get("features", "raw")  # what the model sees (raw before it existed)
     row["latent_dim"] = row["latent_dim"] or None  # supervised: None (0 in older metadata)
     row["checkpoint"] = str(path)
     row["role"] = metadata.get("role")
