@@ -4,9 +4,10 @@ Both sample a low-dimensional output ``y`` with a tanh-squashed Gaussian policy 
 with a frozen pre-trained network, to the N joint actions the environment receives:
 
 * :class:`LatentActor` (the thesis's "LatentActor"): ``y`` is a latent action of the VAE's
-  latent dimension, ``z = latent_scale * y``; the frozen CVAE decoder maps ``(z, ee, q)`` to N
-  raw outputs and a tanh makes them joint actions in (-1, 1)^N (the decoder's own
-  post-processor is bypassed: SAC applies its own tanh, FACTS §4).
+  latent dimension, ``z = latent_scale * y``; the frozen CVAE decoder maps ``(z, ee, q)`` (through
+  the features it was trained on, ``ikrl.latent.models``) to N raw outputs and a tanh makes them
+  joint actions in (-1, 1)^N (the decoder's own post-processor is bypassed: SAC applies its own
+  tanh, FACTS §4).
 * :class:`SuperActor` (the thesis's "SuperActor"): ``y`` is a desired end-effector position,
   ``p = position_scale * y`` with ``position_scale`` = the arm's reach, so ``p`` covers the
   square around the workspace; the frozen supervised regressor maps ``(p, ee, q)`` to N raw
