@@ -15,6 +15,7 @@ matplotlib.use("Agg")  # files only; never needs a display
 
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.colors import LogNorm  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
@@ -190,6 +191,13 @@ X_AXES = {
 }
 
 
+def _label_x(ax: plt.Axes, x: str) -> None:
+    """The x label of a training-curve axis; env steps in thousands ("15k"): full numbers overlap in narrow panels."""
+    ax.set_xlabel(X_AXES[x])
+    if x == "env_steps":
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value / 1000:g}k" if value else "0"))
+
+
 def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> pd.DataFrame:
     """One column of several seeds' histories side by side, one column per seed.
 
@@ -239,7 +247,7 @@ def training_curves(groups: dict[str, list[str | Path]], out: str | Path, title:
         _mean_std_band(bottom, histories, "episode_length_mean20", label, x)
     top.set_ylabel("mean reward per step\n(last 20 episodes)")
     bottom.set_ylabel("episode length\n(last 20 episodes)")
-    bottom.set_xlabel(X_AXES[x])
+    _label_x(bottom, x)
     top.set_title(title)
     top.legend(fontsize=8)
     fig.tight_layout()
@@ -281,7 +289,7 @@ def draw_training_comparison(
             _mean_std_band(top, histories, "score_per_step_mean20", label, x, **style)
             _mean_std_band(bottom, histories, "episode_length_mean20", label, x, **style)
         top.set_title(panel)
-        bottom.set_xlabel(X_AXES[x])
+        _label_x(bottom, x)
         top.legend(fontsize=7)
     axes[0, 0].set_ylabel("mean reward per step\n(last 20 episodes)")
     axes[1, 0].set_ylabel("episode length\n(last 20 episodes)")
