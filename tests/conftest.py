@@ -33,11 +33,9 @@ def smoke_run(tmp_path_factory, server):
 # The SQLite run covers the stages with the most short jobs at once (datasets, latent models and
 # their selection, the classical solvers): ~25 jobs, 8 at a time, without paying for a second
 # full smoke run (the full run against the server above is the reference for every other check).
-SQLITE_TARGETS = (
-    "reports/table_5_1.csv",
-    *(f"results/smoke/evaluation/{solver}/N3_seed0.csv" for solver in ("ccd", "fabrik", "dls")),
-    "results/smoke/solvers/ccd/runtime.csv",
-)
+# The latent stage (datasets, 12 latent-model runs, Table 5.1): the smoke config's largest set of jobs
+# that run side by side, the most concurrent writers per CPU-second (the solvers' jobs add nothing new).
+SQLITE_TARGETS = ("reports/table_5_1.csv",)
 
 
 @pytest.fixture(scope="session")
