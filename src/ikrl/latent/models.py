@@ -22,7 +22,7 @@ What the networks see is the model's ``features`` (a constructor argument, store
   not generalise (README, "Latent-model inputs": measured raw vs relative).
 
 The same functions serve training and the SAC actors (:func:`goal_features`,
-:func:`state_features` and their numpy twins), so a frozen model sees what it was trained on.
+:func:`state_features` and its numpy twin), so a frozen model sees what it was trained on.
 Inputs are float32, any leading batch shape. The entry points the actors call:
 ``CVAE.decode(z, ee, q, postprocess=...)`` and ``Regressor.predict(target, ee, q,
 postprocess=...)``; both are differentiable in every input.
@@ -53,19 +53,16 @@ def state_dim(features: str, n_joints: int) -> int:
     return 2 + n_joints if check_features(features) == "raw" else 2 * n_joints
 
 
-def goal_features(target: torch.Tensor, ee: torch.Tensor, features: str) -> torch.Tensor:
-    """The goal part (2): the target itself ("raw") or its offset from the end effector ("relative")."""
+def goal_features(target, ee, features: str):
+    """The goal part (2): the target itself ("raw") or its offset from the end effector ("relative").
+
+    Tensors or numpy arrays alike (the actors' numpy acting path uses it too)."""
     return target if features == "raw" else target - ee
 
 
 def state_features(ee: torch.Tensor, q: torch.Tensor, features: str) -> torch.Tensor:
     """The state part: ``(ee, q)`` ("raw") or ``(cos q, sin q)`` ("relative")."""
     return torch.cat((ee, q) if features == "raw" else (torch.cos(q), torch.sin(q)), dim=-1)
-
-
-def goal_features_numpy(target: np.ndarray, ee: np.ndarray, features: str) -> np.ndarray:
-    """:func:`goal_features` for one numpy observation (the actors' acting path)."""
-    return target if features == "raw" else target - ee
 
 
 def state_features_numpy(ee: np.ndarray, q: np.ndarray, features: str) -> np.ndarray:

@@ -40,7 +40,7 @@ import torch
 from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
-from ikrl.latent.models import CVAE, Regressor, goal_features_numpy, state_features_numpy
+from ikrl.latent.models import CVAE, Regressor, goal_features, state_features_numpy
 from ikrl.sac.config import SACConfig
 from ikrl.sac.policies import Actor, SquashedGaussian, numpy_views, register_actor
 
@@ -257,7 +257,7 @@ class SuperActor(_FrozenModelActor):
 
     def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
         features = self.model.features
-        return np.concatenate((goal_features_numpy(scaled, ee, features), state_features_numpy(ee, q, features)))
+        return np.concatenate((goal_features(scaled, ee, features), state_features_numpy(ee, q, features)))
 
 
 def frozen_model_actor_factory(
