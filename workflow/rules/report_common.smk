@@ -81,33 +81,40 @@ def policy_panel_outputs(name):
     return items
 
 
-def policy_panel_inputs():
+def _policy_run_files(variant, n_joints):
+    """(evaluations over seeds, histories over seeds, the first seed's trajectory) of one (variant, N)."""
     seeds = config["sac"]["seeds"]
+    return (
+        [evaluation_file(variant, n_joints, s) for s in seeds],
+        [history_file(variant, n_joints, s) for s in seeds],
+        trajectory_file(variant, n_joints, seeds[0]),
+    )
+
+
+def policy_panel_inputs():
+    files = [_policy_run_files(v, n) for v, n in policy_runs()]
     return {
-        "evaluations": [evaluation_file(v, n, s) for v, n in policy_runs() for s in seeds],
-        "histories": [history_file(v, n, s) for v, n in policy_runs() for s in seeds],
-        "trajectories": [trajectory_file(v, n, seeds[0]) for v, n in policy_runs()],
+        "evaluations": [path for evaluations, _, _ in files for path in evaluations],
+        "histories": [path for _, histories, _ in files for path in histories],
+        "trajectories": [trajectory for _, _, trajectory in files],
     }
 
 
-def policy_panel_specs(wildcards, input, output):
-    """Fig. 5.7, 5.8, 6.3, 6.4 and 9.1 of every (variant, N), from the rule's own input and output.
+def policy_panel_specs(wildcards, output):
+    """Fig. 5.7, 5.8, 6.3, 6.4 and 9.1 of every (variant, N), written to the rule's own output.
 
-    One job draws them all: each figure takes ~0.5 s, a job's start-up (Python, matplotlib,
+    One job draws them all: each figure takes ~0.3 s, a job's start-up (Python, matplotlib,
     MLflow) ~4 s, and the table waits for every policy anyway."""
-    seeds = config["sac"]["seeds"]
-    per_run = len(seeds)
+    first = config["sac"]["seeds"][0]
     specs = []
     for i, (variant, n) in enumerate(policy_runs()):
-        evaluations = input.evaluations[i * per_run : (i + 1) * per_run]
-        histories = input.histories[i * per_run : (i + 1) * per_run]
-        trajectory = input.trajectories[i]
+        evaluations, histories, trajectory = _policy_run_files(variant, n)
         title = f"SAC {_label(variant)}, N = {n}"
         specs += [
             _spec("inference", "--trajectory", trajectory, "--segment-length", config["env"]["segment_length"],
-                  "--title", f"{title} (seed {seeds[0]})", "--out", output.inference[i]),
+                  "--title", f"{title} (seed {first})", "--out", output.inference[i]),
             _spec("distance-per-step", "--trajectory", trajectory, "--epsilon", config["env"]["epsilon"],
-                  "--title", f"{title} (seed {seeds[0]})", "--out", output.distance[i]),
+                  "--title", f"{title} (seed {first})", "--out", output.distance[i]),
             _spec("min-distance", "--evaluations", *evaluations, "--out", output.min_distance[i]),
             _spec("steps-needed", "--evaluations", *evaluations, "--out", output.steps[i]),
             _spec("alpha-loss", "--histories", *histories, "--title", title, "--out", output.alpha_loss[i]),

@@ -65,6 +65,11 @@ def state_features(ee: torch.Tensor, q: torch.Tensor, features: str) -> torch.Te
     return torch.cat((ee, q) if features == "raw" else (torch.cos(q), torch.sin(q)), dim=-1)
 
 
+def network_input(target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, features: str) -> torch.Tensor:
+    """``(goal, state)`` side by side: the CVAE encoder's and the regressor's input."""
+    return torch.cat((goal_features(target, ee, features), state_features(ee, q, features)), dim=-1)
+
+
 def state_features_numpy(ee: np.ndarray, q: np.ndarray, features: str) -> np.ndarray:
     """:func:`state_features` for one numpy observation (the actors' acting path)."""
     return np.concatenate((ee, q) if features == "raw" else (np.cos(q), np.sin(q)), axis=-1)
@@ -151,8 +156,7 @@ class CVAE(nn.Module):
 
     def encode(self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(mu, log_sigma)`` of q(z | x = goal, c = state features)."""
-        x = torch.cat((goal_features(target, ee, self.features), state_features(ee, q, self.features)), dim=-1)
-        mu, log_sigma = self.encoder(x).chunk(2, dim=-1)
+        mu, log_sigma = self.encoder(network_input(target, ee, q, self.features)).chunk(2, dim=-1)
         return mu, log_sigma
 
     def decode(
@@ -222,8 +226,7 @@ class Regressor(nn.Module):
         self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None
     ) -> torch.Tensor:
         """Joint actions (..., N) for the desired position ``target`` from state (ee, q)."""
-        x = torch.cat((goal_features(target, ee, self.features), state_features(ee, q, self.features)), dim=-1)
-        return self.postprocessor(self.net(x), postprocess)
+        return self.postprocessor(self.net(network_input(target, ee, q, self.features)), postprocess)
 
     def forward(
         self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None
