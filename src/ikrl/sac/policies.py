@@ -220,6 +220,11 @@ class Actor(nn.Module, abc.ABC):
     def set_generator(self, generator: torch.Generator | None) -> None:
         """Draw the sampling noise from ``generator`` (None: torch's global RNG)."""
 
+    def env_action(self, y: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """The deterministic map from what the policy sampled, y (..., output_dim), to the env's
+        actions (..., action_dim): the identity for an actor that samples the joint actions."""
+        return y
+
     def act(self, obs: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
         """An env action without autograd: sampled, or the mean path when ``deterministic``."""
         with torch.inference_mode():

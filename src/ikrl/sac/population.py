@@ -1,0 +1,466 @@
+"""Population training: every seed of a (variant, N) cell in one process, as one batched computation.
+
+``train_population(config, n_joints, seeds)`` trains one independent SAC agent per seed, each
+exactly as ``ikrl.sac.train.train_sac`` would train it alone -- the same random streams, spawned
+from its own seed the same way (environment targets, initial weights, random actions,
+exploration noise, minibatch indices, the policy's sampling noise), the same sequence of episodes
+and updates -- but steps the S arms as one batch and updates the S agents as one stacked
+computation (``ikrl.sac.stacked``), which costs a fraction of S separate runs.
+
+Schedules:
+
+* "episode" (Alg. 1): the seeds play their episodes in lockstep. A seed whose episode has ended
+  waits (its arm is not stepped) until every seed's episode has ended; then each seed whose
+  buffer holds more than ``start_buffer_size`` transitions does its ``train_iterations`` updates,
+  all of them batched. Each seed's own sequence is Alg. 1's.
+* "step": every seed steps every iteration (a seed whose episode ended starts the next one at
+  once); every ``update_every`` env steps all seeds do ``gradient_steps`` batched updates.
+
+A seed stops when it reaches ``n_episodes`` or ``max_env_steps`` (its arm is then no longer
+stepped and its agent no longer updated). Nothing of one seed depends on which other seeds share
+the population: a seed that does not act or update draws nothing from its streams.
+
+Float arithmetic is batched, so a seed's numbers equal its single-seed run's to float tolerance,
+not bit for bit (the tests compare draws exactly and gradients to tolerance). The same seeds and
+config give the same outputs, run after run.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pandas as pd
+import torch
+
+from ikrl.env import apply_action, compute_reward, end_effector_and_distance, make_observation, sample_reachable_targets
+from ikrl.env import validate_env_args
+from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
+from ikrl.sac.buffer import Batch
+from ikrl.sac.config import SACConfig
+from ikrl.sac.policies import Actor, GaussianActor, TwinQ
+from ikrl.sac.stacked import PopulationAgent
+from ikrl.sac.train import RUNNING_WINDOW, _STAT_LABELS, ActorFactory, MetricsLogger, TrainingResult, runtime
+from ikrl.sac.train import _metrics_for_logger, torch_threads
+
+
+def check_seeds(seeds: Sequence[int]) -> list[int]:
+    """The population's seeds as ints; ValueError for none, a non-integer or a duplicate."""
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("a population needs at least one seed")
+    out = []
+    for seed in seeds:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seeds must be ints >= 0, got {seed!r}")
+        out.append(int(seed))
+    duplicates = sorted({s for s in out if out.count(s) > 1})
+    if duplicates:
+        raise ValueError(f"a population's seeds must differ; repeated: {duplicates}")
+    return out
+
+
+class SeededArms:
+    """S arms of one task stepped as one numpy batch, each drawing its targets from its own generator.
+
+    The composition of ``ikrl.env``'s pure functions that ``PlanarArmEnv`` and ``PlanarArmVectorEnv``
+    make too; the difference is a generator per arm (seeded like ``PlanarArmEnv.reset(seed=...)``),
+    so arm s's targets are those a single environment seeded the same way draws, and stepping only
+    some arms (``members``).
+    """
+
+    def __init__(self, n_joints: int, env_seeds: list[int], env_kwargs: dict[str, Any]) -> None:
+        self.config = validate_env_args(n_joints, **env_kwargs)
+        self.n = len(env_seeds)
+        self.rngs = [gymnasium.utils.seeding.np_random(seed)[0] for seed in env_seeds]
+        self.q = np.zeros((self.n, self.config.n_joints))
+        self.target = np.zeros((self.n, 2))
+        self.steps = np.zeros(self.n, dtype=np.int64)
+
+    def reset(self, members: np.ndarray) -> np.ndarray:
+        """Start a new episode for the arms in ``members`` (indices): pose 0, a fresh target each."""
+        for s in members:
+            self.target[s] = sample_reachable_targets(self.rngs[s], (), self.config)
+        self.q[members] = 0.0
+        self.steps[members] = 0
+        ee, _ = end_effector_and_distance(self.q[members], self.target[members], self.config.lengths)
+        return make_observation(self.target[members], ee, self.q[members])
+
+    def step(self, members: np.ndarray, actions: np.ndarray):
+        """Step the arms in ``members`` with ``actions`` (len(members), N); obs, rewards, terminated,
+        truncated, distances of those arms (``PlanarArmEnv.step``'s values)."""
+        q = apply_action(self.q[members], actions, self.config)
+        target = self.target[members]
+        ee, distance = end_effector_and_distance(q, target, self.config.lengths)
+        reward, success = compute_reward(distance, self.config)
+        self.q[members] = q
+        self.steps[members] += 1
+        truncated = self.steps[members] >= self.config.n_time_steps
+        return make_observation(target, ee, q), reward, success, truncated, distance
+
+
+class PopulationBuffer:
+    """S replay buffers (``ikrl.sac.buffer.ReplayBuffer``'s rows and sampling) with a leading seed axis."""
+
+    def __init__(self, n: int, capacity: int, obs_dim: int, action_dim: int, rngs: list[np.random.Generator]) -> None:
+        self.n, self.capacity, self.obs_dim, self.action_dim = n, int(capacity), int(obs_dim), int(action_dim)
+        self.rngs = rngs
+        o, a = self.obs_dim, self.action_dim
+        self.width = 2 * o + a + 2
+        self.data = np.zeros((n, self.capacity, self.width), dtype=np.float32)
+        self.position = np.zeros(n, dtype=np.int64)
+        self.size = np.zeros(n, dtype=np.int64)
+        self._seed_axis = np.arange(n)[:, None]
+
+    def add(self, members: np.ndarray, obs, action, reward, next_obs, terminated) -> None:
+        o, a = self.obs_dim, self.action_dim
+        rows = self.data[members, self.position[members]]
+        rows[:, :o] = obs
+        rows[:, o : o + a] = action
+        rows[:, o + a] = reward
+        rows[:, o + a + 1] = terminated
+        rows[:, o + a + 2 :] = next_obs
+        self.data[members, self.position[members]] = rows
+        self.position[members] = (self.position[members] + 1) % self.capacity
+        self.size[members] = np.minimum(self.size[members] + 1, self.capacity)
+
+    def sample(self, batch_size: int, active: np.ndarray) -> Batch:
+        """Seed s's minibatch from its own generator where ``active``; row 0 (unused) elsewhere."""
+        indices = np.zeros((self.n, batch_size), dtype=np.int64)
+        for s in np.flatnonzero(active):
+            indices[s] = self.rngs[s].integers(0, self.size[s], size=batch_size)
+        block = self.data[self._seed_axis, indices]
+        o, a = self.obs_dim, self.action_dim
+        return Batch(
+            obs=torch.from_numpy(block[..., :o]),
+            action=torch.from_numpy(block[..., o : o + a]),
+            reward=torch.from_numpy(block[..., o + a]),
+            terminated=torch.from_numpy(block[..., o + a + 1]),
+            next_obs=torch.from_numpy(block[..., o + a + 2 :]),
+        )
+
+
+class _Episodes:
+    """Per-seed accumulators of the episodes in progress."""
+
+    def __init__(self, n: int) -> None:
+        self.reward = np.zeros(n)
+        self.length = np.zeros(n, dtype=np.int64)
+        self.log_prob_sum = np.zeros(n)
+        self.log_prob_count = np.zeros(n, dtype=np.int64)
+        self.stats_sum = np.zeros((len(STATS), n))
+        self.n_updates = np.zeros(n, dtype=np.int64)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.distance = np.zeros(n)
+
+    def start(self, members: np.ndarray) -> None:
+        for array in (self.reward, self.length, self.log_prob_sum, self.log_prob_count, self.n_updates,
+                      self.terminated, self.distance):  # fmt: skip
+            array[members] = 0
+        self.stats_sum[:, members] = 0.0
+
+
+class PopulationTrainer:
+    """The state of S seeds' SAC runs and the loop that advances them; ``train_population`` drives it."""
+
+    def __init__(
+        self,
+        config: SACConfig,
+        n_joints: int,
+        seeds: Sequence[int],
+        *,
+        env_kwargs: dict[str, Any] | None = None,
+        make_actor: ActorFactory | None = None,
+    ) -> None:
+        if not isinstance(config, SACConfig):
+            raise TypeError(f"config must be a SACConfig, got {type(config).__name__}")
+        self.config = config
+        self.n_joints = int(n_joints)
+        self.seeds = check_seeds(seeds)
+        self.n = len(self.seeds)
+        self.env_kwargs = dict(env_kwargs or {})
+        probe = gymnasium.make("ikrl/PlanarArm-v0", n_joints=self.n_joints, **self.env_kwargs)
+        try:
+            from ikrl.sac.train import _check_action_space
+
+            _check_action_space(probe, self.n_joints)
+            obs_dim = int(probe.observation_space.shape[0])
+        finally:
+            probe.close()
+        self.obs_dim = obs_dim
+        make_actor = make_actor or GaussianActor.from_config
+
+        # Each seed's streams, spawned exactly as SACTrainer spawns them.
+        env_seeds, buffer_rngs = [], []
+        self.random_rngs, self.explore_rngs, self.generators, self.agents = [], [], [], []
+        for seed in self.seeds:
+            env_ss, buffer_ss, random_ss, init_ss, noise_ss, explore_ss = np.random.SeedSequence(seed).spawn(6)
+            env_seeds.append(int(env_ss.generate_state(1)[0]))
+            buffer_rngs.append(np.random.default_rng(buffer_ss))
+            self.random_rngs.append(np.random.default_rng(random_ss))
+            self.explore_rngs.append(np.random.default_rng(explore_ss))
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(int(init_ss.generate_state(1, dtype=np.uint64)[0]))
+                actor = make_actor(obs_dim, self.n_joints, config)
+                critic = TwinQ.from_config(obs_dim, self.n_joints, config)
+            if not isinstance(actor, Actor) or actor.action_dim != self.n_joints or actor.obs_dim != obs_dim:
+                raise ValueError(f"make_actor must return an Actor for obs {obs_dim} -> {self.n_joints} actions")
+            generator = torch.Generator().manual_seed(int(noise_ss.generate_state(1, dtype=np.uint64)[0]))
+            actor.set_generator(generator)
+            self.generators.append(generator)
+            self.agents.append(SACAgent(actor, critic, config))
+        self.population = PopulationAgent(self.agents, config, self.generators)
+        self.arms = SeededArms(self.n_joints, env_seeds, self.env_kwargs)
+        self.buffer = PopulationBuffer(self.n, config.buffer_size, obs_dim, self.n_joints, buffer_rngs)
+
+        self.episode = np.zeros(self.n, dtype=np.int64)  # episodes finished, per seed
+        self.env_steps = np.zeros(self.n, dtype=np.int64)
+        self.updates = np.zeros(self.n, dtype=np.int64)
+        self.rows: list[list[dict[str, float]]] = [[] for _ in self.seeds]
+        self._recent_score = [deque(maxlen=RUNNING_WINDOW) for _ in self.seeds]
+        self._recent_length = [deque(maxlen=RUNNING_WINDOW) for _ in self.seeds]
+        self.obs = np.zeros((self.n, obs_dim), dtype=np.float32)
+        self.playing = np.zeros(self.n, dtype=bool)  # an episode in progress
+        self.episodes = _Episodes(self.n)
+
+    # ------------------------------------------------------------------ state
+
+    @property
+    def done_mask(self) -> np.ndarray:
+        limit = self.config.max_env_steps
+        done = self.episode >= self.config.n_episodes
+        return done | (self.env_steps >= limit) if limit is not None else done
+
+    @property
+    def done(self) -> bool:
+        return bool(self.done_mask.all())
+
+    def history(self, s: int) -> pd.DataFrame:
+        return pd.DataFrame(self.rows[s])
+
+    def sync_agents(self) -> None:
+        """Write every seed's state into its single-seed ``SACAgent`` (``self.agents``), e.g. to save it."""
+        for s, agent in enumerate(self.agents):
+            self.population.write_back(s, agent)
+
+    # ------------------------------------------------------------------ the loop
+
+    def advance(self) -> list[tuple[int, dict[str, float]]]:
+        """One round: the episode schedule plays one episode of every unfinished seed (lockstep) and
+        its updates; the step schedule takes one env step of every unfinished seed (and its updates).
+        Returns the (seed index, history row) of every episode that ended, in order."""
+        with runtime(self.config):
+            if self.config.schedule == "episode":
+                return self._episode_round()
+            return self._step_round()
+
+    def _episode_round(self) -> list[tuple[int, dict[str, float]]]:
+        config = self.config
+        members = np.flatnonzero(~self.done_mask)
+        self._start(members)
+        limit = config.max_env_steps if config.max_env_steps is not None else math.inf
+        while self.playing.any():
+            stepped = np.flatnonzero(self.playing)
+            terminated, truncated = self._step(stepped)
+            ended = terminated | truncated | (self.env_steps[stepped] >= limit)
+            self.playing[stepped[ended]] = False
+        updating = np.zeros(self.n, dtype=bool)
+        updating[members] = self.buffer.size[members] > config.start_buffer_size
+        if updating.any():
+            for _ in range(config.train_iterations):
+                self._update(updating)
+        return [(int(s), self._finish(int(s))) for s in members]
+
+    def _step_round(self) -> list[tuple[int, dict[str, float]]]:
+        config = self.config
+        self._start(np.flatnonzero(~self.done_mask & ~self.playing))
+        stepped = np.flatnonzero(self.playing)
+        terminated, truncated = self._step(stepped)
+        # every stepping seed has taken the same number of env steps since they all started together
+        updating = np.zeros(self.n, dtype=bool)
+        due = (self.env_steps[stepped] % config.update_every == 0) & (self.buffer.size[stepped] > config.start_buffer_size)
+        updating[stepped[due]] = True
+        if updating.any():
+            for _ in range(config.gradient_steps):
+                self._update(updating)
+        limit = config.max_env_steps if config.max_env_steps is not None else math.inf
+        ended = stepped[terminated | truncated | (self.env_steps[stepped] >= limit)]
+        self.playing[ended] = False
+        return [(int(s), self._finish(int(s))) for s in ended]
+
+    def _start(self, members: np.ndarray) -> None:
+        if len(members):
+            self.obs[members] = self.arms.reset(members)
+            self.episodes.start(members)
+            self.playing[members] = True
+            self.population.policy.train()
+
+    def _step(self, members: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One env step of the seeds ``members`` (indices): act, step, store; (terminated, truncated)."""
+        config, episodes = self.config, self.episodes
+        actions = np.zeros((len(members), self.n_joints), dtype=np.float32)
+        random = self.env_steps[members] < config.random_steps
+        for i in np.flatnonzero(random):
+            actions[i] = self.random_rngs[members[i]].uniform(-1.0, 1.0, self.n_joints).astype(np.float32)
+        policy = np.flatnonzero(~random)
+        if len(policy):
+            acting = members[policy]
+            noise = np.zeros((self.n, self.population.output_dim), dtype=np.float32)
+            for s in acting:
+                noise[s] = self.explore_rngs[s].standard_normal(self.population.output_dim, dtype=np.float32)
+            y, log_prob = self.population.policy.sample_numpy(self.obs, noise)
+            if self.population.head.actor_type != "gaussian":
+                with torch.inference_mode():
+                    y = self.population.env_action(torch.from_numpy(y[acting]), torch.from_numpy(self.obs[acting])).numpy()
+            else:
+                y = y[acting]
+            actions[policy] = y
+            episodes.log_prob_sum[acting] += log_prob[acting]
+            episodes.log_prob_count[acting] += 1
+            if not np.isfinite(actions[policy]).all():
+                bad = int(acting[np.flatnonzero(~np.isfinite(actions[policy]).all(axis=1))[0]])
+                raise NonFiniteError(
+                    f"seed {self.seeds[bad]}: non-finite action {actions[int(np.flatnonzero(members == bad)[0])]} from the policy at episode "
+                    f"{self.episode[bad] + 1}, step {episodes.length[bad] + 1} (after {self.updates[bad]} updates)"
+                )
+        next_obs, reward, terminated, truncated, distance = self.arms.step(members, actions)
+        if not np.isfinite(reward).all():
+            bad = int(members[np.flatnonzero(~np.isfinite(reward))[0]])
+            raise NonFiniteError(f"seed {self.seeds[bad]}: non-finite reward at episode {self.episode[bad] + 1}")
+        self.buffer.add(members, self.obs[members], actions, reward, next_obs, terminated)
+        self.obs[members] = next_obs
+        episodes.reward[members] += reward
+        episodes.length[members] += 1
+        episodes.terminated[members] = terminated
+        episodes.distance[members] = distance
+        self.env_steps[members] += 1
+        return terminated, truncated
+
+    def _update(self, active: np.ndarray) -> None:
+        stats = self.population.update(self.buffer.sample(self.config.batch_size, active), active)
+        self.updates[active] += 1
+        self.episodes.n_updates[active] += 1
+        finite = np.isfinite(stats)
+        for s in np.flatnonzero(active & ~finite.all(axis=0)):
+            bad = [f"{_STAT_LABELS[name]} = {stats[i, s]}" for i, name in enumerate(STATS) if not finite[i, s]]
+            first = STATS[int(np.flatnonzero(~finite[:, s])[0])]
+            raise NonFiniteError(
+                f"seed {self.seeds[s]}: non-finite {_STAT_LABELS[first]} at episode {self.episode[s] + 1}, update "
+                f"{self.episodes.n_updates[s]} of the episode (update {self.updates[s]} of the run): {', '.join(bad)}"
+            )
+        self.episodes.stats_sum[:, active] += stats[:, active]
+
+    def _finish(self, s: int) -> dict[str, float]:
+        """Close seed s's episode: its history row (``SACTrainer.run_episode``'s columns)."""
+        e = self.episodes
+        episode = int(self.episode[s]) + 1
+        count = int(e.log_prob_count[s])
+        log_prob = float(e.log_prob_sum[s]) / count if count else math.nan
+        if count and not math.isfinite(log_prob):
+            raise NonFiniteError(f"seed {self.seeds[s]}: non-finite log_prob {log_prob} at episode {episode}")
+        n_updates = int(e.n_updates[s])
+        means = e.stats_sum[:, s] / n_updates if n_updates else np.full(len(STATS), math.nan)
+        stats = dict(zip(STATS, (float(v) for v in means)))
+        alpha = float(self.population.alpha[s])
+        if not math.isfinite(alpha):
+            raise NonFiniteError(f"seed {self.seeds[s]}: non-finite alpha {alpha} at the end of episode {episode}")
+        length = int(e.length[s])
+        score = float(e.reward[s]) / length
+        self._recent_score[s].append(score)
+        self._recent_length[s].append(length)
+        self.episode[s] = episode
+        row = {
+            "episode": episode,
+            "env_steps": int(self.env_steps[s]),
+            "updates": int(self.updates[s]),
+            "episode_length": length,
+            "return": float(e.reward[s]),
+            "score_per_step": score,
+            "success": float(e.terminated[s]),
+            "final_distance": float(e.distance[s]),
+            "log_prob": log_prob,
+            "alpha": alpha,
+            "critic_loss": stats["critic_loss"],
+            "actor_loss": stats["actor_loss"],
+            "alpha_loss": stats["alpha_loss"],
+            "q_value": stats["q_value"],
+            "td_target": stats["td_target"],
+            "n_updates": n_updates,
+            "score_per_step_mean20": float(np.mean(self._recent_score[s])),
+            "episode_length_mean20": float(np.mean(self._recent_length[s])),
+        }
+        self.rows[s].append(row)
+        return row
+
+
+def train_population(
+    config: SACConfig,
+    n_joints: int,
+    seeds: Sequence[int],
+    *,
+    env_kwargs: dict[str, Any] | None = None,
+    loggers: Sequence[MetricsLogger | None] | None = None,
+    progress: bool | None = None,
+    make_actor: ActorFactory | None = None,
+    checkpoints: Sequence[str | Path] | None = None,
+) -> list[TrainingResult]:
+    """Train one SAC agent per seed on ``ikrl/PlanarArm-v0`` as one population; a result per seed.
+
+    ``loggers[i].log_metrics(row, step=episode)`` gets seed i's history rows as ``train_sac``'s
+    logger does. ``checkpoints[i]``: where seed i's final checkpoint is written (the single-seed
+    format, loadable alone by ``policy_from_checkpoint``).
+    """
+    seeds = check_seeds(seeds)
+    for name, values in (("loggers", loggers), ("checkpoints", checkpoints)):
+        if values is not None and len(values) != len(seeds):
+            raise ValueError(f"{name} has {len(values)} entries for {len(seeds)} seeds")
+    if progress is None:
+        progress = sys.stderr.isatty()
+    start = time.perf_counter()
+    with torch_threads(config.torch_threads):
+        trainer = PopulationTrainer(config, n_joints, seeds, env_kwargs=env_kwargs, make_actor=make_actor)
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=config.n_episodes * len(seeds), desc=f"SAC N={n_joints} seeds={seeds}", unit="ep",
+                       file=sys.stderr)  # fmt: skip
+        try:
+            while not trainer.done:
+                for s, row in trainer.advance():
+                    if loggers is not None and loggers[s] is not None:
+                        loggers[s].log_metrics(_metrics_for_logger(row), step=row["episode"])
+                    if bar is not None:
+                        bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+        trainer.sync_agents()
+    wall = time.perf_counter() - start
+    results = [
+        TrainingResult(
+            agent=trainer.agents[s],
+            history=trainer.history(s),
+            config=config,
+            n_joints=trainer.n_joints,
+            seed=seed,
+            episodes=int(trainer.episode[s]),
+            env_steps=int(trainer.env_steps[s]),
+            updates=int(trainer.updates[s]),
+            wall_seconds=wall,
+            env_kwargs=trainer.env_kwargs,
+        )
+        for s, seed in enumerate(trainer.seeds)
+    ]
+    if checkpoints is not None:
+        for result, path in zip(results, checkpoints):
+            result.save_checkpoint(path)
+    return results
+

@@ -1,0 +1,421 @@
+"""S independent SAC agents as one batched computation (population training, one agent per seed).
+
+The agents share nothing but the arithmetic: every network of seed s is member s of a stacked
+module whose layers are (S, in, out) weights, so a layer of all S policies is one ``baddbmm``,
+and the twin critics of all seeds are one ensemble of 2 S members (seed s: members 2s, 2s + 1).
+The update is ``ikrl.sac.agent.SACAgent.update`` for every seed at once: each seed's losses are
+means over its own minibatch, and the population minimises their sum, so the gradient of seed
+s's weights is the gradient of its own loss (the seeds' weights are disjoint). Adam runs per
+member with its own step count (:class:`MemberAdam`), so a seed that has not started updating
+yet (its buffer still below ``start_buffer_size``) or has finished its run is left exactly as it
+is while the others step: the ``active`` mask of :meth:`PopulationAgent.update`.
+
+Built from the S single-seed actors and critics (``from_agents``) and written back into them
+(``write_back``), so each seed's checkpoint is today's single-seed checkpoint.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import torch
+from torch import nn
+
+from ikrl.sac.agent import SACAgent
+from ikrl.sac.buffer import Batch
+from ikrl.sac.config import SACConfig
+from ikrl.sac.optim import _HAS_FUSED_ADAM
+from ikrl.sac.policies import _HALF_LOG_2PI, _LOG2, _NUMPY_ACTIVATIONS, EnsembleMLP, SquashedGaussian, squashed_gaussian_log_prob
+
+STAT_ORDER = ("alpha", "q_value", "td_target", "critic_loss", "log_prob", "actor_loss", "alpha_loss")
+"""The rows of :meth:`PopulationAgent.update`'s (7, S) statistics: ``ikrl.sac.agent.STATS``."""
+
+
+def _ensemble_like(n: int, in_dim: int, hidden: list[int], out_dim: int, activation: str) -> EnsembleMLP:
+    """An EnsembleMLP whose initial weights are overwritten at once: built without touching torch's RNG."""
+    with torch.random.fork_rng(devices=[]):
+        return EnsembleMLP(n, in_dim, hidden, out_dim, activation)
+
+
+class StackedPolicy(nn.Module):
+    """S tanh-squashed Gaussian policies (:class:`ikrl.sac.policies.SquashedGaussian`) as one module."""
+
+    def __init__(self, policies: list[SquashedGaussian]) -> None:
+        super().__init__()
+        first = policies[0]
+        layers = first.net.layers
+        self.n, self.in_dim, self.out_dim = len(policies), first.in_dim, first.out_dim
+        self.log_std_min, self.log_std_max = first.log_std_min, first.log_std_max
+        for p in policies:
+            if (p.in_dim, p.out_dim, p.log_std_min, p.log_std_max, p.net.activation) != (
+                self.in_dim, self.out_dim, self.log_std_min, self.log_std_max, first.net.activation
+            ):  # fmt: skip
+                raise ValueError("a population's policies must all have one shape")
+        hidden = [layer.out_features for layer in layers[:-1]]
+        self.net = _ensemble_like(self.n, self.in_dim, hidden, 2 * self.out_dim, first.net.activation)
+        with torch.no_grad():
+            for s, policy in enumerate(policies):
+                for i, layer in enumerate(policy.net.layers):
+                    self.net.weights[i][s].copy_(layer.weight.T)
+                    self.net.biases[i][s, 0].copy_(layer.bias)
+
+    def mean_and_log_std(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, raw = self.net(x).chunk(2, dim=-1)
+        half_range = 0.5 * (self.log_std_max - self.log_std_min)
+        return mean, torch.tanh(raw).mul(half_range).add(self.log_std_min + half_range)
+
+    def forward(self, x: torch.Tensor, noise: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """x (S, B, in), noise (S, B, d) -> tanh(mean + std noise) (S, B, d) and its log-density (S, B)."""
+        mean, log_std = self.mean_and_log_std(x)
+        u = torch.addcmul(mean, log_std.exp(), noise)
+        return torch.tanh(u), squashed_gaussian_log_prob(noise, log_std, u)
+
+    def mode(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.mean_and_log_std(x)[0])
+
+    def sample_numpy(self, x: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One observation per seed, x (S, in) and noise (S, d), in numpy: samples (S, d), log-probs (S,).
+
+        ``SquashedGaussian.sample_numpy`` for every seed at once (the weights through numpy views)."""
+        weights = [w.detach().numpy() for w in self.net.weights]
+        biases = [b.detach().numpy() for b in self.net.biases]
+        act = _NUMPY_ACTIVATIONS[self.net.activation]
+        h = x[:, None, :]
+        for w, b in zip(weights[:-1], biases[:-1]):
+            h = act(np.matmul(h, w) + b)
+        out = (np.matmul(h, weights[-1]) + biases[-1])[:, 0, :]
+        d = self.out_dim
+        half_range = 0.5 * (self.log_std_max - self.log_std_min)
+        log_std = np.tanh(out[:, d:]) * half_range + (self.log_std_min + half_range)
+        u = out[:, :d] + np.exp(log_std) * noise
+        log_prob = 2.0 * np.sum(u + np.logaddexp(0.0, -2.0 * u), axis=-1) - np.sum(log_std + 0.5 * noise * noise, axis=-1)
+        return np.tanh(u), log_prob.astype(np.float64) - d * (_HALF_LOG_2PI + 2.0 * _LOG2)
+
+    def write_back(self, s: int, policy: SquashedGaussian) -> None:
+        with torch.no_grad():
+            for i, layer in enumerate(policy.net.layers):
+                layer.weight.copy_(self.net.weights[i][s].T)
+                layer.bias.copy_(self.net.biases[i][s, 0])
+
+
+class MemberAdam:
+    """Adam (``torch.optim.Adam``'s arithmetic, as ``ikrl.sac.optim.FlatAdam``) over stacked parameters.
+
+    Every parameter has a leading member axis; each member is its own Adam with its own step
+    count, so ``step(members)`` moves only the members named and leaves the others' weights and
+    moments as they are. One fused kernel call for all (member, tensor) pairs where torch has it.
+    """
+
+    def __init__(self, params: list[nn.Parameter], n_members: int, lr: float, betas=(0.9, 0.999), eps: float = 1e-8):
+        self.params, self.n = list(params), int(n_members)
+        self.lr, self.eps = float(lr), float(eps)
+        self.beta1, self.beta2 = float(betas[0]), float(betas[1])
+        for p in self.params:
+            if p.shape[0] != self.n:
+                raise ValueError(f"a stacked parameter of shape {tuple(p.shape)} has no leading axis of {self.n} members")
+            p.grad = torch.zeros_like(p)
+        self.exp_avg = [torch.zeros_like(p) for p in self.params]
+        self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
+        self.steps = torch.zeros(self.n)  # float32, as the fused kernel wants them
+        self._grads = [p.grad for p in self.params]
+        self._views = [
+            ([p.data[m] for p in self.params], [p.grad[m] for p in self.params],
+             [e[m] for e in self.exp_avg], [e[m] for e in self.exp_avg_sq], [self.steps[m]] * len(self.params))
+            for m in range(self.n)
+        ]  # fmt: skip
+        self._all = self._lists(range(self.n))
+
+    def _lists(self, members) -> tuple[list[torch.Tensor], ...]:
+        out: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
+        for m in members:
+            for acc, part in zip(out, self._views[m]):
+                acc.extend(part)
+        return out
+
+    def zero_grad(self) -> None:
+        torch._foreach_zero_(self._grads)
+
+    @torch.no_grad()
+    def step(self, members: np.ndarray | None = None) -> None:
+        """One Adam step of the members whose entries of the bool mask ``members`` are set (None: all)."""
+        if members is None or members.all():
+            self.steps.add_(1.0)
+            lists = self._all
+        else:
+            index = np.flatnonzero(members)
+            self.steps[torch.from_numpy(index)] += 1.0
+            lists = self._lists(index)
+        if _HAS_FUSED_ADAM:
+            params, grads, exp_avgs, exp_avg_sqs, steps = lists
+            torch._fused_adam_(
+                params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False, lr=self.lr, beta1=self.beta1,
+                beta2=self.beta2, weight_decay=0.0, eps=self.eps, maximize=False,
+            )  # fmt: skip
+            return
+        for p, g, m, v, t in zip(*lists):
+            count = float(t)
+            m.lerp_(g, 1.0 - self.beta1)
+            v.mul_(self.beta2).addcmul_(g, g, value=1.0 - self.beta2)
+            denom = (v.sqrt() / math.sqrt(1.0 - self.beta2**count)).add_(self.eps)
+            p.addcdiv_(m, denom, value=-self.lr / (1.0 - self.beta1**count))
+
+
+class VectorScalarAdam:
+    """``ikrl.sac.optim.ScalarAdam`` for S floats at once (float64 numpy, per-seed step counts)."""
+
+    def __init__(self, n: int, lr: float, betas=(0.9, 0.999), eps: float = 1e-8) -> None:
+        self.lr, self.eps = float(lr), float(eps)
+        self.beta1, self.beta2 = float(betas[0]), float(betas[1])
+        self.step_count = np.zeros(n, dtype=np.int64)
+        self.exp_avg = np.zeros(n)
+        self.exp_avg_sq = np.zeros(n)
+
+    def step(self, value: np.ndarray, grad: np.ndarray, members: np.ndarray) -> np.ndarray:
+        """``value`` after one Adam step along ``grad`` where ``members`` is set (unchanged elsewhere)."""
+        m = members
+        self.step_count[m] += 1
+        self.exp_avg[m] += (1.0 - self.beta1) * (grad[m] - self.exp_avg[m])
+        self.exp_avg_sq[m] = self.beta2 * self.exp_avg_sq[m] + (1.0 - self.beta2) * grad[m] * grad[m]
+        t = self.step_count[m].astype(np.float64)
+        bias_correction1 = 1.0 - np.power(self.beta1, t)
+        bias_correction2_sqrt = np.sqrt(1.0 - np.power(self.beta2, t))
+        denom = np.sqrt(self.exp_avg_sq[m]) / bias_correction2_sqrt + self.eps
+        out = value.copy()
+        out[m] = value[m] - self.lr / bias_correction1 * self.exp_avg[m] / denom
+        return out
+
+
+def _exp(x: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        return np.exp(x)  # an exploding log alpha becomes inf and reaches the non-finite guard
+
+
+class PopulationAgent:
+    """The S seeds' policies, twin critics, target critics and log alphas, updated as one.
+
+    ``head`` maps the policies' samples y (..., d) and observations to the N joint actions: the
+    identity for the plain actor, the frozen decoder / regressor of a latent actor (one model,
+    shared by every seed: a population trains one latent variant on one Table 5.1 model).
+    """
+
+    def __init__(self, agents: list[SACAgent], config: SACConfig, generators: list[torch.Generator]) -> None:
+        if not agents:
+            raise ValueError("a population needs at least one agent")
+        self.config = config
+        self.n = len(agents)
+        self.generators = generators
+        actors = [agent.actor for agent in agents]
+        for actor in actors:
+            if not isinstance(getattr(actor, "policy", None), SquashedGaussian):
+                raise TypeError(f"a {type(actor).__name__} has no SquashedGaussian policy; population training needs one")
+        self.head = actors[0]
+        _check_same_frozen_model(actors)
+        self.policy = StackedPolicy([actor.policy for actor in actors])
+        critics = [agent.critic for agent in agents]
+        first = critics[0].net
+        hidden = [int(w.shape[-1]) for w in first.weights[:-1]]
+        in_dim = int(first.weights[0].shape[1])
+        self.n_critics = critics[0].n_critics
+        self.critic = _ensemble_like(self.n * self.n_critics, in_dim, hidden, 1, first.activation)
+        with torch.no_grad():
+            for s, critic in enumerate(critics):
+                rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
+                for i in range(len(hidden) + 1):
+                    self.critic.weights[i][rows].copy_(critic.net.weights[i])
+                    self.critic.biases[i][rows].copy_(critic.net.biases[i])
+                    # the single agents' targets may differ from their critics (a resumed run)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        with torch.no_grad():
+            for s, agent in enumerate(agents):
+                rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
+                for i in range(len(hidden) + 1):
+                    self.critic_target.weights[i][rows].copy_(agent.critic_target.net.weights[i])
+                    self.critic_target.biases[i][rows].copy_(agent.critic_target.net.biases[i])
+        self.output_dim = self.policy.out_dim
+        self.target_entropy = agents[0].target_entropy
+        self.gamma, self.tau = float(config.gamma), float(config.tau)
+        self.log_alpha = np.array([agent.log_alpha for agent in agents], dtype=np.float64)
+        self._actor_params = list(self.policy.parameters())
+        self._critic_params = list(self.critic.parameters())
+        self._target_params = list(self.critic_target.parameters())
+        self.actor_optimizer = MemberAdam(self._actor_params, self.n, config.lr_actor)
+        self.critic_optimizer = MemberAdam(self._critic_params, self.n * self.n_critics, config.lr_q)
+        self.alpha_optimizer = VectorScalarAdam(self.n, config.lr_alpha) if config.learn_alpha else None
+
+    @property
+    def alpha(self) -> np.ndarray:
+        return _exp(self.log_alpha)
+
+    def env_action(self, y: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        return self.head.env_action(y, obs)
+
+    def q_values(self, net: EnsembleMLP, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """Both critics of every seed: obs (S, B, o), action (S, B, N) -> (S, n_critics, B)."""
+        x = torch.cat((obs, action), dim=-1)
+        s, b, width = x.shape
+        x = x.unsqueeze(1).expand(s, self.n_critics, b, width).reshape(s * self.n_critics, b, width)
+        return net(x).view(s, self.n_critics, b)
+
+    def sample_noise(self, shape: tuple[int, int], active: np.ndarray) -> torch.Tensor:
+        """(S, B, d) standard normal noise, seed s's from its own generator; zeros where not active
+        (a seed that does not update draws nothing, so its stream is as if it ran alone)."""
+        noise = torch.zeros((self.n, *shape))
+        for s in np.flatnonzero(active):
+            noise[s] = torch.randn(shape, generator=self.generators[s])
+        return noise
+
+    def update(self, batch: Batch, active: np.ndarray) -> np.ndarray:
+        """One SAC update (``SACAgent.update``) of the seeds where ``active`` is set; (7, S) statistics.
+
+        ``batch``: tensors with a leading seed axis (S, B, ...). Rows of inactive seeds are computed
+        alongside (their values are ignored) but their weights, moments, targets and alphas stay."""
+        obs, action, reward, terminated, next_obs = batch
+        n = obs.shape[1]
+        all_active = bool(active.all())
+        alpha = self.alpha
+        alpha_t = torch.from_numpy(alpha.astype(np.float32))[:, None]  # (S, 1)
+
+        # One policy pass for s (policy loss) and s' (TD target), as the single agent does.
+        x = torch.cat((obs, next_obs), dim=1)
+        noise = self.sample_noise((2 * n, self.output_dim), active)
+        y, log_prob = self.policy(x, noise)
+        sampled = self.env_action(y, x)
+        pi_action, pi_log_prob = sampled[:, :n], log_prob[:, :n]
+        next_action, next_log_prob = sampled[:, n:].detach(), log_prob[:, n:].detach()
+
+        # 1. TD target (eq. 3.21).
+        with torch.no_grad():
+            next_q = self.q_values(self.critic_target, next_obs, next_action).amin(1)
+            td_target = reward + self.gamma * (1.0 - terminated) * (next_q - alpha_t * next_log_prob)
+
+        # 2. Critic step: each seed's loss is the mean over its critics and minibatch; the sum over seeds.
+        q = self.q_values(self.critic, obs, action)  # (S, 2, B)
+        critic_losses = (q - td_target.unsqueeze(1)).square().mean((1, 2))
+        self.critic_optimizer.zero_grad()
+        critic_losses.sum().backward()
+        self.critic_optimizer.step(None if all_active else np.repeat(active, self.n_critics))
+
+        # 3. Policy step through the updated critics.
+        min_q = self.q_values(self.critic, obs, pi_action).amin(1)
+        actor_losses = (alpha_t * pi_log_prob - min_q).mean(1)
+        self.actor_optimizer.zero_grad()
+        actor_losses.sum().backward(inputs=self._actor_params)
+        self.actor_optimizer.step(None if all_active else active)
+
+        # 4. Temperature step (eq. 3.24), per seed.
+        q_mean, td_mean, critic_value, actor_value, mean_log_prob = torch.stack(
+            (q.detach().mean((1, 2)), td_target.mean(1), critic_losses.detach(), actor_losses.detach(),
+             pi_log_prob.detach().mean(1))
+        ).double().numpy()  # fmt: skip
+        alpha_loss = -alpha * (mean_log_prob + self.target_entropy)
+        if self.alpha_optimizer is not None:
+            self.log_alpha = self.alpha_optimizer.step(self.log_alpha, alpha_loss, active)
+
+        # 5. Soft target update, only the active seeds' targets.
+        with torch.no_grad():
+            if all_active:
+                torch._foreach_lerp_(self._target_params, self._critic_params, self.tau)
+            else:
+                weight = torch.from_numpy(np.repeat(active, self.n_critics) * np.float32(self.tau))
+                for target, param in zip(self._target_params, self._critic_params):
+                    target.lerp_(param, weight.view(-1, *([1] * (param.dim() - 1))))
+        return np.stack((self.alpha, q_mean, td_mean, critic_value, mean_log_prob, actor_value, alpha_loss))
+
+    # ------------------------------------------------------------------ to and from single agents
+
+    def write_back(self, s: int, agent: SACAgent) -> None:
+        """Put seed s's weights, targets, log alpha and optimiser states into the single-seed ``agent``."""
+        self.policy.write_back(s, agent.actor.policy)
+        rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
+        with torch.no_grad():
+            for i in range(len(self.critic.weights)):
+                agent.critic.net.weights[i].copy_(self.critic.weights[i][rows])
+                agent.critic.net.biases[i].copy_(self.critic.biases[i][rows])
+                agent.critic_target.net.weights[i].copy_(self.critic_target.weights[i][rows])
+                agent.critic_target.net.biases[i].copy_(self.critic_target.biases[i][rows])
+        agent.log_alpha = float(self.log_alpha[s])
+        _write_adam(self.actor_optimizer, [s], agent.actor_optimizer, "policy")
+        _write_adam(self.critic_optimizer, list(range(rows.start, rows.stop)), agent.critic_optimizer, "critic")
+        if self.alpha_optimizer is not None and agent.alpha_optimizer is not None:
+            a, single = self.alpha_optimizer, agent.alpha_optimizer
+            single.step_count = int(a.step_count[s])
+            single.exp_avg, single.exp_avg_sq = float(a.exp_avg[s]), float(a.exp_avg_sq[s])
+
+    def read_from(self, s: int, agent: SACAgent) -> None:
+        """The inverse of :meth:`write_back`: seed s takes the single agent's state (a resumed run)."""
+        with torch.no_grad():
+            for i, layer in enumerate(agent.actor.policy.net.layers):
+                self.policy.net.weights[i][s].copy_(layer.weight.T)
+                self.policy.net.biases[i][s, 0].copy_(layer.bias)
+            rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
+            for i in range(len(self.critic.weights)):
+                self.critic.weights[i][rows].copy_(agent.critic.net.weights[i])
+                self.critic.biases[i][rows].copy_(agent.critic.net.biases[i])
+                self.critic_target.weights[i][rows].copy_(agent.critic_target.net.weights[i])
+                self.critic_target.biases[i][rows].copy_(agent.critic_target.net.biases[i])
+        self.log_alpha[s] = agent.log_alpha
+        _read_adam(self.actor_optimizer, [s], agent.actor_optimizer, "policy")
+        _read_adam(self.critic_optimizer, list(range(rows.start, rows.stop)), agent.critic_optimizer, "critic")
+        if self.alpha_optimizer is not None and agent.alpha_optimizer is not None:
+            a, single = self.alpha_optimizer, agent.alpha_optimizer
+            a.step_count[s], a.exp_avg[s], a.exp_avg_sq[s] = single.step_count, single.exp_avg, single.exp_avg_sq
+
+
+def _to_single(tensors: list[torch.Tensor], members: list[int], kind: str) -> list[torch.Tensor]:
+    """Views of stacked tensors (an ensemble's weights..., biases...) as the single network's
+    parameters of ``members``, in the order of its flat optimiser buffer. "policy": one member, the
+    MLP's (weight (out, in), bias) per layer; "critic": the member pair of one seed, the twin
+    ensemble's weights then biases."""
+    n_layers = len(tensors) // 2
+    weights, biases = tensors[:n_layers], tensors[n_layers:]
+    if kind == "policy":
+        (s,) = members
+        return [t for w, b in zip(weights, biases) for t in (w[s].T, b[s, 0])]
+    rows = slice(members[0], members[-1] + 1)
+    return [w[rows] for w in weights] + [b[rows] for b in biases]
+
+
+def _write_adam(stacked: MemberAdam, members: list[int], single, kind: str) -> None:
+    offset = 0
+    for a, m, v in zip(
+        _to_single(stacked.params, members, kind),
+        _to_single(stacked.exp_avg, members, kind),
+        _to_single(stacked.exp_avg_sq, members, kind),
+    ):
+        count = a.numel()
+        single.exp_avg[offset : offset + count].view_as(a).copy_(m)
+        single.exp_avg_sq[offset : offset + count].view_as(a).copy_(v)
+        offset += count
+    if offset != single.exp_avg.numel():
+        raise ValueError(f"the population's optimiser holds {offset} moments per seed, the agent's {single.exp_avg.numel()}")
+    single.step_count = int(stacked.steps[members[0]])
+
+
+def _read_adam(stacked: MemberAdam, members: list[int], single, kind: str) -> None:
+    offset = 0
+    with torch.no_grad():
+        for a, m, v in zip(
+            _to_single(stacked.params, members, kind),
+            _to_single(stacked.exp_avg, members, kind),
+            _to_single(stacked.exp_avg_sq, members, kind),
+        ):
+            count = a.numel()
+            m.copy_(single.exp_avg[offset : offset + count].view_as(a))
+            v.copy_(single.exp_avg_sq[offset : offset + count].view_as(a))
+            offset += count
+        for member in members:
+            stacked.steps[member] = float(single.step_count)
+
+
+def _check_same_frozen_model(actors) -> None:
+    """The seeds of a population act through one frozen model (shared); refuse different ones."""
+    models = [getattr(actor, "model", None) for actor in actors]
+    if models[0] is None:
+        return
+    reference = models[0].state_dict()
+    for s, model in enumerate(models[1:], start=1):
+        state = model.state_dict()
+        if state.keys() != reference.keys() or any(not torch.equal(state[k], reference[k]) for k in reference):
+            raise ValueError(f"seed #{s} of the population acts through another frozen model than seed #0; they must share one")

@@ -1,0 +1,191 @@
+"""Population SAC (ikrl.sac.population): S seeds batched in one process, each as if it ran alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ikrl.evaluate import evaluate_policy
+from ikrl.sac import SACConfig, SACTrainer, policy_from_checkpoint, train_sac
+from ikrl.sac.population import PopulationTrainer, check_seeds, train_population
+from ikrl.sac.stacked import _to_single
+
+ENV = {"n_time_steps": 30}
+COLUMNS = ["episode", "env_steps", "updates", "episode_length", "n_updates"]
+VALUES = ["return", "final_distance", "log_prob", "alpha", "critic_loss", "actor_loss", "q_value"]
+
+
+def small(**changes) -> SACConfig:
+    return SACConfig(**{"n_episodes": 6, "start_buffer_size": 50, "train_iterations": 5, **changes})
+
+
+def single_run(config: SACConfig, seed: int, n_joints: int = 2, **kwargs) -> SACTrainer:
+    trainer = SACTrainer(config, n_joints, seed, env_kwargs=ENV, **kwargs)
+    while not trainer.done:
+        trainer.run_episode()
+    return trainer
+
+
+def test_seeds_are_checked():
+    with pytest.raises(ValueError, match="at least one seed"):
+        check_seeds([])
+    with pytest.raises(ValueError, match=r"repeated: \[3\]"):
+        check_seeds([1, 3, 3])
+    with pytest.raises(ValueError, match="ints >= 0"):
+        check_seeds([0, 1.5])
+    with pytest.raises(ValueError, match="2 entries for 3 seeds"):
+        train_population(small(), 2, [0, 1, 2], env_kwargs=ENV, checkpoints=["a.pt", "b.pt"])
+
+
+def test_each_seed_draws_what_its_single_run_draws():
+    """Targets, initial weights and the first episode's actions of every seed are its single run's."""
+    config = small(start_buffer_size=10_000, n_episodes=2)  # no update: the first episodes' draws only
+    population = PopulationTrainer(config, 3, [4, 0, 7], env_kwargs=ENV)
+    for s, seed in enumerate(population.seeds):
+        alone = SACTrainer(config, 3, seed, env_kwargs=ENV)
+        for i, layer in enumerate(alone.agent.actor.policy.net.layers):
+            assert torch.equal(population.population.policy.net.weights[i][s], layer.weight.T)
+        for i, weight in enumerate(alone.agent.critic.net.weights):
+            assert torch.equal(population.population.critic.weights[i][2 * s : 2 * s + 2], weight)
+        assert population.population.log_alpha[s] == alone.agent.log_alpha
+    while not population.done:
+        population.advance()
+    for s, seed in enumerate(population.seeds):
+        alone = single_run(config, seed, n_joints=3)
+        rows = population.buffer.data[s, : population.buffer.size[s]]
+        assert population.buffer.size[s] == alone.buffer.size
+        mine = alone.buffer.data[: alone.buffer.size]
+        np.testing.assert_array_equal(rows[:, :2], mine[:, :2])  # the targets, exactly
+        np.testing.assert_allclose(rows, mine, rtol=1e-5, atol=1e-5)  # actions and what follows
+
+
+def test_a_seed_runs_the_same_whatever_seeds_share_its_population():
+    config = small()
+    alone = train_population(config, 2, [5], env_kwargs=ENV)[0].history
+    shared = train_population(config, 2, [2, 5, 9], env_kwargs=ENV)[1].history
+    assert alone[COLUMNS].equals(shared[COLUMNS])
+    np.testing.assert_allclose(alone[VALUES].to_numpy(), shared[VALUES].to_numpy(), rtol=1e-4, atol=1e-5)
+
+
+def test_population_matches_single_seed_training_episode_schedule():
+    """Alg. 1 per seed: histories equal the single-seed runs' (counts exactly, values to float tolerance)."""
+    config = small(n_episodes=5)
+    results = train_population(config, 2, [0, 3], env_kwargs=ENV)
+    for result in results:
+        reference = single_run(config, result.seed).history
+        assert result.history[COLUMNS].equals(reference[COLUMNS])
+        np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+
+
+def test_population_matches_single_seed_training_step_schedule_and_env_step_limit():
+    """The step schedule, with seeds whose episodes end at different steps and a max_env_steps cut."""
+    config = small(schedule="step", update_every=2, gradient_steps=2, n_episodes=100, max_env_steps=140)
+    results = train_population(config, 2, [1, 6, 8], env_kwargs=ENV)
+    for result in results:
+        reference = single_run(config, result.seed).history
+        assert result.env_steps == 140
+        assert result.history[COLUMNS].equals(reference[COLUMNS])
+        np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+
+
+def test_seeds_that_start_and_stop_updating_at_different_episodes():
+    """Episode schedule with max_env_steps: seeds pass start_buffer_size and their step limit at
+    different episodes; a waiting or finished seed's weights and moments stay as they are."""
+    config = small(n_episodes=50, start_buffer_size=40, max_env_steps=150)
+    env = {"n_time_steps": 30, "epsilon": 0.6}  # wide success radius: episode lengths differ per seed
+    results = train_population(config, 2, [0, 1, 2, 3], env_kwargs=env)
+    assert len({r.episodes for r in results}) > 1 or len({r.updates for r in results}) > 1
+    for result in results:
+        trainer = SACTrainer(config, 2, result.seed, env_kwargs=env)
+        while not trainer.done:
+            trainer.run_episode()
+        reference = trainer.history
+        assert result.history[COLUMNS].equals(reference[COLUMNS]), result.seed
+        np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+
+
+def test_stacked_gradients_equal_each_seeds_own_gradients():
+    """One update on the same minibatch and noise: each seed's gradients are its single agent's."""
+    config = small(start_buffer_size=10_000, n_episodes=2)
+    population = PopulationTrainer(config, 3, [0, 1, 2], env_kwargs=ENV)
+    while not population.done:
+        population.advance()
+    singles = []
+    for s, seed in enumerate(population.seeds):
+        alone = SACTrainer(config, 3, seed, env_kwargs=ENV)
+        alone.agent.actor.set_generator(torch.Generator().manual_seed(100 + s))
+        singles.append(alone)
+    agent = population.population
+    agent.generators[:] = [torch.Generator().manual_seed(100 + s) for s in range(3)]
+    active = np.ones(3, dtype=bool)
+    batch = population.buffer.sample(32, active)
+    agent.update(batch, active)
+    for s, alone in enumerate(singles):
+        alone.agent.update(type(batch)(*(t[s] for t in batch)))
+        actor_grads = _to_single([p.grad for p in agent.actor_optimizer.params], [s], "policy")
+        critic_grads = _to_single([p.grad for p in agent.critic_optimizer.params], [2 * s, 2 * s + 1], "critic")
+        single_actor = torch.cat([g.reshape(-1) for g in actor_grads])
+        single_critic = torch.cat([g.reshape(-1) for g in critic_grads])
+        torch.testing.assert_close(single_critic, alone.agent._critic_flat.grad, rtol=1e-4, atol=1e-6)
+        torch.testing.assert_close(single_actor, alone.agent._actor_flat.grad, rtol=1e-4, atol=1e-6)
+
+
+def test_population_training_is_deterministic():
+    config = small(n_episodes=4)
+    first = train_population(config, 2, [0, 1], env_kwargs=ENV)
+    second = train_population(config, 2, [0, 1], env_kwargs=ENV)
+    for a, b in zip(first, second):
+        assert a.history.equals(b.history)
+        for x, y in zip(a.agent.actor.state_dict().values(), b.agent.actor.state_dict().values()):
+            assert torch.equal(x, y)
+
+
+def test_each_seed_gets_a_checkpoint_that_loads_alone(tmp_path):
+    config = small(n_episodes=4)
+    paths = [tmp_path / f"seed{s}" / "policy.pt" for s in (0, 1)]
+    results = train_population(config, 2, [0, 1], env_kwargs=ENV, checkpoints=paths)
+    obs = np.array([[1.0, 0.5, 2.0, 0.0, 0.0, 0.0], [-0.5, 1.0, 2.0, 0.0, 0.0, 0.0]], dtype=np.float32)
+    for s, (result, path) in enumerate(zip(results, paths)):
+        policy = policy_from_checkpoint(path, expected_n_joints=2)
+        np.testing.assert_array_equal(policy(obs), result.policy()(obs))
+        with torch.no_grad():  # the checkpoint's actor is seed s's member of the stacked policy
+            stacked = torch.tanh(result.agent.actor.policy.mean_and_log_std(torch.from_numpy(obs))[0])
+        np.testing.assert_allclose(policy(obs), stacked.numpy(), rtol=1e-6)
+    different = [r.agent.actor.policy.net.layers[0].weight for r in results]
+    assert not torch.equal(*different)
+
+
+def test_latent_actor_population_matches_its_single_runs(tmp_path):
+    """A LatentActor population shares one frozen decoder; each seed runs as its single run."""
+    from ikrl.latent import CVAE
+    from ikrl.sac import LatentActor
+
+    torch.manual_seed(0)
+    vae = CVAE(n_joints=2, latent_dim=2, encoder_hidden=[16], decoder_hidden=[16, 16], features="relative")
+
+    def make_actor(obs_dim, n_joints, config):
+        return LatentActor.from_model(vae, obs_dim, config)
+
+    config = small(n_episodes=4)
+    results = train_population(config, 2, [0, 1], env_kwargs=ENV, make_actor=make_actor)
+    for result in results:
+        reference = single_run(config, result.seed, make_actor=make_actor).history
+        assert result.history[COLUMNS].equals(reference[COLUMNS])
+        np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+        for frozen, original in zip(result.agent.actor.model.state_dict().values(), vae.state_dict().values()):
+            assert torch.equal(frozen, original)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_population_learns_to_reach_on_two_joints():
+    """N = 2, three seeds in one population (the single-seed learning test's settings, fewer
+    steps): each seed's deterministic policy must solve >= 80 % of the 9 x 9 grid."""
+    config = SACConfig(
+        schedule="step", update_every=1, gradient_steps=1, batch_size=64, tau=0.005, start_buffer_size=1000,
+        n_episodes=10**6, max_env_steps=20_000,
+    )  # fmt: skip
+    results = train_population(config, 2, [0, 1, 2], env_kwargs={"n_time_steps": 100})
+    solved = [evaluate_policy(r.policy(), 2, grid_size=9).solved_ratio for r in results]
+    assert min(solved) >= 0.8, solved
