@@ -189,3 +189,49 @@ def test_population_learns_to_reach_on_two_joints():
     results = train_population(config, 2, [0, 1, 2], env_kwargs={"n_time_steps": 100})
     solved = [evaluate_policy(r.policy(), 2, grid_size=9).solved_ratio for r in results]
     assert min(solved) >= 0.8, solved
+
+
+@pytest.mark.parametrize("schedule", ["episode", "step"])
+def test_a_killed_population_resumes_bit_identically(tmp_path, schedule):
+    """Stop after some episodes (a kill), resume from the last state: same weights and histories
+    as an uninterrupted run, for every seed; the state is refused by another population."""
+    from ikrl.sac.population import PopulationTrainer
+
+    config = small(n_episodes=7, schedule=schedule, update_every=3)
+    seeds = [0, 4, 5]
+    reference = train_population(config, 2, seeds, env_kwargs=ENV)
+
+    state = tmp_path / "resume.pt"
+    calls = {"n": 0}
+
+    class Kill(Exception):
+        pass
+
+    class KillAfter:
+        def log_metrics(self, metrics, step=None):
+            calls["n"] += 1
+            if calls["n"] == 5:  # seed 0 at episode 5: the last state is from episode 4
+                raise Kill
+
+    with pytest.raises(Kill):
+        train_population(config, 2, seeds, env_kwargs=ENV, resume=state, checkpoint_interval=2,
+                         loggers=[KillAfter(), None, None])  # fmt: skip
+    assert state.exists()
+    infos = []
+    resumed = train_population(config, 2, seeds, env_kwargs=ENV, resume=state, checkpoint_interval=2,
+                               on_resume=infos.append)  # fmt: skip
+    assert infos and infos[0].completed >= 2 and infos[0].unit == "episode"
+    for a, b in zip(reference, resumed):
+        assert a.history.equals(b.history), a.seed
+        for name, value in a.agent.state_dict().items():
+            if isinstance(value, dict):
+                continue
+            assert value == b.agent.state_dict()[name] or torch.equal(value, b.agent.state_dict()[name])
+        for x, y in zip(a.agent.actor.state_dict().values(), b.agent.actor.state_dict().values()):
+            assert torch.equal(x, y)
+        for x, y in zip(a.agent.critic_target.state_dict().values(), b.agent.critic_target.state_dict().values()):
+            assert torch.equal(x, y)
+        assert torch.equal(a.agent.critic_optimizer.exp_avg_sq, b.agent.critic_optimizer.exp_avg_sq)
+    other = PopulationTrainer(config, 2, [0, 4], env_kwargs=ENV)
+    with pytest.raises(ValueError, match="belongs to another run"):
+        other.load(state)

@@ -31,7 +31,7 @@ import math
 import sys
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +42,8 @@ import torch
 
 from ikrl.env import apply_action, compute_reward, end_effector_and_distance, make_observation, sample_reachable_targets
 from ikrl.env import validate_env_args
+from ikrl import resume as common
+from ikrl.sac.checkpoint import _plain
 from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
@@ -49,6 +51,11 @@ from ikrl.sac.policies import Actor, GaussianActor, TwinQ
 from ikrl.sac.stacked import PopulationAgent
 from ikrl.sac.train import RUNNING_WINDOW, _STAT_LABELS, ActorFactory, MetricsLogger, TrainingResult, runtime
 from ikrl.sac.train import _metrics_for_logger, torch_threads
+from ikrl.resume import write_progress
+
+
+RESUME_FORMAT = "ikrl.sac.population.resume"
+RESUME_FORMAT_VERSION = 1
 
 
 def check_seeds(seeds: Sequence[int]) -> list[int]:
@@ -150,6 +157,8 @@ class PopulationBuffer:
 class _Episodes:
     """Per-seed accumulators of the episodes in progress."""
 
+    FIELDS = ("reward", "length", "log_prob_sum", "log_prob_count", "stats_sum", "n_updates", "terminated", "distance")
+
     def __init__(self, n: int) -> None:
         self.reward = np.zeros(n)
         self.length = np.zeros(n, dtype=np.int64)
@@ -249,6 +258,105 @@ class PopulationTrainer:
         """Write every seed's state into its single-seed ``SACAgent`` (``self.agents``), e.g. to save it."""
         for s, agent in enumerate(self.agents):
             self.population.write_back(s, agent)
+
+    def identity(self) -> dict[str, Any]:
+        """What must match for a resume state to belong to this population."""
+        return {
+            "config": self.config.to_dict(),
+            "n_joints": self.n_joints,
+            "seeds": list(self.seeds),
+            "actor_type": self.agents[0].actor.actor_type,
+            "env_kwargs": _plain(self.env_kwargs, "env_kwargs"),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the population draws from and has learnt (plain tensors and containers, so
+        ``torch.load(weights_only=True)`` reads it): per seed its agent (the single-seed agent's
+        state), replay rows, generators and counters; the arms and the episodes in progress."""
+        self.sync_agents()
+        buffer, arms, e = self.buffer, self.arms, self.episodes
+        return {
+            "format": RESUME_FORMAT,
+            "format_version": RESUME_FORMAT_VERSION,
+            "identity": self.identity(),
+            "agents": [agent.state_dict() for agent in self.agents],
+            "buffer": {
+                "rows": [torch.from_numpy(buffer.data[s, : buffer.size[s]].copy()) for s in range(self.n)],
+                "position": buffer.position.tolist(),
+                "rngs": [common.rng_state(rng) for rng in buffer.rngs],
+            },
+            "rngs": {
+                "random_action": [common.rng_state(rng) for rng in self.random_rngs],
+                "explore": [common.rng_state(rng) for rng in self.explore_rngs],
+                "env": [common.rng_state(rng) for rng in arms.rngs],
+                "torch": [generator.get_state() for generator in self.generators],
+            },
+            "counters": {"episode": self.episode.tolist(), "env_steps": self.env_steps.tolist(),
+                         "updates": self.updates.tolist()},  # fmt: skip
+            "rows": [[dict(row) for row in rows] for rows in self.rows],
+            "in_progress": {
+                "obs": torch.from_numpy(self.obs.copy()),
+                "playing": self.playing.tolist(),
+                "q": torch.from_numpy(arms.q.copy()),
+                "target": torch.from_numpy(arms.target.copy()),
+                "steps": arms.steps.tolist(),
+                "episodes": {name: torch.from_numpy(np.array(getattr(e, name))) for name in _Episodes.FIELDS},
+            },
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Put this freshly built population into ``state`` (from :meth:`state_dict`)."""
+        for s, (agent, saved) in enumerate(zip(self.agents, state["agents"], strict=True)):
+            agent.load_state_dict(saved)
+            self.population.read_from(s, agent)
+        buffer, arms, e = self.buffer, self.arms, self.episodes
+        saved = state["buffer"]
+        buffer.data[:] = 0.0
+        for s, rows in enumerate(saved["rows"]):
+            rows = rows.numpy()
+            if rows.ndim != 2 or rows.shape[1] != buffer.width or rows.shape[0] > buffer.capacity:
+                raise ValueError(f"replay rows of shape {tuple(rows.shape)} for seed {self.seeds[s]}")
+            buffer.data[s, : rows.shape[0]] = rows
+            buffer.size[s] = rows.shape[0]
+        buffer.position[:] = saved["position"]
+        rngs = state["rngs"]
+        for group, saved_states in ((buffer.rngs, saved["rngs"]), (self.random_rngs, rngs["random_action"]),
+                                    (self.explore_rngs, rngs["explore"]), (arms.rngs, rngs["env"])):  # fmt: skip
+            for rng, rng_state in zip(group, saved_states, strict=True):
+                common.set_rng_state(rng, rng_state)
+        for generator, generator_state in zip(self.generators, rngs["torch"], strict=True):
+            generator.set_state(generator_state)
+        counters = state["counters"]
+        self.episode[:], self.env_steps[:], self.updates[:] = counters["episode"], counters["env_steps"], counters["updates"]
+        self.rows = [[dict(row) for row in rows] for rows in state["rows"]]
+        if [len(rows) for rows in self.rows] != self.episode.tolist():
+            raise ValueError(f"{[len(rows) for rows in self.rows]} history rows for {self.episode.tolist()} episodes")
+        for s, rows in enumerate(self.rows):
+            for row in rows[-RUNNING_WINDOW:]:
+                self._recent_score[s].append(row["score_per_step"])
+                self._recent_length[s].append(row["episode_length"])
+        progress = state["in_progress"]
+        self.obs[:] = progress["obs"].numpy()
+        self.playing[:] = progress["playing"]
+        arms.q[:], arms.target[:] = progress["q"].numpy(), progress["target"].numpy()
+        arms.steps[:] = progress["steps"]
+        for name in _Episodes.FIELDS:
+            getattr(e, name)[...] = progress["episodes"][name].numpy()
+
+    def save(self, path: str | Path) -> Path:
+        """Write the resume state atomically."""
+        return common.save_state(path, self.state_dict())
+
+    def load(self, path: str | Path) -> common.ResumeInfo:
+        """Continue from the resume state at ``path``; refuse another population's state, naming the file."""
+        path = Path(path)
+        data = common.load_state(path, RESUME_FORMAT, RESUME_FORMAT_VERSION)
+        common.check_identity(path, data.get("identity", {}), self.identity())
+        try:
+            self.load_state_dict(data)
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as error:
+            raise ValueError(f"resume state {path} does not restore this run: {type(error).__name__}: {error}") from error
+        return common.ResumeInfo(path, "episode", int(self.episode.min()), common.read_progress(path))
 
     # ------------------------------------------------------------------ the loop
 
@@ -410,12 +518,22 @@ def train_population(
     progress: bool | None = None,
     make_actor: ActorFactory | None = None,
     checkpoints: Sequence[str | Path] | None = None,
+    resume: str | Path | None = None,
+    checkpoint_interval: int = 0,
+    on_resume: Callable[[common.ResumeInfo], None] | None = None,
 ) -> list[TrainingResult]:
     """Train one SAC agent per seed on ``ikrl/PlanarArm-v0`` as one population; a result per seed.
 
     ``loggers[i].log_metrics(row, step=episode)`` gets seed i's history rows as ``train_sac``'s
     logger does. ``checkpoints[i]``: where seed i's final checkpoint is written (the single-seed
     format, loadable alone by ``policy_from_checkpoint``).
+
+    ``resume``: a resume-state file of the whole population. If it exists the run continues from
+    it (``on_resume`` gets its :class:`ikrl.resume.ResumeInfo`, ``completed`` = the fewest episodes
+    of any seed; the restored rows are replayed into the loggers); with ``checkpoint_interval`` > 0
+    it is rewritten whenever the slowest seed passes a multiple of that many episodes. A resumed
+    run ends with the same weights and histories as an uninterrupted one, bit for bit. The caller
+    deletes it (``ikrl.resume.discard``) once its outputs are written.
     """
     seeds = check_seeds(seeds)
     for name, values in (("loggers", loggers), ("checkpoints", checkpoints)):
@@ -426,6 +544,15 @@ def train_population(
     start = time.perf_counter()
     with torch_threads(config.torch_threads):
         trainer = PopulationTrainer(config, n_joints, seeds, env_kwargs=env_kwargs, make_actor=make_actor)
+        if resume is not None and Path(resume).exists():
+            info = trainer.load(resume)
+            if on_resume is not None:
+                on_resume(info)
+            for s, rows in enumerate(trainer.rows):
+                for row in rows if loggers is not None and loggers[s] is not None else ():
+                    loggers[s].log_metrics(_metrics_for_logger(row), step=row["episode"])
+        reported = int(trainer.episode.min())
+        saved_mark = reported // checkpoint_interval if checkpoint_interval > 0 else 0
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -439,6 +566,13 @@ def train_population(
                         loggers[s].log_metrics(_metrics_for_logger(row), step=row["episode"])
                     if bar is not None:
                         bar.update(1)
+                slowest = int(trainer.episode.min())
+                if resume is not None and checkpoint_interval > 0 and slowest > reported:
+                    if slowest // checkpoint_interval > saved_mark and not trainer.done:
+                        saved_mark = slowest // checkpoint_interval
+                        trainer.save(resume)
+                    write_progress(resume, slowest)
+                    reported = slowest
         finally:
             if bar is not None:
                 bar.close()
