@@ -14,11 +14,21 @@ steps, all of them with an update; env steps/s and updates/s are over that windo
 The two libraries alternate within each repeat (ours, SB3, ours, SB3, ...) so that load from
 other processes hits both alike; the median over repeats is reported, with the ratio ours / SB3.
 
+A population table (``--population``, or ``--population-only``) measures population training
+(``ikrl.sac.population``: S seeds batched in one process) against today's single-seed trainer and
+SB3, side by side in one run, per seed: env steps per second and updates per second of one seed,
+at S = 1, 3, 10, for both schedules -- the thesis's (``SACConfig.thesis()``: an episode, then 20
+updates; ``--population-episodes`` episodes after the warm-up, 400-step episodes while the
+policies fail) and the step schedule (one update per env step; ``--population-steps`` steps after
+the warm-up) -- at N = 2, 10 and 20. SB3 runs the same schedule (``train_freq=(1, "episode")``,
+``gradient_steps=20``; or ``train_freq=1``). The window starts once every seed is past the warm-up.
+
 A second table times the thesis configuration itself (``SACConfig.thesis()``: after each episode,
 20 updates; 400-step episodes while the policy fails) for ``--thesis-episodes`` episodes, to
 extrapolate a 5,000-episode run.
 
     python benchmarks/bench_sac.py [--quick] [--repeats 3] [--steps 5000] [--out benchmarks/results/sac.json]
+    python benchmarks/bench_sac.py --population-only [--repeats 3] [--out benchmarks/results/sac_population.json]
 """
 
 from __future__ import annotations
@@ -35,6 +45,7 @@ from machine import machine_info
 
 import ikrl
 from ikrl.sac import SACConfig, SACTrainer
+from ikrl.sac.population import PopulationTrainer
 
 N_JOINTS = (2, 10)
 WARMUP = 1000  # = start_buffer_size = SB3's learning_starts
@@ -130,6 +141,126 @@ def time_sb3(n_joints: int, steps: int, seed: int, flush_denormal: bool = False)
     }
 
 
+def population_config(schedule: str, window: int) -> SACConfig:
+    """Table 9.3's settings with the thesis's episode schedule or one update per env step."""
+    if schedule == "episode":
+        return SACConfig.thesis(n_episodes=10**9, torch_threads=1)
+    return SACConfig.thesis(schedule="step", update_every=1, gradient_steps=1, n_episodes=10**9, torch_threads=1)
+
+
+def time_population(n_joints: int, schedule: str, window: int, n_seeds: int | None) -> dict[str, float]:
+    """Per-seed throughput of ``n_seeds`` seeds as one population (None: the single-seed SACTrainer).
+
+    Warm-up: until every seed's buffer holds more than start_buffer_size transitions (and, for the
+    episode schedule, its first training episode is done); then ``window`` episodes (rounds) of the
+    episode schedule, or ``window`` env steps per seed of the step schedule."""
+    config = population_config(schedule, window)
+    if n_seeds is None:
+        trainer = SACTrainer(config, n_joints, 0)
+        advance = trainer.run_episode
+        def counters():
+            return trainer.env_steps, trainer.updates
+        def warm():
+            return trainer.updates > 0
+    else:
+        trainer = PopulationTrainer(config, n_joints, list(range(n_seeds)))
+        advance = trainer.advance
+        def counters():
+            return int(trainer.env_steps.sum()), int(trainer.updates.sum())
+        def warm():
+            return bool((trainer.updates > 0).all())
+    seeds = 1 if n_seeds is None else n_seeds
+    while not warm():
+        advance()
+    start, (steps0, updates0) = time.perf_counter(), counters()
+    if schedule == "episode":
+        for _ in range(window):
+            advance()
+    else:
+        while counters()[0] - steps0 < window * seeds:
+            advance()
+    elapsed = time.perf_counter() - start
+    steps, updates = counters()
+    if n_seeds is None:
+        trainer.close()
+    return {
+        "per_seed_env_steps_per_s": (steps - steps0) / elapsed / seeds,
+        "per_seed_updates_per_s": (updates - updates0) / elapsed / seeds,
+        "seconds": elapsed,
+    }
+
+
+def time_sb3_schedule(n_joints: int, schedule: str, window: int, seed: int = 0) -> dict[str, float]:
+    """SB3's SAC with the same schedule: per-seed (one seed) env steps and updates per second."""
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Window(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.start: tuple[float, int, int] | None = None
+            self.episodes = 0
+
+        def _on_step(self) -> bool:
+            if self.start is None and self.model._n_updates > 0:
+                self.start = (time.perf_counter(), self.num_timesteps, self.model._n_updates)
+            if self.start is not None:
+                self.episodes += int(self.locals["dones"][0])
+                done_steps = self.num_timesteps - self.start[1]
+                if (schedule == "episode" and self.episodes >= window) or (schedule == "step" and done_steps >= window):
+                    self.end = (time.perf_counter(), self.num_timesteps, self.model._n_updates)
+                    return False
+            return True
+
+    env = gym.make(ikrl.ENV_ID, n_joints=n_joints)
+    train = {"train_freq": (1, "episode"), "gradient_steps": 20} if schedule == "episode" else {"train_freq": 1, "gradient_steps": 1}
+    model = SAC(
+        "MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=WARMUP, batch_size=32, tau=0.01,
+        gamma=0.98, ent_coef="auto_0.01", target_entropy=-40.0, seed=seed, device="cpu", verbose=0,
+        policy_kwargs={"net_arch": {"pi": [128, 128], "qf": [128, 128]}, "activation_fn": torch.nn.ReLU}, **train,
+    )  # fmt: skip
+    window_cb = Window()
+    try:
+        model.learn(total_timesteps=10**9, callback=window_cb)
+    finally:
+        env.close()
+    (t0, s0, u0), (t1, s1, u1) = window_cb.start, window_cb.end
+    return {"per_seed_env_steps_per_s": (s1 - s0) / (t1 - t0), "per_seed_updates_per_s": (u1 - u0) / (t1 - t0),
+            "seconds": t1 - t0}  # fmt: skip
+
+
+def population_table(n_joints_list, repeats: int, episodes: int, steps: int, with_sb3: bool) -> list[dict]:
+    rows = []
+    for n_joints in n_joints_list:
+        for schedule, window in (("episode", episodes), ("step", steps)):
+            runs: dict[str, list[dict[str, float]]] = {}
+            for _ in range(repeats):  # alternate the trainers within each repeat: load hits all alike
+                for name, n_seeds in (("single", None), ("population_S1", 1), ("population_S3", 3),
+                                      ("population_S10", 10)):  # fmt: skip
+                    runs.setdefault(name, []).append(time_population(n_joints, schedule, window, n_seeds))
+                if with_sb3:
+                    runs.setdefault("sb3", []).append(time_sb3_schedule(n_joints, schedule, window))
+            row: dict[str, object] = {"n_joints": n_joints, "schedule": schedule, "window": window}
+            for name, results in runs.items():
+                for key in ("per_seed_env_steps_per_s", "per_seed_updates_per_s"):
+                    row[f"{name}_{key}"] = statistics.median(r[key] for r in results)
+                    row[f"{name}_{key}_repeats"] = [r[key] for r in results]
+            for name in runs:
+                row[f"{name}_vs_single"] = row[f"{name}_per_seed_env_steps_per_s"] / row["single_per_seed_env_steps_per_s"]
+                if with_sb3:
+                    row[f"{name}_vs_sb3"] = row[f"{name}_per_seed_env_steps_per_s"] / row["sb3_per_seed_env_steps_per_s"]
+            rows.append(row)
+            print(
+                f"N={n_joints:2d} {schedule:7s} per seed, env steps/s: single {row['single_per_seed_env_steps_per_s']:7.0f}  "
+                + "  ".join(f"S={s} {row[f'population_S{s}_per_seed_env_steps_per_s']:7.0f} "
+                            f"({row[f'population_S{s}_vs_single']:.2f}x)" for s in (1, 3, 10))  # fmt: skip
+                + (f"  SB3 {row['sb3_per_seed_env_steps_per_s']:6.0f} (S=10 vs SB3 {row['population_S10_vs_sb3']:.1f}x)"
+                   if with_sb3 else ""),
+                flush=True,
+            )
+    return rows
+
+
 def time_thesis(n_joints: int, episodes: int, seed: int) -> dict[str, float]:
     """Wall time of ``episodes`` episodes of the thesis configuration (episode schedule)."""
     config = SACConfig.thesis(n_episodes=episodes, torch_threads=1)
@@ -177,11 +308,29 @@ def main() -> None:
     parser.add_argument(
         "--sb3-flush-denormal", action="store_true", help="also time SB3 with denormals flushed to zero (as ours)"
     )
+    parser.add_argument("--population", action="store_true", help="also the population table")
+    parser.add_argument("--population-only", action="store_true", help="only the population table")
+    parser.add_argument("--population-n-joints", type=int, nargs="+", default=[2, 10, 20])
+    parser.add_argument("--population-episodes", type=int, default=10, help="episode schedule: rounds timed")
+    parser.add_argument("--population-steps", type=int, default=2000, help="step schedule: env steps per seed timed")
+    parser.add_argument("--no-sb3", action="store_true", help="population table without SB3")
     args = parser.parse_args()
     if args.quick:
         args.repeats, args.steps, args.thesis_episodes = 1, 1000, 20
+        args.population_episodes, args.population_steps = 3, 500
     torch.set_num_threads(1)
     info = machine()
+    if args.population_only:
+        if args.out == Path("benchmarks/results/sac.json"):
+            args.out = Path("benchmarks/results/sac_population.json")
+        rows = population_table(args.population_n_joints, args.repeats, args.population_episodes,
+                                args.population_steps, not args.no_sb3)  # fmt: skip
+        out = {"machine": info, "settings": {"repeats": args.repeats, "episodes": args.population_episodes,
+               "steps": args.population_steps, "statistic": "median"}, "population": rows}  # fmt: skip
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(out, indent=2) + "\n")
+        print(f"wrote {args.out}")
+        return
 
     throughput = []
     for n_joints in args.n_joints:
@@ -227,7 +376,13 @@ def main() -> None:
             flush=True,
         )
 
+    population = []
+    if args.population:
+        population = population_table(args.population_n_joints, args.repeats, args.population_episodes,
+                                      args.population_steps, not args.no_sb3)  # fmt: skip
+
     out = {
+        "population": population,
         "machine": info,
         "settings": {"repeats": args.repeats, "steps": args.steps, "warmup": WARMUP, "statistic": "median",
                      "thesis_episodes": args.thesis_episodes, "quick": args.quick,

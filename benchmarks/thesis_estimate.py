@@ -3,11 +3,13 @@
 Each expensive kind of job is run here in a shortened form at the thesis's settings and
 extrapolated linearly to its full length:
 
-* train_sac: ``SACConfig`` of config/thesis.yaml (Table 9.3, 20 updates per episode) for
-  ``--sac-episodes`` episodes after the warm-up, per actor type and N, with a latent model of the
-  right shape (its weights do not change the cost); x 5,000 episodes. Episodes are timed at full
-  length (400 steps, the policy never succeeds): an upper bound, a trained policy's episodes end
-  earlier.
+* train_sac: one population job (``ikrl.sac.population``: the config's seeds of one job,
+  ``sac.seeds_per_job``, batched in one process) with the ``SACConfig`` of config/thesis.yaml
+  (Table 9.3, 20 updates per episode) for ``--sac-episodes`` episodes after the warm-up, per actor
+  type and N, with a latent model of the right shape (its weights do not change the cost); x 5,000
+  episodes. Episodes are timed at full length (400 steps, the policies never succeed): an upper
+  bound, trained policies' episodes end earlier. ``--single-seed`` times today's one-seed-per-job
+  trainer instead (the estimate before population training).
 * train_latent: Table 9.2 (10,000 training samples, batch 2,096) for ``--latent-epochs`` epochs,
   per kind and N; x 5,001 (VAE) or 3,001 (supervised) epochs.
 * make_dataset, evaluate_policy: one full-size job per N (evaluation of a never-succeeding policy:
@@ -65,27 +67,34 @@ def job_counts() -> Counter:
     return counts
 
 
-def sac_seconds_per_episode(actor: str, n_joints: int, sac: dict, episodes: int) -> float:
+def sac_seconds_per_episode(actor: str, n_joints: int, sac: dict, episodes: int, n_seeds: int | None) -> float:
+    """Seconds per episode of one train_sac job: a population of ``n_seeds`` (None: one seed, SACTrainer)."""
     from ikrl.latent.models import CVAE, Regressor
     from ikrl.sac import LatentActor, SACConfig, SACTrainer, SuperActor
+    from ikrl.sac.population import PopulationTrainer
 
     config = SACConfig.from_dict({**sac["hyperparameters"], "n_episodes": WARMUP_EPISODES + episodes})
     make = None
     if actor == "latent":
-        make = lambda obs, n, c: LatentActor.from_model(CVAE(n, 4), obs, c)  # noqa: E731
+        model = CVAE(n_joints, 4)
+        make = lambda obs, n, c: LatentActor.from_model(model, obs, c)  # noqa: E731
     elif actor == "super":
-        make = lambda obs, n, c: SuperActor.from_model(Regressor(n), obs, c, float(n))  # noqa: E731
-    # a fixed target at the rim that the untrained policy does not reach: full-length episodes
-    trainer = SACTrainer(config, n_joints, seed=0, make_actor=make, env_kwargs={"epsilon": 1e-9})
-    try:
-        for _ in range(WARMUP_EPISODES):
-            trainer.run_episode()
-        start = time.perf_counter()
-        for _ in range(episodes):
-            trainer.run_episode()
-        return (time.perf_counter() - start) / episodes
-    finally:
-        trainer.close()
+        model = Regressor(n_joints)
+        make = lambda obs, n, c: SuperActor.from_model(model, obs, c, float(n))  # noqa: E731
+    # a tiny success radius that the untrained policies never reach: full-length episodes
+    env = {"epsilon": 1e-9}
+    if n_seeds is None:
+        trainer = SACTrainer(config, n_joints, seed=0, make_actor=make, env_kwargs=env)
+        advance = trainer.run_episode
+    else:
+        trainer = PopulationTrainer(config, n_joints, list(range(n_seeds)), make_actor=make, env_kwargs=env)
+        advance = trainer.advance
+    for _ in range(WARMUP_EPISODES):
+        advance()
+    start = time.perf_counter()
+    for _ in range(episodes):
+        advance()
+    return (time.perf_counter() - start) / episodes
 
 
 def latent_seconds_per_epoch(kind: str, n_joints: int, hyper: dict, epochs: int, tmp: Path) -> float:
@@ -126,6 +135,7 @@ def main() -> None:
     parser.add_argument("--sac-episodes", type=int, default=30)
     parser.add_argument("--latent-epochs", type=int, default=20)
     parser.add_argument("--small-job", type=float, default=8.0, help="seconds per cheap job (start-up bound)")
+    parser.add_argument("--single-seed", action="store_true", help="time one seed per SAC job (before populations)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/thesis_estimate.json")
     args = parser.parse_args()
     torch.set_num_threads(1)  # jobs run one thread each
@@ -137,16 +147,21 @@ def main() -> None:
 
     n_episodes = sac["hyperparameters"]["n_episodes"]
     seeds = len(sac["seeds"])
-    # one entry per (variant, N), one per (group, N): the seeds multiply below
-    sac_runs = [(POLICY_VARIANTS[v].actor, n) for v in sac["variants"] for n in grid.sac_n_joints(config, v)]
+    # one entry per train_sac job: (actor type, N, seeds in the job); one per (latent group, N)
+    if args.single_seed:
+        sac_jobs = [(POLICY_VARIANTS[v].actor, n, 1) for v, n, _ in grid.sac_runs(config)]
+    else:
+        sac_jobs = [(POLICY_VARIANTS[v].actor, n, len(group)) for v, n, group in grid.sac_jobs(config)]
     latent_runs = [(kind, n) for kind, _, n, _ in grid.latent_groups(config)]
 
     import tempfile
 
     per_sac = {}
-    for actor, n in sorted(set(sac_runs)):
-        per_sac[(actor, n)] = sac_seconds_per_episode(actor, n, sac, args.sac_episodes) * n_episodes
-        print(f"train_sac {actor:8s} N={n:2d}: {per_sac[(actor, n)] / 60:6.1f} min per run", flush=True)
+    for actor, n, size in sorted(set(sac_jobs)):
+        per_episode = sac_seconds_per_episode(actor, n, sac, args.sac_episodes, None if args.single_seed else size)
+        per_sac[(actor, n, size)] = per_episode * n_episodes
+        print(f"train_sac {actor:8s} N={n:2d} {size:2d} seed(s): {per_sac[(actor, n, size)] / 60:6.1f} min per job",
+              flush=True)  # fmt: skip
     per_latent = {}
     with tempfile.TemporaryDirectory() as tmp:
         for kind, n in sorted(set(latent_runs)):
@@ -154,21 +169,22 @@ def main() -> None:
             epochs = hyper["num_epochs"]
             per_latent[(kind, n)] = latent_seconds_per_epoch(kind, n, hyper, args.latent_epochs, Path(tmp)) * epochs
             print(f"train_latent {kind:10s} N={n:2d}: {per_latent[(kind, n)] / 60:6.1f} min per run", flush=True)
-    ns = sorted({n for _, n in sac_runs} | {n for _, n in latent_runs})
+    ns = sorted({n for _, n, _ in sac_jobs} | {n for _, n in latent_runs})
     per_dataset = {n: dataset_seconds(n) for n in sorted({n for _, n in latent_runs})}
-    per_eval = {n: evaluation_seconds(n, config["evaluation"]["grid_size"]) for n in sorted({n for _, n in sac_runs})}
+    per_eval = {n: evaluation_seconds(n, config["evaluation"]["grid_size"]) for n in sorted({n for _, n, _ in sac_jobs})}
 
     counts = job_counts()
-    sac_total = seeds * sum(per_sac[run] for run in sac_runs)
+    sac_total = sum(per_sac[job] for job in sac_jobs)
     latent_total = len(latent["seeds"]) * sum(per_latent[run] for run in latent_runs)
     dataset_total = 2 * sum(per_dataset.values())  # a POSITION and an ACTION dataset per N
-    eval_total = seeds * sum(per_eval[n] for _, n in sac_runs)
+    eval_total = sum(size * per_eval[n] for _, n, size in sac_jobs)
     # every job pays the start-up (interpreter, imports, MLflow run) on top of its measured work
     small_total = sum(counts.values()) * args.small_job
     total = sac_total + latent_total + dataset_total + eval_total + small_total
+    largest_job = max(size for _, _, size in sac_jobs)
     critical = (
         max(per_dataset.values()) + max(per_latent.values()) + 2 * args.small_job + max(per_sac.values())
-        + max(per_eval.values()) + 2 * args.small_job
+        + largest_job * max(per_eval.values()) + 2 * args.small_job
     )  # fmt: skip
     summary = {
         "jobs": dict(counts),
@@ -182,10 +198,10 @@ def main() -> None:
             f"{cores} cores": max(critical, total / cores) / 3600 for cores in (16, 64, 256)
         },  # a lower bound: perfect packing, no queueing
         "per_run_minutes": {
-            **{f"train_sac {a} N={n}": s / 60 for (a, n), s in per_sac.items()},
+            **{f"train_sac {a} N={n} seeds={size}": s / 60 for (a, n, size), s in per_sac.items()},
             **{f"train_latent {k} N={n}": s / 60 for (k, n), s in per_latent.items()},
         },
-        "method": {"sac_episodes_timed": args.sac_episodes, "latent_epochs_timed": args.latent_epochs,
+        "method": {"sac_episodes_timed": args.sac_episodes, "single_seed": args.single_seed, "latent_epochs_timed": args.latent_epochs,
                    "small_job_seconds": args.small_job, "cores": args.cores, "n_joints": ns},
         "machine": machine_info(torch=torch.__version__),
     }  # fmt: skip

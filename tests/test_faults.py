@@ -20,7 +20,17 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from workflow_run import copy_project, ikrl_pids, job_runs, pid_alive, snakemake, start_snakemake, wait_for, workflow_env
+from workflow_run import (
+    copy_project,
+    ikrl_pids,
+    job_runs,
+    pid_alive,
+    seed_runs,
+    snakemake,
+    start_snakemake,
+    wait_for,
+    workflow_env,
+)
 
 from ikrl.data import generate_dataset, load_dataset, save_dataset
 from ikrl.latent import LatentConfig, train_latent
@@ -353,7 +363,7 @@ def assert_no_declared_output(project: Path) -> None:
 
 def resumed_at(project: Path) -> tuple[int, int]:
     """(episode resumed from, episodes redone) as the last attempt's job log reports them."""
-    log = (project / "logs/faults/train_sac/baseline_N2_seed0.log").read_text()
+    log = (project / "logs/faults/train_sac/baseline_N2_seeds0.log").read_text()
     match = re.search(r"resuming from .*resume\.pt after episode (\d+); .*episodes redone: (\d+)", log)
     assert match, log[-2000:]
     return int(match[1]), int(match[2])
@@ -388,7 +398,8 @@ def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, schema_db, 
     assert orphan.data.tags["ikrl.pid"] == str(pid) and orphan.data.tags["ikrl.host"]
     dry = cleanup(project, monkeypatch, capsys)
     assert orphan.info.run_id in dry and "dry run" in dry
-    assert "1 orphaned RUNNING run(s) left unchanged" in dry  # the parent run ended FAILED (onerror)
+    # the job's run and its seed's nested run (the workflow's parent run ended FAILED, onerror)
+    assert "2 orphaned RUNNING run(s) left unchanged" in dry
     assert runs_of(project, "train_sac")[0].info.status == "RUNNING"
     applied = cleanup(project, monkeypatch, capsys, "--experiment", FAULTS, "--apply")
     assert orphan.info.run_id in applied
@@ -423,8 +434,11 @@ def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, schema_db, 
     assert final.info.status == "FINISHED" and final.data.tags["resumed"] == "true"
     assert (final.data.params["resumed_from_episode"], final.data.params["episodes_redone"]) == (
         str(resumed_from), str(redone))  # fmt: skip
-    # the new run's metrics cover the whole history, the restored episodes included
-    steps = [m.step for m in faults_client(project).get_metric_history(final.info.run_id, "score_per_step")]
+    # the new run's seed run's metrics cover the whole history, the restored episodes included
+    (seed_run,) = [r for r in seed_runs(faults_client(project), FAULTS)
+                   if r.data.tags["mlflow.parentRunId"] == final.info.run_id]  # fmt: skip
+    assert seed_run.info.status == "FINISHED" and seed_run.data.tags["population.seed"] == "0"
+    steps = [m.step for m in faults_client(project).get_metric_history(seed_run.info.run_id, "score_per_step")]
     assert sorted(steps) == list(range(1, N_EPISODES + 1))
     print(f"SIGTERM after episode {killed_at}: resumed from {resumed_from}, {redone} episode(s) redone")
 
@@ -466,7 +480,7 @@ def test_sigkill_to_snakemake_then_a_checkpoint_with_pickled_code(tmp_path, sche
     assert failed.returncode != 0
     assert not marker.exists()  # never unpickled
     assert not (project / EVALUATION).exists()
-    log = (project / "logs/faults/evaluate_policy/baseline_N2_seed0.log").read_text()
+    log = (project / "logs/faults/evaluate_policy/baseline_N2_seeds0.log").read_text()
     assert f"checkpoint {POLICY} refused: it holds pickled Python objects" in log
     evaluations = runs_of(project, "evaluate_policy")
     assert [r.info.status for r in evaluations] == ["FAILED"]

@@ -53,3 +53,14 @@ def test_thesis_grid_sizes():
     assert by_variant["baseline"][-1] == 20 and by_variant["latent_4"][-1] == 15
     assert by_variant["super_distance"][-1] == 10
     assert len(runs) == 10 * sum(len(ns) for ns in by_variant.values())
+
+
+def test_sac_seed_groups_split_seeds_per_job_in_order():
+    config = {"sac": {"variants": ["baseline"], "n_joints": [2, 5], "seeds": [4, 0, 1, 2, 3]}}
+    assert grid.sac_seed_groups(config) == [[4, 0, 1, 2, 3]]  # default: all seeds in one job
+    config["sac"]["seeds_per_job"] = 2
+    assert grid.sac_seed_groups(config) == [[4, 0], [1, 2], [3]]
+    jobs = grid.sac_jobs(config)
+    assert jobs[:3] == [("baseline", 2, (4, 0)), ("baseline", 2, (1, 2)), ("baseline", 2, (3,))] and len(jobs) == 6
+    assert sorted(s for _, n, seeds in jobs if n == 5 for s in seeds) == [0, 1, 2, 3, 4]
+    assert grid.seeds_tag((4, 0)) == "4-0"

@@ -60,12 +60,16 @@ def test_each_seed_draws_what_its_single_run_draws():
         np.testing.assert_allclose(rows, mine, rtol=1e-5, atol=1e-5)  # actions and what follows
 
 
-def test_a_seed_runs_the_same_whatever_seeds_share_its_population():
-    config = small()
-    alone = train_population(config, 2, [5], env_kwargs=ENV)[0].history
-    shared = train_population(config, 2, [2, 5, 9], env_kwargs=ENV)[1].history
-    assert alone[COLUMNS].equals(shared[COLUMNS])
-    np.testing.assert_allclose(alone[VALUES].to_numpy(), shared[VALUES].to_numpy(), rtol=1e-4, atol=1e-5)
+@pytest.mark.parametrize("schedule", ["episode", "step"])
+def test_a_seed_runs_the_same_whatever_seeds_share_its_population(schedule):
+    """Bit for bit: each member's arithmetic is its own (batched matmuls per member), and a seed
+    draws only from its own streams, so `sac.seeds_per_job` cannot change a seed's results."""
+    config = small(schedule=schedule, update_every=2)
+    alone = train_population(config, 2, [5], env_kwargs=ENV)[0]
+    shared = train_population(config, 2, [2, 5, 9], env_kwargs=ENV)[1]
+    assert alone.history.equals(shared.history)
+    for x, y in zip(alone.agent.actor.state_dict().values(), shared.agent.actor.state_dict().values()):
+        assert torch.equal(x, y)
 
 
 def test_population_matches_single_seed_training_episode_schedule():
@@ -235,3 +239,42 @@ def test_a_killed_population_resumes_bit_identically(tmp_path, schedule):
     other = PopulationTrainer(config, 2, [0, 4], env_kwargs=ENV)
     with pytest.raises(ValueError, match="belongs to another run"):
         other.load(state)
+
+
+def test_cli_trains_and_evaluates_a_population_with_a_file_per_seed(tmp_path, monkeypatch):
+    import pandas as pd
+
+    from ikrl.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    hyper = '{"n_episodes": 3, "start_buffer_size": 20, "train_iterations": 2}'
+    common = ["--variant", "baseline", "--n-joints", "2", "--n-time-steps", "20"]
+    assert main(["train-sac", *common, "--seeds", "3", "7", "--hyperparameters", hyper,
+                 "--history", "s{seed}/history.csv", "--out", "s{seed}/policy.pt"]) == 0  # fmt: skip
+    for seed in (3, 7):
+        history = pd.read_csv(tmp_path / f"s{seed}/history.csv")
+        assert history["seed"].unique().tolist() == [seed] and len(history) == 3
+        policy_from_checkpoint(tmp_path / f"s{seed}/policy.pt", expected_n_joints=2)
+    assert not list(tmp_path.glob("s3/resume*"))  # discarded once the outputs were written
+    assert main(["evaluate-policy", *common, "--seeds", "3", "7", "--checkpoint", "s{seed}/policy.pt",
+                 "--grid-size", "3", "--out", "ev{seed}.csv"]) == 0  # fmt: skip
+    for seed in (3, 7):
+        evaluation = pd.read_csv(tmp_path / f"ev{seed}.csv")
+        assert evaluation["seed"].unique().tolist() == [seed] and len(evaluation) == 9
+
+
+@pytest.mark.parametrize(
+    "flags, named",
+    [
+        (["--seeds", "1", "2", "--out", "policy.pt", "--history", "h{seed}.csv"], "--out 'policy.pt' needs a {seed}"),
+        (["--seeds", "1", "1", "--out", "p{seed}.pt", "--history", "h{seed}.csv"], "repeated: [1]"),
+        (["--seed", "1", "--seeds", "2", "--out", "p{seed}.pt", "--history", "h{seed}.csv"], "exactly one of --seed"),
+    ],
+)
+def test_cli_refuses_a_bad_population_before_training(tmp_path, monkeypatch, capsys, flags, named):
+    from ikrl.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["train-sac", "--variant", "baseline", "--n-joints", "2", *flags]) == 2
+    assert named in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

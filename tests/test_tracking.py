@@ -362,3 +362,23 @@ def test_same_api_against_mlflow_server(mlflow_server, tmp_path: Path, monkeypat
     with pytest.raises(TrackingNotInitialized):
         with job_run("never-initialised", tmp_path, "x", tags={}, params={}):
             pass
+
+
+def test_child_runs_nest_under_the_job_run_and_end_with_it(project: Path):
+    """A population job's seed runs: nested under the job's run, with its tags, FINISHED or FAILED."""
+    init_tracking(EXP, project)
+    with pytest.raises(RuntimeError, match="seed 1 broke"):
+        with job_run(EXP, project, "train_sac-seeds=0-1", tags={"snakemake.rule": "train_sac"}) as run:
+            with run.child("train_sac-seeds=0-1-seed=0", tags={"wildcard.seed": 0}) as first:
+                first.log_metrics({"return": 2.0}, step=1)
+            with run.child("train_sac-seeds=0-1-seed=1", tags={"wildcard.seed": 1}):
+                raise RuntimeError("seed 1 broke")
+    client = client_for(project)
+    runs = {r.info.run_name: r for r in client.search_runs([run.experiment_id])}
+    ok, broken = runs["train_sac-seeds=0-1-seed=0"], runs["train_sac-seeds=0-1-seed=1"]
+    for child in (ok, broken):
+        assert child.data.tags["mlflow.parentRunId"] == run.run_id
+        assert child.data.tags["snakemake.rule"] == "train_sac"  # inherited from the job's run
+    assert ok.info.status == "FINISHED" and ok.data.metrics["return"] == 2.0
+    assert broken.info.status == "FAILED" and "seed 1 broke" in broken.data.tags["error"]
+    assert runs["train_sac-seeds=0-1"].info.status == "FAILED"

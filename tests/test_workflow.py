@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 import shutil
+from collections import Counter
 
 import pandas as pd
 import pytest
@@ -23,6 +24,7 @@ from workflow_run import (
     check_one_finished_run_per_job,
     copy_project,
     job_runs,
+    seed_runs,
     snakemake,
 )
 
@@ -83,6 +85,12 @@ def test_one_finished_mlflow_run_per_job(smoke_run, server):
     client = MlflowClient(server)
     runs = check_one_finished_run_per_job(client, project, result)
     assert len({run.info.run_name for run in runs}) == len(runs)  # run name = rule + wildcards
+    # every seed of a population job has its own run (for training and for evaluation)
+    settings = yaml.safe_load((project / SMOKE).read_text())
+    by_rule = Counter(run.data.tags["snakemake.rule"] for run in seed_runs(client))
+    latent_runs = len(grid.latent_groups(settings)) * len(settings["latent"]["seeds"])
+    assert by_rule == {"train_sac": len(grid.sac_runs(settings)), "evaluate_policy": len(grid.sac_runs(settings)),
+                       "train_latent": latent_runs}  # fmt: skip
     evaluation = next(
         run
         for run in runs
@@ -172,8 +180,38 @@ def test_dry_run_of_every_config(tmp_path, config):
     settings = yaml.safe_load((project / config).read_text())
     stats = result.stdout.split("Job stats:", 1)[1].split("total", 1)[0]
     counts = {m[0]: int(m[1]) for m in re.findall(r"^(\w+)\s+(\d+)$", stats, flags=re.M)}
-    assert counts["train_sac"] == counts["evaluate_policy"] == len(grid.sac_runs(settings))
-    assert counts["train_latent"] == len(grid.latent_groups(settings)) * len(settings["latent"]["seeds"])
+    # one population job per (variant, N): all seeds of the cell in one train_sac job
+    assert counts["train_sac"] == counts["evaluate_policy"] == len(grid.sac_jobs(settings))
+    assert len(grid.sac_jobs(settings)) * len(settings["sac"]["seeds"]) == len(grid.sac_runs(settings))
+    # one population job per latent group: all latent.seeds in one train_latent job
+    assert counts["train_latent"] == len(grid.latent_groups(settings))
+
+
+def test_seeds_per_job_splits_the_populations(tmp_path):
+    """sac.seeds_per_job = 2 of 3 seeds: two train_sac jobs per (variant, N), seeds [0, 1] and [2]."""
+    project = copy_project(tmp_path / "project")
+    settings = yaml.safe_load((project / "config/config.yaml").read_text())
+    settings["sac"]["seeds_per_job"] = 2
+    (project / "config/split.yaml").write_text(yaml.safe_dump(settings))
+    result = snakemake(project, "-n", "-p", TABLE, "--configfile", "config/split.yaml")
+    assert result.returncode == 0, result.stderr[-3000:]
+    stats = result.stdout.split("Job stats:", 1)[1].split("total", 1)[0]
+    counts = {m[0]: int(m[1]) for m in re.findall(r"^(\w+)\s+(\d+)$", stats, flags=re.M)}
+    cells = len(grid.sac_jobs({**settings, "sac": {**settings["sac"], "seeds_per_job": None}}))
+    assert counts["train_sac"] == counts["train_sac_2"] == counts["evaluate_policy_2"] == cells
+    assert "--seeds 0 1 " in result.stdout and "--seeds 2 " in result.stdout
+    assert grid.sac_seed_groups(settings) == [[0, 1], [2]]
+
+
+@pytest.mark.parametrize("value", [0, -1, "two"])
+def test_bad_seeds_per_job_fails_before_any_job(tmp_path, value):
+    project = copy_project(tmp_path / "project")
+    settings = yaml.safe_load((project / "config/smoke.yaml").read_text())
+    settings["sac"]["seeds_per_job"] = value
+    (project / "config/bad.yaml").write_text(yaml.safe_dump(settings))
+    result = snakemake(project, "-n", TABLE, "--configfile", "config/bad.yaml")
+    assert result.returncode != 0
+    assert "seeds_per_job" in result.stdout + result.stderr
 
 
 def test_lint_is_clean(tmp_path):

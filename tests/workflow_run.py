@@ -22,6 +22,7 @@ PROJECT = Path(__file__).resolve().parents[1]
 TABLE = "reports/table_6_1.csv"
 SMOKE = "config/smoke.yaml"
 EXPERIMENT = "ikrl-smoke"
+SEED_RUN_TAG = "population.seed"
 
 
 def copy_project(dest: Path) -> Path:
@@ -130,9 +131,17 @@ def scheduled_jobs(output: str) -> Counter:
 
 
 def job_runs(client: MlflowClient, experiment_name: str = EXPERIMENT) -> list:
+    """The runs of jobs (one per job), not the seed runs a population job nests under its own."""
     experiment = client.get_experiment_by_name(experiment_name)
     runs = client.search_runs([experiment.experiment_id], max_results=5000)
-    return [run for run in runs if "snakemake.rule" in run.data.tags]
+    return [run for run in runs if "snakemake.rule" in run.data.tags and SEED_RUN_TAG not in run.data.tags]
+
+
+def seed_runs(client: MlflowClient, experiment_name: str = EXPERIMENT) -> list:
+    """The per-seed runs that population jobs (train_sac, evaluate_policy, train_latent) nest under their own."""
+    experiment = client.get_experiment_by_name(experiment_name)
+    runs = client.search_runs([experiment.experiment_id], max_results=5000)
+    return [run for run in runs if SEED_RUN_TAG in run.data.tags]
 
 
 def run_keys(runs: list) -> Counter:
@@ -179,5 +188,19 @@ def check_one_finished_run_per_job(client: MlflowClient, project: Path, result: 
     parents = {run.data.tags.get("mlflow.parentRunId") for run in runs}
     assert len(parents) == 1 and None not in parents, parents
     assert client.get_run(parents.pop()).info.status == "FINISHED"
+    # every seed of a population job has one FINISHED run nested under that job's run
+    by_id = {run.info.run_id: run for run in runs}
+    expected_seeds = Counter(
+        (run.info.run_id, seed)
+        for run in runs
+        if "wildcard.seeds" in run.data.tags
+        for seed in run.data.tags["wildcard.seeds"].split("-")
+    )
+    children = seed_runs(client)
+    got_seeds = Counter((run.data.tags["mlflow.parentRunId"], run.data.tags[SEED_RUN_TAG]) for run in children)
+    assert got_seeds == expected_seeds, (expected_seeds - got_seeds, got_seeds - expected_seeds)
+    assert all(run.info.status == "FINISHED" for run in children), [(r.info.run_name, r.info.status) for r in children]
+    assert all(by_id[run.data.tags["mlflow.parentRunId"]].data.tags["snakemake.rule"] in ("train_sac", "evaluate_policy", "train_latent")
+               for run in children)  # fmt: skip
     assert lock_failures(project, output) == []
     return runs

@@ -6,7 +6,9 @@
     ikrl table-6-1 --evaluations results/*/evaluation/*/*.csv --out table.csv
     ikrl train-sac --variant baseline --n-joints 2 --seed 0 --history h.csv --out policy.pt
     ikrl train-sac --variant latent_4 --latent-table reports/table_5_1.csv --n-joints 2 --seed 0 ...
+    ikrl train-sac --variant baseline --n-joints 5 --seeds 0 1 2 --history 's{seed}/h.csv' --out 's{seed}/policy.pt'
     ikrl evaluate-policy --checkpoint policy.pt --variant baseline --n-joints 2 --seed 0 --out ev.csv
+    ikrl evaluate-policy --checkpoint 's{seed}/policy.pt' --variant baseline --n-joints 5 --seeds 0 1 2 --out 'ev{seed}.csv'
     ikrl figure {ccd-sweeps,min-distance,training-curves,inference,...} ...
     ikrl figure batch --spec 'inference --trajectory t.csv --out a.png' --spec '...'
     ikrl mlflow-cleanup [--apply]      # RUNNING runs whose process is gone -> FAILED
@@ -20,6 +22,7 @@ written atomically, so a failed job leaves nothing that looks complete.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
@@ -54,6 +57,10 @@ class _NoTracking:
 
     def set_tag(self, key: str, value: Any) -> None:
         pass
+
+    @contextlib.contextmanager
+    def child(self, run_name: str, *, tags: Mapping[str, Any] | None = None):
+        yield self
 
 
 # ----------------------------------------------------------------------------- commands
@@ -190,28 +197,21 @@ def _actor_factory(args: argparse.Namespace, run):
     return make_actor
 
 
-def cmd_train_sac(args: argparse.Namespace, run) -> Path:
-    from ikrl.resume import discard, resume_path
-    from ikrl.sac import SACConfig, train_sac
+def _seed_paths(template: str, seeds: list[int], flag: str) -> list[Path]:
+    """One path per seed: ``template`` with ``{seed}`` filled in (needed when there are several seeds)."""
+    if len(seeds) > 1 and "{seed}" not in template:
+        raise ValueError(f"{flag} {template!r} needs a {{seed}} placeholder for --seeds {' '.join(map(str, seeds))}")
+    return [Path(template.replace("{seed}", str(seed))) for seed in seeds]
 
-    config = SACConfig.from_dict(json.loads(args.hyperparameters))
-    make_actor = _actor_factory(args, run)  # before training: a bad latent checkpoint fails at once
-    metrics = _BufferedMetrics(run)
-    resume = resume_path(Path(args.out).parent)  # beside the outputs, not one of them: survives a rerun
-    try:
-        result = train_sac(
-            config, args.n_joints, args.seed, env_kwargs=_env_kwargs(args), logger=metrics, make_actor=make_actor,
-            resume=resume, checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
-        )  # fmt: skip
-    finally:
-        metrics.flush()  # what was learnt before a failure stays visible in MLflow
+
+def _write_training_outputs(result, args: argparse.Namespace, history_path: Path, out_path: Path, run) -> Path:
+    """One seed's history CSV (keyed by variant, N, seed), checkpoint and final metrics."""
     history = result.history.copy()
-    history.insert(0, "seed", args.seed)
+    history.insert(0, "seed", result.seed)
     history.insert(0, "n_joints", args.n_joints)
     history.insert(0, "variant", args.variant)
-    history_file = _write_csv(history, args.history)
-    out = result.save_checkpoint(args.out)
-    discard(resume)
+    history_file = _write_csv(history, history_path)
+    out = result.save_checkpoint(out_path)
     last = history.tail(20)
     run.log_metrics(
         {
@@ -226,17 +226,70 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     return out
 
 
-def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
+def cmd_train_sac(args: argparse.Namespace, run) -> Path:
+    """One seed (``--seed``) with ``train_sac``, or every seed of ``--seeds`` as one population
+    (``ikrl.sac.population``): per seed its own checkpoint, history and MLflow run nested under the job's."""
+    from ikrl.resume import discard, resume_path
+    from ikrl.sac import SACConfig, train_sac
+    from ikrl.sac.population import check_seeds, train_population
+
+    if (args.seed is None) == (args.seeds is None):
+        raise ValueError("train-sac needs exactly one of --seed and --seeds")
+    config = SACConfig.from_dict(json.loads(args.hyperparameters))
+    seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
+    outs, histories = _seed_paths(args.out, seeds, "--out"), _seed_paths(args.history, seeds, "--history")
+    make_actor = _actor_factory(args, run)  # before training: a bad latent checkpoint fails at once
+    if args.seeds is None:
+        metrics = _BufferedMetrics(run)
+        resume = resume_path(outs[0].parent)  # beside the outputs, not one of them: survives a rerun
+        try:
+            result = train_sac(
+                config, args.n_joints, args.seed, env_kwargs=_env_kwargs(args), logger=metrics, make_actor=make_actor,
+                resume=resume, checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
+            )  # fmt: skip
+        finally:
+            metrics.flush()  # what was learnt before a failure stays visible in MLflow
+        out = _write_training_outputs(result, args, histories[0], outs[0], run)
+        discard(resume)
+        return out
+
+    # A population: the resume state of all its seeds in the first seed's output directory.
+    resume = resume_path(outs[0].parent)
+    run_name = getattr(run, "name", "") or "train_sac"
+    with contextlib.ExitStack() as stack:
+        children = [
+            stack.enter_context(run.child(f"{run_name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}))
+            for seed in seeds
+        ]
+        for seed, child in zip(seeds, children):
+            child.log_params({"seed": seed, "population_seeds": " ".join(map(str, seeds))})
+        loggers = [_BufferedMetrics(child) for child in children]
+        try:
+            results = train_population(
+                config, args.n_joints, seeds, env_kwargs=_env_kwargs(args), loggers=loggers, make_actor=make_actor,
+                resume=resume, checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
+            )  # fmt: skip
+        finally:
+            for logger in loggers:
+                logger.flush()
+        for result, child, history, out in zip(results, children, histories, outs):
+            _write_training_outputs(result, args, history, out, child)
+    discard(resume)
+    run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].wall_seconds})
+    return outs[-1]
+
+
+def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Path, angles, trajectory, run) -> Path:
+    """Evaluate one seed's checkpoint on the grid; write its evaluation (and visited angles, trajectory)."""
     import numpy as np
 
     from ikrl.evaluate import evaluate_policy, rollout
     from ikrl.io import atomic_output
     from ikrl.sac import policy_from_checkpoint
-
     from ikrl.variants import policy_variant
 
     expected_actor = policy_variant(args.variant).actor if args.variant in POLICY_VARIANTS else None
-    policy = policy_from_checkpoint(args.checkpoint, expected_n_joints=args.n_joints, expected_actor=expected_actor)
+    policy = policy_from_checkpoint(checkpoint, expected_n_joints=args.n_joints, expected_actor=expected_actor)
     env_kwargs = {"bonus": args.bonus, "normalize": args.normalize}
     evaluation = evaluate_policy(
         policy,
@@ -246,17 +299,17 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
         n_time_steps=args.n_time_steps,
         epsilon=args.epsilon,
         env_kwargs=env_kwargs,
-        record_angles=args.visited_angles is not None,
+        record_angles=angles is not None,
     )
-    out = _write_evaluation(evaluation, args, args.variant, run)
-    if args.visited_angles:
-        with atomic_output(args.visited_angles) as tmp:
+    written = _write_evaluation(evaluation, argparse.Namespace(**{**vars(args), "seed": seed, "out": out}), args.variant, run)
+    if angles is not None:
+        with atomic_output(angles) as tmp:
             with open(tmp, "wb") as handle:
                 np.save(handle, evaluation.visited_angles.astype(np.float32))
-    if args.trajectory:
+    if trajectory is not None:
         # Fig. 5.7 / 5.8: from (N, 0) to (-0.5, 0.5) * reach.
         reach = args.n_joints * args.segment_length
-        trajectory = rollout(
+        frame = rollout(
             policy,
             args.n_joints,
             (-0.5 * reach, 0.5 * reach),
@@ -265,7 +318,32 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
             epsilon=args.epsilon,
             env_kwargs=env_kwargs,
         )
-        run.log_artifact(_write_csv(trajectory, args.trajectory))
+        run.log_artifact(_write_csv(frame, trajectory))
+    return written
+
+
+def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
+    """One seed's checkpoint (``--seed``), or every seed of ``--seeds`` in turn (paths with ``{seed}``),
+    each with its own MLflow run nested under the job's."""
+    from ikrl.sac.population import check_seeds
+
+    if (args.seed is None) == (args.seeds is None):
+        raise ValueError("evaluate-policy needs exactly one of --seed and --seeds")
+    seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
+    paths = {"checkpoint": _seed_paths(args.checkpoint, seeds, "--checkpoint"), "out": _seed_paths(args.out, seeds, "--out")}
+    for name, flag in (("visited_angles", "--visited-angles"), ("trajectory", "--trajectory")):
+        template = getattr(args, name)
+        paths[name] = [None] * len(seeds) if template is None else _seed_paths(template, seeds, flag)
+    missing = [str(p) for p in paths["checkpoint"] if not p.exists()]
+    if missing:
+        raise FileNotFoundError(f"--checkpoint: no such file: {', '.join(missing)}")
+    if args.seeds is None:
+        return _evaluate_one(args, seeds[0], *(paths[k][0] for k in ("checkpoint", "out", "visited_angles", "trajectory")), run)
+    run_name = getattr(run, "name", "") or "evaluate_policy"
+    for i, seed in enumerate(seeds):
+        with run.child(f"{run_name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}) as child:
+            child.log_params({"seed": seed, "checkpoint": str(paths["checkpoint"][i])})
+            out = _evaluate_one(args, seed, *(paths[k][i] for k in ("checkpoint", "out", "visited_angles", "trajectory")), child)
     return out
 
 
@@ -319,10 +397,28 @@ def cmd_make_dataset(args: argparse.Namespace, run) -> Path:
     return out
 
 
-def cmd_train_latent(args: argparse.Namespace, run) -> Path:
-    from ikrl.latent import LatentConfig, train_latent
-    from ikrl.resume import discard, resume_path
+def _write_latent_outputs(result, args: argparse.Namespace, seed: int, history_path: Path, run) -> None:
+    history = result.history.copy()
+    for column, value in (("seed", seed), ("latent_dim", args.latent_dim), ("loss", args.loss),
+                          ("n_joints", args.n_joints), ("kind", args.kind)):  # fmt: skip
+        history.insert(0, column, value)
+    run.log_artifact(_write_csv(history, history_path))
+    run.log_metrics({"best_val_loss": result.best_val_loss, "best_epoch": result.best_epoch,
+                     "test_loss": result.test_loss, "test_distance": result.test_distance})  # fmt: skip
 
+
+def cmd_train_latent(args: argparse.Namespace, run) -> Path:
+    """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.latent.population``):
+    per seed its own best.pt / last.pt (in --out's directory), history and MLflow run nested under the job's."""
+    from ikrl.latent import LatentConfig, train_latent
+    from ikrl.latent.population import train_latent_population
+    from ikrl.resume import discard, resume_path
+    from ikrl.sac.population import check_seeds
+
+    if (args.seed is None) == (args.seeds is None):
+        raise ValueError("train-latent needs exactly one of --seed and --seeds")
+    seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
+    outs, histories = _seed_paths(args.out, seeds, "--out"), _seed_paths(args.history, seeds, "--history")
     config = LatentConfig.thesis(
         args.kind,
         args.n_joints,
@@ -330,23 +426,41 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
         loss=args.loss,
         **json.loads(args.hyperparameters),
     )
-    metrics = _BufferedMetrics(run)
-    resume = resume_path(Path(args.out).parent)
-    try:
-        result = train_latent(config, args.dataset, Path(args.out).parent, seed=args.seed, logger=metrics,
-                              resume=resume, checkpoint_interval=args.checkpoint_interval,
-                              on_resume=_report_resume(run))  # fmt: skip
-    finally:
-        metrics.flush()
-    history = result.history.copy()
-    for column, value in (("seed", args.seed), ("latent_dim", args.latent_dim), ("loss", args.loss),
-                          ("n_joints", args.n_joints), ("kind", args.kind)):  # fmt: skip
-        history.insert(0, column, value)
-    run.log_artifact(_write_csv(history, args.history))
-    run.log_metrics({"best_val_loss": result.best_val_loss, "best_epoch": result.best_epoch,
-                     "test_loss": result.test_loss, "test_distance": result.test_distance})  # fmt: skip
+    resume = resume_path(outs[0].parent)  # the first seed's directory holds a population's state
+    if args.seeds is None:
+        metrics = _BufferedMetrics(run)
+        try:
+            result = train_latent(config, args.dataset, outs[0].parent, seed=args.seed, logger=metrics,
+                                  resume=resume, checkpoint_interval=args.checkpoint_interval,
+                                  on_resume=_report_resume(run))  # fmt: skip
+        finally:
+            metrics.flush()
+        _write_latent_outputs(result, args, args.seed, histories[0], run)
+        discard(resume)
+        return Path(result.best_checkpoint)
+
+    run_name = getattr(run, "name", "") or "train_latent"
+    with contextlib.ExitStack() as stack:
+        children = [
+            stack.enter_context(run.child(f"{run_name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}))
+            for seed in seeds
+        ]
+        for seed, child in zip(seeds, children):
+            child.log_params({"seed": seed, "population_seeds": " ".join(map(str, seeds))})
+        loggers = [_BufferedMetrics(child) for child in children]
+        try:
+            results = train_latent_population(
+                config, args.dataset, [out.parent for out in outs], seeds=seeds, loggers=loggers, resume=resume,
+                checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
+            )  # fmt: skip
+        finally:
+            for logger in loggers:
+                logger.flush()
+        for seed, result, child, history in zip(seeds, results, children, histories):
+            _write_latent_outputs(result, args, seed, history, child)
     discard(resume)
-    return Path(result.best_checkpoint)
+    run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].elapsed_seconds})
+    return Path(results[-1].best_checkpoint)
 
 
 def cmd_mlflow_cleanup(args: argparse.Namespace, run) -> None:
@@ -621,10 +735,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--budget-factor", type=int, default=20)
     sub.add_argument("--epsilon", type=float, default=0.1)
 
-    sub = command("train-sac", cmd_train_sac, "train SAC for one (variant, N, seed); --out is the checkpoint")
+    sub = command("train-sac", cmd_train_sac, "train SAC for one (variant, N) and one seed or a population of seeds; --out is the checkpoint")
     sub.add_argument("--variant", required=True, choices=tuple(POLICY_VARIANTS))
     sub.add_argument("--n-joints", type=int, required=True)
-    sub.add_argument("--seed", type=int, required=True)
+    sub.add_argument("--seed", type=int, help="one seed (or --seeds)")
+    sub.add_argument("--seeds", type=int, nargs="+",
+                     help="train these seeds as one population in this process; --out and --history then hold {seed}")  # fmt: skip
     sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.sac.SACConfig fields (others: defaults)")
     sub.add_argument("--latent-table", help="latent variants: Table 5.1 (CSV) whose selected checkpoint to freeze")
     sub.add_argument("--latent-checkpoint", help="latent variants: a latent-model checkpoint to freeze instead")
@@ -637,7 +753,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--checkpoint", required=True)
     sub.add_argument("--variant", required=True)
     sub.add_argument("--n-joints", type=int, required=True)
-    sub.add_argument("--seed", type=int, required=True, help="the training seed, recorded with the result")
+    sub.add_argument("--seed", type=int, help="the training seed, recorded with the result (or --seeds)")
+    sub.add_argument("--seeds", type=int, nargs="+",
+                     help="evaluate these seeds' checkpoints in turn; --checkpoint, --out, ... then hold {seed}")  # fmt: skip
     sub.add_argument("--grid-size", type=int, default=17)
     sub.add_argument("--visited-angles", help="also write the angles of every visited state (.npy)")
     sub.add_argument("--trajectory", help="also write the episode from (N, 0) to (-N/2, N/2) (CSV)")
@@ -663,12 +781,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--truncation", type=float, default=0.0)
     sub.add_argument("--segment-length", type=float, default=1.0)
 
-    sub = command("train-latent", cmd_train_latent, "train one VAE or regressor; --out is its best.pt")
+    sub = command("train-latent", cmd_train_latent, "train a VAE or regressor for one seed or a population of seeds; --out is best.pt")
     sub.add_argument("--kind", required=True, choices=("vae", "supervised"))
     sub.add_argument("--n-joints", type=int, required=True)
     sub.add_argument("--latent-dim", type=int, default=0, help="VAE latent size; 0 for supervised")
     sub.add_argument("--loss", required=True, choices=("distance", "imitation"))
-    sub.add_argument("--seed", type=int, required=True)
+    sub.add_argument("--seed", type=int, help="one seed (or --seeds)")
+    sub.add_argument("--seeds", type=int, nargs="+",
+                     help="train these seeds as one population in this process; --out and --history then hold {seed}")  # fmt: skip
     sub.add_argument("--dataset", required=True)
     sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.latent.LatentConfig fields")
     sub.add_argument("--history", required=True, help="validation history (CSV)")

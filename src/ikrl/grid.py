@@ -1,6 +1,7 @@
 """The experiment grid of a workflow config: which SAC runs and which latent-model groups it trains.
 
-One enumeration for everything that needs it: the workflow's rules (``workflow/rules/common.smk``)
+SAC runs are trained as populations (``ikrl.sac.population``): one job per (variant, N) and group
+of seeds. One enumeration for everything that needs it: the workflow's rules (``workflow/rules/common.smk``)
 and ``benchmarks/thesis_estimate.py``. ``config`` is a workflow config as a dict (``config/*.yaml``);
 keys the schema gives defaults for may be missing.
 """
@@ -23,6 +24,27 @@ def sac_runs(config: Config) -> list[tuple[str, int, int]]:
     """Every (variant, N, seed) the config trains, in config order."""
     sac = config["sac"]
     return [(v, n, s) for v in sac["variants"] for n in sac_n_joints(config, v) for s in sac["seeds"]]
+
+
+def sac_seed_groups(config: Config) -> list[list[int]]:
+    """The config's SAC seeds split into the populations of one job each: ``sac.seeds_per_job``
+    seeds at a time, in config order (null or missing: all seeds in one job)."""
+    sac = config["sac"]
+    seeds = list(sac["seeds"])
+    size = sac.get("seeds_per_job") or len(seeds)
+    return [seeds[i : i + size] for i in range(0, len(seeds), size)]
+
+
+def sac_jobs(config: Config) -> list[tuple[str, int, tuple[int, ...]]]:
+    """Every (variant, N, seeds) population the config trains: one train_sac job each."""
+    sac = config["sac"]
+    groups = sac_seed_groups(config)
+    return [(v, n, tuple(g)) for v in sac["variants"] for n in sac_n_joints(config, v) for g in groups]
+
+
+def seeds_tag(seeds) -> str:
+    """The seeds of a population as one path / name component: [0, 1, 2] -> "0-1-2"."""
+    return "-".join(str(int(s)) for s in seeds)
 
 
 def latent_groups(config: Config) -> list[tuple[str, str, int, int]]:

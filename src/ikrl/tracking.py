@@ -327,11 +327,39 @@ def _chunks(items: list[T], size: int) -> Iterator[list[T]]:
 class JobRun:
     """Handle on the MLflow run of one job; every write is retried and batched."""
 
-    def __init__(self, client: MlflowClient, run_id: str, experiment_id: str, artifact_uri: str):
+    def __init__(
+        self, client: MlflowClient, run_id: str, experiment_id: str, artifact_uri: str, tags: Mapping[str, str] | None = None
+    ):
         self._client = client
         self.run_id = run_id
         self.experiment_id = experiment_id
         self.artifact_uri = artifact_uri
+        self.tags = dict(tags or {})
+        self.name = self.tags.get("mlflow.runName", "")
+
+    @contextlib.contextmanager
+    def child(self, run_name: str, *, tags: Mapping[str, Any] | None = None) -> Iterator[JobRun]:
+        """A run nested under this one (one seed of a population job): this run's tags plus ``tags``.
+
+        It ends FINISHED when the block exits normally, KILLED on SIGTERM / KeyboardInterrupt and
+        FAILED on any other exception (the ``error`` tag says why; the exception propagates)."""
+        inherited = {k: v for k, v in self.tags.items() if k not in (PARENT_RUN_ID_TAG, "mlflow.runName")}
+        run_tags = {**inherited, **_tags(tags)}
+        run_tags[PARENT_RUN_ID_TAG] = self.run_id
+        run = _retry(self._client.create_run, self.experiment_id, run_name=run_name, tags=run_tags)
+        child = JobRun(
+            self._client, run.info.run_id, self.experiment_id, run.info.artifact_uri, {**run_tags, "mlflow.runName": run_name}
+        )
+        try:
+            yield child
+        except (JobKilled, KeyboardInterrupt) as exc:
+            _close_run(child, "KILLED", exc)
+            raise
+        except BaseException as exc:
+            _close_run(child, "FAILED", exc)
+            raise
+        else:
+            _retry(self._client.set_terminated, child.run_id, status="FINISHED")
 
     def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
         """Log several scalar metrics at one step in a single write."""
@@ -434,7 +462,7 @@ def job_run(
     if parent_run_id:
         run_tags[PARENT_RUN_ID_TAG] = parent_run_id
     run = _retry(client.create_run, exp_id, run_name=run_name, tags=run_tags)
-    job = JobRun(client, run.info.run_id, exp_id, run.info.artifact_uri)
+    job = JobRun(client, run.info.run_id, exp_id, run.info.artifact_uri, {**run_tags, "mlflow.runName": run_name})
 
     guard = _SigtermGuard()
     guard.install()

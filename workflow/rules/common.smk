@@ -32,8 +32,9 @@ wildcard_constraints:
     solver="|".join(SOLVERS),
 
 
-def job(rule_name):
-    """Params function: what `ikrl --job` needs to make this job one MLflow run."""
+def job(rule_name, **extra):
+    """Params function: what `ikrl --job` needs to make this job one MLflow run. ``extra``: more
+    key-value pairs that name the job beside its wildcards (a population's ``seeds``)."""
 
     def describe(wildcards):
         return json.dumps(
@@ -41,7 +42,7 @@ def job(rule_name):
                 "experiment": EXPERIMENT,
                 "config_name": CONFIG_NAME,
                 "rule": rule_name,
-                "wildcards": dict(wildcards.items()),
+                "wildcards": {**dict(wildcards.items()), **extra},
             },
             sort_keys=True,
         )
@@ -61,6 +62,10 @@ def env_args(n_time_steps=None):
 
 def evaluation_file(variant, n_joints, seed):
     return f"{RESULTS}/evaluation/{variant}/N{n_joints}_seed{seed}.csv"
+
+
+def policy_file(variant, n_joints, seed):
+    return f"{RESULTS}/sac/{variant}/N{n_joints}_seed{seed}/policy.pt"
 
 
 def history_file(variant, n_joints, seed):
@@ -109,6 +114,28 @@ def sac_n_joints(variant):
 def sac_runs():
     """Every (variant, N, seed) the config trains."""
     return grid.sac_runs(config)
+
+
+def sac_seed_groups():
+    """The seeds of each train_sac job (one population each, `sac.seeds_per_job`)."""
+    return grid.sac_seed_groups(config)
+
+
+def sac_runtime_minutes(n_seeds):
+    """A cluster's time limit for one population job (config/thesis.yaml sizes): a thesis SAC run
+    alone is ~5-13 min here; batched, each further seed adds about a third of that; 4x for slower cores."""
+    return 60 + 20 * (n_seeds - 1)
+
+
+# A population job's files: the path helpers above with its wildcards for (variant, N), so
+# policy_file(*CELL, seed) is an output pattern of one seed, and per_seed(*_file) the `{seed}`
+# template that `ikrl --seeds` fills in for every seed of the job.
+CELL = ("{variant}", "{n_joints}")
+
+
+def per_seed(file):
+    """Params function: ``file(variant, N, "{seed}")`` of one job, the seed left for `ikrl --seeds`."""
+    return lambda wildcards: file(wildcards.variant, wildcards.n_joints, "{seed}")
 
 
 def latent_table_input(variant):
@@ -161,11 +188,6 @@ def check_latent_config():
             LatentConfig.thesis(kind, n, latent_dim=d or None, loss=loss, **config["latent"]["hyperparameters"][kind])
         except (TypeError, ValueError) as error:
             raise ValueError(f"config key latent.hyperparameters.{kind} ({kind}, {loss}, N = {n}): {error}") from None
-
-
-def seeds_of(variant):
-    """Solvers are deterministic (seed 0 only); policies have the config's seeds."""
-    return [0] if variant in SOLVERS else config["sac"]["seeds"]
 
 
 def policy_evaluations():

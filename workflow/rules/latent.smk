@@ -1,6 +1,7 @@
 # Datasets and latent models (thesis Ch. 4-5): a dataset per (N, target mode), a model per
-# (kind, N, latent dim, loss, seed), and the best checkpoint per (kind, N, latent dim, loss)
-# across seeds (Table 5.1), which the latent SAC actors load. latent_dim 0 = supervised.
+# (kind, N, latent dim, loss, seed) -- every seed of a group in one job -- and the best checkpoint
+# per (kind, N, latent dim, loss) across seeds (Table 5.1), which the latent SAC actors load.
+# latent_dim 0 = supervised.
 
 
 rule make_dataset:
@@ -27,31 +28,42 @@ rule make_dataset:
         " --out {output} --job {params.job:q} > {log} 2>&1"
 
 
+# One job per (kind, loss, N, latent dim) trains every seed of latent.seeds as one population
+# (ikrl.latent.population: the seeds' models batched in one process, each as if trained alone).
+LATENT_GROUP = ("{kind}", "{loss}", "{n_joints}", "{latent_dim}")
+
+
 rule train_latent:
     input:
         lambda w: dataset_file(w.loss, w.n_joints),
     output:
-        best=f"{RESULTS}/latent/{{kind}}_{{loss}}/N{{n_joints}}_z{{latent_dim}}_seed{{seed}}/best.pt",
-        last=f"{RESULTS}/latent/{{kind}}_{{loss}}/N{{n_joints}}_z{{latent_dim}}_seed{{seed}}/last.pt",
-        history=f"{RESULTS}/latent/{{kind}}_{{loss}}/N{{n_joints}}_z{{latent_dim}}_seed{{seed}}/history.csv",
+        best=[latent_run_file(*LATENT_GROUP, s, "best.pt") for s in config["latent"]["seeds"]],
+        last=[latent_run_file(*LATENT_GROUP, s, "last.pt") for s in config["latent"]["seeds"]],
+        history=[latent_run_file(*LATENT_GROUP, s, "history.csv") for s in config["latent"]["seeds"]],
     log:
-        f"{LOGS}/train_latent/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}_seed{{seed}}.log",
+        f"{LOGS}/train_latent/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}.log",
     benchmark:
-        f"{BENCH}/train_latent/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}_seed{{seed}}.tsv"
+        f"{BENCH}/train_latent/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}.tsv"
     wildcard_constraints:
         kind="vae|supervised",
         loss="distance|imitation",
         latent_dim=r"\d+",
+    resources:
+        runtime=60 + 10 * (len(config["latent"]["seeds"]) - 1),
+        mem_mb=1500 + 200 * len(config["latent"]["seeds"]),
     params:
-        job=job("train_latent"),
+        job=job("train_latent", seeds=grid.seeds_tag(config["latent"]["seeds"])),
+        seeds=" ".join(map(str, config["latent"]["seeds"])),
         hyperparameters=lambda w: json.dumps(config["latent"]["hyperparameters"][w.kind], sort_keys=True),
         checkpoint_interval=config["latent"]["checkpoint_interval"],
+        out=lambda w: latent_run_file(w.kind, w.loss, w.n_joints, w.latent_dim, "{seed}", "best.pt"),
+        history=lambda w: latent_run_file(w.kind, w.loss, w.n_joints, w.latent_dim, "{seed}", "history.csv"),
     threads: 1
     conda:
         "../envs/ikrl.yaml"
     shell:
         "ikrl train-latent --kind {wildcards.kind} --n-joints {wildcards.n_joints}"
-        " --latent-dim {wildcards.latent_dim} --loss {wildcards.loss} --seed {wildcards.seed}"
-        " --dataset {input} --hyperparameters {params.hyperparameters:q} --history {output.history}"
+        " --latent-dim {wildcards.latent_dim} --loss {wildcards.loss} --seeds {params.seeds}"
+        " --dataset {input} --hyperparameters {params.hyperparameters:q} --history {params.history:q}"
         " --checkpoint-interval {params.checkpoint_interval}"
-        " --out {output.best} --job {params.job:q} > {log} 2>&1"
+        " --out {params.out:q} --job {params.job:q} > {log} 2>&1"

@@ -1,58 +1,87 @@
-# Soft Actor-Critic: one training job per (variant, N, seed), then its evaluation on the
-# polar grid of Table 6.1 (the same protocol as the classical solvers). The latent variants
-# freeze the latent model that Table 5.1 selected for them (ikrl.variants).
+# Soft Actor-Critic: one training job per (variant, N) trains all the config's seeds as one population
+# (ikrl.sac.population: the seeds batched in one process, each as if it ran alone), then one job
+# evaluates each seed's policy on the polar grid of Table 6.1 (the protocol of the classical solvers).
+# `sac.seeds_per_job` splits the seeds into several populations: a pair of rules per group of seeds
+# (train_sac, evaluate_policy; then train_sac_2, evaluate_policy_2, ...), since a rule's outputs
+# (one policy.pt per seed) are fixed per rule. Every seed keeps its own files and MLflow run.
+# The latent variants freeze the latent model that Table 5.1 selected for them (ikrl.variants).
 
 
-rule train_sac:
-    input:
-        latent_table=lambda w: latent_table_input(w.variant),
-    output:
-        checkpoint=f"{RESULTS}/sac/{{variant}}/N{{n_joints}}_seed{{seed}}/policy.pt",
-        history=f"{RESULTS}/sac/{{variant}}/N{{n_joints}}_seed{{seed}}/history.csv",
-    log:
-        f"{LOGS}/train_sac/{{variant}}_N{{n_joints}}_seed{{seed}}.log",
-    benchmark:
-        f"{BENCH}/train_sac/{{variant}}_N{{n_joints}}_seed{{seed}}.tsv"
-    wildcard_constraints:
-        variant="|".join(SAC_VARIANTS),
-    params:
-        job=job("train_sac"),
-        hyperparameters=lambda w: sac_hyperparameters(w.n_joints),
-        env=env_args(n_time_steps=config["sac"]["train_n_time_steps"]),
-        checkpoint_interval=config["sac"]["checkpoint_interval"],
-        latent=latent_table_flag,
-    threads: 1
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl train-sac --variant {wildcards.variant} --n-joints {wildcards.n_joints} --seed {wildcards.seed}"
-        " --hyperparameters {params.hyperparameters:q} {params.env} {params.latent}"
-        " --history {output.history} --checkpoint-interval {params.checkpoint_interval}"
-        " --out {output.checkpoint} --job {params.job:q} > {log} 2>&1"
+for index, seeds in enumerate(sac_seed_groups()):
+    tag = grid.seeds_tag(seeds)
+    suffix = "" if index == 0 else f"_{index + 1}"
 
+    rule:
+        name:
+            f"train_sac{suffix}"
+        input:
+            latent_table=lambda w: latent_table_input(w.variant),
+        output:
+            checkpoints=[policy_file(*CELL, s) for s in seeds],
+            histories=[history_file(*CELL, s) for s in seeds],
+        log:
+            f"{LOGS}/train_sac/{{variant}}_N{{n_joints}}_seeds{tag}.log",
+        benchmark:
+            f"{BENCH}/train_sac/{{variant}}_N{{n_joints}}_seeds{tag}.tsv"
+        wildcard_constraints:
+            variant="|".join(SAC_VARIANTS),
+        group:
+            "sac_run"  # on a cluster: the population and its evaluation in one allocation (ignored locally)
+        resources:
+            runtime=sac_runtime_minutes(len(seeds)),
+            mem_mb=1000 + 300 * len(seeds),
+        params:
+            job=job("train_sac", seeds=tag),
+            seeds=" ".join(map(str, seeds)),
+            hyperparameters=lambda w: sac_hyperparameters(w.n_joints),
+            env=env_args(n_time_steps=config["sac"]["train_n_time_steps"]),
+            checkpoint_interval=config["sac"]["checkpoint_interval"],
+            latent=latent_table_flag,
+            out=per_seed(policy_file),
+            history=per_seed(history_file),
+        threads: 1
+        conda:
+            "../envs/ikrl.yaml"
+        shell:
+            "ikrl train-sac --variant {wildcards.variant} --n-joints {wildcards.n_joints} --seeds {params.seeds}"
+            " --hyperparameters {params.hyperparameters:q} {params.env} {params.latent}"
+            " --history {params.history:q} --checkpoint-interval {params.checkpoint_interval}"
+            " --out {params.out:q} --job {params.job:q} > {log} 2>&1"
 
-rule evaluate_policy:
-    input:
-        f"{RESULTS}/sac/{{variant}}/N{{n_joints}}_seed{{seed}}/policy.pt",
-    output:
-        evaluation=f"{RESULTS}/evaluation/{{variant}}/N{{n_joints}}_seed{{seed}}.csv",
-        angles=f"{RESULTS}/visited_angles/{{variant}}/N{{n_joints}}_seed{{seed}}.npy",
-        trajectory=f"{RESULTS}/trajectories/{{variant}}/N{{n_joints}}_seed{{seed}}.csv",
-    log:
-        f"{LOGS}/evaluate_policy/{{variant}}_N{{n_joints}}_seed{{seed}}.log",
-    benchmark:
-        f"{BENCH}/evaluate_policy/{{variant}}_N{{n_joints}}_seed{{seed}}.tsv"
-    wildcard_constraints:
-        variant="|".join(SAC_VARIANTS),
-    params:
-        job=job("evaluate_policy"),
-        env=env_args(),
-        grid_size=config["evaluation"]["grid_size"],
-    threads: 1
-    conda:
-        "../envs/ikrl.yaml"
-    shell:
-        "ikrl evaluate-policy --checkpoint {input} --variant {wildcards.variant} --n-joints {wildcards.n_joints}"
-        " --seed {wildcards.seed} --grid-size {params.grid_size} {params.env}"
-        " --visited-angles {output.angles} --trajectory {output.trajectory}"
-        " --out {output.evaluation} --job {params.job:q} > {log} 2>&1"
+    rule:
+        name:
+            f"evaluate_policy{suffix}"
+        input:
+            [policy_file(*CELL, s) for s in seeds],
+        output:
+            evaluations=[evaluation_file(*CELL, s) for s in seeds],
+            angles=[angles_file(*CELL, s) for s in seeds],
+            trajectories=[trajectory_file(*CELL, s) for s in seeds],
+        log:
+            f"{LOGS}/evaluate_policy/{{variant}}_N{{n_joints}}_seeds{tag}.log",
+        benchmark:
+            f"{BENCH}/evaluate_policy/{{variant}}_N{{n_joints}}_seeds{tag}.tsv"
+        wildcard_constraints:
+            variant="|".join(SAC_VARIANTS),
+        group:
+            "sac_run"
+        resources:
+            runtime=5 + 2 * len(seeds),
+            mem_mb=1500,
+        params:
+            job=job("evaluate_policy", seeds=tag),
+            seeds=" ".join(map(str, seeds)),
+            env=env_args(),
+            grid_size=config["evaluation"]["grid_size"],
+            checkpoint=per_seed(policy_file),
+            out=per_seed(evaluation_file),
+            angles=per_seed(angles_file),
+            trajectory=per_seed(trajectory_file),
+        threads: 1
+        conda:
+            "../envs/ikrl.yaml"
+        shell:
+            "ikrl evaluate-policy --checkpoint {params.checkpoint:q} --variant {wildcards.variant}"
+            " --n-joints {wildcards.n_joints} --seeds {params.seeds} --grid-size {params.grid_size} {params.env}"
+            " --visited-angles {params.angles:q} --trajectory {params.trajectory:q}"
+            " --out {params.out:q} --job {params.job:q} > {log} 2>&1"

@@ -125,6 +125,14 @@ properties:
         uniqueItems: true
         minItems: 1
         default: [0, 1, 2]
+      seeds_per_job:
+        description: >-
+          Seeds trained together in one train_sac job (one population, ikrl.sac.population, batched
+          in one process); null = all seeds of a (variant, N) in one job. A seed's results do not
+          depend on which seeds share its job. Smaller values spread the seeds over more cluster jobs.
+        type: [integer, "null"]
+        minimum: 1
+        default: null
       hyperparameters:
         description: >-
           Fields of ikrl.sac.SACConfig (Table 9.3 defaults; see its docstring). Checked against
@@ -148,8 +156,9 @@ properties:
         default: 50
       checkpoint_interval:
         description: >-
-          Every this many episodes a train_sac job writes a resume state (resume.pt beside its
-          outputs); a rerun after a kill continues from it. 0 = off.
+          Every this many episodes (of its slowest seed) a train_sac job writes a resume state of its
+          whole population (resume.pt in its first seed's output directory); a rerun after a kill
+          continues from it. 0 = off.
         type: integer
         minimum: 0
         default: 0

@@ -57,6 +57,7 @@ from ikrl.latent.models import ACTIVATIONS, CVAE, FEATURES, Regressor, build_mod
 CHECKPOINT_FORMAT_VERSION = 1
 KINDS = ("vae", "supervised")
 LOSSES = ("distance", "imitation")
+PRECISIONS = ("float32", "bfloat16")
 TERMS = ("loss", "reconstruction", "distance", "imitation", "kl", "log_sigma")
 """Reported quantities, in the order of the history's columns."""
 
@@ -105,6 +106,9 @@ class LatentConfig:
         dataset_mode, target_mode: what the dataset file must be (checked on loading).
     Runtime
         num_threads: ``torch.set_num_threads`` for the run; None leaves torch's setting.
+        precision: "float32", or "bfloat16": the networks' matmuls under ``torch.autocast`` in
+            bfloat16 (weights, losses and Adam stay float32); fast where the CPU has bfloat16
+            units (AMX, AVX-512 BF16), slow elsewhere.
     """
 
     n_joints: int
@@ -136,6 +140,7 @@ class LatentConfig:
     target_mode: str = "position"
     # runtime
     num_threads: int | None = 1
+    precision: str = "float32"
 
     _TUPLE_FIELDS = ("encoder_hidden", "decoder_hidden", "regressor_hidden")
 
@@ -156,7 +161,7 @@ class LatentConfig:
             if not isinstance(value, tuple) or not value or not all(_is_int(v) and v >= 1 for v in value):
                 raise ValueError(f"LatentConfig.{name} must be a non-empty sequence of positive ints, got {value!r}")
         choices = {"kind": KINDS, "loss": LOSSES, "activation": tuple(ACTIVATIONS), "dataset_mode": MODES,
-                   "target_mode": TARGET_MODES, "features": FEATURES}  # fmt: skip
+                   "target_mode": TARGET_MODES, "features": FEATURES, "precision": PRECISIONS}  # fmt: skip
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
                 raise ValueError(f"LatentConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
@@ -293,11 +298,25 @@ def objective(
 
     The VAE samples ``z`` in training mode and uses ``mu`` in eval mode.
     """
-    if isinstance(model, CVAE):
-        out = model(batch.target, batch.ee, batch.q, generator=generator)
-        action = out.action
-    else:
-        action = model(batch.target, batch.ee, batch.q)
+    with autocast(config):
+        if isinstance(model, CVAE):
+            out = model(batch.target, batch.ee, batch.q, generator=generator)
+            return objective_terms(out.action, out.mu, out.log_sigma, batch, config, lengths)
+        return objective_terms(model(batch.target, batch.ee, batch.q), None, None, batch, config, lengths)
+
+
+def objective_terms(
+    action: torch.Tensor,
+    mu: torch.Tensor | None,
+    log_sigma: torch.Tensor | None,
+    batch: _Split,
+    config: LatentConfig,
+    lengths: torch.Tensor | float = 1.0,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """The objective of a model's output on ``batch`` (``mu`` and ``log_sigma`` None: supervised).
+
+    Computed in float32 (the model's matmuls may run in bfloat16, ``LatentConfig.precision``)."""
+    action = action.float()
     reconstruction, terms = ik_loss(
         batch.target, action, batch.q, batch.label,
         distance_weight=config.distance_loss_weight, imitation_weight=config.effective_imitation_weight,
@@ -305,13 +324,19 @@ def objective(
     )  # fmt: skip
     loss = config.reconstruction_loss_weight * reconstruction
     terms["reconstruction"] = reconstruction
-    if isinstance(model, CVAE):
-        kl = kl_divergence(out.mu, out.log_sigma)
+    if mu is not None:
+        mu, log_sigma = mu.float(), log_sigma.float()
+        kl = kl_divergence(mu, log_sigma)
         loss = loss + config.kl_loss_weight * kl
         terms["kl"] = kl
-        terms["log_sigma"] = out.log_sigma.mean()
+        terms["log_sigma"] = log_sigma.mean()
     terms["loss"] = loss
     return loss, terms
+
+
+def autocast(config: LatentConfig):
+    """The matmuls in bfloat16 (float32 weights, losses and optimiser) when ``config.precision`` says so."""
+    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=config.precision == "bfloat16")
 
 
 _GUARD_ORDER = ("distance", "imitation", "kl", "log_sigma", "reconstruction", "loss")

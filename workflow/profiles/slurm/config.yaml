@@ -39,13 +39,10 @@ rerun-incomplete: true
 replace-workflow-config: true
 
 # --- job groups -----------------------------------------------------------------------------------------
-# A SAC run and its evaluation go as one sbatch job: train_sac, then evaluate_policy on the checkpoint it
-# wrote, in one allocation (Snakemake job groups: each train_sac job and the evaluate_policy job reading
-# its policy.pt are one connected group). Half the SAC submissions, and no second wait in the queue for a
-# job of seconds. The group's runtime is the sum of both rules' runtimes below.
-groups:
-  train_sac: sac_run
-  evaluate_policy: sac_run
+# A SAC population (train_sac: every seed of a (variant, N), or `sac.seeds_per_job` of them) and its
+# evaluation (evaluate_policy) go as one sbatch job, in one allocation: the rules say so themselves
+# (`group: "sac_run"`, workflow/rules/sac.smk; Snakemake ignores groups when it runs jobs locally), and
+# they set their own runtime and memory from their number of seeds. The group's runtime is the sum.
 
 # --- resources ----------------------------------------------------------------------------------------
 # Sized for config/thesis.yaml from the measured `benchmark:` files (benchmarks/job_times.py) and
@@ -59,16 +56,9 @@ default-resources:
   # slurm_partition: "cpu"
   # slurm_account: "my-project"
 
-set-resources:
-  # 5,000 episodes at N = 20: ~13 min measured/extrapolated on this machine; 4x for slower cores.
-  train_sac:
-    runtime: 60
-    mem_mb: 2000
-  # VAE, 5,001 epochs at N = 15: ~13 min measured under load here; supervised 3,001 epochs: ~2 min.
-  train_latent:
-    runtime: 60
-    mem_mb: 2000
-  # 289 targets x 400 steps: seconds of work; its memory holds the trajectories and visited angles.
-  evaluate_policy:
-    runtime: 15
-    mem_mb: 1500
+# train_sac, evaluate_policy and train_latent set their runtime and memory in their rules, from the
+# seeds each job trains (workflow/rules/sac.smk, latent.smk); the README's "Running on a cluster" has
+# the arithmetic. To override one here, add e.g.
+#   set-resources:
+#     train_latent:
+#       runtime: 240

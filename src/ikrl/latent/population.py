@@ -1,0 +1,313 @@
+"""Population training of latent models: every seed of a (kind, loss, N, latent dim) group in one process.
+
+``train_latent_population(config, dataset, out_dirs, seeds=...)`` trains one model per seed, each
+as ``ikrl.latent.train.train_latent`` trains it alone -- the same initial weights (drawn under
+``torch.manual_seed(seed)``), the same generator (``torch.Generator().manual_seed(seed)``) for the
+reparameterisation noise and the shuffling, in the same order -- but as one computation: the S
+models' weights are stacked (``torch.func.stack_module_state``) and the objective of all of them is
+one ``torch.func.vmap`` over ``functional_call``, so every layer of every seed is one batched
+matmul. The population minimises the sum of the seeds' objectives, so each seed's gradient is its
+own; Adam is elementwise, so one Adam over the stacked weights is S independent Adams.
+
+Per seed the outputs are today's: ``best.pt`` and ``last.pt`` in its ``out_dirs[i]`` and its
+validation history; each result is a :class:`ikrl.latent.train.LatentTrainingResult`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+from torch.func import functional_call, stack_module_state, vmap
+
+from ikrl import __version__
+from ikrl import resume as common
+from ikrl.data import load_dataset
+from ikrl.latent.models import CVAE, Regressor
+from ikrl.latent.train import (
+    LatentConfig,
+    LatentTrainingResult,
+    MetricsLogger,
+    _check_finite,
+    _show_progress,
+    _Split,
+    _tensors,
+    autocast,
+    evaluate_model,
+    history_columns,
+    objective_terms,
+    save_checkpoint,
+)
+
+RESUME_FORMAT = "ikrl.latent.population.resume"
+RESUME_FORMAT_VERSION = 1
+
+
+class _Member(nn.Module):
+    """One model as a function of its inputs and the reparameterisation noise (no generator inside,
+    so ``vmap`` can run it): (action, mu, log_sigma); mu and log_sigma None for the regressor."""
+
+    def __init__(self, model: CVAE | Regressor) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, target, ee, q, eps=None):
+        model = self.model
+        if isinstance(model, CVAE):
+            mu, log_sigma = model.encode(target, ee, q)
+            z = mu if eps is None else mu + torch.exp(log_sigma) * eps
+            return model.decode(z, ee, q), mu, log_sigma
+        return model(target, ee, q), None, None
+
+
+def _check_seeds(seeds: Sequence[int]) -> list[int]:
+    from ikrl.sac.population import check_seeds
+
+    return check_seeds(seeds)
+
+
+def train_latent_population(
+    config: LatentConfig,
+    dataset_path: str | os.PathLike,
+    out_dirs: Sequence[str | os.PathLike],
+    *,
+    seeds: Sequence[int],
+    loggers: Sequence[MetricsLogger | None] | None = None,
+    progress: bool | None = None,
+    resume: str | os.PathLike | None = None,
+    checkpoint_interval: int = 0,
+    on_resume: Callable[[common.ResumeInfo], None] | None = None,
+) -> list[LatentTrainingResult]:
+    """Train one latent model per seed as one batched computation; write ``best.pt``, ``last.pt`` per seed.
+
+    ``loggers[i]`` gets seed i's validation rows as ``train_latent``'s logger does. ``resume``: a
+    resume state of the whole population (rewritten every ``checkpoint_interval`` epochs; a resumed
+    run ends bit-identical to an uninterrupted one); the caller deletes it after the outputs exist.
+    """
+    import pandas as pd
+    from tqdm import tqdm
+
+    seeds = _check_seeds(seeds)
+    out_dirs = [Path(d) for d in out_dirs]
+    for name, values in (("out_dirs", out_dirs), ("loggers", loggers)):
+        if values is not None and len(values) != len(seeds):
+            raise ValueError(f"{name} has {len(values)} entries for {len(seeds)} seeds")
+    if len(set(out_dirs)) != len(out_dirs):
+        raise ValueError(f"the seeds' output directories must differ, got {[str(d) for d in out_dirs]}")
+    dataset = load_dataset(
+        dataset_path,
+        expect={"n_joints": config.n_joints, "mode": config.dataset_mode, "target_mode": config.target_mode},
+    )
+    if dataset.metadata["sizes"]["val"] < 1:
+        raise ValueError(f"{dataset_path}: the dataset has no validation split")
+    lengths = torch.tensor(dataset.metadata["segment_lengths"], dtype=torch.float32)
+    train, val = _tensors(dataset.split("train")), _tensors(dataset.split("val"))
+    test = _tensors(dataset.split("test")) if dataset.metadata["sizes"]["test"] > 0 else None
+    n, vae = len(seeds), config.kind == "vae"
+
+    previous_threads = torch.get_num_threads()
+    if config.num_threads is not None:
+        torch.set_num_threads(config.num_threads)
+    started = time.perf_counter()
+    try:
+        models = []
+        for seed in seeds:  # each seed's initial weights, drawn as train_latent draws them
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(seed)
+                models.append(config.build_model())
+        generators = [torch.Generator().manual_seed(seed) for seed in seeds]
+        members = [_Member(model).train() for model in models]
+        params, buffers = stack_module_state(members)
+        base = copy.deepcopy(members[0]).to("meta")
+        optimizer = torch.optim.Adam(list(params.values()), lr=config.learning_rate)
+
+        def member_objective(p, b, target, ee, q, label, eps):
+            action, mu, log_sigma = functional_call(base, (p, b), (target, ee, q, eps))
+            loss, terms = objective_terms(action, mu, log_sigma, _Split(target, ee, q, label), config, lengths)
+            return loss, terms
+
+        def batched(split_dims: int | None, with_noise: bool):
+            label_dim = None if train.label is None else split_dims
+            return vmap(member_objective, in_dims=(0, 0, split_dims, split_dims, split_dims, label_dim,
+                                                   0 if with_noise else None))  # fmt: skip
+
+        shared_batch, own_batch, plain = batched(None, vae), batched(0, vae), batched(None, False)
+
+        n_train = len(train)
+        starts = range(0, n_train, config.batch_size)
+        histories: list[list[dict[str, float]]] = [[] for _ in seeds]
+        best_val = [math.inf] * n
+        best_epoch = [-1] * n
+        best_state: list[dict[str, torch.Tensor] | None] = [None] * n
+        last_epoch = config.num_epochs - 1
+        start_epoch = 0
+        identity = _identity(config, seeds, dataset.metadata)
+        if resume is not None and Path(resume).exists():
+            start_epoch, histories, best_val, best_epoch, best_state, info = _load(
+                resume, identity, params, optimizer, generators
+            )
+            if on_resume is not None:
+                on_resume(info)
+            for logger, history in zip(loggers or [], histories):
+                for row in history if logger is not None else ():
+                    logger.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=row["epoch"])
+
+        def evaluate(split: _Split) -> list[dict[str, float]]:
+            with torch.no_grad(), autocast(config):
+                _, terms = plain(params, buffers, split.target, split.ee, split.q, split.label, None)
+            return [{k: float(v[s]) for k, v in terms.items()} for s in range(n)]
+
+        bar = tqdm(total=config.num_epochs, initial=start_epoch, disable=not _show_progress(progress),
+                   file=sys.stderr, desc=f"{config.kind} N={config.n_joints} seeds={seeds}", mininterval=1.0)  # fmt: skip
+        try:
+            for epoch in range(start_epoch, config.num_epochs):
+                orders = [torch.randperm(n_train, generator=g) for g in generators] if config.shuffle else None
+                sums: dict[str, torch.Tensor] = {}
+                for start in starts:
+                    index = slice(start, start + config.batch_size)
+                    if orders is None:
+                        batch, run = train.rows(index), shared_batch
+                    else:
+                        rows = [train.rows(order[index]) for order in orders]
+                        label = None if train.label is None else torch.stack([r.label for r in rows])
+                        batch = _Split(*(torch.stack([getattr(r, k) for r in rows]) for k in ("target", "ee", "q")), label)
+                        run = own_batch
+                    size = batch.q.shape[-2]
+                    eps = None
+                    if vae:
+                        eps = torch.stack([torch.randn((size, config.latent_dim), generator=g) for g in generators])
+                    with autocast(config):
+                        losses, terms = run(params, buffers, batch.target, batch.ee, batch.q, batch.label, eps)
+                    for s in range(n):
+                        _check_finite({k: v[s] for k, v in terms.items()}, epoch, "train")
+                    optimizer.zero_grad(set_to_none=True)
+                    losses.sum().backward()
+                    optimizer.step()
+                    weight = size / n_train
+                    for k, v in terms.items():
+                        sums[k] = sums.get(k, 0.0) + v.detach() * weight
+                bar.update(1)
+                checkpointing = resume is not None and checkpoint_interval > 0
+                if checkpointing:
+                    common.write_progress(resume, epoch + 1)
+                if epoch % config.val_interval == 0 or epoch == last_epoch:
+                    for s, val_terms in enumerate(evaluate(val)):
+                        _check_finite(val_terms, epoch, "val")
+                        row = {"epoch": epoch, **{f"train_{k}": float(v[s]) for k, v in sums.items()},
+                               **{f"val_{k}": v for k, v in val_terms.items()}}  # fmt: skip
+                        histories[s].append(row)
+                        if loggers is not None and loggers[s] is not None:
+                            loggers[s].log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=epoch)
+                        if val_terms["loss"] < best_val[s]:
+                            best_val[s], best_epoch[s] = val_terms["loss"], epoch
+                            best_state[s] = _member_state(params, buffers, s)
+                    bar.set_postfix(best=f"{min(best_val):.4f}", refresh=False)
+                if checkpointing and (epoch + 1) % checkpoint_interval == 0 and epoch != last_epoch:
+                    _save(resume, identity, params, optimizer, generators, epoch + 1, histories, best_val, best_epoch,
+                          best_state)  # fmt: skip
+        finally:
+            bar.close()
+
+        results = []
+        for s, seed in enumerate(seeds):
+            model = models[s]
+            base_metadata = {
+                "kind": config.kind, "n_joints": config.n_joints, "latent_dim": config.latent_dim, "loss": config.loss,
+                "seed": seed, "model": dict(model.hparams), "config": config.to_dict(), "dataset": dataset.metadata,
+                "dataset_path": str(dataset_path), "ikrl_version": __version__, "torch_version": str(torch.__version__),
+            }  # fmt: skip
+
+            def finish(role: str, epoch: int, val_row: Mapping[str, float]) -> dict[str, Any]:
+                test_terms = evaluate_model(model, test, config, lengths) if test is not None else {}
+                metadata = {**base_metadata, "role": role, "epoch": epoch, "val_loss": val_row["val_loss"],
+                            "val_distance": val_row["val_distance"], "test_loss": test_terms.get("loss"),
+                            "test_distance": test_terms.get("distance")}  # fmt: skip
+                save_checkpoint(out_dirs[s] / f"{role}.pt", model, metadata)
+                return metadata
+
+            history = histories[s]
+            model.load_state_dict(_member_state(params, buffers, s))
+            finish("last", history[-1]["epoch"], history[-1])
+            model.load_state_dict(best_state[s])
+            best_metadata = finish("best", best_epoch[s], next(r for r in history if r["epoch"] == best_epoch[s]))
+            results.append(
+                LatentTrainingResult(
+                    best_checkpoint=out_dirs[s] / "best.pt",
+                    last_checkpoint=out_dirs[s] / "last.pt",
+                    best_epoch=best_epoch[s],
+                    best_val_loss=best_val[s],
+                    test_loss=best_metadata["test_loss"],
+                    test_distance=best_metadata["test_distance"],
+                    history=pd.DataFrame(history).reindex(columns=history_columns()),
+                    metadata=best_metadata,
+                    elapsed_seconds=time.perf_counter() - started,
+                )
+            )
+    finally:
+        torch.set_num_threads(previous_threads)
+    return results
+
+
+def _member_state(params: dict[str, torch.Tensor], buffers: dict[str, torch.Tensor], s: int) -> dict[str, torch.Tensor]:
+    """Seed s's weights as its model's state dict (the member wrapper's "model." prefix dropped)."""
+    state = {**{k: v[s] for k, v in params.items()}, **{k: v[s] for k, v in buffers.items()}}
+    return {k.removeprefix("model."): v.detach().clone() for k, v in state.items()}
+
+
+# ------------------------------------------------------------------ resume states
+
+
+def _identity(config: LatentConfig, seeds: list[int], dataset_metadata: Mapping[str, Any]) -> dict[str, Any]:
+    return {"config": config.to_dict(), "seeds": list(seeds), "dataset": dict(dataset_metadata)}
+
+
+def _save(path, identity, params, optimizer, generators, epochs_done, histories, best_val, best_epoch, best_state):
+    return common.save_state(
+        path,
+        {
+            "format": RESUME_FORMAT,
+            "format_version": RESUME_FORMAT_VERSION,
+            "identity": identity,
+            "params": {k: v.detach().clone() for k, v in params.items()},
+            "optimizer": optimizer.state_dict(),
+            "generators": [g.get_state() for g in generators],
+            "epochs_done": int(epochs_done),
+            "histories": [[dict(row) for row in history] for history in histories],
+            "best": [{"val_loss": float(v), "epoch": int(e), "state": s} for v, e, s in zip(best_val, best_epoch, best_state)],
+        },
+    )
+
+
+def _load(path, identity, params, optimizer, generators):
+    path = Path(path)
+    data = common.load_state(path, RESUME_FORMAT, RESUME_FORMAT_VERSION)
+    common.check_identity(path, data.get("identity", {}), identity)
+    try:
+        with torch.no_grad():
+            for k, v in params.items():
+                if data["params"][k].shape != v.shape:
+                    raise ValueError(f"parameter {k} of shape {tuple(data['params'][k].shape)}, expected {tuple(v.shape)}")
+                v.copy_(data["params"][k])
+        optimizer.load_state_dict(data["optimizer"])
+        for generator, state in zip(generators, data["generators"], strict=True):
+            generator.set_state(state)
+        best = data["best"]
+        out = (
+            int(data["epochs_done"]),
+            [[dict(row) for row in history] for history in data["histories"]],
+            [float(b["val_loss"]) for b in best],
+            [int(b["epoch"]) for b in best],
+            [b["state"] for b in best],
+        )
+    except (KeyError, TypeError, ValueError, RuntimeError) as error:
+        raise ValueError(f"resume state {path} does not restore this run: {type(error).__name__}: {error}") from error
+    return (*out, common.ResumeInfo(path, "epoch", out[0], common.read_progress(path)))
+

@@ -1,0 +1,122 @@
+"""Latent models trained as a population (ikrl.latent.population): each seed as train_latent trains it."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+import torch
+
+from ikrl.data import generate_dataset, save_dataset
+from ikrl.latent import LatentConfig, load_latent_model, train_latent
+from ikrl.latent.population import train_latent_population
+
+SIZES = {"train": 240, "val": 60, "test": 40}
+
+
+@pytest.fixture(scope="module")
+def datasets(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    paths = {}
+    for mode in ("position", "action"):
+        paths[mode] = root / f"{mode}.npz"
+        save_dataset(paths[mode], generate_dataset(3, "target_gaussian", seed=0, target_mode=mode, sizes=SIZES))
+    return paths
+
+
+def config(kind: str, **changes) -> LatentConfig:
+    hidden = {"encoder_hidden": (16,), "decoder_hidden": (16, 16)} if kind == "vae" else {"regressor_hidden": (16, 16)}
+    settings = {"num_epochs": 7, "batch_size": 64, "val_interval": 2, **hidden, **changes}
+    return LatentConfig.thesis(kind, 3, latent_dim=2 if kind == "vae" else None, **settings)
+
+
+@pytest.mark.parametrize(
+    "kind, changes",
+    [("vae", {}), ("vae", {"shuffle": True}), ("supervised", {}), ("vae", {"loss": "imitation"})],
+    ids=["vae", "vae-shuffled", "supervised", "vae-imitation"],
+)
+def test_each_seed_is_its_single_run_bit_for_bit(datasets, tmp_path, kind, changes):
+    """Same initial weights, noise and batches per seed: histories and checkpoints equal exactly."""
+    cfg = config(kind, **changes)
+    dataset = datasets[cfg.target_mode]
+    seeds = [3, 0, 5]
+    results = train_latent_population(cfg, dataset, [tmp_path / f"pop{s}" for s in seeds], seeds=seeds)
+    for seed, result in zip(seeds, results):
+        single = train_latent(cfg, dataset, tmp_path / f"single{seed}", seed=seed)
+        pd.testing.assert_frame_equal(result.history, single.history, check_exact=True)
+        assert (result.best_epoch, result.best_val_loss, result.test_loss) == (
+            single.best_epoch, single.best_val_loss, single.test_loss)  # fmt: skip
+        for role in ("best", "last"):
+            mine, _ = load_latent_model(tmp_path / f"pop{seed}" / f"{role}.pt", expect_kind=kind)
+            theirs, metadata = load_latent_model(tmp_path / f"single{seed}" / f"{role}.pt")
+            assert metadata["seed"] == seed
+            for a, b in zip(mine.state_dict().values(), theirs.state_dict().values()):
+                assert torch.equal(a, b)
+
+
+def test_a_killed_latent_population_resumes_bit_identically(datasets, tmp_path):
+    cfg = config("vae", num_epochs=9)
+    seeds = [0, 1]
+    reference = train_latent_population(cfg, datasets["position"], [tmp_path / f"ref{s}" for s in seeds], seeds=seeds)
+
+    class Kill(Exception):
+        pass
+
+    class KillAt:
+        def log_metrics(self, metrics, step=None):
+            if step == 6:
+                raise Kill
+
+    resume = tmp_path / "resume.pt"
+    outs = [tmp_path / f"run{s}" for s in seeds]
+    with pytest.raises(Kill):
+        train_latent_population(cfg, datasets["position"], outs, seeds=seeds, loggers=[KillAt(), None], resume=resume,
+                                checkpoint_interval=3)  # fmt: skip
+    assert resume.exists()
+    infos = []
+    resumed = train_latent_population(cfg, datasets["position"], outs, seeds=seeds, resume=resume,
+                                      checkpoint_interval=3, on_resume=infos.append)  # fmt: skip
+    assert infos[0].completed == 6
+    for a, b in zip(reference, resumed):
+        pd.testing.assert_frame_equal(a.history, b.history, check_exact=True)
+        for x, y in zip(torch.load(a.best_checkpoint, weights_only=True)["state_dict"].values(),
+                        torch.load(b.best_checkpoint, weights_only=True)["state_dict"].values()):  # fmt: skip
+            assert torch.equal(x, y)
+    with pytest.raises(ValueError, match="belongs to another run"):
+        train_latent_population(cfg, datasets["position"], outs[:1], seeds=[0], resume=resume)
+
+
+def test_bad_populations_are_refused_before_training(datasets, tmp_path):
+    cfg = config("vae")
+    with pytest.raises(ValueError, match=r"repeated: \[1\]"):
+        train_latent_population(cfg, datasets["position"], [tmp_path / "a", tmp_path / "b"], seeds=[1, 1])
+    with pytest.raises(ValueError, match="1 entries for 2 seeds"):
+        train_latent_population(cfg, datasets["position"], [tmp_path / "a"], seeds=[1, 2])
+    with pytest.raises(ValueError, match="must differ"):
+        train_latent_population(cfg, datasets["position"], [tmp_path / "a", tmp_path / "a"], seeds=[1, 2])
+    assert not list(tmp_path.iterdir())
+
+
+def test_bfloat16_precision_trains_with_float32_weights(datasets, tmp_path):
+    cfg = config("vae", precision="bfloat16")
+    (result,) = train_latent_population(cfg, datasets["position"], [tmp_path / "bf16"], seeds=[0])
+    model, metadata = load_latent_model(result.best_checkpoint)
+    assert metadata["config"]["precision"] == "bfloat16"
+    assert all(p.dtype == torch.float32 for p in model.parameters())
+    assert result.history["val_loss"].notna().all()
+    with pytest.raises(ValueError, match="precision"):
+        LatentConfig.thesis("vae", 3, latent_dim=2, precision="float16")
+
+
+def test_cli_trains_a_latent_population(datasets, tmp_path, monkeypatch):
+    from ikrl.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    hyper = '{"num_epochs": 3, "batch_size": 64, "val_interval": 1, "encoder_hidden": [8], "decoder_hidden": [8]}'
+    assert main(["train-latent", "--kind", "vae", "--n-joints", "3", "--latent-dim", "2", "--loss", "distance",
+                 "--seeds", "0", "2", "--dataset", str(datasets["position"]), "--hyperparameters", hyper,
+                 "--history", "s{seed}/history.csv", "--out", "s{seed}/best.pt"]) == 0  # fmt: skip
+    for seed in (0, 2):
+        history = pd.read_csv(tmp_path / f"s{seed}/history.csv")
+        assert history["seed"].unique().tolist() == [seed]
+        assert load_latent_model(tmp_path / f"s{seed}/best.pt")[1]["seed"] == seed
+        assert (tmp_path / f"s{seed}/last.pt").exists()
