@@ -160,16 +160,22 @@ def test_each_seed_gets_a_checkpoint_that_loads_alone(tmp_path):
     assert not torch.equal(*different)
 
 
-def test_latent_actor_population_matches_its_single_runs(tmp_path):
-    """A LatentActor population shares one frozen decoder; each seed runs as its single run."""
-    from ikrl.latent import CVAE
-    from ikrl.sac import LatentActor
+@pytest.mark.parametrize("actor", ["latent", "super"])
+def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor):
+    """A LatentActor / SuperActor population shares one frozen model; each seed runs as its single run."""
+    from ikrl.latent import CVAE, Regressor
+    from ikrl.sac import LatentActor, SuperActor
 
     torch.manual_seed(0)
-    vae = CVAE(n_joints=2, latent_dim=2, encoder_hidden=[16], decoder_hidden=[16, 16], features="relative")
+    if actor == "latent":
+        model = CVAE(n_joints=2, latent_dim=2, encoder_hidden=[16], decoder_hidden=[16, 16], features="relative")
+    else:
+        model = Regressor(n_joints=2, hidden=[16, 16], features="relative")
 
     def make_actor(obs_dim, n_joints, config):
-        return LatentActor.from_model(vae, obs_dim, config)
+        if actor == "latent":
+            return LatentActor.from_model(model, obs_dim, config)
+        return SuperActor.from_model(model, obs_dim, config, position_scale=2.0)
 
     config = small(n_episodes=4)
     results = train_population(config, 2, [0, 1], env_kwargs=ENV, make_actor=make_actor)
@@ -177,7 +183,8 @@ def test_latent_actor_population_matches_its_single_runs(tmp_path):
         reference = single_run(config, result.seed, make_actor=make_actor).history
         assert result.history[COLUMNS].equals(reference[COLUMNS])
         np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
-        for frozen, original in zip(result.agent.actor.model.state_dict().values(), vae.state_dict().values()):
+        assert result.agent.actor.actor_type == actor
+        for frozen, original in zip(result.agent.actor.model.state_dict().values(), model.state_dict().values()):
             assert torch.equal(frozen, original)
 
 
