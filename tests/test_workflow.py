@@ -203,15 +203,21 @@ def test_seeds_per_job_splits_the_populations(tmp_path):
     assert grid.sac_seed_groups(settings) == [[0, 1], [2]]
 
 
-@pytest.mark.parametrize("value", [0, -1, "two"])
-def test_bad_seeds_per_job_fails_before_any_job(tmp_path, value):
+@pytest.mark.parametrize(
+    "section, key, value",
+    [("sac", "seeds_per_job", 0), ("sac", "seeds_per_job", -1), ("sac", "seeds_per_job", "two"),
+     ("sac", "seeds", []), ("sac", "seeds", [0, 0]), ("latent", "seeds", [1, 1])],
+)  # fmt: skip
+def test_a_bad_population_fails_before_any_job(tmp_path, section, key, value):
+    """No seed, a repeated seed or seeds_per_job < 1: refused by the schema, naming the key, before any job."""
     project = copy_project(tmp_path / "project")
     settings = yaml.safe_load((project / "config/smoke.yaml").read_text())
-    settings["sac"]["seeds_per_job"] = value
+    settings[section][key] = value
     (project / "config/bad.yaml").write_text(yaml.safe_dump(settings))
     result = snakemake(project, "-n", TABLE, "--configfile", "config/bad.yaml")
     assert result.returncode != 0
-    assert "seeds_per_job" in result.stdout + result.stderr
+    assert key in result.stdout + result.stderr
+    assert not (project / "results").exists()
 
 
 def test_lint_is_clean(tmp_path):

@@ -66,8 +66,13 @@ def _numpy_sequential(net: nn.Sequential) -> list:
 
 
 def _run_numpy(steps: list, x: np.ndarray) -> np.ndarray:
+    """The steps on one input (in,) or a batch of them (B, in)."""
+    batched = x.ndim == 2
     for step in steps:
-        x = step[0] @ x + step[1] if isinstance(step, tuple) else step(x)
+        if isinstance(step, tuple):
+            x = (x @ step[0].T if batched else step[0] @ x) + step[1]
+        else:
+            x = step(x)
     return x
 
 
@@ -151,9 +156,15 @@ class _FrozenModelActor(Actor):
     def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
         # The numpy path (see SquashedGaussian.sample_numpy): one observation is too small for torch.
         y, log_prob = self.policy.sample_numpy(obs, rng)
+        return self.env_action_numpy(y, obs), log_prob
+
+    def env_action_numpy(self, y: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """:meth:`env_action` in numpy, for one sample y (d,) and observation (obs_dim,) or a batch
+        of them ((B, d), (B, obs_dim)): the acting path of the training loops."""
         steps = numpy_views(self, self.model, lambda: _numpy_sequential(self._numpy_net()))
-        x = self._numpy_input(y.astype(np.float32) * np.float32(self.scale), obs[OBS_END_EFFECTOR], obs[OBS_ANGLES])
-        return np.tanh(_run_numpy(steps, x)), log_prob
+        scaled = y.astype(np.float32) * np.float32(self.scale)
+        x = self._numpy_input(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES])
+        return np.tanh(_run_numpy(steps, x))
 
     def set_generator(self, generator: torch.Generator | None) -> None:
         self.policy.generator = generator
@@ -208,7 +219,7 @@ class LatentActor(_FrozenModelActor):
         return self.model.decoder
 
     def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return np.concatenate((scaled, state_features_numpy(ee, q, self.model.features)))
+        return np.concatenate((scaled, state_features_numpy(ee, q, self.model.features)), axis=-1)
 
 
 @register_actor
@@ -257,7 +268,7 @@ class SuperActor(_FrozenModelActor):
 
     def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
         features = self.model.features
-        return np.concatenate((goal_features(scaled, ee, features), state_features_numpy(ee, q, features)))
+        return np.concatenate((goal_features(scaled, ee, features), state_features_numpy(ee, q, features)), axis=-1)
 
 
 def frozen_model_actor_factory(

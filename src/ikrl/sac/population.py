@@ -424,11 +424,13 @@ class PopulationTrainer:
             for s in acting:
                 noise[s] = self.explore_rngs[s].standard_normal(self.population.output_dim, dtype=np.float32)
             y, log_prob = self.population.policy.sample_numpy(self.obs, noise)
-            if self.population.head.actor_type != "gaussian":
+            head = self.population.head
+            y = y[acting]
+            if hasattr(head, "env_action_numpy"):  # the frozen model of a latent actor, in numpy
+                y = head.env_action_numpy(y, self.obs[acting])
+            elif head.actor_type != "gaussian":
                 with torch.inference_mode():
-                    y = self.population.env_action(torch.from_numpy(y[acting]), torch.from_numpy(self.obs[acting])).numpy()
-            else:
-                y = y[acting]
+                    y = head.env_action(torch.from_numpy(y), torch.from_numpy(self.obs[acting])).numpy()
             actions[policy] = y
             episodes.log_prob_sum[acting] += log_prob[acting]
             episodes.log_prob_count[acting] += 1

@@ -1,0 +1,103 @@
+"""Latent-model training at thesis size: one seed per run vs a population of seeds, float32 vs bfloat16.
+
+Time per epoch per seed of ``train_latent`` (one seed) and of ``train_latent_population`` at S = 1
+and S = 10, in float32 and with ``precision="bfloat16"`` (the matmuls under CPU autocast), for the
+VAE (latent 4) and the supervised regressor at ``--n-joints``: Table 9.2's settings (10,000 training
+samples, batch 2,096, [128, 128] encoder, [256, 256] decoder / regressor), ``--epochs`` epochs after
+one warm-up epoch, median of ``--repeats``. Then the quality check of bfloat16: the best validation
+loss after ``--quality-epochs`` epochs for seeds 0-2 (one population each precision), mean and
+spread, so bfloat16 becomes a default only if it is faster and its loss lies within float32's
+seed-to-seed spread.
+
+    python benchmarks/bench_latent.py [--n-joints 10] [--epochs 5] [--repeats 3] [--quality-epochs 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from machine import machine_info
+
+from ikrl.data import generate_dataset, save_dataset
+from ikrl.latent import LatentConfig, train_latent
+from ikrl.latent.population import train_latent_population
+
+
+def config(kind: str, n_joints: int, epochs: int, precision: str) -> LatentConfig:
+    return LatentConfig.thesis(kind, n_joints, latent_dim=4 if kind == "vae" else None, num_epochs=epochs,
+                               val_interval=10**6, precision=precision)  # fmt: skip
+
+
+def per_seed_epoch_seconds(kind, n_joints, dataset, epochs, precision, n_seeds, tmp: Path) -> float:
+    """Wall seconds per epoch per seed: (time of 1 + epochs epochs - time of 1 epoch) / epochs / seeds."""
+
+    def run(num_epochs: int) -> float:
+        cfg = config(kind, n_joints, num_epochs, precision)
+        start = time.perf_counter()
+        if n_seeds is None:
+            train_latent(cfg, dataset, tmp / "single", seed=0, progress=False)
+        else:
+            train_latent_population(cfg, dataset, [tmp / f"pop{s}" for s in range(n_seeds)], seeds=range(n_seeds),
+                                    progress=False)  # fmt: skip
+        return time.perf_counter() - start
+
+    return (run(1 + epochs) - run(1)) / epochs / (1 if n_seeds is None else n_seeds)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n-joints", type=int, default=10)
+    parser.add_argument("--epochs", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quality-epochs", type=int, default=100)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/latent.json"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rows, quality = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        dataset = tmp / "dataset.npz"
+        save_dataset(dataset, generate_dataset(args.n_joints, target_mode="position", seed=0))  # Table 9.2 sizes
+        for kind in ("vae", "supervised"):
+            row = {"kind": kind, "n_joints": args.n_joints}
+            for precision in ("float32", "bfloat16"):
+                for name, n_seeds in (("single", None), ("S1", 1), ("S10", 10)):
+                    times = [per_seed_epoch_seconds(kind, args.n_joints, dataset, args.epochs, precision, n_seeds, tmp)
+                             for _ in range(args.repeats)]  # fmt: skip
+                    row[f"{precision}_{name}_s_per_epoch_per_seed"] = statistics.median(times)
+                    row[f"{precision}_{name}_repeats"] = times
+            base = row["float32_single_s_per_epoch_per_seed"]
+            for key in [k for k in row if k.endswith("_s_per_epoch_per_seed")]:
+                row[key.replace("_s_per_epoch_per_seed", "_speedup_vs_single_float32")] = base / row[key]
+            rows.append(row)
+            print(
+                f"{kind:10s} N={args.n_joints}: s/epoch/seed "
+                + "  ".join(f"{p} {n} {row[f'{p}_{n}_s_per_epoch_per_seed']:.3f}" for p in ("float32", "bfloat16")
+                            for n in ("single", "S1", "S10")),  # fmt: skip
+                flush=True,
+            )
+            for precision in ("float32", "bfloat16"):
+                cfg = config(kind, args.n_joints, args.quality_epochs, precision).replace(val_interval=5)
+                results = train_latent_population(cfg, dataset, [tmp / f"q{s}" for s in range(3)], seeds=[0, 1, 2],
+                                                  progress=False)  # fmt: skip
+                losses = [r.best_val_loss for r in results]
+                quality.append({"kind": kind, "precision": precision, "epochs": args.quality_epochs,
+                                "best_val_loss": losses, "mean": statistics.mean(losses),
+                                "std": statistics.stdev(losses)})  # fmt: skip
+                print(f"{kind:10s} {precision:8s} best val loss after {args.quality_epochs} epochs, seeds 0-2: "
+                      f"{statistics.mean(losses):.4f} +- {statistics.stdev(losses):.4f} {losses}", flush=True)  # fmt: skip
+    out = {"machine": machine_info(torch=torch.__version__), "settings": vars(args) | {"out": str(args.out)},
+           "timing": rows, "quality": quality}  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
