@@ -30,11 +30,10 @@ def smoke_run(tmp_path_factory, server):
     return project, result
 
 
-# The SQLite run covers the stages with the most short jobs at once (datasets, latent models and
-# their selection, the classical solvers): ~25 jobs, 8 at a time, without paying for a second
-# full smoke run (the full run against the server above is the reference for every other check).
-# The latent stage (datasets, 12 latent-model runs, Table 5.1): the smoke config's largest set of jobs
-# that run side by side, the most concurrent writers per CPU-second (the solvers' jobs add nothing new).
+# The SQLite run covers the latent stage (datasets, 6 latent-model jobs of 2 seeds each with a nested
+# run per seed, Table 5.1: 9 jobs, 21 runs), 8 jobs at a time, without paying for a second full smoke
+# run (the full run against the server above is the reference for every other check): many writers at
+# once per CPU-second, each job writing its own run and its seeds' runs.
 SQLITE_TARGETS = ("reports/table_5_1.csv",)
 
 

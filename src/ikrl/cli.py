@@ -197,6 +197,26 @@ def _actor_factory(args: argparse.Namespace, run):
     return make_actor
 
 
+@contextlib.contextmanager
+def _seed_runs(run, seeds: list[int]):
+    """One MLflow run per seed of a population job, nested under the job's run, and a buffered metrics
+    logger for each; they end with the block (FAILED or KILLED with the job if it fails)."""
+    name = getattr(run, "name", "") or "job"
+    with contextlib.ExitStack() as stack:
+        children = [
+            stack.enter_context(run.child(f"{name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}))
+            for seed in seeds
+        ]
+        for seed, child in zip(seeds, children):
+            child.log_params({"seed": seed, "population_seeds": " ".join(map(str, seeds))})
+        loggers = [_BufferedMetrics(child) for child in children]
+        try:
+            yield children, loggers
+        finally:
+            for logger in loggers:  # what was learnt before a failure stays visible in MLflow
+                logger.flush()
+
+
 def _seed_paths(template: str, seeds: list[int], flag: str) -> list[Path]:
     """One path per seed: ``template`` with ``{seed}`` filled in (needed when there are several seeds)."""
     if len(seeds) > 1 and "{seed}" not in template:
@@ -255,23 +275,13 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
 
     # A population: the resume state of all its seeds in the first seed's output directory.
     resume = resume_path(outs[0].parent)
-    run_name = getattr(run, "name", "") or "train_sac"
-    with contextlib.ExitStack() as stack:
-        children = [
-            stack.enter_context(run.child(f"{run_name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}))
-            for seed in seeds
-        ]
-        for seed, child in zip(seeds, children):
-            child.log_params({"seed": seed, "population_seeds": " ".join(map(str, seeds))})
-        loggers = [_BufferedMetrics(child) for child in children]
-        try:
-            results = train_population(
-                config, args.n_joints, seeds, env_kwargs=_env_kwargs(args), loggers=loggers, make_actor=make_actor,
-                resume=resume, checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
-            )  # fmt: skip
-        finally:
-            for logger in loggers:
-                logger.flush()
+    with _seed_runs(run, seeds) as (children, loggers):
+        results = train_population(
+            config, args.n_joints, seeds, env_kwargs=_env_kwargs(args), loggers=loggers, make_actor=make_actor,
+            resume=resume, checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
+        )  # fmt: skip
+        for logger in loggers:
+            logger.flush()
         for result, child, history, out in zip(results, children, histories, outs):
             _write_training_outputs(result, args, history, out, child)
     discard(resume)
@@ -339,10 +349,9 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
         raise FileNotFoundError(f"--checkpoint: no such file: {', '.join(missing)}")
     if args.seeds is None:
         return _evaluate_one(args, seeds[0], *(paths[k][0] for k in ("checkpoint", "out", "visited_angles", "trajectory")), run)
-    run_name = getattr(run, "name", "") or "evaluate_policy"
-    for i, seed in enumerate(seeds):
-        with run.child(f"{run_name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}) as child:
-            child.log_params({"seed": seed, "checkpoint": str(paths["checkpoint"][i])})
+    with _seed_runs(run, seeds) as (children, _):
+        for i, (seed, child) in enumerate(zip(seeds, children)):
+            child.log_params({"checkpoint": str(paths["checkpoint"][i])})
             out = _evaluate_one(args, seed, *(paths[k][i] for k in ("checkpoint", "out", "visited_angles", "trajectory")), child)
     return out
 
@@ -439,23 +448,13 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
         discard(resume)
         return Path(result.best_checkpoint)
 
-    run_name = getattr(run, "name", "") or "train_latent"
-    with contextlib.ExitStack() as stack:
-        children = [
-            stack.enter_context(run.child(f"{run_name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}))
-            for seed in seeds
-        ]
-        for seed, child in zip(seeds, children):
-            child.log_params({"seed": seed, "population_seeds": " ".join(map(str, seeds))})
-        loggers = [_BufferedMetrics(child) for child in children]
-        try:
-            results = train_latent_population(
-                config, args.dataset, [out.parent for out in outs], seeds=seeds, loggers=loggers, resume=resume,
-                checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
-            )  # fmt: skip
-        finally:
-            for logger in loggers:
-                logger.flush()
+    with _seed_runs(run, seeds) as (children, loggers):
+        results = train_latent_population(
+            config, args.dataset, [out.parent for out in outs], seeds=seeds, loggers=loggers, resume=resume,
+            checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
+        )  # fmt: skip
+        for logger in loggers:
+            logger.flush()
         for seed, result, child, history in zip(seeds, results, children, histories):
             _write_latent_outputs(result, args, seed, history, child)
     discard(resume)

@@ -30,7 +30,6 @@ from torch.func import functional_call, stack_module_state, vmap
 
 from ikrl import __version__
 from ikrl import resume as common
-from ikrl.data import load_dataset
 from ikrl.latent.models import CVAE, Regressor
 from ikrl.latent.train import (
     LatentConfig,
@@ -39,12 +38,12 @@ from ikrl.latent.train import (
     _check_finite,
     _show_progress,
     _Split,
-    _tensors,
     autocast,
     evaluate_model,
     history_columns,
     objective_terms,
     save_checkpoint,
+    training_data,
 )
 
 RESUME_FORMAT = "ikrl.latent.population.resume"
@@ -102,15 +101,7 @@ def train_latent_population(
             raise ValueError(f"{name} has {len(values)} entries for {len(seeds)} seeds")
     if len(set(out_dirs)) != len(out_dirs):
         raise ValueError(f"the seeds' output directories must differ, got {[str(d) for d in out_dirs]}")
-    dataset = load_dataset(
-        dataset_path,
-        expect={"n_joints": config.n_joints, "mode": config.dataset_mode, "target_mode": config.target_mode},
-    )
-    if dataset.metadata["sizes"]["val"] < 1:
-        raise ValueError(f"{dataset_path}: the dataset has no validation split")
-    lengths = torch.tensor(dataset.metadata["segment_lengths"], dtype=torch.float32)
-    train, val = _tensors(dataset.split("train")), _tensors(dataset.split("val"))
-    test = _tensors(dataset.split("test")) if dataset.metadata["sizes"]["test"] > 0 else None
+    dataset, lengths, (train, val, test) = training_data(config, dataset_path)
     n, vae = len(seeds), config.kind == "vae"
 
     previous_threads = torch.get_num_threads()

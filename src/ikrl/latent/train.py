@@ -455,6 +455,21 @@ def _show_progress(progress: bool | None) -> bool:
         return False
 
 
+def training_data(config: LatentConfig, dataset_path: str | os.PathLike):
+    """The dataset (checked against ``config``), its segment lengths and its train / val / test splits
+    as tensors (test None when empty); ValueError naming the file without a validation split."""
+    dataset = load_dataset(
+        dataset_path,
+        expect={"n_joints": config.n_joints, "mode": config.dataset_mode, "target_mode": config.target_mode},
+    )
+    if dataset.metadata["sizes"]["val"] < 1:
+        raise ValueError(f"{dataset_path}: the dataset has no validation split")
+    lengths = torch.tensor(dataset.metadata["segment_lengths"], dtype=torch.float32)
+    train, val = _tensors(dataset.split("train")), _tensors(dataset.split("val"))
+    test = _tensors(dataset.split("test")) if dataset.metadata["sizes"]["test"] > 0 else None
+    return dataset, lengths, (train, val, test)
+
+
 def train_latent(
     config: LatentConfig,
     dataset_path: str | os.PathLike,
@@ -486,15 +501,7 @@ def train_latent(
     if not _is_int(seed) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     seed = int(seed)
-    dataset = load_dataset(
-        dataset_path,
-        expect={"n_joints": config.n_joints, "mode": config.dataset_mode, "target_mode": config.target_mode},
-    )
-    if dataset.metadata["sizes"]["val"] < 1:
-        raise ValueError(f"{dataset_path}: the dataset has no validation split")
-    lengths = torch.tensor(dataset.metadata["segment_lengths"], dtype=torch.float32)
-    train, val = _tensors(dataset.split("train")), _tensors(dataset.split("val"))
-    test = _tensors(dataset.split("test")) if dataset.metadata["sizes"]["test"] > 0 else None
+    dataset, lengths, (train, val, test) = training_data(config, dataset_path)
     out_dir = Path(out_dir)
 
     previous_threads = torch.get_num_threads()

@@ -40,18 +40,34 @@ import numpy as np
 import pandas as pd
 import torch
 
-from ikrl.env import apply_action, compute_reward, end_effector_and_distance, make_observation, sample_reachable_targets
-from ikrl.env import validate_env_args
+import ikrl
 from ikrl import resume as common
-from ikrl.sac.checkpoint import _plain
-from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
-from ikrl.sac.buffer import Batch
-from ikrl.sac.config import SACConfig
-from ikrl.sac.policies import Actor, GaussianActor, TwinQ
-from ikrl.sac.stacked import PopulationAgent
-from ikrl.sac.train import RUNNING_WINDOW, _STAT_LABELS, ActorFactory, MetricsLogger, TrainingResult, runtime
-from ikrl.sac.train import _metrics_for_logger, torch_threads
+from ikrl.env import (
+    apply_action,
+    compute_reward,
+    end_effector_and_distance,
+    make_observation,
+    sample_reachable_targets,
+    validate_env_args,
+)
 from ikrl.resume import write_progress
+from ikrl.sac.agent import STATS, NonFiniteError
+from ikrl.sac.buffer import Batch
+from ikrl.sac.checkpoint import _plain
+from ikrl.sac.config import SACConfig
+from ikrl.sac.stacked import PopulationAgent
+from ikrl.sac.train import (
+    _STAT_LABELS,
+    RUNNING_WINDOW,
+    ActorFactory,
+    MetricsLogger,
+    TrainingResult,
+    _check_action_space,
+    _metrics_for_logger,
+    runtime,
+    seeded_run,
+    torch_threads,
+)
 
 
 RESUME_FORMAT = "ikrl.sac.population.resume"
@@ -195,36 +211,20 @@ class PopulationTrainer:
         self.seeds = check_seeds(seeds)
         self.n = len(self.seeds)
         self.env_kwargs = dict(env_kwargs or {})
-        probe = gymnasium.make("ikrl/PlanarArm-v0", n_joints=self.n_joints, **self.env_kwargs)
+        probe = gymnasium.make(ikrl.ENV_ID, n_joints=self.n_joints, **self.env_kwargs)  # validates the settings
         try:
-            from ikrl.sac.train import _check_action_space
-
             _check_action_space(probe, self.n_joints)
             obs_dim = int(probe.observation_space.shape[0])
         finally:
             probe.close()
         self.obs_dim = obs_dim
-        make_actor = make_actor or GaussianActor.from_config
-
-        # Each seed's streams, spawned exactly as SACTrainer spawns them.
-        env_seeds, buffer_rngs = [], []
-        self.random_rngs, self.explore_rngs, self.generators, self.agents = [], [], [], []
-        for seed in self.seeds:
-            env_ss, buffer_ss, random_ss, init_ss, noise_ss, explore_ss = np.random.SeedSequence(seed).spawn(6)
-            env_seeds.append(int(env_ss.generate_state(1)[0]))
-            buffer_rngs.append(np.random.default_rng(buffer_ss))
-            self.random_rngs.append(np.random.default_rng(random_ss))
-            self.explore_rngs.append(np.random.default_rng(explore_ss))
-            with torch.random.fork_rng(devices=[]):
-                torch.manual_seed(int(init_ss.generate_state(1, dtype=np.uint64)[0]))
-                actor = make_actor(obs_dim, self.n_joints, config)
-                critic = TwinQ.from_config(obs_dim, self.n_joints, config)
-            if not isinstance(actor, Actor) or actor.action_dim != self.n_joints or actor.obs_dim != obs_dim:
-                raise ValueError(f"make_actor must return an Actor for obs {obs_dim} -> {self.n_joints} actions")
-            generator = torch.Generator().manual_seed(int(noise_ss.generate_state(1, dtype=np.uint64)[0]))
-            actor.set_generator(generator)
-            self.generators.append(generator)
-            self.agents.append(SACAgent(actor, critic, config))
+        # Each seed's streams and agent, as SACTrainer makes them.
+        runs = [seeded_run(seed, config, obs_dim, self.n_joints, make_actor) for seed in self.seeds]
+        self.random_rngs = [run.random_rng for run in runs]
+        self.explore_rngs = [run.explore_rng for run in runs]
+        self.generators = [run.generator for run in runs]
+        self.agents = [run.agent for run in runs]
+        env_seeds, buffer_rngs = [run.env_seed for run in runs], [run.buffer_rng for run in runs]
         self.population = PopulationAgent(self.agents, config, self.generators)
         self.arms = SeededArms(self.n_joints, env_seeds, self.env_kwargs)
         self.buffer = PopulationBuffer(self.n, config.buffer_size, obs_dim, self.n_joints, buffer_rngs)

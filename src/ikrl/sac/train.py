@@ -108,6 +108,44 @@ def _check_action_space(env: gymnasium.Env, n_joints: int) -> None:
         )
 
 
+@dataclass
+class SeededRun:
+    """What one seed's run draws from, and its freshly initialised agent (see :func:`seeded_run`)."""
+
+    env_seed: int
+    buffer_rng: np.random.Generator
+    random_rng: np.random.Generator
+    explore_rng: np.random.Generator
+    generator: torch.Generator
+    agent: SACAgent
+
+
+def seeded_run(
+    seed: int, config: SACConfig, obs_dim: int, n_joints: int, make_actor: ActorFactory | None = None
+) -> SeededRun:
+    """The streams of one seed's run, spawned from it (``SeedSequence(seed).spawn(6)``), and its agent,
+    initialised under the init stream (the caller's global torch RNG untouched). One function for the
+    single-seed trainer and every member of a population, so a seed draws the same in both."""
+    env_ss, buffer_ss, random_ss, init_ss, noise_ss, explore_ss = np.random.SeedSequence(seed).spawn(6)
+    make_actor = make_actor or GaussianActor.from_config
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(int(init_ss.generate_state(1, dtype=np.uint64)[0]))
+        actor = make_actor(obs_dim, n_joints, config)
+        critic = TwinQ.from_config(obs_dim, n_joints, config)
+    if not isinstance(actor, Actor) or actor.action_dim != n_joints or actor.obs_dim != obs_dim:
+        raise ValueError(f"make_actor must return an Actor for obs {obs_dim} -> {n_joints} actions")
+    generator = torch.Generator().manual_seed(int(noise_ss.generate_state(1, dtype=np.uint64)[0]))
+    actor.set_generator(generator)
+    return SeededRun(
+        env_seed=int(env_ss.generate_state(1)[0]),
+        buffer_rng=np.random.default_rng(buffer_ss),
+        random_rng=np.random.default_rng(random_ss),
+        explore_rng=np.random.default_rng(explore_ss),
+        generator=generator,
+        agent=SACAgent(actor, critic, config),
+    )
+
+
 class SACTrainer:
     """The state of one training run and its episode step; ``train_sac`` drives it."""
 
@@ -137,21 +175,10 @@ class SACTrainer:
         _check_action_space(self.env, self.n_joints)
         obs_dim = int(self.env.observation_space.shape[0])
 
-        env_ss, buffer_ss, random_ss, init_ss, noise_ss, explore_ss = np.random.SeedSequence(self.seed).spawn(6)
-        self._env_seed = int(env_ss.generate_state(1)[0])
-        self._random_rng = np.random.default_rng(random_ss)
-        self._explore_rng = np.random.default_rng(explore_ss)
-        make_actor = make_actor or GaussianActor.from_config
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(int(init_ss.generate_state(1, dtype=np.uint64)[0]))
-            actor = make_actor(obs_dim, self.n_joints, config)
-            critic = TwinQ.from_config(obs_dim, self.n_joints, config)
-        if not isinstance(actor, Actor) or actor.action_dim != self.n_joints or actor.obs_dim != obs_dim:
-            raise ValueError(f"make_actor must return an Actor for obs {obs_dim} -> {self.n_joints} actions")
-        self.generator = torch.Generator().manual_seed(int(noise_ss.generate_state(1, dtype=np.uint64)[0]))
-        actor.set_generator(self.generator)
-        self.agent = SACAgent(actor, critic, config)
-        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, np.random.default_rng(buffer_ss))
+        run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor)
+        self._env_seed, self._random_rng, self._explore_rng = run.env_seed, run.random_rng, run.explore_rng
+        self.generator, self.agent = run.generator, run.agent
+        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, run.buffer_rng)
 
         self.episode = 0  # episodes finished
         self.env_steps = 0
