@@ -47,7 +47,8 @@ def per_seed_epoch_seconds(kind, n_joints, dataset, epochs, precision, n_seeds, 
                                     progress=False)  # fmt: skip
         return time.perf_counter() - start
 
-    return (run(1 + epochs) - run(1)) / epochs / (1 if n_seeds is None else n_seeds)
+    one = run(1)  # first, so that one-time costs (lazy initialisation, caches) fall on it, not on the difference
+    return (run(1 + epochs) - one) / epochs / (1 if n_seeds is None else n_seeds)
 
 
 def main() -> None:
@@ -65,6 +66,9 @@ def main() -> None:
         dataset = tmp / "dataset.npz"
         save_dataset(dataset, generate_dataset(args.n_joints, target_mode="position", seed=0))  # Table 9.2 sizes
         for kind in ("vae", "supervised"):
+            for precision in ("float32", "bfloat16"):  # warm-up: the first runs in a process pay one-time costs
+                for n_seeds in (None, 10):
+                    per_seed_epoch_seconds(kind, args.n_joints, dataset, 1, precision, n_seeds, tmp)
             row = {"kind": kind, "n_joints": args.n_joints}
             for precision in ("float32", "bfloat16"):
                 for name, n_seeds in (("single", None), ("S1", 1), ("S10", 10)):

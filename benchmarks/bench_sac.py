@@ -16,8 +16,9 @@ other processes hits both alike; the median over repeats is reported, with the r
 
 A population table (``--population``, or ``--population-only``) measures population training
 (``ikrl.sac.population``: S seeds batched in one process) against today's single-seed trainer and
-SB3, side by side in one run, per seed: env steps per second and updates per second of one seed,
-at S = 1, 3, 10, for both schedules -- the thesis's (``SACConfig.thesis()``: an episode, then 20
+SB3, side by side in one run: what one process (one core) delivers summed over its seeds -- seed-episodes
+per second (an episode with its 20 updates: the thesis's unit of budget), seed env steps and seed updates
+per second -- so the cost per seed is its inverse; at S = 1, 3, 10, for both schedules -- the thesis's (``SACConfig.thesis()``: an episode, then 20
 updates; ``--population-episodes`` episodes after the warm-up, 400-step episodes while the
 policies fail) and the step schedule (one update per env step; ``--population-steps`` steps after
 the warm-up) -- at N = 2, 10 and 20. SB3 runs the same schedule (``train_freq=(1, "episode")``,
@@ -183,9 +184,11 @@ def time_population(n_joints: int, schedule: str, window: int, n_seeds: int | No
     steps, updates = counters()
     if n_seeds is None:
         trainer.close()
+    # what one process delivers, summed over its seeds: the cost per seed is its inverse
     return {
-        "per_seed_env_steps_per_s": (steps - steps0) / elapsed / seeds,
-        "per_seed_updates_per_s": (updates - updates0) / elapsed / seeds,
+        "seed_env_steps_per_s": (steps - steps0) / elapsed,
+        "seed_updates_per_s": (updates - updates0) / elapsed,
+        "seed_episodes_per_s": window * seeds / elapsed if schedule == "episode" else None,
         "seconds": elapsed,
     }
 
@@ -225,8 +228,8 @@ def time_sb3_schedule(n_joints: int, schedule: str, window: int, seed: int = 0) 
     finally:
         env.close()
     (t0, s0, u0), (t1, s1, u1) = window_cb.start, window_cb.end
-    return {"per_seed_env_steps_per_s": (s1 - s0) / (t1 - t0), "per_seed_updates_per_s": (u1 - u0) / (t1 - t0),
-            "seconds": t1 - t0}  # fmt: skip
+    return {"seed_env_steps_per_s": (s1 - s0) / (t1 - t0), "seed_updates_per_s": (u1 - u0) / (t1 - t0),
+            "seed_episodes_per_s": window / (t1 - t0) if schedule == "episode" else None, "seconds": t1 - t0}  # fmt: skip
 
 
 def population_table(n_joints_list, repeats: int, episodes: int, steps: int, with_sb3: bool) -> list[dict]:
@@ -241,21 +244,24 @@ def population_table(n_joints_list, repeats: int, episodes: int, steps: int, wit
                 if with_sb3:
                     runs.setdefault("sb3", []).append(time_sb3_schedule(n_joints, schedule, window))
             row: dict[str, object] = {"n_joints": n_joints, "schedule": schedule, "window": window}
+            keys = ("seed_env_steps_per_s", "seed_updates_per_s") + (("seed_episodes_per_s",) if schedule == "episode" else ())
             for name, results in runs.items():
-                for key in ("per_seed_env_steps_per_s", "per_seed_updates_per_s"):
+                for key in keys:
                     row[f"{name}_{key}"] = statistics.median(r[key] for r in results)
                     row[f"{name}_{key}_repeats"] = [r[key] for r in results]
+            # the thesis budgets episodes (each with its 20 updates), the step schedule env steps (each an update)
+            unit = "seed_episodes_per_s" if schedule == "episode" else "seed_env_steps_per_s"
+            row["unit"] = unit
             for name in runs:
-                row[f"{name}_vs_single"] = row[f"{name}_per_seed_env_steps_per_s"] / row["single_per_seed_env_steps_per_s"]
+                row[f"{name}_vs_single"] = row[f"{name}_{unit}"] / row[f"single_{unit}"]
                 if with_sb3:
-                    row[f"{name}_vs_sb3"] = row[f"{name}_per_seed_env_steps_per_s"] / row["sb3_per_seed_env_steps_per_s"]
+                    row[f"{name}_vs_sb3"] = row[f"{name}_{unit}"] / row[f"sb3_{unit}"]
             rows.append(row)
             print(
-                f"N={n_joints:2d} {schedule:7s} per seed, env steps/s: single {row['single_per_seed_env_steps_per_s']:7.0f}  "
-                + "  ".join(f"S={s} {row[f'population_S{s}_per_seed_env_steps_per_s']:7.0f} "
-                            f"({row[f'population_S{s}_vs_single']:.2f}x)" for s in (1, 3, 10))  # fmt: skip
-                + (f"  SB3 {row['sb3_per_seed_env_steps_per_s']:6.0f} (S=10 vs SB3 {row['population_S10_vs_sb3']:.1f}x)"
-                   if with_sb3 else ""),
+                f"N={n_joints:2d} {schedule:7s} {unit} (all seeds of the process): single {row[f'single_{unit}']:8.1f}  "
+                + "  ".join(f"S={s} {row[f'population_S{s}_{unit}']:8.1f} ({row[f'population_S{s}_vs_single']:.2f}x)"
+                            for s in (1, 3, 10))  # fmt: skip
+                + (f"  SB3 {row[f'sb3_{unit}']:8.1f} (S=10 vs SB3 {row['population_S10_vs_sb3']:.1f}x)" if with_sb3 else ""),
                 flush=True,
             )
     return rows
