@@ -251,7 +251,8 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     (``ikrl.sac.population``): per seed its own checkpoint, history and MLflow run nested under the job's."""
     from ikrl.resume import discard, resume_path
     from ikrl.sac import SACConfig, train_sac
-    from ikrl.sac.population import check_seeds, train_population
+    from ikrl.grid import check_seeds
+    from ikrl.sac.population import train_population
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("train-sac needs exactly one of --seed and --seeds")
@@ -335,7 +336,7 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
 def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     """One seed's checkpoint (``--seed``), or every seed of ``--seeds`` in turn (paths with ``{seed}``),
     each with its own MLflow run nested under the job's."""
-    from ikrl.sac.population import check_seeds
+    from ikrl.grid import check_seeds
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("evaluate-policy needs exactly one of --seed and --seeds")
@@ -422,7 +423,7 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     from ikrl.latent import LatentConfig, train_latent
     from ikrl.latent.population import train_latent_population
     from ikrl.resume import discard, resume_path
-    from ikrl.sac.population import check_seeds
+    from ikrl.grid import check_seeds
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("train-latent needs exactly one of --seed and --seeds")

@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 Config = Mapping[str, Any]
 
 
@@ -24,6 +26,22 @@ def sac_runs(config: Config) -> list[tuple[str, int, int]]:
     """Every (variant, N, seed) the config trains, in config order."""
     sac = config["sac"]
     return [(v, n, s) for v in sac["variants"] for n in sac_n_joints(config, v) for s in sac["seeds"]]
+
+
+def check_seeds(seeds: Sequence[int]) -> list[int]:
+    """The population's seeds as ints; ValueError for none, a non-integer or a duplicate."""
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("a population needs at least one seed")
+    out = []
+    for seed in seeds:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seeds must be ints >= 0, got {seed!r}")
+        out.append(int(seed))
+    duplicates = sorted({s for s in out if out.count(s) > 1})
+    if duplicates:
+        raise ValueError(f"a population's seeds must differ; repeated: {duplicates}")
+    return out
 
 
 def sac_seed_groups(config: Config) -> list[list[int]]:

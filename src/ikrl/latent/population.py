@@ -30,6 +30,7 @@ from torch.func import functional_call, stack_module_state, vmap
 
 from ikrl import __version__
 from ikrl import resume as common
+from ikrl.grid import check_seeds
 from ikrl.latent.models import CVAE, Regressor
 from ikrl.latent.train import (
     LatentConfig,
@@ -67,12 +68,6 @@ class _Member(nn.Module):
         return model(target, ee, q), None, None
 
 
-def _check_seeds(seeds: Sequence[int]) -> list[int]:
-    from ikrl.sac.population import check_seeds
-
-    return check_seeds(seeds)
-
-
 def train_latent_population(
     config: LatentConfig,
     dataset_path: str | os.PathLike,
@@ -94,7 +89,7 @@ def train_latent_population(
     import pandas as pd
     from tqdm import tqdm
 
-    seeds = _check_seeds(seeds)
+    seeds = check_seeds(seeds)
     out_dirs = [Path(d) for d in out_dirs]
     for name, values in (("out_dirs", out_dirs), ("loggers", loggers)):
         if values is not None and len(values) != len(seeds):

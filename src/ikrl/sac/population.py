@@ -42,10 +42,12 @@ import torch
 
 import ikrl
 from ikrl import resume as common
+from ikrl.grid import check_seeds
 from ikrl.env import (
     apply_action,
     compute_reward,
     end_effector_and_distance,
+    PlanarArmConfig,
     make_observation,
     sample_reachable_targets,
     validate_env_args,
@@ -74,22 +76,6 @@ RESUME_FORMAT = "ikrl.sac.population.resume"
 RESUME_FORMAT_VERSION = 1
 
 
-def check_seeds(seeds: Sequence[int]) -> list[int]:
-    """The population's seeds as ints; ValueError for none, a non-integer or a duplicate."""
-    seeds = list(seeds)
-    if not seeds:
-        raise ValueError("a population needs at least one seed")
-    out = []
-    for seed in seeds:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seeds must be ints >= 0, got {seed!r}")
-        out.append(int(seed))
-    duplicates = sorted({s for s in out if out.count(s) > 1})
-    if duplicates:
-        raise ValueError(f"a population's seeds must differ; repeated: {duplicates}")
-    return out
-
-
 class SeededArms:
     """S arms of one task stepped as one numpy batch, each drawing its targets from its own generator.
 
@@ -99,8 +85,8 @@ class SeededArms:
     some arms (``members``).
     """
 
-    def __init__(self, n_joints: int, env_seeds: list[int], env_kwargs: dict[str, Any]) -> None:
-        self.config = validate_env_args(n_joints, **env_kwargs)
+    def __init__(self, config: PlanarArmConfig, env_seeds: list[int]) -> None:
+        self.config = config
         self.n = len(env_seeds)
         self.rngs = [gymnasium.utils.seeding.np_random(seed)[0] for seed in env_seeds]
         self.q = np.zeros((self.n, self.config.n_joints))
@@ -211,12 +197,9 @@ class PopulationTrainer:
         self.seeds = check_seeds(seeds)
         self.n = len(self.seeds)
         self.env_kwargs = dict(env_kwargs or {})
-        probe = gymnasium.make(ikrl.ENV_ID, n_joints=self.n_joints, **self.env_kwargs)  # validates the settings
-        try:
-            _check_action_space(probe, self.n_joints)
-            obs_dim = int(probe.observation_space.shape[0])
-        finally:
-            probe.close()
+        env_config = validate_env_args(self.n_joints, **self.env_kwargs)  # the environment's own checks
+        _check_action_space(env_config.action_space(), self.n_joints)
+        obs_dim = int(env_config.observation_space().shape[0])
         self.obs_dim = obs_dim
         # Each seed's streams and agent, as SACTrainer makes them.
         runs = [seeded_run(seed, config, obs_dim, self.n_joints, make_actor) for seed in self.seeds]
@@ -226,7 +209,7 @@ class PopulationTrainer:
         self.agents = [run.agent for run in runs]
         env_seeds, buffer_rngs = [run.env_seed for run in runs], [run.buffer_rng for run in runs]
         self.population = PopulationAgent(self.agents, config, self.generators)
-        self.arms = SeededArms(self.n_joints, env_seeds, self.env_kwargs)
+        self.arms = SeededArms(env_config, env_seeds)
         self.buffer = PopulationBuffer(self.n, config.buffer_size, obs_dim, self.n_joints, buffer_rngs)
 
         self.episode = np.zeros(self.n, dtype=np.int64)  # episodes finished, per seed

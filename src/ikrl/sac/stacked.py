@@ -29,10 +29,6 @@ from ikrl.sac.config import SACConfig
 from ikrl.sac.optim import _HAS_FUSED_ADAM
 from ikrl.sac.policies import _HALF_LOG_2PI, _LOG2, _NUMPY_ACTIVATIONS, EnsembleMLP, SquashedGaussian, squashed_gaussian_log_prob
 
-STAT_ORDER = ("alpha", "q_value", "td_target", "critic_loss", "log_prob", "actor_loss", "alpha_loss")
-"""The rows of :meth:`PopulationAgent.update`'s (7, S) statistics: ``ikrl.sac.agent.STATS``."""
-
-
 def _ensemble_like(n: int, in_dim: int, hidden: list[int], out_dim: int, activation: str) -> EnsembleMLP:
     """An EnsembleMLP whose initial weights are overwritten at once: built without touching torch's RNG."""
     with torch.random.fork_rng(devices=[]):
@@ -55,11 +51,8 @@ class StackedPolicy(nn.Module):
                 raise ValueError("a population's policies must all have one shape")
         hidden = [layer.out_features for layer in layers[:-1]]
         self.net = _ensemble_like(self.n, self.in_dim, hidden, 2 * self.out_dim, first.net.activation)
-        with torch.no_grad():
-            for s, policy in enumerate(policies):
-                for i, layer in enumerate(policy.net.layers):
-                    self.net.weights[i][s].copy_(layer.weight.T)
-                    self.net.biases[i][s, 0].copy_(layer.bias)
+        for s, policy in enumerate(policies):
+            self.read_from(s, policy)
 
     def mean_and_log_std(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         mean, raw = self.net(x).chunk(2, dim=-1)
@@ -94,10 +87,18 @@ class StackedPolicy(nn.Module):
         return np.tanh(u), log_prob.astype(np.float64) - d * (_HALF_LOG_2PI + 2.0 * _LOG2)
 
     def write_back(self, s: int, policy: SquashedGaussian) -> None:
+        """Member s's weights into the single policy (an ``nn.Linear`` weight is the transpose)."""
         with torch.no_grad():
             for i, layer in enumerate(policy.net.layers):
                 layer.weight.copy_(self.net.weights[i][s].T)
                 layer.bias.copy_(self.net.biases[i][s, 0])
+
+    def read_from(self, s: int, policy: SquashedGaussian) -> None:
+        """The inverse of :meth:`write_back`: member s takes the single policy's weights."""
+        with torch.no_grad():
+            for i, layer in enumerate(policy.net.layers):
+                self.net.weights[i][s].copy_(layer.weight.T)
+                self.net.biases[i][s, 0].copy_(layer.bias)
 
 
 class MemberAdam:
@@ -219,30 +220,19 @@ class PopulationAgent:
         in_dim = int(first.weights[0].shape[1])
         self.n_critics = critics[0].n_critics
         self.critic = _ensemble_like(self.n * self.n_critics, in_dim, hidden, 1, first.activation)
-        with torch.no_grad():
-            for s, critic in enumerate(critics):
-                rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
-                for i in range(len(hidden) + 1):
-                    self.critic.weights[i][rows].copy_(critic.net.weights[i])
-                    self.critic.biases[i][rows].copy_(critic.net.biases[i])
-                    # the single agents' targets may differ from their critics (a resumed run)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        with torch.no_grad():
-            for s, agent in enumerate(agents):
-                rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
-                for i in range(len(hidden) + 1):
-                    self.critic_target.weights[i][rows].copy_(agent.critic_target.net.weights[i])
-                    self.critic_target.biases[i][rows].copy_(agent.critic_target.net.biases[i])
         self.output_dim = self.policy.out_dim
         self.target_entropy = agents[0].target_entropy
         self.gamma, self.tau = float(config.gamma), float(config.tau)
-        self.log_alpha = np.array([agent.log_alpha for agent in agents], dtype=np.float64)
+        self.log_alpha = np.zeros(self.n)
         self._actor_params = list(self.policy.parameters())
         self._critic_params = list(self.critic.parameters())
         self._target_params = list(self.critic_target.parameters())
         self.actor_optimizer = MemberAdam(self._actor_params, self.n, config.lr_actor)
         self.critic_optimizer = MemberAdam(self._critic_params, self.n * self.n_critics, config.lr_q)
         self.alpha_optimizer = VectorScalarAdam(self.n, config.lr_alpha) if config.learn_alpha else None
+        for s, agent in enumerate(agents):  # each seed's critics, targets, log alpha and Adam state
+            self.read_from(s, agent)
 
     @property
     def alpha(self) -> np.ndarray:
@@ -267,7 +257,8 @@ class PopulationAgent:
         return noise
 
     def update(self, batch: Batch, active: np.ndarray) -> np.ndarray:
-        """One SAC update (``SACAgent.update``) of the seeds where ``active`` is set; (7, S) statistics.
+        """One SAC update (``SACAgent.update``) of the seeds where ``active`` is set; (7, S) statistics,
+        rows in the order of ``ikrl.sac.agent.STATS``.
 
         ``batch``: tensors with a leading seed axis (S, B, ...). Rows of inactive seeds are computed
         alongside (their values are ignored) but their weights, moments, targets and alphas stay."""
@@ -345,11 +336,9 @@ class PopulationAgent:
 
     def read_from(self, s: int, agent: SACAgent) -> None:
         """The inverse of :meth:`write_back`: seed s takes the single agent's state (a resumed run)."""
+        self.policy.read_from(s, agent.actor.policy)
+        rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
         with torch.no_grad():
-            for i, layer in enumerate(agent.actor.policy.net.layers):
-                self.policy.net.weights[i][s].copy_(layer.weight.T)
-                self.policy.net.biases[i][s, 0].copy_(layer.bias)
-            rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
             for i in range(len(self.critic.weights)):
                 self.critic.weights[i][rows].copy_(agent.critic.net.weights[i])
                 self.critic.biases[i][rows].copy_(agent.critic.net.biases[i])

@@ -99,8 +99,7 @@ class TrainingResult:
         return DeterministicPolicy(self.agent.actor)
 
 
-def _check_action_space(env: gymnasium.Env, n_joints: int) -> None:
-    space = env.action_space
+def _check_action_space(space: gymnasium.spaces.Box, n_joints: int) -> None:
     if space.shape != (n_joints,) or not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
         raise ValueError(
             f"SAC's tanh policy acts in [-1, 1]^{n_joints}, but the environment's action space is {space}; "
@@ -172,7 +171,7 @@ class SACTrainer:
             raise
 
     def _build(self, config: SACConfig, make_actor: ActorFactory | None = None) -> None:
-        _check_action_space(self.env, self.n_joints)
+        _check_action_space(self.env.action_space, self.n_joints)
         obs_dim = int(self.env.observation_space.shape[0])
 
         run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor)
