@@ -9,7 +9,7 @@ solvers:
 sac:
   variants: [latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
   n_joints: [5]
-  n_joints_by_variant: {latent_2: [5], latent_4: [5], latent_8: [5], latent_imitation_4: [5], super_distance: [5], super_imitation: [5]}
+  n_joints_by_variant: null   # drops thesis.yaml's per-variant N lists: every variant at N = 5
   seeds: [0, 1, 2]
 latent:
   seeds: [0, 1, 2]

@@ -351,6 +351,7 @@ def test_thesis_table_matches_facts():
     assert THESIS_TABLE_6_1[("super_distance", 5)] == (0.60, 0.20)
     assert THESIS_TABLE_6_1[("super_imitation", 10)] == (0.21, 0.71)
     counts = {variant: sum(1 for v, _ in THESIS_TABLE_6_1 if v == variant) for variant in POLICY_VARIANTS}
+    counts = {variant: count for variant, count in counts.items() if count}  # ours (HER, ablations): none
     assert counts == {
         "baseline": 5,
         "latent_2": 4,

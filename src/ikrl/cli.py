@@ -217,6 +217,17 @@ def _seed_runs(run, seeds: list[int]):
                 logger.flush()
 
 
+def _json_flag(text: str, flag: str) -> dict[str, Any]:
+    """A flag's JSON object; ValueError naming the flag on a syntax error or a non-object."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{flag}: not valid JSON ({error})") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{flag} must be a JSON object, got {text!r}")
+    return value
+
+
 def _seed_paths(template: str, seeds: list[int], flag: str) -> list[Path]:
     """One path per seed: ``template`` with ``{seed}`` filled in (needed when there are several seeds)."""
     if len(seeds) > 1 and "{seed}" not in template:
@@ -250,13 +261,15 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``) with ``train_sac``, or every seed of ``--seeds`` as one population
     (``ikrl.sac.population``): per seed its own checkpoint, history and MLflow run nested under the job's."""
     from ikrl.resume import discard, resume_path
-    from ikrl.sac import SACConfig, train_sac
     from ikrl.grid import check_seeds
+    from ikrl.sac import train_sac
     from ikrl.sac.population import train_population
+    from ikrl.variants import sac_config
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("train-sac needs exactly one of --seed and --seeds")
-    config = SACConfig.from_dict(json.loads(args.hyperparameters))
+    config = sac_config(args.variant, _json_flag(args.hyperparameters, "--hyperparameters"))
+    run.log_params({"sac_config": json.dumps(config.to_dict(), sort_keys=True)})  # after the variant's overrides
     seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
     outs, histories = _seed_paths(args.out, seeds, "--out"), _seed_paths(args.history, seeds, "--history")
     make_actor = _actor_factory(args, run)  # before training: a bad latent checkpoint fails at once
@@ -434,7 +447,7 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
         args.n_joints,
         latent_dim=args.latent_dim or None,  # 0 in paths and flags: no latent (supervised)
         loss=args.loss,
-        **json.loads(args.hyperparameters),
+        **_json_flag(args.hyperparameters, "--hyperparameters"),
     )
     resume = resume_path(outs[0].parent)  # the first seed's directory holds a population's state
     if args.seeds is None:

@@ -19,7 +19,7 @@ Config = Mapping[str, Any]
 def sac_n_joints(config: Config, variant: str) -> list[int]:
     """The N values ``variant`` trains on: ``sac.n_joints_by_variant[variant]``, else ``sac.n_joints``."""
     sac = config["sac"]
-    return list(sac.get("n_joints_by_variant", {}).get(variant, sac["n_joints"]))
+    return list((sac.get("n_joints_by_variant") or {}).get(variant, sac["n_joints"]))
 
 
 def sac_runs(config: Config) -> list[tuple[str, int, int]]:

@@ -2,13 +2,21 @@
 
 One registry, read by the CLI, the workflow, the tables and the figures. Adding a variant is
 adding a line here (and, for a new actor type, a class registered with
-``ikrl.sac.register_actor``).
+``ikrl.sac.register_actor``). A variant may change SAC hyperparameters (``sac_overrides``):
+the thesis code's defects as ablations (FACTS §8.1-8.2), discounts, the target entropy, and
+goal relabelling (HER, ``ikrl.sac.relabel``). They apply over the config's
+``sac.hyperparameters`` (``sac_config``), so ``baseline_gamma0`` has gamma 0 whatever the config says.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+HER = {"relabel": {"strategy": "future", "k": 4}}
 
 
 @dataclass(frozen=True)
@@ -26,22 +34,45 @@ class PolicyVariant:
     latent_kind: str | None = None
     loss: str | None = None
     latent_dim: int | None = None
+    sac_overrides: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sac_overrides", MappingProxyType(dict(self.sac_overrides)))
 
     @property
     def uses_latent_model(self) -> bool:
         return self.latent_kind is not None
 
+    def with_overrides(self, name: str, label: str, **sac_overrides: Any) -> PolicyVariant:
+        """This variant's actor and latent model, with more SAC hyperparameters."""
+        return PolicyVariant(name, label, self.actor, self.latent_kind, self.loss, self.latent_dim,
+                             {**self.sac_overrides, **sac_overrides})  # fmt: skip
+
+
+_BASELINE = PolicyVariant("baseline", "baseline", "gaussian")
+_LATENT_4 = PolicyVariant("latent_4", "latent 4", "latent", "vae", "distance", 4)
+
 
 POLICY_VARIANTS: dict[str, PolicyVariant] = {
     v.name: v
     for v in (
-        PolicyVariant("baseline", "baseline", "gaussian"),
+        _BASELINE,
         PolicyVariant("latent_2", "latent 2", "latent", "vae", "distance", 2),
-        PolicyVariant("latent_4", "latent 4", "latent", "vae", "distance", 4),
+        _LATENT_4,
         PolicyVariant("latent_8", "latent 8", "latent", "vae", "distance", 8),
         PolicyVariant("latent_imitation_4", "latent imitation 4", "latent", "vae", "imitation", 4),
         PolicyVariant("super_distance", "super distance", "super", "supervised", "distance"),
         PolicyVariant("super_imitation", "super imitation", "super", "supervised", "imitation"),
+        # goal relabelling (issue 14): not in the thesis
+        _BASELINE.with_overrides("baseline_her", "baseline + HER", **HER),
+        _LATENT_4.with_overrides("latent_4_her", "latent 4 + HER", **HER),
+        # ablations at the thesis protocol: what the thesis code did differently (FACTS §8)
+        _BASELINE.with_overrides("baseline_thesis_done", "baseline, thesis done mask", bootstrap_mask="thesis_done"),
+        _BASELINE.with_overrides("baseline_mean_acting", "baseline, acting with the mean", exploration="mean"),
+        _BASELINE.with_overrides("baseline_gamma0", "baseline, gamma 0", gamma=0.0),
+        _BASELINE.with_overrides("baseline_gamma05", "baseline, gamma 0.5", gamma=0.5),
+        _BASELINE.with_overrides("baseline_gamma09", "baseline, gamma 0.9", gamma=0.9),
+        _BASELINE.with_overrides("baseline_entropy_auto", "baseline, target entropy auto", target_entropy="auto"),
     )
 }
 
@@ -51,6 +82,18 @@ def policy_variant(name: str) -> PolicyVariant:
         return POLICY_VARIANTS[name]
     except KeyError:
         raise ValueError(f"unknown SAC variant {name!r}; known: {sorted(POLICY_VARIANTS)}") from None
+
+
+def sac_config(variant: str | PolicyVariant, hyperparameters: Mapping[str, Any]):
+    """The ``SACConfig`` a variant trains with: ``hyperparameters`` (a config's ``sac.hyperparameters``),
+    then the variant's own ``sac_overrides`` over them. ValueError naming the variant on a bad value."""
+    from ikrl.sac.config import SACConfig
+
+    v = variant if isinstance(variant, PolicyVariant) else policy_variant(variant)
+    try:
+        return SACConfig.from_dict({**hyperparameters, **v.sac_overrides})
+    except ValueError as error:
+        raise ValueError(f"SAC variant {v.name!r}: {error}") from None
 
 
 def selected_checkpoint(table_path: str | os.PathLike, variant: PolicyVariant, n_joints: int) -> str:

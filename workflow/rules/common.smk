@@ -158,14 +158,18 @@ def sac_hyperparameters(n_joints):
 def check_sac_config():
     """Fail before any job when the SAC hyperparameters are not valid SACConfig fields."""
     from ikrl.sac.config import SACConfig
+    from ikrl.variants import sac_config
 
     sac = config["sac"]
     for n in sorted({n for v in sac["variants"] for n in sac_n_joints(v)} | set(sac["n_joints"])):
         try:
             SACConfig.from_dict(json.loads(sac_hyperparameters(n)))
+            for variant in sac["variants"]:  # its own overrides over them (ikrl.variants)
+                if n in sac_n_joints(variant):
+                    sac_config(variant, json.loads(sac_hyperparameters(n)))
         except ValueError as error:
             raise ValueError(f"config key sac.hyperparameters (N = {n}): {error}") from None
-    if unused := sorted(set(sac["n_joints_by_variant"]) - set(sac["variants"])):
+    if unused := sorted(set(sac["n_joints_by_variant"] or {}) - set(sac["variants"])):
         raise ValueError(f"config key sac.n_joints_by_variant names variants not in sac.variants: {unused}")
     # A latent variant needs its latent-model group trained at each of its N (Table 5.1 row).
     groups = set(latent_groups())

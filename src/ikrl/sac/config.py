@@ -22,6 +22,9 @@ import numpy as np
 
 SCHEDULES = ("episode", "step")
 ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")
+BOOTSTRAP_MASKS = ("terminated", "thesis_done")
+EXPLORATIONS = ("sample", "mean")
+RELABEL_STRATEGIES = ("future",)
 
 THESIS_TARGET_ENTROPY = -40.0
 
@@ -61,6 +64,20 @@ class SACConfig:
             (the episode in progress is cut and recorded).
         random_steps: the first ``random_steps`` env steps act uniformly at random (0: thesis).
 
+    Ablations of the thesis code and goal relabelling (off by default; the thesis config leaves them off)
+        bootstrap_mask: "terminated" (the bootstrap is cut where s' is a success, eq. 3.21) or
+            "thesis_done", the thesis code's defect (FACTS §8.1): the bootstrap multiplied by done,
+            so only a transition that ends its episode (success or the step limit) bootstraps and
+            every other one is myopic. For the ablation only; never the default.
+        exploration: "sample" (act with a sample of the policy while training) or "mean", the
+            thesis code's other defect (FACTS §8.2): act with the policy's mean (tanh(mu) through
+            the actor's head), the sample still drawn for the log-probability the history records.
+        relabel: None, or hindsight goal relabelling ``{"strategy": "future", "k": 4}``: each
+            sampled transition, with probability k / (k + 1), gets as its target the end effector
+            reached after a transition of the same episode at or after it (uniform over those),
+            with reward (eq. 4.2) and ``terminated`` recomputed for that target
+            (``ikrl.sac.relabel``). Needs ``bootstrap_mask="terminated"``.
+
     Runtime
         torch_threads: ``torch.set_num_threads`` during training (jobs run 2 per 2 cores).
         flush_denormal: flush denormal floats to zero while an episode runs
@@ -97,6 +114,10 @@ class SACConfig:
     n_episodes: int = 5000
     max_env_steps: int | None = None
     random_steps: int = 0
+    # ablations and relabelling
+    bootstrap_mask: str = "terminated"
+    exploration: str = "sample"
+    relabel: Relabel | None = None
     # runtime
     torch_threads: int | None = 1
     flush_denormal: bool = True
@@ -120,6 +141,17 @@ class SACConfig:
                 raise ValueError(f"SACConfig.{name} must be a sequence of positive ints, got {value!r}")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"SACConfig.activation must be one of {ACTIVATIONS}, got {self.activation!r}")
+        for name, choices in (("bootstrap_mask", BOOTSTRAP_MASKS), ("exploration", EXPLORATIONS)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"SACConfig.{name} must be one of {choices}, got {getattr(self, name)!r}")
+        if isinstance(self.relabel, Mapping):
+            object.__setattr__(self, "relabel", Relabel.from_dict(self.relabel))
+        if self.relabel is not None and not isinstance(self.relabel, Relabel):
+            raise ValueError(
+                f"SACConfig.relabel must be null or a mapping like {{'strategy': 'future', 'k': 4}}, got {self.relabel!r}"
+            )
+        if self.relabel is not None and self.bootstrap_mask != "terminated":
+            raise ValueError("SACConfig.relabel needs bootstrap_mask 'terminated' (a relabelled success must cut the bootstrap)")
         if self.schedule not in SCHEDULES:
             raise ValueError(f"SACConfig.schedule must be one of {SCHEDULES}, got {self.schedule!r}")
         for name in ("log_std_min", "log_std_max", "gamma", "tau", "lr_q", "lr_actor", "lr_alpha", "init_alpha"):
@@ -177,7 +209,11 @@ class SACConfig:
         out = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            out[f.name] = list(value) if isinstance(value, tuple) else value
+            if isinstance(value, tuple):
+                value = list(value)
+            elif isinstance(value, Relabel):
+                value = value.to_dict()
+            out[f.name] = value
         return out
 
     @classmethod
@@ -189,6 +225,39 @@ class SACConfig:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"unknown SACConfig keys {unknown}; known keys: {sorted(known)}")
+        return cls(**dict(data))
+
+
+@dataclass(frozen=True)
+class Relabel:
+    """Hindsight goal relabelling (``SACConfig.relabel``): which later goal, and how often.
+
+    strategy: "future" (a goal the arm reached at or after the transition, in its episode).
+    k: relabelled goals per original one; a sampled transition is relabelled with probability k / (k + 1).
+    """
+
+    strategy: str = "future"
+    k: int = 4
+
+    def __post_init__(self) -> None:
+        if self.strategy not in RELABEL_STRATEGIES:
+            raise ValueError(f"SACConfig.relabel.strategy must be one of {RELABEL_STRATEGIES}, got {self.strategy!r}")
+        if not _is_int(self.k) or self.k < 1:
+            raise ValueError(f"SACConfig.relabel.k must be an int >= 1, got {self.k!r}")
+        object.__setattr__(self, "k", int(self.k))
+
+    @property
+    def probability(self) -> float:
+        return self.k / (self.k + 1)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"strategy": self.strategy, "k": self.k}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Relabel:
+        unknown = sorted(set(data) - {"strategy", "k"})
+        if unknown:
+            raise ValueError(f"unknown SACConfig.relabel keys {unknown}; known keys: ['k', 'strategy']")
         return cls(**dict(data))
 
 

@@ -57,6 +57,7 @@ from ikrl.sac.agent import STATS, NonFiniteError
 from ikrl.sac.buffer import Batch
 from ikrl.sac.checkpoint import _plain
 from ikrl.sac.config import SACConfig
+from ikrl.sac.relabel import Relabeller
 from ikrl.sac.stacked import PopulationAgent
 from ikrl.sac.train import (
     _STAT_LABELS,
@@ -66,6 +67,7 @@ from ikrl.sac.train import (
     TrainingResult,
     _check_action_space,
     _metrics_for_logger,
+    cuts_bootstrap,
     runtime,
     seeded_run,
     torch_threads,
@@ -118,9 +120,18 @@ class SeededArms:
 class PopulationBuffer:
     """S replay buffers (``ikrl.sac.buffer.ReplayBuffer``'s rows and sampling) with a leading seed axis."""
 
-    def __init__(self, n: int, capacity: int, obs_dim: int, action_dim: int, rngs: list[np.random.Generator]) -> None:
+    def __init__(
+        self,
+        n: int,
+        capacity: int,
+        obs_dim: int,
+        action_dim: int,
+        rngs: list[np.random.Generator],
+        relabeller: Relabeller | None = None,
+    ) -> None:
         self.n, self.capacity, self.obs_dim, self.action_dim = n, int(capacity), int(obs_dim), int(action_dim)
         self.rngs = rngs
+        self.relabeller = relabeller
         o, a = self.obs_dim, self.action_dim
         self.width = 2 * o + a + 2
         self.data = np.zeros((n, self.capacity, self.width), dtype=np.float32)
@@ -137,15 +148,28 @@ class PopulationBuffer:
         rows[:, o + a + 1] = terminated
         rows[:, o + a + 2 :] = next_obs
         self.data[members, self.position[members]] = rows
+        if self.relabeller is not None:
+            self.relabeller.index.add(members, self.position[members])
         self.position[members] = (self.position[members] + 1) % self.capacity
         self.size[members] = np.minimum(self.size[members] + 1, self.capacity)
 
+    def end_episode(self, members: np.ndarray) -> None:
+        """The running episodes of ``members`` have ended (only relabelling needs to know)."""
+        if self.relabeller is not None and len(members):
+            self.relabeller.index.end_episode(members)
+
     def sample(self, batch_size: int, active: np.ndarray) -> Batch:
-        """Seed s's minibatch from its own generator where ``active``; row 0 (unused) elsewhere."""
+        """Seed s's minibatch from its own generator where ``active`` (relabelled, with a relabeller,
+        drawing as ``ReplayBuffer.sample`` does); row 0 (unused) elsewhere."""
         indices = np.zeros((self.n, batch_size), dtype=np.int64)
+        draws = np.ones((self.n, 2, batch_size)) if self.relabeller is not None else None
         for s in np.flatnonzero(active):
             indices[s] = self.rngs[s].integers(0, self.size[s], size=batch_size)
+            if draws is not None:
+                draws[s] = self.relabeller.draw(self.rngs[s], batch_size)
         block = self.data[self._seed_axis, indices]
+        if draws is not None:
+            self.relabeller.relabel(self.data, block, indices, draws, active)
         o, a = self.obs_dim, self.action_dim
         return Batch(
             obs=torch.from_numpy(block[..., :o]),
@@ -210,7 +234,10 @@ class PopulationTrainer:
         env_seeds, buffer_rngs = [run.env_seed for run in runs], [run.buffer_rng for run in runs]
         self.population = PopulationAgent(self.agents, config, self.generators)
         self.arms = SeededArms(env_config, env_seeds)
-        self.buffer = PopulationBuffer(self.n, config.buffer_size, obs_dim, self.n_joints, buffer_rngs)
+        relabeller = None
+        if config.relabel is not None:
+            relabeller = Relabeller(config.relabel, env_config, self.n, config.buffer_size, obs_dim, self.n_joints)
+        self.buffer = PopulationBuffer(self.n, config.buffer_size, obs_dim, self.n_joints, buffer_rngs, relabeller)
 
         self.episode = np.zeros(self.n, dtype=np.int64)  # episodes finished, per seed
         self.env_steps = np.zeros(self.n, dtype=np.int64)
@@ -267,6 +294,7 @@ class PopulationTrainer:
                 "rows": [torch.from_numpy(buffer.data[s, : buffer.size[s]].copy()) for s in range(self.n)],
                 "position": buffer.position.tolist(),
                 "rngs": [common.rng_state(rng) for rng in buffer.rngs],
+                **({"relabel": buffer.relabeller.index.state_dict(buffer.size)} if buffer.relabeller else {}),
             },
             "rngs": {
                 "random_action": [common.rng_state(rng) for rng in self.random_rngs],
@@ -302,6 +330,8 @@ class PopulationTrainer:
             buffer.data[s, : rows.shape[0]] = rows
             buffer.size[s] = rows.shape[0]
         buffer.position[:] = saved["position"]
+        if buffer.relabeller is not None:
+            buffer.relabeller.index.load_state_dict(saved["relabel"])
         rngs = state["rngs"]
         for group, saved_states in ((buffer.rngs, saved["rngs"]), (self.random_rngs, rngs["random_action"]),
                                     (self.explore_rngs, rngs["explore"]), (arms.rngs, rngs["env"])):  # fmt: skip
@@ -362,6 +392,7 @@ class PopulationTrainer:
             terminated, truncated = self._step(stepped)
             ended = terminated | truncated | (self.env_steps[stepped] >= limit)
             self.playing[stepped[ended]] = False
+            self.buffer.end_episode(stepped[ended])
         updating = np.zeros(self.n, dtype=bool)
         updating[members] = self.buffer.size[members] > config.start_buffer_size
         if updating.any():
@@ -384,6 +415,7 @@ class PopulationTrainer:
         limit = config.max_env_steps if config.max_env_steps is not None else math.inf
         ended = stepped[terminated | truncated | (self.env_steps[stepped] >= limit)]
         self.playing[ended] = False
+        self.buffer.end_episode(ended)
         return [(int(s), self._finish(int(s))) for s in ended]
 
     def _start(self, members: np.ndarray) -> None:
@@ -407,6 +439,8 @@ class PopulationTrainer:
             for s in acting:
                 noise[s] = self.explore_rngs[s].standard_normal(self.population.output_dim, dtype=np.float32)
             y, log_prob = self.population.policy.sample_numpy(self.obs, noise)
+            if config.exploration == "mean":  # the thesis code's acting (FACTS §8.2), for the ablation
+                y, _ = self.population.policy.sample_numpy(self.obs, np.zeros_like(noise))
             head = self.population.head
             y = y[acting]
             if hasattr(head, "env_action_numpy"):  # the frozen model of a latent actor, in numpy
@@ -427,7 +461,7 @@ class PopulationTrainer:
         if not np.isfinite(reward).all():
             bad = int(members[np.flatnonzero(~np.isfinite(reward))[0]])
             raise NonFiniteError(f"seed {self.seeds[bad]}: non-finite reward at episode {self.episode[bad] + 1}")
-        self.buffer.add(members, self.obs[members], actions, reward, next_obs, terminated)
+        self.buffer.add(members, self.obs[members], actions, reward, next_obs, cuts_bootstrap(config, terminated, truncated))
         self.obs[members] = next_obs
         episodes.reward[members] += reward
         episodes.length[members] += 1

@@ -68,7 +68,15 @@ def state_dict(trainer: SACTrainer) -> dict[str, Any]:
         },
         "counters": {"episode": trainer.episode, "env_steps": trainer.env_steps, "updates": trainer.updates},
         "rows": [dict(row) for row in trainer.rows],
+        **_relabel_state(buffer),
     }
+
+
+def _relabel_state(buffer) -> dict[str, Any]:
+    """The relabeller's episode index (``SACConfig.relabel`` only; part of the buffer's state)."""
+    if buffer.relabeller is None:
+        return {}
+    return {"relabel": buffer.relabeller.index.state_dict(np.array([buffer.size]))}
 
 
 def save(trainer: SACTrainer, path: str | os.PathLike) -> Path:
@@ -92,6 +100,8 @@ def load(trainer: SACTrainer, path: str | os.PathLike) -> common.ResumeInfo:
         buffer.data[size:] = 0.0
         buffer.size, buffer.position = size, int(saved["position"])
         common.set_rng_state(buffer.rng, saved["rng"])
+        if buffer.relabeller is not None:
+            buffer.relabeller.index.load_state_dict(data["relabel"])
         rngs = data["rngs"]
         common.set_rng_state(trainer._random_rng, rngs["random_action"])
         common.set_rng_state(trainer._explore_rng, rngs["explore"])

@@ -44,6 +44,7 @@ from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
 from ikrl.sac.buffer import ReplayBuffer
 from ikrl.sac.config import SACConfig
 from ikrl.sac.policies import Actor, DeterministicPolicy, GaussianActor, TwinQ
+from ikrl.sac.relabel import Relabeller
 
 ActorFactory = Callable[[int, int, SACConfig], Actor]
 """(obs_dim, n_joints, config) -> a fresh actor; called under the run's seeded torch RNG."""
@@ -177,7 +178,10 @@ class SACTrainer:
         run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor)
         self._env_seed, self._random_rng, self._explore_rng = run.env_seed, run.random_rng, run.explore_rng
         self.generator, self.agent = run.generator, run.agent
-        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, run.buffer_rng)
+        relabeller = None
+        if config.relabel is not None:
+            relabeller = Relabeller(config.relabel, self.env.unwrapped.config, 1, config.buffer_size, obs_dim, self.n_joints)
+        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, run.buffer_rng, relabeller)
 
         self.episode = 0  # episodes finished
         self.env_steps = 0
@@ -228,6 +232,9 @@ class SACTrainer:
                 action = self._random_rng.uniform(-1.0, 1.0, self.n_joints).astype(np.float32)
             else:
                 action, log_prob = actor.explore(obs, self._explore_rng)
+                if config.exploration == "mean":  # the thesis code's acting (FACTS §8.2), for the ablation
+                    with torch.inference_mode():
+                        action = actor.deterministic(torch.from_numpy(obs).unsqueeze(0))[0].numpy()
                 log_prob_sum += log_prob
                 log_prob_count += 1
                 if not np.isfinite(action).all():
@@ -238,7 +245,7 @@ class SACTrainer:
             next_obs, reward, terminated, truncated, info = self.env.step(action)
             if not math.isfinite(reward):
                 raise NonFiniteError(f"non-finite reward {reward} at episode {episode}, step {length + 1}")
-            buffer.add(obs, action, reward, next_obs, terminated)
+            buffer.add(obs, action, reward, next_obs, cuts_bootstrap(config, terminated, truncated))
             obs = next_obs
             total_reward += reward
             length += 1
@@ -249,6 +256,7 @@ class SACTrainer:
                     self._update(episode, n_updates)
             if terminated or truncated or self.env_steps >= limit:
                 break
+        buffer.end_episode()
         if not step_schedule and len(buffer) > config.start_buffer_size:
             for _ in range(config.train_iterations):
                 n_updates += 1
@@ -301,6 +309,15 @@ class SACTrainer:
                     f"(update {self.updates} of the run): {names}"
                 )
             self._stats_sum[i] += value
+
+
+def cuts_bootstrap(config: SACConfig, terminated, truncated):
+    """What the buffer stores in its ``terminated`` column, the flag that cuts the bootstrap (eq. 3.21):
+    ``terminated``, or with ``bootstrap_mask="thesis_done"`` the thesis code's ``not done`` (FACTS §8.1:
+    only transitions that end the episode bootstrap). Scalars or numpy arrays."""
+    if config.bootstrap_mask == "terminated":
+        return terminated
+    return ~(np.asarray(terminated) | np.asarray(truncated))
 
 
 @contextlib.contextmanager

@@ -1,0 +1,229 @@
+"""Goal relabelling (ikrl.sac.relabel) and the thesis-code ablation options of SACConfig."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from ikrl.env import compute_reward, validate_env_args
+from ikrl.sac import SACConfig, SACTrainer
+from ikrl.sac.population import PopulationTrainer, train_population
+from ikrl.sac.relabel import EpisodeIndex
+from ikrl.variants import POLICY_VARIANTS, sac_config
+
+ENV = {"n_time_steps": 30}
+
+
+def filled(config: SACConfig, seed: int = 0, n_joints: int = 2, env=ENV) -> SACTrainer:
+    trainer = SACTrainer(config, n_joints, seed, env_kwargs=env)
+    while not trainer.done:
+        trainer.run_episode()
+    return trainer
+
+
+def test_episode_index_future_stays_in_its_episode_at_or_after_the_transition():
+    """Ring of 7 slots, episodes of 3, 4 and 5 transitions and one still running (2 so far):
+    every stored transition's future is a later-or-same transition of its own episode."""
+    index = EpisodeIndex(1, 7)
+    episode_of, position = {}, 0
+    for episode, length in enumerate([3, 4, 5, 2]):
+        for _ in range(length):
+            episode_of[int(index.count[0])] = episode
+            index.add(np.array([0]), np.array([position]))
+            position = (position + 1) % 7
+        if episode < 3:
+            index.end_episode(np.array([0]))
+    stored = np.arange(7)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        u = rng.random((1, 7))
+        future = index.future(stored[None], u)[0]
+        i, j = index.global_index[0, stored], index.global_index[0, future]
+        assert (j >= i).all()
+        assert all(episode_of[int(a)] == episode_of[int(b)] for a, b in zip(i, j))
+    # the oldest stored transition of the 5-transition episode reaches its last one with u -> 1
+    i = index.global_index[0]
+    first_of_third = int(np.flatnonzero(i == 7)[0])
+    assert index.global_index[0, index.future(np.array([[first_of_third]]), np.array([[0.999]]))[0, 0]] == 11
+    # the running episode's future ends at the newest transition
+    newest = int(np.flatnonzero(i == 13)[0])
+    assert index.future(np.array([[newest]]), np.array([[0.999]]))[0, 0] == newest
+
+
+def test_a_relabelled_minibatch_has_a_reached_goal_and_its_reward_and_success():
+    config = SACConfig(n_episodes=4, start_buffer_size=10_000, relabel={"strategy": "future", "k": 4})
+    trainer = filled(config)
+    buffer, env_config = trainer.buffer, validate_env_args(2, **ENV)
+    stored = buffer.data.copy()
+    state = buffer.rng.bit_generator.state
+    indices = buffer.rng.integers(0, buffer.size, size=4000)
+    buffer.rng.bit_generator.state = state
+    batch = buffer.sample(4000)
+    assert np.array_equal(buffer.data, stored)  # the stored rows keep their true targets
+    obs, reward, terminated, next_obs = (x.numpy() for x in (batch.obs, batch.reward, batch.terminated, batch.next_obs))
+    original = stored[indices]
+    relabelled = ~np.all(obs[:, :2] == original[:, :2], axis=1)
+    assert 0.75 < relabelled.mean() < 0.85  # k / (k + 1) = 0.8, less the rare goal equal to the target
+    np.testing.assert_array_equal(obs[:, :2], next_obs[:, :2])
+    np.testing.assert_array_equal(obs[:, 2:], original[:, :obs.shape[1]][:, 2:])  # only the target changes
+    # each new target is an end effector the arm reached in that episode, at or after the transition
+    reached = {tuple(row) for row in stored[: buffer.size, 12:14]}  # s' end effector
+    assert all(tuple(goal) in reached for goal in obs[relabelled, :2])
+    distance = np.hypot(*(next_obs[:, 2:4] - next_obs[:, :2]).T)
+    expected_reward, success = compute_reward(distance, env_config)
+    np.testing.assert_allclose(reward[relabelled], expected_reward[relabelled], rtol=1e-6, atol=1e-7)
+    np.testing.assert_array_equal(terminated[relabelled], success[relabelled].astype(np.float32))
+    assert terminated[relabelled].mean() > 0.05  # goals reached at the transition itself: successes
+    keep = ~relabelled
+    np.testing.assert_array_equal(reward[keep], original[keep, obs.shape[1] + 2])
+
+
+def test_thesis_done_mask_bootstraps_only_where_an_episode_ends():
+    """bootstrap_mask="thesis_done": the stored flag that cuts the bootstrap is 1 - done, so only each
+    episode's last transition bootstraps (FACTS §8.1)."""
+    trainer = filled(SACConfig(n_episodes=3, start_buffer_size=10_000, bootstrap_mask="thesis_done"))
+    cut = trainer.buffer.data[: trainer.buffer.size, 9]  # [obs 0:6 | action 6:8 | reward 8 | terminated 9 | next_obs]
+    lengths = [int(row["episode_length"]) for row in trainer.rows]
+    ends = np.cumsum(lengths) - 1
+    expected = np.ones(sum(lengths), dtype=np.float32)
+    expected[ends] = 0.0
+    np.testing.assert_array_equal(cut, expected)
+    default = filled(SACConfig(n_episodes=3, start_buffer_size=10_000))
+    assert default.buffer.data[: default.buffer.size, 9].sum() == sum(row["success"] for row in default.rows)
+
+
+@pytest.mark.parametrize("actor_path", ["single", "population"])
+def test_mean_exploration_acts_with_the_policy_mean(actor_path):
+    config = SACConfig(n_episodes=2, start_buffer_size=10_000, exploration="mean")
+    if actor_path == "single":
+        trainer = filled(config)
+        actor, data = trainer.agent.actor, trainer.buffer.data[: trainer.buffer.size]
+    else:
+        population = PopulationTrainer(config, 2, [0], env_kwargs=ENV)
+        while not population.done:
+            population.advance()
+        population.sync_agents()
+        actor, data = population.agents[0].actor, population.buffer.data[0, : population.buffer.size[0]]
+    with torch.inference_mode():
+        mean_action = actor.deterministic(torch.from_numpy(data[:, :6].copy())).numpy()
+    np.testing.assert_allclose(data[:, 6:8], mean_action, rtol=1e-5, atol=1e-6)
+    sampled = filled(SACConfig(n_episodes=2, start_buffer_size=10_000))
+    with torch.inference_mode():
+        mean_of_sampled = sampled.agent.actor.deterministic(torch.from_numpy(sampled.buffer.data[:60, :6].copy())).numpy()
+    assert not np.allclose(sampled.buffer.data[:60, 6:8], mean_of_sampled, atol=1e-3)
+
+
+OPTIONS = [
+    {"relabel": {"strategy": "future", "k": 4}},
+    {"bootstrap_mask": "thesis_done"},
+    {"exploration": "mean"},
+]
+
+
+@pytest.mark.parametrize("options", OPTIONS, ids=lambda o: next(iter(o)))
+@pytest.mark.parametrize("schedule", ["episode", "step"])
+def test_options_in_a_population_match_the_single_seed_run(options, schedule):
+    """Each option draws the same per seed in a population as alone: same replay rows (counts and
+    targets exactly), histories to float tolerance over a few episodes."""
+    config = SACConfig(n_episodes=4, start_buffer_size=50, train_iterations=5, schedule=schedule, update_every=2,
+                       **options)  # fmt: skip
+    population = PopulationTrainer(config, 2, [0, 3], env_kwargs=ENV)
+    while not population.done:
+        population.advance()
+    for s, seed in enumerate(population.seeds):
+        alone = filled(config, seed)
+        result, reference = population.history(s), alone.history
+        assert population.buffer.size[s] == alone.buffer.size
+        np.testing.assert_array_equal(population.buffer.data[s, : alone.buffer.size, :2], alone.buffer.data[: alone.buffer.size, :2])
+        counts = ["episode", "env_steps", "updates", "episode_length", "n_updates"]
+        assert result[counts].equals(reference[counts])
+        values = ["return", "final_distance", "critic_loss", "q_value", "td_target"]
+        np.testing.assert_allclose(result[values].to_numpy(), reference[values].to_numpy(), rtol=2e-3, atol=2e-4)
+
+
+@pytest.mark.parametrize("schedule", ["episode", "step"])
+def test_a_relabelling_population_is_independent_of_its_members_and_resumes_bit_identically(tmp_path, schedule):
+    config = SACConfig(n_episodes=6, start_buffer_size=50, train_iterations=5, schedule=schedule, update_every=3,
+                       relabel={"k": 4})  # fmt: skip
+    reference = train_population(config, 2, [0, 4], env_kwargs=ENV)
+    alone = train_population(config, 2, [4], env_kwargs=ENV)[0]
+    assert alone.history.equals(reference[1].history)
+
+    class Kill(Exception):
+        pass
+
+    class KillAt:
+        calls = 0
+
+        def log_metrics(self, metrics, step=None):
+            KillAt.calls += 1
+            if KillAt.calls == 5:
+                raise Kill
+
+    state = tmp_path / "resume.pt"
+    with pytest.raises(Kill):
+        train_population(config, 2, [0, 4], env_kwargs=ENV, resume=state, checkpoint_interval=2, loggers=[KillAt(), None])
+    resumed = train_population(config, 2, [0, 4], env_kwargs=ENV, resume=state, checkpoint_interval=2)
+    for a, b in zip(reference, resumed):
+        assert a.history.equals(b.history)
+        for x, y in zip(a.agent.actor.state_dict().values(), b.agent.actor.state_dict().values()):
+            assert torch.equal(x, y)
+
+
+def test_a_relabelling_single_run_resumes_bit_identically(tmp_path):
+    from ikrl.sac import resume as sac_resume
+
+    config = SACConfig(n_episodes=6, start_buffer_size=50, train_iterations=5, relabel={"k": 2})
+    reference = filled(config)
+    first = SACTrainer(config, 2, 0, env_kwargs=ENV)
+    for _ in range(3):
+        first.run_episode()
+    sac_resume.save(first, tmp_path / "resume.pt")
+    second = SACTrainer(config, 2, 0, env_kwargs=ENV)
+    sac_resume.load(second, tmp_path / "resume.pt")
+    while not second.done:
+        second.run_episode()
+    assert second.history.equals(reference.history)
+    for x, y in zip(reference.agent.actor.state_dict().values(), second.agent.actor.state_dict().values()):
+        assert torch.equal(x, y)
+
+
+def test_relabel_settings_are_checked():
+    with pytest.raises(ValueError, match=r"relabel\.k must be an int >= 1"):
+        SACConfig(relabel={"k": 0})
+    with pytest.raises(ValueError, match=r"unknown SACConfig\.relabel keys \['goal'\]"):
+        SACConfig(relabel={"goal": "final"})
+    with pytest.raises(ValueError, match=r"relabel\.strategy must be one of"):
+        SACConfig(relabel={"strategy": "episode"})
+    with pytest.raises(ValueError, match="relabel needs bootstrap_mask 'terminated'"):
+        SACConfig(relabel={"k": 4}, bootstrap_mask="thesis_done")
+    with pytest.raises(ValueError, match="exploration must be one of"):
+        SACConfig(exploration="greedy")
+    config = SACConfig(relabel={"k": 3})
+    assert SACConfig.from_dict(config.to_dict()) == config and config.to_dict()["relabel"] == {"strategy": "future", "k": 3}
+
+
+def test_variant_overrides_apply_over_the_config():
+    thesis = {"gamma": 0.98, "target_entropy": -40.0, "schedule": "episode"}
+    assert sac_config("baseline", thesis) == SACConfig.from_dict(thesis)
+    assert sac_config("baseline_gamma0", thesis).gamma == 0.0
+    assert sac_config("baseline_entropy_auto", thesis).target_entropy == "auto"
+    assert sac_config("baseline_her", thesis).relabel.k == 4
+    assert sac_config("baseline_thesis_done", thesis).bootstrap_mask == "thesis_done"
+    assert sac_config("baseline_mean_acting", thesis).exploration == "mean"
+    assert POLICY_VARIANTS["latent_4_her"].latent_dim == 4 and POLICY_VARIANTS["latent_4_her"].actor == "latent"
+    with pytest.raises(ValueError, match="SAC variant 'baseline_her': SACConfig.relabel needs bootstrap_mask"):
+        sac_config("baseline_her", {"bootstrap_mask": "thesis_done"})
+
+
+def test_the_config_schema_admits_exactly_the_registered_variants():
+    import yaml
+    from pathlib import Path
+
+    schema = yaml.safe_load((Path(__file__).parents[1] / "workflow/schemas/config.schema.yaml").read_text())
+    enum = schema["properties"]["sac"]["properties"]["variants"]["items"]["enum"]
+    assert sorted(enum) == sorted(POLICY_VARIANTS)
+    thesis = yaml.safe_load((Path(__file__).parents[1] / "config/thesis.yaml").read_text())["sac"]["hyperparameters"]
+    for name in POLICY_VARIANTS:  # every variant makes a valid config over the thesis's Table 9.3
+        sac_config(name, thesis)
