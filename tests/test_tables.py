@@ -230,6 +230,9 @@ def test_table_two_seeds_by_hand(two_seed_paths):
     assert (row["min_distance_ci_low"], row["min_distance_ci_high"]) == pytest.approx((0.125, 0.2))
     # The thesis's Table 6.1 value for baseline, N = 2.
     assert (row["thesis_solved_ratio"], row["thesis_min_distance"]) == (0.73, 0.09)
+    # The seeds solved 0.5 and 0.75: the thesis's 0.73 lies within their range.
+    assert (row["solved_ratio_min"], row["solved_ratio_max"]) == (0.5, 0.75)
+    assert row["thesis_within_seed_range"] == True  # noqa: E712  (numpy or Python bool)
 
 
 def test_table_one_seed_has_nan_std_and_collapsed_ci():
@@ -241,6 +244,16 @@ def test_table_one_seed_has_nan_std_and_collapsed_ci():
     assert math.isnan(row["solved_ratio_std"]) and math.isnan(row["min_distance_std"])
     assert row["solved_ratio_ci_low"] == row["solved_ratio_ci_high"] == pytest.approx(0.4)
     assert (row["thesis_solved_ratio"], row["thesis_min_distance"]) == (0.54, 0.50)
+    assert row["thesis_within_seed_range"] == False  # noqa: E712  (0.4 alone, thesis 0.54)
+
+
+def test_a_variant_the_thesis_did_not_run_has_no_thesis_comparison():
+    runs = pd.DataFrame(
+        [{"variant": "baseline_her", "n_joints": 5, "seed": s, "solved_ratio": 0.9, "min_distance": 0.1, "path": str(s)}
+         for s in (0, 1)]  # fmt: skip
+    )
+    row = table_6_1(runs, "cfg").iloc[0]
+    assert math.isnan(row["thesis_solved_ratio"]) and row["thesis_within_seed_range"] is None
 
 
 def _runs(records):

@@ -59,12 +59,15 @@ TABLE_6_1_COLUMNS = (
     "solved_ratio_std",
     "solved_ratio_ci_low",
     "solved_ratio_ci_high",
+    "solved_ratio_min",
+    "solved_ratio_max",
     "min_distance_mean",
     "min_distance_std",
     "min_distance_ci_low",
     "min_distance_ci_high",
     "thesis_solved_ratio",
     "thesis_min_distance",
+    "thesis_within_seed_range",
     "config",
 )
 
@@ -100,7 +103,11 @@ def table_6_1(
     n_resamples: int = 10_000,
     seed: int = 0,
 ) -> pd.DataFrame:
-    """Table 6.1: solved ratio and mean closest distance per (variant, N), over seeds."""
+    """Table 6.1: solved ratio and mean closest distance per (variant, N), over seeds.
+
+    Beside the mean, std and CI, the lowest and highest solved ratio of any seed, and whether the
+    thesis's single-seed solved ratio lies within that range (empty where the thesis has no value).
+    """
     unknown = set(runs["variant"]) - set(VARIANTS)
     if unknown:
         raise ValueError(f"unknown variants {sorted(unknown)}; known: {VARIANTS}")
@@ -118,12 +125,18 @@ def table_6_1(
                 "solved_ratio_std": solved.std,
                 "solved_ratio_ci_low": solved.ci_low,
                 "solved_ratio_ci_high": solved.ci_high,
+                "solved_ratio_min": float(group["solved_ratio"].min()),
+                "solved_ratio_max": float(group["solved_ratio"].max()),
                 "min_distance_mean": distance.mean,
                 "min_distance_std": distance.std,
                 "min_distance_ci_low": distance.ci_low,
                 "min_distance_ci_high": distance.ci_high,
                 "thesis_solved_ratio": thesis[0],
                 "thesis_min_distance": thesis[1],
+                "thesis_within_seed_range": (
+                    None if np.isnan(thesis[0])
+                    else bool(group["solved_ratio"].min() <= thesis[0] <= group["solved_ratio"].max())
+                ),  # fmt: skip
                 "config": config_name,
             }
         )
