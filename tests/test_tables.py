@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ikrl.evaluate import Evaluation, PolarGrid
+from ikrl.evaluate import Evaluation, PolarGrid, evaluation_table
 from ikrl.tables import (
     POLICY_VARIANTS,
     SOLVER_VARIANTS,
@@ -20,22 +20,22 @@ from ikrl.tables import (
 
 
 def _evaluation_frame(variant, n_joints, seed, solved, min_distance):
-    """A per-target table as the CLI writes it: Evaluation.to_frame() plus the run's keys."""
+    """A per-target table as the CLI writes it (ikrl.evaluate.evaluation_table)."""
     size = int(math.isqrt(len(solved)))
     assert size * size == len(solved)
     solved = np.asarray(solved, dtype=bool)
     min_distance = np.asarray(min_distance, dtype=float)
-    frame = Evaluation(
+    evaluation = Evaluation(
         grid=PolarGrid.cell_centres(float(n_joints), size),
         solved=solved,
         steps=np.where(solved, 7, 400),
         min_distance=min_distance,
         final_distance=min_distance + 0.01,
-    ).to_frame()
-    frame.insert(0, "seed", seed)
-    frame.insert(0, "n_joints", n_joints)
-    frame.insert(0, "variant", variant)
-    return frame
+    )
+    source = "solver" if variant in SOLVER_VARIANTS else "policy"
+    return evaluation_table(evaluation, variant=variant, n_joints=n_joints, seed=seed, source=source,
+                            segment_length=1.0, epsilon=2.0, n_time_steps=400)  # fmt: skip
+    # epsilon 2: every hand-picked distance of a solved target lies within it, as a real run's must
 
 
 def _write(tmp_path, name, frame):
@@ -148,13 +148,17 @@ def test_missing_file_raises_naming_the_file(tmp_path):
         read_evaluations([tmp_path / "nowhere.csv"])
 
 
+# Solved targets (every other one) within epsilon, the others farther away.
+TRUNCATION_DISTANCES = np.where(np.arange(16) % 2 == 0, 0.05, np.linspace(0.05, 1.5, 16))
+
+
 def _truncated_copy(tmp_path, keep_rows, partial=None):
     """A 4 x 4 evaluation file cut after ``keep_rows`` complete rows (plus a partial row).
 
     ``partial`` cuts the next row: "fields:k" keeps its first k fields (and the comma after
     them), "half" keeps half of its characters.
     """
-    text = _evaluation_frame("baseline", 2, 0, [True, False] * 8, np.linspace(0.05, 1.5, 16)).to_csv(index=False)
+    text = _evaluation_frame("baseline", 2, 0, [True, False] * 8, TRUNCATION_DISTANCES).to_csv(index=False)
     lines = text.splitlines(keepends=True)
     cut = "".join(lines[: 1 + keep_rows])
     if partial is not None:
@@ -203,11 +207,11 @@ def test_file_truncated_mid_row_raises(tmp_path, keep_rows, partial):
 
 
 def test_truncated_summary_would_be_wrong(tmp_path):
-    # Documents why the truncation checks above matter: the intact file gives 0.5 / mean(linspace).
+    # Documents why the truncation checks above matter: the intact file gives 0.5 / the mean distance.
     intact = _truncated_copy(tmp_path, 16)
     runs = read_evaluations([intact])
     assert runs.loc[0, "solved_ratio"] == pytest.approx(0.5)
-    assert runs.loc[0, "min_distance"] == pytest.approx(np.linspace(0.05, 1.5, 16).mean())
+    assert runs.loc[0, "min_distance"] == pytest.approx(TRUNCATION_DISTANCES.mean())
 
 
 # --------------------------------------------------------------------------- table_6_1

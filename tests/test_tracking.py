@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -18,6 +20,7 @@ from ikrl import tracking
 from ikrl.tracking import (
     JobKilled,
     TrackingNotInitialized,
+    TrackingServerUnreachable,
     end_parent_run,
     flatten_params,
     git_commit,
@@ -27,6 +30,7 @@ from ikrl.tracking import (
     start_parent_run,
 )
 from mlflow_server import running_mlflow_server
+from workflow_run import SMOKE, TABLE, copy_project, snakemake
 
 EXP = "unit-config"
 
@@ -382,3 +386,114 @@ def test_child_runs_nest_under_the_job_run_and_end_with_it(project: Path):
     assert ok.info.status == "FINISHED" and ok.data.metrics["return"] == 2.0
     assert broken.info.status == "FAILED" and "seed 1 broke" in broken.data.tags["error"]
     assert runs["train_sac-seeds=0-1"].info.status == "FAILED"
+
+
+# ------------------------------------------------------- a server that does not answer
+# MLflow's own HTTP client retries such a server for minutes; the probe in tracking._client
+# must fail within 30 s, in one line naming the URI, and let SIGTERM through (issue 15).
+
+
+def closed_port_uri() -> str:
+    """An http URI of a port on 127.0.0.1 that nothing listens on."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    return f"http://127.0.0.1:{port}"
+
+
+def assert_one_line_naming(message: str, uri: str) -> None:
+    assert f"MLflow tracking server {uri} does not answer" in message
+    assert "MLFLOW_TRACKING_URI" in message and "\n" not in message.strip()
+
+
+def test_job_run_fails_fast_when_server_does_not_answer(tmp_path: Path, monkeypatch):
+    uri = closed_port_uri()
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    start = time.monotonic()
+    with pytest.raises(TrackingServerUnreachable) as info:
+        with job_run(EXP, tmp_path, "job", tags={}, params={}):
+            pass
+    assert time.monotonic() - start < 30
+    assert isinstance(info.value, ValueError)  # ikrl's main() turns it into exit code 2
+    assert_one_line_naming(str(info.value), uri)
+    assert "connection refused" in str(info.value)
+
+    # What the workflow's onstart calls fails the same way (a shorter budget: the bound is shown above).
+    monkeypatch.setattr(tracking, "_PROBE_BUDGET", 1.0)
+    for call in (lambda: init_tracking(EXP, tmp_path), lambda: start_parent_run(EXP, tmp_path, "workflow")):
+        with pytest.raises(TrackingServerUnreachable, match=uri):
+            call()
+    assert list(tmp_path.iterdir()) == []  # nothing written into the project
+
+
+def test_server_that_accepts_but_never_answers_fails_too(tmp_path: Path, monkeypatch):
+    monkeypatch.setattr(tracking, "_PROBE_BUDGET", 2.0)
+    monkeypatch.setattr(tracking, "_PROBE_TIMEOUT", 1.0)
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as hung:  # the kernel accepts, nobody reads
+        hung.bind(("127.0.0.1", 0))
+        hung.listen(8)
+        uri = f"http://127.0.0.1:{hung.getsockname()[1]}"
+        monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+        with pytest.raises(TrackingServerUnreachable) as info:
+            init_tracking(EXP, tmp_path)
+    assert_one_line_naming(str(info.value), uri)
+    assert "no answer within" in str(info.value)
+
+
+def test_ikrl_job_exits_2_in_one_line_when_server_does_not_answer(tmp_path: Path):
+    uri = closed_port_uri()
+    job = {"experiment": EXP, "config_name": "unit", "rule": "solve_grid", "wildcards": {"solver": "ccd"}}
+    start = time.monotonic()
+    proc = subprocess.run(
+        [sys.executable, "-m", "ikrl", "solve-grid", "--solver", "ccd", "--n-joints", "2",
+         "--out", str(tmp_path / "grid.csv"), "--job", json.dumps(job)],
+        cwd=tmp_path, env=child_env(uri), capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert time.monotonic() - start < 30, proc.stderr
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if uri in line]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("ikrl solve-grid: error: ")
+    assert_one_line_naming(lines[0], uri)
+    assert not (tmp_path / "grid.csv").exists()
+
+
+# A SIGTERM handler that only takes note, like Snakemake's while onstart runs: the probe must still end.
+SIGTERM_DURING_PROBE = textwrap.dedent("""
+    import signal, sys
+    from ikrl import tracking
+    signal.signal(signal.SIGTERM, lambda signum, frame: None)
+    print("PROBING", flush=True)
+    tracking.init_tracking("unit-config", sys.argv[1])
+""")
+
+
+def test_sigterm_ends_the_probe(tmp_path: Path):
+    proc = subprocess.Popen([sys.executable, "-c", SIGTERM_DURING_PROBE, str(tmp_path)],
+                            env=child_env(closed_port_uri()), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert proc.stdout.readline() == "PROBING\n", proc.stderr.read()
+        time.sleep(1.0)  # well inside the probe's retries
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    # 143, not the probe's own failure (exit 1 with a traceback) after its budget
+    assert proc.returncode == 128 + signal.SIGTERM, err
+
+
+@pytest.mark.slow
+def test_workflow_onstart_fails_in_one_line_when_server_does_not_answer(tmp_path: Path):
+    uri = closed_port_uri()
+    project = copy_project(tmp_path / "project")
+    start = time.monotonic()
+    result = snakemake(project, "--cores", "1", TABLE, "--configfile", SMOKE, tracking_uri=uri, timeout=120)
+    assert result.returncode != 0
+    assert time.monotonic() - start < 90  # Snakemake builds the DAG first; the probe itself takes < 30 s
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if uri in line]
+    assert len(lines) == 1 and lines[0].startswith("onstart: "), result.stderr[-3000:]
+    assert_one_line_naming(lines[0], uri)
+    assert {path.name for path in project.iterdir()} <= {"workflow", "config", ".snakemake"}  # no job ran

@@ -39,7 +39,8 @@ def test_table_has_every_solver_row(smoke_run):
     project, _ = smoke_run
     table = pd.read_csv(project / TABLE)
     assert tuple(table.columns) == TABLE_6_1_COLUMNS
-    expected = {(solver, 3) for solver in ("ccd", "fabrik", "dls")} | {(variant, 2) for variant in POLICY_VARIANTS}
+    trained = yaml.safe_load((project / "config/smoke.yaml").read_text())["sac"]["variants"]  # the thesis's seven
+    expected = {(solver, 3) for solver in ("ccd", "fabrik", "dls")} | {(variant, 2) for variant in trained}
     assert set(zip(table["variant"], table["n_joints"])) == expected
     assert (table["config"] == "smoke").all()
     # 100 steps of at most 1 rad per joint are plenty for CCD on N <= 3.

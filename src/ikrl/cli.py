@@ -32,7 +32,10 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+from ikrl.arguments import check_locations, int_at_least, real_in
 from ikrl.variants import POLICY_VARIANTS
+
+POSITIVE, NON_NEGATIVE = int_at_least(1), int_at_least(0)
 
 _log = logging.getLogger("ikrl")
 
@@ -75,12 +78,14 @@ def _write_csv(frame, out: str) -> Path:
     return Path(out)
 
 
-def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, run) -> Path:
-    """The per-target table, keyed by the run it belongs to (variant, N, seed)."""
-    frame = evaluation.to_frame()
-    frame.insert(0, "seed", args.seed)
-    frame.insert(0, "n_joints", args.n_joints)
-    frame.insert(0, "variant", variant)
+def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, source: str, run) -> Path:
+    """The per-target table, keyed by the run it belongs to and what made it (``ikrl.evaluate.evaluation_table``)."""
+    from ikrl.evaluate import evaluation_table
+
+    frame = evaluation_table(
+        evaluation, variant=variant, n_joints=args.n_joints, seed=args.seed, source=source,
+        segment_length=args.segment_length, epsilon=args.epsilon, n_time_steps=args.n_time_steps,
+    )  # fmt: skip
     out = _write_csv(frame, args.out)
     run.log_metrics({"solved_ratio": evaluation.solved_ratio, "mean_min_distance": evaluation.mean_min_distance})
     run.log_artifact(out)
@@ -101,7 +106,7 @@ def cmd_evaluate_solver(args: argparse.Namespace, run) -> Path:
         epsilon=args.epsilon,
         env_kwargs={"bonus": args.bonus, "normalize": args.normalize},
     )
-    return _write_evaluation(evaluation, args, args.solver, run)
+    return _write_evaluation(evaluation, args, args.solver, "solver", run)
 
 
 def cmd_solve_grid(args: argparse.Namespace, run) -> Path:
@@ -192,6 +197,7 @@ def _actor_factory(args: argparse.Namespace, run):
         n_joints=args.n_joints,
         latent_dim=variant.latent_dim,
         position_scale=args.segment_length * args.n_joints,  # the arm's reach
+        segment_length=args.segment_length,
     )
     run.log_params({"latent_checkpoint_used": checkpoint})
     return make_actor
@@ -242,7 +248,7 @@ def _write_training_outputs(result, args: argparse.Namespace, history_path: Path
     history.insert(0, "n_joints", args.n_joints)
     history.insert(0, "variant", args.variant)
     history_file = _write_csv(history, history_path)
-    out = result.save_checkpoint(out_path)
+    out = result.save_checkpoint(out_path, variant=args.variant)
     last = history.tail(20)
     run.log_metrics(
         {
@@ -312,8 +318,13 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
     from ikrl.sac import policy_from_checkpoint
     from ikrl.variants import policy_variant
 
-    expected_actor = policy_variant(args.variant).actor if args.variant in POLICY_VARIANTS else None
-    policy = policy_from_checkpoint(checkpoint, expected_n_joints=args.n_joints, expected_actor=expected_actor)
+    policy = policy_from_checkpoint(
+        checkpoint,
+        expected_n_joints=args.n_joints,
+        expected_actor=policy_variant(args.variant).actor,
+        expected_variant=args.variant,
+        expected_segment_length=args.segment_length,
+    )
     env_kwargs = {"bonus": args.bonus, "normalize": args.normalize}
     evaluation = evaluate_policy(
         policy,
@@ -325,7 +336,7 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
         env_kwargs=env_kwargs,
         record_angles=angles is not None,
     )
-    written = _write_evaluation(evaluation, argparse.Namespace(**{**vars(args), "seed": seed, "out": out}), args.variant, run)
+    written = _write_evaluation(evaluation, argparse.Namespace(**{**vars(args), "seed": seed, "out": out}), args.variant, "policy", run)
     if angles is not None:
         with atomic_output(angles) as tmp:
             with open(tmp, "wb") as handle:
@@ -665,9 +676,9 @@ def _draw_figure(args: argparse.Namespace, run) -> Path:
 
 def _add_env_args(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("environment (Table 9.1)")
-    group.add_argument("--segment-length", type=float, default=1.0)
-    group.add_argument("--n-time-steps", type=int, default=400)
-    group.add_argument("--epsilon", type=float, default=0.1)
+    group.add_argument("--segment-length", type=real_in(0.0), default=1.0)
+    group.add_argument("--n-time-steps", type=POSITIVE, default=400)
+    group.add_argument("--epsilon", type=real_in(0.0), default=0.1)
     group.add_argument("--bonus", type=float, default=0.0)
     group.add_argument("--no-normalize", dest="normalize", action="store_false", help="reward not divided by N")
 
@@ -721,107 +732,114 @@ def build_parser() -> argparse.ArgumentParser:
 
     def command(name: str, handler: Callable, help: str) -> argparse.ArgumentParser:
         sub = commands.add_parser(name, help=help, description=help)
-        sub.set_defaults(handler=handler)
+        sub.set_defaults(handler=handler, inputs=(), outputs=("out",))  # files checked before work (ikrl.arguments)
         sub.add_argument("--out", required=True, help="output file (written atomically)")
         sub.add_argument("--job", help="JSON job description from the workflow: makes this run an MLflow run")
         return sub
 
     sub = command("evaluate-solver", cmd_evaluate_solver, "evaluate a classical solver as an env policy on the grid")
     sub.add_argument("--solver", required=True, choices=("ccd", "fabrik", "dls"))
-    sub.add_argument("--n-joints", type=int, required=True)
-    sub.add_argument("--seed", type=int, default=0, help="recorded with the result (solvers are deterministic)")
-    sub.add_argument("--grid-size", type=int, default=17)
+    sub.add_argument("--n-joints", type=POSITIVE, required=True)
+    sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="recorded with the result (solvers are deterministic)")
+    sub.add_argument("--grid-size", type=POSITIVE, default=17)
     _add_env_args(sub)
 
     sub = command("solve-grid", cmd_solve_grid, "solve every grid target unconstrained from the zero pose")
     sub.add_argument("--solver", required=True, choices=("ccd", "fabrik", "dls"))
-    sub.add_argument("--n-joints", type=int, required=True)
-    sub.add_argument("--grid-size", type=int, default=17)
-    sub.add_argument("--budget-factor", type=int, default=20, help="iterations = budget factor * N")
-    sub.add_argument("--segment-length", type=float, default=1.0)
-    sub.add_argument("--epsilon", type=float, default=0.1)
+    sub.add_argument("--n-joints", type=POSITIVE, required=True)
+    sub.add_argument("--grid-size", type=POSITIVE, default=17)
+    sub.add_argument("--budget-factor", type=POSITIVE, default=20, help="iterations = budget factor * N")
+    sub.add_argument("--segment-length", type=real_in(0.0), default=1.0)
+    sub.add_argument("--epsilon", type=real_in(0.0), default=0.1)
 
     sub = command("ccd-runtime", cmd_ccd_runtime, "time single-target CCD solves per N (Fig. 4.6)")
-    sub.add_argument("--n-joints", type=int, nargs="+", required=True)
-    sub.add_argument("--n-targets", type=int, default=200)
-    sub.add_argument("--seed", type=int, default=0)
-    sub.add_argument("--budget-factor", type=int, default=20)
-    sub.add_argument("--epsilon", type=float, default=0.1)
+    sub.add_argument("--n-joints", type=POSITIVE, nargs="+", required=True)
+    sub.add_argument("--n-targets", type=POSITIVE, default=200)
+    sub.add_argument("--seed", type=NON_NEGATIVE, default=0)
+    sub.add_argument("--budget-factor", type=POSITIVE, default=20)
+    sub.add_argument("--epsilon", type=real_in(0.0), default=0.1)
 
     sub = command("train-sac", cmd_train_sac, "train SAC for one (variant, N) and one seed or a population of seeds; --out is the checkpoint")
+    sub.set_defaults(inputs=("latent_table", "latent_checkpoint"), outputs=("out", "history"))
     sub.add_argument("--variant", required=True, choices=tuple(POLICY_VARIANTS))
-    sub.add_argument("--n-joints", type=int, required=True)
-    sub.add_argument("--seed", type=int, help="one seed (or --seeds)")
-    sub.add_argument("--seeds", type=int, nargs="+",
+    sub.add_argument("--n-joints", type=POSITIVE, required=True)
+    sub.add_argument("--seed", type=NON_NEGATIVE, help="one seed (or --seeds)")
+    sub.add_argument("--seeds", type=NON_NEGATIVE, nargs="+",
                      help="train these seeds as one population in this process; --out and --history then hold {seed}")  # fmt: skip
     sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.sac.SACConfig fields (others: defaults)")
     sub.add_argument("--latent-table", help="latent variants: Table 5.1 (CSV) whose selected checkpoint to freeze")
     sub.add_argument("--latent-checkpoint", help="latent variants: a latent-model checkpoint to freeze instead")
     sub.add_argument("--history", required=True, help="per-episode training history (CSV)")
-    sub.add_argument("--checkpoint-interval", type=int, default=0,
+    sub.add_argument("--checkpoint-interval", type=NON_NEGATIVE, default=0,
                      help="write a resume state (resume.pt beside --out) every this many episodes; 0: never")  # fmt: skip
     _add_env_args(sub)
 
     sub = command("evaluate-policy", cmd_evaluate_policy, "evaluate a trained policy on the grid (Table 6.1)")
+    sub.set_defaults(inputs=("checkpoint",), outputs=("out", "visited_angles", "trajectory"))
     sub.add_argument("--checkpoint", required=True)
-    sub.add_argument("--variant", required=True)
-    sub.add_argument("--n-joints", type=int, required=True)
-    sub.add_argument("--seed", type=int, help="the training seed, recorded with the result (or --seeds)")
-    sub.add_argument("--seeds", type=int, nargs="+",
+    sub.add_argument("--variant", required=True, choices=tuple(POLICY_VARIANTS))
+    sub.add_argument("--n-joints", type=POSITIVE, required=True)
+    sub.add_argument("--seed", type=NON_NEGATIVE, help="the training seed, recorded with the result (or --seeds)")
+    sub.add_argument("--seeds", type=NON_NEGATIVE, nargs="+",
                      help="evaluate these seeds' checkpoints in turn; --checkpoint, --out, ... then hold {seed}")  # fmt: skip
-    sub.add_argument("--grid-size", type=int, default=17)
+    sub.add_argument("--grid-size", type=POSITIVE, default=17)
     sub.add_argument("--visited-angles", help="also write the angles of every visited state (.npy)")
     sub.add_argument("--trajectory", help="also write the episode from (N, 0) to (-N/2, N/2) (CSV)")
     _add_env_args(sub)
 
     sub = command("table-5-2", cmd_table_5_2, "policy log-probabilities over the last episodes (Table 5.2)")
+    sub.set_defaults(inputs=("histories",), outputs=("out",))
     sub.add_argument("--histories", nargs="+", required=True, help="training histories (CSV)")
     sub.add_argument("--config-name", required=True)
-    sub.add_argument("--last-episodes", type=int, default=50)
-    sub.add_argument("--confidence", type=float, default=0.95)
-    sub.add_argument("--n-resamples", type=int, default=10_000)
-    sub.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+    sub.add_argument("--last-episodes", type=POSITIVE, default=50)
+    sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95)
+    sub.add_argument("--n-resamples", type=POSITIVE, default=10_000)
+    sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="seed of the bootstrap")
 
     sub = command("make-dataset", cmd_make_dataset, "generate a latent-model dataset (.npz with metadata)")
-    sub.add_argument("--n-joints", type=int, required=True)
+    sub.add_argument("--n-joints", type=POSITIVE, required=True)
     sub.add_argument("--mode", default="target_gaussian", choices=("uniform", "expert_guided", "target_gaussian"))
     sub.add_argument("--target-mode", choices=("position", "action"))
-    sub.add_argument("--seed", type=int, required=True)
-    sub.add_argument("--train", type=int, default=10_000)
-    sub.add_argument("--val", type=int, default=2_000)
-    sub.add_argument("--test", type=int, default=1_000)
-    sub.add_argument("--std", type=float, default=0.2)
-    sub.add_argument("--truncation", type=float, default=0.0)
-    sub.add_argument("--segment-length", type=float, default=1.0)
+    sub.add_argument("--seed", type=NON_NEGATIVE, required=True)
+    sub.add_argument("--train", type=POSITIVE, default=10_000)
+    sub.add_argument("--val", type=POSITIVE, default=2_000)
+    sub.add_argument("--test", type=POSITIVE, default=1_000)
+    sub.add_argument("--std", type=real_in(0.0), default=0.2)
+    sub.add_argument("--truncation", type=real_in(0.0, include_low=True), default=0.0)
+    sub.add_argument("--segment-length", type=real_in(0.0), default=1.0)
 
     sub = command("train-latent", cmd_train_latent, "train a VAE or regressor for one seed or a population of seeds; --out is best.pt")
+    sub.set_defaults(inputs=("dataset",), outputs=("out", "history"))
     sub.add_argument("--kind", required=True, choices=("vae", "supervised"))
-    sub.add_argument("--n-joints", type=int, required=True)
-    sub.add_argument("--latent-dim", type=int, default=0, help="VAE latent size; 0 for supervised")
+    sub.add_argument("--n-joints", type=POSITIVE, required=True)
+    sub.add_argument("--latent-dim", type=NON_NEGATIVE, default=0, help="VAE latent size; 0 for supervised")
     sub.add_argument("--loss", required=True, choices=("distance", "imitation"))
-    sub.add_argument("--seed", type=int, help="one seed (or --seeds)")
-    sub.add_argument("--seeds", type=int, nargs="+",
+    sub.add_argument("--seed", type=NON_NEGATIVE, help="one seed (or --seeds)")
+    sub.add_argument("--seeds", type=NON_NEGATIVE, nargs="+",
                      help="train these seeds as one population in this process; --out and --history then hold {seed}")  # fmt: skip
     sub.add_argument("--dataset", required=True)
     sub.add_argument("--hyperparameters", default="{}", help="JSON of ikrl.latent.LatentConfig fields")
     sub.add_argument("--history", required=True, help="validation history (CSV)")
-    sub.add_argument("--checkpoint-interval", type=int, default=0,
+    sub.add_argument("--checkpoint-interval", type=NON_NEGATIVE, default=0,
                      help="write a resume state (resume.pt beside --out) every this many epochs; 0: never")  # fmt: skip
 
     sub = command("select-latent", cmd_select_latent, "best checkpoint by validation loss across seeds (Table 5.1)")
+    sub.set_defaults(inputs=("checkpoints",), outputs=("out",))
     sub.add_argument("--checkpoints", nargs="+", required=True)
 
     sub = command("table-5-1", cmd_table_5_1, "the best checkpoint per latent-model group: Table 5.1")
+    sub.set_defaults(inputs=("checkpoints", "selections"), outputs=("out",))
     sub.add_argument("--checkpoints", nargs="+", help="best.pt of every run (selected here across seeds)")
     sub.add_argument("--selections", nargs="+", help="or: outputs of select-latent, one per group")
     sub.add_argument("--config-name", required=True)
 
     sub = command("table-6-1", cmd_table_6_1, "aggregate evaluations over seeds into Table 6.1")
+    sub.set_defaults(inputs=("evaluations",), outputs=("out", "summary_figure"))
     sub.add_argument("--evaluations", nargs="+", required=True, help="per-run evaluation CSVs")
     sub.add_argument("--config-name", required=True)
-    sub.add_argument("--confidence", type=float, default=0.95)
-    sub.add_argument("--n-resamples", type=int, default=10_000)
-    sub.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+    sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95)
+    sub.add_argument("--n-resamples", type=POSITIVE, default=10_000)
+    sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="seed of the bootstrap")
     sub.add_argument("--summary-figure", help="also draw the solved ratio vs N of the table (PNG)")
     sub.add_argument("--summary-title", default="", help="its title")
 
@@ -854,7 +872,8 @@ def _run_name(rule: str, wildcards: Mapping[str, str]) -> str:
 
 
 def run_command(args: argparse.Namespace) -> Path:
-    """Run a parsed command, inside an MLflow run when ``--job`` was given."""
+    """Run a parsed command, inside an MLflow run when ``--job`` was given; its files are checked first."""
+    check_locations(args, getattr(args, "inputs", ()), getattr(args, "outputs", ()))
     if not args.job:
         return args.handler(args, _NoTracking())
     from ikrl import tracking
@@ -889,8 +908,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         out = run_command(args)
-    except (ValueError, FileNotFoundError) as error:
-        _log.error("%s", error)
+    except (ValueError, FileNotFoundError) as error:  # user errors: one line, exit 2 (ikrl.arguments)
         print(f"ikrl {args.command}: error: {error}", file=sys.stderr)
         return 2
     if out is not None:

@@ -127,6 +127,7 @@ class Evaluation:
             raise ValueError(f"evaluation table has empty values in columns {empty}" if empty else "evaluation table is empty")
         if not frame["solved"].isin([True, False]).all():
             raise ValueError("evaluation table's 'solved' column is not boolean")
+        _check_values(frame)
         n_radii, n_angles = int(frame["radius_index"].max()) + 1, int(frame["angle_index"].max()) + 1
         cells = set(zip(frame["radius_index"].astype(int), frame["angle_index"].astype(int)))
         if len(frame) != n_radii * n_angles or cells != {(i, j) for i in range(n_radii) for j in range(n_angles)}:
@@ -148,21 +149,98 @@ class Evaluation:
 RUN_KEYS = ("variant", "n_joints", "seed")
 """Columns that say which run an evaluation file belongs to."""
 
+PROVENANCE = ("source", "segment_length", "epsilon", "n_time_steps")
+"""Columns that say what made an evaluation file: ``source`` "policy" (a SAC checkpoint, variant
+from ``ikrl.variants``) or "solver" (``ikrl.solvers``), the arm's segment length, and the task's
+success radius and episode length."""
+
+
+def _check_values(frame: pd.DataFrame) -> None:
+    """Values no evaluation can produce: ValueError naming the column."""
+    for column in ("min_distance", "final_distance", "max_radius", "radius", "steps"):
+        values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=float)
+        if not np.isfinite(values).all():
+            raise ValueError(f"evaluation table's {column!r} column holds a non-number, NaN or infinity")
+        if (values < 0).any():
+            raise ValueError(f"evaluation table's {column!r} column holds a negative value ({values.min()})")
+    steps = frame["steps"].to_numpy(dtype=float)
+    if not np.array_equal(steps, np.round(steps)):
+        raise ValueError("evaluation table's 'steps' column holds a non-integer")
+
+
+def evaluation_table(
+    evaluation: Evaluation,
+    *,
+    variant: str,
+    n_joints: int,
+    seed: int,
+    source: str,
+    segment_length: float,
+    epsilon: float,
+    n_time_steps: int,
+) -> pd.DataFrame:
+    """The per-target CSV of one run: its keys (``RUN_KEYS``), what made it (``PROVENANCE``), the grid rows."""
+    frame = evaluation.to_frame()
+    keys = {"variant": variant, "n_joints": int(n_joints), "seed": int(seed), "source": source,
+            "segment_length": float(segment_length), "epsilon": float(epsilon), "n_time_steps": int(n_time_steps)}  # fmt: skip
+    for i, (name, value) in enumerate(keys.items()):
+        frame.insert(i, name, value)
+    return frame
+
+
+def _check_provenance(frame: pd.DataFrame) -> None:
+    """An evaluation file's keys: one value each, possible, and consistent with the registries and its grid."""
+    from ikrl.solvers import SOLVERS
+    from ikrl.variants import POLICY_VARIANTS
+
+    missing = sorted(set(PROVENANCE) - set(frame.columns))
+    if missing:
+        raise ValueError(f"missing the provenance columns {missing} (written by an older ikrl: rerun its evaluation)")
+    row = frame.iloc[0]
+    variant, source = str(row["variant"]), str(row["source"])
+    registry = {"policy": POLICY_VARIANTS, "solver": SOLVERS}
+    if source not in registry:
+        raise ValueError(f"source {source!r} is neither 'policy' nor 'solver'")
+    if variant not in registry[source]:
+        raise ValueError(f"variant {variant!r} is not a registered {source} ({sorted(registry[source])})")
+    numbers = {name: pd.to_numeric(pd.Series([row[name]]), errors="coerce").iloc[0]
+               for name in ("n_joints", "seed", "segment_length", "epsilon", "n_time_steps")}  # fmt: skip
+    for name, low in (("n_joints", 1), ("seed", 0), ("n_time_steps", 1)):
+        value = numbers[name]
+        if not (np.isfinite(value) and value == int(value) and value >= low):
+            raise ValueError(f"column {name!r} must be an integer >= {low}, got {row[name]!r}")
+    for name in ("segment_length", "epsilon"):
+        if not (np.isfinite(numbers[name]) and numbers[name] > 0):
+            raise ValueError(f"column {name!r} must be a number > 0, got {row[name]!r}")
+    reach = numbers["n_joints"] * numbers["segment_length"]
+    if not np.isclose(float(row["max_radius"]), reach, rtol=1e-9):
+        raise ValueError(
+            f"its grid's radius {row['max_radius']} is not the reach {reach:g} of N = {int(numbers['n_joints'])} "
+            f"segments of length {numbers['segment_length']:g}"
+        )
+    if int(frame["steps"].max()) > numbers["n_time_steps"]:
+        raise ValueError(f"'steps' exceeds the episode length n_time_steps = {int(numbers['n_time_steps'])}")
+    if (frame["solved"].astype(bool) & (frame["min_distance"] > numbers["epsilon"] * (1 + 1e-9))).any():
+        raise ValueError(f"a target marked solved has min_distance above epsilon = {numbers['epsilon']}")
+
 
 def read_evaluation_file(path) -> pd.DataFrame:
     """Read one per-target evaluation CSV; a missing, truncated or garbled file is named.
 
-    The file must describe exactly one run (``RUN_KEYS``) over a full polar grid.
+    The file must describe exactly one run (``RUN_KEYS``, ``PROVENANCE``) over a full polar grid
+    with possible values, its variant registered for its source and its grid the arm's reach.
     """
     try:
         frame = pd.read_csv(path)
         missing = set(RUN_KEYS) - set(frame.columns)
         if missing:
             raise ValueError(f"missing columns {sorted(missing)}")
-        runs = frame[list(RUN_KEYS)].drop_duplicates()
+        keys = [column for column in (*RUN_KEYS, *PROVENANCE) if column in frame.columns]
+        runs = frame[keys].drop_duplicates()
         if len(runs) != 1:
             raise ValueError(f"it mixes runs {runs.to_dict('records')}")
-        Evaluation.from_frame(frame)  # checks the grid columns and completeness
+        Evaluation.from_frame(frame)  # checks the grid columns, completeness and values
+        _check_provenance(frame)
     except (ValueError, OSError, pd.errors.ParserError) as error:
         raise ValueError(f"evaluation file {path} is unreadable or incomplete: {error}") from error
     return frame

@@ -76,11 +76,22 @@ def read_evaluations(paths: Iterable[str | Path]) -> pd.DataFrame:
     """Per-run summaries (one row per evaluation file) from per-target evaluation tables.
 
     Each file carries its variant, n_joints and seed as columns, so the table is built
-    from what the files say they are, not from their names.
+    from what the files say they are, not from their names; files made on different grids or
+    tasks (grid shape, segment length, epsilon, episode length) are refused, naming two of them.
     """
     rows = []
+    first: tuple[str, dict] | None = None
     for path in paths:
         frame = read_evaluation_file(path)
+        task = _task(frame)
+        if first is None:
+            first = (str(path), task)
+        elif task != first[1]:
+            differs = {k: (first[1][k], task[k]) for k in task if task[k] != first[1][k]}
+            raise ValueError(
+                f"evaluation files {first[0]} and {path} were made on different tasks or grids "
+                f"({', '.join(f'{k}: {a} vs {b}' for k, (a, b) in differs.items())}); one table compares like with like"
+            )
         rows.append(
             {
                 **frame[list(RUN_KEYS)].iloc[0].to_dict(),
@@ -94,6 +105,16 @@ def read_evaluations(paths: Iterable[str | Path]) -> pd.DataFrame:
     if duplicated.any():
         raise ValueError(f"several evaluation files for the same run: {runs.loc[duplicated, 'path'].tolist()}")
     return runs
+
+
+def _task(frame: pd.DataFrame) -> dict:
+    """What every evaluation of one table must share: the grid's shape, the arm's segments, the task."""
+    return {
+        "grid": f"{int(frame['radius_index'].max()) + 1} x {int(frame['angle_index'].max()) + 1}",
+        "segment_length": float(frame["segment_length"].iloc[0]),
+        "epsilon": float(frame["epsilon"].iloc[0]),
+        "n_time_steps": int(frame["n_time_steps"].iloc[0]),
+    }
 
 
 def table_6_1(

@@ -22,7 +22,9 @@ in the project root, or the server named by ``MLFLOW_TRACKING_URI``):
     Ctrl-C, e.g. Snakemake or SLURM cancelling the job).
 
 Storage: by default ``sqlite:///<project_root>/mlflow.db``; ``MLFLOW_TRACKING_URI``
-overrides it (e.g. ``http://127.0.0.1:5000`` of an ``mlflow server``).
+overrides it (e.g. ``http://127.0.0.1:5000`` of an ``mlflow server``). A server
+that does not answer fails fast (:class:`TrackingServerUnreachable`, within
+about 12 s) instead of MLflow's minutes of silent retries.
 
 Concurrency: Snakemake runs several jobs at once, all writing to one SQLite
 file. Only :func:`init_tracking` creates the schema and the experiment; jobs
@@ -37,14 +39,20 @@ from __future__ import annotations
 
 import contextlib
 import getpass
+import http.client
 import logging
 import os
 import random
 import re
 import signal
+import socket
+import ssl
 import subprocess
 import threading
 import time
+import urllib.error
+import urllib.parse
+import urllib.request
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
@@ -60,6 +68,7 @@ __all__ = [
     "JobRun",
     "PARENT_RUN_ENV",
     "TrackingNotInitialized",
+    "TrackingServerUnreachable",
     "end_parent_run",
     "flatten_params",
     "git_commit",
@@ -93,9 +102,25 @@ _RETRY_BASE_DELAY = 0.05
 _RETRY_MAX_DELAY = 3.0
 _LOCK_MARKERS = ("database is locked", "database table is locked", "database is busy")
 
+# Reachability probe of an http(s) tracking server (:func:`_check_server`): short
+# attempts, retried for a few seconds (a server still starting up), then give up.
+_PROBE_BUDGET = 12.0  # seconds in all
+_PROBE_TIMEOUT = 3.0  # per attempt
+_PROBE_INTERVAL = 1.0  # between attempts
+# Answers of a proxy in front of a server that is down; MLflow retries them for minutes too.
+_PROBE_DOWN_STATUSES = (502, 503, 504)
+
 
 class TrackingNotInitialized(RuntimeError):
     """The tracking database or the experiment does not exist yet."""
+
+
+class TrackingServerUnreachable(ValueError):
+    """The http(s) tracking server of ``MLFLOW_TRACKING_URI`` does not answer.
+
+    A ``ValueError`` so that ``ikrl`` reports it as one line with exit code 2;
+    the message names the URI and what to check.
+    """
 
 
 class JobKilled(SystemExit):
@@ -141,6 +166,92 @@ def _writes_store_directly(uri: str) -> bool:
 def _artifact_location(project_root: PathLike, experiment_name: str) -> str:
     safe = re.sub(r"[^A-Za-z0-9._-]+", "_", experiment_name).strip("._") or "experiment"
     return (Path(project_root).resolve() / ARTIFACTS_DIRNAME / safe).as_uri()
+
+
+# ------------------------------------------------------------------------- probe
+
+
+def _check_server(uri: str) -> None:
+    """Raise :class:`TrackingServerUnreachable` unless the http(s) server at ``uri`` answers.
+
+    Why: MLflow's HTTP client retries a refused or hung connection with backoff
+    for minutes, silently (``MLFLOW_HTTP_REQUEST_MAX_RETRIES``, 7 by default with
+    ``MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR`` 2: about 4 min), so a job or the
+    workflow's ``onstart`` would hang instead of failing.
+    One GET of the server's ``/health`` with a short timeout, retried for at most
+    ``_PROBE_BUDGET`` seconds, settles it cheaply. Any HTTP answer but a proxy's
+    502/503/504 counts as answering: errors past that are MLflow's to report.
+    Other URIs (SQLite, file stores, databricks) are not probed.
+    """
+    parts = urllib.parse.urlsplit(uri)
+    if parts.scheme not in ("http", "https"):
+        return
+    host = parts.hostname or ""
+    port = parts.port or (443 if parts.scheme == "https" else 80)
+    netloc = f"[{host}]" if ":" in host else host
+    if parts.port:
+        netloc += f":{parts.port}"
+    # Credentials in the URI stay out of the probe's URL and out of the message.
+    shown = urllib.parse.urlunsplit((parts.scheme, netloc, parts.path, "", "")) if "@" in parts.netloc else uri
+    url = urllib.parse.urlunsplit((parts.scheme, netloc, parts.path.rstrip("/") + "/health", "", ""))
+
+    # SIGTERM must end the wait at once, also where the current handler only takes
+    # note of it (Snakemake's, during onstart): it raises JobKilled meanwhile.
+    guard = _SigtermGuard()
+    guard.install()
+    try:
+        start = time.monotonic()
+        deadline = start + _PROBE_BUDGET
+        attempts = 0
+        while True:
+            attempts += 1
+            timeout = max(0.1, min(_PROBE_TIMEOUT, deadline - time.monotonic()))
+            reason = _probe_once(url, timeout)
+            if reason is None:
+                return
+            if time.monotonic() + _PROBE_INTERVAL >= deadline:
+                break
+            time.sleep(_PROBE_INTERVAL)
+    finally:
+        guard.restore()
+    tries = f"{attempts} {'try' if attempts == 1 else 'tries'} in {time.monotonic() - start:.0f} s"
+    raise TrackingServerUnreachable(
+        f"MLflow tracking server {shown} does not answer ({reason}; {tries}): "
+        "check that it runs there and that this machine can reach it "
+        f"(e.g. start it with `mlflow server --host {host} --port {port} ...`, see the README's MLflow section), "
+        "or unset MLFLOW_TRACKING_URI to use the project's SQLite store"
+    )
+
+
+def _probe_once(url: str, timeout: float) -> str | None:
+    """None when ``url`` gives an HTTP answer, else why not (a few words)."""
+    context = None
+    if url.startswith("https:"):
+        # Only liveness is probed here; MLflow's own client verifies the certificate
+        # (MLFLOW_TRACKING_INSECURE_TLS / MLFLOW_TRACKING_SERVER_CERT_PATH).
+        context = ssl.create_default_context()
+        context.check_hostname = False
+        context.verify_mode = ssl.CERT_NONE
+    try:
+        with urllib.request.urlopen(url, timeout=timeout, context=context) as response:
+            status = response.status
+    except urllib.error.HTTPError as error:
+        status = error.code
+    except urllib.error.URLError as error:
+        return _describe(error.reason, timeout)
+    except (OSError, ValueError, http.client.HTTPException) as error:  # read timeout, reset, garbage
+        return _describe(error, timeout)
+    return f"HTTP {status}" if status in _PROBE_DOWN_STATUSES else None
+
+
+def _describe(error: object, timeout: float) -> str:
+    if isinstance(error, ConnectionRefusedError):
+        return "connection refused"
+    if isinstance(error, (TimeoutError, socket.timeout)):
+        return f"no answer within {timeout:g} s"
+    if isinstance(error, socket.gaierror):
+        return f"host name not resolved: {error.strerror or error}"
+    return " ".join(str(error).split()) or type(error).__name__
 
 
 # -------------------------------------------------------------------------- retry
@@ -199,6 +310,7 @@ def _client(project_root: PathLike, *, create: bool = False) -> MlflowClient:
         )
     if db is not None:
         db.parent.mkdir(parents=True, exist_ok=True)
+    _check_server(uri)
     return _retry(MlflowClient, tracking_uri=uri)
 
 

@@ -18,6 +18,7 @@ is not an ikrl SAC checkpoint, and -- when asked -- another N or another actor t
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,8 +64,10 @@ def checkpoint_dict(
     env_steps: int | None = None,
     updates: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
+    variant: str | None = None,
 ) -> dict[str, Any]:
-    """The checkpoint as a dict (what ``save_checkpoint`` writes)."""
+    """The checkpoint as a dict (what ``save_checkpoint`` writes); ``variant``: the ``ikrl.variants``
+    name it was trained as (None outside the registry)."""
     actor, critic = agent.actor, agent.critic
     return {
         "format": FORMAT,
@@ -91,6 +94,7 @@ def checkpoint_dict(
         "env_steps": None if env_steps is None else int(env_steps),
         "updates": None if updates is None else int(updates),
         "env_kwargs": _plain(dict(env_kwargs or {}), "env_kwargs"),
+        "variant": variant,
         "state": agent.state_dict(),
     }
 
@@ -104,11 +108,13 @@ def save_checkpoint(
     env_steps: int | None = None,
     updates: int | None = None,
     env_kwargs: dict[str, Any] | None = None,
+    variant: str | None = None,
 ) -> Path:
     """Write ``agent`` (actor, critics, targets, log alpha, optimiser states) and its provenance atomically."""
     data = checkpoint_dict(
-        agent, seed=seed, episodes_trained=episodes_trained, env_steps=env_steps, updates=updates, env_kwargs=env_kwargs
-    )
+        agent, seed=seed, episodes_trained=episodes_trained, env_steps=env_steps, updates=updates, env_kwargs=env_kwargs,
+        variant=variant,
+    )  # fmt: skip
     with atomic_output(path) as tmp:
         torch.save(data, tmp)
     return Path(path)
@@ -154,12 +160,27 @@ def _read(path: Path) -> dict[str, Any]:
 
 
 def load_checkpoint(
-    path: str | os.PathLike, expected_n_joints: int | None = None, expected_actor: str | None = None
+    path: str | os.PathLike,
+    expected_n_joints: int | None = None,
+    expected_actor: str | None = None,
+    *,
+    expected_variant: str | None = None,
+    expected_segment_length: float | None = None,
 ) -> Checkpoint:
-    """Rebuild the agent saved at ``path``; refuse a checkpoint of another N or actor type."""
+    """Rebuild the agent saved at ``path``; refuse a checkpoint of another N, actor type, variant
+    (when the checkpoint records one) or arm (segment length of its training env)."""
     path = Path(path)
     data = _read(path)
     n_joints, actor_type = int(data["n_joints"]), str(data["actor_type"])
+    variant = data.get("variant")
+    if expected_variant is not None and variant is not None and variant != expected_variant:
+        raise ValueError(f"checkpoint {path} was trained as SAC variant {variant!r}, not {expected_variant!r}")
+    trained_length = (data.get("env_kwargs") or {}).get("segment_length", 1.0)
+    if expected_segment_length is not None and not math.isclose(float(trained_length), float(expected_segment_length)):
+        raise ValueError(
+            f"checkpoint {path} was trained on an arm with segment length {trained_length}, "
+            f"not {expected_segment_length}; a policy only drives the arm it was trained on"
+        )
     if expected_n_joints is not None and n_joints != int(expected_n_joints):
         raise ValueError(
             f"checkpoint {path} is for N = {n_joints} joints, but N = {expected_n_joints} was expected; "
@@ -191,10 +212,11 @@ def load_checkpoint(
 
 
 def policy_from_checkpoint(
-    path: str | os.PathLike, expected_n_joints: int | None = None, expected_actor: str | None = None
+    path: str | os.PathLike, expected_n_joints: int | None = None, expected_actor: str | None = None, **expected: Any
 ) -> DeterministicPolicy:
     """The checkpoint's deterministic policy: obs batch (B, 4+N) numpy -> actions (B, N) numpy.
 
     Usable directly as ``ikrl.evaluate.evaluate_policy(policy, n_joints, ...)``'s policy.
+    ``expected``: ``load_checkpoint``'s keyword checks (variant, segment length).
     """
-    return DeterministicPolicy(load_checkpoint(path, expected_n_joints, expected_actor).actor)
+    return DeterministicPolicy(load_checkpoint(path, expected_n_joints, expected_actor, **expected).actor)

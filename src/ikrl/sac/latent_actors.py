@@ -278,11 +278,13 @@ def frozen_model_actor_factory(
     n_joints: int,
     latent_dim: int | None = None,
     position_scale: float | None = None,
+    segment_length: float | None = None,
 ):
     """An ``ActorFactory`` for ``train_sac`` around the latent-model checkpoint at ``checkpoint``.
 
     The checkpoint is loaded (``weights_only``) and checked *now*, before any training: its kind,
-    N and latent dimension must be the ones asked for, else ValueError naming the file.
+    N and latent dimension must be the ones asked for, and (given ``segment_length``, the SAC
+    arm's) its dataset's arm must have those segments, else ValueError naming the file.
     ``kind`` "vae" -> :class:`LatentActor`; "supervised" -> :class:`SuperActor` (needs
     ``position_scale``, the arm's reach).
     """
@@ -300,6 +302,13 @@ def frozen_model_actor_factory(
     model, metadata = load_latent_model(
         path, expect_kind=kind, expect_n_joints=int(n_joints), expect_latent_dim=latent_dim if kind == "vae" else None
     )
+    trained_on = (metadata.get("dataset") or {}).get("segment_lengths")
+    if segment_length is not None and trained_on is not None:
+        if not np.allclose(trained_on, float(segment_length), rtol=1e-9, atol=0.0):
+            raise ValueError(
+                f"{path}: the latent model was trained on an arm with segment lengths {trained_on}, "
+                f"but the SAC arm has segment length {segment_length}"
+            )
     source = {k: metadata.get(k) for k in ("kind", "loss", "n_joints", "latent_dim", "seed", "epoch", "val_loss")}
     source["checkpoint"] = path
 

@@ -81,8 +81,9 @@ class TrainingResult:
     wall_seconds: float
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
-    def save_checkpoint(self, path: str | Path) -> Path:
-        """Write the final agent with its config and provenance (see ``ikrl.sac.checkpoint``)."""
+    def save_checkpoint(self, path: str | Path, variant: str | None = None) -> Path:
+        """Write the final agent with its config and provenance (see ``ikrl.sac.checkpoint``);
+        ``variant``: the ``ikrl.variants`` name it was trained as."""
         from ikrl.sac.checkpoint import save_checkpoint
 
         return save_checkpoint(
@@ -93,6 +94,7 @@ class TrainingResult:
             env_steps=self.env_steps,
             updates=self.updates,
             env_kwargs=self.env_kwargs,
+            variant=variant,
         )
 
     def policy(self) -> DeterministicPolicy:

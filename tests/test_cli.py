@@ -1,0 +1,188 @@
+"""Bad input refused at the door: every ``ikrl`` subcommand, one table of cases.
+
+Each case runs the command in an empty working directory (plus a directory ``adir`` and a file
+``afile`` to aim outputs at) and must: exit 2, end in one line that names the problem, print no
+traceback, and write nothing. Training commands get a budget of hours (``n_episodes`` 10^6,
+``num_epochs`` 10^6), so a refusal that returns at all came before the training.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ikrl.cli import main
+
+HOURS_OF_SAC = json.dumps({"n_episodes": 1_000_000, "start_buffer_size": 10})
+HOURS_OF_LATENT = json.dumps({"num_epochs": 1_000_000, "batch_size": 32})
+
+
+def _run(argv: list[str]) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exit:  # argparse's own refusals
+        return int(exit.code)
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory) -> Path:
+    """Files the cases read: a policy (N = 2), its evaluation, datasets and latent models on arms
+    of segment length 1 and 2, and evaluation files doctored into impossible ones."""
+    root = tmp_path_factory.mktemp("made")
+    sac = json.dumps({"n_episodes": 2, "start_buffer_size": 10})
+    assert main(["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0", "--hyperparameters", sac,
+                 "--n-time-steps", "20", "--history", str(root / "h.csv"), "--out", str(root / "policy.pt")]) == 0  # fmt: skip
+    assert main(["evaluate-policy", "--checkpoint", str(root / "policy.pt"), "--variant", "baseline", "--n-joints", "2",
+                 "--seed", "0", "--grid-size", "3", "--out", str(root / "ev.csv")]) == 0  # fmt: skip
+    for name, length in (("d", "1.0"), ("d2", "2.0")):
+        assert main(["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "64", "--val", "32", "--test", "16",
+                     "--segment-length", length, "--out", str(root / f"{name}.npz")]) == 0  # fmt: skip
+        assert main(["train-latent", "--kind", "vae", "--n-joints", "2", "--latent-dim", "2", "--loss", "distance",
+                     "--seed", "0", "--dataset", str(root / f"{name}.npz"), "--hyperparameters",
+                     json.dumps({"num_epochs": 2, "batch_size": 32, "val_interval": 1}),
+                     "--history", str(root / f"{name}_lh.csv"), "--out", str(root / f"{name}_vae" / "best.pt")]) == 0  # fmt: skip
+    evaluation = pd.read_csv(root / "ev.csv")
+    doctored = {
+        "negative": evaluation.assign(min_distance=-0.5),
+        "nan": evaluation.assign(final_distance=np.nan),
+        "fractional_steps": evaluation.assign(steps=3.5),
+        "as_solver": evaluation.assign(variant="ccd"),
+        "wrong_radius": evaluation.assign(n_joints=5),
+        "unprovenanced": evaluation.drop(columns=["source", "segment_length", "epsilon", "n_time_steps"]),
+        "unknown_variant": evaluation.assign(variant="baseline_v2"),
+    }
+    for name, frame in doctored.items():
+        frame.to_csv(root / f"ev_{name}.csv", index=False)
+    assert main(["evaluate-policy", "--checkpoint", str(root / "policy.pt"), "--variant", "baseline", "--n-joints", "2",
+                 "--seed", "1", "--grid-size", "4", "--out", str(root / "ev_grid4.csv")]) == 0  # fmt: skip
+    return root
+
+
+SAC = ["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0", "--hyperparameters", HOURS_OF_SAC]
+EVAL = ["evaluate-policy", "--checkpoint", "{made}/policy.pt", "--variant", "baseline", "--n-joints", "2", "--seed", "0",
+        "--grid-size", "3"]  # fmt: skip
+LATENT = ["train-latent", "--kind", "vae", "--n-joints", "2", "--latent-dim", "2", "--loss", "distance", "--seed", "0",
+          "--hyperparameters", HOURS_OF_LATENT]  # fmt: skip
+TABLE = ["table-6-1", "--config-name", "x", "--n-resamples", "100"]
+
+CASES = {
+    # train-sac: outputs, flags, files it reads
+    "sac-out-is-a-directory": ([*SAC, "--history", "h.csv", "--out", "adir"], "--out: adir is a directory"),
+    "sac-out-under-a-file": ([*SAC, "--history", "h.csv", "--out", "afile/policy.pt"], "afile is a file"),
+    "sac-history-is-a-directory": ([*SAC, "--history", "adir", "--out", "p.pt"], "--history: adir is a directory"),
+    "sac-history-is-the-out": ([*SAC, "--history", "p.pt", "--out", "p.pt"], "--history and --out both name p.pt"),
+    "sac-bad-json": (["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0", "--hyperparameters",
+                      '{"n_episodes": 2,', "--history", "h.csv", "--out", "p.pt"], "--hyperparameters: not valid JSON"),  # fmt: skip
+    "sac-unknown-key": (["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0", "--hyperparameters",
+                         '{"n_episode": 2}', "--history", "h.csv", "--out", "p.pt"], "unknown SACConfig keys ['n_episode']"),  # fmt: skip
+    "sac-zero-joints": ([*SAC[:4], "0", *SAC[5:], "--history", "h.csv", "--out", "p.pt"], "argument --n-joints: must be an integer >= 1"),
+    "sac-negative-seed": ([*SAC[:6], "-1", *SAC[7:], "--history", "h.csv", "--out", "p.pt"], "argument --seed: must be an integer >= 0"),
+    "sac-negative-interval": ([*SAC, "--checkpoint-interval", "-3", "--history", "h.csv", "--out", "p.pt"],
+                              "argument --checkpoint-interval: must be an integer >= 0"),  # fmt: skip
+    "sac-unknown-variant": (["train-sac", "--variant", "baseline_v2", "--n-joints", "2", "--seed", "0",
+                             "--history", "h.csv", "--out", "p.pt"], "argument --variant: invalid choice: 'baseline_v2'"),  # fmt: skip
+    "sac-missing-latent-model": (["train-sac", "--variant", "latent_2", *SAC[3:], "--latent-checkpoint", "{made}/none.pt",
+                                  "--history", "h.csv", "--out", "p.pt"], "--latent-checkpoint: no such file"),  # fmt: skip
+    "sac-latent-model-of-another-arm": (["train-sac", "--variant", "latent_2", *SAC[3:], "--latent-checkpoint",
+                                         "{made}/d2_vae/best.pt", "--history", "h.csv", "--out", "p.pt"],
+                                        "trained on an arm with segment lengths [2.0, 2.0]"),  # fmt: skip
+    "sac-latent-model-for-the-baseline": ([*SAC, "--latent-checkpoint", "{made}/d_vae/best.pt", "--history", "h.csv",
+                                           "--out", "p.pt"], "uses no latent model"),  # fmt: skip
+    "sac-population-without-template": (["train-sac", "--variant", "baseline", "--n-joints", "2", "--seeds", "0", "1",
+                                         "--hyperparameters", HOURS_OF_SAC, "--history", "h{seed}.csv", "--out", "p.pt"],
+                                        "--out 'p.pt' needs a {seed} placeholder"),  # fmt: skip
+    # evaluate-policy
+    "eval-checkpoint-is-a-directory": ([*EVAL[:2], "adir", *EVAL[3:], "--out", "e.csv"], "--checkpoint: adir is a directory"),
+    "eval-missing-checkpoint": ([*EVAL[:2], "none.pt", *EVAL[3:], "--out", "e.csv"], "--checkpoint: no such file: none.pt"),
+    "eval-out-is-a-directory": ([*EVAL, "--out", "adir"], "--out: adir is a directory"),
+    "eval-out-is-the-checkpoint": ([*EVAL, "--out", "{made}/policy.pt"], "is also the input --checkpoint"),
+    "eval-trajectory-under-a-file": ([*EVAL, "--out", "e.csv", "--trajectory", "afile/t.csv"], "--trajectory: cannot write"),
+    "eval-unknown-variant": ([*EVAL[:4], "nonsense", *EVAL[5:], "--out", "e.csv"], "argument --variant: invalid choice"),
+    "eval-solver-as-variant": ([*EVAL[:4], "ccd", *EVAL[5:], "--out", "e.csv"], "argument --variant: invalid choice: 'ccd'"),
+    "eval-another-variant": ([*EVAL[:4], "baseline_her", *EVAL[5:], "--out", "e.csv"],
+                             "was trained as SAC variant 'baseline', not 'baseline_her'"),  # fmt: skip
+    "eval-another-actor": ([*EVAL[:4], "latent_4", *EVAL[5:], "--out", "e.csv"], "trained as SAC variant 'baseline', not 'latent_4'"),
+    "eval-another-arm": ([*EVAL, "--segment-length", "3", "--out", "e.csv"], "trained on an arm with segment length 1.0, not 3.0"),
+    "eval-another-n": ([*EVAL[:6], "3", *EVAL[7:], "--out", "e.csv"], "is for N = 2 joints, but N = 3"),
+    "eval-zero-grid": ([*EVAL[:-1], "0", "--out", "e.csv"], "argument --grid-size: must be an integer >= 1"),
+    "eval-negative-epsilon": ([*EVAL, "--epsilon", "-0.1", "--out", "e.csv"], "argument --epsilon: must be a finite number"),
+    # make-dataset, train-latent
+    "dataset-out-is-a-directory": (["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "8", "--out", "adir"],
+                                   "--out: adir is a directory"),  # fmt: skip
+    "dataset-empty-split": (["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "0", "--out", "d.npz"],
+                            "argument --train: must be an integer >= 1"),  # fmt: skip
+    "dataset-zero-std": (["make-dataset", "--n-joints", "2", "--seed", "0", "--std", "0", "--out", "d.npz"],
+                         "argument --std: must be a finite number in (0.0, inf)"),  # fmt: skip
+    "latent-dataset-is-a-directory": ([*LATENT, "--dataset", "adir", "--history", "h.csv", "--out", "m/best.pt"],
+                                      "--dataset: adir is a directory"),  # fmt: skip
+    "latent-history-is-a-directory": ([*LATENT, "--dataset", "{made}/d.npz", "--history", "adir", "--out", "m/best.pt"],
+                                      "--history: adir is a directory"),  # fmt: skip
+    "latent-dataset-of-another-n": ([*LATENT[:4], "3", *LATENT[5:], "--dataset", "{made}/d.npz", "--history", "h.csv",
+                                     "--out", "m/best.pt"], "dataset has n_joints=2, expected n_joints=3"),  # fmt: skip
+    "latent-bad-json": ([*LATENT[:-1], "{", "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "m/best.pt"],
+                        "--hyperparameters: not valid JSON"),  # fmt: skip
+    # tables and the classical solvers
+    "table-zero-resamples": ([*TABLE[:-1], "0", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
+                             "argument --n-resamples: must be an integer >= 1"),  # fmt: skip
+    "table-confidence-above-one": ([*TABLE, "--confidence", "1.5", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
+                                   "argument --confidence: must be a finite number in (0.0, 1.0)"),  # fmt: skip
+    "table-evaluation-is-a-directory": ([*TABLE, "--evaluations", "adir", "--out", "t.csv"], "--evaluations: adir is a directory"),
+    "table-negative-distance": ([*TABLE, "--evaluations", "{made}/ev_negative.csv", "--out", "t.csv"],
+                                "'min_distance' column holds a negative value"),  # fmt: skip
+    "table-nan-distance": ([*TABLE, "--evaluations", "{made}/ev_nan.csv", "--out", "t.csv"], "empty values in columns ['final_distance']"),
+    "table-fractional-steps": ([*TABLE, "--evaluations", "{made}/ev_fractional_steps.csv", "--out", "t.csv"],
+                               "'steps' column holds a non-integer"),  # fmt: skip
+    "table-policy-as-solver-row": ([*TABLE, "--evaluations", "{made}/ev_as_solver.csv", "--out", "t.csv"],
+                                   "variant 'ccd' is not a registered policy"),  # fmt: skip
+    "table-unknown-variant": ([*TABLE, "--evaluations", "{made}/ev_unknown_variant.csv", "--out", "t.csv"],
+                              "variant 'baseline_v2' is not a registered policy"),  # fmt: skip
+    "table-radius-not-the-reach": ([*TABLE, "--evaluations", "{made}/ev_wrong_radius.csv", "--out", "t.csv"],
+                                   "grid's radius 2.0 is not the reach 5 of N = 5"),  # fmt: skip
+    "table-file-without-provenance": ([*TABLE, "--evaluations", "{made}/ev_unprovenanced.csv", "--out", "t.csv"],
+                                      "missing the provenance columns"),  # fmt: skip
+    "table-grids-differ": ([*TABLE, "--evaluations", "{made}/ev.csv", "{made}/ev_grid4.csv", "--out", "t.csv"],
+                           "different tasks or grids (grid: 3 x 3 vs 4 x 4)"),  # fmt: skip
+    "table-5-2-history-is-a-directory": (["table-5-2", "--config-name", "x", "--histories", "adir", "--out", "t.csv"],
+                                         "--histories: adir is a directory"),  # fmt: skip
+    "solve-grid-zero-budget": (["solve-grid", "--solver", "ccd", "--n-joints", "2", "--budget-factor", "0", "--out", "g.csv"],
+                               "argument --budget-factor: must be an integer >= 1"),  # fmt: skip
+    "ccd-runtime-no-targets": (["ccd-runtime", "--n-joints", "2", "--n-targets", "0", "--out", "r.csv"],
+                               "argument --n-targets: must be an integer >= 1"),  # fmt: skip
+    "solver-out-under-a-file": (["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "3",
+                                 "--out", "afile/x/e.csv"], "afile is a file"),  # fmt: skip
+}
+
+
+@pytest.mark.parametrize("argv, named", list(CASES.values()), ids=list(CASES))
+def test_bad_input_is_refused_with_one_line_and_nothing_written(argv, named, made, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "afile").write_text("a file\n")
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    capsys.readouterr()
+    start = time.perf_counter()
+    code = _run([arg.replace("{made}", str(made)) for arg in argv])
+    elapsed = time.perf_counter() - start
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert named in last, err
+    assert last.startswith("ikrl ")  # "ikrl <command>: error: ..." (argparse: "usage: ..." first)
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+    assert elapsed < 60, f"refused after {elapsed:.0f} s: after some work, not before it"
+
+
+def test_a_checkpoint_records_its_variant(made):
+    from ikrl.sac.checkpoint import load_checkpoint
+
+    assert load_checkpoint(made / "policy.pt").metadata["variant"] == "baseline"
+    evaluation = pd.read_csv(made / "ev.csv")
+    assert evaluation[["source", "segment_length", "epsilon", "n_time_steps"]].drop_duplicates().to_dict("records") == [
+        {"source": "policy", "segment_length": 1.0, "epsilon": 0.1, "n_time_steps": 400}
+    ]
