@@ -18,6 +18,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 report: setup
+	ikrl check-config $(CONFIG)
 	snakemake --cores 2 reports/table_6_1.csv --configfile $(CONFIG)
 
 test: setup

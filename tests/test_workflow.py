@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import re
 import shutil
+import subprocess
+import sys
 from collections import Counter
 
 import pandas as pd
@@ -158,17 +160,42 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
              "sac": {"variants": ["latent_4"], "n_joints": [2], "seeds": [0]}},
             "sac.variants: latent_4 at N = 2",
         ),
+        # keys that select nothing
+        ({"sac": {"variants": ["baseline"], "n_joints": [2], "seeds": [0], "by_n_joints": {7: {"gamma": 0.5}}}},
+         "sac.by_n_joints overrides N = [7], which no variant in sac.variants trains"),
+        ({"sac": {"variants": ["baseline"], "n_joints": [], "seeds": [0]}}, "sac.n_joints is empty"),
+        ({"latent": {"seeds": [0], "experiments": [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]}],
+                     "hyperparameters": {"supervised": {"num_epoch": 3}}},
+          "sac": {"variants": ["baseline"], "n_joints": [2], "seeds": [0]}},
+         "latent.hyperparameters.supervised (no experiment uses it yet)"),
+        ({"solvers": {"variants": ["ccd"], "n_joints": []}}, "solvers.n_joints is empty"),
     ],
-)
+)  # fmt: skip
 def test_invalid_config_fails_before_any_job(tmp_path, patch, named):
     project = copy_project(tmp_path / "project")
     config = yaml.safe_load((project / "config/smoke.yaml").read_text())
     config.update(patch)
     (project / "config/bad.yaml").write_text(yaml.safe_dump(config))
     result = snakemake(project, "--cores", "2", TABLE, "--configfile", "config/bad.yaml")
-    assert result.returncode != 0
-    assert named in result.stdout + result.stderr
+    assert result.returncode == 2, result.stdout + result.stderr
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("config error: ") and named in last, result.stderr  # one line, naming the key
+    assert "Traceback" not in result.stderr
     assert not (project / "results").exists() and not (project / "mlflow.db").exists()
+
+
+def test_a_yaml_syntax_error_names_the_file_and_line(tmp_path):
+    """The default config.yaml broken: the Snakefile names file and line; a broken --configfile fails inside
+    Snakemake before the Snakefile runs, and `ikrl check-config` (what `make report` runs first) names it."""
+    project = copy_project(tmp_path / "project")
+    text = (project / "config/config.yaml").read_text().replace("variants: [", "variants: [[", 1)
+    (project / "config/config.yaml").write_text(text)
+    result = snakemake(project, "-n", TABLE)
+    assert result.returncode == 2
+    assert re.search(r"config error: config file config/config.yaml, line \d+, column \d+: YAML syntax error", result.stderr)
+    checked = subprocess.run([sys.executable, "-m", "ikrl", "check-config", "config/config.yaml"], cwd=project,
+                             capture_output=True, text=True)  # fmt: skip
+    assert checked.returncode == 2 and re.search(r"config/config.yaml, line \d+", checked.stderr)
 
 
 @pytest.mark.parametrize("config", ["config/config.yaml", "config/smoke.yaml", "config/thesis.yaml"])

@@ -850,6 +850,12 @@ def build_parser() -> argparse.ArgumentParser:
         "no longer exists; with --apply, end them as FAILED. Uses MLFLOW_TRACKING_URI or ./mlflow.db.",
     )
     sub.set_defaults(handler=cmd_mlflow_cleanup, job=None)
+
+    sub = commands.add_parser("check-config", help="check workflow config files: YAML syntax (file and line)",
+                              description="Check workflow config files' YAML syntax, naming the file and line of an "
+                                          "error (Snakemake's own message for a broken --configfile names neither).")  # fmt: skip
+    sub.add_argument("files", nargs="+", help="config files, e.g. config/thesis.yaml config/thesis_n5.yaml")
+    sub.set_defaults(handler=cmd_check_config, job=None)
     sub.add_argument("--experiment", action="append", default=[], help="only this experiment (repeatable); default: all")
     sub.add_argument("--apply", action="store_true", help="change the runs (default: only list them)")
 
@@ -865,6 +871,15 @@ def _version() -> str:
     from ikrl import __version__
 
     return __version__
+
+
+def cmd_check_config(args: argparse.Namespace, run) -> None:
+    from ikrl.io import load_yaml
+
+    for path in args.files:
+        if not isinstance(load_yaml(path), dict):
+            raise ValueError(f"config file {path}: not a mapping of keys at its top level")
+    print(f"{len(args.files)} config file(s) parse: {' '.join(args.files)}")
 
 
 def _run_name(rule: str, wildcards: Mapping[str, str]) -> str:

@@ -75,3 +75,38 @@ def latent_groups(config: Config) -> list[tuple[str, str, int, int]]:
         dims = experiment.get("latent_dims", [0]) if experiment["kind"] == "vae" else [0]
         groups += [(experiment["kind"], experiment["loss"], n, d) for n in experiment["n_joints"] for d in dims]
     return groups
+
+
+def check_selections(config: Config) -> None:
+    """Refuse config keys that select nothing, naming the key: a variant whose N list is empty, a
+    ``sac.by_n_joints`` override for an N no variant trains, solvers with no N to run at, and
+    (typos waiting to happen) ``latent.hyperparameters`` of a kind no experiment uses that are
+    not valid ``LatentConfig`` fields."""
+    sac = config.get("sac", {})
+    for variant in sac.get("variants", []):
+        if not sac_n_joints(config, variant):
+            raise ValueError(
+                f"config key sac.n_joints is empty (and sac.n_joints_by_variant gives {variant} none): "
+                f"SAC variant {variant} would train at no N"
+            )
+    trained = sorted({n for variant in sac.get("variants", []) for n in sac_n_joints(config, variant)})
+    unused = sorted(int(n) for n in sac.get("by_n_joints") or {} if int(n) not in trained)
+    if unused:
+        raise ValueError(
+            f"config key sac.by_n_joints overrides N = {unused}, which no variant in sac.variants trains "
+            f"(they train N = {trained})"
+        )
+    solvers = config.get("solvers", {})
+    if solvers.get("variants") and not solvers.get("n_joints"):
+        raise ValueError(f"config key solvers.n_joints is empty: solvers {solvers['variants']} would run at no N")
+    latent = config.get("latent", {})
+    used = {kind for kind, _, _, _ in latent_groups(config)}
+    for kind, hyperparameters in (latent.get("hyperparameters") or {}).items():
+        if kind in used or not hyperparameters:
+            continue  # the workflow checks the used ones at each of their N
+        from ikrl.latent import LatentConfig
+
+        try:
+            LatentConfig.thesis(kind, 2, latent_dim=2 if kind == "vae" else None, loss="distance", **hyperparameters)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"config key latent.hyperparameters.{kind} (no experiment uses it yet): {error}") from None

@@ -76,3 +76,23 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def load_yaml(path: str | os.PathLike):
+    """A YAML file's contents; ValueError naming the file, line and column of a syntax error.
+
+    Snakemake's own message for a broken ``--configfile`` names neither ("not valid JSON or
+    YAML"), so ``ikrl check-config`` and the Snakefile read configs through this first.
+    """
+    import yaml
+
+    try:
+        with open(path, encoding="utf-8") as handle:
+            return yaml.safe_load(handle)
+    except OSError as error:
+        raise ValueError(f"config file {path}: {error.strerror or error}") from None
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f", line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise ValueError(f"config file {path}{where}: YAML syntax error: {problem}") from None

@@ -161,6 +161,7 @@ def check_sac_config():
     from ikrl.variants import sac_config
 
     sac = config["sac"]
+    grid.check_selections(config)  # keys that select nothing
     for n in sorted({n for v in sac["variants"] for n in sac_n_joints(v)} | set(sac["n_joints"])):
         try:
             SACConfig.from_dict(json.loads(sac_hyperparameters(n)))
