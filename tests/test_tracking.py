@@ -447,8 +447,9 @@ def test_ikrl_job_exits_2_in_one_line_when_server_does_not_answer(tmp_path: Path
     proc = subprocess.run(
         [sys.executable, "-m", "ikrl", "solve-grid", "--solver", "ccd", "--n-joints", "2",
          "--out", str(tmp_path / "grid.csv"), "--job", json.dumps(job)],
-        cwd=tmp_path, env=child_env(uri), capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
+        cwd=tmp_path, env={**child_env(uri), tracking.PROBE_SECONDS_ENV: "3"}, capture_output=True, text=True,
+        timeout=60,
+    )  # fmt: skip  (the default 12 s bound is the in-process test's)
     assert time.monotonic() - start < 30, proc.stderr
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
@@ -489,7 +490,8 @@ def test_workflow_onstart_fails_in_one_line_when_server_does_not_answer(tmp_path
     uri = closed_port_uri()
     project = copy_project(tmp_path / "project")
     start = time.monotonic()
-    result = snakemake(project, "--cores", "1", TABLE, "--configfile", SMOKE, tracking_uri=uri, timeout=120)
+    result = snakemake(project, "--cores", "1", TABLE, "--configfile", SMOKE, tracking_uri=uri, timeout=120,
+                       env={**os.environ, tracking.PROBE_SECONDS_ENV: "3"})  # fmt: skip
     assert result.returncode != 0
     assert time.monotonic() - start < 90  # Snakemake builds the DAG first; the probe itself takes < 30 s
     assert "Traceback" not in result.stderr

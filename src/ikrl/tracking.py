@@ -104,7 +104,8 @@ _LOCK_MARKERS = ("database is locked", "database table is locked", "database is 
 
 # Reachability probe of an http(s) tracking server (:func:`_check_server`): short
 # attempts, retried for a few seconds (a server still starting up), then give up.
-_PROBE_BUDGET = 12.0  # seconds in all
+_PROBE_BUDGET = 12.0  # seconds in all; IKRL_TRACKING_PROBE_SECONDS overrides it (a server slow to start)
+PROBE_SECONDS_ENV = "IKRL_TRACKING_PROBE_SECONDS"
 _PROBE_TIMEOUT = 3.0  # per attempt
 _PROBE_INTERVAL = 1.0  # between attempts
 # Answers of a proxy in front of a server that is down; MLflow retries them for minutes too.
@@ -179,7 +180,7 @@ def _check_server(uri: str) -> None:
     ``MLFLOW_HTTP_REQUEST_BACKOFF_FACTOR`` 2: about 4 min), so a job or the
     workflow's ``onstart`` would hang instead of failing.
     One GET of the server's ``/health`` with a short timeout, retried for at most
-    ``_PROBE_BUDGET`` seconds, settles it cheaply. Any HTTP answer but a proxy's
+    ``_PROBE_BUDGET`` seconds (or ``$IKRL_TRACKING_PROBE_SECONDS``), settles it cheaply. Any HTTP answer but a proxy's
     502/503/504 counts as answering: errors past that are MLflow's to report.
     Other URIs (SQLite, file stores, databricks) are not probed.
     """
@@ -201,7 +202,7 @@ def _check_server(uri: str) -> None:
     guard.install()
     try:
         start = time.monotonic()
-        deadline = start + _PROBE_BUDGET
+        deadline = start + float(os.environ.get(PROBE_SECONDS_ENV, _PROBE_BUDGET))
         attempts = 0
         while True:
             attempts += 1
