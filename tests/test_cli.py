@@ -46,6 +46,11 @@ def made(tmp_path_factory) -> Path:
                      "--seed", "0", "--dataset", str(root / f"{name}.npz"), "--hyperparameters",
                      json.dumps({"num_epochs": 2, "batch_size": 32, "val_interval": 1}),
                      "--history", str(root / f"{name}_lh.csv"), "--out", str(root / f"{name}_vae" / "best.pt")]) == 0  # fmt: skip
+    with np.load(root / "d.npz", allow_pickle=False) as npz:  # metadata that contradicts the arrays
+        arrays = dict(npz)
+    metadata = json.loads(str(arrays["metadata"][()]))
+    arrays["metadata"] = np.array(json.dumps({**metadata, "segment_lengths": [2.0, 2.0]}))
+    np.savez(root / "d_lies.npz", **arrays)
     evaluation = pd.read_csv(root / "ev.csv")
     doctored = {
         "negative": evaluation.assign(min_distance=-0.5),
@@ -124,6 +129,8 @@ CASES = {
                                       "--history: adir is a directory"),  # fmt: skip
     "latent-dataset-of-another-n": ([*LATENT[:4], "3", *LATENT[5:], "--dataset", "{made}/d.npz", "--history", "h.csv",
                                      "--out", "m/best.pt"], "dataset has n_joints=2, expected n_joints=3"),  # fmt: skip
+    "latent-dataset-contradicts-its-metadata": ([*LATENT, "--dataset", "{made}/d_lies.npz", "--history", "h.csv",
+                                                 "--out", "m/best.pt"], "the arrays are not of the arm the metadata names"),  # fmt: skip
     "latent-bad-json": ([*LATENT[:-1], "{", "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "m/best.pt"],
                         "--hyperparameters: not valid JSON"),  # fmt: skip
     # tables and the classical solvers

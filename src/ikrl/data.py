@@ -412,6 +412,23 @@ def _validate_arrays(metadata: Mapping[str, Any], arrays: Mapping[str, np.ndarra
             raise ValueError(f"{where}: array {name!r} has shape {arrays[name].shape}, expected {shape}")
         if not np.all(np.isfinite(arrays[name])):
             raise ValueError(f"{where}: array {name!r} contains non-finite values")
+    # The metadata's arm must be the arrays' arm: ee is the end effector of q (FK with its segments).
+    try:
+        sizes = [int(metadata["sizes"][split]) for split in SPLITS]
+        lengths = np.asarray(metadata["segment_lengths"], dtype=float)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: incomplete dataset metadata ({exc!r})") from exc
+    if min(sizes) < 0:
+        raise ValueError(f"{where}: dataset metadata has a negative split size: {dict(zip(SPLITS, sizes))}")
+    if lengths.shape != (n_joints,) or not (np.isfinite(lengths).all() and (lengths > 0).all()):
+        raise ValueError(f"{where}: metadata segment_lengths {metadata['segment_lengths']} is not {n_joints} lengths > 0")
+    if total:
+        gap = np.abs(forward_kinematics(arrays["q"], lengths) - arrays["ee"]).max()
+        if gap > 1e-6 * lengths.sum():
+            raise ValueError(
+                f"{where}: the arrays are not of the arm the metadata names: ee is {gap:.3g} away from the end "
+                f"effector of q with segment_lengths {metadata['segment_lengths']}"
+            )
 
 
 def _normalise(value: Any) -> Any:
