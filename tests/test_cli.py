@@ -156,6 +156,9 @@ CASES = {
                            "different tasks or grids (grid: 3 x 3 vs 4 x 4)"),  # fmt: skip
     "table-5-2-history-is-a-directory": (["table-5-2", "--config-name", "x", "--histories", "adir", "--out", "t.csv"],
                                          "--histories: adir is a directory"),  # fmt: skip
+    "figure-out-is-a-directory": (["figure", "min-distance", "--evaluations", "{made}/ev.csv", "--out", "adir"],
+                                  "--out: adir is a directory"),  # fmt: skip
+    "figure-missing-input": (["figure", "solved-ratio", "--table", "none.csv", "--out", "f.png"], "--table: no such file: none.csv"),
     "solve-grid-zero-budget": (["solve-grid", "--solver", "ccd", "--n-joints", "2", "--budget-factor", "0", "--out", "g.csv"],
                                "argument --budget-factor: must be an integer >= 1"),  # fmt: skip
     "ccd-runtime-no-targets": (["ccd-runtime", "--n-joints", "2", "--n-targets", "0", "--out", "r.csv"],

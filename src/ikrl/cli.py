@@ -861,7 +861,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub = commands.add_parser("figure", help="draw thesis figures", description="draw one of the thesis's figures,"
                               " or several in one process (batch)")
-    sub.set_defaults(handler=cmd_figure)
+    sub.set_defaults(handler=cmd_figure, inputs=("grid", "evaluations", "table", "histories", "trajectory", "runtime"),
+                     outputs=("out",))  # fmt: skip
     sub.add_argument("--job", help="JSON job description from the workflow: makes this run an MLflow run")
     _add_figure_args(sub)
     return parser
