@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 
@@ -84,11 +84,14 @@ def check_output_location(path: Path, flag: str) -> None:
         raise UsageError(f"{flag}: cannot write {path}: directory {parent} is not writable")
 
 
-def _values(args: argparse.Namespace, dest: str) -> list[str]:
-    value = getattr(args, dest, None)
-    if value is None:
-        return []
-    return [value] if isinstance(value, str) else list(value)
+def _paths(args: argparse.Namespace, dests: Iterable[str], seeds: Sequence[int]) -> Iterator[tuple[str, Path]]:
+    """(flag, path) of every file the ``dests`` of ``args`` name, ``{seed}`` templates expanded."""
+    for dest in dests:
+        value = getattr(args, dest, None)
+        templates = [] if value is None else [value] if isinstance(value, str) else list(value)
+        for template in templates:
+            for path in expand(template, seeds):
+                yield "--" + dest.replace("_", "-"), path
 
 
 def check_locations(args: argparse.Namespace, inputs: Iterable[str] = (), outputs: Iterable[str] = ()) -> None:
@@ -99,21 +102,15 @@ def check_locations(args: argparse.Namespace, inputs: Iterable[str] = (), output
         check_seeds(args.seeds)  # a repeated seed first: its paths would collide below
     seeds = getattr(args, "seeds", None) or [s for s in [getattr(args, "seed", None)] if s is not None]
     read: dict[Path, str] = {}
-    for dest in inputs:
-        flag = "--" + dest.replace("_", "-")
-        for template in _values(args, dest):
-            for path in expand(template, seeds):
-                check_input_file(path, flag)
-                read[path.resolve()] = flag
+    for flag, path in _paths(args, inputs, seeds):
+        check_input_file(path, flag)
+        read[path.resolve()] = flag
     written: dict[Path, str] = {}
-    for dest in outputs:
-        flag = "--" + dest.replace("_", "-")
-        for template in _values(args, dest):
-            for path in expand(template, seeds):
-                check_output_location(path, flag)
-                key = path.resolve()
-                if key in read:
-                    raise UsageError(f"{flag} {path} is also the input {read[key]}; it would be overwritten")
-                if key in written:
-                    raise UsageError(f"{flag} and {written[key]} both name {path}")
-                written[key] = flag
+    for flag, path in _paths(args, outputs, seeds):
+        check_output_location(path, flag)
+        key = path.resolve()
+        if key in read:
+            raise UsageError(f"{flag} {path} is also the input {read[key]}; it would be overwritten")
+        if key in written:
+            raise UsageError(f"{flag} and {written[key]} both name {path}")
+        written[key] = flag
