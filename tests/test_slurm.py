@@ -129,7 +129,8 @@ def test_slurm_numbers_equal_local_numbers(slurm_run, smoke_run):
     slurm_6_1 = tables.table_6_1(runs, config["name"], n_resamples=config["stats"]["n_resamples"])
     assert set(slurm_6_1["variant"]) == {*VARIANTS, *SOLVERS}
     local_6_1 = slurm_6_1[["variant", "n_joints"]].merge(pd.read_csv(local / TABLE), how="left")
-    pd.testing.assert_frame_equal(local_6_1, slurm_6_1, check_dtype=False)
+    # (empty cells: a merge reads an empty thesis_within_seed_range as NaN, a plain read as None)
+    pd.testing.assert_frame_equal(local_6_1.fillna(-1), slurm_6_1.fillna(-1), check_dtype=False)
 
     # and the same latent-model selection
     slurm_5_1 = pd.read_csv(project / "reports/table_5_1.csv")

@@ -69,7 +69,7 @@ def test_table_has_every_solver_row(smoke_run):
         assert row.val_loss == pytest.approx(min(val_losses))
     table_5_2 = pd.read_csv(project / "reports/table_5_2.csv")
     assert sorted(table_5_2[["variant", "n_joints", "n_seeds"]].values.tolist()) == sorted(
-        [variant, 2, 2] for variant in POLICY_VARIANTS
+        [variant, 2, 2] for variant in trained
     )
     for figure in (
         "fig_4_6_ccd_runtime.png", "fig_3_11_ccd_trajectory_N3.png", "fig_6_1_ccd_sweeps_N3.png",

@@ -850,14 +850,14 @@ def build_parser() -> argparse.ArgumentParser:
         "no longer exists; with --apply, end them as FAILED. Uses MLFLOW_TRACKING_URI or ./mlflow.db.",
     )
     sub.set_defaults(handler=cmd_mlflow_cleanup, job=None)
+    sub.add_argument("--experiment", action="append", default=[], help="only this experiment (repeatable); default: all")
+    sub.add_argument("--apply", action="store_true", help="change the runs (default: only list them)")
 
     sub = commands.add_parser("check-config", help="check workflow config files: YAML syntax (file and line)",
                               description="Check workflow config files' YAML syntax, naming the file and line of an "
                                           "error (Snakemake's own message for a broken --configfile names neither).")  # fmt: skip
     sub.add_argument("files", nargs="+", help="config files, e.g. config/thesis.yaml config/thesis_n5.yaml")
     sub.set_defaults(handler=cmd_check_config, job=None)
-    sub.add_argument("--experiment", action="append", default=[], help="only this experiment (repeatable); default: all")
-    sub.add_argument("--apply", action="store_true", help="change the runs (default: only list them)")
 
     sub = commands.add_parser("figure", help="draw thesis figures", description="draw one of the thesis's figures,"
                               " or several in one process (batch)")
