@@ -10,7 +10,7 @@ solvers:
   n_joints: [5, 10]
 sac:
   variants: [baseline, baseline_thesis_done, baseline_mean_acting, baseline_gamma0, baseline_gamma05,
-             baseline_gamma09, baseline_entropy_auto, baseline_her]
+             baseline_gamma09, baseline_entropy_auto, baseline_her, baseline_her_gamma0]
   n_joints: [5, 10]
   n_joints_by_variant: null
   seeds: [0, 1, 2, 3, 4]
