@@ -239,6 +239,13 @@ def test_table_two_seeds_by_hand(two_seed_paths):
     assert row["thesis_within_seed_range"] == True  # noqa: E712  (numpy or Python bool)
 
 
+def test_markdown_of_the_table(two_seed_paths):
+    from ikrl.tables import table_6_1_markdown
+
+    text = table_6_1_markdown(table_6_1(read_evaluations(two_seed_paths), "thesis"))
+    assert text.splitlines()[2] == "| baseline | 2 | 2 | 0.62 ± 0.18 [0.50, 0.75] | 0.50-0.75 | 0.16 | 0.73 / 0.09 | yes |"
+
+
 def test_table_one_seed_has_nan_std_and_collapsed_ci():
     runs = pd.DataFrame(
         [{"variant": "latent_4", "n_joints": 10, "seed": 0, "solved_ratio": 0.4, "min_distance": 0.6, "path": "x"}]

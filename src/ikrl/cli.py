@@ -559,6 +559,12 @@ def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
         seed=args.seed,
     )
     out = _write_csv(table, args.out)
+    if args.markdown:
+        from ikrl.io import atomic_output
+        from ikrl.tables import table_6_1_markdown
+
+        with atomic_output(args.markdown) as tmp:
+            Path(tmp).write_text(table_6_1_markdown(table))
     if args.summary_figure:
         from ikrl import figures
 
@@ -834,7 +840,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--config-name", required=True)
 
     sub = command("table-6-1", cmd_table_6_1, "aggregate evaluations over seeds into Table 6.1")
-    sub.set_defaults(inputs=("evaluations",), outputs=("out", "summary_figure"))
+    sub.set_defaults(inputs=("evaluations",), outputs=("out", "summary_figure", "markdown"))
     sub.add_argument("--evaluations", nargs="+", required=True, help="per-run evaluation CSVs")
     sub.add_argument("--config-name", required=True)
     sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95)
@@ -842,6 +848,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="seed of the bootstrap")
     sub.add_argument("--summary-figure", help="also draw the solved ratio vs N of the table (PNG)")
     sub.add_argument("--summary-title", default="", help="its title")
+    sub.add_argument("--markdown", help="also write the table as Markdown (e.g. for a README)")
 
     sub = commands.add_parser(
         "mlflow-cleanup",

@@ -209,3 +209,29 @@ def _in_variant_order(table: pd.DataFrame) -> pd.DataFrame:
     order = {variant: index for index, variant in enumerate(VARIANTS)}
     table = table.sort_values(["variant", "n_joints"], key=lambda c: c.map(order) if c.name == "variant" else c)
     return table.reset_index(drop=True)
+
+
+def table_6_1_markdown(table: pd.DataFrame) -> str:
+    """Table 6.1 as a Markdown table for a README: a row per (variant, N), the solved ratio's mean ± std
+    [95 % CI] and seed range, the mean closest distance, the thesis's values and whether its solved ratio
+    lies within the seeds' range."""
+
+    def number(value: float, digits: int = 2) -> str:
+        return "–" if pd.isna(value) else f"{value:.{digits}f}"
+
+    lines = [
+        "| variant | N | seeds | solved ratio mean ± std [CI] | seed range | closest distance | thesis | thesis within range |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in table.itertuples():
+        std = "" if pd.isna(row.solved_ratio_std) else f" ± {row.solved_ratio_std:.2f}"
+        inside = row.thesis_within_seed_range
+        within = "–" if inside is None or pd.isna(inside) else ("yes" if bool(inside) else "no")
+        thesis = "–" if pd.isna(row.thesis_solved_ratio) else f"{row.thesis_solved_ratio:.2f} / {row.thesis_min_distance:.2f}"
+        lines.append(
+            f"| {row.variant} | {row.n_joints} | {row.n_seeds} | {row.solved_ratio_mean:.2f}{std} "
+            f"[{number(row.solved_ratio_ci_low)}, {number(row.solved_ratio_ci_high)}] | "
+            f"{number(row.solved_ratio_min)}-{number(row.solved_ratio_max)} | {number(row.min_distance_mean)} | "
+            f"{thesis} | {within} |"
+        )
+    return "\n".join(lines) + "\n"
