@@ -250,6 +250,12 @@ TRAINING_COMPARISONS = [
      "SAC + supervised regressor (distance loss), against the baseline"),
     ("fig_5_15_sac_super_imitation", "Fig. 5.15", "../report/fig_5_15.rst", ["super_imitation"],
      "SAC + supervised regressor (distance + imitation loss), against the baseline"),
+    # not in the thesis (README, "Reproducing the thesis, and doing better")
+    ("fig_sac_relabelling", "Relabelling", "../report/fig_sac_relabelling.rst",
+     ["baseline_her", "baseline_her_gamma0", "latent_4_her"], "SAC with goal relabelling (HER), against the baseline"),
+    ("fig_sac_ablations", "Ablations", "../report/fig_sac_ablations.rst",
+     ["baseline_thesis_done", "baseline_mean_acting", "baseline_gamma0", "baseline_gamma05", "baseline_gamma09",
+      "baseline_entropy_auto"], "the thesis code's defects, the discount and the target entropy, against the baseline"),
 ]  # fmt: skip
 
 
