@@ -191,11 +191,14 @@ def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor):
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 def test_population_learns_to_reach_on_two_joints():
-    """N = 2, three seeds in one population (the single-seed learning test's settings, fewer
-    steps): each seed's deterministic policy must solve >= 80 % of the 9 x 9 grid."""
+    """N = 2, three seeds in one population with goal relabelling and a myopic critic (HER, gamma 0:
+    the fastest learner of the README's default-budget table; the single-seed learning test keeps
+    Table 9.3's gamma), 8,000 env steps: each seed's deterministic policy must solve >= 80 % of the
+    9 x 9 grid. Measured here: 1.00 / 0.95 / 0.96 (gamma 0 alone: 0.90 / 0.80 / 0.95; after 6,000 steps
+    0.98 / 0.78 / 0.86), ~30 s; with gamma 0.98 and no relabelling it took 20,000 steps (~80 s)."""
     config = SACConfig(
         schedule="step", update_every=1, gradient_steps=1, batch_size=64, tau=0.005, start_buffer_size=1000,
-        n_episodes=10**6, max_env_steps=20_000,
+        n_episodes=10**6, max_env_steps=8_000, gamma=0.0, relabel={"strategy": "future", "k": 4},
     )  # fmt: skip
     results = train_population(config, 2, [0, 1, 2], env_kwargs={"n_time_steps": 100})
     solved = [evaluate_policy(r.policy(), 2, grid_size=9).solved_ratio for r in results]
