@@ -288,3 +288,38 @@ def test_cli_refuses_a_bad_population_before_training(tmp_path, monkeypatch, cap
     assert main(["train-sac", "--variant", "baseline", "--n-joints", "2", *flags]) == 2
     assert named in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_device_is_checked_before_training():
+    with pytest.raises(ValueError, match="SACConfig.device must be 'cpu', 'cuda' or 'cuda:<index>'"):
+        SACConfig(device="gpu")
+    with pytest.raises(ValueError, match="the single-seed trainer runs on the CPU"):
+        SACTrainer(small(device="cuda"), 2, 0, env_kwargs=ENV)
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match=r"SACConfig.device is 'cuda', but torch sees 0 GPU\(s\)"):
+            PopulationTrainer(small(device="cuda"), 2, [0, 1], env_kwargs=ENV)
+
+
+@pytest.mark.parametrize("mean", [False, True])
+def test_the_torch_acting_path_equals_the_numpy_path(mean):
+    """What a GPU population acts with (torch, on the device) is the CPU's numpy path: checked on the CPU."""
+    population = PopulationTrainer(small(), 3, [0, 1, 2], env_kwargs=ENV).population
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, (3, 4 + 3)).astype(np.float32)
+    noise = rng.standard_normal((3, 3)).astype(np.float32)
+    acting = np.array([0, 2])
+    fast, fast_log_prob = population.act(obs, noise, acting, mean=mean)
+    torch_path, torch_log_prob = population.act(obs, noise, acting, mean=mean, numpy_path=False)
+    np.testing.assert_allclose(torch_path, fast, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(torch_log_prob, fast_log_prob, rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no GPU that torch can see")
+def test_a_population_on_the_gpu_matches_the_cpu():
+    config = small(n_episodes=4)
+    on_cpu = train_population(config, 2, [0, 3], env_kwargs=ENV)
+    on_gpu = train_population(config.replace(device="cuda"), 2, [0, 3], env_kwargs=ENV)
+    for a, b in zip(on_cpu, on_gpu):
+        assert a.history[COLUMNS].equals(b.history[COLUMNS])
+        np.testing.assert_allclose(a.history[VALUES].to_numpy(), b.history[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+        assert next(b.agent.actor.parameters()).device.type == "cpu"  # the saved agents stay on the CPU

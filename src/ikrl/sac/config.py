@@ -14,11 +14,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import torch
 
 SCHEDULES = ("episode", "step")
 ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")
@@ -79,6 +83,11 @@ class SACConfig:
             (``ikrl.sac.relabel``). Needs ``bootstrap_mask="terminated"``.
 
     Runtime
+        device: where population training (``ikrl.sac.population``: every workflow job) computes:
+            "cpu" (default), or "cuda" / "cuda:<index>" for a GPU torch can see (checked when the
+            trainer starts). The replay buffers, the environments and each seed's random streams stay
+            on the CPU, so a seed draws the same on either; float results differ across devices at
+            rounding level. The single-seed trainer (``train_sac``) runs on the CPU only.
         torch_threads: ``torch.set_num_threads`` during training (jobs run 2 per 2 cores).
         flush_denormal: flush denormal floats to zero while an episode runs
             (``torch.set_flush_denormal``). Adam's first moment of a weight whose gradient is
@@ -119,6 +128,7 @@ class SACConfig:
     exploration: str = "sample"
     relabel: Relabel | None = None
     # runtime
+    device: str = "cpu"
     torch_threads: int | None = 1
     flush_denormal: bool = True
 
@@ -152,6 +162,8 @@ class SACConfig:
             )
         if self.relabel is not None and self.bootstrap_mask != "terminated":
             raise ValueError("SACConfig.relabel needs bootstrap_mask 'terminated' (a relabelled success must cut the bootstrap)")
+        if not isinstance(self.device, str) or not re.fullmatch(r"cpu|cuda(:\d+)?", self.device):
+            raise ValueError(f"SACConfig.device must be 'cpu', 'cuda' or 'cuda:<index>', got {self.device!r}")
         if self.schedule not in SCHEDULES:
             raise ValueError(f"SACConfig.schedule must be one of {SCHEDULES}, got {self.schedule!r}")
         for name in ("log_std_min", "log_std_max", "gamma", "tau", "lr_q", "lr_actor", "lr_alpha", "init_alpha"):
@@ -200,6 +212,20 @@ class SACConfig:
     def resolve_target_entropy(self, output_dim: int) -> float:
         """The number behind ``target_entropy``: "auto" is -(dimension of what the policy samples)."""
         return -float(output_dim) if self.target_entropy == "auto" else float(self.target_entropy)
+
+    def torch_device(self) -> torch.device:
+        """``device`` as a ``torch.device``; ValueError naming the key when torch sees no such GPU."""
+        import torch
+
+        device = torch.device(self.device)
+        if device.type == "cuda":
+            count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+            if (device.index or 0) >= count:
+                raise ValueError(
+                    f"SACConfig.device is {self.device!r}, but torch sees {count} GPU(s) "
+                    f"(torch {torch.__version__}, CUDA build: {torch.version.cuda or 'no'}); use device 'cpu'"
+                )
+        return device
 
     def replace(self, **changes: Any) -> SACConfig:
         return dataclasses.replace(self, **changes)

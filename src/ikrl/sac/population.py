@@ -232,7 +232,7 @@ class PopulationTrainer:
         self.generators = [run.generator for run in runs]
         self.agents = [run.agent for run in runs]
         env_seeds, buffer_rngs = [run.env_seed for run in runs], [run.buffer_rng for run in runs]
-        self.population = PopulationAgent(self.agents, config, self.generators)
+        self.population = PopulationAgent(self.agents, config, self.generators, config.torch_device())
         self.arms = SeededArms(env_config, env_seeds)
         relabeller = None
         if config.relabel is not None:
@@ -438,16 +438,8 @@ class PopulationTrainer:
             noise = np.zeros((self.n, self.population.output_dim), dtype=np.float32)
             for s in acting:
                 noise[s] = self.explore_rngs[s].standard_normal(self.population.output_dim, dtype=np.float32)
-            y, log_prob = self.population.policy.sample_numpy(self.obs, noise)
-            if config.exploration == "mean":  # the thesis code's acting (FACTS §8.2), for the ablation
-                y, _ = self.population.policy.sample_numpy(self.obs, np.zeros_like(noise))
-            head = self.population.head
-            y = y[acting]
-            if hasattr(head, "env_action_numpy"):  # the frozen model of a latent actor, in numpy
-                y = head.env_action_numpy(y, self.obs[acting])
-            elif head.actor_type != "gaussian":
-                with torch.inference_mode():
-                    y = head.env_action(torch.from_numpy(y), torch.from_numpy(self.obs[acting])).numpy()
+            # exploration "mean": the thesis code's acting (FACTS §8.2), for the ablation
+            y, log_prob = self.population.act(self.obs, noise, acting, mean=config.exploration == "mean")
             actions[policy] = y
             episodes.log_prob_sum[acting] += log_prob[acting]
             episodes.log_prob_count[acting] += 1

@@ -119,7 +119,7 @@ class MemberAdam:
             p.grad = torch.zeros_like(p)
         self.exp_avg = [torch.zeros_like(p) for p in self.params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
-        self.steps = torch.zeros(self.n)  # float32, as the fused kernel wants them
+        self.steps = torch.zeros(self.n, device=self.params[0].device)  # float32, as the fused kernel wants them
         self._grads = [p.grad for p in self.params]
         self._views = [
             ([p.data[m] for p in self.params], [p.grad[m] for p in self.params],
@@ -146,7 +146,7 @@ class MemberAdam:
             lists = self._all
         else:
             index = np.flatnonzero(members)
-            self.steps[torch.from_numpy(index)] += 1.0
+            self.steps[torch.from_numpy(index).to(self.steps.device)] += 1.0
             lists = self._lists(index)
         if _HAS_FUSED_ADAM:
             params, grads, exp_avgs, exp_avg_sqs, steps = lists
@@ -201,25 +201,34 @@ class PopulationAgent:
     shared by every seed: a population trains one latent variant on one Table 5.1 model).
     """
 
-    def __init__(self, agents: list[SACAgent], config: SACConfig, generators: list[torch.Generator]) -> None:
+    def __init__(
+        self,
+        agents: list[SACAgent],
+        config: SACConfig,
+        generators: list[torch.Generator],
+        device: torch.device | str = "cpu",
+    ) -> None:
         if not agents:
             raise ValueError("a population needs at least one agent")
         self.config = config
         self.n = len(agents)
         self.generators = generators
+        self.device = torch.device(device)
         actors = [agent.actor for agent in agents]
         for actor in actors:
             if not isinstance(getattr(actor, "policy", None), SquashedGaussian):
                 raise TypeError(f"a {type(actor).__name__} has no SquashedGaussian policy; population training needs one")
-        self.head = actors[0]
         _check_same_frozen_model(actors)
-        self.policy = StackedPolicy([actor.policy for actor in actors])
+        # The head maps samples to joint actions (a frozen model's forward): seed 0's actor on the CPU, a
+        # copy on another device (the single-seed agents, whose state is saved, stay on the CPU).
+        self.head = actors[0] if self.device.type == "cpu" else copy.deepcopy(actors[0]).to(self.device)
+        self.policy = StackedPolicy([actor.policy for actor in actors]).to(self.device)
         critics = [agent.critic for agent in agents]
         first = critics[0].net
         hidden = [int(w.shape[-1]) for w in first.weights[:-1]]
         in_dim = int(first.weights[0].shape[1])
         self.n_critics = critics[0].n_critics
-        self.critic = _ensemble_like(self.n * self.n_critics, in_dim, hidden, 1, first.activation)
+        self.critic = _ensemble_like(self.n * self.n_critics, in_dim, hidden, 1, first.activation).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.output_dim = self.policy.out_dim
         self.target_entropy = agents[0].target_entropy
@@ -241,6 +250,36 @@ class PopulationAgent:
     def env_action(self, y: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         return self.head.env_action(y, obs)
 
+    def act(
+        self, obs: np.ndarray, noise: np.ndarray, acting: np.ndarray, mean: bool = False, numpy_path: bool | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Acting in the env: one observation per seed (obs (S, o), noise (S, d), numpy) -> the joint
+        actions (len(acting), N) of the seeds ``acting`` (indices) and every seed's log-prob of its
+        sample (S,). ``mean``: act with tanh(mean) (FACTS §8.2's ablation; the sample's log-prob is
+        still returned). On the CPU in numpy (``StackedPolicy.sample_numpy``, a frozen model's
+        ``env_action_numpy``: one observation is too small for torch's per-op cost); on another device
+        in torch there (``numpy_path`` forces either)."""
+        if numpy_path is None:
+            numpy_path = self.device.type == "cpu"
+        if not numpy_path:
+            with torch.inference_mode():
+                x = torch.from_numpy(obs).to(self.device)[:, None, :]
+                sample, log_prob = self.policy(x, torch.from_numpy(noise).to(self.device)[:, None, :])
+                y = (self.policy.mode(x) if mean else sample)[:, 0]
+                index = torch.from_numpy(np.asarray(acting)).to(self.device)
+                actions = self.head.env_action(y[index], x[index, 0])
+                return actions.float().cpu().numpy(), log_prob[:, 0].double().cpu().numpy()
+        y, log_prob = self.policy.sample_numpy(obs, noise)
+        if mean:
+            y, _ = self.policy.sample_numpy(obs, np.zeros_like(noise))
+        y = y[acting]
+        if hasattr(self.head, "env_action_numpy"):  # the frozen model of a latent actor, in numpy
+            y = self.head.env_action_numpy(y, obs[acting])
+        elif self.head.actor_type != "gaussian":
+            with torch.inference_mode():
+                y = self.head.env_action(torch.from_numpy(y), torch.from_numpy(obs[acting])).numpy()
+        return y, log_prob
+
     def q_values(self, net: EnsembleMLP, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Both critics of every seed: obs (S, B, o), action (S, B, N) -> (S, n_critics, B)."""
         x = torch.cat((obs, action), dim=-1)
@@ -254,7 +293,7 @@ class PopulationAgent:
         noise = torch.zeros((self.n, *shape))
         for s in np.flatnonzero(active):
             noise[s] = torch.randn(shape, generator=self.generators[s])
-        return noise
+        return noise.to(self.device)  # drawn on the CPU: a seed's stream is the same on every device
 
     def update(self, batch: Batch, active: np.ndarray) -> np.ndarray:
         """One SAC update (``SACAgent.update``) of the seeds where ``active`` is set; (7, S) statistics,
@@ -262,11 +301,11 @@ class PopulationAgent:
 
         ``batch``: tensors with a leading seed axis (S, B, ...). Rows of inactive seeds are computed
         alongside (their values are ignored) but their weights, moments, targets and alphas stay."""
-        obs, action, reward, terminated, next_obs = batch
+        obs, action, reward, terminated, next_obs = (t.to(self.device, non_blocking=True) for t in batch)
         n = obs.shape[1]
         all_active = bool(active.all())
         alpha = self.alpha
-        alpha_t = torch.from_numpy(alpha.astype(np.float32))[:, None]  # (S, 1)
+        alpha_t = torch.from_numpy(alpha.astype(np.float32))[:, None].to(self.device)  # (S, 1)
 
         # One policy pass for s (policy loss) and s' (TD target), as the single agent does.
         x = torch.cat((obs, next_obs), dim=1)
@@ -299,7 +338,7 @@ class PopulationAgent:
         q_mean, td_mean, critic_value, actor_value, mean_log_prob = torch.stack(
             (q.detach().mean((1, 2)), td_target.mean(1), critic_losses.detach(), actor_losses.detach(),
              pi_log_prob.detach().mean(1))
-        ).double().numpy()  # fmt: skip
+        ).double().cpu().numpy()  # fmt: skip
         alpha_loss = -alpha * (mean_log_prob + self.target_entropy)
         if self.alpha_optimizer is not None:
             self.log_alpha = self.alpha_optimizer.step(self.log_alpha, alpha_loss, active)
@@ -309,7 +348,7 @@ class PopulationAgent:
             if all_active:
                 torch._foreach_lerp_(self._target_params, self._critic_params, self.tau)
             else:
-                weight = torch.from_numpy(np.repeat(active, self.n_critics) * np.float32(self.tau))
+                weight = torch.from_numpy(np.repeat(active, self.n_critics) * np.float32(self.tau)).to(self.device)
                 for target, param in zip(self._target_params, self._critic_params):
                     target.lerp_(param, weight.view(-1, *([1] * (param.dim() - 1))))
         return np.stack((self.alpha, q_mean, td_mean, critic_value, mean_log_prob, actor_value, alpha_loss))

@@ -162,6 +162,11 @@ class SACTrainer:
     ) -> None:
         if not isinstance(config, SACConfig):
             raise TypeError(f"config must be a SACConfig, got {type(config).__name__}")
+        if config.device != "cpu":
+            raise ValueError(
+                f"SACConfig.device {config.device!r}: the single-seed trainer runs on the CPU; "
+                "population training (train_population, `ikrl train-sac --seeds`) runs on a GPU"
+            )
         self.config = config
         self.n_joints = int(n_joints)
         self.seed = int(seed)
