@@ -1,6 +1,6 @@
 # Set-up and the two everyday commands. Everything runs inside .venv.
 #   make report   set up, then build reports/table_6_1.csv and the figures (default config)
-#   make test     set up, then run the test suite
+#   make test     set up, then lint the code (ruff) and run the test suite
 PYTHON ?= python3
 VENV ?= .venv
 CONFIG ?= config/config.yaml
@@ -21,10 +21,16 @@ report: setup
 	ikrl check-config $(CONFIG)
 	snakemake --cores 2 reports/table_6_1.csv --configfile $(CONFIG)
 
+# The tests start with the code's lint and format check (ruff, configured in pyproject.toml):
+# `ruff format .` fixes the format, `ruff check --fix .` what ruff can fix.
 test: setup
+	ruff check .
+	ruff format --check .
 	pytest
 
 lint: setup
+	ruff check .
+	ruff format --check .
 	snakemake --lint
 
 benchmark: setup

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-
 from machine import machine_info
 
 import ikrl

@@ -82,8 +82,11 @@ def main() -> None:
             rows.append(row)
             print(
                 f"{kind:10s} N={args.n_joints}: s/epoch/seed "
-                + "  ".join(f"{p} {n} {row[f'{p}_{n}_s_per_epoch_per_seed']:.3f}" for p in ("float32", "bfloat16")
-                            for n in ("single", "S1", "S10")),  # fmt: skip
+                + "  ".join(
+                    f"{p} {n} {row[f'{p}_{n}_s_per_epoch_per_seed']:.3f}"
+                    for p in ("float32", "bfloat16")
+                    for n in ("single", "S1", "S10")
+                ),  # fmt: skip
                 flush=True,
             )
             for precision in ("float32", "bfloat16"):

@@ -159,17 +159,22 @@ def time_population(n_joints: int, schedule: str, window: int, n_seeds: int | No
     if n_seeds is None:
         trainer = SACTrainer(config, n_joints, 0)
         advance = trainer.run_episode
+
         def counters():
             return trainer.env_steps, trainer.updates
+
         def warm():
             return trainer.updates > 0
     else:
         trainer = PopulationTrainer(config, n_joints, list(range(n_seeds)))
         advance = trainer.advance
+
         def counters():
             return int(trainer.env_steps.sum()), int(trainer.updates.sum())
+
         def warm():
             return bool((trainer.updates > 0).all())
+
     seeds = 1 if n_seeds is None else n_seeds
     while not warm():
         advance()
@@ -216,7 +221,11 @@ def time_sb3_schedule(n_joints: int, schedule: str, window: int, seed: int = 0) 
             return True
 
     env = gym.make(ikrl.ENV_ID, n_joints=n_joints)
-    train = {"train_freq": (1, "episode"), "gradient_steps": 20} if schedule == "episode" else {"train_freq": 1, "gradient_steps": 1}
+    train = (
+        {"train_freq": (1, "episode"), "gradient_steps": 20}
+        if schedule == "episode"
+        else {"train_freq": 1, "gradient_steps": 1}
+    )
     model = SAC(
         "MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=WARMUP, batch_size=32, tau=0.01,
         gamma=0.98, ent_coef="auto_0.01", target_entropy=-40.0, seed=seed, device="cpu", verbose=0,
@@ -244,7 +253,9 @@ def population_table(n_joints_list, repeats: int, episodes: int, steps: int, wit
                 if with_sb3:
                     runs.setdefault("sb3", []).append(time_sb3_schedule(n_joints, schedule, window))
             row: dict[str, object] = {"n_joints": n_joints, "schedule": schedule, "window": window}
-            keys = ("seed_env_steps_per_s", "seed_updates_per_s") + (("seed_episodes_per_s",) if schedule == "episode" else ())
+            keys = ("seed_env_steps_per_s", "seed_updates_per_s") + (
+                ("seed_episodes_per_s",) if schedule == "episode" else ()
+            )
             for name, results in runs.items():
                 for key in keys:
                     row[f"{name}_{key}"] = statistics.median(r[key] for r in results)
@@ -259,9 +270,15 @@ def population_table(n_joints_list, repeats: int, episodes: int, steps: int, wit
             rows.append(row)
             print(
                 f"N={n_joints:2d} {schedule:7s} {unit} (all seeds of the process): single {row[f'single_{unit}']:8.1f}  "
-                + "  ".join(f"S={s} {row[f'population_S{s}_{unit}']:8.1f} ({row[f'population_S{s}_vs_single']:.2f}x)"
-                            for s in (1, 3, 10))  # fmt: skip
-                + (f"  SB3 {row[f'sb3_{unit}']:8.1f} (S=10 vs SB3 {row['population_S10_vs_sb3']:.1f}x)" if with_sb3 else ""),
+                + "  ".join(
+                    f"S={s} {row[f'population_S{s}_{unit}']:8.1f} ({row[f'population_S{s}_vs_single']:.2f}x)"
+                    for s in (1, 3, 10)
+                )  # fmt: skip
+                + (
+                    f"  SB3 {row[f'sb3_{unit}']:8.1f} (S=10 vs SB3 {row['population_S10_vs_sb3']:.1f}x)"
+                    if with_sb3
+                    else ""
+                ),
                 flush=True,
             )
     return rows
@@ -390,9 +407,15 @@ def main() -> None:
     out = {
         "population": population,
         "machine": info,
-        "settings": {"repeats": args.repeats, "steps": args.steps, "warmup": WARMUP, "statistic": "median",
-                     "thesis_episodes": args.thesis_episodes, "quick": args.quick,
-                     "sb3_flush_denormal": args.sb3_flush_denormal},  # fmt: skip
+        "settings": {
+            "repeats": args.repeats,
+            "steps": args.steps,
+            "warmup": WARMUP,
+            "statistic": "median",
+            "thesis_episodes": args.thesis_episodes,
+            "quick": args.quick,
+            "sb3_flush_denormal": args.sb3_flush_denormal,
+        },  # fmt: skip
         "throughput": throughput,
         "thesis_config": thesis,
     }

@@ -20,14 +20,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from machine import machine_info
 
 from ikrl.solvers import DEFAULT_EPSILON, SOLVERS, default_max_iterations
 from ikrl.targets import sample_targets
 
 JOINT_COUNTS = (2, 5, 10, 15, 20)
-
 
 
 def bench_cell(name: str, n_joints: int, batch: int, repeats: int, seed: int) -> dict[str, object]:
@@ -78,9 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     if batch < 1 or repeats < 1:
         parser.error("--batch and --repeats must be >= 1")
 
-    cells = [
-        bench_cell(name, n_joints, batch, repeats, args.seed) for name in SOLVERS for n_joints in JOINT_COUNTS
-    ]
+    cells = [bench_cell(name, n_joints, batch, repeats, args.seed) for name in SOLVERS for n_joints in JOINT_COUNTS]
     print_table(cells)
     report = {
         "benchmark": "classical IK solvers, batched, from the straight pose to eq. 4.4 targets",

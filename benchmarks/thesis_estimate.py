@@ -40,7 +40,6 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
-
 from machine import machine_info
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,7 +105,9 @@ def latent_seconds_per_epoch(kind: str, n_joints: int, hyper: dict, epochs: int,
     path = tmp / f"N{n_joints}_{target_mode}.npz"
     if not path.exists():
         save_dataset(path, generate_dataset(n_joints, target_mode=target_mode, seed=0))
-    config = LatentConfig.thesis(kind, n_joints, latent_dim=4 if kind == "vae" else None, **{**hyper, "num_epochs": epochs})
+    config = LatentConfig.thesis(
+        kind, n_joints, latent_dim=4 if kind == "vae" else None, **{**hyper, "num_epochs": epochs}
+    )
     start = time.perf_counter()
     train_latent(config, path, tmp / f"{kind}_N{n_joints}", seed=0, progress=False)
     return (time.perf_counter() - start) / epochs
@@ -146,7 +147,6 @@ def main() -> None:
     from ikrl.variants import POLICY_VARIANTS
 
     n_episodes = sac["hyperparameters"]["n_episodes"]
-    seeds = len(sac["seeds"])
     # one entry per train_sac job: (actor type, N, seeds in the job); one per (latent group, N)
     if args.single_seed:
         sac_jobs = [(POLICY_VARIANTS[v].actor, n, 1) for v, n, _ in grid.sac_runs(config)]
@@ -171,7 +171,9 @@ def main() -> None:
             print(f"train_latent {kind:10s} N={n:2d}: {per_latent[(kind, n)] / 60:6.1f} min per run", flush=True)
     ns = sorted({n for _, n, _ in sac_jobs} | {n for _, n in latent_runs})
     per_dataset = {n: dataset_seconds(n) for n in sorted({n for _, n in latent_runs})}
-    per_eval = {n: evaluation_seconds(n, config["evaluation"]["grid_size"]) for n in sorted({n for _, n, _ in sac_jobs})}
+    per_eval = {
+        n: evaluation_seconds(n, config["evaluation"]["grid_size"]) for n in sorted({n for _, n, _ in sac_jobs})
+    }
 
     counts = job_counts()
     sac_total = sum(per_sac[job] for job in sac_jobs)

@@ -34,12 +34,20 @@ def free_port() -> int:
 
 def server_command(tmp_dir: Path, port: int) -> list[str]:
     return [
-        sys.executable, "-m", "mlflow", "server",
-        "--host", "127.0.0.1",
-        "--port", str(port),
-        "--workers", "1",  # one process: quicker start, less memory on 2 cores
-        "--backend-store-uri", f"sqlite:///{tmp_dir / 'mlflow.db'}",
-        "--artifacts-destination", str(tmp_dir / "artifacts"),
+        sys.executable,
+        "-m",
+        "mlflow",
+        "server",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--workers",
+        "1",  # one process: quicker start, less memory on 2 cores
+        "--backend-store-uri",
+        f"sqlite:///{tmp_dir / 'mlflow.db'}",
+        "--artifacts-destination",
+        str(tmp_dir / "artifacts"),
     ]
 
 

@@ -49,7 +49,9 @@ def ensure_slurm_installed(timeout: float = 600.0) -> float:
         subprocess.run(["apt-get", "update"], env=env, capture_output=True, text=True, timeout=timeout, check=True)
         result = subprocess.run(install, env=env, capture_output=True, text=True, timeout=timeout)
     if result.returncode != 0:
-        raise RuntimeError(f"apt-get install {' '.join(PACKAGES)} failed:\n{result.stdout[-2000:]}{result.stderr[-2000:]}")
+        raise RuntimeError(
+            f"apt-get install {' '.join(PACKAGES)} failed:\n{result.stdout[-2000:]}{result.stderr[-2000:]}"
+        )
     return time.monotonic() - start
 
 
@@ -200,7 +202,11 @@ def running_slurm_cluster(tmp_dir: Path | str, timeout: float = 60.0) -> Iterato
     # parallel writers against the tracking server.
     cpus = max(8, os.cpu_count() or 1)
     conf.write_text(slurm_conf(root, node, cpus, _real_memory_mb(), _free_ports(2), munge_socket))
-    env = {**os.environ, "SLURM_CONF": str(conf), "PATH": f"{_srun_with_conf(root, conf)}{os.pathsep}{os.environ['PATH']}"}
+    env = {
+        **os.environ,
+        "SLURM_CONF": str(conf),
+        "PATH": f"{_srun_with_conf(root, conf)}{os.pathsep}{os.environ['PATH']}",
+    }
 
     daemons = _Daemons()
     try:

@@ -81,90 +81,266 @@ CASES = {
     "sac-out-under-a-file": ([*SAC, "--history", "h.csv", "--out", "afile/policy.pt"], "afile is a file"),
     "sac-history-is-a-directory": ([*SAC, "--history", "adir", "--out", "p.pt"], "--history: adir is a directory"),
     "sac-history-is-the-out": ([*SAC, "--history", "p.pt", "--out", "p.pt"], "--history and --out both name p.pt"),
-    "sac-bad-json": (["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0", "--hyperparameters",
-                      '{"n_episodes": 2,', "--history", "h.csv", "--out", "p.pt"], "--hyperparameters: not valid JSON"),  # fmt: skip
-    "sac-unknown-key": (["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0", "--hyperparameters",
-                         '{"n_episode": 2}', "--history", "h.csv", "--out", "p.pt"], "unknown SACConfig keys ['n_episode']"),  # fmt: skip
-    "sac-zero-joints": ([*SAC[:4], "0", *SAC[5:], "--history", "h.csv", "--out", "p.pt"], "argument --n-joints: must be an integer >= 1"),
-    "sac-negative-seed": ([*SAC[:6], "-1", *SAC[7:], "--history", "h.csv", "--out", "p.pt"], "argument --seed: must be an integer >= 0"),
-    "sac-negative-interval": ([*SAC, "--checkpoint-interval", "-3", "--history", "h.csv", "--out", "p.pt"],
-                              "argument --checkpoint-interval: must be an integer >= 0"),  # fmt: skip
-    "sac-unknown-variant": (["train-sac", "--variant", "baseline_v2", "--n-joints", "2", "--seed", "0",
-                             "--history", "h.csv", "--out", "p.pt"], "argument --variant: invalid choice: 'baseline_v2'"),  # fmt: skip
-    "sac-missing-latent-model": (["train-sac", "--variant", "latent_2", *SAC[3:], "--latent-checkpoint", "{made}/none.pt",
-                                  "--history", "h.csv", "--out", "p.pt"], "--latent-checkpoint: no such file"),  # fmt: skip
-    "sac-latent-model-of-another-arm": (["train-sac", "--variant", "latent_2", *SAC[3:], "--latent-checkpoint",
-                                         "{made}/d2_vae/best.pt", "--history", "h.csv", "--out", "p.pt"],
-                                        "trained on an arm with segment lengths [2.0, 2.0]"),  # fmt: skip
-    "sac-latent-model-for-the-baseline": ([*SAC, "--latent-checkpoint", "{made}/d_vae/best.pt", "--history", "h.csv",
-                                           "--out", "p.pt"], "uses no latent model"),  # fmt: skip
-    "sac-population-without-template": (["train-sac", "--variant", "baseline", "--n-joints", "2", "--seeds", "0", "1",
-                                         "--hyperparameters", HOURS_OF_SAC, "--history", "h{seed}.csv", "--out", "p.pt"],
-                                        "--out 'p.pt' needs a {seed} placeholder"),  # fmt: skip
+    "sac-bad-json": (
+        [
+            "train-sac",
+            "--variant",
+            "baseline",
+            "--n-joints",
+            "2",
+            "--seed",
+            "0",
+            "--hyperparameters",
+            '{"n_episodes": 2,',
+            "--history",
+            "h.csv",
+            "--out",
+            "p.pt",
+        ],
+        "--hyperparameters: not valid JSON",
+    ),  # fmt: skip
+    "sac-unknown-key": (
+        [
+            "train-sac",
+            "--variant",
+            "baseline",
+            "--n-joints",
+            "2",
+            "--seed",
+            "0",
+            "--hyperparameters",
+            '{"n_episode": 2}',
+            "--history",
+            "h.csv",
+            "--out",
+            "p.pt",
+        ],
+        "unknown SACConfig keys ['n_episode']",
+    ),  # fmt: skip
+    "sac-zero-joints": (
+        [*SAC[:4], "0", *SAC[5:], "--history", "h.csv", "--out", "p.pt"],
+        "argument --n-joints: must be an integer >= 1",
+    ),
+    "sac-negative-seed": (
+        [*SAC[:6], "-1", *SAC[7:], "--history", "h.csv", "--out", "p.pt"],
+        "argument --seed: must be an integer >= 0",
+    ),
+    "sac-negative-interval": (
+        [*SAC, "--checkpoint-interval", "-3", "--history", "h.csv", "--out", "p.pt"],
+        "argument --checkpoint-interval: must be an integer >= 0",
+    ),  # fmt: skip
+    "sac-unknown-variant": (
+        [
+            "train-sac",
+            "--variant",
+            "baseline_v2",
+            "--n-joints",
+            "2",
+            "--seed",
+            "0",
+            "--history",
+            "h.csv",
+            "--out",
+            "p.pt",
+        ],
+        "argument --variant: invalid choice: 'baseline_v2'",
+    ),  # fmt: skip
+    "sac-missing-latent-model": (
+        [
+            "train-sac",
+            "--variant",
+            "latent_2",
+            *SAC[3:],
+            "--latent-checkpoint",
+            "{made}/none.pt",
+            "--history",
+            "h.csv",
+            "--out",
+            "p.pt",
+        ],
+        "--latent-checkpoint: no such file",
+    ),  # fmt: skip
+    "sac-latent-model-of-another-arm": (
+        [
+            "train-sac",
+            "--variant",
+            "latent_2",
+            *SAC[3:],
+            "--latent-checkpoint",
+            "{made}/d2_vae/best.pt",
+            "--history",
+            "h.csv",
+            "--out",
+            "p.pt",
+        ],
+        "trained on an arm with segment lengths [2.0, 2.0]",
+    ),  # fmt: skip
+    "sac-latent-model-for-the-baseline": (
+        [*SAC, "--latent-checkpoint", "{made}/d_vae/best.pt", "--history", "h.csv", "--out", "p.pt"],
+        "uses no latent model",
+    ),  # fmt: skip
+    "sac-population-without-template": (
+        [
+            "train-sac",
+            "--variant",
+            "baseline",
+            "--n-joints",
+            "2",
+            "--seeds",
+            "0",
+            "1",
+            "--hyperparameters",
+            HOURS_OF_SAC,
+            "--history",
+            "h{seed}.csv",
+            "--out",
+            "p.pt",
+        ],
+        "--out 'p.pt' needs a {seed} placeholder",
+    ),  # fmt: skip
     # evaluate-policy
-    "eval-checkpoint-is-a-directory": ([*EVAL[:2], "adir", *EVAL[3:], "--out", "e.csv"], "--checkpoint: adir is a directory"),
-    "eval-missing-checkpoint": ([*EVAL[:2], "none.pt", *EVAL[3:], "--out", "e.csv"], "--checkpoint: no such file: none.pt"),
+    "eval-checkpoint-is-a-directory": (
+        [*EVAL[:2], "adir", *EVAL[3:], "--out", "e.csv"],
+        "--checkpoint: adir is a directory",
+    ),
+    "eval-missing-checkpoint": (
+        [*EVAL[:2], "none.pt", *EVAL[3:], "--out", "e.csv"],
+        "--checkpoint: no such file: none.pt",
+    ),
     "eval-out-is-a-directory": ([*EVAL, "--out", "adir"], "--out: adir is a directory"),
     "eval-out-is-the-checkpoint": ([*EVAL, "--out", "{made}/policy.pt"], "is also the input --checkpoint"),
-    "eval-trajectory-under-a-file": ([*EVAL, "--out", "e.csv", "--trajectory", "afile/t.csv"], "--trajectory: cannot write"),
-    "eval-unknown-variant": ([*EVAL[:4], "nonsense", *EVAL[5:], "--out", "e.csv"], "argument --variant: invalid choice"),
-    "eval-solver-as-variant": ([*EVAL[:4], "ccd", *EVAL[5:], "--out", "e.csv"], "argument --variant: invalid choice: 'ccd'"),
-    "eval-another-variant": ([*EVAL[:4], "baseline_her", *EVAL[5:], "--out", "e.csv"],
-                             "was trained as SAC variant 'baseline', not 'baseline_her'"),  # fmt: skip
-    "eval-another-actor": ([*EVAL[:4], "latent_4", *EVAL[5:], "--out", "e.csv"], "trained as SAC variant 'baseline', not 'latent_4'"),
-    "eval-another-arm": ([*EVAL, "--segment-length", "3", "--out", "e.csv"], "trained on an arm with segment length 1.0, not 3.0"),
+    "eval-trajectory-under-a-file": (
+        [*EVAL, "--out", "e.csv", "--trajectory", "afile/t.csv"],
+        "--trajectory: cannot write",
+    ),
+    "eval-unknown-variant": (
+        [*EVAL[:4], "nonsense", *EVAL[5:], "--out", "e.csv"],
+        "argument --variant: invalid choice",
+    ),
+    "eval-solver-as-variant": (
+        [*EVAL[:4], "ccd", *EVAL[5:], "--out", "e.csv"],
+        "argument --variant: invalid choice: 'ccd'",
+    ),
+    "eval-another-variant": (
+        [*EVAL[:4], "baseline_her", *EVAL[5:], "--out", "e.csv"],
+        "was trained as SAC variant 'baseline', not 'baseline_her'",
+    ),  # fmt: skip
+    "eval-another-actor": (
+        [*EVAL[:4], "latent_4", *EVAL[5:], "--out", "e.csv"],
+        "trained as SAC variant 'baseline', not 'latent_4'",
+    ),
+    "eval-another-arm": (
+        [*EVAL, "--segment-length", "3", "--out", "e.csv"],
+        "trained on an arm with segment length 1.0, not 3.0",
+    ),
     "eval-another-n": ([*EVAL[:6], "3", *EVAL[7:], "--out", "e.csv"], "is for N = 2 joints, but N = 3"),
     "eval-zero-grid": ([*EVAL[:-1], "0", "--out", "e.csv"], "argument --grid-size: must be an integer >= 1"),
-    "eval-negative-epsilon": ([*EVAL, "--epsilon", "-0.1", "--out", "e.csv"], "argument --epsilon: must be a finite number"),
+    "eval-negative-epsilon": (
+        [*EVAL, "--epsilon", "-0.1", "--out", "e.csv"],
+        "argument --epsilon: must be a finite number",
+    ),
     # make-dataset, train-latent
-    "dataset-out-is-a-directory": (["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "8", "--out", "adir"],
-                                   "--out: adir is a directory"),  # fmt: skip
-    "dataset-empty-split": (["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "0", "--out", "d.npz"],
-                            "argument --train: must be an integer >= 1"),  # fmt: skip
-    "dataset-zero-std": (["make-dataset", "--n-joints", "2", "--seed", "0", "--std", "0", "--out", "d.npz"],
-                         "argument --std: must be a finite number in (0.0, inf)"),  # fmt: skip
-    "latent-dataset-is-a-directory": ([*LATENT, "--dataset", "adir", "--history", "h.csv", "--out", "m/best.pt"],
-                                      "--dataset: adir is a directory"),  # fmt: skip
-    "latent-history-is-a-directory": ([*LATENT, "--dataset", "{made}/d.npz", "--history", "adir", "--out", "m/best.pt"],
-                                      "--history: adir is a directory"),  # fmt: skip
-    "latent-dataset-of-another-n": ([*LATENT[:4], "3", *LATENT[5:], "--dataset", "{made}/d.npz", "--history", "h.csv",
-                                     "--out", "m/best.pt"], "dataset has n_joints=2, expected n_joints=3"),  # fmt: skip
-    "latent-dataset-contradicts-its-metadata": ([*LATENT, "--dataset", "{made}/d_lies.npz", "--history", "h.csv",
-                                                 "--out", "m/best.pt"], "the arrays are not of the arm the metadata names"),  # fmt: skip
-    "latent-bad-json": ([*LATENT[:-1], "{", "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "m/best.pt"],
-                        "--hyperparameters: not valid JSON"),  # fmt: skip
+    "dataset-out-is-a-directory": (
+        ["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "8", "--out", "adir"],
+        "--out: adir is a directory",
+    ),  # fmt: skip
+    "dataset-empty-split": (
+        ["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "0", "--out", "d.npz"],
+        "argument --train: must be an integer >= 1",
+    ),  # fmt: skip
+    "dataset-zero-std": (
+        ["make-dataset", "--n-joints", "2", "--seed", "0", "--std", "0", "--out", "d.npz"],
+        "argument --std: must be a finite number in (0.0, inf)",
+    ),  # fmt: skip
+    "latent-dataset-is-a-directory": (
+        [*LATENT, "--dataset", "adir", "--history", "h.csv", "--out", "m/best.pt"],
+        "--dataset: adir is a directory",
+    ),  # fmt: skip
+    "latent-history-is-a-directory": (
+        [*LATENT, "--dataset", "{made}/d.npz", "--history", "adir", "--out", "m/best.pt"],
+        "--history: adir is a directory",
+    ),  # fmt: skip
+    "latent-dataset-of-another-n": (
+        [*LATENT[:4], "3", *LATENT[5:], "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "m/best.pt"],
+        "dataset has n_joints=2, expected n_joints=3",
+    ),  # fmt: skip
+    "latent-dataset-contradicts-its-metadata": (
+        [*LATENT, "--dataset", "{made}/d_lies.npz", "--history", "h.csv", "--out", "m/best.pt"],
+        "the arrays are not of the arm the metadata names",
+    ),  # fmt: skip
+    "latent-bad-json": (
+        [*LATENT[:-1], "{", "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "m/best.pt"],
+        "--hyperparameters: not valid JSON",
+    ),  # fmt: skip
     # tables and the classical solvers
-    "table-zero-resamples": ([*TABLE[:-1], "0", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
-                             "argument --n-resamples: must be an integer >= 1"),  # fmt: skip
-    "table-confidence-above-one": ([*TABLE, "--confidence", "1.5", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
-                                   "argument --confidence: must be a finite number in (0.0, 1.0)"),  # fmt: skip
-    "table-evaluation-is-a-directory": ([*TABLE, "--evaluations", "adir", "--out", "t.csv"], "--evaluations: adir is a directory"),
-    "table-negative-distance": ([*TABLE, "--evaluations", "{made}/ev_negative.csv", "--out", "t.csv"],
-                                "'min_distance' column holds a negative value"),  # fmt: skip
-    "table-nan-distance": ([*TABLE, "--evaluations", "{made}/ev_nan.csv", "--out", "t.csv"], "empty values in columns ['final_distance']"),
-    "table-fractional-steps": ([*TABLE, "--evaluations", "{made}/ev_fractional_steps.csv", "--out", "t.csv"],
-                               "'steps' column holds a non-integer"),  # fmt: skip
-    "table-policy-as-solver-row": ([*TABLE, "--evaluations", "{made}/ev_as_solver.csv", "--out", "t.csv"],
-                                   "variant 'ccd' is not a registered policy"),  # fmt: skip
-    "table-unknown-variant": ([*TABLE, "--evaluations", "{made}/ev_unknown_variant.csv", "--out", "t.csv"],
-                              "variant 'baseline_v2' is not a registered policy"),  # fmt: skip
-    "table-radius-not-the-reach": ([*TABLE, "--evaluations", "{made}/ev_wrong_radius.csv", "--out", "t.csv"],
-                                   "grid's radius 2.0 is not the reach 5 of N = 5"),  # fmt: skip
-    "table-file-without-provenance": ([*TABLE, "--evaluations", "{made}/ev_unprovenanced.csv", "--out", "t.csv"],
-                                      "missing the provenance columns"),  # fmt: skip
-    "table-grids-differ": ([*TABLE, "--evaluations", "{made}/ev.csv", "{made}/ev_grid4.csv", "--out", "t.csv"],
-                           "different tasks or grids (grid: 3 x 3 vs 4 x 4)"),  # fmt: skip
-    "table-5-2-history-is-a-directory": (["table-5-2", "--config-name", "x", "--histories", "adir", "--out", "t.csv"],
-                                         "--histories: adir is a directory"),  # fmt: skip
-    "figure-out-is-a-directory": (["figure", "min-distance", "--evaluations", "{made}/ev.csv", "--out", "adir"],
-                                  "--out: adir is a directory"),  # fmt: skip
-    "figure-missing-input": (["figure", "solved-ratio", "--table", "none.csv", "--out", "f.png"], "--table: no such file: none.csv"),
-    "solve-grid-zero-budget": (["solve-grid", "--solver", "ccd", "--n-joints", "2", "--budget-factor", "0", "--out", "g.csv"],
-                               "argument --budget-factor: must be an integer >= 1"),  # fmt: skip
-    "ccd-runtime-no-targets": (["ccd-runtime", "--n-joints", "2", "--n-targets", "0", "--out", "r.csv"],
-                               "argument --n-targets: must be an integer >= 1"),  # fmt: skip
-    "solver-out-under-a-file": (["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "3",
-                                 "--out", "afile/x/e.csv"], "afile is a file"),  # fmt: skip
+    "table-zero-resamples": (
+        [*TABLE[:-1], "0", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
+        "argument --n-resamples: must be an integer >= 1",
+    ),  # fmt: skip
+    "table-confidence-above-one": (
+        [*TABLE, "--confidence", "1.5", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
+        "argument --confidence: must be a finite number in (0.0, 1.0)",
+    ),  # fmt: skip
+    "table-evaluation-is-a-directory": (
+        [*TABLE, "--evaluations", "adir", "--out", "t.csv"],
+        "--evaluations: adir is a directory",
+    ),
+    "table-negative-distance": (
+        [*TABLE, "--evaluations", "{made}/ev_negative.csv", "--out", "t.csv"],
+        "'min_distance' column holds a negative value",
+    ),  # fmt: skip
+    "table-nan-distance": (
+        [*TABLE, "--evaluations", "{made}/ev_nan.csv", "--out", "t.csv"],
+        "empty values in columns ['final_distance']",
+    ),
+    "table-fractional-steps": (
+        [*TABLE, "--evaluations", "{made}/ev_fractional_steps.csv", "--out", "t.csv"],
+        "'steps' column holds a non-integer",
+    ),  # fmt: skip
+    "table-policy-as-solver-row": (
+        [*TABLE, "--evaluations", "{made}/ev_as_solver.csv", "--out", "t.csv"],
+        "variant 'ccd' is not a registered policy",
+    ),  # fmt: skip
+    "table-unknown-variant": (
+        [*TABLE, "--evaluations", "{made}/ev_unknown_variant.csv", "--out", "t.csv"],
+        "variant 'baseline_v2' is not a registered policy",
+    ),  # fmt: skip
+    "table-radius-not-the-reach": (
+        [*TABLE, "--evaluations", "{made}/ev_wrong_radius.csv", "--out", "t.csv"],
+        "grid's radius 2.0 is not the reach 5 of N = 5",
+    ),  # fmt: skip
+    "table-file-without-provenance": (
+        [*TABLE, "--evaluations", "{made}/ev_unprovenanced.csv", "--out", "t.csv"],
+        "missing the provenance columns",
+    ),  # fmt: skip
+    "table-grids-differ": (
+        [*TABLE, "--evaluations", "{made}/ev.csv", "{made}/ev_grid4.csv", "--out", "t.csv"],
+        "different tasks or grids (grid: 3 x 3 vs 4 x 4)",
+    ),  # fmt: skip
+    "table-5-2-history-is-a-directory": (
+        ["table-5-2", "--config-name", "x", "--histories", "adir", "--out", "t.csv"],
+        "--histories: adir is a directory",
+    ),  # fmt: skip
+    "figure-out-is-a-directory": (
+        ["figure", "min-distance", "--evaluations", "{made}/ev.csv", "--out", "adir"],
+        "--out: adir is a directory",
+    ),  # fmt: skip
+    "figure-missing-input": (
+        ["figure", "solved-ratio", "--table", "none.csv", "--out", "f.png"],
+        "--table: no such file: none.csv",
+    ),
+    "solve-grid-zero-budget": (
+        ["solve-grid", "--solver", "ccd", "--n-joints", "2", "--budget-factor", "0", "--out", "g.csv"],
+        "argument --budget-factor: must be an integer >= 1",
+    ),  # fmt: skip
+    "ccd-runtime-no-targets": (
+        ["ccd-runtime", "--n-joints", "2", "--n-targets", "0", "--out", "r.csv"],
+        "argument --n-targets: must be an integer >= 1",
+    ),  # fmt: skip
+    "solver-out-under-a-file": (
+        ["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "3", "--out", "afile/x/e.csv"],
+        "afile is a file",
+    ),  # fmt: skip
 }
 
 

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from ikrl.evaluate import Evaluation, PolarGrid, ccd_runtime, evaluate_policy, solve_grid
-from ikrl.kinematics import forward_kinematics, wrap_to_pi
+from ikrl.kinematics import wrap_to_pi
 from ikrl.solvers import SolverPolicy
 
 TWO_PI = 2.0 * math.pi

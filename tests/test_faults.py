@@ -29,7 +29,6 @@ from workflow_run import (
     snakemake,
     start_snakemake,
     wait_for,
-    workflow_env,
 )
 
 from ikrl.data import generate_dataset, load_dataset, save_dataset
@@ -129,7 +128,9 @@ def test_sac_refuses_the_resume_state_of_another_run(tmp_path):
         ({"env_kwargs": {"n_time_steps": 30}}, "env_kwargs"),
     ):
         args = {"config": SAC, "n_joints": 2, "seed": 3, "env_kwargs": ENV, **kwargs}
-        with pytest.raises(ValueError, match=rf"resume state .*resume.pt belongs to another run \(differs in \['{named}'\]"):
+        with pytest.raises(
+            ValueError, match=rf"resume state .*resume.pt belongs to another run \(differs in \['{named}'\]"
+        ):
             train_sac(**args, resume=resume, checkpoint_interval=3)
     with pytest.raises(ValueError, match="differs in .*n_joints"):  # another N: the shapes differ as well
         train_sac(SAC, 3, seed=3, env_kwargs=ENV, resume=resume)

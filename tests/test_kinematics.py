@@ -32,8 +32,8 @@ F32_TWO_PI = np.float32(TWO_PI)  # 6.28318548 > 2*pi
 
 def _fk_loop(q, lengths):
     """Independent plain-Python forward kinematics of one pose."""
-    x = sum(l * math.cos(a) for l, a in zip(lengths, q))
-    y = sum(l * math.sin(a) for l, a in zip(lengths, q))
+    x = sum(length * math.cos(a) for length, a in zip(lengths, q))
+    y = sum(length * math.sin(a) for length, a in zip(lengths, q))
     return x, y
 
 
@@ -125,7 +125,9 @@ def test_joint_positions_structure(batch_shape):
     np.testing.assert_array_equal(points[..., 0, :], 0.0)  # the base
     np.testing.assert_allclose(points[..., -1, :], forward_kinematics(q, lengths), atol=1e-12)
     segments = np.diff(points, axis=-2)
-    np.testing.assert_allclose(np.linalg.norm(segments, axis=-1), np.broadcast_to(lengths, segments.shape[:-1]), atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.norm(segments, axis=-1), np.broadcast_to(lengths, segments.shape[:-1]), atol=1e-12
+    )
     # Each segment points along its own absolute heading.
     np.testing.assert_allclose(np.arctan2(segments[..., 1], segments[..., 0]) % TWO_PI, q % TWO_PI, atol=1e-9)
 
@@ -315,10 +317,10 @@ def test_relative_angles_match_textbook_kinematics():
     theta = rng.uniform(-PI, PI, 5)
     lengths = rng.uniform(0.5, 1.5, 5)
     x = y = heading = 0.0
-    for t, l in zip(theta, lengths):
+    for t, length in zip(theta, lengths):
         heading += t
-        x += l * math.cos(heading)
-        y += l * math.sin(heading)
+        x += length * math.cos(heading)
+        y += length * math.sin(heading)
     np.testing.assert_allclose(forward_kinematics(relative_to_absolute(theta), lengths), (x, y), atol=1e-12)
 
 

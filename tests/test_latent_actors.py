@@ -28,9 +28,9 @@ OBS_DIM = 4 + N
 
 def observations(batch: int = 16, seed: int = 0) -> torch.Tensor:
     rng = np.random.default_rng(seed)
-    obs = np.concatenate(
-        (rng.uniform(-N, N, (batch, 4)), rng.uniform(0, 2 * math.pi, (batch, N))), axis=1
-    ).astype(np.float32)
+    obs = np.concatenate((rng.uniform(-N, N, (batch, 4)), rng.uniform(0, 2 * math.pi, (batch, N))), axis=1).astype(
+        np.float32
+    )
     return torch.from_numpy(obs)
 
 
@@ -98,7 +98,7 @@ def test_log_prob_is_the_squashed_gaussian_density_over_the_latent_dimensions():
     _, log_prob = actor(obs)
     u = mean + log_std.exp() * noise
     direct = (
-        torch.distributions.Normal(mean, log_std.exp()).log_prob(u) - torch.log1p(-torch.tanh(u) ** 2 + 1e-12)
+        torch.distributions.Normal(mean, log_std.exp()).log_prob(u) - torch.log1p(-(torch.tanh(u) ** 2) + 1e-12)
     ).sum(-1)
     torch.testing.assert_close(log_prob, direct, rtol=1e-4, atol=1e-3)
     torch.testing.assert_close(log_prob, squashed_gaussian_log_prob(noise, log_std, u))

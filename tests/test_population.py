@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from ikrl.evaluate import evaluate_policy
-from ikrl.sac import SACConfig, SACTrainer, policy_from_checkpoint, train_sac
+from ikrl.sac import SACConfig, SACTrainer, policy_from_checkpoint
 from ikrl.sac.population import PopulationTrainer, check_seeds, train_population
 from ikrl.sac.stacked import _to_single
 
@@ -79,7 +79,9 @@ def test_population_matches_single_seed_training_episode_schedule():
     for result in results:
         reference = single_run(config, result.seed).history
         assert result.history[COLUMNS].equals(reference[COLUMNS])
-        np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+        np.testing.assert_allclose(
+            result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4
+        )
 
 
 def test_population_matches_single_seed_training_step_schedule_and_env_step_limit():
@@ -90,7 +92,9 @@ def test_population_matches_single_seed_training_step_schedule_and_env_step_limi
         reference = single_run(config, result.seed).history
         assert result.env_steps == 140
         assert result.history[COLUMNS].equals(reference[COLUMNS])
-        np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+        np.testing.assert_allclose(
+            result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4
+        )
 
 
 def test_seeds_that_start_and_stop_updating_at_different_episodes():
@@ -106,7 +110,9 @@ def test_seeds_that_start_and_stop_updating_at_different_episodes():
             trainer.run_episode()
         reference = trainer.history
         assert result.history[COLUMNS].equals(reference[COLUMNS]), result.seed
-        np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+        np.testing.assert_allclose(
+            result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4
+        )
 
 
 def test_stacked_gradients_equal_each_seeds_own_gradients():
@@ -150,7 +156,7 @@ def test_each_seed_gets_a_checkpoint_that_loads_alone(tmp_path):
     paths = [tmp_path / f"seed{s}" / "policy.pt" for s in (0, 1)]
     results = train_population(config, 2, [0, 1], env_kwargs=ENV, checkpoints=paths)
     obs = np.array([[1.0, 0.5, 2.0, 0.0, 0.0, 0.0], [-0.5, 1.0, 2.0, 0.0, 0.0, 0.0]], dtype=np.float32)
-    for s, (result, path) in enumerate(zip(results, paths)):
+    for result, path in zip(results, paths):
         policy = policy_from_checkpoint(path, expected_n_joints=2)
         np.testing.assert_array_equal(policy(obs), result.policy()(obs))
         with torch.no_grad():  # the checkpoint's actor is seed s's member of the stacked policy
@@ -182,7 +188,9 @@ def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor):
     for result in results:
         reference = single_run(config, result.seed, make_actor=make_actor).history
         assert result.history[COLUMNS].equals(reference[COLUMNS])
-        np.testing.assert_allclose(result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4)
+        np.testing.assert_allclose(
+            result.history[VALUES].to_numpy(), reference[VALUES].to_numpy(), rtol=2e-3, atol=2e-4
+        )
         assert result.agent.actor.actor_type == actor
         for frozen, original in zip(result.agent.actor.model.state_dict().values(), model.state_dict().values()):
             assert torch.equal(frozen, original)

@@ -66,7 +66,7 @@ def test_a_relabelled_minibatch_has_a_reached_goal_and_its_reward_and_success():
     relabelled = ~np.all(obs[:, :2] == original[:, :2], axis=1)
     assert 0.75 < relabelled.mean() < 0.85  # k / (k + 1) = 0.8, less the rare goal equal to the target
     np.testing.assert_array_equal(obs[:, :2], next_obs[:, :2])
-    np.testing.assert_array_equal(obs[:, 2:], original[:, :obs.shape[1]][:, 2:])  # only the target changes
+    np.testing.assert_array_equal(obs[:, 2:], original[:, : obs.shape[1]][:, 2:])  # only the target changes
     # each new target is an end effector the arm reached in that episode, at or after the transition
     reached = {tuple(row) for row in stored[: buffer.size, 12:14]}  # s' end effector
     assert all(tuple(goal) in reached for goal in obs[relabelled, :2])
@@ -110,7 +110,9 @@ def test_mean_exploration_acts_with_the_policy_mean(actor_path):
     np.testing.assert_allclose(data[:, 6:8], mean_action, rtol=1e-5, atol=1e-6)
     sampled = filled(SACConfig(n_episodes=2, start_buffer_size=10_000))
     with torch.inference_mode():
-        mean_of_sampled = sampled.agent.actor.deterministic(torch.from_numpy(sampled.buffer.data[:60, :6].copy())).numpy()
+        mean_of_sampled = sampled.agent.actor.deterministic(
+            torch.from_numpy(sampled.buffer.data[:60, :6].copy())
+        ).numpy()
     assert not np.allclose(sampled.buffer.data[:60, 6:8], mean_of_sampled, atol=1e-3)
 
 
@@ -135,7 +137,9 @@ def test_options_in_a_population_match_the_single_seed_run(options, schedule):
         alone = filled(config, seed)
         result, reference = population.history(s), alone.history
         assert population.buffer.size[s] == alone.buffer.size
-        np.testing.assert_array_equal(population.buffer.data[s, : alone.buffer.size, :2], alone.buffer.data[: alone.buffer.size, :2])
+        np.testing.assert_array_equal(
+            population.buffer.data[s, : alone.buffer.size, :2], alone.buffer.data[: alone.buffer.size, :2]
+        )
         counts = ["episode", "env_steps", "updates", "episode_length", "n_updates"]
         assert result[counts].equals(reference[counts])
         values = ["return", "final_distance", "critic_loss", "q_value", "td_target"]
@@ -163,7 +167,9 @@ def test_a_relabelling_population_is_independent_of_its_members_and_resumes_bit_
 
     state = tmp_path / "resume.pt"
     with pytest.raises(Kill):
-        train_population(config, 2, [0, 4], env_kwargs=ENV, resume=state, checkpoint_interval=2, loggers=[KillAt(), None])
+        train_population(
+            config, 2, [0, 4], env_kwargs=ENV, resume=state, checkpoint_interval=2, loggers=[KillAt(), None]
+        )
     resumed = train_population(config, 2, [0, 4], env_kwargs=ENV, resume=state, checkpoint_interval=2)
     for a, b in zip(reference, resumed):
         assert a.history.equals(b.history)
@@ -201,7 +207,10 @@ def test_relabel_settings_are_checked():
     with pytest.raises(ValueError, match="exploration must be one of"):
         SACConfig(exploration="greedy")
     config = SACConfig(relabel={"k": 3})
-    assert SACConfig.from_dict(config.to_dict()) == config and config.to_dict()["relabel"] == {"strategy": "future", "k": 3}
+    assert SACConfig.from_dict(config.to_dict()) == config and config.to_dict()["relabel"] == {
+        "strategy": "future",
+        "k": 3,
+    }
 
 
 def test_variant_overrides_apply_over_the_config():
@@ -210,7 +219,10 @@ def test_variant_overrides_apply_over_the_config():
     assert sac_config("baseline_gamma0", thesis).gamma == 0.0
     assert sac_config("baseline_entropy_auto", thesis).target_entropy == "auto"
     assert sac_config("baseline_her", thesis).relabel.k == 4
-    assert sac_config("baseline_her_gamma0", thesis).relabel.k == 4 and sac_config("baseline_her_gamma0", thesis).gamma == 0.0
+    assert (
+        sac_config("baseline_her_gamma0", thesis).relabel.k == 4
+        and sac_config("baseline_her_gamma0", thesis).gamma == 0.0
+    )
     assert sac_config("baseline_thesis_done", thesis).bootstrap_mask == "thesis_done"
     assert sac_config("baseline_mean_acting", thesis).exploration == "mean"
     assert POLICY_VARIANTS["latent_4_her"].latent_dim == 4 and POLICY_VARIANTS["latent_4_her"].actor == "latent"
@@ -219,8 +231,9 @@ def test_variant_overrides_apply_over_the_config():
 
 
 def test_the_config_schema_admits_exactly_the_registered_variants():
-    import yaml
     from pathlib import Path
+
+    import yaml
 
     schema = yaml.safe_load((Path(__file__).parents[1] / "workflow/schemas/config.schema.yaml").read_text())
     enum = schema["properties"]["sac"]["properties"]["variants"]["items"]["enum"]

@@ -32,8 +32,9 @@ def test_rollout_of_a_still_policy_is_truncated():
 
 
 def test_visited_angles_count_every_running_state():
-    still = evaluate_policy(lambda obs: np.zeros((len(obs), 2), np.float32), 2, grid_size=3, n_time_steps=5,
-                            record_angles=True)
+    still = evaluate_policy(
+        lambda obs: np.zeros((len(obs), 2), np.float32), 2, grid_size=3, n_time_steps=5, record_angles=True
+    )
     assert still.visited_angles.shape == (9 * 6, 2)  # start + 5 steps for 9 never-solved targets
     np.testing.assert_allclose(still.visited_angles, 0.0)
     assert evaluate_policy(SolverPolicy("ccd", 2), 2, grid_size=3).visited_angles is None
@@ -41,8 +42,9 @@ def test_visited_angles_count_every_running_state():
 
 def _histories(values_by_seed: dict[int, list[float]], variant="baseline", n_joints=2) -> pd.DataFrame:
     return pd.concat(
-        pd.DataFrame({"variant": variant, "n_joints": n_joints, "seed": seed, "episode": range(len(values)),
-                      "log_prob": values})
+        pd.DataFrame(
+            {"variant": variant, "n_joints": n_joints, "seed": seed, "episode": range(len(values)), "log_prob": values}
+        )
         for seed, values in values_by_seed.items()
     )
 
@@ -66,8 +68,14 @@ def test_table_5_2_needs_log_probs():
 def _history_csv(path, seed, n=30):
     rng = np.random.default_rng(seed)
     pd.DataFrame(
-        {"episode": range(n), "seed": seed, "score_per_step_mean20": -rng.random(n), "episode_length_mean20": 400 * rng.random(n),
-         "alpha_loss": rng.normal(size=n), "alpha": np.exp(rng.normal(size=n))}
+        {
+            "episode": range(n),
+            "seed": seed,
+            "score_per_step_mean20": -rng.random(n),
+            "episode_length_mean20": 400 * rng.random(n),
+            "alpha_loss": rng.normal(size=n),
+            "alpha": np.exp(rng.normal(size=n)),
+        }
     ).to_csv(path, index=False)
     return path
 

@@ -40,6 +40,7 @@ from ikrl.sac import (
 )
 from ikrl.sac.optim import FlatAdam, FlatParameters
 
+
 @pytest.fixture(autouse=True)
 def _one_torch_thread():
     """Tiny tensors: one thread is faster, and far faster when the other core is busy."""
@@ -241,9 +242,7 @@ def test_td_target_terminated_vs_truncated_by_hand(monkeypatch):
     next_action = torch.tensor([[0.2, -0.2], [0.4, 0.1]])
     next_log_prob = torch.tensor([-1.5, -2.0])
     q_target = torch.tensor([[3.0, -4.0], [2.0, -5.0]])  # (critic j, sample)
-    agent = SACAgent(
-        GaussianActor(obs_dim, n, (8,)), TwinQ(obs_dim, n, (8,)), SACConfig(gamma=gamma, init_alpha=alpha)
-    )
+    agent = SACAgent(GaussianActor(obs_dim, n, (8,)), TwinQ(obs_dim, n, (8,)), SACConfig(gamma=gamma, init_alpha=alpha))
 
     def fake_target_critic(obs, action):
         torch.testing.assert_close(action, next_action)  # evaluated at a' ~ pi(.|s')

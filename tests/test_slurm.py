@@ -21,11 +21,12 @@ import filecmp
 import pandas as pd
 import pytest
 import yaml
-from ikrl import grid, tables
 from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
 from slurm_cluster import SlurmUnavailable, ensure_slurm_installed, running_slurm_cluster
 from workflow_run import SMOKE, TABLE, check_one_finished_run_per_job, copy_project, scheduled_jobs, snakemake
+
+from ikrl import grid, tables
 
 pytestmark = [pytest.mark.slurm, pytest.mark.slow]
 

@@ -171,7 +171,9 @@ def test_unequal_segment_lengths(name: str) -> None:
     targets = sample_targets(np.random.default_rng(5), 300, 4.1, min_radius=0.3)
     result = SOLVERS[name].solve(targets, _straight(300, 4), lengths)
     assert result.solved.mean() >= 0.98
-    np.testing.assert_allclose(result.error, np.linalg.norm(forward_kinematics(result.angles, lengths) - targets, axis=-1))
+    np.testing.assert_allclose(
+        result.error, np.linalg.norm(forward_kinematics(result.angles, lengths) - targets, axis=-1)
+    )
 
 
 def test_dls_bends_the_straight_arm_and_clamps_its_step() -> None:

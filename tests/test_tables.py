@@ -243,7 +243,9 @@ def test_markdown_of_the_table(two_seed_paths):
     from ikrl.tables import table_6_1_markdown
 
     text = table_6_1_markdown(table_6_1(read_evaluations(two_seed_paths), "thesis"))
-    assert text.splitlines()[2] == "| baseline | 2 | 2 | 0.62 ± 0.18 [0.50, 0.75] | 0.50-0.75 | 0.16 | 0.73 / 0.09 | yes |"
+    assert (
+        text.splitlines()[2] == "| baseline | 2 | 2 | 0.62 ± 0.18 [0.50, 0.75] | 0.50-0.75 | 0.16 | 0.73 / 0.09 | yes |"
+    )
 
 
 def test_table_one_seed_has_nan_std_and_collapsed_ci():
@@ -260,8 +262,17 @@ def test_table_one_seed_has_nan_std_and_collapsed_ci():
 
 def test_a_variant_the_thesis_did_not_run_has_no_thesis_comparison():
     runs = pd.DataFrame(
-        [{"variant": "baseline_her", "n_joints": 5, "seed": s, "solved_ratio": 0.9, "min_distance": 0.1, "path": str(s)}
-         for s in (0, 1)]  # fmt: skip
+        [
+            {
+                "variant": "baseline_her",
+                "n_joints": 5,
+                "seed": s,
+                "solved_ratio": 0.9,
+                "min_distance": 0.1,
+                "path": str(s),
+            }
+            for s in (0, 1)
+        ]  # fmt: skip
     )
     row = table_6_1(runs, "cfg").iloc[0]
     assert math.isnan(row["thesis_solved_ratio"]) and row["thesis_within_seed_range"] is None

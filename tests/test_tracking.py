@@ -15,6 +15,8 @@ from pathlib import Path
 
 import pytest
 from mlflow import MlflowClient
+from mlflow_server import running_mlflow_server
+from workflow_run import SMOKE, TABLE, copy_project, snakemake
 
 from ikrl import tracking
 from ikrl.tracking import (
@@ -29,8 +31,6 @@ from ikrl.tracking import (
     resolve_tracking_uri,
     start_parent_run,
 )
-from mlflow_server import running_mlflow_server
-from workflow_run import SMOKE, TABLE, copy_project, snakemake
 
 EXP = "unit-config"
 
@@ -94,8 +94,9 @@ def test_default_uri_is_absolute_sqlite_in_project(empty_project: Path, monkeypa
 
 
 def test_flatten_params_dots_and_truncates():
-    flat = flatten_params({"agent": {"lr": 1e-3, "net": {"hidden": [64, 64]}}, "seed": 3,
-                           "empty": {}, "long": "x" * 7000})
+    flat = flatten_params(
+        {"agent": {"lr": 1e-3, "net": {"hidden": [64, 64]}}, "seed": 3, "empty": {}, "long": "x" * 7000}
+    )
     assert flat["agent.lr"] == "0.001"
     assert flat["agent.net.hidden"] == "[64, 64]"
     assert flat["seed"] == "3"
@@ -110,8 +111,7 @@ def test_git_commit(tmp_path: Path):
     (tmp_path / "a.txt").write_text("1")
     subprocess.run([*git, "add", "a.txt"], check=True)
     subprocess.run([*git, "commit", "-q", "-m", "c"], check=True)
-    head = subprocess.run([*git, "rev-parse", "HEAD"], check=True, capture_output=True,
-                          text=True).stdout.strip()
+    head = subprocess.run([*git, "rev-parse", "HEAD"], check=True, capture_output=True, text=True).stdout.strip()
     (tmp_path / "untracked.db").write_text("outputs do not count")
     assert git_commit(tmp_path) == head
     (tmp_path / "a.txt").write_text("2")
@@ -137,10 +137,14 @@ def test_job_run_records_tags_params_metrics_artifacts(project: Path):
     artifact = project / "result.json"
     artifact.write_text('{"ok": true}')
 
-    with job_run(EXP, project, "train-seed0",
-                 tags={"snakemake.rule": "train", "wildcard.seed": 0},
-                 params={"agent": {"lr": 0.01, "gamma": 0.99}, "seed": 0},
-                 parent_run_id=parent_id) as run:
+    with job_run(
+        EXP,
+        project,
+        "train-seed0",
+        tags={"snakemake.rule": "train", "wildcard.seed": 0},
+        params={"agent": {"lr": 0.01, "gamma": 0.99}, "seed": 0},
+        parent_run_id=parent_id,
+    ) as run:
         run.log_metrics({"return": 1.5, "success": 0.25}, step=3)
         run.log_metric_series("loss", [1.0 / (i + 1) for i in range(1500)])
         run.set_tag("phase", "done")
@@ -168,8 +172,7 @@ def test_job_run_records_tags_params_metrics_artifacts(project: Path):
 
     parent = client.get_run(parent_id)
     assert parent.info.status == "FINISHED"
-    children = client.search_runs([parent.info.experiment_id],
-                                  f"tags.`mlflow.parentRunId` = '{parent_id}'")
+    children = client.search_runs([parent.info.experiment_id], f"tags.`mlflow.parentRunId` = '{parent_id}'")
     assert [c.info.run_id for c in children] == [run.run_id]
 
 
@@ -229,9 +232,13 @@ SIGTERM_CHILD = textwrap.dedent("""
 
 def test_sigterm_ends_run_killed(project: Path):
     init_tracking(EXP, project)
-    proc = subprocess.Popen([sys.executable, "-c", SIGTERM_CHILD, str(project)],
-                            env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", SIGTERM_CHILD, str(project)],
+        env=child_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = proc.stdout.readline()
         assert line.startswith("RUN_ID="), proc.stderr.read()
@@ -287,8 +294,13 @@ CONCURRENT_JOBS = textwrap.dedent("""
 def test_concurrent_jobs_share_sqlite_store(project: Path):
     n = 6
     init_tracking(EXP, project)
-    proc = subprocess.run([sys.executable, "-c", CONCURRENT_JOBS, str(project), str(n)],
-                          env=child_env(), capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", CONCURRENT_JOBS, str(project), str(n)],
+        env=child_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
     client = client_for(project)
@@ -297,8 +309,7 @@ def test_concurrent_jobs_share_sqlite_store(project: Path):
     assert all(r.info.status == "FINISHED" for r in runs)
     for r in runs:
         assert len(client.get_metric_history(r.info.run_id, "loss")) == 50
-        assert [a.path for a in client.list_artifacts(r.info.run_id)] == [
-            f"out{r.data.params['i']}.txt"]
+        assert [a.path for a in client.list_artifacts(r.info.run_id)] == [f"out{r.data.params['i']}.txt"]
 
 
 def test_retry_rides_out_locked_database(monkeypatch):
@@ -341,8 +352,14 @@ def test_same_api_against_mlflow_server(mlflow_server, tmp_path: Path, monkeypat
     artifact = tmp_path / "curve.csv"
     artifact.write_text("step,loss\n0,1.0\n")
 
-    with job_run(EXP, tmp_path, "train", tags={"snakemake.rule": "train"},
-                 params={"agent": {"lr": 0.01}}, parent_run_id=parent_id) as run:
+    with job_run(
+        EXP,
+        tmp_path,
+        "train",
+        tags={"snakemake.rule": "train"},
+        params={"agent": {"lr": 0.01}},
+        parent_run_id=parent_id,
+    ) as run:
         run.log_metric_series("loss", [float(i) for i in range(1500)])
         run.log_artifact(artifact)
     with pytest.raises(RuntimeError):
@@ -445,9 +462,24 @@ def test_ikrl_job_exits_2_in_one_line_when_server_does_not_answer(tmp_path: Path
     job = {"experiment": EXP, "config_name": "unit", "rule": "solve_grid", "wildcards": {"solver": "ccd"}}
     start = time.monotonic()
     proc = subprocess.run(
-        [sys.executable, "-m", "ikrl", "solve-grid", "--solver", "ccd", "--n-joints", "2",
-         "--out", str(tmp_path / "grid.csv"), "--job", json.dumps(job)],
-        cwd=tmp_path, env={**child_env(uri), tracking.PROBE_SECONDS_ENV: "3"}, capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "ikrl",
+            "solve-grid",
+            "--solver",
+            "ccd",
+            "--n-joints",
+            "2",
+            "--out",
+            str(tmp_path / "grid.csv"),
+            "--job",
+            json.dumps(job),
+        ],
+        cwd=tmp_path,
+        env={**child_env(uri), tracking.PROBE_SECONDS_ENV: "3"},
+        capture_output=True,
+        text=True,
         timeout=60,
     )  # fmt: skip  (the default 12 s bound is the in-process test's)
     assert time.monotonic() - start < 30, proc.stderr

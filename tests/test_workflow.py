@@ -51,7 +51,10 @@ def test_table_has_every_solver_row(smoke_run):
     assert solvers[["thesis_solved_ratio", "thesis_min_distance"]].isna().all().all()  # no solver rows in the thesis
     policies = table[table["variant"].isin(list(POLICY_VARIANTS))].set_index("variant")
     assert (policies["n_seeds"] == 2).all()
-    assert (policies.loc["baseline", "thesis_solved_ratio"], policies.loc["baseline", "thesis_min_distance"]) == (0.73, 0.09)
+    assert (policies.loc["baseline", "thesis_solved_ratio"], policies.loc["baseline", "thesis_min_distance"]) == (
+        0.73,
+        0.09,
+    )
     assert policies.loc["latent_8", "thesis_solved_ratio"] == 0.72
     table_5_1 = pd.read_csv(project / "reports/table_5_1.csv")
     assert table_5_1[["kind", "loss", "n_joints"]].values.tolist() == [
@@ -192,7 +195,9 @@ def test_a_yaml_syntax_error_names_the_file_and_line(tmp_path):
     (project / "config/config.yaml").write_text(text)
     result = snakemake(project, "-n", TABLE)
     assert result.returncode == 2
-    assert re.search(r"config error: config file config/config.yaml, line \d+, column \d+: YAML syntax error", result.stderr)
+    assert re.search(
+        r"config error: config file config/config.yaml, line \d+, column \d+: YAML syntax error", result.stderr
+    )
     checked = subprocess.run([sys.executable, "-m", "ikrl", "check-config", "config/config.yaml"], cwd=project,
                              capture_output=True, text=True)  # fmt: skip
     assert checked.returncode == 2 and re.search(r"config/config.yaml, line \d+", checked.stderr)
@@ -264,6 +269,8 @@ def test_spawned_jobs_see_the_same_config(tmp_path):
     assert main.returncode == 0 and spawned.returncode == 0, main.stderr[-2000:] + spawned.stderr[-2000:]
 
     def commands(result):
-        return sorted(line for line in result.stdout.splitlines() if line.startswith("ikrl ") or "Shell command:" in line)
+        return sorted(
+            line for line in result.stdout.splitlines() if line.startswith("ikrl ") or "Shell command:" in line
+        )
 
     assert commands(main) and commands(main) == commands(spawned)

@@ -165,7 +165,10 @@ def lock_failures(project: Path, *outputs: str) -> list[str]:
     for pattern in ("logs/**/*.log", ".snakemake/log/*.log", ".snakemake/slurm_logs/**/*.log"):
         texts += [(str(path), path.read_text(errors="replace")) for path in project.glob(pattern)]
     return [
-        f"{where}: {line.strip()}" for where, text in texts for line in text.splitlines() if "database is locked" in line
+        f"{where}: {line.strip()}"
+        for where, text in texts
+        for line in text.splitlines()
+        if "database is locked" in line
     ]
 
 

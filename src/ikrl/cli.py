@@ -186,7 +186,9 @@ def _actor_factory(args: argparse.Namespace, run):
     variant = policy_variant(args.variant)
     if not variant.uses_latent_model:
         if args.latent_table or args.latent_checkpoint:
-            raise ValueError(f"SAC variant {variant.name!r} uses no latent model; drop --latent-table/--latent-checkpoint")
+            raise ValueError(
+                f"SAC variant {variant.name!r} uses no latent model; drop --latent-table/--latent-checkpoint"
+            )
         return None
     if bool(args.latent_table) == bool(args.latent_checkpoint):
         raise ValueError(f"SAC variant {variant.name!r} needs exactly one of --latent-table and --latent-checkpoint")
@@ -266,8 +268,8 @@ def _write_training_outputs(result, args: argparse.Namespace, history_path: Path
 def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``) with ``train_sac``, or every seed of ``--seeds`` as one population
     (``ikrl.sac.population``): per seed its own checkpoint, history and MLflow run nested under the job's."""
-    from ikrl.resume import discard, resume_path
     from ikrl.grid import check_seeds
+    from ikrl.resume import discard, resume_path
     from ikrl.sac import train_sac
     from ikrl.sac.population import train_population
     from ikrl.variants import sac_config
@@ -336,7 +338,9 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
         env_kwargs=env_kwargs,
         record_angles=angles is not None,
     )
-    written = _write_evaluation(evaluation, argparse.Namespace(**{**vars(args), "seed": seed, "out": out}), args.variant, "policy", run)
+    written = _write_evaluation(
+        evaluation, argparse.Namespace(**{**vars(args), "seed": seed, "out": out}), args.variant, "policy", run
+    )
     if angles is not None:
         with atomic_output(angles) as tmp:
             with open(tmp, "wb") as handle:
@@ -365,7 +369,10 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("evaluate-policy needs exactly one of --seed and --seeds")
     seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
-    paths = {"checkpoint": _seed_paths(args.checkpoint, seeds, "--checkpoint"), "out": _seed_paths(args.out, seeds, "--out")}
+    paths = {
+        "checkpoint": _seed_paths(args.checkpoint, seeds, "--checkpoint"),
+        "out": _seed_paths(args.out, seeds, "--out"),
+    }
     for name, flag in (("visited_angles", "--visited-angles"), ("trajectory", "--trajectory")):
         template = getattr(args, name)
         paths[name] = [None] * len(seeds) if template is None else _seed_paths(template, seeds, flag)
@@ -373,11 +380,15 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     if missing:
         raise FileNotFoundError(f"--checkpoint: no such file: {', '.join(missing)}")
     if args.seeds is None:
-        return _evaluate_one(args, seeds[0], *(paths[k][0] for k in ("checkpoint", "out", "visited_angles", "trajectory")), run)
+        return _evaluate_one(
+            args, seeds[0], *(paths[k][0] for k in ("checkpoint", "out", "visited_angles", "trajectory")), run
+        )
     with _seed_runs(run, seeds) as (children, _):
         for i, (seed, child) in enumerate(zip(seeds, children)):
             child.log_params({"checkpoint": str(paths["checkpoint"][i])})
-            out = _evaluate_one(args, seed, *(paths[k][i] for k in ("checkpoint", "out", "visited_angles", "trajectory")), child)
+            out = _evaluate_one(
+                args, seed, *(paths[k][i] for k in ("checkpoint", "out", "visited_angles", "trajectory")), child
+            )
     return out
 
 
@@ -444,10 +455,10 @@ def _write_latent_outputs(result, args: argparse.Namespace, seed: int, history_p
 def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.latent.population``):
     per seed its own best.pt / last.pt (in --out's directory), history and MLflow run nested under the job's."""
+    from ikrl.grid import check_seeds
     from ikrl.latent import LatentConfig, train_latent
     from ikrl.latent.population import train_latent_population
     from ikrl.resume import discard, resume_path
-    from ikrl.grid import check_seeds
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("train-latent needs exactly one of --seed and --seeds")
@@ -527,7 +538,9 @@ def cmd_table_5_1(args: argparse.Namespace, run) -> Path:
 
         tables = [select_best(args.checkpoints)]
     else:
-        tables = [read_table(path, ("kind", "loss", "n_joints", "latent_dim"), what="selection") for path in args.selections]
+        tables = [
+            read_table(path, ("kind", "loss", "n_joints", "latent_dim"), what="selection") for path in args.selections
+        ]
     table = pd.concat(tables, ignore_index=True).sort_values(["kind", "loss", "n_joints", "latent_dim"])
     table["latent_dim"] = table["latent_dim"].astype("Int64")  # empty for supervised, not 2.0 for a VAE
     table["config"] = args.config_name
@@ -701,15 +714,24 @@ def _add_figure_args(sub: argparse.ArgumentParser) -> None:
     """The flags of `ikrl figure`, shared by the command and the specs of `ikrl figure batch`."""
     sub.add_argument("figure", choices=FIGURES)
     sub.add_argument("--out", help="output PNG (written atomically); every figure but batch needs it")
-    sub.add_argument("--spec", action="append", default=[],
-                     help="batch: one figure as 'KIND FLAGS... --out FILE' (shell-quoted), repeated")
+    sub.add_argument(
+        "--spec",
+        action="append",
+        default=[],
+        help="batch: one figure as 'KIND FLAGS... --out FILE' (shell-quoted), repeated",
+    )
     sub.add_argument("--grid", help="ccd-sweeps: output of solve-grid")
     sub.add_argument("--evaluations", nargs="+", help="min-distance, steps-needed: evaluation CSVs of one (variant, N)")
-    sub.add_argument("--group", action="append", default=[],
-                     help="training-curves, angle-histograms: LABEL=FILE[,FILE];"
-                          " validation-curves, training-comparison: PANEL::CURVE=FILE[,FILE]")
-    sub.add_argument("--x", default="episode", choices=("episode", "env_steps"),
-                     help="training-curves, training-comparison: x axis")
+    sub.add_argument(
+        "--group",
+        action="append",
+        default=[],
+        help="training-curves, angle-histograms: LABEL=FILE[,FILE];"
+        " validation-curves, training-comparison: PANEL::CURVE=FILE[,FILE]",
+    )
+    sub.add_argument(
+        "--x", default="episode", choices=("episode", "env_steps"), help="training-curves, training-comparison: x axis"
+    )
     sub.add_argument("--table", help="solved-ratio: Table 6.1 CSV (reports/table_6_1.csv)")
     sub.add_argument("--histories", nargs="+", help="alpha-loss: training histories")
     sub.add_argument("--trajectory", help="inference, distance-per-step: a trajectory CSV of evaluate-policy")
@@ -732,7 +754,9 @@ def _figure_spec_parser() -> argparse.ArgumentParser:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ikrl", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="ikrl", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -746,7 +770,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = command("evaluate-solver", cmd_evaluate_solver, "evaluate a classical solver as an env policy on the grid")
     sub.add_argument("--solver", required=True, choices=("ccd", "fabrik", "dls"))
     sub.add_argument("--n-joints", type=POSITIVE, required=True)
-    sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="recorded with the result (solvers are deterministic)")
+    sub.add_argument(
+        "--seed", type=NON_NEGATIVE, default=0, help="recorded with the result (solvers are deterministic)"
+    )
     sub.add_argument("--grid-size", type=POSITIVE, default=17)
     _add_env_args(sub)
 
@@ -765,7 +791,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--budget-factor", type=POSITIVE, default=20)
     sub.add_argument("--epsilon", type=real_in(0.0), default=0.1)
 
-    sub = command("train-sac", cmd_train_sac, "train SAC for one (variant, N) and one seed or a population of seeds; --out is the checkpoint")
+    sub = command(
+        "train-sac",
+        cmd_train_sac,
+        "train SAC for one (variant, N) and one seed or a population of seeds; --out is the checkpoint",
+    )
     sub.set_defaults(inputs=("latent_table", "latent_checkpoint"), outputs=("out", "history"))
     sub.add_argument("--variant", required=True, choices=tuple(POLICY_VARIANTS))
     sub.add_argument("--n-joints", type=POSITIVE, required=True)
@@ -814,7 +844,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--truncation", type=real_in(0.0, include_low=True), default=0.0)
     sub.add_argument("--segment-length", type=real_in(0.0), default=1.0)
 
-    sub = command("train-latent", cmd_train_latent, "train a VAE or regressor for one seed or a population of seeds; --out is best.pt")
+    sub = command(
+        "train-latent",
+        cmd_train_latent,
+        "train a VAE or regressor for one seed or a population of seeds; --out is best.pt",
+    )
     sub.set_defaults(inputs=("dataset",), outputs=("out", "history"))
     sub.add_argument("--kind", required=True, choices=("vae", "supervised"))
     sub.add_argument("--n-joints", type=POSITIVE, required=True)
@@ -857,7 +891,9 @@ def build_parser() -> argparse.ArgumentParser:
         "no longer exists; with --apply, end them as FAILED. Uses MLFLOW_TRACKING_URI or ./mlflow.db.",
     )
     sub.set_defaults(handler=cmd_mlflow_cleanup, job=None)
-    sub.add_argument("--experiment", action="append", default=[], help="only this experiment (repeatable); default: all")
+    sub.add_argument(
+        "--experiment", action="append", default=[], help="only this experiment (repeatable); default: all"
+    )
     sub.add_argument("--apply", action="store_true", help="change the runs (default: only list them)")
 
     sub = commands.add_parser("check-config", help="check workflow config files: YAML syntax (file and line)",
@@ -866,8 +902,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("files", nargs="+", help="config files, e.g. config/thesis.yaml config/thesis_n5.yaml")
     sub.set_defaults(handler=cmd_check_config, job=None)
 
-    sub = commands.add_parser("figure", help="draw thesis figures", description="draw one of the thesis's figures,"
-                              " or several in one process (batch)")
+    sub = commands.add_parser(
+        "figure",
+        help="draw thesis figures",
+        description="draw one of the thesis's figures, or several in one process (batch)",
+    )
     sub.set_defaults(handler=cmd_figure, inputs=("grid", "evaluations", "table", "histories", "trajectory", "runtime"),
                      outputs=("out",))  # fmt: skip
     sub.add_argument("--job", help="JSON job description from the workflow: makes this run an MLflow run")

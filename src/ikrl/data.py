@@ -421,7 +421,9 @@ def _validate_arrays(metadata: Mapping[str, Any], arrays: Mapping[str, np.ndarra
     if min(sizes) < 0:
         raise ValueError(f"{where}: dataset metadata has a negative split size: {dict(zip(SPLITS, sizes))}")
     if lengths.shape != (n_joints,) or not (np.isfinite(lengths).all() and (lengths > 0).all()):
-        raise ValueError(f"{where}: metadata segment_lengths {metadata['segment_lengths']} is not {n_joints} lengths > 0")
+        raise ValueError(
+            f"{where}: metadata segment_lengths {metadata['segment_lengths']} is not {n_joints} lengths > 0"
+        )
     if total:
         gap = np.abs(forward_kinematics(arrays["q"], lengths) - arrays["ee"]).max()
         if gap > 1e-6 * lengths.sum():

@@ -124,7 +124,9 @@ class Evaluation:
             raise ValueError(f"evaluation table lacks columns {missing}")
         empty = [column for column in required if frame[column].isna().any()]
         if empty or frame.empty:
-            raise ValueError(f"evaluation table has empty values in columns {empty}" if empty else "evaluation table is empty")
+            raise ValueError(
+                f"evaluation table has empty values in columns {empty}" if empty else "evaluation table is empty"
+            )
         if not frame["solved"].isin([True, False]).all():
             raise ValueError("evaluation table's 'solved' column is not boolean")
         _check_values(frame)

@@ -14,10 +14,10 @@ import matplotlib
 matplotlib.use("Agg")  # files only; never needs a display
 
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.colors import LogNorm  # noqa: E402
-from matplotlib.ticker import FuncFormatter  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib.colors import LogNorm  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file  # noqa: E402
 from ikrl.io import atomic_output, read_table  # noqa: E402
@@ -69,8 +69,15 @@ def polar_heatmap(
             ax.pcolormesh(theta_edges, radius_edges, grey, cmap="Greys", vmin=0, vmax=2, shading="flat")
         radius, angle = grid.polar
         flat = unsolved.ravel()
-        ax.scatter(angle[flat], radius[flat], marker="x", color="tab:cyan", s=14, linewidths=1.0,
-                   label=f"unsolved ({flat.sum()} of {flat.size})")
+        ax.scatter(
+            angle[flat],
+            radius[flat],
+            marker="x",
+            color="tab:cyan",
+            s=14,
+            linewidths=1.0,
+            label=f"unsolved ({flat.sum()} of {flat.size})",
+        )
         ax.legend(loc="upper left", bbox_to_anchor=(-0.18, 1.08), fontsize=8, frameon=False)
     ax.set_ylim(0, grid.max_radius)
     ax.set_rticks(np.linspace(0, grid.max_radius, 5)[1:])
@@ -465,8 +472,18 @@ def draw_solved_ratio(table: pd.DataFrame, title: str = "") -> plt.Figure:
         solver = variant in SOLVER_VARIANTS
         label = f"{variant} ({'deterministic' if solver else _seeds_label(seeds)})"
         colour = f"C{i % 10}"
-        ax.errorbar(n, mean, yerr=np.vstack([np.nan_to_num(low), np.nan_to_num(high)]), fmt="s--" if solver else "o-",
-                    color=colour, ms=4, lw=1.2, capsize=3, label=label, alpha=0.75 if solver else 1.0)
+        ax.errorbar(
+            n,
+            mean,
+            yerr=np.vstack([np.nan_to_num(low), np.nan_to_num(high)]),
+            fmt="s--" if solver else "o-",
+            color=colour,
+            ms=4,
+            lw=1.2,
+            capsize=3,
+            label=label,
+            alpha=0.75 if solver else 1.0,
+        )
         if "thesis_solved_ratio" in rows and rows["thesis_solved_ratio"].notna().any():
             ax.plot(n, rows["thesis_solved_ratio"], "o", mfc="none", color=colour, ms=8, mew=1.0)
     ax.plot([], [], "o", mfc="none", color="grey", ms=8, label="thesis (one seed), same colour")

@@ -5,8 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 
@@ -69,7 +68,9 @@ def load_weights_only(path: str | os.PathLike, what: str = "checkpoint"):
         reason = next((line.strip() for line in str(error).splitlines() if "Unsupported" in line), "UnpicklingError")
         raise ValueError(f"{what} {path} is unreadable (corrupt or truncated?): {reason}") from error
     except Exception as error:  # truncated zip, garbage bytes, ...
-        raise ValueError(f"{what} {path} is unreadable (corrupt or truncated?): {type(error).__name__}: {error}") from error
+        raise ValueError(
+            f"{what} {path} is unreadable (corrupt or truncated?): {type(error).__name__}: {error}"
+        ) from error
 
 
 def _umask() -> int:

@@ -100,7 +100,9 @@ def load_state(path: str | os.PathLike, fmt: str, version: int) -> dict[str, Any
     path = Path(path)
     data = load_weights_only(path, "resume state")
     if not isinstance(data, dict) or data.get("format") != fmt:
-        raise ValueError(f"{path} is not a resume state of this job (no format {fmt!r} marker); delete it to start over")
+        raise ValueError(
+            f"{path} is not a resume state of this job (no format {fmt!r} marker); delete it to start over"
+        )
     if data.get("format_version") != version:
         raise ValueError(
             f"resume state {path} has format version {data.get('format_version')!r}, this ikrl reads {version}; "

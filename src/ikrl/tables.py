@@ -155,7 +155,8 @@ def table_6_1(
                 "thesis_solved_ratio": thesis[0],
                 "thesis_min_distance": thesis[1],
                 "thesis_within_seed_range": (
-                    None if np.isnan(thesis[0])
+                    None
+                    if np.isnan(thesis[0])
                     else bool(group["solved_ratio"].min() <= thesis[0] <= group["solved_ratio"].max())
                 ),  # fmt: skip
                 "config": config_name,
@@ -227,7 +228,11 @@ def table_6_1_markdown(table: pd.DataFrame) -> str:
         std = "" if pd.isna(row.solved_ratio_std) else f" ± {row.solved_ratio_std:.2f}"
         inside = row.thesis_within_seed_range
         within = "–" if inside is None or pd.isna(inside) else ("yes" if bool(inside) else "no")
-        thesis = "–" if pd.isna(row.thesis_solved_ratio) else f"{row.thesis_solved_ratio:.2f} / {row.thesis_min_distance:.2f}"
+        thesis = (
+            "–"
+            if pd.isna(row.thesis_solved_ratio)
+            else f"{row.thesis_solved_ratio:.2f} / {row.thesis_min_distance:.2f}"
+        )
         lines.append(
             f"| {row.variant} | {row.n_joints} | {row.n_seeds} | {row.solved_ratio_mean:.2f}{std} "
             f"[{number(row.solved_ratio_ci_low)}, {number(row.solved_ratio_ci_high)}] | "

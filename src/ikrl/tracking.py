@@ -278,7 +278,10 @@ def _retry(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
             delay *= random.uniform(0.5, 1.5)  # de-synchronise the competing jobs
             _log.warning(
                 "MLflow store is locked (%s, attempt %d/%d); retrying in %.2f s",
-                getattr(fn, "__name__", "call"), attempt, _RETRY_ATTEMPTS, delay,
+                getattr(fn, "__name__", "call"),
+                attempt,
+                _RETRY_ATTEMPTS,
+                delay,
             )
             time.sleep(delay)
     raise AssertionError("unreachable")
@@ -340,14 +343,10 @@ def init_tracking(
     exp = _retry(client.get_experiment_by_name, experiment_name)
     if exp is None:
         location = (
-            _artifact_location(project_root, experiment_name)
-            if _writes_store_directly(client.tracking_uri)
-            else None
+            _artifact_location(project_root, experiment_name) if _writes_store_directly(client.tracking_uri) else None
         )
         try:
-            exp_id = _retry(
-                client.create_experiment, experiment_name, artifact_location=location
-            )
+            exp_id = _retry(client.create_experiment, experiment_name, artifact_location=location)
         except MlflowException as exc:
             # Another init won the race: fine, use its experiment.
             if exc.error_code != "RESOURCE_ALREADY_EXISTS":
@@ -441,7 +440,12 @@ class JobRun:
     """Handle on the MLflow run of one job; every write is retried and batched."""
 
     def __init__(
-        self, client: MlflowClient, run_id: str, experiment_id: str, artifact_uri: str, tags: Mapping[str, str] | None = None
+        self,
+        client: MlflowClient,
+        run_id: str,
+        experiment_id: str,
+        artifact_uri: str,
+        tags: Mapping[str, str] | None = None,
     ):
         self._client = client
         self.run_id = run_id
@@ -461,7 +465,11 @@ class JobRun:
         run_tags[PARENT_RUN_ID_TAG] = self.run_id
         run = _retry(self._client.create_run, self.experiment_id, run_name=run_name, tags=run_tags)
         child = JobRun(
-            self._client, run.info.run_id, self.experiment_id, run.info.artifact_uri, {**run_tags, "mlflow.runName": run_name}
+            self._client,
+            run.info.run_id,
+            self.experiment_id,
+            run.info.artifact_uri,
+            {**run_tags, "mlflow.runName": run_name},
         )
         try:
             yield child
@@ -624,7 +632,10 @@ def git_commit(project_root: PathLike) -> str:
     def git(*args: str) -> str:
         return subprocess.run(
             ["git", "-C", os.fspath(project_root), *args],
-            capture_output=True, text=True, check=True, timeout=10,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
         ).stdout.strip()
 
     try:
@@ -634,7 +645,6 @@ def git_commit(project_root: PathLike) -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return f"{commit}-dirty" if dirty else commit
-
 
 
 # ------------------------------------------------------------------ orphaned runs

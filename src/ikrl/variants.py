@@ -111,7 +111,10 @@ def selected_checkpoint(table_path: str | os.PathLike, variant: PolicyVariant, n
     dims = table["latent_dim"]
     same_dim = dims.isna() if variant.latent_dim is None else (dims == variant.latent_dim)
     rows = table[
-        (table["kind"] == variant.latent_kind) & (table["loss"] == variant.loss) & (table["n_joints"] == n_joints) & same_dim
+        (table["kind"] == variant.latent_kind)
+        & (table["loss"] == variant.loss)
+        & (table["n_joints"] == n_joints)
+        & same_dim
     ]
     what = f"kind={variant.latent_kind}, loss={variant.loss}, N={n_joints}, latent_dim={variant.latent_dim}"
     if len(rows) != 1:

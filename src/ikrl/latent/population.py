@@ -164,7 +164,9 @@ def train_latent_population(
                     else:
                         rows = [train.rows(order[index]) for order in orders]
                         label = None if train.label is None else torch.stack([r.label for r in rows])
-                        batch = _Split(*(torch.stack([getattr(r, k) for r in rows]) for k in ("target", "ee", "q")), label)
+                        batch = _Split(
+                            *(torch.stack([getattr(r, k) for r in rows]) for k in ("target", "ee", "q")), label
+                        )
                         run = own_batch
                     size = batch.q.shape[-2]
                     eps = None
@@ -211,7 +213,8 @@ def train_latent_population(
                 "dataset_path": str(dataset_path), "ikrl_version": __version__, "torch_version": str(torch.__version__),
             }  # fmt: skip
 
-            def finish(role: str, epoch: int, val_row: Mapping[str, float]) -> dict[str, Any]:
+            def finish(role: str, epoch: int, val_row: Mapping[str, float], *, model=model, s=s,
+                       base_metadata=base_metadata) -> dict[str, Any]:  # fmt: skip
                 test_terms = evaluate_model(model, test, config, lengths) if test is not None else {}
                 metadata = {**base_metadata, "role": role, "epoch": epoch, "val_loss": val_row["val_loss"],
                             "val_distance": val_row["val_distance"], "test_loss": test_terms.get("loss"),
@@ -267,7 +270,9 @@ def _save(path, identity, params, optimizer, generators, epochs_done, histories,
             "generators": [g.get_state() for g in generators],
             "epochs_done": int(epochs_done),
             "histories": [[dict(row) for row in history] for history in histories],
-            "best": [{"val_loss": float(v), "epoch": int(e), "state": s} for v, e, s in zip(best_val, best_epoch, best_state)],
+            "best": [
+                {"val_loss": float(v), "epoch": int(e), "state": s} for v, e, s in zip(best_val, best_epoch, best_state)
+            ],
         },
     )
 
@@ -280,7 +285,9 @@ def _load(path, identity, params, optimizer, generators):
         with torch.no_grad():
             for k, v in params.items():
                 if data["params"][k].shape != v.shape:
-                    raise ValueError(f"parameter {k} of shape {tuple(data['params'][k].shape)}, expected {tuple(v.shape)}")
+                    raise ValueError(
+                        f"parameter {k} of shape {tuple(data['params'][k].shape)}, expected {tuple(v.shape)}"
+                    )
                 v.copy_(data["params"][k])
         optimizer.load_state_dict(data["optimizer"])
         for generator, state in zip(generators, data["generators"], strict=True):
@@ -296,4 +303,3 @@ def _load(path, identity, params, optimizer, generators):
     except (KeyError, TypeError, ValueError, RuntimeError) as error:
         raise ValueError(f"resume state {path} does not restore this run: {type(error).__name__}: {error}") from error
     return (*out, common.ResumeInfo(path, "epoch", out[0], common.read_progress(path)))
-

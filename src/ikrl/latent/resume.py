@@ -58,8 +58,11 @@ def save(
             "generator": generator.get_state(),
             "epochs_done": int(epochs_done),
             "history": [dict(row) for row in history],
-            "best": {"val_loss": float(best_val), "epoch": int(best_epoch),
-                     "state": None if best_state is None else _clone(best_state)},  # fmt: skip
+            "best": {
+                "val_loss": float(best_val),
+                "epoch": int(best_epoch),
+                "state": None if best_state is None else _clone(best_state),
+            },  # fmt: skip
         },
     )
 

@@ -49,10 +49,10 @@ import torch
 
 from ikrl.data import IKDataset, load_dataset
 from ikrl.io import atomic_output, load_weights_only
-from ikrl.resume import ResumeInfo, write_progress
 from ikrl.latent import resume as latent_resume
 from ikrl.latent.losses import ik_loss, kl_divergence
 from ikrl.latent.models import ACTIVATIONS, CVAE, FEATURES, Regressor, build_model
+from ikrl.resume import ResumeInfo, write_progress
 
 CHECKPOINT_FORMAT_VERSION = 1
 KINDS = ("vae", "supervised")

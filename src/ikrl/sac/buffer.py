@@ -35,7 +35,12 @@ class ReplayBuffer:
     """Ring buffer of ``capacity`` transitions; the oldest is overwritten once full."""
 
     def __init__(
-        self, capacity: int, obs_dim: int, action_dim: int, rng: np.random.Generator, relabeller: Relabeller | None = None
+        self,
+        capacity: int,
+        obs_dim: int,
+        action_dim: int,
+        rng: np.random.Generator,
+        relabeller: Relabeller | None = None,
     ) -> None:
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity}")

@@ -161,7 +161,9 @@ class SACConfig:
                 f"SACConfig.relabel must be null or a mapping like {{'strategy': 'future', 'k': 4}}, got {self.relabel!r}"
             )
         if self.relabel is not None and self.bootstrap_mask != "terminated":
-            raise ValueError("SACConfig.relabel needs bootstrap_mask 'terminated' (a relabelled success must cut the bootstrap)")
+            raise ValueError(
+                "SACConfig.relabel needs bootstrap_mask 'terminated' (a relabelled success must cut the bootstrap)"
+            )
         if not isinstance(self.device, str) or not re.fullmatch(r"cpu|cuda(:\d+)?", self.device):
             raise ValueError(f"SACConfig.device must be 'cpu', 'cuda' or 'cuda:<index>', got {self.device!r}")
         if self.schedule not in SCHEDULES:
@@ -293,4 +295,3 @@ def _is_int(value: Any) -> bool:
 
 def _is_real(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-

@@ -102,7 +102,9 @@ class _FrozenModelActor(Actor):
         (its model's hparams, its scale's name), merged into what ``init_kwargs`` returns."""
         self.obs_dim, self.action_dim, self.output_dim = int(obs_dim), int(action_dim), int(output_dim)
         if self.obs_dim != 4 + self.action_dim:
-            raise ValueError(f"observations of an N = {self.action_dim} arm have {4 + self.action_dim} entries, got {obs_dim}")
+            raise ValueError(
+                f"observations of an N = {self.action_dim} arm have {4 + self.action_dim} entries, got {obs_dim}"
+            )
         if not scale > 0:
             raise ValueError(f"the scale of the policy's output must be > 0, got {scale}")
         self.scale = float(scale)
@@ -204,7 +206,9 @@ class LatentActor(_FrozenModelActor):
         )  # fmt: skip
 
     @classmethod
-    def from_model(cls, model: CVAE, obs_dim: int, config: SACConfig, source: dict[str, Any] | None = None) -> LatentActor:
+    def from_model(
+        cls, model: CVAE, obs_dim: int, config: SACConfig, source: dict[str, Any] | None = None
+    ) -> LatentActor:
         """A LatentActor around a copy of ``model``'s weights (the caller's model is not touched)."""
         return cls._around(model, obs_dim, config, config.latent_scale, source=source)
 
@@ -247,7 +251,9 @@ class SuperActor(_FrozenModelActor):
         super().__init__()
         self.model = Regressor(**regressor)
         if self.model.n_joints != int(action_dim):
-            raise ValueError(f"the regressor predicts N = {self.model.n_joints} joint actions, the arm has N = {action_dim}")
+            raise ValueError(
+                f"the regressor predicts N = {self.model.n_joints} joint actions, the arm has N = {action_dim}"
+            )
         kwargs = {
             "regressor": dict(self.model.hparams), "position_scale": float(position_scale), "source": dict(source or {}),
         }  # fmt: skip
@@ -255,7 +261,12 @@ class SuperActor(_FrozenModelActor):
 
     @classmethod
     def from_model(
-        cls, model: Regressor, obs_dim: int, config: SACConfig, position_scale: float, source: dict[str, Any] | None = None
+        cls,
+        model: Regressor,
+        obs_dim: int,
+        config: SACConfig,
+        position_scale: float,
+        source: dict[str, Any] | None = None,
     ) -> SuperActor:
         """A SuperActor around a copy of ``model``'s weights."""
         return cls._around(model, obs_dim, config, float(position_scale), source=source)

@@ -40,18 +40,17 @@ import numpy as np
 import pandas as pd
 import torch
 
-import ikrl
 from ikrl import resume as common
-from ikrl.grid import check_seeds
 from ikrl.env import (
+    PlanarArmConfig,
     apply_action,
     compute_reward,
     end_effector_and_distance,
-    PlanarArmConfig,
     make_observation,
     sample_reachable_targets,
     validate_env_args,
 )
+from ikrl.grid import check_seeds
 from ikrl.resume import write_progress
 from ikrl.sac.agent import STATS, NonFiniteError
 from ikrl.sac.buffer import Batch
@@ -72,7 +71,6 @@ from ikrl.sac.train import (
     seeded_run,
     torch_threads,
 )
-
 
 RESUME_FORMAT = "ikrl.sac.population.resume"
 RESUME_FORMAT_VERSION = 1
@@ -302,8 +300,11 @@ class PopulationTrainer:
                 "env": [common.rng_state(rng) for rng in arms.rngs],
                 "torch": [generator.get_state() for generator in self.generators],
             },
-            "counters": {"episode": self.episode.tolist(), "env_steps": self.env_steps.tolist(),
-                         "updates": self.updates.tolist()},  # fmt: skip
+            "counters": {
+                "episode": self.episode.tolist(),
+                "env_steps": self.env_steps.tolist(),
+                "updates": self.updates.tolist(),
+            },  # fmt: skip
             "rows": [[dict(row) for row in rows] for rows in self.rows],
             "in_progress": {
                 "obs": torch.from_numpy(self.obs.copy()),
@@ -340,7 +341,11 @@ class PopulationTrainer:
         for generator, generator_state in zip(self.generators, rngs["torch"], strict=True):
             generator.set_state(generator_state)
         counters = state["counters"]
-        self.episode[:], self.env_steps[:], self.updates[:] = counters["episode"], counters["env_steps"], counters["updates"]
+        self.episode[:], self.env_steps[:], self.updates[:] = (
+            counters["episode"],
+            counters["env_steps"],
+            counters["updates"],
+        )
         self.rows = [[dict(row) for row in rows] for rows in state["rows"]]
         if [len(rows) for rows in self.rows] != self.episode.tolist():
             raise ValueError(f"{[len(rows) for rows in self.rows]} history rows for {self.episode.tolist()} episodes")
@@ -368,7 +373,9 @@ class PopulationTrainer:
         try:
             self.load_state_dict(data)
         except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as error:
-            raise ValueError(f"resume state {path} does not restore this run: {type(error).__name__}: {error}") from error
+            raise ValueError(
+                f"resume state {path} does not restore this run: {type(error).__name__}: {error}"
+            ) from error
         return common.ResumeInfo(path, "episode", int(self.episode.min()), common.read_progress(path))
 
     # ------------------------------------------------------------------ the loop
@@ -407,7 +414,9 @@ class PopulationTrainer:
         terminated, truncated = self._step(stepped)
         # every stepping seed has taken the same number of env steps since they all started together
         updating = np.zeros(self.n, dtype=bool)
-        due = (self.env_steps[stepped] % config.update_every == 0) & (self.buffer.size[stepped] > config.start_buffer_size)
+        due = (self.env_steps[stepped] % config.update_every == 0) & (
+            self.buffer.size[stepped] > config.start_buffer_size
+        )
         updating[stepped[due]] = True
         if updating.any():
             for _ in range(config.gradient_steps):
@@ -453,7 +462,9 @@ class PopulationTrainer:
         if not np.isfinite(reward).all():
             bad = int(members[np.flatnonzero(~np.isfinite(reward))[0]])
             raise NonFiniteError(f"seed {self.seeds[bad]}: non-finite reward at episode {self.episode[bad] + 1}")
-        self.buffer.add(members, self.obs[members], actions, reward, next_obs, cuts_bootstrap(config, terminated, truncated))
+        self.buffer.add(
+            members, self.obs[members], actions, reward, next_obs, cuts_bootstrap(config, terminated, truncated)
+        )
         self.obs[members] = next_obs
         episodes.reward[members] += reward
         episodes.length[members] += 1
@@ -608,4 +619,3 @@ def train_population(
         for result, path in zip(results, checkpoints):
             result.save_checkpoint(path)
     return results
-

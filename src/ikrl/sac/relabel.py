@@ -94,7 +94,9 @@ class EpisodeIndex:
 class Relabeller:
     """Relabels minibatches of S buffers whose rows are ``[obs | action | reward | terminated | next_obs]``."""
 
-    def __init__(self, relabel: Relabel, env_config: PlanarArmConfig, n: int, capacity: int, obs_dim: int, action_dim: int):
+    def __init__(
+        self, relabel: Relabel, env_config: PlanarArmConfig, n: int, capacity: int, obs_dim: int, action_dim: int
+    ):
         self.probability = relabel.probability
         self.env_config = env_config
         self.index = EpisodeIndex(n, capacity)
@@ -108,7 +110,9 @@ class Relabeller:
         """A seed's draws for one minibatch (2, B): which rows to relabel, and which later transition."""
         return rng.random((2, batch_size))
 
-    def relabel(self, data: np.ndarray, block: np.ndarray, slots: np.ndarray, draws: np.ndarray, active: np.ndarray) -> None:
+    def relabel(
+        self, data: np.ndarray, block: np.ndarray, slots: np.ndarray, draws: np.ndarray, active: np.ndarray
+    ) -> None:
         """Relabel, in place, the minibatch ``block`` (S, B, width) gathered from ``data`` (S, capacity,
         width) at ``slots`` (S, B), with ``draws`` (S, 2, B) from :meth:`draw`; seeds not ``active`` (S,) untouched."""
         chosen = (draws[:, 0] < self.probability) & active[:, None]

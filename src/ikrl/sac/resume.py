@@ -95,7 +95,9 @@ def load(trainer: SACTrainer, path: str | os.PathLike) -> common.ResumeInfo:
         rows = saved["rows"].numpy()
         size = int(saved["size"])
         if rows.shape != (size, buffer.data.shape[1]) or size > buffer.capacity:
-            raise ValueError(f"replay buffer rows of shape {tuple(rows.shape)}, expected ({size}, {buffer.data.shape[1]})")
+            raise ValueError(
+                f"replay buffer rows of shape {tuple(rows.shape)}, expected ({size}, {buffer.data.shape[1]})"
+            )
         buffer.data[:size] = rows
         buffer.data[size:] = 0.0
         buffer.size, buffer.position = size, int(saved["position"])

@@ -27,7 +27,15 @@ from ikrl.sac.agent import SACAgent
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
 from ikrl.sac.optim import _HAS_FUSED_ADAM
-from ikrl.sac.policies import _HALF_LOG_2PI, _LOG2, _NUMPY_ACTIVATIONS, EnsembleMLP, SquashedGaussian, squashed_gaussian_log_prob
+from ikrl.sac.policies import (
+    _HALF_LOG_2PI,
+    _LOG2,
+    _NUMPY_ACTIVATIONS,
+    EnsembleMLP,
+    SquashedGaussian,
+    squashed_gaussian_log_prob,
+)
+
 
 def _ensemble_like(n: int, in_dim: int, hidden: list[int], out_dim: int, activation: str) -> EnsembleMLP:
     """An EnsembleMLP whose initial weights are overwritten at once: built without touching torch's RNG."""
@@ -83,7 +91,9 @@ class StackedPolicy(nn.Module):
         half_range = 0.5 * (self.log_std_max - self.log_std_min)
         log_std = np.tanh(out[:, d:]) * half_range + (self.log_std_min + half_range)
         u = out[:, :d] + np.exp(log_std) * noise
-        log_prob = 2.0 * np.sum(u + np.logaddexp(0.0, -2.0 * u), axis=-1) - np.sum(log_std + 0.5 * noise * noise, axis=-1)
+        log_prob = 2.0 * np.sum(u + np.logaddexp(0.0, -2.0 * u), axis=-1) - np.sum(
+            log_std + 0.5 * noise * noise, axis=-1
+        )
         return np.tanh(u), log_prob.astype(np.float64) - d * (_HALF_LOG_2PI + 2.0 * _LOG2)
 
     def write_back(self, s: int, policy: SquashedGaussian) -> None:
@@ -115,7 +125,9 @@ class MemberAdam:
         self.beta1, self.beta2 = float(betas[0]), float(betas[1])
         for p in self.params:
             if p.shape[0] != self.n:
-                raise ValueError(f"a stacked parameter of shape {tuple(p.shape)} has no leading axis of {self.n} members")
+                raise ValueError(
+                    f"a stacked parameter of shape {tuple(p.shape)} has no leading axis of {self.n} members"
+                )
             p.grad = torch.zeros_like(p)
         self.exp_avg = [torch.zeros_like(p) for p in self.params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
@@ -217,7 +229,9 @@ class PopulationAgent:
         actors = [agent.actor for agent in agents]
         for actor in actors:
             if not isinstance(getattr(actor, "policy", None), SquashedGaussian):
-                raise TypeError(f"a {type(actor).__name__} has no SquashedGaussian policy; population training needs one")
+                raise TypeError(
+                    f"a {type(actor).__name__} has no SquashedGaussian policy; population training needs one"
+                )
         _check_same_frozen_model(actors)
         # The head maps samples to joint actions (a frozen model's forward): seed 0's actor on the CPU, a
         # copy on another device (the single-seed agents, whose state is saved, stay on the CPU).
@@ -417,7 +431,9 @@ def _write_adam(stacked: MemberAdam, members: list[int], single, kind: str) -> N
         single.exp_avg_sq[offset : offset + count].view_as(a).copy_(v)
         offset += count
     if offset != single.exp_avg.numel():
-        raise ValueError(f"the population's optimiser holds {offset} moments per seed, the agent's {single.exp_avg.numel()}")
+        raise ValueError(
+            f"the population's optimiser holds {offset} moments per seed, the agent's {single.exp_avg.numel()}"
+        )
     single.step_count = int(stacked.steps[members[0]])
 
 
@@ -446,4 +462,6 @@ def _check_same_frozen_model(actors) -> None:
     for s, model in enumerate(models[1:], start=1):
         state = model.state_dict()
         if state.keys() != reference.keys() or any(not torch.equal(state[k], reference[k]) for k in reference):
-            raise ValueError(f"seed #{s} of the population acts through another frozen model than seed #0; they must share one")
+            raise ValueError(
+                f"seed #{s} of the population acts through another frozen model than seed #0; they must share one"
+            )

@@ -187,7 +187,9 @@ class SACTrainer:
         self.generator, self.agent = run.generator, run.agent
         relabeller = None
         if config.relabel is not None:
-            relabeller = Relabeller(config.relabel, self.env.unwrapped.config, 1, config.buffer_size, obs_dim, self.n_joints)
+            relabeller = Relabeller(
+                config.relabel, self.env.unwrapped.config, 1, config.buffer_size, obs_dim, self.n_joints
+            )
         self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, run.buffer_rng, relabeller)
 
         self.episode = 0  # episodes finished
