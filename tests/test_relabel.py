@@ -238,6 +238,10 @@ def test_the_config_schema_admits_exactly_the_registered_variants():
     schema = yaml.safe_load((Path(__file__).parents[1] / "workflow/schemas/config.schema.yaml").read_text())
     enum = schema["properties"]["sac"]["properties"]["variants"]["items"]["enum"]
     assert sorted(enum) == sorted(POLICY_VARIANTS)
+    from ikrl.solvers import SOLVERS
+
+    solvers = schema["properties"]["solvers"]["properties"]["variants"]["items"]["enum"]
+    assert sorted(solvers) == sorted(SOLVERS)
     thesis = yaml.safe_load((Path(__file__).parents[1] / "config/thesis.yaml").read_text())["sac"]["hyperparameters"]
     for name in POLICY_VARIANTS:  # every variant makes a valid config over the thesis's Table 9.3
         sac_config(name, thesis)

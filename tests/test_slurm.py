@@ -27,6 +27,7 @@ from slurm_cluster import SlurmUnavailable, ensure_slurm_installed, running_slur
 from workflow_run import SMOKE, TABLE, check_one_finished_run_per_job, copy_project, scheduled_jobs, snakemake
 
 from ikrl import grid, tables
+from ikrl.solvers import SOLVERS as SOLVER_REGISTRY
 
 pytestmark = [pytest.mark.slurm, pytest.mark.slow]
 
@@ -38,7 +39,7 @@ LATENT_EXPERIMENTS = [
     {"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]},
     {"kind": "supervised", "loss": "distance", "n_joints": [2]},
 ]
-SOLVERS = ("ccd", "fabrik", "dls")
+SOLVERS = tuple(SOLVER_REGISTRY)
 
 
 def slurm_config(project) -> dict:

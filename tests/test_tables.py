@@ -10,13 +10,13 @@ import pytest
 
 from ikrl.evaluate import Evaluation, PolarGrid, evaluation_table
 from ikrl.tables import (
-    POLICY_VARIANTS,
     SOLVER_VARIANTS,
     TABLE_6_1_COLUMNS,
     THESIS_TABLE_6_1,
     read_evaluations,
     table_6_1,
 )
+from ikrl.variants import POLICY_VARIANTS
 
 
 def _evaluation_frame(variant, n_joints, seed, solved, min_distance):

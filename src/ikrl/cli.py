@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ikrl.arguments import check_locations, int_at_least, real_in
+from ikrl.solvers import SOLVERS
 from ikrl.variants import POLICY_VARIANTS
 
 POSITIVE, NON_NEGATIVE = int_at_least(1), int_at_least(0)
@@ -768,7 +769,7 @@ def build_parser() -> argparse.ArgumentParser:
         return sub
 
     sub = command("evaluate-solver", cmd_evaluate_solver, "evaluate a classical solver as an env policy on the grid")
-    sub.add_argument("--solver", required=True, choices=("ccd", "fabrik", "dls"))
+    sub.add_argument("--solver", required=True, choices=tuple(SOLVERS))
     sub.add_argument("--n-joints", type=POSITIVE, required=True)
     sub.add_argument(
         "--seed", type=NON_NEGATIVE, default=0, help="recorded with the result (solvers are deterministic)"
@@ -777,7 +778,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_env_args(sub)
 
     sub = command("solve-grid", cmd_solve_grid, "solve every grid target unconstrained from the zero pose")
-    sub.add_argument("--solver", required=True, choices=("ccd", "fabrik", "dls"))
+    sub.add_argument("--solver", required=True, choices=tuple(SOLVERS))
     sub.add_argument("--n-joints", type=POSITIVE, required=True)
     sub.add_argument("--grid-size", type=POSITIVE, default=17)
     sub.add_argument("--budget-factor", type=POSITIVE, default=20, help="iterations = budget factor * N")

@@ -9,13 +9,13 @@ import numpy as np
 import pandas as pd
 
 from ikrl.evaluate import RUN_KEYS, read_evaluation_file
+from ikrl.solvers import SOLVERS
 from ikrl.stats import summarize
-from ikrl.variants import POLICY_VARIANTS as _POLICY_VARIANT_REGISTRY
+from ikrl.variants import POLICY_VARIANTS
 
-# Variant names used everywhere in the project (rules, results, tables, MLflow tags).
-POLICY_VARIANTS = tuple(_POLICY_VARIANT_REGISTRY)
-SOLVER_VARIANTS = ("ccd", "fabrik", "dls")
-VARIANTS = POLICY_VARIANTS + SOLVER_VARIANTS
+# Row names of the tables, from the two registries (rules, results, tables and MLflow tags use them).
+SOLVER_VARIANTS = tuple(SOLVERS)
+VARIANTS = (*POLICY_VARIANTS, *SOLVER_VARIANTS)
 
 # Table 6.1 of the thesis (FACTS §7): (solved ratio, mean closest distance) per (variant, N),
 # one seed per cell. The thesis has no classical-solver rows.

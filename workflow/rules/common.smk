@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 from ikrl import grid
+from ikrl.solvers import SOLVERS as SOLVER_REGISTRY
 from ikrl.variants import POLICY_VARIANTS
 
 CONFIG_NAME = config["name"]
@@ -17,7 +18,7 @@ LOGS = f"logs/{CONFIG_NAME}"
 BENCH = f"{RESULTS}/benchmarks"
 FIGURES = "reports/figures"
 
-SOLVERS = ["ccd", "fabrik", "dls"]
+SOLVERS = list(SOLVER_REGISTRY)  # ikrl.solvers
 # Every SAC variant (src/ikrl/variants.py); a config trains the ones in `sac.variants`.
 SAC_VARIANTS = list(POLICY_VARIANTS)
 VARIANTS = SAC_VARIANTS + SOLVERS
