@@ -515,34 +515,11 @@ def cmd_mlflow_cleanup(args: argparse.Namespace, run) -> None:
     return None
 
 
-def cmd_select_latent(args: argparse.Namespace, run) -> Path:
+def cmd_table_5_1(args: argparse.Namespace, run) -> Path:
     from ikrl.latent import select_best
 
-    selected = select_best(args.checkpoints)
-    if len(selected) != 1:
-        raise ValueError(f"expected checkpoints of one (kind, N, latent dim, loss), got {len(selected)} groups")
-    out = _write_csv(selected, args.out)
-    row = selected.iloc[0]
-    run.log_metrics({"val_loss": row["val_loss"], "test_loss": row["test_loss"], "seed": row["seed"]})
-    return out
-
-
-def cmd_table_5_1(args: argparse.Namespace, run) -> Path:
-    import pandas as pd
-
-    from ikrl.io import read_table
-
-    if bool(args.selections) == bool(args.checkpoints):
-        raise ValueError("table-5-1 needs exactly one of --selections and --checkpoints")
-    if args.checkpoints:  # select here: the best per (kind, loss, N, latent dim) across seeds
-        from ikrl.latent import select_best
-
-        tables = [select_best(args.checkpoints)]
-    else:
-        tables = [
-            read_table(path, ("kind", "loss", "n_joints", "latent_dim"), what="selection") for path in args.selections
-        ]
-    table = pd.concat(tables, ignore_index=True).sort_values(["kind", "loss", "n_joints", "latent_dim"])
+    # the best checkpoint per (kind, loss, N, latent dim) across seeds, by validation loss
+    table = select_best(args.checkpoints).sort_values(["kind", "loss", "n_joints", "latent_dim"])
     table["latent_dim"] = table["latent_dim"].astype("Int64")  # empty for supervised, not 2.0 for a VAE
     table["config"] = args.config_name
     out = _write_csv(table, args.out)
@@ -864,14 +841,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--checkpoint-interval", type=NON_NEGATIVE, default=0,
                      help="write a resume state (resume.pt beside --out) every this many epochs; 0: never")  # fmt: skip
 
-    sub = command("select-latent", cmd_select_latent, "best checkpoint by validation loss across seeds (Table 5.1)")
-    sub.set_defaults(inputs=("checkpoints",), outputs=("out",))
-    sub.add_argument("--checkpoints", nargs="+", required=True)
-
     sub = command("table-5-1", cmd_table_5_1, "the best checkpoint per latent-model group: Table 5.1")
-    sub.set_defaults(inputs=("checkpoints", "selections"), outputs=("out",))
-    sub.add_argument("--checkpoints", nargs="+", help="best.pt of every run (selected here across seeds)")
-    sub.add_argument("--selections", nargs="+", help="or: outputs of select-latent, one per group")
+    sub.set_defaults(inputs=("checkpoints",), outputs=("out",))
+    sub.add_argument(
+        "--checkpoints", nargs="+", required=True, help="best.pt of every run (selected here across seeds)"
+    )
     sub.add_argument("--config-name", required=True)
 
     sub = command("table-6-1", cmd_table_6_1, "aggregate evaluations over seeds into Table 6.1")

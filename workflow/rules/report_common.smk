@@ -22,10 +22,6 @@ def _group(label, files):
     return f"{label}={','.join(files)}"
 
 
-def _seeds_text(seeds):
-    return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
-
-
 # ------------------------------------------------------------------ which runs the config has
 
 
