@@ -68,12 +68,19 @@ def made(tmp_path_factory) -> Path:
     return root
 
 
-SAC = ["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0", "--hyperparameters", HOURS_OF_SAC]
+SAC_RUN = ["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0"]
+SAC = [*SAC_RUN, "--hyperparameters", HOURS_OF_SAC]
 EVAL = ["evaluate-policy", "--checkpoint", "{made}/policy.pt", "--variant", "baseline", "--n-joints", "2", "--seed", "0",
         "--grid-size", "3"]  # fmt: skip
 LATENT = ["train-latent", "--kind", "vae", "--n-joints", "2", "--latent-dim", "2", "--loss", "distance", "--seed", "0",
           "--hyperparameters", HOURS_OF_LATENT]  # fmt: skip
 TABLE = ["table-6-1", "--config-name", "x", "--n-resamples", "100"]
+
+
+def table(*evaluations: str, named: str) -> tuple[list[str], str]:
+    """A table-6-1 case over the made evaluation files ``evaluations`` (names under the fixture's folder)."""
+    return [*TABLE, "--evaluations", *(f"{{made}}/{name}" for name in evaluations), "--out", "t.csv"], named
+
 
 CASES = {
     # train-sac: outputs, flags, files it reads
@@ -82,41 +89,13 @@ CASES = {
     "sac-history-is-a-directory": ([*SAC, "--history", "adir", "--out", "p.pt"], "--history: adir is a directory"),
     "sac-history-is-the-out": ([*SAC, "--history", "p.pt", "--out", "p.pt"], "--history and --out both name p.pt"),
     "sac-bad-json": (
-        [
-            "train-sac",
-            "--variant",
-            "baseline",
-            "--n-joints",
-            "2",
-            "--seed",
-            "0",
-            "--hyperparameters",
-            '{"n_episodes": 2,',
-            "--history",
-            "h.csv",
-            "--out",
-            "p.pt",
-        ],
+        [*SAC_RUN, "--hyperparameters", '{"n_episodes": 2,', "--history", "h.csv", "--out", "p.pt"],
         "--hyperparameters: not valid JSON",
-    ),  # fmt: skip
+    ),
     "sac-unknown-key": (
-        [
-            "train-sac",
-            "--variant",
-            "baseline",
-            "--n-joints",
-            "2",
-            "--seed",
-            "0",
-            "--hyperparameters",
-            '{"n_episode": 2}',
-            "--history",
-            "h.csv",
-            "--out",
-            "p.pt",
-        ],
+        [*SAC_RUN, "--hyperparameters", '{"n_episode": 2}', "--history", "h.csv", "--out", "p.pt"],
         "unknown SACConfig keys ['n_episode']",
-    ),  # fmt: skip
+    ),
     "sac-zero-joints": (
         [*SAC[:4], "0", *SAC[5:], "--history", "h.csv", "--out", "p.pt"],
         "argument --n-joints: must be an integer >= 1",
@@ -128,7 +107,7 @@ CASES = {
     "sac-negative-interval": (
         [*SAC, "--checkpoint-interval", "-3", "--history", "h.csv", "--out", "p.pt"],
         "argument --checkpoint-interval: must be an integer >= 0",
-    ),  # fmt: skip
+    ),
     "sac-unknown-variant": (
         [
             "train-sac",
@@ -144,7 +123,7 @@ CASES = {
             "p.pt",
         ],
         "argument --variant: invalid choice: 'baseline_v2'",
-    ),  # fmt: skip
+    ),
     "sac-missing-latent-model": (
         [
             "train-sac",
@@ -159,7 +138,7 @@ CASES = {
             "p.pt",
         ],
         "--latent-checkpoint: no such file",
-    ),  # fmt: skip
+    ),
     "sac-latent-model-of-another-arm": (
         [
             "train-sac",
@@ -174,11 +153,11 @@ CASES = {
             "p.pt",
         ],
         "trained on an arm with segment lengths [2.0, 2.0]",
-    ),  # fmt: skip
+    ),
     "sac-latent-model-for-the-baseline": (
         [*SAC, "--latent-checkpoint", "{made}/d_vae/best.pt", "--history", "h.csv", "--out", "p.pt"],
         "uses no latent model",
-    ),  # fmt: skip
+    ),
     "sac-population-without-template": (
         [
             "train-sac",
@@ -197,7 +176,7 @@ CASES = {
             "p.pt",
         ],
         "--out 'p.pt' needs a {seed} placeholder",
-    ),  # fmt: skip
+    ),
     # evaluate-policy
     "eval-checkpoint-is-a-directory": (
         [*EVAL[:2], "adir", *EVAL[3:], "--out", "e.csv"],
@@ -224,7 +203,7 @@ CASES = {
     "eval-another-variant": (
         [*EVAL[:4], "baseline_her", *EVAL[5:], "--out", "e.csv"],
         "was trained as SAC variant 'baseline', not 'baseline_her'",
-    ),  # fmt: skip
+    ),
     "eval-another-actor": (
         [*EVAL[:4], "latent_4", *EVAL[5:], "--out", "e.csv"],
         "trained as SAC variant 'baseline', not 'latent_4'",
@@ -243,88 +222,64 @@ CASES = {
     "dataset-out-is-a-directory": (
         ["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "8", "--out", "adir"],
         "--out: adir is a directory",
-    ),  # fmt: skip
+    ),
     "dataset-empty-split": (
         ["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "0", "--out", "d.npz"],
         "argument --train: must be an integer >= 1",
-    ),  # fmt: skip
+    ),
     "dataset-zero-std": (
         ["make-dataset", "--n-joints", "2", "--seed", "0", "--std", "0", "--out", "d.npz"],
         "argument --std: must be a finite number in (0.0, inf)",
-    ),  # fmt: skip
+    ),
     "latent-dataset-is-a-directory": (
         [*LATENT, "--dataset", "adir", "--history", "h.csv", "--out", "m/best.pt"],
         "--dataset: adir is a directory",
-    ),  # fmt: skip
+    ),
     "latent-history-is-a-directory": (
         [*LATENT, "--dataset", "{made}/d.npz", "--history", "adir", "--out", "m/best.pt"],
         "--history: adir is a directory",
-    ),  # fmt: skip
+    ),
     "latent-dataset-of-another-n": (
         [*LATENT[:4], "3", *LATENT[5:], "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "m/best.pt"],
         "dataset has n_joints=2, expected n_joints=3",
-    ),  # fmt: skip
+    ),
     "latent-dataset-contradicts-its-metadata": (
         [*LATENT, "--dataset", "{made}/d_lies.npz", "--history", "h.csv", "--out", "m/best.pt"],
         "the arrays are not of the arm the metadata names",
-    ),  # fmt: skip
+    ),
     "latent-bad-json": (
         [*LATENT[:-1], "{", "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "m/best.pt"],
         "--hyperparameters: not valid JSON",
-    ),  # fmt: skip
+    ),
     # tables and the classical solvers
     "table-zero-resamples": (
         [*TABLE[:-1], "0", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
         "argument --n-resamples: must be an integer >= 1",
-    ),  # fmt: skip
+    ),
     "table-confidence-above-one": (
         [*TABLE, "--confidence", "1.5", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
         "argument --confidence: must be a finite number in (0.0, 1.0)",
-    ),  # fmt: skip
+    ),
     "table-evaluation-is-a-directory": (
         [*TABLE, "--evaluations", "adir", "--out", "t.csv"],
         "--evaluations: adir is a directory",
     ),
-    "table-negative-distance": (
-        [*TABLE, "--evaluations", "{made}/ev_negative.csv", "--out", "t.csv"],
-        "'min_distance' column holds a negative value",
-    ),  # fmt: skip
-    "table-nan-distance": (
-        [*TABLE, "--evaluations", "{made}/ev_nan.csv", "--out", "t.csv"],
-        "empty values in columns ['final_distance']",
-    ),
-    "table-fractional-steps": (
-        [*TABLE, "--evaluations", "{made}/ev_fractional_steps.csv", "--out", "t.csv"],
-        "'steps' column holds a non-integer",
-    ),  # fmt: skip
-    "table-policy-as-solver-row": (
-        [*TABLE, "--evaluations", "{made}/ev_as_solver.csv", "--out", "t.csv"],
-        "variant 'ccd' is not a registered policy",
-    ),  # fmt: skip
-    "table-unknown-variant": (
-        [*TABLE, "--evaluations", "{made}/ev_unknown_variant.csv", "--out", "t.csv"],
-        "variant 'baseline_v2' is not a registered policy",
-    ),  # fmt: skip
-    "table-radius-not-the-reach": (
-        [*TABLE, "--evaluations", "{made}/ev_wrong_radius.csv", "--out", "t.csv"],
-        "grid's radius 2.0 is not the reach 5 of N = 5",
-    ),  # fmt: skip
-    "table-file-without-provenance": (
-        [*TABLE, "--evaluations", "{made}/ev_unprovenanced.csv", "--out", "t.csv"],
-        "missing the provenance columns",
-    ),  # fmt: skip
-    "table-grids-differ": (
-        [*TABLE, "--evaluations", "{made}/ev.csv", "{made}/ev_grid4.csv", "--out", "t.csv"],
-        "different tasks or grids (grid: 3 x 3 vs 4 x 4)",
-    ),  # fmt: skip
+    "table-negative-distance": table("ev_negative.csv", named="'min_distance' column holds a negative value"),
+    "table-nan-distance": table("ev_nan.csv", named="empty values in columns ['final_distance']"),
+    "table-fractional-steps": table("ev_fractional_steps.csv", named="'steps' column holds a non-integer"),
+    "table-policy-as-solver-row": table("ev_as_solver.csv", named="variant 'ccd' is not a registered policy"),
+    "table-unknown-variant": table("ev_unknown_variant.csv", named="variant 'baseline_v2' is not a registered policy"),
+    "table-radius-not-the-reach": table("ev_wrong_radius.csv", named="grid's radius 2.0 is not the reach 5 of N = 5"),
+    "table-file-without-provenance": table("ev_unprovenanced.csv", named="missing the provenance columns"),
+    "table-grids-differ": table("ev.csv", "ev_grid4.csv", named="different tasks or grids (grid: 3 x 3 vs 4 x 4)"),
     "table-5-2-history-is-a-directory": (
         ["table-5-2", "--config-name", "x", "--histories", "adir", "--out", "t.csv"],
         "--histories: adir is a directory",
-    ),  # fmt: skip
+    ),
     "figure-out-is-a-directory": (
         ["figure", "min-distance", "--evaluations", "{made}/ev.csv", "--out", "adir"],
         "--out: adir is a directory",
-    ),  # fmt: skip
+    ),
     "figure-missing-input": (
         ["figure", "solved-ratio", "--table", "none.csv", "--out", "f.png"],
         "--table: no such file: none.csv",
@@ -332,15 +287,15 @@ CASES = {
     "solve-grid-zero-budget": (
         ["solve-grid", "--solver", "ccd", "--n-joints", "2", "--budget-factor", "0", "--out", "g.csv"],
         "argument --budget-factor: must be an integer >= 1",
-    ),  # fmt: skip
+    ),
     "ccd-runtime-no-targets": (
         ["ccd-runtime", "--n-joints", "2", "--n-targets", "0", "--out", "r.csv"],
         "argument --n-targets: must be an integer >= 1",
-    ),  # fmt: skip
+    ),
     "solver-out-under-a-file": (
         ["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "3", "--out", "afile/x/e.csv"],
         "afile is a file",
-    ),  # fmt: skip
+    ),
 }
 
 
