@@ -34,7 +34,6 @@ def int_at_least(minimum: int):
             raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {value}")
         return value
 
-    parse.__name__ = f"int >= {minimum}"
     return parse
 
 
@@ -52,7 +51,6 @@ def real_in(low: float, high: float = math.inf, *, include_low: bool = False):
             raise argparse.ArgumentTypeError(f"must be a finite number in {bounds}, got {text!r}")
         return value
 
-    parse.__name__ = "number"
     return parse
 
 
