@@ -1,5 +1,5 @@
 # The thesis's grid (FACTS §6): the full benchmark. Meant for a cluster
-# (workflow/profiles/slurm); stages arrive as their issues land.
+# (profiles/slurm); stages arrive as their issues land.
 name: thesis
 mlflow:
   experiment: ikrl-thesis

@@ -1,7 +1,7 @@
 """The smoke config through a real SLURM: Debian's slurm-wlm on this machine, the SLURM profile, an MLflow server.
 
 A one-node cluster (slurmctld + slurmd on this host, ``slurm_cluster.py``) runs the jobs of the smoke
-config as sbatch jobs with the profile in ``workflow/profiles/slurm``, logging to an ``mlflow server``
+config as sbatch jobs with the profile in ``profiles/slurm``, logging to an ``mlflow server``
 on 127.0.0.1 through ``MLFLOW_TRACKING_URI``. Checked: the same numbers as the local smoke run (every
 evaluation file byte for byte, Table 5.1 and Table 6.1 row for row), and exactly one FINISHED run per
 job under the workflow's parent run, which proves the tracking URI and the parent run id reached the
@@ -31,7 +31,7 @@ from ikrl.solvers import SOLVERS as SOLVER_REGISTRY
 
 pytestmark = [pytest.mark.slurm, pytest.mark.slow]
 
-PROFILE = "workflow/profiles/slurm"
+PROFILE = "profiles/slurm"
 SLURM_CONFIG = "config/smoke_slurm.yaml"
 # One SAC variant per actor type, and the latent-model groups they freeze.
 VARIANTS = ("baseline", "latent_2", "super_distance")

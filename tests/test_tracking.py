@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
-from workflow_run import SMOKE, TABLE, copy_project, snakemake
+from workflow_run import SMOKE, TABLE, WORKFLOW_FILES, copy_project, snakemake
 
 from ikrl import tracking
 from ikrl.tracking import (
@@ -530,4 +530,4 @@ def test_workflow_onstart_fails_in_one_line_when_server_does_not_answer(tmp_path
     lines = [line for line in result.stderr.splitlines() if uri in line]
     assert len(lines) == 1 and lines[0].startswith("onstart: "), result.stderr[-3000:]
     assert_one_line_naming(lines[0], uri)
-    assert {path.name for path in project.iterdir()} <= {"workflow", "config", ".snakemake"}  # no job ran
+    assert {path.name for path in project.iterdir()} <= {*WORKFLOW_FILES, ".snakemake"}  # no job ran

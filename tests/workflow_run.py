@@ -23,12 +23,15 @@ TABLE = "reports/table_6_1.csv"
 SMOKE = "config/smoke.yaml"
 EXPERIMENT = "ikrl-smoke"
 SEED_RUN_TAG = "population.seed"
+# What a workflow run reads from the project (the package comes installed).
+WORKFLOW_FILES = ("Snakefile", "profiles", "workflow", "config")
 
 
 def copy_project(dest: Path) -> Path:
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("workflow", "config"):
-        shutil.copytree(PROJECT / name, dest / name)
+    for name in WORKFLOW_FILES:
+        copy = shutil.copytree if (PROJECT / name).is_dir() else shutil.copy2
+        copy(PROJECT / name, dest / name)
     return dest
 
 

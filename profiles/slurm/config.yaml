@@ -1,7 +1,7 @@
 # SLURM profile (Snakemake 9, snakemake-executor-plugin-slurm 2.8, the `cluster` extra):
 #
 #   export MLFLOW_TRACKING_URI=http://<head-node-address>:5000      # the tracking server, see the README
-#   snakemake --workflow-profile workflow/profiles/slurm reports/table_6_1.csv --configfile config/thesis.yaml
+#   snakemake --workflow-profile profiles/slurm reports/table_6_1.csv --configfile config/thesis.yaml
 #
 # Every job is one sbatch job that runs one `ikrl` command in this project directory, which must be on
 # a file system the compute nodes share. The plugin submits with `sbatch --export=ALL` (and refuses

@@ -3,9 +3,9 @@
 #   snakemake --cores 2 reports/table_6_1.csv                             # default config
 #   snakemake --cores 2 reports/table_6_1.csv --configfile config/thesis.yaml  # targets before --configfile
 #
-# Run from the project root: Snakemake finds workflow/Snakefile and applies
-# workflow/profiles/default (2 cores). Rules only wire stages; every job is one `ikrl ...` command (src/ikrl/cli.py) and one
-# MLflow run. See the README's "Architecture" section for the map.
+# Run from the project root: Snakemake finds this Snakefile and applies profiles/default (2 cores; it
+# looks for profiles/ beside the Snakefile). Rules (workflow/rules/*.smk) only wire stages; every job is one
+# `ikrl ...` command (src/ikrl/cli.py) and one MLflow run. See the README's "Architecture" section for the map.
 
 import os
 import sys
@@ -37,12 +37,12 @@ if not workflow.overwrite_configfiles:
 
 
 
-report: "report/workflow.rst"
+report: "workflow/report/workflow.rst"
 
 
 # Unknown keys and wrong types fail here, naming the key, before any job runs (one line, exit 2).
 try:
-    validate(config, "schemas/config.schema.yaml")
+    validate(config, "workflow/schemas/config.schema.yaml")
 except WorkflowError as error:
     cause = error.__context__ if hasattr(error.__context__, "absolute_path") else None  # jsonschema's error
     key = ".".join(map(str, cause.absolute_path)) if cause is not None else ""
@@ -50,13 +50,13 @@ except WorkflowError as error:
     sys.exit(2)
 
 
-include: "rules/common.smk"
-include: "rules/report_common.smk"
-include: "rules/solvers.smk"
-include: "rules/evaluate.smk"
-include: "rules/latent.smk"
-include: "rules/sac.smk"
-include: "rules/report.smk"
+include: "workflow/rules/common.smk"
+include: "workflow/rules/report_common.smk"
+include: "workflow/rules/solvers.smk"
+include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/latent.smk"
+include: "workflow/rules/sac.smk"
+include: "workflow/rules/report.smk"
 
 
 # Settings the JSON schema cannot check (typed hyperparameter objects, keys that select nothing)
