@@ -9,7 +9,13 @@ loss after ``--quality-epochs`` epochs for seeds 0-2 (one population each precis
 spread, so bfloat16 becomes a default only if it is faster and its loss lies within float32's
 seed-to-seed spread.
 
+``--features`` chooses the models' inputs (``raw``: Table 4.1's, as ``config/thesis.yaml``;
+``relative``: see the README's "Latent-model inputs"): with raw inputs at N >= 10 the models stay at
+the zero action's loss, so only ``relative`` shows what bfloat16 costs a model that learns.
+``--quality-only`` skips the timing.
+
     python benchmarks/bench_latent.py [--n-joints 10] [--epochs 5] [--repeats 3] [--quality-epochs 100]
+                                      [--features raw|relative] [--quality-only]
 """
 
 from __future__ import annotations
@@ -29,16 +35,16 @@ from ikrl.latent import LatentConfig, train_latent
 from ikrl.latent.population import train_latent_population
 
 
-def config(kind: str, n_joints: int, epochs: int, precision: str) -> LatentConfig:
+def config(kind: str, n_joints: int, epochs: int, precision: str, features: str = "raw") -> LatentConfig:
     return LatentConfig.thesis(kind, n_joints, latent_dim=4 if kind == "vae" else None, num_epochs=epochs,
-                               val_interval=10**6, precision=precision)  # fmt: skip
+                               val_interval=10**6, precision=precision, features=features)  # fmt: skip
 
 
-def per_seed_epoch_seconds(kind, n_joints, dataset, epochs, precision, n_seeds, tmp: Path) -> float:
+def per_seed_epoch_seconds(kind, n_joints, dataset, epochs, precision, n_seeds, tmp: Path, features="raw") -> float:
     """Wall seconds per epoch per seed: (time of 1 + epochs epochs - time of 1 epoch) / epochs / seeds."""
 
     def run(num_epochs: int) -> float:
-        cfg = config(kind, n_joints, num_epochs, precision)
+        cfg = config(kind, n_joints, num_epochs, precision, features)
         start = time.perf_counter()
         if n_seeds is None:
             train_latent(cfg, dataset, tmp / "single", seed=0, progress=False)
@@ -51,12 +57,32 @@ def per_seed_epoch_seconds(kind, n_joints, dataset, epochs, precision, n_seeds, 
     return (run(1 + epochs) - one) / epochs / (1 if n_seeds is None else n_seeds)
 
 
+def quality_check(kind: str, args, dataset: Path, tmp: Path, quality: list) -> dict:
+    """Best validation loss after ``--quality-epochs`` epochs, seeds 0-2, in each precision (appended to quality)."""
+    for precision in ("float32", "bfloat16"):
+        cfg = config(kind, args.n_joints, args.quality_epochs, precision, args.features).replace(val_interval=5)
+        start = time.perf_counter()
+        results = train_latent_population(cfg, dataset, [tmp / f"q{s}" for s in range(3)], seeds=[0, 1, 2],
+                                          progress=False)  # fmt: skip
+        seconds = time.perf_counter() - start
+        losses = [r.best_val_loss for r in results]
+        quality.append({"kind": kind, "precision": precision, "features": args.features, "epochs": args.quality_epochs,
+                        "best_val_loss": losses, "mean": statistics.mean(losses), "std": statistics.stdev(losses),
+                        "seconds": seconds})  # fmt: skip
+        print(f"{kind:10s} {precision:8s} {args.features}: best val loss after {args.quality_epochs} epochs, seeds 0-2: "
+              f"{statistics.mean(losses):.4f} +- {statistics.stdev(losses):.4f} {losses} ({seconds:.0f} s)",
+              flush=True)  # fmt: skip
+    return {"kind": kind, "n_joints": args.n_joints}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n-joints", type=int, default=10)
     parser.add_argument("--epochs", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quality-epochs", type=int, default=100)
+    parser.add_argument("--features", choices=("raw", "relative"), default="raw")
+    parser.add_argument("--quality-only", action="store_true", help="skip the timing, run the quality check only")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/latent.json"))
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -66,13 +92,16 @@ def main() -> None:
         dataset = tmp / "dataset.npz"
         save_dataset(dataset, generate_dataset(args.n_joints, target_mode="position", seed=0))  # Table 9.2 sizes
         for kind in ("vae", "supervised"):
+            if args.quality_only:
+                rows.append(quality_check(kind, args, dataset, tmp, quality))
+                continue
             for precision in ("float32", "bfloat16"):  # warm-up: the first runs in a process pay one-time costs
                 for n_seeds in (None, 10):
-                    per_seed_epoch_seconds(kind, args.n_joints, dataset, 1, precision, n_seeds, tmp)
+                    per_seed_epoch_seconds(kind, args.n_joints, dataset, 1, precision, n_seeds, tmp, args.features)
             row = {"kind": kind, "n_joints": args.n_joints}
             for precision in ("float32", "bfloat16"):
                 for name, n_seeds in (("single", None), ("S1", 1), ("S10", 10)):
-                    times = [per_seed_epoch_seconds(kind, args.n_joints, dataset, args.epochs, precision, n_seeds, tmp)
+                    times = [per_seed_epoch_seconds(kind, args.n_joints, dataset, args.epochs, precision, n_seeds, tmp, args.features)
                              for _ in range(args.repeats)]  # fmt: skip
                     row[f"{precision}_{name}_s_per_epoch_per_seed"] = statistics.median(times)
                     row[f"{precision}_{name}_repeats"] = times
@@ -89,16 +118,7 @@ def main() -> None:
                 ),  # fmt: skip
                 flush=True,
             )
-            for precision in ("float32", "bfloat16"):
-                cfg = config(kind, args.n_joints, args.quality_epochs, precision).replace(val_interval=5)
-                results = train_latent_population(cfg, dataset, [tmp / f"q{s}" for s in range(3)], seeds=[0, 1, 2],
-                                                  progress=False)  # fmt: skip
-                losses = [r.best_val_loss for r in results]
-                quality.append({"kind": kind, "precision": precision, "epochs": args.quality_epochs,
-                                "best_val_loss": losses, "mean": statistics.mean(losses),
-                                "std": statistics.stdev(losses)})  # fmt: skip
-                print(f"{kind:10s} {precision:8s} best val loss after {args.quality_epochs} epochs, seeds 0-2: "
-                      f"{statistics.mean(losses):.4f} +- {statistics.stdev(losses):.4f} {losses}", flush=True)  # fmt: skip
+            quality_check(kind, args, dataset, tmp, quality)
     out = {"machine": machine_info(torch=torch.__version__), "settings": vars(args) | {"out": str(args.out)},
            "timing": rows, "quality": quality}  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
