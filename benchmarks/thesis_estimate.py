@@ -66,13 +66,16 @@ def job_counts() -> Counter:
     return counts
 
 
-def sac_seconds_per_episode(actor: str, n_joints: int, sac: dict, episodes: int, n_seeds: int | None) -> float:
-    """Seconds per episode of one train_sac job: a population of ``n_seeds`` (None: one seed, SACTrainer)."""
+def sac_seconds_per_episode(
+    actor: str, n_joints: int, hyperparameters: dict, episodes: int, n_seeds: int | None
+) -> float:
+    """Seconds per episode of one train_sac job at N = ``n_joints`` (``hyperparameters``: the config's SACConfig
+    fields of that N): a population of ``n_seeds`` (None: one seed, SACTrainer)."""
     from ikrl.latent.models import CVAE, Regressor
     from ikrl.sac import LatentActor, SACConfig, SACTrainer, SuperActor
     from ikrl.sac.population import PopulationTrainer
 
-    config = SACConfig.from_dict({**sac["hyperparameters"], "n_episodes": WARMUP_EPISODES + episodes})
+    config = SACConfig.from_dict({**hyperparameters, "n_episodes": WARMUP_EPISODES + episodes})
     make = None
     if actor == "latent":
         model = CVAE(n_joints, 4)
@@ -142,11 +145,10 @@ def main() -> None:
     torch.set_num_threads(1)  # jobs run one thread each
 
     config = thesis_config()
-    sac, latent = config["sac"], config["latent"]
+    latent = config["latent"]
     from ikrl import grid
     from ikrl.variants import POLICY_VARIANTS
 
-    n_episodes = sac["hyperparameters"]["n_episodes"]
     # one entry per train_sac job: (actor type, N, seeds in the job); one per (latent group, N)
     if args.single_seed:
         sac_jobs = [(POLICY_VARIANTS[v].actor, n, 1) for v, n, _ in grid.sac_runs(config)]
@@ -158,8 +160,11 @@ def main() -> None:
 
     per_sac = {}
     for actor, n, size in sorted(set(sac_jobs)):
-        per_episode = sac_seconds_per_episode(actor, n, sac, args.sac_episodes, None if args.single_seed else size)
-        per_sac[(actor, n, size)] = per_episode * n_episodes
+        hyperparameters = grid.sac_hyperparameters(config, n)  # sac.by_n_joints[N] over sac.hyperparameters
+        per_episode = sac_seconds_per_episode(
+            actor, n, hyperparameters, args.sac_episodes, None if args.single_seed else size
+        )
+        per_sac[(actor, n, size)] = per_episode * hyperparameters["n_episodes"]
         print(f"train_sac {actor:8s} N={n:2d} {size:2d} seed(s): {per_sac[(actor, n, size)] / 60:6.1f} min per job",
               flush=True)  # fmt: skip
     per_latent = {}

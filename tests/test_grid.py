@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 import yaml
 
 from ikrl import grid
@@ -64,3 +65,34 @@ def test_sac_seed_groups_split_seeds_per_job_in_order():
     assert jobs[:3] == [("baseline", 2, (4, 0)), ("baseline", 2, (1, 2)), ("baseline", 2, (3,))] and len(jobs) == 6
     assert sorted(s for _, n, seeds in jobs if n == 5 for s in seeds) == [0, 1, 2, 3, 4]
     assert grid.seeds_tag((4, 0)) == "4-0"
+
+
+def _sac_config(**sac):
+    base = {"variants": ["baseline"], "n_joints": [2, 5], "seeds": [0], "hyperparameters": {"n_episodes": 10}}
+    return {"sac": {**base, **sac}, "latent": {"experiments": []}, "solvers": {"variants": [], "n_joints": []}}
+
+
+def test_sac_hyperparameters_of_an_n_override_the_common_ones():
+    config = _sac_config(by_n_joints={"5": {"n_episodes": 50, "gamma": 0.9}})  # YAML may give str keys
+    assert grid.sac_hyperparameters(config, 2) == {"n_episodes": 10}
+    assert grid.sac_hyperparameters(config, "5") == {"n_episodes": 50, "gamma": 0.9}
+
+
+def test_solvers_are_evaluated_once_per_n_with_seed_0():
+    config = {"solvers": {"variants": ["ccd", "dls"], "n_joints": [2, 3]}}
+    assert grid.solver_runs(config) == [("ccd", 2, 0), ("ccd", 3, 0), ("dls", 2, 0), ("dls", 3, 0)]
+
+
+def test_check_config_names_the_key_and_the_n():
+    grid.check_config(_sac_config())
+    with pytest.raises(ValueError, match=r"sac.hyperparameters \(N = 5\)"):
+        grid.check_config(_sac_config(by_n_joints={5: {"no_such_field": 1}}))
+    with pytest.raises(ValueError, match="sac.n_joints_by_variant names variants not in sac.variants"):
+        grid.check_config(_sac_config(n_joints_by_variant={"latent_4": [2]}))
+    with pytest.raises(ValueError, match="latent_4 at N = 2 acts through the vae model"):
+        grid.check_config(_sac_config(variants=["latent_4"]))
+    latent = _sac_config()
+    latent["latent"] = {"experiments": [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [4]}],
+                        "hyperparameters": {"vae": {"num_epochs": "many"}}}  # fmt: skip
+    with pytest.raises(ValueError, match=r"latent.hyperparameters.vae \(vae, distance, N = 2\)"):
+        grid.check_config(latent)

@@ -1,8 +1,9 @@
-"""The experiment grid of a workflow config: which SAC runs and which latent-model groups it trains.
+"""The experiment grid of a workflow config: which SAC runs, solver evaluations and latent-model groups it
+asks for, the SAC hyperparameters of each N, and the checks of what the JSON schema cannot check.
 
 SAC runs are trained as populations (``ikrl.sac.population``): one job per (variant, N) and group
 of seeds. One enumeration for everything that needs it: the workflow's rules (``workflow/rules/common.smk``)
-and ``benchmarks/thesis_estimate.py``. ``config`` is a workflow config as a dict (``config/*.yaml``);
+``benchmarks/thesis_estimate.py`` and the figure catalogue (``ikrl.figure_catalogue``). ``config`` is a workflow config as a dict (``config/*.yaml``);
 keys the schema gives defaults for may be missing.
 """
 
@@ -26,6 +27,36 @@ def sac_runs(config: Config) -> list[tuple[str, int, int]]:
     """Every (variant, N, seed) the config trains, in config order."""
     sac = config["sac"]
     return [(v, n, s) for v in sac["variants"] for n in sac_n_joints(config, v) for s in sac["seeds"]]
+
+
+def sac_variant_n_joints(config: Config) -> list[int]:
+    """Every N some configured SAC variant trains on, sorted."""
+    return sorted({n for v in config["sac"]["variants"] for n in sac_n_joints(config, v)})
+
+
+def sac_cells(config: Config) -> list[tuple[str, int]]:
+    """Every (variant, N) a policy is trained and evaluated for (each over all ``sac.seeds``), in config order."""
+    return [(v, n) for v in config["sac"]["variants"] for n in sac_n_joints(config, v)]
+
+
+def variants_at(config: Config, n_joints: int, variants: Sequence[str] | None = None) -> list[str]:
+    """The configured SAC variants (of ``variants``, in their order; None: all) that train at N = n_joints."""
+    configured = list(config["sac"]["variants"])
+    chosen = configured if variants is None else [v for v in variants if v in configured]
+    return [v for v in chosen if int(n_joints) in sac_n_joints(config, v)]
+
+
+def sac_hyperparameters(config: Config, n_joints: int) -> dict[str, Any]:
+    """The SACConfig fields of one N: ``sac.hyperparameters``, with ``sac.by_n_joints[N]`` over them."""
+    sac = config["sac"]
+    by_n = {int(n): overrides for n, overrides in (sac.get("by_n_joints") or {}).items()}  # YAML keys: int or str
+    return {**sac["hyperparameters"], **by_n.get(int(n_joints), {})}
+
+
+def solver_runs(config: Config) -> list[tuple[str, int, int]]:
+    """Every (solver, N, seed) evaluated: classical solvers are deterministic, so one run (seed 0) per (solver, N)."""
+    solvers = config["solvers"]
+    return [(solver, n, 0) for solver in solvers["variants"] for n in solvers["n_joints"]]
 
 
 def check_seeds(seeds: Sequence[int]) -> list[int]:
@@ -75,6 +106,58 @@ def latent_groups(config: Config) -> list[tuple[str, str, int, int]]:
         dims = experiment.get("latent_dims", [0]) if experiment["kind"] == "vae" else [0]
         groups += [(experiment["kind"], experiment["loss"], n, d) for n in experiment["n_joints"] for d in dims]
     return groups
+
+
+def latent_kinds_and_losses(config: Config) -> list[tuple[str, str]]:
+    """Every (kind, loss) of the latent experiments, sorted: one validation figure each."""
+    return sorted({(kind, loss) for kind, loss, _, _ in latent_groups(config)})
+
+
+def check_config(config: Config) -> None:
+    """Refuse, before any job, what the JSON schema cannot check: keys that select nothing
+    (:func:`check_selections`), SAC hyperparameters that are no ``SACConfig`` fields at some N (with each
+    variant's own overrides, ``ikrl.variants``), a latent variant whose latent model no experiment trains,
+    and latent hyperparameters that are no ``LatentConfig`` fields. ValueError naming the config key."""
+    check_selections(config)
+    _check_sac(config)
+    _check_latent(config)
+
+
+def _check_sac(config: Config) -> None:
+    from ikrl.sac.config import SACConfig
+    from ikrl.variants import POLICY_VARIANTS, sac_config
+
+    sac = config["sac"]
+    for n in sorted(set(sac_variant_n_joints(config)) | set(sac["n_joints"])):
+        try:
+            SACConfig.from_dict(sac_hyperparameters(config, n))
+            for variant in sac["variants"]:
+                if n in sac_n_joints(config, variant):
+                    sac_config(variant, sac_hyperparameters(config, n))
+        except ValueError as error:
+            raise ValueError(f"config key sac.hyperparameters (N = {n}): {error}") from None
+    if unused := sorted(set(sac.get("n_joints_by_variant") or {}) - set(sac["variants"])):
+        raise ValueError(f"config key sac.n_joints_by_variant names variants not in sac.variants: {unused}")
+    # A latent variant needs its latent-model group trained at each of its N (Table 5.1 row).
+    groups = set(latent_groups(config))
+    for variant in sac["variants"]:
+        v = POLICY_VARIANTS[variant]
+        for n in sac_n_joints(config, variant) if v.uses_latent_model else []:
+            if (v.latent_kind, v.loss, n, v.latent_dim or 0) not in groups:
+                raise ValueError(
+                    f"config key sac.variants: {variant} at N = {n} acts through the {v.latent_kind} model "
+                    f"(loss {v.loss}, latent dim {v.latent_dim}), but latent.experiments trains no such model"
+                )
+
+
+def _check_latent(config: Config) -> None:
+    from ikrl.latent import LatentConfig
+
+    for kind, loss, n, d in latent_groups(config):
+        try:
+            LatentConfig.thesis(kind, n, latent_dim=d or None, loss=loss, **config["latent"]["hyperparameters"][kind])
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"config key latent.hyperparameters.{kind} ({kind}, {loss}, N = {n}): {error}") from None
 
 
 def check_selections(config: Config) -> None:

@@ -1,0 +1,57 @@
+"""Where the workflow's files live: one layout for the rules, the figure catalogue and anyone reading results.
+
+Results are keyed by config name (``results/<config>/...``), so switching configs never mixes their
+numbers; the reports (tables, figures) are shared by every config and live in ``reports/``. Each
+function takes its wildcards as values or as ``{wildcard}`` strings, so a rule can use it as a pattern.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+REPORTS = "reports"
+FIGURES = f"{REPORTS}/figures"
+TABLE_5_1 = f"{REPORTS}/table_5_1.csv"
+TABLE_5_2 = f"{REPORTS}/table_5_2.csv"
+TABLE_6_1 = f"{REPORTS}/table_6_1.csv"
+
+
+@dataclass(frozen=True)
+class ResultFiles:
+    """The files of one config's runs under ``results/<config name>/``."""
+
+    config_name: str
+
+    @property
+    def root(self) -> str:
+        return f"results/{self.config_name}"
+
+    def evaluation(self, variant, n_joints, seed) -> str:
+        return f"{self.root}/evaluation/{variant}/N{n_joints}_seed{seed}.csv"
+
+    def policy(self, variant, n_joints, seed) -> str:
+        return f"{self.root}/sac/{variant}/N{n_joints}_seed{seed}/policy.pt"
+
+    def history(self, variant, n_joints, seed) -> str:
+        return f"{self.root}/sac/{variant}/N{n_joints}_seed{seed}/history.csv"
+
+    def trajectory(self, variant, n_joints, seed) -> str:
+        return f"{self.root}/trajectories/{variant}/N{n_joints}_seed{seed}.csv"
+
+    def visited_angles(self, variant, n_joints, seed) -> str:
+        return f"{self.root}/visited_angles/{variant}/N{n_joints}_seed{seed}.npy"
+
+    def dataset(self, loss, n_joints, seed) -> str:
+        """Distance-loss models learn from POSITION datasets, imitation ones from ACTION datasets."""
+        target_mode = "action" if loss == "imitation" else "position"
+        return f"{self.root}/datasets/target_gaussian_{target_mode}/N{n_joints}_seed{seed}.npz"
+
+    def latent_run(self, kind, loss, n_joints, latent_dim, seed, name) -> str:
+        """A file of one latent training run: best.pt, last.pt or history.csv."""
+        return f"{self.root}/latent/{kind}_{loss}/N{n_joints}_z{latent_dim}_seed{seed}/{name}"
+
+    def solver_grid(self, solver, n_joints) -> str:
+        return f"{self.root}/solvers/{solver}/N{n_joints}_grid.csv"
+
+    def ccd_runtime(self) -> str:
+        return f"{self.root}/solvers/ccd/runtime.csv"
