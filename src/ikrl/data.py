@@ -69,7 +69,6 @@ Storage (``.npz``, :func:`save_dataset` / :func:`load_dataset`, format version 1
 from __future__ import annotations
 
 import json
-import math
 import os
 import zipfile
 from collections.abc import Mapping
@@ -83,6 +82,7 @@ from ikrl.io import atomic_output
 from ikrl.kinematics import TWO_PI, forward_kinematics, inner_reach, reach, segment_lengths, wrap_to_pi
 from ikrl.solvers import DEFAULT_EPSILON, ccd, default_max_iterations
 from ikrl.targets import sample_targets
+from ikrl.validation import require_int, require_real
 
 FORMAT_VERSION = 1
 GENERATOR = "ikrl.data.generate_dataset"
@@ -274,16 +274,10 @@ def _generate(rng: np.random.Generator, total: int, s: _Settings) -> tuple[dict[
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}, redrawn
 
 
-def _check_positive_int(name: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def _check_sizes(sizes: Mapping[str, int]) -> dict[str, int]:
     if set(sizes) != set(SPLITS):
         raise ValueError(f"sizes must have exactly the keys {SPLITS}, got {sorted(sizes)}")
-    out = {name: _check_positive_int(f"sizes[{name!r}]", sizes[name], minimum=0) for name in SPLITS}
+    out = {name: require_int(f"sizes[{name!r}]", sizes[name], 0) for name in SPLITS}
     if out["train"] < 1:
         raise ValueError("sizes['train'] must be >= 1")
     return out
@@ -323,25 +317,21 @@ def generate_dataset(
     (the only choice) for the other modes. Iteration budgets None mean 20·N sweeps.
     Deterministic given ``seed`` (everything is drawn from ``np.random.default_rng(seed)``).
     """
-    n_joints = _check_positive_int("n_joints", n_joints)
+    n_joints = require_int("n_joints", n_joints, 1)
     target_mode = resolve_target_mode(mode, target_mode)
     sizes = _check_sizes(sizes)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    if not (math.isfinite(std) and std > 0):
-        raise ValueError(f"std must be finite and > 0, got {std!r}")
-    if not (math.isfinite(truncation) and truncation >= 0):
-        raise ValueError(f"truncation must be finite and >= 0 (0 = none), got {truncation!r}")
-    for name, eps in (("state_epsilon", state_epsilon), ("label_epsilon", label_epsilon)):
-        if not (math.isfinite(eps) and eps > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {eps!r}")
+    require_int("seed", seed, 0)
+    require_real("std", std, greater_than=0)
+    require_real("truncation", truncation, at_least=0, note="0 = none")
+    require_real("state_epsilon", state_epsilon, greater_than=0)
+    require_real("label_epsilon", label_epsilon, greater_than=0)
     lengths = segment_lengths(n_joints, segment_length)
     if mode != "uniform" and inner_reach(lengths) >= reach(lengths):
         raise ValueError(f"mode {mode!r} needs a reachable disc or annulus; N = {n_joints} reaches only a circle")
     state_budget = default_max_iterations(n_joints) if state_max_iterations is None else state_max_iterations
     label_budget = default_max_iterations(n_joints) if label_max_iterations is None else label_max_iterations
-    state_budget = _check_positive_int("state_max_iterations", state_budget, minimum=0)
-    label_budget = _check_positive_int("label_max_iterations", label_budget, minimum=0)
+    state_budget = require_int("state_max_iterations", state_budget, 0)
+    label_budget = require_int("label_max_iterations", label_budget, 0)
     settings = _Settings(
         mode, target_mode, lengths, float(std), float(truncation), state_budget, float(state_epsilon),
         label_budget, float(label_epsilon),

@@ -20,6 +20,7 @@ from gymnasium.vector.utils import batch_space
 
 from ikrl.kinematics import forward_kinematics, inner_reach, joint_positions, reach, segment_lengths, wrap_to_2pi
 from ikrl.targets import TARGET_DISTRIBUTIONS, sample_targets
+from ikrl.validation import require_bool, require_choice, require_int, require_real
 
 ACTION_MODES = ("strategic", "one_shot")
 TASK_TYPES = ("ReachGoalTask",)
@@ -69,34 +70,6 @@ class PlanarArmConfig:
         return spaces.Box(low, high, dtype=np.float32)
 
 
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an int, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
-
-
-def _check_real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return float(value)
-
-
-def _check_bool(name: str, value: Any) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a bool, got {value!r}")
-    return bool(value)
-
-
-def check_choice(name: str, value: Any, choices: tuple[Any, ...]) -> None:
-    """Raise ValueError unless ``value`` is one of ``choices``."""
-    if value not in choices:
-        raise ValueError(f"unknown {name} {value!r}; expected one of {choices}")
-
-
 def validate_env_args(
     n_joints: int,
     segment_length: float | np.ndarray | list[float] = 1.0,
@@ -117,27 +90,25 @@ def validate_env_args(
 
     Raises ValueError naming the offending argument.
     """
-    n_joints = _check_int("n_joints", n_joints, 1)
+    n_joints = require_int("n_joints", n_joints, 1)
     try:
         lengths = segment_lengths(n_joints, segment_length)
     except (ValueError, TypeError) as error:
         raise ValueError(
             f"segment_length must be a positive scalar or {n_joints} positive lengths, got {segment_length!r}"
         ) from error
-    n_time_steps = _check_int("n_time_steps", n_time_steps, 1)
-    check_choice("action_mode", action_mode, ACTION_MODES)
-    if _check_bool("discrete_mode", discrete_mode):
+    n_time_steps = require_int("n_time_steps", n_time_steps, 1)
+    require_choice("action_mode", action_mode, ACTION_MODES)
+    if require_bool("discrete_mode", discrete_mode):
         raise ValueError("discrete_mode=True is not supported: the arm only has continuous actions")
-    rescale_actions = _check_bool("rescale_actions", rescale_actions)
-    action_min = _check_real("action_min", action_min)
-    action_max = _check_real("action_max", action_max)
+    rescale_actions = require_bool("rescale_actions", rescale_actions)
+    action_min = require_real("action_min", action_min)
+    action_max = require_real("action_max", action_max)
     if action_min >= action_max:
         raise ValueError(f"action_min must be < action_max, got {action_min} >= {action_max}")
-    check_choice("task_type", task_type, TASK_TYPES)
-    epsilon = _check_real("epsilon", epsilon)
-    if epsilon <= 0:
-        raise ValueError(f"epsilon must be > 0, got {epsilon}")
-    check_choice("target_distribution", target_distribution, TARGET_DISTRIBUTIONS)
+    require_choice("task_type", task_type, TASK_TYPES)
+    epsilon = require_real("epsilon", epsilon, greater_than=0)
+    require_choice("target_distribution", target_distribution, TARGET_DISTRIBUTIONS)
 
     # The policy acts in the action space; rescaling maps its [-1, 1] onto [action_min, action_max].
     if rescale_actions:
@@ -156,9 +127,9 @@ def validate_env_args(
         action_max=action_max,
         task_type=task_type,
         epsilon=epsilon,
-        bonus=_check_real("bonus", bonus),
-        normalize=_check_bool("normalize", normalize),
-        order=_check_int("order", order, 1),
+        bonus=require_real("bonus", bonus),
+        normalize=require_bool("normalize", normalize),
+        order=require_int("order", order, 1),
         target_distribution=target_distribution,
         reach=reach(lengths),
         min_reach=inner_reach(lengths),
@@ -440,7 +411,7 @@ class PlanarArmEnv(gym.Env[np.ndarray, np.ndarray]):
             order=order,
             target_distribution=target_distribution,
         )
-        check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+        require_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         self.render_mode = render_mode
         self.action_space = self.config.action_space()
         self.observation_space = self.config.observation_space()
@@ -550,8 +521,8 @@ class PlanarArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray
     def __init__(self, n_joints: int, num_envs: int = 1, render_mode: str | None = None, **task_args: Any) -> None:
         """``task_args`` are `PlanarArmEnv`'s remaining arguments (segment_length, ..., target_distribution)."""
         self.config = validate_env_args(n_joints, **task_args)
-        self.num_envs = _check_int("num_envs", num_envs, 1)
-        check_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+        self.num_envs = require_int("num_envs", num_envs, 1)
+        require_choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
         self.render_mode = render_mode
         self.single_action_space = self.config.action_space()
         self.single_observation_space = self.config.observation_space()

@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ikrl.validation import is_real, require_bool, require_choice, require_int, require_layer_sizes, require_real
+
 if TYPE_CHECKING:
     import torch
 
@@ -92,8 +94,7 @@ class SACConfig:
         flush_denormal: flush denormal floats to zero while an episode runs
             (``torch.set_flush_denormal``). Adam's first moment of a weight whose gradient is
             exactly 0 (a dead ReLU unit) decays geometrically into the denormal range, where CPU
-            arithmetic is ~10x slower: a fifth of the critic's moments were denormal after 3,000
-            updates and the Adam step took 12x longer. Changes results only below 1e-38.
+            arithmetic is slow. Changes results only below 1e-38.
     """
 
     # networks
@@ -142,18 +143,10 @@ class SACConfig:
             elif isinstance(value, np.floating):
                 object.__setattr__(self, f.name, float(value))
         for name in self._TUPLE_FIELDS:
-            value = getattr(self, name)
-            if isinstance(value, (list, tuple)):
-                value = tuple(int(v) if isinstance(v, np.integer) else v for v in value)
-                object.__setattr__(self, name, value)
-            value = getattr(self, name)
-            if not isinstance(value, tuple) or not all(_is_int(v) and v >= 1 for v in value):
-                raise ValueError(f"SACConfig.{name} must be a sequence of positive ints, got {value!r}")
-        if self.activation not in ACTIVATIONS:
-            raise ValueError(f"SACConfig.activation must be one of {ACTIVATIONS}, got {self.activation!r}")
-        for name, choices in (("bootstrap_mask", BOOTSTRAP_MASKS), ("exploration", EXPLORATIONS)):
-            if getattr(self, name) not in choices:
-                raise ValueError(f"SACConfig.{name} must be one of {choices}, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, require_layer_sizes(f"SACConfig.{name}", getattr(self, name)))
+        for name, choices in (("activation", ACTIVATIONS), ("bootstrap_mask", BOOTSTRAP_MASKS),
+                              ("exploration", EXPLORATIONS)):  # fmt: skip
+            require_choice(f"SACConfig.{name}", getattr(self, name), choices)
         if isinstance(self.relabel, Mapping):
             object.__setattr__(self, "relabel", Relabel.from_dict(self.relabel))
         if self.relabel is not None and not isinstance(self.relabel, Relabel):
@@ -166,43 +159,33 @@ class SACConfig:
             )
         if not isinstance(self.device, str) or not re.fullmatch(r"cpu|cuda(:\d+)?", self.device):
             raise ValueError(f"SACConfig.device must be 'cpu', 'cuda' or 'cuda:<index>', got {self.device!r}")
-        if self.schedule not in SCHEDULES:
-            raise ValueError(f"SACConfig.schedule must be one of {SCHEDULES}, got {self.schedule!r}")
-        for name in ("log_std_min", "log_std_max", "gamma", "tau", "lr_q", "lr_actor", "lr_alpha", "init_alpha"):
-            value = getattr(self, name)
-            if not _is_real(value) or not math.isfinite(value):
-                raise ValueError(f"SACConfig.{name} must be a finite number, got {value!r}")
+        require_choice("SACConfig.schedule", self.schedule, SCHEDULES)
+        # checked, not converted: the config keeps the numbers it was given (its to_dict is the run's identity)
+        for name in ("log_std_min", "log_std_max", "gamma", "tau"):
+            require_real(f"SACConfig.{name}", getattr(self, name))
         if not self.log_std_min < self.log_std_max:
             raise ValueError(
                 f"SACConfig.log_std_min must be < log_std_max, got {self.log_std_min} >= {self.log_std_max}"
             )
-        if not _is_real(self.latent_scale) or not 0 < self.latent_scale < math.inf:
-            raise ValueError(f"SACConfig.latent_scale must be a finite number > 0, got {self.latent_scale!r}")
-        for name in ("lr_q", "lr_actor", "lr_alpha", "init_alpha"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"SACConfig.{name} must be > 0, got {getattr(self, name)}")
+        for name in ("latent_scale", "lr_q", "lr_actor", "lr_alpha", "init_alpha"):
+            require_real(f"SACConfig.{name}", getattr(self, name), greater_than=0)
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"SACConfig.gamma must lie in [0, 1], got {self.gamma}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"SACConfig.tau must lie in (0, 1], got {self.tau}")
         for name in ("learn_alpha", "flush_denormal"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"SACConfig.{name} must be a bool, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, require_bool(f"SACConfig.{name}", getattr(self, name)))
         if isinstance(self.target_entropy, str):
             if self.target_entropy != "auto":
                 raise ValueError(f"SACConfig.target_entropy must be a number or 'auto', got {self.target_entropy!r}")
-        elif not _is_real(self.target_entropy) or not math.isfinite(self.target_entropy):
+        elif not is_real(self.target_entropy) or not math.isfinite(self.target_entropy):
             raise ValueError(f"SACConfig.target_entropy must be a finite number or 'auto', got {self.target_entropy!r}")
         minimum = {"batch_size": 1, "buffer_size": 1, "start_buffer_size": 0, "train_iterations": 0,
                    "update_every": 1, "gradient_steps": 0, "n_episodes": 1, "random_steps": 0}  # fmt: skip
         for name, low in minimum.items():
-            value = getattr(self, name)
-            if not _is_int(value) or value < low:
-                raise ValueError(f"SACConfig.{name} must be an int >= {low}, got {value!r}")
-        if self.max_env_steps is not None and (not _is_int(self.max_env_steps) or self.max_env_steps < 1):
-            raise ValueError(f"SACConfig.max_env_steps must be None or an int >= 1, got {self.max_env_steps!r}")
-        if self.torch_threads is not None and (not _is_int(self.torch_threads) or self.torch_threads < 1):
-            raise ValueError(f"SACConfig.torch_threads must be None or an int >= 1, got {self.torch_threads!r}")
+            require_int(f"SACConfig.{name}", getattr(self, name), low)
+        for name in ("max_env_steps", "torch_threads"):
+            require_int(f"SACConfig.{name}", getattr(self, name), 1, allow_none=True)
         if self.batch_size > self.buffer_size:
             raise ValueError(f"SACConfig.batch_size ({self.batch_size}) exceeds buffer_size ({self.buffer_size})")
 
@@ -268,11 +251,8 @@ class Relabel:
     k: int = 4
 
     def __post_init__(self) -> None:
-        if self.strategy not in RELABEL_STRATEGIES:
-            raise ValueError(f"SACConfig.relabel.strategy must be one of {RELABEL_STRATEGIES}, got {self.strategy!r}")
-        if not _is_int(self.k) or self.k < 1:
-            raise ValueError(f"SACConfig.relabel.k must be an int >= 1, got {self.k!r}")
-        object.__setattr__(self, "k", int(self.k))
+        require_choice("SACConfig.relabel.strategy", self.strategy, RELABEL_STRATEGIES)
+        object.__setattr__(self, "k", require_int("SACConfig.relabel.k", self.k, 1))
 
     @property
     def probability(self) -> float:
@@ -287,11 +267,3 @@ class Relabel:
         if unknown:
             raise ValueError(f"unknown SACConfig.relabel keys {unknown}; known keys: ['k', 'strategy']")
         return cls(**dict(data))
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-
-def _is_real(value: Any) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))

@@ -1,0 +1,82 @@
+"""Checks of single settings, shared by the environment, the datasets and the SAC and latent configs.
+
+Each ``require_*`` function raises ValueError whose message starts with the setting's name as the
+caller passes it (``"n_joints"``, ``"SACConfig.gamma"``, ``"sizes['val']"``) and ends with the
+value it got, and otherwise returns the value as a plain Python ``int`` / ``float`` / ``bool``.
+Callers decide whether to keep the converted value or only check: a config that stores what it
+was given keeps doing so.
+
+What counts as a number: ``int``, ``float`` and numpy integer and floating scalars; never a
+``bool`` (``True`` is an ``int`` to Python, but a flag where a count belongs is a mistake).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+
+def is_int(value: Any) -> bool:
+    """An integer that is not a bool (Python or numpy)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def is_real(value: Any) -> bool:
+    """A real number that is not a bool (Python or numpy; NaN and infinities included)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def require_int(name: str, value: Any, minimum: int | None = None, *, allow_none: bool = False) -> int | None:
+    """``value`` as an int, if it is an integer ``>= minimum`` (or None where ``allow_none``)."""
+    if allow_none and value is None:
+        return None
+    if not is_int(value) or (minimum is not None and value < minimum):
+        bound = "" if minimum is None else f" >= {minimum}"
+        expected = f"None or an int{bound}" if allow_none else f"an int{bound}"
+        raise ValueError(f"{name} must be {expected}, got {value!r}")
+    return int(value)
+
+
+def require_real(
+    name: str, value: Any, *, greater_than: float | None = None, at_least: float | None = None, note: str = ""
+) -> float:
+    """``value`` as a float, if it is a finite real number ``> greater_than`` / ``>= at_least``.
+
+    ``note``: a hint appended to the message in parentheses (what a boundary value means)."""
+    finite = is_real(value) and math.isfinite(value)
+    too_small = finite and (
+        (greater_than is not None and not value > greater_than) or (at_least is not None and not value >= at_least)
+    )
+    if not finite or too_small:
+        bound = (f" > {greater_than}" if greater_than is not None else "") + (
+            f" >= {at_least}" if at_least is not None else ""
+        )
+        hint = f" ({note})" if note else ""
+        raise ValueError(f"{name} must be a finite number{bound}{hint}, got {value!r}")
+    return float(value)
+
+
+def require_bool(name: str, value: Any) -> bool:
+    """``value`` as a bool, if it is one (Python or numpy); 0 and 1 are not."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be a bool, got {value!r}")
+    return bool(value)
+
+
+def require_choice(name: str, value: Any, choices: Sequence[Any]) -> Any:
+    """``value``, if it is one of ``choices``."""
+    if value not in tuple(choices):
+        raise ValueError(f"{name} must be one of {tuple(choices)}, got {value!r}")
+    return value
+
+
+def require_layer_sizes(name: str, value: Any, *, non_empty: bool = False) -> tuple[int, ...]:
+    """``value`` (a list or tuple of positive ints: hidden-layer widths) as a tuple of ints."""
+    sizes = tuple(value) if isinstance(value, (list, tuple)) else None
+    if sizes is None or (non_empty and not sizes) or not all(is_int(v) and v >= 1 for v in sizes):
+        what = "a non-empty sequence" if non_empty else "a sequence"
+        raise ValueError(f"{name} must be {what} of positive ints, got {value!r}")
+    return tuple(int(v) for v in sizes)
