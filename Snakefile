@@ -51,7 +51,6 @@ except WorkflowError as error:
 
 
 include: "workflow/rules/common.smk"
-include: "workflow/rules/report_common.smk"
 include: "workflow/rules/solvers.smk"
 include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/latent.smk"
@@ -62,8 +61,7 @@ include: "workflow/rules/report.smk"
 # Settings the JSON schema cannot check (typed hyperparameter objects, keys that select nothing)
 # fail here too: one line naming the key, exit code 2, before any job.
 try:
-    check_sac_config()
-    check_latent_config()
+    grid.check_config(config)
 except ValueError as error:
     print(f"config error: {error}", file=sys.stderr)
     sys.exit(2)

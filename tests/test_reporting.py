@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import matplotlib.image
 import numpy as np
 import pandas as pd
@@ -209,24 +211,52 @@ def test_figure_batch_draws_every_spec_in_one_process(tmp_path):
 
     history = _history_csv(tmp_path / "h.csv", 0)
     table = _table_6_1(tmp_path / "t.csv")
-    code = cli.main(["figure", "batch",
-                     "--spec", f"alpha-loss --histories {history} --title 'SAC x, N = 2' --out {tmp_path / 'a.png'}",
-                     "--spec", f"solved-ratio --table {table} --out {tmp_path / 's.png'}"])  # fmt: skip
-    assert code == 0 and _is_picture(tmp_path / "a.png") and _is_picture(tmp_path / "s.png")
+    specs = [
+        {"kind": "alpha-loss", "histories": [str(history)], "title": "SAC x, N = 2", "out": str(tmp_path / "a.png")},
+        {"kind": "solved-ratio", "table": str(table), "out": str(tmp_path / "s.png")},
+    ]
+    assert cli.main(["figure", "batch", "--specs", json.dumps(specs)]) == 0
+    assert _is_picture(tmp_path / "a.png") and _is_picture(tmp_path / "s.png")
+    # the same list from a file draws the same pictures, byte for byte
+    (tmp_path / "specs.json").write_text(json.dumps([{**spec, "out": spec["out"] + ".2.png"} for spec in specs]))
+    assert cli.main(["figure", "batch", "--spec-file", str(tmp_path / "specs.json")]) == 0
+    for name in ("a.png", "s.png"):
+        assert (tmp_path / name).read_bytes() == (tmp_path / f"{name}.2.png").read_bytes()
+
+
+def test_a_figure_from_flags_is_the_figure_of_its_spec(tmp_path):
+    from ikrl import cli
+
+    files = [_history_csv(tmp_path / f"h{seed}.csv", seed) for seed in range(2)]
+    flags = ["--group", f"N = 2={files[0]},{files[1]}", "--group", f"N = 5={files[0]}", "--title", "SAC x"]
+    assert cli.main(["figure", "training-curves", *flags, "--out", str(tmp_path / "flags.png")]) == 0
+    spec = {"kind": "training-curves", "groups": {"N = 2": [str(f) for f in files], "N = 5": [str(files[0])]},
+            "title": "SAC x", "out": str(tmp_path / "spec.png")}  # fmt: skip
+    assert cli.main(["figure", "batch", "--specs", json.dumps([spec])]) == 0
+    assert (tmp_path / "flags.png").read_bytes() == (tmp_path / "spec.png").read_bytes()
 
 
 def test_figure_batch_checks_every_spec_before_drawing(tmp_path, capsys):
     from ikrl import cli
 
     table = _table_6_1(tmp_path / "t.csv")
-    good = f"solved-ratio --table {table} --out {tmp_path / 's.png'}"
-    assert cli.main(["figure", "batch", "--spec", good, "--spec", "no-such-figure --out x.png"]) == 2
-    assert "no-such-figure" in capsys.readouterr().err
-    assert not (tmp_path / "s.png").exists()  # nothing drawn when a later spec is malformed
-    missing = tmp_path / "missing.csv"
-    assert cli.main(["figure", "batch", "--spec", f"solved-ratio --table {missing} --out {tmp_path / 'm.png'}"]) == 2
-    assert "missing.csv" in capsys.readouterr().err
-    assert cli.main(["figure", "batch"]) == 2 and "--spec" in capsys.readouterr().err
+    good = {"kind": "solved-ratio", "table": str(table), "out": str(tmp_path / "s.png")}
+    refused = {
+        "no-such-figure": {"kind": "no-such-figure", "out": "x.png"},
+        "takes no colour": {**good, "colour": "red"},
+        "needs an out": {"kind": "solved-ratio", "table": str(table)},
+        "missing.csv": {**good, "table": str(tmp_path / "missing.csv")},
+        "needs evaluations": {"kind": "min-distance", "out": "m.png"},
+    }
+    for named, bad in refused.items():
+        assert cli.main(["figure", "batch", "--specs", json.dumps([good, bad])]) == 2
+        err = capsys.readouterr().err
+        assert named in err and err.startswith("ikrl figure: error: "), err
+        assert not (tmp_path / "s.png").exists()  # nothing drawn when a later spec is bad
+    assert cli.main(["figure", "batch", "--specs", "[{"]) == 2 and "not valid JSON" in capsys.readouterr().err
+    assert cli.main(["figure", "batch", "--specs", "[]"]) == 2 and "non-empty JSON list" in capsys.readouterr().err
+    assert cli.main(["figure", "batch"]) == 2 and "--specs" in capsys.readouterr().err
+    assert cli.main(["figure", "solved-ratio", "--specs", "[]", "--out", "x.png"]) == 2
 
 
 def test_angle_histograms_name_a_bad_angles_file(tmp_path):

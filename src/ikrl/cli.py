@@ -10,7 +10,8 @@
     ikrl evaluate-policy --checkpoint policy.pt --variant baseline --n-joints 2 --seed 0 --out ev.csv
     ikrl evaluate-policy --checkpoint 's{seed}/policy.pt' --variant baseline --n-joints 5 --seeds 0 1 2 --out 'ev{seed}.csv'
     ikrl figure {ccd-sweeps,min-distance,training-curves,inference,...} ...
-    ikrl figure batch --spec 'inference --trajectory t.csv --out a.png' --spec '...'
+    ikrl figure batch --specs '[{"kind": "inference", "trajectory": "t.csv", "out": "a.png"}, ...]'
+    ikrl figure batch --spec-file specs.json         # the same list in a file (ikrl.figure_specs)
     ikrl mlflow-cleanup [--apply]      # RUNNING runs whose process is gone -> FAILED
 
 With ``--job JSON`` (what the workflow's rules pass: experiment, config name, rule,
@@ -22,13 +23,10 @@ written atomically, so a failed job leaves nothing that looks complete.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import logging
-import os
-import shlex
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -39,32 +37,6 @@ from ikrl.variants import POLICY_VARIANTS
 POSITIVE, NON_NEGATIVE = int_at_least(1), int_at_least(0)
 
 _log = logging.getLogger("ikrl")
-
-
-class _NoTracking:
-    """Stands in for an MLflow run when a command runs outside the workflow."""
-
-    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
-        _log.info("metrics%s: %s", "" if step is None else f" @ {step}", dict(metrics))
-
-    def log_metric_series(self, name: str, values, start_step: int = 0) -> None:
-        pass
-
-    def log_metric_rows(self, rows) -> None:
-        pass
-
-    def log_artifact(self, path, artifact_path: str | None = None) -> None:
-        pass
-
-    def log_params(self, params: Mapping[str, Any]) -> None:
-        _log.info("params: %s", dict(params))
-
-    def set_tag(self, key: str, value: Any) -> None:
-        pass
-
-    @contextlib.contextmanager
-    def child(self, run_name: str, *, tags: Mapping[str, Any] | None = None):
-        yield self
 
 
 # ----------------------------------------------------------------------------- commands
@@ -140,23 +112,6 @@ def cmd_ccd_runtime(args: argparse.Namespace, run) -> Path:
     return out
 
 
-class _BufferedMetrics:
-    """Collects per-episode metrics and writes them in batches (one DB write per ``every``)."""
-
-    def __init__(self, run, every: int = 50) -> None:
-        self.run, self.every, self.rows = run, every, []
-
-    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
-        self.rows.append((step or 0, dict(metrics)))
-        if len(self.rows) >= self.every:
-            self.flush()
-
-    def flush(self) -> None:
-        if self.rows:
-            self.run.log_metric_rows(self.rows)
-            self.rows = []
-
-
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return {
         "segment_length": args.segment_length,
@@ -206,26 +161,6 @@ def _actor_factory(args: argparse.Namespace, run):
     return make_actor
 
 
-@contextlib.contextmanager
-def _seed_runs(run, seeds: list[int]):
-    """One MLflow run per seed of a population job, nested under the job's run, and a buffered metrics
-    logger for each; they end with the block (FAILED or KILLED with the job if it fails)."""
-    name = getattr(run, "name", "") or "job"
-    with contextlib.ExitStack() as stack:
-        children = [
-            stack.enter_context(run.child(f"{name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}))
-            for seed in seeds
-        ]
-        for seed, child in zip(seeds, children):
-            child.log_params({"seed": seed, "population_seeds": " ".join(map(str, seeds))})
-        loggers = [_BufferedMetrics(child) for child in children]
-        try:
-            yield children, loggers
-        finally:
-            for logger in loggers:  # what was learnt before a failure stays visible in MLflow
-                logger.flush()
-
-
 def _json_flag(text: str, flag: str) -> dict[str, Any]:
     """A flag's JSON object; ValueError naming the flag on a syntax error or a non-object."""
     try:
@@ -246,10 +181,9 @@ def _seed_paths(template: str, seeds: list[int], flag: str) -> list[Path]:
 
 def _write_training_outputs(result, args: argparse.Namespace, history_path: Path, out_path: Path, run) -> Path:
     """One seed's history CSV (keyed by variant, N, seed), checkpoint and final metrics."""
-    history = result.history.copy()
-    history.insert(0, "seed", result.seed)
-    history.insert(0, "n_joints", args.n_joints)
-    history.insert(0, "variant", args.variant)
+    from ikrl.histories import sac_history
+
+    history = sac_history(result.history, args.variant, args.n_joints, result.seed)
     history_file = _write_csv(history, history_path)
     out = result.save_checkpoint(out_path, variant=args.variant)
     last = history.tail(20)
@@ -269,6 +203,7 @@ def _write_training_outputs(result, args: argparse.Namespace, history_path: Path
 def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``) with ``train_sac``, or every seed of ``--seeds`` as one population
     (``ikrl.sac.population``): per seed its own checkpoint, history and MLflow run nested under the job's."""
+    from ikrl import tracking
     from ikrl.grid import check_seeds
     from ikrl.resume import discard, resume_path
     from ikrl.sac import train_sac
@@ -283,7 +218,7 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     outs, histories = _seed_paths(args.out, seeds, "--out"), _seed_paths(args.history, seeds, "--history")
     make_actor = _actor_factory(args, run)  # before training: a bad latent checkpoint fails at once
     if args.seeds is None:
-        metrics = _BufferedMetrics(run)
+        metrics = tracking.BufferedMetrics(run)
         resume = resume_path(outs[0].parent)  # beside the outputs, not one of them: survives a rerun
         try:
             result = train_sac(
@@ -298,7 +233,7 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
 
     # A population: the resume state of all its seeds in the first seed's output directory.
     resume = resume_path(outs[0].parent)
-    with _seed_runs(run, seeds) as (children, loggers):
+    with tracking.seed_runs(run, seeds) as (children, loggers):
         results = train_population(
             config, args.n_joints, seeds, env_kwargs=_env_kwargs(args), loggers=loggers, make_actor=make_actor,
             resume=resume, checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
@@ -316,7 +251,7 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
     """Evaluate one seed's checkpoint on the grid; write its evaluation (and visited angles, trajectory)."""
     import numpy as np
 
-    from ikrl.evaluate import evaluate_policy, rollout
+    from ikrl.evaluate import evaluate_policy, inference_target, rollout
     from ikrl.io import atomic_output
     from ikrl.sac import policy_from_checkpoint
     from ikrl.variants import policy_variant
@@ -347,12 +282,10 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
             with open(tmp, "wb") as handle:
                 np.save(handle, evaluation.visited_angles.astype(np.float32))
     if trajectory is not None:
-        # Fig. 5.7 / 5.8: from (N, 0) to (-0.5, 0.5) * reach.
-        reach = args.n_joints * args.segment_length
-        frame = rollout(
+        frame = rollout(  # the episode of Fig. 5.7 / 5.8
             policy,
             args.n_joints,
-            (-0.5 * reach, 0.5 * reach),
+            inference_target(args.n_joints, args.segment_length),
             segment_length=args.segment_length,
             n_time_steps=args.n_time_steps,
             epsilon=args.epsilon,
@@ -365,6 +298,7 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
 def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     """One seed's checkpoint (``--seed``), or every seed of ``--seeds`` in turn (paths with ``{seed}``),
     each with its own MLflow run nested under the job's."""
+    from ikrl import tracking
     from ikrl.grid import check_seeds
 
     if (args.seed is None) == (args.seeds is None):
@@ -384,7 +318,7 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
         return _evaluate_one(
             args, seeds[0], *(paths[k][0] for k in ("checkpoint", "out", "visited_angles", "trajectory")), run
         )
-    with _seed_runs(run, seeds) as (children, _):
+    with tracking.seed_runs(run, seeds) as (children, _):
         for i, (seed, child) in enumerate(zip(seeds, children)):
             child.log_params({"checkpoint": str(paths["checkpoint"][i])})
             out = _evaluate_one(
@@ -394,15 +328,11 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
 
 
 def cmd_table_5_2(args: argparse.Namespace, run) -> Path:
-    import pandas as pd
-
-    from ikrl.io import read_table
+    from ikrl.histories import read_log_probs
     from ikrl.tables import table_5_2
 
-    columns = ["variant", "n_joints", "seed", "episode", "log_prob"]
-    histories = [read_table(path, columns, what="training history")[columns] for path in args.histories]
     table = table_5_2(
-        pd.concat(histories),
+        read_log_probs(args.histories),
         config_name=args.config_name,
         last_episodes=args.last_episodes,
         confidence=args.confidence,
@@ -444,10 +374,9 @@ def cmd_make_dataset(args: argparse.Namespace, run) -> Path:
 
 
 def _write_latent_outputs(result, args: argparse.Namespace, seed: int, history_path: Path, run) -> None:
-    history = result.history.copy()
-    for column, value in (("seed", seed), ("latent_dim", args.latent_dim), ("loss", args.loss),
-                          ("n_joints", args.n_joints), ("kind", args.kind)):  # fmt: skip
-        history.insert(0, column, value)
+    from ikrl.histories import latent_history
+
+    history = latent_history(result.history, args.kind, args.n_joints, args.loss, args.latent_dim, seed)
     run.log_artifact(_write_csv(history, history_path))
     run.log_metrics({"best_val_loss": result.best_val_loss, "best_epoch": result.best_epoch,
                      "test_loss": result.test_loss, "test_distance": result.test_distance})  # fmt: skip
@@ -456,6 +385,7 @@ def _write_latent_outputs(result, args: argparse.Namespace, seed: int, history_p
 def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.latent.population``):
     per seed its own best.pt / last.pt (in --out's directory), history and MLflow run nested under the job's."""
+    from ikrl import tracking
     from ikrl.grid import check_seeds
     from ikrl.latent import LatentConfig, train_latent
     from ikrl.latent.population import train_latent_population
@@ -474,7 +404,7 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     )
     resume = resume_path(outs[0].parent)  # the first seed's directory holds a population's state
     if args.seeds is None:
-        metrics = _BufferedMetrics(run)
+        metrics = tracking.BufferedMetrics(run)
         try:
             result = train_latent(config, args.dataset, outs[0].parent, seed=args.seed, logger=metrics,
                                   resume=resume, checkpoint_interval=args.checkpoint_interval,
@@ -485,7 +415,7 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
         discard(resume)
         return Path(result.best_checkpoint)
 
-    with _seed_runs(run, seeds) as (children, loggers):
+    with tracking.seed_runs(run, seeds) as (children, loggers):
         results = train_latent_population(
             config, args.dataset, [out.parent for out in outs], seeds=seeds, loggers=loggers, resume=resume,
             checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
@@ -517,11 +447,9 @@ def cmd_mlflow_cleanup(args: argparse.Namespace, run) -> None:
 
 def cmd_table_5_1(args: argparse.Namespace, run) -> Path:
     from ikrl.latent import select_best
+    from ikrl.tables import table_5_1
 
-    # the best checkpoint per (kind, loss, N, latent dim) across seeds, by validation loss
-    table = select_best(args.checkpoints).sort_values(["kind", "loss", "n_joints", "latent_dim"])
-    table["latent_dim"] = table["latent_dim"].astype("Int64")  # empty for supervised, not 2.0 for a VAE
-    table["config"] = args.config_name
+    table = table_5_1(select_best(args.checkpoints), args.config_name)
     out = _write_csv(table, args.out)
     run.log_artifact(out)
     return out
@@ -572,100 +500,69 @@ def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
 
 
 def cmd_figure(args: argparse.Namespace, run) -> Path | None:
-    """One figure, or with ``batch`` several (``--spec 'KIND FLAGS... --out FILE'`` each) in one process.
+    """One figure from its flags, or with ``batch`` a list of figure specs (``ikrl.figure_specs``, JSON) in
+    one process. Every spec is checked, its input files and output location too, before any is drawn.
 
     A batch logs each figure as it is written and returns None (nothing left for main to report)."""
+    from ikrl import figure_specs
+
     if args.figure != "batch":
-        if args.spec:
-            raise ValueError("--spec is for `ikrl figure batch`")
-        return _draw_figure(args, run)
-    if not args.spec:
-        raise ValueError("ikrl figure batch needs at least one --spec 'KIND FLAGS... --out FILE'")
-    parser = _figure_spec_parser()
-    specs = []
-    for spec in args.spec:
+        if args.specs or args.spec_file:
+            raise ValueError("--specs and --spec-file are for `ikrl figure batch`")
+        if not args.out:
+            raise ValueError(f"ikrl figure {args.figure} needs --out")
+        spec = _figure_spec_from_flags(args)
+        figure_specs.check_spec(spec)
+        out = figure_specs.draw(spec)
+        run.log_artifact(out)
+        return out
+    if bool(args.specs) == bool(args.spec_file):
+        raise ValueError("ikrl figure batch needs exactly one of --specs JSON and --spec-file FILE")
+    if args.specs:
+        specs = figure_specs.loads(args.specs, "--specs")
+    else:
+        specs = figure_specs.loads(Path(args.spec_file).read_text(), f"--spec-file {args.spec_file}")
+    for spec in specs:  # all checked before any is drawn: a typo fails before minutes of drawing
+        _check_spec_files(spec)
+    for spec in specs:
         try:
-            specs.append(parser.parse_args(shlex.split(spec)))
-        except argparse.ArgumentError as error:
-            raise ValueError(f"bad figure spec {spec!r}: {error}") from None
-        except SystemExit:  # argparse has printed what is wrong with the spec
-            raise ValueError(f"bad figure spec {spec!r}") from None
-        if specs[-1].figure == "batch":
-            raise ValueError(f"a figure spec cannot be a batch: {spec!r}")
-    outs = []
-    for spec in specs:  # all parsed before any is drawn: a typo fails before minutes of drawing
-        try:
-            outs.append(_draw_figure(spec, run))
+            out = figure_specs.draw(spec)
         except (ValueError, FileNotFoundError) as error:
-            raise ValueError(f"figure {spec.figure} -> {spec.out}: {error}") from error
-        _log.info("wrote %s", outs[-1])
-    run.log_metrics({"figures": len(outs)})
+            raise ValueError(f"figure {spec['kind']} -> {spec['out']}: {error}") from error
+        run.log_artifact(out)
+        _log.info("wrote %s", out)
+    run.log_metrics({"figures": len(specs)})
     return None
 
 
-def _draw_figure(args: argparse.Namespace, run) -> Path:
-    from ikrl import figures
+def _check_spec_files(spec) -> None:
+    from ikrl import figure_specs
+    from ikrl.arguments import check_input_file, check_output_location
 
-    if not args.out:
-        raise ValueError(f"ikrl figure {args.figure} needs --out")
-    if args.figure == "ccd-sweeps":
-        out = figures.ccd_sweeps(args.grid, args.out)
-    elif args.figure == "min-distance":
-        out = figures.min_distance(args.evaluations, args.out)
-    elif args.figure == "ccd-runtime":
-        out = figures.ccd_runtime(args.runtime, args.out)
-    elif args.figure == "training-curves":
-        out = figures.training_curves(_groups(args.group), args.out, args.title, args.x)
-    elif args.figure == "training-comparison":
-        out = figures.training_comparison(_panels(args.group), args.out, args.title, args.x)
-    elif args.figure == "solved-ratio":
-        if not args.table:
-            raise ValueError("ikrl figure solved-ratio needs --table (reports/table_6_1.csv)")
-        out = figures.solved_ratio_summary(args.table, args.out, args.title)
-    elif args.figure == "alpha-loss":
-        out = figures.alpha_loss(args.histories, args.out, args.title)
-    elif args.figure == "inference":
-        out = figures.inference(args.trajectory, args.out, args.title, args.segment_length)
-    elif args.figure == "distance-per-step":
-        out = figures.distance_per_step(args.trajectory, args.out, args.title, args.epsilon)
-    elif args.figure == "steps-needed":
-        out = figures.steps_needed(args.evaluations, args.out)
-    elif args.figure == "angle-histograms":
-        out = figures.angle_histograms(_groups(args.group), args.out, args.title)
-    elif args.figure == "validation-curves":
-        out = figures.validation_curves(_panels(args.group), args.out, args.title, args.column)
-    elif args.figure == "uniform-ee":
-        from ikrl.data import uniform_end_effector_std, uniform_end_effectors
+    try:
+        for field, path in figure_specs.input_files(spec):
+            check_input_file(Path(path), field)
+        check_output_location(Path(spec["out"]), "out")
+    except ValueError as error:
+        raise ValueError(f"figure {spec['kind']} -> {spec['out']}: {error}") from None
 
-        samples = {n: uniform_end_effectors(n, seed=args.seed) for n in args.n_joints_list}
-        stds = uniform_end_effector_std(args.n_joints_list, seed=args.seed)
-        out = figures.uniform_end_effectors(samples, stds, args.out)
-    elif args.figure == "ccd-angle-pairs":
-        from ikrl.data import ccd_angle_pairs
 
-        pairs = ccd_angle_pairs(seed=args.seed, n_joints=args.n_joints or 2)
-        out = figures.ccd_angle_pairs(pairs, args.out, args.title or "Joint angles of CCD solutions")
-    elif args.figure == "ccd-trajectory":
-        import numpy as np
+def _figure_spec_from_flags(args: argparse.Namespace) -> dict[str, Any]:
+    """The spec of ``ikrl figure KIND``: the kind's fields from the flags of the same names; ``--group``
+    gives ``groups`` (LABEL=FILE[,FILE]) or ``panels`` (PANEL::CURVE=FILE[,FILE])."""
+    from ikrl.figure_specs import KINDS
 
-        from ikrl.kinematics import segment_lengths
-        from ikrl.solvers import ccd_trajectory
-
-        lengths = segment_lengths(args.n_joints, args.segment_length)
-        total = lengths.sum()
-        target = np.array([-0.5 * total, 0.5 * total])
-        trajectory = ccd_trajectory(
-            target,
-            np.zeros(args.n_joints),
-            lengths,
-            max_iterations=args.budget_factor * args.n_joints,
-            epsilon=args.epsilon,
-        )
-        out = figures.ccd_trajectory(trajectory.angles, target, lengths, args.epsilon, args.out)
-    else:  # argparse restricts the choices; this guards a new figure without a branch
-        raise ValueError(f"unknown figure {args.figure!r}")
-    run.log_artifact(out)
-    return out
+    spec: dict[str, Any] = {"kind": args.figure, "out": args.out}
+    for field in KINDS[args.figure].fields:
+        if field == "groups":
+            value = _groups(args.group)
+        elif field == "panels":
+            value = _panels(args.group)
+        else:
+            value = getattr(args, field)
+        if value is not None:
+            spec[field] = value
+    return spec
 
 
 # ------------------------------------------------------------------------------ parser
@@ -684,20 +581,16 @@ FIGURES = (
     "ccd-sweeps", "min-distance", "ccd-trajectory", "ccd-runtime", "training-curves", "alpha-loss",
     "inference", "distance-per-step", "steps-needed", "angle-histograms", "validation-curves",
     "uniform-ee", "ccd-angle-pairs", "training-comparison", "solved-ratio",
-    "batch",  # several of the above in one process: --spec 'KIND FLAGS... --out FILE', repeated
+    "batch",  # several of the above in one process: --specs JSON or --spec-file FILE (ikrl.figure_specs)
 )  # fmt: skip
 
 
 def _add_figure_args(sub: argparse.ArgumentParser) -> None:
-    """The flags of `ikrl figure`, shared by the command and the specs of `ikrl figure batch`."""
+    """The flags of `ikrl figure`: a figure kind's fields of the same names (ikrl.figure_specs), and batch's."""
     sub.add_argument("figure", choices=FIGURES)
     sub.add_argument("--out", help="output PNG (written atomically); every figure but batch needs it")
-    sub.add_argument(
-        "--spec",
-        action="append",
-        default=[],
-        help="batch: one figure as 'KIND FLAGS... --out FILE' (shell-quoted), repeated",
-    )
+    sub.add_argument("--specs", help="batch: a JSON list of figure specs (ikrl.figure_specs)")
+    sub.add_argument("--spec-file", help="batch: a JSON file holding that list")
     sub.add_argument("--grid", help="ccd-sweeps: output of solve-grid")
     sub.add_argument("--evaluations", nargs="+", help="min-distance, steps-needed: evaluation CSVs of one (variant, N)")
     sub.add_argument(
@@ -722,13 +615,6 @@ def _add_figure_args(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--budget-factor", type=int, default=20)
     sub.add_argument("--segment-length", type=float, default=1.0)
     sub.add_argument("--epsilon", type=float, default=0.1)
-
-
-def _figure_spec_parser() -> argparse.ArgumentParser:
-    """Parses one --spec of `ikrl figure batch`."""
-    parser = argparse.ArgumentParser(prog="ikrl figure batch --spec", exit_on_error=False)
-    _add_figure_args(parser)
-    return parser
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -882,8 +768,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw thesis figures",
         description="draw one of the thesis's figures, or several in one process (batch)",
     )
-    sub.set_defaults(handler=cmd_figure, inputs=("grid", "evaluations", "table", "histories", "trajectory", "runtime"),
-                     outputs=("out",))  # fmt: skip
+    sub.set_defaults(handler=cmd_figure, inputs=("grid", "evaluations", "table", "histories", "trajectory", "runtime",
+                                                 "spec_file"), outputs=("out",))  # fmt: skip
     sub.add_argument("--job", help="JSON job description from the workflow: makes this run an MLflow run")
     _add_figure_args(sub)
     return parser
@@ -904,39 +790,17 @@ def cmd_check_config(args: argparse.Namespace, run) -> None:
     print(f"{len(args.files)} config file(s) parse: {' '.join(args.files)}")
 
 
-def _run_name(rule: str, wildcards: Mapping[str, str]) -> str:
-    return "-".join([rule, *(f"{key}={value}" for key, value in wildcards.items())])
-
-
 def run_command(args: argparse.Namespace) -> Path:
     """Run a parsed command, inside an MLflow run when ``--job`` was given; its files are checked first."""
     check_locations(args, getattr(args, "inputs", ()), getattr(args, "outputs", ()))
     if not args.job:
-        return args.handler(args, _NoTracking())
+        from ikrl.tracking import NoTracking
+
+        return args.handler(args, NoTracking())
     from ikrl import tracking
 
-    try:
-        job: dict[str, Any] = json.loads(args.job)
-        rule, wildcards = job["rule"], job.get("wildcards", {})
-        experiment, config_name = job["experiment"], job["config_name"]
-    except (json.JSONDecodeError, KeyError, TypeError) as error:
-        raise ValueError(f"--job must be a JSON object with experiment, config_name and rule: {error}") from error
-    root = Path.cwd()
-    tags = {
-        "snakemake.rule": rule,
-        "config": config_name,
-        "git_commit": tracking.git_commit(root),
-        **{f"wildcard.{key}": value for key, value in wildcards.items()},
-    }
     params = {key: value for key, value in vars(args).items() if key not in ("job", "handler")}
-    with tracking.job_run(
-        experiment,
-        root,
-        _run_name(rule, wildcards),
-        tags=tags,
-        params=params,
-        parent_run_id=os.environ.get(tracking.PARENT_RUN_ENV),
-    ) as run:
+    with tracking.workflow_job_run(args.job, Path.cwd(), params) as run:
         return args.handler(args, run)
 
 

@@ -314,6 +314,13 @@ def evaluate_policy(
     )
 
 
+def inference_target(n_joints: int, segment_length: float = 1.0) -> np.ndarray:
+    """The one target of the single-episode figures (Fig. 3.11, 5.7, 5.8): (-1/2, 1/2) times the arm's reach,
+    reached from the zero pose (end effector at (reach, 0))."""
+    arm_reach = n_joints * segment_length
+    return np.array([-0.5 * arm_reach, 0.5 * arm_reach])
+
+
 def rollout(
     policy: Policy,
     n_joints: int,

@@ -206,6 +206,15 @@ def table_5_2(
     return _in_variant_order(pd.DataFrame(rows, columns=list(TABLE_5_2_COLUMNS)))
 
 
+def table_5_1(selection: pd.DataFrame, config_name: str) -> pd.DataFrame:
+    """Table 5.1: the best checkpoint per (kind, loss, N, latent dim) across seeds (``ikrl.latent.select_best``),
+    in that order, latent dim empty for a supervised model (not 2.0 for a VAE), and the config's name."""
+    table = selection.sort_values(["kind", "loss", "n_joints", "latent_dim"])
+    table["latent_dim"] = table["latent_dim"].astype("Int64")
+    table["config"] = config_name
+    return table
+
+
 def _in_variant_order(table: pd.DataFrame) -> pd.DataFrame:
     order = {variant: index for index, variant in enumerate(VARIANTS)}
     table = table.sort_values(["variant", "n_joints"], key=lambda c: c.map(order) if c.name == "variant" else c)

@@ -40,6 +40,7 @@ from __future__ import annotations
 import contextlib
 import getpass
 import http.client
+import json
 import logging
 import os
 import random
@@ -79,6 +80,7 @@ __all__ = [
 ]
 
 _log = logging.getLogger(__name__)
+_command_log = logging.getLogger("ikrl")
 
 PathLike = str | os.PathLike[str]
 T = TypeVar("T")
@@ -678,3 +680,94 @@ def mark_orphaned(run: Any, project_root: PathLike, status: str = "FAILED") -> N
     )
     _retry(client.set_tag, run.info.run_id, "error", reason)
     _retry(client.set_terminated, run.info.run_id, status=status)
+
+
+# ------------------------------------------------------------------ what a command logs to
+
+
+@contextlib.contextmanager
+def workflow_job_run(job_description: str, project_root: PathLike, params: Mapping[str, Any]) -> Iterator[JobRun]:
+    """The MLflow run of one workflow job, from the ``--job`` JSON its rule passes (experiment, config name,
+    rule, wildcards): named after the rule and its wildcards, tagged with them, the config and the git commit,
+    nested under the workflow's parent run (``PARENT_RUN_ENV``). ValueError for a malformed description."""
+    try:
+        job: dict[str, Any] = json.loads(job_description)
+        rule, wildcards = job["rule"], job.get("wildcards", {})
+        experiment, config_name = job["experiment"], job["config_name"]
+    except (json.JSONDecodeError, KeyError, TypeError) as error:
+        raise ValueError(f"--job must be a JSON object with experiment, config_name and rule: {error}") from error
+    tags = {
+        "snakemake.rule": rule,
+        "config": config_name,
+        "git_commit": git_commit(project_root),
+        **{f"wildcard.{key}": value for key, value in wildcards.items()},
+    }
+    run_name = "-".join([rule, *(f"{key}={value}" for key, value in wildcards.items())])
+    with job_run(
+        experiment, project_root, run_name, tags=tags, params=params, parent_run_id=os.environ.get(PARENT_RUN_ENV)
+    ) as run:
+        yield run
+
+
+class NoTracking:
+    """Stands in for an MLflow run when a command runs outside the workflow: params and metrics go to the
+    command's log (logger ``ikrl``)."""
+
+    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+        _command_log.info("metrics%s: %s", "" if step is None else f" @ {step}", dict(metrics))
+
+    def log_metric_series(self, name: str, values, start_step: int = 0) -> None:
+        pass
+
+    def log_metric_rows(self, rows) -> None:
+        pass
+
+    def log_artifact(self, path, artifact_path: str | None = None) -> None:
+        pass
+
+    def log_params(self, params: Mapping[str, Any]) -> None:
+        _command_log.info("params: %s", dict(params))
+
+    def set_tag(self, key: str, value: Any) -> None:
+        pass
+
+    @contextlib.contextmanager
+    def child(self, run_name: str, *, tags: Mapping[str, Any] | None = None):
+        yield self
+
+
+class BufferedMetrics:
+    """Collects per-episode metrics and writes them in batches (one store write per ``every`` rows)."""
+
+    def __init__(self, run, every: int = 50) -> None:
+        self.run, self.every, self.rows = run, every, []
+
+    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
+        self.rows.append((step or 0, dict(metrics)))
+        if len(self.rows) >= self.every:
+            self.flush()
+
+    def flush(self) -> None:
+        if self.rows:
+            self.run.log_metric_rows(self.rows)
+            self.rows = []
+
+
+@contextlib.contextmanager
+def seed_runs(run, seeds: list[int]):
+    """One run per seed of a population job, nested under the job's run, and a buffered metrics logger for
+    each; they end with the block (FAILED or KILLED with the job if it fails), their buffers flushed."""
+    name = getattr(run, "name", "") or "job"
+    with contextlib.ExitStack() as stack:
+        children = [
+            stack.enter_context(run.child(f"{name}-seed={seed}", tags={"wildcard.seed": seed, "population.seed": seed}))
+            for seed in seeds
+        ]
+        for seed, child in zip(seeds, children):
+            child.log_params({"seed": seed, "population_seeds": " ".join(map(str, seeds))})
+        loggers = [BufferedMetrics(child) for child in children]
+        try:
+            yield children, loggers
+        finally:
+            for logger in loggers:  # what was learnt before a failure stays visible in MLflow
+                logger.flush()

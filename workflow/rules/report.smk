@@ -2,9 +2,25 @@
 # (`snakemake --report reports/report.html`). Asking for the table builds every figure too, so the
 # one main command yields the report; the summary figure is drawn from the table in its job.
 #
-# Figure rules draw many figures in one job (`ikrl figure batch --spec ...`, specs built in
-# report_common.smk from the rule's own input and output): one per solver for every N, one for
-# each family of the rest (the per-policy figures of every (variant, N) are one family).
+# Figure rules draw many figures in one job: one per solver for every N, one for each family of the
+# rest (the per-policy figures of every (variant, N) are one family). Which figures a config asks for,
+# their paths, inputs and what each plots are ikrl.figure_catalogue's; a rule passes its figures'
+# specs to `ikrl figure batch --specs` as JSON (through a function: Snakemake reads the braces of a
+# string param as wildcards).
+
+
+def figure_outputs(family):
+    """The rule's outputs: per output name, a report item per figure of the family."""
+    return {name: [report(f.path, **f.report) for f in figures] for name, figures in family.items()}
+
+
+CLASSICAL = figure_catalogue.classical(config)
+VALIDATION_CURVES = figure_catalogue.validation_curves(config)
+TRAINING = figure_catalogue.training(config)
+ANGLES = figure_catalogue.angles(config)
+POLICY_PANELS = figure_catalogue.policy_panels(config)
+SOLVER_MAPS = figure_catalogue.solver_maps(config, "{solver}")  # its paths are patterns of {solver}
+SUMMARY_FIGURE = figure_catalogue.SUMMARY_FIGURE
 
 
 # Tables and figures take seconds and little memory: on a cluster they run beside Snakemake on the
@@ -24,8 +40,8 @@ localrules:
 rule table_6_1:
     input:
         evaluations=table_evaluations(),
-        figures=report_figures(),
-        tables=report_tables(),
+        figures=figure_catalogue.all_figures(config),
+        tables=figure_catalogue.report_tables(config),
     output:
         table=report(
             "reports/table_6_1.csv",
@@ -64,184 +80,110 @@ rule table_6_1:
 
 rule figure_classical:
     input:
-        runtime=f"{RESULTS}/solvers/ccd/runtime.csv",
-        grids=[f"{RESULTS}/solvers/ccd/N{n}_grid.csv" for n in ccd_sweep_n_joints()],
+        figure_catalogue.input_files(CLASSICAL),
     output:
-        runtime=report(
-            f"{FIGURES}/fig_4_6_ccd_runtime.png",
-            caption="../report/fig_4_6.rst",
-            category="4 Method",
-            subcategory="CCD and datasets",
-            labels={"figure": "Fig. 4.6", "N": "all"},
-        ),
-        trajectories=[
-            report(
-                f"{FIGURES}/fig_3_11_ccd_trajectory_N{n}.png",
-                caption="../report/fig_3_11.rst",
-                category="3 Inverse kinematics",
-                labels={"figure": "Fig. 3.11", "N": str(n)},
-            )
-            for n in config["figures"]["trajectory_n_joints"]
-        ],
-        sweeps=[
-            report(
-                f"{FIGURES}/fig_6_1_ccd_sweeps_N{n}.png",
-                caption="../report/fig_6_1.rst",
-                category="3 Inverse kinematics",
-                labels={"figure": "Fig. 3.12 / 6.1", "N": str(n)},
-            )
-            for n in ccd_sweep_n_joints()
-        ],
-        datasets=[
-            report(
-                path,
-                caption=caption,
-                category="4 Method",
-                subcategory="CCD and datasets",
-                labels={"figure": number, "N": "2" if number == "Fig. 4.5" else "all"},
-            )
-            for path, caption, number in dataset_figures()
-        ],
+        **figure_outputs(CLASSICAL),
     log:
         f"{LOGS}/figure_classical.log",
     benchmark:
         f"{BENCH}/figure_classical.tsv"
     params:
         job=job("figure_classical"),
-        specs=classical_specs,
+        specs=lambda w: figure_catalogue.specs(CLASSICAL),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_solver_maps:
     input:
-        solver_map_inputs,
+        lambda w: figure_catalogue.input_files(figure_catalogue.solver_maps(config, w.solver)),
     output:
-        min_distance=solver_map_outputs("fig_6_3_min_distance", "../report/fig_6_3.rst"),
-        steps=solver_map_outputs("fig_6_4_steps", "../report/fig_6_4.rst"),
+        **figure_outputs(SOLVER_MAPS),
     log:
         f"{LOGS}/figure_solver_maps/{{solver}}.log",
     benchmark:
         f"{BENCH}/figure_solver_maps/{{solver}}.tsv"
     params:
         job=job("figure_solver_maps"),
-        specs=solver_map_specs,
+        specs=lambda w: figure_catalogue.specs(figure_catalogue.solver_maps(config, w.solver)),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_validation_curves:
     input:
-        all_validation_histories(),
+        figure_catalogue.input_files(VALIDATION_CURVES),
     output:
-        curves=[
-            report(
-                validation_figure(kind, loss),
-                caption="../report/fig_5_latent.rst",
-                category="5 Experiments",
-                subcategory="Latent models",
-                labels={"figure": VALIDATION_FIGURE_NUMBERS[(kind, loss)], "model": f"{kind}, {loss} loss"},
-            )
-            for kind, loss in latent_kinds_and_losses()
-        ],
+        **figure_outputs(VALIDATION_CURVES),
     log:
         f"{LOGS}/figure_validation_curves.log",
     benchmark:
         f"{BENCH}/figure_validation_curves.tsv"
     params:
         job=job("figure_validation_curves"),
-        specs=validation_specs,
+        specs=lambda w: figure_catalogue.specs(VALIDATION_CURVES),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_training:
     input:
-        all_histories(),
+        figure_catalogue.input_files(TRAINING),
     output:
-        curves=[
-            report(
-                training_figure(v),
-                caption="../report/fig_5_6.rst",
-                category="5 Experiments",
-                subcategory="SAC training curves",
-                labels={"figure": "Fig. 5.6", "variants": v},
-            )
-            for v in sac_variants()
-        ],
-        comparisons=training_comparison_outputs(),
+        **figure_outputs(TRAINING),
     log:
         f"{LOGS}/figure_training.log",
     benchmark:
         f"{BENCH}/figure_training.tsv"
     params:
         job=job("figure_training"),
-        specs=training_specs,
+        specs=lambda w: figure_catalogue.specs(TRAINING),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_angles:
     input:
-        all_angle_files(),
+        figure_catalogue.input_files(ANGLES),
     output:
-        all_variants=[
-            report(
-                f"{FIGURES}/fig_6_2_angles_N{n}.png",
-                caption="../report/fig_6_2.rst",
-                category="6 Evaluation",
-                subcategory="Visited joint angles",
-                labels={"figure": "Fig. 6.2", "N": str(n)},
-            )
-            for n in angle_n_joints()
-        ],
-        latent=[
-            report(
-                f"{FIGURES}/fig_5_13_angles_N{n}.png",
-                caption="../report/fig_5_13.rst",
-                category="5 Experiments",
-                subcategory="Visited joint angles",
-                labels={"figure": "Fig. 5.13", "N": str(n)},
-            )
-            for n in angle_5_13_n_joints()
-        ],
+        **figure_outputs(ANGLES),
     log:
         f"{LOGS}/figure_angles.log",
     benchmark:
         f"{BENCH}/figure_angles.tsv"
     params:
         job=job("figure_angles"),
-        specs=angle_specs,
+        specs=lambda w: figure_catalogue.specs(ANGLES),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_policy_panels:
     input:
-        **policy_panel_inputs(),
+        figure_catalogue.input_files(POLICY_PANELS),
     output:
-        **{name: policy_panel_outputs(name) for name in POLICY_PANELS},
+        **figure_outputs(POLICY_PANELS),
     log:
         f"{LOGS}/figure_policy_panels.log",
     benchmark:
         f"{BENCH}/figure_policy_panels.tsv"
     params:
         job=job("figure_policy_panels"),
-        specs=policy_panel_specs,
+        specs=lambda w: figure_catalogue.specs(POLICY_PANELS),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch {params.specs} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule table_5_2:

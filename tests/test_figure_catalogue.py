@@ -1,0 +1,125 @@
+"""ikrl.figure_catalogue and ikrl.figure_specs: which figures a config asks for, what each one plots
+(as a spec: data, not a command line), and how a spec is checked and drawn."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ikrl import figure_catalogue as catalogue
+from ikrl import figure_specs
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _config(name: str) -> dict:
+    """A workflow config with the schema's defaults filled in, as the rules see it."""
+    from snakemake.utils import validate
+
+    config = yaml.safe_load((ROOT / f"config/{name}.yaml").read_text())
+    validate(config, str(ROOT / "workflow/schemas/config.schema.yaml"))
+    return config
+
+
+@pytest.fixture(scope="module")
+def smoke() -> dict:
+    return _config("smoke")
+
+
+def _families(config):
+    return {
+        "classical": catalogue.classical(config),
+        **{f"solver_maps {s}": catalogue.solver_maps(config, s) for s in config["solvers"]["variants"]},
+        "validation": catalogue.validation_curves(config),
+        "training": catalogue.training(config),
+        "angles": catalogue.angles(config),
+        "policy": catalogue.policy_panels(config),
+    }
+
+
+@pytest.mark.parametrize("name", ["smoke", "config", "thesis"])
+def test_every_figure_has_a_valid_spec_and_its_own_path(name):
+    config = _config(name)
+    paths = catalogue.all_figures(config)
+    assert len(paths) == len(set(paths)) and all(p.startswith("reports/figures/") for p in paths)
+    for family in _families(config).values():
+        for figure in catalogue.figures_of(family):
+            figure_specs.check_spec(figure.spec)
+            assert figure.report["caption"].startswith("../report/") and figure.labels["figure"]
+
+
+def test_policy_panels_aggregate_every_seed_and_show_the_first_seeds_episode(smoke):
+    panels = catalogue.policy_panels(smoke)
+    cells = [(v, n) for v in smoke["sac"]["variants"] for n in smoke["sac"]["n_joints"]]
+    assert all(len(figures) == len(cells) for figures in panels.values())
+    maps = {f.path: f.spec for f in panels["min_distance"]}
+    spec = maps["reports/figures/fig_6_3_min_distance_latent_4_N2.png"]
+    assert spec["evaluations"] == [f"results/smoke/evaluation/latent_4/N2_seed{s}.csv" for s in smoke["sac"]["seeds"]]
+    inference = panels["inference"][0].spec
+    assert inference["trajectory"] == "results/smoke/trajectories/baseline/N2_seed0.csv"
+    assert inference["title"] == "SAC baseline, N = 2 (seed 0)"
+    assert panels["steps"][0].report["subcategory"] == "Grid maps: baseline"
+
+
+def test_comparisons_and_fig_5_13_only_for_variants_the_config_runs(smoke):
+    config = copy.deepcopy(smoke)
+    config["sac"]["variants"] = ["baseline", "latent_4", "super_distance"]
+    config["sac"]["n_joints_by_variant"] = {"latent_4": [2, 5]}
+    comparisons = {f.path: f.spec for f in catalogue.training(config)["comparisons"]}
+    assert sorted(comparisons) == [
+        "reports/figures/fig_5_14_sac_super_distance.png",
+        "reports/figures/fig_5_9_sac_vae.png",
+    ]
+    vae = comparisons["reports/figures/fig_5_9_sac_vae.png"]["panels"]
+    # a column per N the compared variants train, the baseline beside them where it trains too
+    assert list(vae) == ["N = 2", "N = 5"]
+    assert list(vae["N = 2"]) == ["baseline", "latent 4"] and list(vae["N = 5"]) == ["latent 4"]
+    latent = catalogue.angles(config)["latent"]
+    assert [f.path for f in latent] == ["reports/figures/fig_5_13_angles_N2.png"]  # N = 5: one variant only
+    assert list(latent[0].spec["groups"]) == ["baseline", "latent 4"]
+
+
+def test_a_families_inputs_are_the_files_its_specs_read_each_once(smoke):
+    panels = catalogue.policy_panels(smoke)
+    files = catalogue.input_files(panels)
+    seeds, cells = smoke["sac"]["seeds"], len(smoke["sac"]["variants"])
+    assert len(files) == len(set(files)) == cells * (2 * len(seeds) + 1)  # evaluations, histories, a trajectory
+    assert catalogue.input_files(catalogue.classical(smoke)) == [
+        "results/smoke/solvers/ccd/runtime.csv", "results/smoke/solvers/ccd/N3_grid.csv"
+    ]  # fmt: skip
+
+
+def test_solver_maps_of_the_wildcard_are_patterns(smoke):
+    family = catalogue.solver_maps(smoke, "{solver}")
+    assert [f.path for f in family["min_distance"]] == ["reports/figures/fig_6_3_min_distance_{solver}_N3.png"]
+    assert family["steps"][0].spec["evaluations"] == ["results/smoke/evaluation/{solver}/N3_seed0.csv"]
+
+
+def test_training_curves_follow_the_configs_budget(smoke):
+    assert catalogue.training_x(smoke) == "episode"
+    config = copy.deepcopy(smoke)
+    config["sac"]["by_n_joints"] = {2: {"max_env_steps": 1000}}
+    assert {f.spec["x"] for f in catalogue.training(config)["curves"]} == {"env_steps"}
+
+
+def test_stages_the_config_skips_have_no_figures(smoke):
+    config = copy.deepcopy(smoke)
+    config["latent"]["experiments"] = []
+    config["sac"]["variants"] = []
+    config["solvers"]["variants"] = ["fabrik"]
+    paths = catalogue.all_figures(config)
+    assert not any("fig_4_4" in p or "fig_5_" in p or "fig_6_1" in p or "fig_6_2" in p for p in paths)
+    assert catalogue.report_tables(config) == []
+
+
+def test_input_files_walk_lists_and_groups():
+    spec = {
+        "kind": "training-comparison",
+        "out": "c.png",
+        "panels": {"N = 2": {"a": ["x.csv", "y.csv"], "b": ["z.csv"]}},
+    }
+    assert list(figure_specs.input_files(spec)) == [("panels", "x.csv"), ("panels", "y.csv"), ("panels", "z.csv")]
+    assert list(figure_specs.input_files({"kind": "uniform-ee", "out": "u.png"})) == []
