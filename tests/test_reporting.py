@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import matplotlib.image
 import numpy as np
@@ -10,7 +11,7 @@ import pandas as pd
 import pytest
 
 from ikrl import figures
-from ikrl.evaluate import evaluate_policy, rollout
+from ikrl.evaluate import evaluate_policy, evaluation_table, rollout
 from ikrl.kinematics import forward_kinematics
 from ikrl.solvers import SolverPolicy
 from ikrl.tables import TABLE_5_2_COLUMNS, table_5_2
@@ -263,3 +264,45 @@ def test_angle_histograms_name_a_bad_angles_file(tmp_path):
     (tmp_path / "bad.npy").write_bytes(b"not numpy")
     with pytest.raises(ValueError, match="bad.npy"):
         figures.angle_histograms({"x": [tmp_path / "bad.npy"]}, tmp_path / "h.png", "x")
+
+
+# ------------------------------------------------------------------ legends say what is drawn
+
+
+def _evaluation_file(path: Path, solver: str, seed: int) -> Path:
+    evaluation = evaluate_policy(SolverPolicy(solver, 5), 5, grid_size=4, n_time_steps=3)
+    frame = evaluation_table(evaluation, variant="baseline", n_joints=5, seed=seed, source="policy",
+                             segment_length=1.0, epsilon=0.1, n_time_steps=3)  # fmt: skip
+    frame.to_csv(path, index=False)
+    return path
+
+
+def _drawn(monkeypatch, draw) -> matplotlib.pyplot.Figure:
+    """The figure a figures function draws, instead of its file."""
+    captured = []
+    monkeypatch.setattr(figures, "_save", lambda fig, out: captured.append(fig) or Path(out))
+    draw()
+    return captured[0]
+
+
+def test_grid_maps_name_the_targets_no_seed_solved(tmp_path, monkeypatch):
+    # two "seeds" that differ (a 3-step budget: DLS and CCD solve different targets)
+    files = [_evaluation_file(tmp_path / f"e{s}.csv", solver, s) for s, solver in enumerate(("ccd", "dls"))]
+    fig = _drawn(monkeypatch, lambda: figures.min_distance(files, tmp_path / "m.png"))
+    (legend,) = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend.startswith("unsolved by every seed (") and "mean of 2 seeds" in fig.axes[0].get_title()
+    fig = _drawn(monkeypatch, lambda: figures.steps_needed(files, tmp_path / "s.png"))
+    assert fig.axes[0].get_legend().get_texts()[0].get_text().startswith("solved by no seed (")
+    fig = _drawn(monkeypatch, lambda: figures.min_distance(files[1:], tmp_path / "one.png"))
+    assert fig.axes[0].get_legend().get_texts()[0].get_text().startswith("unsolved (")
+    assert "seed 1, solved ratio" in fig.axes[0].get_title()
+    matplotlib.pyplot.close("all")
+
+
+def test_angle_panels_say_how_many_seeds_they_pool(tmp_path, monkeypatch):
+    files = [tmp_path / f"s{seed}.npy" for seed in range(2)]
+    for seed, path in enumerate(files):
+        np.save(path, np.random.default_rng(seed).uniform(0, 6, (50, 2)))
+    fig = _drawn(monkeypatch, lambda: figures.angle_histograms({"baseline": files}, tmp_path / "h.png", "t"))
+    assert fig.axes[0].get_title() == "baseline (2 seeds, 100 states)"
+    matplotlib.pyplot.close("all")

@@ -49,8 +49,10 @@ def polar_heatmap(
     vmin: float | None = None,
     vmax: float | None = None,
     grey_unsolved: bool = True,
+    unsolved_label: str = "unsolved",
 ) -> plt.Figure:
-    """A polar heatmap of one value per grid cell; ``unsolved`` cells crossed.
+    """A polar heatmap of one value per grid cell; ``unsolved`` cells crossed, their legend entry
+    ``unsolved_label`` with their count (say which runs left them unsolved when there are several).
 
     With ``grey_unsolved`` their value is hidden (greyed): right for "steps needed",
     which an unsolved target has none of; wrong for "closest distance", which it has.
@@ -76,7 +78,7 @@ def polar_heatmap(
             color="tab:cyan",
             s=14,
             linewidths=1.0,
-            label=f"unsolved ({flat.sum()} of {flat.size})",
+            label=f"{unsolved_label} ({flat.sum()} of {flat.size})",
         )
         ax.legend(loc="upper left", bbox_to_anchor=(-0.18, 1.08), fontsize=8, frameon=False)
     ax.set_ylim(0, grid.max_radius)
@@ -107,14 +109,29 @@ def ccd_sweeps(grid_file: str | Path, out: str | Path) -> Path:
     return _save(fig, out)
 
 
+def _runs(frames: list[pd.DataFrame]) -> str:
+    """What a grid map aggregates, for its title: "mean of K seeds, ", one policy's "seed S, ", or nothing
+    for a solver's one (deterministic) run."""
+    if len(frames) > 1:
+        return f"mean of {len(frames)} seeds, "
+    frame = frames[0]  # read_evaluation_file checked it has the run keys and its source
+    return f"seed {int(frame['seed'].iloc[0])}, " if frame["source"].iloc[0] == "policy" else ""
+
+
+def _unsolved_by(n_runs: int) -> str:
+    """The legend of the crossed cells of a map over ``n_runs`` runs: the targets that no run solved."""
+    return "unsolved by every seed" if n_runs > 1 else "unsolved"
+
+
 def min_distance(evaluation_files: list[str | Path], out: str | Path) -> Path:
-    """Fig. 6.3: closest distance reached per grid target (mean over the given runs)."""
+    """Fig. 6.3: closest distance reached per grid target (mean over the given runs); crossed: the targets
+    that no run solved."""
     frames = [read_evaluation_file(path) for path in evaluation_files]
     evaluations = [Evaluation.from_frame(frame) for frame in frames]
     variant, n_joints = frames[0]["variant"].iloc[0], int(frames[0]["n_joints"].iloc[0])
     distance = np.mean([e.min_distance for e in evaluations], axis=0)
     solved_share = np.mean([e.solved for e in evaluations], axis=0)
-    runs = f"mean of {len(evaluations)} seeds, " if len(evaluations) > 1 else ""
+    runs = _runs(frames)
     fig = polar_heatmap(
         evaluations[0].grid,
         distance,
@@ -125,6 +142,7 @@ def min_distance(evaluation_files: list[str | Path], out: str | Path) -> Path:
         cmap="magma_r",
         vmin=0,
         grey_unsolved=False,
+        unsolved_label=_unsolved_by(len(evaluations)),
     )
     return _save(fig, out)
 
@@ -393,6 +411,7 @@ def steps_needed(evaluation_files: list[str | Path], out: str | Path) -> Path:
         f"({len(evaluations)} seed{'s' if len(evaluations) > 1 else ''}; grey: solved by none)",
         colorbar_label="steps to reach the target (mean over seeds that did)",
         vmin=0,
+        unsolved_label="solved by no seed" if len(evaluations) > 1 else "unsolved",
     )
     return _save(fig, out)
 
@@ -410,8 +429,8 @@ def _load_angles(path: str | Path) -> np.ndarray:
 def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title: str) -> Path:
     """Fig. 5.13 / 6.2: 2-D histograms of the joint-angle pair (q_0, q_1) of visited states.
 
-    ``groups`` maps a panel label to ``.npy`` files of visited angles (M, N), e.g. the
-    seeds of one variant.
+    ``groups`` maps a panel label to ``.npy`` files of visited angles (M, N), one per seed of one
+    variant; a panel pools its seeds' states, and its title says how many of each.
     """
     fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.2), squeeze=False)
     bins = np.linspace(0, 2 * np.pi, 49)
@@ -424,7 +443,7 @@ def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title
         fig.colorbar(histogram[3], ax=ax, label="states per bin (log scale)")
         ax.set_xlabel("q₀ [rad]")
         ax.set_ylabel("q₁ [rad]")
-        ax.set_title(f"{label} ({len(angles):,} states)")
+        ax.set_title(f"{label} ({len(files)} seed{'s' if len(files) > 1 else ''}, {len(angles):,} states)")
     fig.suptitle(title)
     fig.tight_layout()
     return _save(fig, out)
