@@ -597,8 +597,8 @@ def _add_figure_args(sub: argparse.ArgumentParser) -> None:
         "--group",
         action="append",
         default=[],
-        help="training-curves, angle-histograms: LABEL=FILE[,FILE];"
-        " validation-curves, training-comparison: PANEL::CURVE=FILE[,FILE]",
+        help="one figure by hand: training-curves, angle-histograms: LABEL=FILE[,FILE];"
+        " validation-curves, training-comparison: PANEL::CURVE=FILE[,FILE] (a batch spec holds them as JSON)",
     )
     sub.add_argument(
         "--x", default="episode", choices=("episode", "env_steps"), help="training-curves, training-comparison: x axis"

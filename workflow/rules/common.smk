@@ -19,7 +19,6 @@ FILES = paths.ResultFiles(CONFIG_NAME)
 RESULTS = FILES.root
 LOGS = f"logs/{CONFIG_NAME}"
 BENCH = f"{RESULTS}/benchmarks"
-FIGURES = paths.FIGURES
 
 SOLVERS = list(SOLVER_REGISTRY)  # ikrl.solvers
 # Every SAC variant (src/ikrl/variants.py); a config trains the ones in `sac.variants`.
@@ -76,20 +75,10 @@ def dataset_file(loss, n_joints):
     return FILES.dataset(loss, n_joints, config["datasets"]["seed"])
 
 
-def latent_groups():
-    """Every (kind, loss, N, latent dim) of the config's latent experiments (latent dim 0: supervised)."""
-    return grid.latent_groups(config)
-
-
 def latent_best_checkpoints():
     """best.pt of every latent run: Table 5.1 selects among them per (kind, loss, N, latent dim)."""
     seeds = config["latent"]["seeds"]
-    return [latent_run_file(k, l, n, d, s, "best.pt") for k, l, n, d in latent_groups() for s in seeds]
-
-
-def sac_n_joints(variant):
-    """The N values a variant trains on: `sac.n_joints_by_variant[variant]`, else `sac.n_joints`."""
-    return grid.sac_n_joints(config, variant)
+    return [latent_run_file(k, l, n, d, s, "best.pt") for k, l, n, d in grid.latent_groups(config) for s in seeds]
 
 
 def sac_runs():

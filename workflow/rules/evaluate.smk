@@ -3,7 +3,7 @@
 
 rule evaluate_solver:
     output:
-        f"{RESULTS}/evaluation/{{solver}}/N{{n_joints}}_seed{{seed}}.csv",
+        evaluation_file("{solver}", "{n_joints}", "{seed}"),
     log:
         f"{LOGS}/evaluate_solver/{{solver}}_N{{n_joints}}_seed{{seed}}.log",
     benchmark:

@@ -4,7 +4,7 @@
 
 rule solve_grid:
     output:
-        f"{RESULTS}/solvers/{{solver}}/N{{n_joints}}_grid.csv",
+        FILES.solver_grid("{solver}", "{n_joints}"),
     log:
         f"{LOGS}/solve_grid/{{solver}}_N{{n_joints}}.log",
     benchmark:
@@ -26,7 +26,7 @@ rule solve_grid:
 
 rule ccd_runtime:
     output:
-        f"{RESULTS}/solvers/ccd/runtime.csv",
+        FILES.ccd_runtime(),
     log:
         f"{LOGS}/ccd_runtime.log",
     benchmark:
