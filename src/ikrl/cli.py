@@ -249,10 +249,7 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
 
 def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Path, angles, trajectory, run) -> Path:
     """Evaluate one seed's checkpoint on the grid; write its evaluation (and visited angles, trajectory)."""
-    import numpy as np
-
-    from ikrl.evaluate import evaluate_policy, inference_target, rollout
-    from ikrl.io import atomic_output
+    from ikrl.evaluate import evaluate_policy, inference_target, rollout, save_visited_angles
     from ikrl.sac import policy_from_checkpoint
     from ikrl.variants import policy_variant
 
@@ -278,9 +275,7 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
         evaluation, argparse.Namespace(**{**vars(args), "seed": seed, "out": out}), args.variant, "policy", run
     )
     if angles is not None:
-        with atomic_output(angles) as tmp:
-            with open(tmp, "wb") as handle:
-                np.save(handle, evaluation.visited_angles.astype(np.float32))
+        save_visited_angles(evaluation, angles)
     if trajectory is not None:
         frame = rollout(  # the episode of Fig. 5.7 / 5.8
             policy,

@@ -314,6 +314,18 @@ def evaluate_policy(
     )
 
 
+def save_visited_angles(evaluation: Evaluation, path) -> None:
+    """The angles of every state the evaluation visited (Fig. 5.13 / 6.2), an (M, N) float32 ``.npy``,
+    written atomically."""
+    from ikrl.io import atomic_output
+
+    if evaluation.visited_angles is None:
+        raise ValueError("the evaluation recorded no visited angles (evaluate_policy(record_angles=True))")
+    with atomic_output(path) as tmp:
+        with open(tmp, "wb") as handle:
+            np.save(handle, evaluation.visited_angles.astype(np.float32))
+
+
 def inference_target(n_joints: int, segment_length: float = 1.0) -> np.ndarray:
     """The one target of the single-episode figures (Fig. 3.11, 5.7, 5.8): (-1/2, 1/2) times the arm's reach,
     reached from the zero pose (end effector at (reach, 0))."""
