@@ -11,7 +11,7 @@ output names to its figures; the rule's inputs are the files its specs read (:fu
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from ikrl import figure_specs, grid
@@ -33,15 +33,16 @@ class Figure:
     category: str
     labels: dict[str, str]
     subcategory: str | None = None
-    report: dict[str, Any] = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        report = {"caption": self.caption, "category": self.category, "labels": self.labels}
-        object.__setattr__(self, "report", report | ({"subcategory": self.subcategory} if self.subcategory else {}))
 
     @property
     def path(self) -> str:
         return self.spec["out"]
+
+    @property
+    def report(self) -> dict[str, Any]:
+        """The keyword arguments of Snakemake's ``report()`` for this figure."""
+        report = {"caption": self.caption, "category": self.category, "labels": self.labels}
+        return report | ({"subcategory": self.subcategory} if self.subcategory else {})
 
 
 Family = dict[str, list[Figure]]  # the rule's output name -> its figures
