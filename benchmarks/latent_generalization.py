@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from ikrl.data import generate_dataset, save_dataset
-from ikrl.latent import LatentConfig
+from ikrl.latent.config import LatentConfig
 from ikrl.latent.models import FEATURES
 from ikrl.latent.train import train_latent
 

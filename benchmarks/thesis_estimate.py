@@ -101,7 +101,7 @@ def sac_seconds_per_episode(
 
 def latent_seconds_per_epoch(kind: str, n_joints: int, hyper: dict, epochs: int, tmp: Path) -> float:
     from ikrl.data import generate_dataset, save_dataset
-    from ikrl.latent import LatentConfig
+    from ikrl.latent.config import LatentConfig
     from ikrl.latent.train import train_latent
 
     target_mode = "position"

@@ -33,7 +33,7 @@ from workflow_run import (
 
 from ikrl.data import generate_dataset, load_dataset, save_dataset
 from ikrl.latent import LatentConfig, train_latent
-from ikrl.latent.train import load_checkpoint as load_latent_checkpoint
+from ikrl.latent.checkpoint import load_checkpoint as load_latent_checkpoint
 from ikrl.resume import discard, progress_path, read_progress
 from ikrl.sac import SACConfig, load_checkpoint, train_sac
 
@@ -278,7 +278,7 @@ def test_dataset_loader_names_damaged_files_and_refuses_pickles(dataset_file, tm
 # ------------------------------------------------------------------- killed jobs (slow)
 # The smoke config with one longer SAC run that writes a resume state every 3 episodes, in a
 # copied project with the default SQLite store (its schema copied from a template: MLflow's
-# migrations take seconds). Each Snakemake start costs ~6 s here, so each test is one sequence.
+# migrations are slow). Each Snakemake start is slow too, so each test is one sequence.
 
 FAULTS = "ikrl-faults"
 SAC_DIR = "results/faults/sac/baseline/N2_seed0"

@@ -238,11 +238,8 @@ def _zero_action_distance(path) -> float:
         return float(np.linalg.norm(npz["target"] - npz["ee"], axis=1).mean())
 
 
-# Measured (seed 0, N = 2, 1,000 training samples, batch 100, lr 0.003): the zero action leaves
-# a mean distance of 0.157. VAE, 200 epochs (~9 s): the first validation (after epoch 0) is at
-# 0.26, then the val distance plateaus at the zero-action level for ~60 epochs and falls to
-# test distance 0.065 (seeds 1, 2: 0.092, 0.071). Supervised, 100 epochs (~4 s): 0.46 -> 0.066
-# (seeds 1, 2: 0.069, 0.067). Bound: 0.11 for both, 0.7 x the zero-action distance.
+# The zero action leaves a mean distance of 0.157 on this dataset (asserted below). A model that has
+# learnt to reach must end clearly below it: bound 0.11 for both kinds, 0.7 x the zero-action distance.
 LEARNED_BOUND = 0.11
 
 
@@ -305,9 +302,9 @@ def test_training_is_reproducible_and_checkpoint_round_trip(data_n2, tmp_path):
         torch.testing.assert_close(tensor, state[name], rtol=0, atol=0)
     # the loaded model reproduces the stored test loss
     from ikrl.data import load_dataset
-    from ikrl.latent.train import _tensors, evaluate_model
+    from ikrl.latent.objective import evaluate_model, split_tensors
 
-    test = _tensors(load_dataset(data_n2["action"]).split("test"))
+    test = split_tensors(load_dataset(data_n2["action"]).split("test"))
     assert evaluate_model(model, test, config)["loss"] == pytest.approx(md["test_loss"], rel=1e-5)
     for kwargs, key in (({"expect_latent_dim": 30}, "latent_dim"), ({"expect_n_joints": 3}, "n_joints"),
                         ({"expect_kind": "supervised"}, "kind")):  # fmt: skip
@@ -328,9 +325,9 @@ def test_training_refuses_wrong_dataset(data_n2, tmp_path):
 
 
 def test_non_finite_loss_stops_the_run(data_n2, tmp_path, monkeypatch):
-    import ikrl.latent.train as train_module
+    import ikrl.latent.objective as objective_module
 
-    monkeypatch.setattr(train_module, "kl_divergence", lambda mu, log_sigma: torch.tensor(float("nan")))
+    monkeypatch.setattr(objective_module, "kl_divergence", lambda mu, log_sigma: torch.tensor(float("nan")))
     config = LatentConfig(n_joints=2, latent_dim=2, num_epochs=3, batch_size=500)
     with pytest.raises(NonFiniteLossError, match="kl") as info:
         train_latent(config, data_n2["position"], tmp_path, seed=0, progress=False)

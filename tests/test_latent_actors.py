@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
+from ikrl.latent.checkpoint import save_checkpoint as save_latent_checkpoint
 from ikrl.latent.models import CVAE, Regressor
-from ikrl.latent.train import save_checkpoint as save_latent_checkpoint
 from ikrl.sac import (
     LatentActor,
     SACConfig,
@@ -280,14 +280,13 @@ def test_actor_refuses_a_model_of_another_arm():
 @pytest.mark.slow
 @pytest.mark.timeout(400)
 def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path):
-    """A VAE decoder trained here (N = 2, latent 4, distance loss, ~15 s), frozen inside a
-    LatentActor; SAC then trains the latent policy (~60-90 s here). The deterministic policy must
+    """A VAE decoder trained here (N = 2, latent 4, distance loss), frozen inside a
+    LatentActor; SAC then trains the latent policy. The deterministic policy must
     solve >= 80 % of the 9 x 9 evaluation grid (from (2, 0), 400-step budget, epsilon 0.1).
 
     Settings: the per-step schedule with an update of 128 transitions every 2 env steps, tau 0.005,
     25,000 env steps in 100-step training episodes, latent scale 2 (z = 2 tanh(u): +-2 prior
-    standard deviations); target entropy "auto" (-4, the latent size). Measured here: 0.84 of the
-    grid (with latent scale 1 and 20,000 steps: 0.72).
+    standard deviations); target entropy "auto" (-4, the latent size).
     """
     from ikrl.data import generate_dataset, save_dataset
     from ikrl.evaluate import evaluate_policy

@@ -28,27 +28,14 @@ import torch
 from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
 
-from ikrl import __version__
 from ikrl import resume as common
 from ikrl.grid import check_seeds
+from ikrl.latent import resume as latent_resume
+from ikrl.latent.checkpoint import checkpoint_metadata, save_checkpoint
+from ikrl.latent.config import LatentConfig
 from ikrl.latent.models import CVAE, Regressor
-from ikrl.latent.train import (
-    LatentConfig,
-    LatentTrainingResult,
-    MetricsLogger,
-    _check_finite,
-    _show_progress,
-    _Split,
-    autocast,
-    evaluate_model,
-    history_columns,
-    objective_terms,
-    save_checkpoint,
-    training_data,
-)
-
-RESUME_FORMAT = "ikrl.latent.population.resume"
-RESUME_FORMAT_VERSION = 1
+from ikrl.latent.objective import SplitTensors, autocast, check_finite, evaluate_model, objective_terms
+from ikrl.latent.train import LatentTrainingResult, MetricsLogger, history_columns, show_progress, training_data
 
 
 class _Member(nn.Module):
@@ -117,7 +104,7 @@ def train_latent_population(
 
         def member_objective(p, b, target, ee, q, label, eps):
             action, mu, log_sigma = functional_call(base, (p, b), (target, ee, q, eps))
-            loss, terms = objective_terms(action, mu, log_sigma, _Split(target, ee, q, label), config, lengths)
+            loss, terms = objective_terms(action, mu, log_sigma, SplitTensors(target, ee, q, label), config, lengths)
             return loss, terms
 
         def batched(split_dims: int | None, with_noise: bool):
@@ -135,9 +122,9 @@ def train_latent_population(
         best_state: list[dict[str, torch.Tensor] | None] = [None] * n
         last_epoch = config.num_epochs - 1
         start_epoch = 0
-        identity = _identity(config, seeds, dataset.metadata)
+        identity = latent_resume.population_identity(config.to_dict(), seeds, dataset.metadata)
         if resume is not None and Path(resume).exists():
-            start_epoch, histories, best_val, best_epoch, best_state, info = _load(
+            start_epoch, histories, best_val, best_epoch, best_state, info = latent_resume.load_population(
                 resume, identity, params, optimizer, generators
             )
             if on_resume is not None:
@@ -146,12 +133,12 @@ def train_latent_population(
                 for row in history if logger is not None else ():
                     logger.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=row["epoch"])
 
-        def evaluate(split: _Split) -> list[dict[str, float]]:
+        def evaluate(split: SplitTensors) -> list[dict[str, float]]:
             with torch.no_grad(), autocast(config):
                 _, terms = plain(params, buffers, split.target, split.ee, split.q, split.label, None)
             return [{k: float(v[s]) for k, v in terms.items()} for s in range(n)]
 
-        bar = tqdm(total=config.num_epochs, initial=start_epoch, disable=not _show_progress(progress),
+        bar = tqdm(total=config.num_epochs, initial=start_epoch, disable=not show_progress(progress),
                    file=sys.stderr, desc=f"{config.kind} N={config.n_joints} seeds={seeds}", mininterval=1.0)  # fmt: skip
         try:
             for epoch in range(start_epoch, config.num_epochs):
@@ -164,7 +151,7 @@ def train_latent_population(
                     else:
                         rows = [train.rows(order[index]) for order in orders]
                         label = None if train.label is None else torch.stack([r.label for r in rows])
-                        batch = _Split(
+                        batch = SplitTensors(
                             *(torch.stack([getattr(r, k) for r in rows]) for k in ("target", "ee", "q")), label
                         )
                         run = own_batch
@@ -175,7 +162,7 @@ def train_latent_population(
                     with autocast(config):
                         losses, terms = run(params, buffers, batch.target, batch.ee, batch.q, batch.label, eps)
                     for s in range(n):
-                        _check_finite({k: v[s] for k, v in terms.items()}, epoch, "train")
+                        check_finite({k: v[s] for k, v in terms.items()}, epoch, "train")
                     optimizer.zero_grad(set_to_none=True)
                     losses.sum().backward()
                     optimizer.step()
@@ -188,7 +175,7 @@ def train_latent_population(
                     common.write_progress(resume, epoch + 1)
                 if epoch % config.val_interval == 0 or epoch == last_epoch:
                     for s, val_terms in enumerate(evaluate(val)):
-                        _check_finite(val_terms, epoch, "val")
+                        check_finite(val_terms, epoch, "val")
                         row = {"epoch": epoch, **{f"train_{k}": float(v[s]) for k, v in sums.items()},
                                **{f"val_{k}": v for k, v in val_terms.items()}}  # fmt: skip
                         histories[s].append(row)
@@ -199,19 +186,15 @@ def train_latent_population(
                             best_state[s] = _member_state(params, buffers, s)
                     bar.set_postfix(best=f"{min(best_val):.4f}", refresh=False)
                 if checkpointing and (epoch + 1) % checkpoint_interval == 0 and epoch != last_epoch:
-                    _save(resume, identity, params, optimizer, generators, epoch + 1, histories, best_val, best_epoch,
-                          best_state)  # fmt: skip
+                    latent_resume.save_population(resume, identity, params, optimizer, generators, epoch + 1,
+                                                  histories, best_val, best_epoch, best_state)  # fmt: skip
         finally:
             bar.close()
 
         results = []
         for s, seed in enumerate(seeds):
             model = models[s]
-            base_metadata = {
-                "kind": config.kind, "n_joints": config.n_joints, "latent_dim": config.latent_dim, "loss": config.loss,
-                "seed": seed, "model": dict(model.hparams), "config": config.to_dict(), "dataset": dataset.metadata,
-                "dataset_path": str(dataset_path), "ikrl_version": __version__, "torch_version": str(torch.__version__),
-            }  # fmt: skip
+            base_metadata = checkpoint_metadata(config, seed, model, dataset.metadata, dataset_path)
 
             def finish(role: str, epoch: int, val_row: Mapping[str, float], *, model=model, s=s,
                        base_metadata=base_metadata) -> dict[str, Any]:  # fmt: skip
@@ -249,57 +232,3 @@ def _member_state(params: dict[str, torch.Tensor], buffers: dict[str, torch.Tens
     """Seed s's weights as its model's state dict (the member wrapper's "model." prefix dropped)."""
     state = {**{k: v[s] for k, v in params.items()}, **{k: v[s] for k, v in buffers.items()}}
     return {k.removeprefix("model."): v.detach().clone() for k, v in state.items()}
-
-
-# ------------------------------------------------------------------ resume states
-
-
-def _identity(config: LatentConfig, seeds: list[int], dataset_metadata: Mapping[str, Any]) -> dict[str, Any]:
-    return {"config": config.to_dict(), "seeds": list(seeds), "dataset": dict(dataset_metadata)}
-
-
-def _save(path, identity, params, optimizer, generators, epochs_done, histories, best_val, best_epoch, best_state):
-    return common.save_state(
-        path,
-        {
-            "format": RESUME_FORMAT,
-            "format_version": RESUME_FORMAT_VERSION,
-            "identity": identity,
-            "params": {k: v.detach().clone() for k, v in params.items()},
-            "optimizer": optimizer.state_dict(),
-            "generators": [g.get_state() for g in generators],
-            "epochs_done": int(epochs_done),
-            "histories": [[dict(row) for row in history] for history in histories],
-            "best": [
-                {"val_loss": float(v), "epoch": int(e), "state": s} for v, e, s in zip(best_val, best_epoch, best_state)
-            ],
-        },
-    )
-
-
-def _load(path, identity, params, optimizer, generators):
-    path = Path(path)
-    data = common.load_state(path, RESUME_FORMAT, RESUME_FORMAT_VERSION)
-    common.check_identity(path, data.get("identity", {}), identity)
-    try:
-        with torch.no_grad():
-            for k, v in params.items():
-                if data["params"][k].shape != v.shape:
-                    raise ValueError(
-                        f"parameter {k} of shape {tuple(data['params'][k].shape)}, expected {tuple(v.shape)}"
-                    )
-                v.copy_(data["params"][k])
-        optimizer.load_state_dict(data["optimizer"])
-        for generator, state in zip(generators, data["generators"], strict=True):
-            generator.set_state(state)
-        best = data["best"]
-        out = (
-            int(data["epochs_done"]),
-            [[dict(row) for row in history] for history in data["histories"]],
-            [float(b["val_loss"]) for b in best],
-            [int(b["epoch"]) for b in best],
-            [b["state"] for b in best],
-        )
-    except (KeyError, TypeError, ValueError, RuntimeError) as error:
-        raise ValueError(f"resume state {path} does not restore this run: {type(error).__name__}: {error}") from error
-    return (*out, common.ResumeInfo(path, "epoch", out[0], common.read_progress(path)))

@@ -12,7 +12,7 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
-from ikrl.latent.train import load_checkpoint
+from ikrl.latent.checkpoint import load_checkpoint
 
 COLUMNS = ["kind", "n_joints", "latent_dim", "loss", "features", "seed", "epoch", "val_loss", "test_loss", "checkpoint"]
 GROUP = ("kind", "n_joints", "latent_dim", "loss")

@@ -299,7 +299,7 @@ def frozen_model_actor_factory(
     ``kind`` "vae" -> :class:`LatentActor`; "supervised" -> :class:`SuperActor` (needs
     ``position_scale``, the arm's reach).
     """
-    from ikrl.latent.train import load_latent_model
+    from ikrl.latent.checkpoint import load_latent_model
 
     if kind not in ("vae", "supervised"):
         raise ValueError(f"unknown latent model kind {kind!r}; expected 'vae' or 'supervised'")
