@@ -8,6 +8,7 @@ import torch
 
 from ikrl.evaluate import evaluate_policy
 from ikrl.sac import SACConfig, SACTrainer, policy_from_checkpoint
+from ikrl.sac import resume as sac_resume
 from ikrl.sac.population import PopulationTrainer, check_seeds, train_population
 from ikrl.sac.stacked import _to_single
 
@@ -202,8 +203,7 @@ def test_population_learns_to_reach_on_two_joints():
     """N = 2, three seeds in one population with goal relabelling and a myopic critic (HER, gamma 0:
     the fastest learner of the README's default-budget table; the single-seed learning test keeps
     Table 9.3's gamma), 8,000 env steps: each seed's deterministic policy must solve >= 80 % of the
-    9 x 9 grid. Measured here: 1.00 / 0.95 / 0.96 (gamma 0 alone: 0.90 / 0.80 / 0.95; after 6,000 steps
-    0.98 / 0.78 / 0.86), ~30 s; with gamma 0.98 and no relabelling it took 20,000 steps (~80 s)."""
+    9 x 9 grid (the README has the measured ratios)."""
     config = SACConfig(
         schedule="step", update_every=1, gradient_steps=1, batch_size=64, tau=0.005, start_buffer_size=1000,
         n_episodes=10**6, max_env_steps=8_000, gamma=0.0, relabel={"strategy": "future", "k": 4},
@@ -256,7 +256,43 @@ def test_a_killed_population_resumes_bit_identically(tmp_path, schedule):
         assert torch.equal(a.agent.critic_optimizer.exp_avg_sq, b.agent.critic_optimizer.exp_avg_sq)
     other = PopulationTrainer(config, 2, [0, 4], env_kwargs=ENV)
     with pytest.raises(ValueError, match="belongs to another run"):
-        other.load(state)
+        sac_resume.load(other, state)
+
+
+@pytest.mark.parametrize("schedule", ["episode", "step"])
+def test_a_population_restored_from_its_state_dict_goes_on_as_if_never_stopped(schedule):
+    """``load_state_dict(state_dict())`` mid-run (the step schedule: episodes in progress), into a fresh
+    population and into one that went on meanwhile: both end as the uninterrupted population does."""
+    import copy
+    import io
+
+    config = small(n_episodes=5, schedule=schedule, update_every=3)
+    seeds = [0, 4]
+
+    def run(trainer: PopulationTrainer) -> PopulationTrainer:
+        while not trainer.done:
+            trainer.advance()
+        trainer.sync_agents()
+        return trainer
+
+    reference = run(PopulationTrainer(config, 2, seeds, env_kwargs=ENV))
+    first = PopulationTrainer(config, 2, seeds, env_kwargs=ENV)
+    for _ in range(3 if schedule == "episode" else 70):
+        first.advance()
+    buffer = io.BytesIO()
+    torch.save(first.state_dict(), buffer)
+    buffer.seek(0)
+    state = torch.load(buffer, weights_only=True)  # plain data only
+    assert state.keys() >= {"agents", "buffer", "rngs", "counters", "rows", "in_progress"}
+    snapshot = copy.deepcopy(state)
+    first.advance()  # the trainer goes on: what it saved stays as saved
+    for trainer in (PopulationTrainer(config, 2, seeds, env_kwargs=ENV), first):
+        trainer.load_state_dict(copy.deepcopy(snapshot))
+        run(trainer)
+        for s in range(len(seeds)):
+            assert trainer.history(s).equals(reference.history(s)), (schedule, s)
+            mine, theirs = trainer.agents[s].actor.state_dict(), reference.agents[s].actor.state_dict()
+            assert all(torch.equal(mine[k], theirs[k]) for k in theirs)
 
 
 def test_cli_trains_and_evaluates_a_population_with_a_file_per_seed(tmp_path, monkeypatch):

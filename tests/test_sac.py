@@ -481,6 +481,49 @@ def test_same_seed_same_history_other_seed_differs():
     assert not first["return"].equals(other["return"])
 
 
+def test_a_trainer_restored_from_its_state_dict_goes_on_as_if_never_stopped():
+    """``load_state_dict(state_dict())`` between episodes, into a fresh trainer and into one that went on
+    meanwhile: both end with the uninterrupted run's history and weights, bit for bit."""
+    import copy
+    import io
+
+    config = TINY.replace(n_episodes=5)
+
+    def run(trainer: SACTrainer) -> SACTrainer:
+        while not trainer.done:
+            trainer.run_episode()
+        return trainer
+
+    reference = run(SACTrainer(config, 2, 0, env_kwargs=TINY_ENV))
+    first = SACTrainer(config, 2, 0, env_kwargs=TINY_ENV)
+    for _ in range(3):
+        first.run_episode()
+    assert first.updates > 0
+    buffer = io.BytesIO()
+    torch.save(first.state_dict(), buffer)
+    buffer.seek(0)
+    state = torch.load(buffer, weights_only=True)  # plain data only
+    assert state.keys() >= {"agent", "buffer", "rngs", "counters", "rows"}
+    first.run_episode()  # the trainer goes on: what it saved stays as saved
+    for trainer in (SACTrainer(config, 2, 0, env_kwargs=TINY_ENV), first):
+        trainer.load_state_dict(copy.deepcopy(state))
+        run(trainer)
+        pd.testing.assert_frame_equal(trainer.history, reference.history)
+        mine, theirs = trainer.agent.state_dict(), reference.agent.state_dict()
+        for part in ("actor", "critic", "critic_target"):
+            assert all(torch.equal(mine[part][k], theirs[part][k]) for k in theirs[part]), part
+        assert mine["log_alpha"] == theirs["log_alpha"]
+
+
+def test_a_state_dict_of_another_length_is_refused():
+    trainer = SACTrainer(TINY.replace(n_episodes=2), 2, 0, env_kwargs=TINY_ENV)
+    trainer.run_episode()
+    state = trainer.state_dict()
+    state["rows"] = []
+    with pytest.raises(ValueError, match="0 history rows for 1 episodes"):
+        SACTrainer(TINY.replace(n_episodes=2), 2, 0, env_kwargs=TINY_ENV).load_state_dict(state)
+
+
 # --------------------------------------------------------------------------- non-finite guard
 
 

@@ -41,7 +41,7 @@ _REQUIRED = (
 )  # fmt: skip
 
 
-def _plain(value: Any, where: str) -> Any:
+def plain_data(value: Any, where: str) -> Any:
     """``value`` with numpy scalars/arrays turned into Python values; TypeError for anything exotic."""
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
@@ -50,9 +50,9 @@ def _plain(value: Any, where: str) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     if isinstance(value, (list, tuple)):
-        return [_plain(v, where) for v in value]
+        return [plain_data(v, where) for v in value]
     if isinstance(value, dict):
-        return {str(k): _plain(v, where) for k, v in value.items()}
+        return {str(k): plain_data(v, where) for k, v in value.items()}
     raise TypeError(f"{where} holds a {type(value).__name__}, which a weights_only checkpoint cannot store")
 
 
@@ -75,7 +75,7 @@ def checkpoint_dict(
         "ikrl_version": ikrl.__version__,
         "torch_version": str(torch.__version__),  # TorchVersion is not weights_only-loadable
         "actor_type": actor.actor_type,
-        "actor_kwargs": _plain(actor.init_kwargs(), "actor_kwargs"),
+        "actor_kwargs": plain_data(actor.init_kwargs(), "actor_kwargs"),
         "n_joints": int(actor.action_dim),
         "obs_dim": int(actor.obs_dim),
         "action_dim": int(actor.action_dim),
@@ -93,7 +93,7 @@ def checkpoint_dict(
         "episodes_trained": int(episodes_trained),
         "env_steps": None if env_steps is None else int(env_steps),
         "updates": None if updates is None else int(updates),
-        "env_kwargs": _plain(dict(env_kwargs or {}), "env_kwargs"),
+        "env_kwargs": plain_data(dict(env_kwargs or {}), "env_kwargs"),
         "variant": variant,
         "state": agent.state_dict(),
     }

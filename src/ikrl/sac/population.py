@@ -52,9 +52,10 @@ from ikrl.env import (
 )
 from ikrl.grid import check_seeds
 from ikrl.resume import write_progress
+from ikrl.sac import resume as sac_resume
 from ikrl.sac.agent import STATS, NonFiniteError
 from ikrl.sac.buffer import Batch
-from ikrl.sac.checkpoint import _plain
+from ikrl.sac.checkpoint import plain_data
 from ikrl.sac.config import SACConfig
 from ikrl.sac.relabel import Relabeller
 from ikrl.sac.stacked import PopulationAgent
@@ -71,9 +72,6 @@ from ikrl.sac.train import (
     seeded_run,
     torch_threads,
 )
-
-RESUME_FORMAT = "ikrl.sac.population.resume"
-RESUME_FORMAT_VERSION = 1
 
 
 class SeededArms:
@@ -268,25 +266,28 @@ class PopulationTrainer:
             self.population.write_back(s, agent)
 
     def identity(self) -> dict[str, Any]:
-        """What must match for a resume state to belong to this population."""
+        """What must match for a saved state to belong to this population (``ikrl.sac.resume`` checks it)."""
         return {
             "config": self.config.to_dict(),
             "n_joints": self.n_joints,
             "seeds": list(self.seeds),
             "actor_type": self.agents[0].actor.actor_type,
-            "env_kwargs": _plain(self.env_kwargs, "env_kwargs"),
+            "env_kwargs": plain_data(self.env_kwargs, "env_kwargs"),
         }
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything the population draws from and has learnt (plain tensors and containers, so
-        ``torch.load(weights_only=True)`` reads it): per seed its agent (the single-seed agent's
-        state), replay rows, generators and counters; the arms and the episodes in progress."""
+        """Everything the population draws from and has learnt, between two rounds (see ``ikrl.sac.resume``).
+
+        Per seed (lists in seed order): ``agents`` (each the single-seed ``SACAgent.state_dict``),
+        ``buffer`` rows, write positions, sampling generators (and the relabeller's episode index),
+        ``rngs`` and ``counters`` as ``SACTrainer.state_dict`` has them, the history ``rows``; and
+        ``in_progress``: the arms' poses, targets and steps, the observations and the accumulators of
+        the episodes being played. Plain tensors and containers, so ``torch.load(weights_only=True)``
+        reads it; its tensors may share memory with the trainer, as torch's ``state_dict`` does.
+        """
         self.sync_agents()
         buffer, arms, e = self.buffer, self.arms, self.episodes
         return {
-            "format": RESUME_FORMAT,
-            "format_version": RESUME_FORMAT_VERSION,
-            "identity": self.identity(),
             "agents": [agent.state_dict() for agent in self.agents],
             "buffer": {
                 "rows": [torch.from_numpy(buffer.data[s, : buffer.size[s]].copy()) for s in range(self.n)],
@@ -317,7 +318,9 @@ class PopulationTrainer:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Put this freshly built population into ``state`` (from :meth:`state_dict`)."""
+        """Put this population (of the same config, N, seeds, actor) into ``state`` (from :meth:`state_dict`).
+
+        KeyError, TypeError, ValueError or RuntimeError where ``state`` does not fit it."""
         for s, (agent, saved) in enumerate(zip(self.agents, state["agents"], strict=True)):
             agent.load_state_dict(saved)
             self.population.read_from(s, agent)
@@ -349,7 +352,9 @@ class PopulationTrainer:
         self.rows = [[dict(row) for row in rows] for rows in state["rows"]]
         if [len(rows) for rows in self.rows] != self.episode.tolist():
             raise ValueError(f"{[len(rows) for rows in self.rows]} history rows for {self.episode.tolist()} episodes")
-        for s, rows in enumerate(self.rows):
+        for s, rows in enumerate(self.rows):  # the running means are the means of the last rows
+            self._recent_score[s].clear()
+            self._recent_length[s].clear()
             for row in rows[-RUNNING_WINDOW:]:
                 self._recent_score[s].append(row["score_per_step"])
                 self._recent_length[s].append(row["episode_length"])
@@ -360,23 +365,6 @@ class PopulationTrainer:
         arms.steps[:] = progress["steps"]
         for name in _Episodes.FIELDS:
             getattr(e, name)[...] = progress["episodes"][name].numpy()
-
-    def save(self, path: str | Path) -> Path:
-        """Write the resume state atomically."""
-        return common.save_state(path, self.state_dict())
-
-    def load(self, path: str | Path) -> common.ResumeInfo:
-        """Continue from the resume state at ``path``; refuse another population's state, naming the file."""
-        path = Path(path)
-        data = common.load_state(path, RESUME_FORMAT, RESUME_FORMAT_VERSION)
-        common.check_identity(path, data.get("identity", {}), self.identity())
-        try:
-            self.load_state_dict(data)
-        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as error:
-            raise ValueError(
-                f"resume state {path} does not restore this run: {type(error).__name__}: {error}"
-            ) from error
-        return common.ResumeInfo(path, "episode", int(self.episode.min()), common.read_progress(path))
 
     # ------------------------------------------------------------------ the loop
 
@@ -567,7 +555,7 @@ def train_population(
     with torch_threads(config.torch_threads):
         trainer = PopulationTrainer(config, n_joints, seeds, env_kwargs=env_kwargs, make_actor=make_actor)
         if resume is not None and Path(resume).exists():
-            info = trainer.load(resume)
+            info = sac_resume.load(trainer, resume)
             if on_resume is not None:
                 on_resume(info)
             for s, rows in enumerate(trainer.rows):
@@ -592,7 +580,7 @@ def train_population(
                 if resume is not None and checkpoint_interval > 0 and slowest > reported:
                     if slowest // checkpoint_interval > saved_mark and not trainer.done:
                         saved_mark = slowest // checkpoint_interval
-                        trainer.save(resume)
+                        sac_resume.save(trainer, resume)
                     write_progress(resume, slowest)
                     reported = slowest
         finally:

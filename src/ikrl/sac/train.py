@@ -27,7 +27,7 @@ import math
 import sys
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -38,10 +38,12 @@ import pandas as pd
 import torch
 
 import ikrl
+from ikrl import resume as common
 from ikrl.resume import ResumeInfo, write_progress
 from ikrl.sac import resume as sac_resume
 from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
 from ikrl.sac.buffer import ReplayBuffer
+from ikrl.sac.checkpoint import plain_data
 from ikrl.sac.config import SACConfig
 from ikrl.sac.policies import Actor, DeterministicPolicy, GaussianActor, TwinQ
 from ikrl.sac.relabel import Relabeller
@@ -204,6 +206,88 @@ class SACTrainer:
         limit = self.config.max_env_steps
         return self.episode >= self.config.n_episodes or (limit is not None and self.env_steps >= limit)
 
+    # ------------------------------------------------------------------ state
+
+    def identity(self) -> dict[str, Any]:
+        """What must match for a saved state to belong to this run (``ikrl.sac.resume`` checks it)."""
+        return {
+            "config": self.config.to_dict(),
+            "n_joints": self.n_joints,
+            "seed": self.seed,
+            "actor_type": self.agent.actor.actor_type,
+            "env_kwargs": plain_data(self.env_kwargs, "env_kwargs"),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the run goes on from, between two episodes (see ``ikrl.sac.resume``).
+
+        ``agent`` (``SACAgent.state_dict``), ``buffer`` (its filled rows, write position, size and
+        sampling generator), ``relabel`` (the relabeller's episode index, with ``SACConfig.relabel``
+        only), ``rngs`` (random actions, exploration noise, the environment's targets, the torch
+        generator of the policy's sampling noise), ``counters`` (episodes, env steps, updates) and
+        the history ``rows``. Plain tensors and containers, so ``torch.load(weights_only=True)``
+        reads it. As with torch's ``state_dict`` its tensors may share memory with the trainer:
+        save or deep-copy it before the trainer goes on.
+        """
+        buffer = self.buffer
+        state = {
+            "agent": self.agent.state_dict(),
+            "buffer": {
+                "rows": torch.from_numpy(buffer.data[: buffer.size].copy()),  # the unfilled rest is zeros
+                "position": buffer.position,
+                "size": buffer.size,
+                "rng": common.rng_state(buffer.rng),
+            },
+            "rngs": {
+                "random_action": common.rng_state(self._random_rng),
+                "explore": common.rng_state(self._explore_rng),
+                "env": common.rng_state(self.env.unwrapped.np_random),
+                "torch": self.generator.get_state(),
+            },
+            "counters": {"episode": self.episode, "env_steps": self.env_steps, "updates": self.updates},
+            "rows": [dict(row) for row in self.rows],
+        }
+        if buffer.relabeller is not None:
+            state["relabel"] = buffer.relabeller.index.state_dict(np.array([buffer.size]))
+        return state
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Put this trainer (of the same run: config, N, seed, actor) into ``state`` (from :meth:`state_dict`).
+
+        KeyError, TypeError, ValueError or RuntimeError where ``state`` does not fit this trainer."""
+        self.agent.load_state_dict(state["agent"])
+        buffer, saved = self.buffer, state["buffer"]
+        rows = saved["rows"].numpy()
+        size = int(saved["size"])
+        if rows.shape != (size, buffer.data.shape[1]) or size > buffer.capacity:
+            raise ValueError(
+                f"replay buffer rows of shape {tuple(rows.shape)}, expected ({size}, {buffer.data.shape[1]})"
+            )
+        buffer.data[:size] = rows
+        buffer.data[size:] = 0.0
+        buffer.size, buffer.position = size, int(saved["position"])
+        common.set_rng_state(buffer.rng, saved["rng"])
+        if buffer.relabeller is not None:
+            buffer.relabeller.index.load_state_dict(state["relabel"])
+        rngs = state["rngs"]
+        common.set_rng_state(self._random_rng, rngs["random_action"])
+        common.set_rng_state(self._explore_rng, rngs["explore"])
+        common.set_rng_state(self.env.unwrapped.np_random, rngs["env"])
+        self.generator.set_state(rngs["torch"])
+        counters = state["counters"]
+        self.episode = int(counters["episode"])
+        self.env_steps = int(counters["env_steps"])
+        self.updates = int(counters["updates"])
+        self.rows = [dict(row) for row in state["rows"]]
+        if len(self.rows) != self.episode:
+            raise ValueError(f"{len(self.rows)} history rows for {self.episode} episodes")
+        # the running means are not saved: they are the means of the last rows
+        self._recent_score.clear()
+        self._recent_length.clear()
+        for row in self.rows[-RUNNING_WINDOW:]:
+            self._recent_score.append(row["score_per_step"])
+            self._recent_length.append(row["episode_length"])
+
     @property
     def history(self) -> pd.DataFrame:
         return pd.DataFrame(self.rows)
@@ -217,8 +301,8 @@ class SACTrainer:
         """Play one episode (sampled actions), updating by the schedule; returns its history row.
 
         Runs under the config's runtime settings (``torch_threads``, ``flush_denormal``), restored
-        afterwards: torch's default of one thread per core costs ~10x per op on these tiny tensors
-        when the other core is busy.
+        afterwards: on these tiny tensors torch's default of one thread per core costs far more in
+        synchronisation than it gains, worst when the other cores are busy.
         """
         with runtime(self.config):
             return self._run_episode()
