@@ -41,13 +41,13 @@ Design decisions (where the thesis is silent):
 * **Labels always reach their targets.** A sample whose label CCD did not reach its
   target within ``label_epsilon`` in its budget is redrawn as a whole (new state, new
   target), so every stored action label satisfies ``|FK(q + a) - target| <= label_epsilon``.
-  Metadata ``redrawn`` counts these redraws (a few per cent: such targets are the ones
-  CCD finds hard, e.g. near the base for N = 2). The states' CCD (Alg. 5's first) is
+  Metadata ``redrawn`` counts these redraws (such targets are the ones CCD finds hard,
+  e.g. near the base for N = 2). The states' CCD (Alg. 5's first) is
   never redrawn: any pose is a valid state.
 * **Precision.** The state CCD uses the thesis's precision 0.1 (``state_epsilon``); the
   label CCD defaults to 0.01 (``label_epsilon``). With 0.1 a Gaussian target is within
-  the precision of the start pose whenever ``r <= 0.1``, which happens for 38 % of the
-  draws with std 0.2, and CCD then returns the zero action; with 0.01 that share is ~4 %.
+  the precision of the start pose whenever ``r <= 0.1``, and CCD then returns the zero action:
+  with std 0.2 that is P(|N(0, 0.2)| <= 0.1) = 38 % of the draws; with 0.01 it is 4 %.
   Both budgets default to the thesis's 20·N sweeps.
 
 Splits: one generation of ``K = sum(sizes)`` samples from ``np.random.default_rng(seed)``,
