@@ -104,26 +104,6 @@ def test_log_prob_is_the_squashed_gaussian_density_over_the_latent_dimensions():
     torch.testing.assert_close(log_prob, squashed_gaussian_log_prob(noise, log_std, u))
 
 
-@pytest.mark.parametrize("features", ["raw", "relative"])
-@pytest.mark.parametrize("make", [latent_actor, super_actor], ids=["latent", "super"])
-def test_numpy_exploration_samples_what_forward_samples(make, features):
-    """``explore`` (numpy, for acting) draws from the same distribution and maps like ``forward``
-    (also with the relative features: the numpy path must build the input the model was trained on)."""
-    actor = make(features=features)
-    obs = observations(1, seed=5)[0].numpy()
-    action, log_prob = actor.explore(obs, np.random.default_rng(0))
-    # reproduce the numpy noise in torch
-    noise = np.random.default_rng(0).standard_normal(actor.output_dim, dtype=np.float32)
-    mean, log_std = actor.policy.mean_and_log_std(torch.from_numpy(obs)[None])
-    mean, log_std = mean.detach(), log_std.detach()
-    u = mean + log_std.exp() * torch.from_numpy(noise)
-    y = torch.tanh(u)
-    expected = actor.env_action(y, torch.from_numpy(obs)[None])[0]
-    np.testing.assert_allclose(action, expected.numpy(), rtol=1e-4, atol=1e-5)
-    expected_log_prob = squashed_gaussian_log_prob(torch.from_numpy(noise)[None], log_std, u)
-    assert log_prob == pytest.approx(float(expected_log_prob), rel=1e-4, abs=1e-4)
-
-
 def test_target_entropy_auto_is_minus_the_sampled_dimension():
     for actor, dim in ((latent_actor(latent_dim=8), 8), (super_actor(), 2)):
         agent = SACAgent(actor, TwinQ(OBS_DIM, N), SACConfig(target_entropy="auto"))

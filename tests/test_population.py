@@ -344,20 +344,6 @@ def test_device_is_checked_before_training():
             PopulationTrainer(small(device="cuda"), 2, [0, 1], env_kwargs=ENV)
 
 
-@pytest.mark.parametrize("mean", [False, True])
-def test_the_torch_acting_path_equals_the_numpy_path(mean):
-    """What a GPU population acts with (torch, on the device) is the CPU's numpy path: checked on the CPU."""
-    population = PopulationTrainer(small(), 3, [0, 1, 2], env_kwargs=ENV).population
-    rng = np.random.default_rng(0)
-    obs = rng.uniform(-1, 1, (3, 4 + 3)).astype(np.float32)
-    noise = rng.standard_normal((3, 3)).astype(np.float32)
-    acting = np.array([0, 2])
-    fast, fast_log_prob = population.act(obs, noise, acting, mean=mean)
-    torch_path, torch_log_prob = population.act(obs, noise, acting, mean=mean, numpy_path=False)
-    np.testing.assert_allclose(torch_path, fast, rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(torch_log_prob, fast_log_prob, rtol=1e-4, atol=1e-4)
-
-
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no GPU that torch can see")
 def test_a_population_on_the_gpu_matches_the_cpu():
     config = small(n_episodes=4)

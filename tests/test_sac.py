@@ -14,7 +14,6 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from torch import nn
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
 import ikrl
@@ -166,43 +165,6 @@ def test_actor_samples_reparameterised_and_log_prob_consistent():
     assert actor.policy.net.layers[0].weight.grad.abs().sum() > 0
     # deterministic action is tanh(mean)
     torch.testing.assert_close(actor.act(obs, deterministic=True), torch.tanh(mean).detach())
-
-
-def test_numpy_exploration_path_matches_torch():
-    torch.manual_seed(1)
-    actor = GaussianActor(6, 2, (16, 16))
-    obs = np.random.default_rng(0).normal(size=6).astype(np.float32)
-    action, log_prob = actor.explore(obs, np.random.default_rng(5))
-    noise = torch.from_numpy(np.random.default_rng(5).standard_normal(2, dtype=np.float32))[None]
-    mean, log_std = actor.policy.mean_and_log_std(torch.from_numpy(obs)[None])
-    u = mean + log_std.exp() * noise
-    np.testing.assert_allclose(action, torch.tanh(u)[0].detach().numpy(), atol=1e-6)
-    assert log_prob == pytest.approx(float(_reference_log_prob(mean, log_std, u).detach()), abs=1e-4)
-
-
-def test_numpy_path_follows_updated_and_replaced_weights():
-    """The numpy views see an in-place update (an optimiser step) and are rebuilt when a parameter
-    moves to new memory; a stale copy would act with old weights."""
-    torch.manual_seed(1)
-    actor = GaussianActor(6, 2, (16, 16))
-    obs = np.random.default_rng(0).normal(size=6).astype(np.float32)
-
-    def numpy_and_torch_means():
-        explored, _ = actor.explore(obs, np.random.default_rng(5))
-        noise = torch.from_numpy(np.random.default_rng(5).standard_normal(2, dtype=np.float32))[None]
-        mean, log_std = actor.policy.mean_and_log_std(torch.from_numpy(obs)[None])
-        return explored, torch.tanh(mean + log_std.exp() * noise)[0].detach().numpy()
-
-    before, _ = numpy_and_torch_means()
-    last = actor.policy.net.layers[-1]
-    with torch.no_grad():
-        last.bias.add_(0.5)  # in place, as an optimiser step
-    explored, expected = numpy_and_torch_means()
-    np.testing.assert_allclose(explored, expected, atol=1e-6)
-    assert not np.allclose(explored, before)
-    last.bias = nn.Parameter(last.bias.detach().clone() - 1.0)  # new memory
-    explored, expected = numpy_and_torch_means()
-    np.testing.assert_allclose(explored, expected, atol=1e-6)
 
 
 # --------------------------------------------------------------------------- the update

@@ -28,6 +28,9 @@ Frozen means: the latent model is a submodule whose parameters have ``requires_g
 (the agent builds its optimiser from trainable parameters only), it stays in eval mode whatever
 ``train()`` is called with, and gradients still flow *through* it into the policy. Its weights
 travel in the SAC checkpoint's state dict, so a checkpoint is self-contained.
+
+The training loops act through the numpy form of ``g`` (``ikrl.sac.numpy_acting.NumpyFrozenModel``,
+tested against :meth:`_FrozenModelActor.env_action`).
 """
 
 from __future__ import annotations
@@ -40,47 +43,16 @@ import torch
 from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
-from ikrl.latent.models import CVAE, Regressor, goal_features, state_features_numpy
+from ikrl.latent.models import CVAE, Regressor
+from ikrl.sac import numpy_acting
 from ikrl.sac.config import SACConfig
-from ikrl.sac.policies import Actor, SquashedGaussian, numpy_views, register_actor
-
-_NUMPY_MODULES = {
-    nn.ReLU: lambda x: np.maximum(x, 0.0),
-    nn.Tanh: np.tanh,
-    nn.ELU: lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
-    nn.LeakyReLU: lambda x: np.where(x > 0, x, 0.01 * x),
-}
-
-
-def _numpy_sequential(net: nn.Sequential) -> list:
-    """``net`` (Linear and activation modules) as numpy steps over views of its weights."""
-    steps = []
-    for module in net:
-        if isinstance(module, nn.Linear):
-            steps.append((module.weight.detach().numpy(), module.bias.detach().numpy()))
-        elif type(module) in _NUMPY_MODULES:
-            steps.append(_NUMPY_MODULES[type(module)])
-        else:
-            raise TypeError(f"no numpy form for {type(module).__name__}")
-    return steps
-
-
-def _run_numpy(steps: list, x: np.ndarray) -> np.ndarray:
-    """The steps on one input (in,) or a batch of them (B, in)."""
-    batched = x.ndim == 2
-    for step in steps:
-        if isinstance(step, tuple):
-            x = (x @ step[0].T if batched else step[0] @ x) + step[1]
-        else:
-            x = step(x)
-    return x
+from ikrl.sac.policies import Actor, SquashedGaussian, register_actor
 
 
 class _FrozenModelActor(Actor):
     """The shared part: a policy over ``output_dim`` dims, a scale, a frozen network, a tanh.
 
-    Subclasses set ``actor_type``, build ``self.model`` and implement ``_raw_action(scaled_y, obs)``
-    (torch), ``_numpy_net`` (the network for the numpy acting path) and ``_numpy_input`` (its input).
+    Subclasses set ``actor_type``, build ``self.model`` and implement ``_raw_action(scaled_y, obs)``.
     """
 
     model: nn.Module
@@ -138,12 +110,6 @@ class _FrozenModelActor(Actor):
     def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
 
-    def _numpy_net(self) -> nn.Sequential:
-        raise NotImplementedError
-
-    def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
-
     def env_action(self, y: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         """The deterministic map g(y, s): the policy's output y in (-1, 1)^d -> joint actions (-1, 1)^N."""
         return torch.tanh(self._raw_action(y * self.scale, obs))
@@ -156,17 +122,7 @@ class _FrozenModelActor(Actor):
         return self.env_action(self.policy.mode(obs), obs)
 
     def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
-        # The numpy path (see SquashedGaussian.sample_numpy): one observation is too small for torch.
-        y, log_prob = self.policy.sample_numpy(obs, rng)
-        return self.env_action_numpy(y, obs), log_prob
-
-    def env_action_numpy(self, y: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """:meth:`env_action` in numpy, for one sample y (d,) and observation (obs_dim,) or a batch
-        of them ((B, d), (B, obs_dim)): the acting path of the training loops."""
-        steps = numpy_views(self, self.model, lambda: _numpy_sequential(self._numpy_net()))
-        scaled = y.astype(np.float32) * np.float32(self.scale)
-        x = self._numpy_input(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES])
-        return np.tanh(_run_numpy(steps, x))
+        return numpy_acting.explore(self, obs, rng)
 
     def set_generator(self, generator: torch.Generator | None) -> None:
         self.policy.generator = generator
@@ -219,12 +175,6 @@ class LatentActor(_FrozenModelActor):
     def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         return self.model.decode(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES], postprocess=False)
 
-    def _numpy_net(self) -> nn.Sequential:
-        return self.model.decoder
-
-    def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return np.concatenate((scaled, state_features_numpy(ee, q, self.model.features)), axis=-1)
-
 
 @register_actor
 class SuperActor(_FrozenModelActor):
@@ -273,13 +223,6 @@ class SuperActor(_FrozenModelActor):
 
     def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         return self.model.predict(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES], postprocess=False)
-
-    def _numpy_net(self) -> nn.Sequential:
-        return self.model.net
-
-    def _numpy_input(self, scaled: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
-        features = self.model.features
-        return np.concatenate((goal_features(scaled, ee, features), state_features_numpy(ee, q, features)), axis=-1)
 
 
 def frozen_model_actor_factory(

@@ -18,34 +18,30 @@ regressor and a tanh. Both reuse :class:`SquashedGaussian` for the sample and it
 the frozen model as a submodule with ``requires_grad = False`` (the agent optimises only trainable
 parameters; the frozen weights still travel in the checkpoint's state dict), and register
 themselves with :func:`register_actor` so checkpoints can rebuild them.
+
+These are the readable torch networks. The training loops act through the numpy forms of the
+same networks (``ikrl.sac.numpy_acting``, tested against these): ``Actor.explore`` is where an
+actor hands its acting to that module.
 """
 
 from __future__ import annotations
 
 import abc
 import math
-from collections.abc import Callable
-from typing import Any, ClassVar, TypeVar
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ikrl.sac import numpy_acting
 from ikrl.sac.config import SACConfig
-
-T = TypeVar("T")
 
 _LOG2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 _ACTIVATION_FNS = {"relu": F.relu, "tanh": torch.tanh, "elu": F.elu, "leaky_relu": F.leaky_relu}
-_NUMPY_ACTIVATIONS = {
-    "relu": lambda x: np.maximum(x, 0.0, out=x),
-    "tanh": lambda x: np.tanh(x, out=x),
-    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
-    "leaky_relu": lambda x: np.where(x > 0, x, 0.01 * x),
-}
 
 
 class MLP(nn.Module):
@@ -134,49 +130,6 @@ class SquashedGaussian(nn.Module):
         """The deterministic output tanh(mean)."""
         return torch.tanh(self.mean_and_log_std(x)[0])
 
-    def sample_numpy(self, x: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
-        """``forward`` for one input (in_dim,) in numpy, the noise drawn from ``rng``; no autograd.
-
-        The weights are read through numpy views of the parameters (shared memory, so they always
-        see the latest update). A single observation is too small for torch: its per-op overhead
-        made acting ~4x slower than this.
-        """
-        layers = self._numpy_layers()
-        act = _NUMPY_ACTIVATIONS[self.net.activation]
-        for weight, bias in layers[:-1]:
-            x = act(weight @ x + bias)
-        weight, bias = layers[-1]
-        out = weight @ x + bias
-        d = self.out_dim
-        half_range = 0.5 * (self.log_std_max - self.log_std_min)
-        log_std = np.tanh(out[d:]) * half_range + (self.log_std_min + half_range)
-        noise = rng.standard_normal(d, dtype=np.float32)
-        u = out[:d] + np.exp(log_std) * noise
-        # the same collected form as squashed_gaussian_log_prob
-        log_prob = 2.0 * float(np.sum(u + np.logaddexp(0.0, -2.0 * u))) - float(np.sum(log_std + 0.5 * noise * noise))
-        return np.tanh(u), log_prob - d * (_HALF_LOG_2PI + 2.0 * _LOG2)
-
-    def _numpy_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
-        def views() -> list[tuple[np.ndarray, np.ndarray]]:
-            return [(layer.weight.detach().numpy(), layer.bias.detach().numpy()) for layer in self.net.layers]
-
-        return numpy_views(self, self.net, views)
-
-
-def numpy_views(owner: nn.Module, net: nn.Module, build: Callable[[], T]) -> T:
-    """``build()`` (numpy views of ``net``'s parameters), cached on ``owner`` for the numpy acting paths.
-
-    Views share memory with the parameters, so they see every optimiser step without copying; they are
-    rebuilt only when the parameters move to new memory (e.g. flattened or loaded anew), which is what
-    the key of data pointers detects. Kept out of the module's state (``__dict__``, not a buffer).
-    """
-    key = tuple(p.data_ptr() for p in net.parameters())
-    cache = owner.__dict__.get("_numpy_cache")
-    if cache is None or cache[0] != key:
-        cache = (key, build())
-        owner.__dict__["_numpy_cache"] = cache
-    return cache[1]
-
 
 ACTOR_TYPES: dict[str, type[Actor]] = {}
 
@@ -235,7 +188,8 @@ class Actor(nn.Module, abc.ABC):
 
         The default runs ``forward`` under inference mode, its noise from the torch generator.
         An actor may override it with a cheaper path that draws the noise from ``rng``
-        (``GaussianActor`` does, in numpy); it must sample from the same distribution.
+        (``GaussianActor`` does: ``ikrl.sac.numpy_acting.explore``); it must sample from the same
+        distribution.
         """
         with torch.inference_mode():
             action, log_prob = self(torch.from_numpy(obs).unsqueeze(0))
@@ -285,7 +239,7 @@ class GaussianActor(Actor):
         return self.policy.mode(obs)
 
     def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
-        return self.policy.sample_numpy(obs, rng)
+        return numpy_acting.explore(self, obs, rng)
 
     def init_kwargs(self) -> dict[str, Any]:
         return dict(self._kwargs)

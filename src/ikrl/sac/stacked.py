@@ -26,15 +26,9 @@ from torch import nn
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
+from ikrl.sac.numpy_acting import NumpyFrozenModel, NumpyStackedPolicy
 from ikrl.sac.optim import _HAS_FUSED_ADAM
-from ikrl.sac.policies import (
-    _HALF_LOG_2PI,
-    _LOG2,
-    _NUMPY_ACTIVATIONS,
-    EnsembleMLP,
-    SquashedGaussian,
-    squashed_gaussian_log_prob,
-)
+from ikrl.sac.policies import EnsembleMLP, SquashedGaussian, squashed_gaussian_log_prob
 
 
 def _ensemble_like(n: int, in_dim: int, hidden: list[int], out_dim: int, activation: str) -> EnsembleMLP:
@@ -75,26 +69,6 @@ class StackedPolicy(nn.Module):
 
     def mode(self, x: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.mean_and_log_std(x)[0])
-
-    def sample_numpy(self, x: np.ndarray, noise: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One observation per seed, x (S, in) and noise (S, d), in numpy: samples (S, d), log-probs (S,).
-
-        ``SquashedGaussian.sample_numpy`` for every seed at once (the weights through numpy views)."""
-        weights = [w.detach().numpy() for w in self.net.weights]
-        biases = [b.detach().numpy() for b in self.net.biases]
-        act = _NUMPY_ACTIVATIONS[self.net.activation]
-        h = x[:, None, :]
-        for w, b in zip(weights[:-1], biases[:-1]):
-            h = act(np.matmul(h, w) + b)
-        out = (np.matmul(h, weights[-1]) + biases[-1])[:, 0, :]
-        d = self.out_dim
-        half_range = 0.5 * (self.log_std_max - self.log_std_min)
-        log_std = np.tanh(out[:, d:]) * half_range + (self.log_std_min + half_range)
-        u = out[:, :d] + np.exp(log_std) * noise
-        log_prob = 2.0 * np.sum(u + np.logaddexp(0.0, -2.0 * u), axis=-1) - np.sum(
-            log_std + 0.5 * noise * noise, axis=-1
-        )
-        return np.tanh(u), log_prob.astype(np.float64) - d * (_HALF_LOG_2PI + 2.0 * _LOG2)
 
     def write_back(self, s: int, policy: SquashedGaussian) -> None:
         """Member s's weights into the single policy (an ``nn.Linear`` weight is the transpose)."""
@@ -270,9 +244,9 @@ class PopulationAgent:
         """Acting in the env: one observation per seed (obs (S, o), noise (S, d), numpy) -> the joint
         actions (len(acting), N) of the seeds ``acting`` (indices) and every seed's log-prob of its
         sample (S,). ``mean``: act with tanh(mean) (FACTS §8.2's ablation; the sample's log-prob is
-        still returned). On the CPU in numpy (``StackedPolicy.sample_numpy``, a frozen model's
-        ``env_action_numpy``: one observation is too small for torch's per-op cost); on another device
-        in torch there (``numpy_path`` forces either)."""
+        still returned). On the CPU in numpy (``ikrl.sac.numpy_acting``: for one observation per seed,
+        torch's cost per op outweighs the arithmetic); on another device in torch there (``numpy_path``
+        forces either)."""
         if numpy_path is None:
             numpy_path = self.device.type == "cpu"
         if not numpy_path:
@@ -283,12 +257,14 @@ class PopulationAgent:
                 index = torch.from_numpy(np.asarray(acting)).to(self.device)
                 actions = self.head.env_action(y[index], x[index, 0])
                 return actions.float().cpu().numpy(), log_prob[:, 0].double().cpu().numpy()
-        y, log_prob = self.policy.sample_numpy(obs, noise)
+        policy = NumpyStackedPolicy.of(self.policy)
+        y, log_prob = policy.sample(obs, noise)
         if mean:
-            y, _ = self.policy.sample_numpy(obs, np.zeros_like(noise))
+            y, _ = policy.sample(obs, np.zeros_like(noise))
         y = y[acting]
-        if hasattr(self.head, "env_action_numpy"):  # the frozen model of a latent actor, in numpy
-            y = self.head.env_action_numpy(y, obs[acting])
+        head = NumpyFrozenModel.of(self.head)  # the frozen model of a latent actor, in numpy
+        if head is not None:
+            y = head.env_action(y, obs[acting])
         elif self.head.actor_type != "gaussian":
             with torch.inference_mode():
                 y = self.head.env_action(torch.from_numpy(y), torch.from_numpy(obs[acting])).numpy()
