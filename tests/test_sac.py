@@ -3,7 +3,7 @@
 Expectations are computed another way than the code under test: TD targets by hand from
 monkeypatched critics and a scripted actor; log-probabilities with
 ``torch.distributions.TransformedDistribution`` (and float64) instead of the fused formula; Adam
-against ``torch.optim.Adam``. The learning test trains N = 2 for real (marked slow, ~1 min).
+against ``torch.optim.Adam``. The learning test trains N = 2 for real (marked slow).
 """
 
 from __future__ import annotations
@@ -621,13 +621,13 @@ def test_save_checkpoint_is_atomic_and_leaves_no_partial_files(trained, tmp_path
 @pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_sac_learns_to_reach_on_two_joints():
-    """N = 2, ~65-90 s of training on this machine: the deterministic policy must solve >= 80 % of
-    the 9 x 9 evaluation grid (from (2, 0), 400-step budget, epsilon 0.1).
+    """N = 2: the deterministic policy must solve >= 80 % of the 9 x 9 evaluation grid (from (2, 0),
+    400-step budget, epsilon 0.1).
 
     Settings: the per-step schedule (one update of a 64-transition batch per env step once the
     buffer holds 1,000), tau 0.005, 25,000 env steps in 100-step training episodes (more
     targets per step than 400-step ones); otherwise Table 9.3 with target entropy "auto" (-2).
-    Measured here: 0.94 of the grid for seed 0 (seeds 1-3: 0.93, 0.93, 0.80).
+    (The README has the measured ratios.)
     """
     config = SACConfig(
         schedule="step",

@@ -15,7 +15,7 @@ One update on a minibatch (s, a, r, s', terminated):
 The actor's weights do not change between steps 1 and 3, so ``a'`` and ``a~`` come from one actor
 pass over the stacked (s, s') batch (fewer kernels; the same distribution as two passes).
 ``update`` returns the step's statistics (``UpdateStats``, Python floats: on the CPU reading a
-scalar costs a microsecond); the training loop checks them for non-finite values.
+scalar is cheap); the training loop checks them for non-finite values.
 """
 
 from __future__ import annotations

@@ -1,16 +1,14 @@
 """Adam on flat parameter buffers, and Adam on one Python float (the temperature).
 
 Why not ``torch.optim.Adam``: SAC's networks here are tiny (tens of thousands of weights) and
-updated with minibatches of 32, so an update is dominated by per-call overhead, not arithmetic.
-Profiling the update (cProfile and ``torch.profiler``) showed ``Optimizer.step`` + ``zero_grad``
-at 46 % of its time with three foreach Adams (~30 % with ``fused=True``), mostly Python overhead
-per parameter tensor. Here each network's trainable parameters are moved into one contiguous buffer (the
-``Parameter`` objects stay, their ``.data`` become views into it) and their gradients into a
-second one, so zeroing the gradients, an Adam step and the soft target update are a handful of
-whole-buffer tensor ops -- one fused kernel for Adam where torch has it for the CPU
-(``torch._fused_adam_``, the kernel behind ``Adam(fused=True)``; about 3x faster here than
-the same update in separate ops, which remain as the fallback). The arithmetic is
-``torch.optim.Adam``'s (no weight decay, no amsgrad):
+updated with minibatches of 32, so an update is dominated by per-call overhead, not arithmetic,
+and ``Optimizer.step`` + ``zero_grad`` pay Python overhead per parameter tensor (the profile is in
+the README, "Benchmarks"). Here each network's trainable parameters are moved into one contiguous
+buffer (the ``Parameter`` objects stay, their ``.data`` become views into it) and their gradients
+into a second one, so zeroing the gradients, an Adam step and the soft target update are a handful
+of whole-buffer tensor ops -- one fused kernel for Adam where torch has it for the CPU
+(``torch._fused_adam_``, the kernel behind ``Adam(fused=True)``; the same update in separate ops
+remains as the fallback). The arithmetic is ``torch.optim.Adam``'s (no weight decay, no amsgrad):
 
     m <- b1 m + (1 - b1) g;  v <- b2 v + (1 - b2) g^2
     p <- p - lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)

@@ -270,7 +270,8 @@ class EnsembleMLP(nn.Module):
             bound = 1.0 / math.sqrt(a)
             self.weights.append(nn.Parameter(torch.empty(self.n, a, b).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(self.n, 1, b).uniform_(-bound, bound)))
-        # Plain lists of the same Parameter objects: iterating a ParameterList costs ~10 us a layer.
+        # Plain lists of the same Parameter objects: iterating a ParameterList goes through its
+        # __getitem__ per layer, a cost paid on every forward pass.
         # (deepcopy maps them to the copy's parameters through its memo; load_state_dict copies in place.)
         self._layers = (list(self.weights), list(self.biases))
 
