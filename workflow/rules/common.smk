@@ -125,3 +125,19 @@ def sac_hyperparameters(n_joints):
 def table_evaluations():
     """Table 6.1's inputs: every solver's and every policy's evaluation."""
     return [evaluation_file(*run) for run in [*grid.solver_runs(config), *sac_runs()]]
+
+
+# The figure families of the report rules (ikrl.figure_catalogue), one rule each.
+
+def figure_outputs(family):
+    """The rule's outputs: per output name, a report item per figure of the family."""
+    return {name: [report(f.path, **f.report) for f in figures] for name, figures in family.items()}
+
+
+CLASSICAL = figure_catalogue.classical(config)
+VALIDATION_CURVES = figure_catalogue.validation_curves(config)
+TRAINING = figure_catalogue.training(config)
+ANGLES = figure_catalogue.angles(config)
+POLICY_PANELS = figure_catalogue.policy_panels(config)
+SOLVER_MAPS = figure_catalogue.solver_maps(config, "{solver}")  # its paths are patterns of {solver}
+SUMMARY_FIGURE = figure_catalogue.SUMMARY_FIGURE

@@ -6,21 +6,7 @@
 # rest (the per-policy figures of every (variant, N) are one family). Which figures a config asks for,
 # their paths, inputs and what each plots are ikrl.figure_catalogue's; a rule passes its figures'
 # specs to `ikrl figure batch --specs` as JSON (through a function: Snakemake reads the braces of a
-# string param as wildcards).
-
-
-def figure_outputs(family):
-    """The rule's outputs: per output name, a report item per figure of the family."""
-    return {name: [report(f.path, **f.report) for f in figures] for name, figures in family.items()}
-
-
-CLASSICAL = figure_catalogue.classical(config)
-VALIDATION_CURVES = figure_catalogue.validation_curves(config)
-TRAINING = figure_catalogue.training(config)
-ANGLES = figure_catalogue.angles(config)
-POLICY_PANELS = figure_catalogue.policy_panels(config)
-SOLVER_MAPS = figure_catalogue.solver_maps(config, "{solver}")  # its paths are patterns of {solver}
-SUMMARY_FIGURE = figure_catalogue.SUMMARY_FIGURE
+# string param as wildcards). The families and figure_outputs are in common.smk.
 
 
 # Tables and figures take seconds and little memory: on a cluster they run beside Snakemake on the
