@@ -5,7 +5,7 @@
 #
 # Run from the project root: Snakemake finds this Snakefile and applies profiles/default (2 cores; it
 # looks for profiles/ beside the Snakefile). Rules (workflow/rules/*.smk) only wire stages; every job is one
-# `ikrl ...` command (src/ikrl/cli.py) and one MLflow run. See the README's "Architecture" section for the map.
+# `ikrl ...` command (src/ikrl/cli.py) and one MLflow run. The map: docs/architecture.md.
 
 import os
 import sys

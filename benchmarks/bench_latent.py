@@ -10,7 +10,7 @@ spread, so bfloat16 becomes a default only if it is faster and its loss lies wit
 seed-to-seed spread.
 
 ``--features`` chooses the models' inputs (``raw``: Table 4.1's, as ``config/thesis.yaml``;
-``relative``: see the README's "Latent-model inputs"): with raw inputs at N >= 10 the models stay at
+``relative``: see docs/latent-models.md): with raw inputs at N >= 10 the models stay at
 the zero action's loss, so only ``relative`` shows what bfloat16 costs a model that learns.
 ``--quality-only`` skips the timing.
 

@@ -8,7 +8,7 @@ job's wall time in seconds, ``max_rss`` its peak resident memory in MB.
     python benchmarks/job_times.py results/smoke --json     # the same numbers as JSON
 
 The SLURM profile's resources (profiles/slurm/config.yaml) are sized from these
-numbers; see the README's "Running on a cluster".
+numbers; see docs/cluster.md.
 """
 
 from __future__ import annotations

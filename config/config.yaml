@@ -79,6 +79,6 @@ latent:
     # over 5,001 epochs); 100 epochs = 2,000 updates, ~10 s a run.
     # features "relative" (target - ee, cos q, sin q), not Table 4.1's raw inputs: with raw
     # angles the models at N >= 5 learn little in this budget, at N = 10 nothing that generalises
-    # (README, "Latent-model inputs"). `features: raw` is the thesis's.
+    # (docs/latent-models.md, "Latent-model inputs"). `features: raw` is the thesis's.
     vae: {num_epochs: 100, batch_size: 256, val_interval: 5, features: relative}
     supervised: {num_epochs: 100, batch_size: 256, val_interval: 5, features: relative}

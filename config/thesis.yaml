@@ -77,8 +77,12 @@ latent:                # FACTS §6; Table 9.2 (LatentConfig.thesis fills in the 
     - {kind: supervised, loss: distance, n_joints: [2, 5, 10, 15, 20]}
     - {kind: supervised, loss: imitation, n_joints: [2, 5, 10, 15, 20]}
   hyperparameters:
-    # features raw = Table 4.1's inputs; at N >= 10 such models do not generalise (README,
+    # features raw = Table 4.1's inputs; at N >= 10 such models do not generalise (docs/latent-models.md,
     # "Latent-model inputs"); `features: relative` in both lines gives models that do.
-    vae: {num_epochs: 5001, learning_rate: 0.003, batch_size: 2096, val_interval: 5, features: raw}
-    supervised: {num_epochs: 3001, learning_rate: 0.0015, batch_size: 2096, val_interval: 5, features: raw}
+    # precision bfloat16: the matmuls under CPU autocast (float32 weights, losses, Adam): an epoch at this size
+    # costs half on a CPU with bfloat16 units, at a validation loss within float32's seed-to-seed spread
+    # (README, "Benchmarks"); on a CPU without them, set float32 (emulated bfloat16 is slower).
+    vae: {num_epochs: 5001, learning_rate: 0.003, batch_size: 2096, val_interval: 5, features: raw, precision: bfloat16}
+    supervised: {num_epochs: 3001, learning_rate: 0.0015, batch_size: 2096, val_interval: 5, features: raw,
+                 precision: bfloat16}
   checkpoint_interval: 500   # a resume state every 500 epochs

@@ -217,7 +217,7 @@ properties:
         description: >-
           ikrl.latent.LatentConfig fields per kind, over the thesis's (Table 9.2; supervised lr 0.0015 and
           3001 epochs); checked when the workflow starts. E.g. features: raw (Table 4.1's inputs) or
-          relative (target - ee, cos q, sin q; README "Latent-model inputs").
+          relative (target - ee, cos q, sin q; docs/latent-models.md).
         type: object
         additionalProperties: false
         default: {vae: {}, supervised: {}}

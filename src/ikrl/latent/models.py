@@ -19,7 +19,7 @@ What the networks see is the model's ``features`` (a constructor argument, store
   What an action must do depends only on the target's offset from the end effector and on the
   segments' headings, and the arm's geometry is sums of cos and sin of the (absolute) angles;
   with raw angles the network must learn that trigonometry itself, and at N >= 10 it does
-  not generalise (README, "Latent-model inputs": measured raw vs relative).
+  not generalise (docs/latent-models.md, "Latent-model inputs": measured raw vs relative).
 
 The same functions serve training and the SAC actors (:func:`goal_features`,
 :func:`state_features` and its numpy twin), so a frozen model sees what it was trained on.
