@@ -288,7 +288,7 @@ N_EPISODES, INTERVAL = 12, 3
 
 
 @pytest.fixture(scope="module")
-def schema_db(tmp_path_factory, monkeypatch_module):
+def faults_schema_db(tmp_path_factory, monkeypatch_module):
     from ikrl import tracking
 
     root = tmp_path_factory.mktemp("schema")
@@ -303,13 +303,13 @@ def monkeypatch_module():
         yield patch
 
 
-def faults_project(tmp_path: Path, schema_db: Path, checkpoint_interval: int = INTERVAL) -> Path:
+def faults_project(tmp_path: Path, faults_schema_db: Path, checkpoint_interval: int = INTERVAL) -> Path:
     import shutil
 
     import yaml
 
     project = copy_project(tmp_path / "project")
-    shutil.copyfile(schema_db, project / "mlflow.db")
+    shutil.copyfile(faults_schema_db, project / "mlflow.db")
     config = yaml.safe_load((project / "config/smoke.yaml").read_text())
     config["name"], config["mlflow"] = "faults", {"experiment": FAULTS}
     config["sac"].update(seeds=[0], train_n_time_steps=25, checkpoint_interval=checkpoint_interval)
@@ -381,9 +381,9 @@ def cleanup(project: Path, monkeypatch, capsys, *flags: str) -> str:
 
 
 @pytest.mark.slow
-def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, schema_db, monkeypatch, capsys):
+def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, faults_schema_db, monkeypatch, capsys):
     """SIGKILL: the run stays RUNNING until mlflow-cleanup marks it; SIGTERM: KILLED. Both reruns resume."""
-    project = faults_project(tmp_path, schema_db)
+    project = faults_project(tmp_path, faults_schema_db)
     resume = project / SAC_DIR / "resume.pt"
 
     # 1. SIGKILL two episodes after the first resume state.
@@ -445,10 +445,10 @@ def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, schema_db, 
 
 
 @pytest.mark.slow
-def test_sigkill_to_snakemake_then_a_checkpoint_with_pickled_code(tmp_path, schema_db, monkeypatch, capsys):
+def test_sigkill_to_snakemake_then_a_checkpoint_with_pickled_code(tmp_path, faults_schema_db, monkeypatch, capsys):
     """Snakemake killed mid-job: the rerun redoes the job it never saw end. Then a planted checkpoint
     with pickled code fails its evaluation job by name, without running the code."""
-    project = faults_project(tmp_path, schema_db, checkpoint_interval=0)
+    project = faults_project(tmp_path, faults_schema_db, checkpoint_interval=0)
     proc = start_faults(project)
     try:
         (pid,) = wait_for(lambda: ikrl_pids(project, "train-sac"), 120, "the train-sac job", proc)
@@ -488,13 +488,13 @@ def test_sigkill_to_snakemake_then_a_checkpoint_with_pickled_code(tmp_path, sche
     assert f"{POLICY} refused" in evaluations[-1].data.tags["error"]
 
 
-def test_orphaned_runs_are_told_apart_by_host_pid_and_start_time(tmp_path, schema_db, monkeypatch):
+def test_orphaned_runs_are_told_apart_by_host_pid_and_start_time(tmp_path, faults_schema_db, monkeypatch):
     import shutil
 
     from ikrl import tracking
     from ikrl.process import HOST_TAG, PID_TAG, START_TAG
 
-    shutil.copyfile(schema_db, tmp_path / "mlflow.db")
+    shutil.copyfile(faults_schema_db, tmp_path / "mlflow.db")
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     exited = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     dead = exited.stdout.strip()

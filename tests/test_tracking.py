@@ -343,6 +343,7 @@ def mlflow_server(tmp_path_factory: pytest.TempPathFactory, schema_db: Path):
         yield url, server_dir
 
 
+@pytest.mark.slow  # starts a real `mlflow server`: `pytest -m "not slow"` stays free of servers
 def test_same_api_against_mlflow_server(mlflow_server, tmp_path: Path, monkeypatch):
     url, server_dir = mlflow_server
     monkeypatch.setenv("MLFLOW_TRACKING_URI", url)
