@@ -21,7 +21,7 @@ min_version("9.0")
 # The default config only when no --configfile is given: a given config replaces it whole. Snakemake's
 # replace-workflow-config (default profile) does that in the main process only; the jobs a remote executor
 # spawns (SLURM) get --configfiles without it and would otherwise merge config.yaml's keys into their config,
-# running other settings than the main process planned (Snakemake 9.27, spawn_jobs.py).
+# running other settings than the main process planned (see snakemake/spawn_jobs.py).
 # A YAML syntax error names the file and line (Snakemake's message names neither); a broken
 # --configfile fails inside Snakemake before this runs: `ikrl check-config FILE` names its line.
 for path in workflow.overwrite_configfiles or ["config/config.yaml"]:

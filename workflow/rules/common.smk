@@ -92,8 +92,9 @@ def sac_seed_groups():
 
 
 def sac_runtime_minutes(n_seeds):
-    """A cluster's time limit for one population job (config/thesis.yaml sizes): a thesis SAC run
-    alone is ~5-13 min here; batched, each further seed adds about a third of that; 4x for slower cores."""
+    """A cluster's time limit for one population job (config/thesis.yaml sizes): one seed's run plus a
+    third of it per further seed (a batched seed's cost), with room for cores 4x slower than the ones
+    measured (docs/cluster.md; benchmarks/job_times.py prints the measured job times)."""
     return 60 + 20 * (n_seeds - 1)
 
 
