@@ -13,6 +13,7 @@ from ikrl.validation import (
     require_bool,
     require_choice,
     require_int,
+    require_known_keys,
     require_layer_sizes,
     require_real,
 )
@@ -29,6 +30,7 @@ def test_values_come_back_as_plain_python():
     assert type(require_bool("b", np.bool_(True))) is bool
     assert require_layer_sizes("h", [np.int64(8), 4]) == (8, 4)
     assert require_int("n", None, 1, allow_none=True) is None
+    assert require_known_keys("c", {"a": 1}, ["a", "b"]) == {"a": 1}
 
 
 @pytest.mark.parametrize(
@@ -46,6 +48,11 @@ def test_values_come_back_as_plain_python():
         (lambda: require_choice("mode", "x", ("a", "b")), r"^mode must be one of \('a', 'b'\), got 'x'$"),
         (lambda: require_layer_sizes("h", (), non_empty=True), r"^h must be a non-empty sequence of positive ints"),
         (lambda: require_layer_sizes("h", [8, 0]), r"^h must be a sequence of positive ints, got \[8, 0\]$"),
+        (
+            lambda: require_known_keys("Cfg", {"b": 1, "gama": 0}, ["b", "gamma"]),
+            r"^unknown Cfg keys \['gama'\]; known keys: \['b', 'gamma'\]$",
+        ),
+        (lambda: require_known_keys("Cfg", [("b", 1)], ["b"]), r"^Cfg must be a mapping, got list$"),
     ],
 )
 def test_messages_name_the_setting_and_the_value(check, message):

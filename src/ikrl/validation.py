@@ -13,7 +13,7 @@ What counts as a number: ``int``, ``float`` and numpy integer and floating scala
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -71,6 +71,16 @@ def require_choice(name: str, value: Any, choices: Sequence[Any]) -> Any:
     if value not in tuple(choices):
         raise ValueError(f"{name} must be one of {tuple(choices)}, got {value!r}")
     return value
+
+
+def require_known_keys(name: str, data: Any, known: Sequence[str]) -> dict[str, Any]:
+    """``data`` (a mapping whose keys are all in ``known``: a config's fields) as a dict."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{name} must be a mapping, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ValueError(f"unknown {name} keys {unknown}; known keys: {sorted(known)}")
+    return dict(data)
 
 
 def require_layer_sizes(name: str, value: Any, *, non_empty: bool = False) -> tuple[int, ...]:

@@ -18,7 +18,15 @@ import numpy as np
 
 from ikrl.data import MODES, TARGET_MODES
 from ikrl.latent.models import ACTIVATIONS, CVAE, FEATURES, Regressor
-from ikrl.validation import is_int, require_bool, require_choice, require_int, require_layer_sizes, require_real
+from ikrl.validation import (
+    is_int,
+    require_bool,
+    require_choice,
+    require_int,
+    require_known_keys,
+    require_layer_sizes,
+    require_real,
+)
 
 KINDS = ("vae", "supervised")
 LOSSES = ("distance", "imitation")
@@ -165,15 +173,10 @@ class LatentConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> LatentConfig:
         """Inverse of ``to_dict``; missing keys take their defaults, unknown keys are refused."""
-        if not isinstance(data, Mapping):
-            raise ValueError(f"LatentConfig.from_dict needs a mapping, got {type(data).__name__}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown LatentConfig keys {unknown}; known keys: {sorted(known)}")
-        if "n_joints" not in data:
+        fields = require_known_keys("LatentConfig", data, [f.name for f in dataclasses.fields(cls)])
+        if "n_joints" not in fields:
             raise ValueError("LatentConfig needs 'n_joints'")
-        return cls(**dict(data))
+        return cls(**fields)
 
     def build_model(self) -> CVAE | Regressor:
         """A freshly initialised model (uses torch's global generator)."""

@@ -21,7 +21,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ikrl.validation import is_real, require_bool, require_choice, require_int, require_layer_sizes, require_real
+from ikrl.validation import (
+    is_real,
+    require_bool,
+    require_choice,
+    require_int,
+    require_known_keys,
+    require_layer_sizes,
+    require_real,
+)
 
 if TYPE_CHECKING:
     import torch
@@ -230,13 +238,7 @@ class SACConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SACConfig:
         """Inverse of ``to_dict``; missing keys take their defaults, unknown keys are refused."""
-        if not isinstance(data, Mapping):
-            raise ValueError(f"SACConfig.from_dict needs a mapping, got {type(data).__name__}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown SACConfig keys {unknown}; known keys: {sorted(known)}")
-        return cls(**dict(data))
+        return cls(**require_known_keys("SACConfig", data, [f.name for f in dataclasses.fields(cls)]))
 
 
 @dataclass(frozen=True)
@@ -263,7 +265,4 @@ class Relabel:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Relabel:
-        unknown = sorted(set(data) - {"strategy", "k"})
-        if unknown:
-            raise ValueError(f"unknown SACConfig.relabel keys {unknown}; known keys: ['k', 'strategy']")
-        return cls(**dict(data))
+        return cls(**require_known_keys("SACConfig.relabel", data, ["strategy", "k"]))
