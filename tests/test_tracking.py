@@ -131,6 +131,27 @@ def test_init_creates_db_and_is_idempotent(fresh_init, monkeypatch):
     assert exp.artifact_location == (project.resolve() / "mlartifacts" / SCHEMA_EXP).as_uri()
 
 
+@pytest.mark.slow
+def test_inits_at_once_on_a_fresh_project_all_succeed(empty_project: Path):
+    """Two workflows started together on a fresh clone both run init: one migrates the new SQLite
+    file, the others wait for it (unlocked, the others failed in MLflow's schema migration)."""
+    code = "import sys; from ikrl.tracking import init_tracking; print(init_tracking('race', sys.argv[1]))"
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", code, str(empty_project)],
+            env=child_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        for _ in range(3)
+    ]
+    outputs = [proc.communicate(timeout=120) for proc in procs]
+    assert [proc.returncode for proc in procs] == [0, 0, 0], [err[-2000:] for _, err in outputs]
+    assert len({out.strip() for out, _ in outputs}) == 1  # one experiment, the same id for all
+    assert client_for(empty_project).get_experiment_by_name("race") is not None
+
+
 def test_job_run_records_tags_params_metrics_artifacts(project: Path):
     init_tracking(EXP, project)
     parent_id = start_parent_run(EXP, project, "workflow", tags={"config": "unit"})

@@ -58,6 +58,11 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None
+
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunStatus
 from mlflow.exceptions import MlflowException
@@ -339,8 +344,30 @@ def init_tracking(
     """Create the database schema and the experiment if needed; return its id.
 
     Idempotent. Call it once before jobs fan out (Snakefile ``onstart`` or a
-    first rule); jobs only look the experiment up.
+    first rule); jobs only look the experiment up. Two workflows started at once on a
+    fresh project both call it: the first creates the SQLite schema, the other waits.
     """
+    with _init_lock(_sqlite_path(resolve_tracking_uri(project_root))):
+        return _init_tracking(experiment_name, project_root, tags)
+
+
+@contextlib.contextmanager
+def _init_lock(db: Path | None) -> Iterator[None]:
+    """An exclusive lock beside a SQLite store (``mlflow.db-init.lock``): MLflow's schema
+    migration of a new file fails in the second of two processes that run it at once."""
+    if db is None or fcntl is None:  # a server's store migrates itself; no flock on Windows
+        yield
+        return
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(db.name + "-init.lock"), "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _init_tracking(experiment_name: str, project_root: PathLike, tags: Mapping[str, Any] | None) -> str:
     client = _client(project_root, create=True)
     exp = _retry(client.get_experiment_by_name, experiment_name)
     if exp is None:
