@@ -44,11 +44,9 @@ _log = logging.getLogger("ikrl")
 
 
 def _write_csv(frame, out: str) -> Path:
-    from ikrl.io import atomic_output
+    from ikrl.io import write_csv
 
-    with atomic_output(out) as tmp:
-        frame.to_csv(tmp, index=False)
-    return Path(out)
+    return write_csv(frame, out)
 
 
 def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, source: str, run) -> Path:
@@ -122,18 +120,6 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-def _report_resume(run) -> Callable:
-    """on_resume callback: a resumed job says so in its log and in its MLflow run."""
-
-    def report(info) -> None:
-        _log.info("%s", info.describe())
-        run.log_params({f"resumed_from_{info.unit}": info.completed,
-                        f"{info.unit}s_redone": "unknown" if info.redone is None else info.redone})  # fmt: skip
-        run.set_tag("resumed", "true")
-
-    return report
-
-
 def _actor_factory(args: argparse.Namespace, run):
     """None for the plain actor; else the frozen-model actor of the variant, its checkpoint checked now."""
     from ikrl.sac import frozen_model_actor_factory
@@ -179,35 +165,11 @@ def _seed_paths(template: str, seeds: list[int], flag: str) -> list[Path]:
     return [Path(template.replace("{seed}", str(seed))) for seed in seeds]
 
 
-def _write_training_outputs(result, args: argparse.Namespace, history_path: Path, out_path: Path, run) -> Path:
-    """One seed's history CSV (keyed by variant, N, seed), checkpoint and final metrics."""
-    from ikrl.histories import sac_history
-
-    history = sac_history(result.history, args.variant, args.n_joints, result.seed)
-    history_file = _write_csv(history, history_path)
-    out = result.save_checkpoint(out_path, variant=args.variant)
-    last = history.tail(20)
-    run.log_metrics(
-        {
-            "final_score_per_step_mean20": float(last["score_per_step"].mean()),
-            "final_success_rate_last20": float(last["success"].mean()),
-            "env_steps": result.env_steps,
-            "updates": result.updates,
-            "wall_seconds": result.wall_seconds,
-        }
-    )
-    run.log_artifact(history_file)
-    return out
-
-
 def cmd_train_sac(args: argparse.Namespace, run) -> Path:
-    """One seed (``--seed``) with ``train_sac``, or every seed of ``--seeds`` as one population
-    (``ikrl.sac.population``): per seed its own checkpoint, history and MLflow run nested under the job's."""
-    from ikrl import tracking
+    """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.training_jobs``):
+    per seed its own checkpoint, history and MLflow run nested under the job's."""
     from ikrl.grid import check_seeds
-    from ikrl.resume import discard, resume_path
-    from ikrl.sac import train_sac
-    from ikrl.sac.population import train_population
+    from ikrl.training_jobs import train_sac_job
     from ikrl.variants import sac_config
 
     if (args.seed is None) == (args.seeds is None):
@@ -217,34 +179,10 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
     outs, histories = _seed_paths(args.out, seeds, "--out"), _seed_paths(args.history, seeds, "--history")
     make_actor = _actor_factory(args, run)  # before training: a bad latent checkpoint fails at once
-    if args.seeds is None:
-        metrics = tracking.BufferedMetrics(run)
-        resume = resume_path(outs[0].parent)  # beside the outputs, not one of them: survives a rerun
-        try:
-            result = train_sac(
-                config, args.n_joints, args.seed, env_kwargs=_env_kwargs(args), logger=metrics, make_actor=make_actor,
-                resume=resume, checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
-            )  # fmt: skip
-        finally:
-            metrics.flush()  # what was learnt before a failure stays visible in MLflow
-        out = _write_training_outputs(result, args, histories[0], outs[0], run)
-        discard(resume)
-        return out
-
-    # A population: the resume state of all its seeds in the first seed's output directory.
-    resume = resume_path(outs[0].parent)
-    with tracking.seed_runs(run, seeds) as (children, loggers):
-        results = train_population(
-            config, args.n_joints, seeds, env_kwargs=_env_kwargs(args), loggers=loggers, make_actor=make_actor,
-            resume=resume, checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
-        )  # fmt: skip
-        for logger in loggers:
-            logger.flush()
-        for result, child, history, out in zip(results, children, histories, outs):
-            _write_training_outputs(result, args, history, out, child)
-    discard(resume)
-    run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].wall_seconds})
-    return outs[-1]
+    return train_sac_job(
+        config, args.n_joints, seeds, variant=args.variant, outs=outs, histories=histories, run=run,
+        env_kwargs=_env_kwargs(args), make_actor=make_actor, checkpoint_interval=args.checkpoint_interval,
+    )[-1]  # fmt: skip
 
 
 def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Path, angles, trajectory, run) -> Path:
@@ -368,23 +306,12 @@ def cmd_make_dataset(args: argparse.Namespace, run) -> Path:
     return out
 
 
-def _write_latent_outputs(result, args: argparse.Namespace, seed: int, history_path: Path, run) -> None:
-    from ikrl.histories import latent_history
-
-    history = latent_history(result.history, args.kind, args.n_joints, args.loss, args.latent_dim, seed)
-    run.log_artifact(_write_csv(history, history_path))
-    run.log_metrics({"best_val_loss": result.best_val_loss, "best_epoch": result.best_epoch,
-                     "test_loss": result.test_loss, "test_distance": result.test_distance})  # fmt: skip
-
-
 def cmd_train_latent(args: argparse.Namespace, run) -> Path:
-    """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.latent.population``):
+    """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.training_jobs``):
     per seed its own best.pt / last.pt (in --out's directory), history and MLflow run nested under the job's."""
-    from ikrl import tracking
     from ikrl.grid import check_seeds
-    from ikrl.latent import LatentConfig, train_latent
-    from ikrl.latent.population import train_latent_population
-    from ikrl.resume import discard, resume_path
+    from ikrl.latent import LatentConfig
+    from ikrl.training_jobs import train_latent_job
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("train-latent needs exactly one of --seed and --seeds")
@@ -397,31 +324,10 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
         loss=args.loss,
         **_json_flag(args.hyperparameters, "--hyperparameters"),
     )
-    resume = resume_path(outs[0].parent)  # the first seed's directory holds a population's state
-    if args.seeds is None:
-        metrics = tracking.BufferedMetrics(run)
-        try:
-            result = train_latent(config, args.dataset, outs[0].parent, seed=args.seed, logger=metrics,
-                                  resume=resume, checkpoint_interval=args.checkpoint_interval,
-                                  on_resume=_report_resume(run))  # fmt: skip
-        finally:
-            metrics.flush()
-        _write_latent_outputs(result, args, args.seed, histories[0], run)
-        discard(resume)
-        return Path(result.best_checkpoint)
-
-    with tracking.seed_runs(run, seeds) as (children, loggers):
-        results = train_latent_population(
-            config, args.dataset, [out.parent for out in outs], seeds=seeds, loggers=loggers, resume=resume,
-            checkpoint_interval=args.checkpoint_interval, on_resume=_report_resume(run),
-        )  # fmt: skip
-        for logger in loggers:
-            logger.flush()
-        for seed, result, child, history in zip(seeds, results, children, histories):
-            _write_latent_outputs(result, args, seed, history, child)
-    discard(resume)
-    run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].elapsed_seconds})
-    return Path(results[-1].best_checkpoint)
+    return train_latent_job(
+        config, args.dataset, seeds, outs=outs, histories=histories, run=run,
+        checkpoint_interval=args.checkpoint_interval,
+    )[-1]  # fmt: skip
 
 
 def cmd_mlflow_cleanup(args: argparse.Namespace, run) -> None:

@@ -29,6 +29,13 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         tmp.unlink(missing_ok=True)
 
 
+def write_csv(frame, path: str | os.PathLike) -> Path:
+    """A pandas DataFrame as a CSV at ``path`` (no index), atomically."""
+    with atomic_output(path) as tmp:
+        frame.to_csv(tmp, index=False)
+    return Path(path)
+
+
 def read_table(path: str | os.PathLike, columns: Iterable[str] = (), what: str = "table"):
     """Read a CSV that a job needs; an unreadable file or a missing column is named."""
     import pandas as pd

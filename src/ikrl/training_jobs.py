@@ -1,0 +1,146 @@
+"""One training job of the workflow: one seed, or every seed of a cell as one population.
+
+``train_sac_job`` (rule ``train_sac``, ``ikrl train-sac``) and ``train_latent_job`` (rule ``train_latent``,
+``ikrl train-latent``) pick the trainer (one seed: ``train_sac`` / ``train_latent``; several: the
+population trainers), keep the job's resume state beside the first seed's outputs, and write each
+seed's outputs and MLflow run:
+
+* SAC: ``policy.pt`` (loadable alone by ``policy_from_checkpoint``) and ``history.csv`` per seed;
+* latent models: ``best.pt`` / ``last.pt`` in each seed's directory and its ``history.csv``;
+* one MLflow run per seed nested under the job's (a population), or the job's run itself (one seed),
+  with the seed's per-episode / per-epoch metrics, its final metrics and its history as an artifact.
+
+The resume state is deleted once every output is written: a rerun after a failure resumes, a rerun
+after success starts over (Snakemake reruns a job only when its outputs are missing or stale).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ikrl import tracking
+from ikrl.histories import latent_history, sac_history
+from ikrl.io import write_csv
+from ikrl.resume import discard, resume_path
+
+_log = logging.getLogger("ikrl")
+
+
+def train_sac_job(
+    config,
+    n_joints: int,
+    seeds: list[int],
+    *,
+    variant: str,
+    outs: list[Path],
+    histories: list[Path],
+    run,
+    env_kwargs: dict[str, Any],
+    make_actor: Callable | None = None,
+    checkpoint_interval: int = 0,
+) -> list[Path]:
+    """Train SAC ``variant`` (its ``SACConfig``: ``config``) at ``n_joints`` for ``seeds``; write seed i's
+    checkpoint to ``outs[i]`` and history to ``histories[i]``; return the checkpoints."""
+    from ikrl.sac import train_sac
+    from ikrl.sac.population import train_population
+
+    resume = resume_path(outs[0].parent)  # beside the outputs, not one of them: survives a rerun
+    common = {"env_kwargs": env_kwargs, "make_actor": make_actor, "resume": resume,
+              "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}  # fmt: skip
+    if len(seeds) == 1:
+        metrics = tracking.BufferedMetrics(run)
+        try:
+            results = [train_sac(config, n_joints, seeds[0], logger=metrics, **common)]
+        finally:
+            metrics.flush()  # what was learnt before a failure stays visible in MLflow
+        _sac_outputs(results[0], variant, n_joints, histories[0], outs[0], run)
+    else:
+        with tracking.seed_runs(run, seeds) as (children, loggers):
+            results = train_population(config, n_joints, seeds, loggers=loggers, **common)
+            for logger in loggers:
+                logger.flush()
+            for result, child, history, out in zip(results, children, histories, outs):
+                _sac_outputs(result, variant, n_joints, history, out, child)
+        run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].wall_seconds})
+    discard(resume)
+    return outs
+
+
+def train_latent_job(
+    config,
+    dataset: Path,
+    seeds: list[int],
+    *,
+    outs: list[Path],
+    histories: list[Path],
+    run,
+    checkpoint_interval: int = 0,
+) -> list[Path]:
+    """Train the latent model of ``config`` (a ``LatentConfig``) on ``dataset`` for ``seeds``; seed i's
+    checkpoints go to ``outs[i]``'s directory, its history to ``histories[i]``; return the best checkpoints."""
+    from ikrl.latent import train_latent
+    from ikrl.latent.population import train_latent_population
+
+    resume = resume_path(outs[0].parent)  # the first seed's directory holds a population's state
+    common = {"resume": resume, "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}
+    if len(seeds) == 1:
+        metrics = tracking.BufferedMetrics(run)
+        try:
+            results = [train_latent(config, dataset, outs[0].parent, seed=seeds[0], logger=metrics, **common)]
+        finally:
+            metrics.flush()
+        _latent_outputs(results[0], config, seeds[0], histories[0], run)
+    else:
+        with tracking.seed_runs(run, seeds) as (children, loggers):
+            results = train_latent_population(
+                config, dataset, [out.parent for out in outs], seeds=seeds, loggers=loggers, **common
+            )
+            for logger in loggers:
+                logger.flush()
+            for seed, result, child, history in zip(seeds, results, children, histories):
+                _latent_outputs(result, config, seed, history, child)
+        run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].elapsed_seconds})
+    discard(resume)
+    return [Path(result.best_checkpoint) for result in results]
+
+
+def report_resume(run) -> Callable:
+    """on_resume callback: a resumed job says so in its log and in its MLflow run."""
+
+    def report(info) -> None:
+        _log.info("%s", info.describe())
+        run.log_params({f"resumed_from_{info.unit}": info.completed,
+                        f"{info.unit}s_redone": "unknown" if info.redone is None else info.redone})  # fmt: skip
+        run.set_tag("resumed", "true")
+
+    return report
+
+
+def _sac_outputs(result, variant: str, n_joints: int, history_path: Path, out_path: Path, run) -> None:
+    """One seed's history CSV (keyed by variant, N, seed), checkpoint and final metrics."""
+    history = sac_history(result.history, variant, n_joints, result.seed)
+    history_file = write_csv(history, history_path)
+    result.save_checkpoint(out_path, variant=variant)
+    last = history.tail(20)
+    run.log_metrics(
+        {
+            "final_score_per_step_mean20": float(last["score_per_step"].mean()),
+            "final_success_rate_last20": float(last["success"].mean()),
+            "env_steps": result.env_steps,
+            "updates": result.updates,
+            "wall_seconds": result.wall_seconds,
+        }
+    )
+    run.log_artifact(history_file)
+
+
+def _latent_outputs(result, config, seed: int, history_path: Path, run) -> None:
+    """One seed's history CSV (keyed by kind, N, loss, latent dim, seed) and its final metrics."""
+    latent_dim = config.latent_dim or 0  # 0 in paths and tables: no latent (supervised)
+    history = latent_history(result.history, config.kind, config.n_joints, config.loss, latent_dim, seed)
+    run.log_artifact(write_csv(history, history_path))
+    run.log_metrics({"best_val_loss": result.best_val_loss, "best_epoch": result.best_epoch,
+                     "test_loss": result.test_loss, "test_distance": result.test_distance})  # fmt: skip
