@@ -35,7 +35,8 @@ figures:
 sac:
   # Every variant of Table 6.1 (FACTS §6: the thesis ran the VAE ones up to N = 15, the
   # supervised ones up to N = 10, the baseline up to 20; this laptop config stops at 10).
-  variants: [baseline, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
+  # baseline_her: the baseline with hindsight goal relabelling (not in the thesis; README, "Goal relabelling").
+  variants: [baseline, baseline_her, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
   n_joints: [2, 5, 10]
   seeds: [0, 1, 2]
   # The usual off-policy schedule (an update every few env steps) instead of the thesis's
@@ -54,6 +55,11 @@ sac:
     max_env_steps: 45000
     start_buffer_size: 1000
     target_entropy: auto
+    # A myopic critic (Table 9.3: 0.98). The reward is the distance after the action, so closing it
+    # now is nearly optimal for reaching, and gamma 0 learns it far faster: at this budget the
+    # baseline solved 0.98 / 0.88 / 0.65 at N = 2 / 5 / 10 with gamma 0, 0.92 / 0.57 / 0.40 with 0.98
+    # (README, "Reproducing the thesis, and doing better"; config/default_her.yaml compares them).
+    gamma: 0.0
     latent_scale: 2.0        # LatentActor: z = 2 tanh(u), +-2 prior std (N = 2: 0.80 of the grid vs 0.72 with 1)
   train_n_time_steps: 100
   by_n_joints: {}

@@ -5,5 +5,7 @@
 name: default_her
 sac:
   variants: [baseline, baseline_her, baseline_gamma0, baseline_her_gamma0]
+  hyperparameters:
+    gamma: 0.98   # Table 9.3's, which the default config had when this comparison was made (it now has 0)
 latent:
   experiments: []
