@@ -292,6 +292,7 @@ CASES = {
         ["ccd-runtime", "--n-joints", "2", "--n-targets", "0", "--out", "r.csv"],
         "argument --n-targets: must be an integer >= 1",
     ),
+    "cleanup-outside-a-project": (["mlflow-cleanup"], "nothing to clean up: No MLflow database at"),
     "solver-out-under-a-file": (
         ["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "3", "--out", "afile/x/e.csv"],
         "afile is a file",

@@ -3,7 +3,7 @@
     ikrl evaluate-solver --solver ccd --n-joints 5 --out results/ccd_N5.csv
     ikrl solve-grid --solver ccd --n-joints 5 --out grid.csv
     ikrl ccd-runtime --n-joints 2 5 10 --out runtime.csv
-    ikrl table-6-1 --evaluations results/*/evaluation/*/*.csv --out table.csv
+    ikrl table-6-1 --evaluations results/default/evaluation/*/*.csv --config-name default --out table.csv
     ikrl train-sac --variant baseline --n-joints 2 --seed 0 --history h.csv --out policy.pt
     ikrl train-sac --variant latent_4 --latent-table reports/table_5_1.csv --n-joints 2 --seed 0 ...
     ikrl train-sac --variant baseline --n-joints 5 --seeds 0 1 2 --history 's{seed}/h.csv' --out 's{seed}/policy.pt'
@@ -334,7 +334,10 @@ def cmd_mlflow_cleanup(args: argparse.Namespace, run) -> None:
     """List (or, with --apply, end as FAILED) RUNNING runs whose process is gone."""
     from ikrl import tracking
 
-    runs = tracking.orphaned_runs(Path.cwd(), args.experiment or None)
+    try:
+        runs = tracking.orphaned_runs(Path.cwd(), args.experiment or None)
+    except tracking.TrackingNotInitialized as error:  # e.g. run outside the project directory
+        raise ValueError(f"nothing to clean up: {error}") from None
     verb = "marking FAILED" if args.apply else "would mark FAILED (dry run; --apply to change)"
     for orphan in runs:
         tags = orphan.data.tags
