@@ -265,8 +265,10 @@ def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path):
     solve >= 80 % of the 9 x 9 evaluation grid (from (2, 0), 400-step budget, epsilon 0.1).
 
     Settings: the per-step schedule with an update of 128 transitions every 2 env steps, tau 0.005,
-    25,000 env steps in 100-step training episodes, latent scale 2 (z = 2 tanh(u): +-2 prior
-    standard deviations); target entropy "auto" (-4, the latent size).
+    a myopic critic (gamma 0, as the default config), 10,000 env steps in 100-step training episodes,
+    latent scale 2 (z = 2 tanh(u): +-2 prior standard deviations); target entropy "auto" (-4, the
+    latent size). Measured: 0.90 / 0.94 / 0.91 for SAC seeds 0-2 (with Table 9.3's gamma it took
+    25,000 env steps to reach 0.84).
     """
     from ikrl.data import generate_dataset, save_dataset
     from ikrl.evaluate import evaluate_policy
@@ -283,7 +285,7 @@ def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path):
     make_actor = frozen_model_actor_factory(vae.best_checkpoint, kind="vae", n_joints=2, latent_dim=4)
     config = SACConfig(
         schedule="step", update_every=2, batch_size=128, tau=0.005, start_buffer_size=1000,
-        n_episodes=10**6, max_env_steps=25_000, latent_scale=2.0,
+        n_episodes=10**6, max_env_steps=10_000, latent_scale=2.0, gamma=0.0,
     )  # fmt: skip
     result = train_sac(config, 2, seed=0, env_kwargs={"n_time_steps": 100}, make_actor=make_actor)
     assert isinstance(result.agent.actor, LatentActor)
