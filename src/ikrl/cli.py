@@ -182,6 +182,7 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     return train_sac_job(
         config, args.n_joints, seeds, variant=args.variant, outs=outs, histories=histories, run=run,
         env_kwargs=_env_kwargs(args), make_actor=make_actor, checkpoint_interval=args.checkpoint_interval,
+        population=args.seeds is not None,  # --seeds, even of one seed: the population trainer
     )[-1]  # fmt: skip
 
 
@@ -326,7 +327,7 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     )
     return train_latent_job(
         config, args.dataset, seeds, outs=outs, histories=histories, run=run,
-        checkpoint_interval=args.checkpoint_interval,
+        checkpoint_interval=args.checkpoint_interval, population=args.seeds is not None,
     )[-1]  # fmt: skip
 
 

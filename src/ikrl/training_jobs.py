@@ -1,13 +1,13 @@
 """One training job of the workflow: one seed, or every seed of a cell as one population.
 
 ``train_sac_job`` (rule ``train_sac``, ``ikrl train-sac``) and ``train_latent_job`` (rule ``train_latent``,
-``ikrl train-latent``) pick the trainer (one seed: ``train_sac`` / ``train_latent``; several: the
-population trainers), keep the job's resume state beside the first seed's outputs, and write each
+``ikrl train-latent``) pick the trainer (``--seed``: ``train_sac`` / ``train_latent``; ``--seeds``, the
+workflow's way, even with one seed: the population trainers), keep the job's resume state beside the first seed's outputs, and write each
 seed's outputs and MLflow run:
 
 * SAC: ``policy.pt`` (loadable alone by ``policy_from_checkpoint``) and ``history.csv`` per seed;
 * latent models: ``best.pt`` / ``last.pt`` in each seed's directory and its ``history.csv``;
-* one MLflow run per seed nested under the job's (a population), or the job's run itself (one seed),
+* one MLflow run per seed nested under the job's (a population), or the job's run itself (``--seed``),
   with the seed's per-episode / per-epoch metrics, its final metrics and its history as an artifact.
 
 The resume state is deleted once every output is written: a rerun after a failure resumes, a rerun
@@ -41,16 +41,20 @@ def train_sac_job(
     env_kwargs: dict[str, Any],
     make_actor: Callable | None = None,
     checkpoint_interval: int = 0,
+    population: bool = True,
 ) -> list[Path]:
     """Train SAC ``variant`` (its ``SACConfig``: ``config``) at ``n_joints`` for ``seeds``; write seed i's
-    checkpoint to ``outs[i]`` and history to ``histories[i]``; return the checkpoints."""
+    checkpoint to ``outs[i]`` and history to ``histories[i]``; return the checkpoints. ``population=False``
+    (one seed only) trains with ``train_sac`` in the job's own run, else every seed (one too) is a member
+    of one ``PopulationTrainer`` with a run of its own: the workflow's trainer, whatever its seed count."""
     from ikrl.sac import train_sac
     from ikrl.sac.population import train_population
 
     resume = resume_path(outs[0].parent)  # beside the outputs, not one of them: survives a rerun
     common = {"env_kwargs": env_kwargs, "make_actor": make_actor, "resume": resume,
               "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}  # fmt: skip
-    if len(seeds) == 1:
+    if not population:
+        _one_seed(seeds)
         metrics = tracking.BufferedMetrics(run)
         try:
             results = [train_sac(config, n_joints, seeds[0], logger=metrics, **common)]
@@ -78,15 +82,18 @@ def train_latent_job(
     histories: list[Path],
     run,
     checkpoint_interval: int = 0,
+    population: bool = True,
 ) -> list[Path]:
     """Train the latent model of ``config`` (a ``LatentConfig``) on ``dataset`` for ``seeds``; seed i's
-    checkpoints go to ``outs[i]``'s directory, its history to ``histories[i]``; return the best checkpoints."""
+    checkpoints go to ``outs[i]``'s directory, its history to ``histories[i]``; return the best checkpoints.
+    ``population`` as for ``train_sac_job``."""
     from ikrl.latent import train_latent
     from ikrl.latent.population import train_latent_population
 
     resume = resume_path(outs[0].parent)  # the first seed's directory holds a population's state
     common = {"resume": resume, "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}
-    if len(seeds) == 1:
+    if not population:
+        _one_seed(seeds)
         metrics = tracking.BufferedMetrics(run)
         try:
             results = [train_latent(config, dataset, outs[0].parent, seed=seeds[0], logger=metrics, **common)]
@@ -105,6 +112,11 @@ def train_latent_job(
         run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].elapsed_seconds})
     discard(resume)
     return [Path(result.best_checkpoint) for result in results]
+
+
+def _one_seed(seeds: list[int]) -> None:
+    if len(seeds) != 1:
+        raise ValueError(f"a job without population training trains one seed, got {len(seeds)}: {seeds}")
 
 
 def report_resume(run) -> Callable:
