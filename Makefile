@@ -22,11 +22,13 @@ report: setup
 	snakemake --cores 2 reports/table_6_1.csv --configfile $(CONFIG)
 
 # The tests start with the code's lint and format check (ruff, configured in pyproject.toml):
-# `ruff format .` fixes the format, `ruff check --fix .` what ruff can fix.
+# `ruff format .` fixes the format, `ruff check --fix .` what ruff can fix. The suite runs on every
+# core (pytest-xdist; tests/conftest.py keeps each file's tests, and the files that share the smoke
+# run, on one worker); plain `pytest` runs it in one process.
 test: setup
 	ruff check .
 	ruff format --check .
-	pytest
+	pytest -n auto --dist loadgroup --no-loadscope-reorder
 
 lint: setup
 	ruff check .

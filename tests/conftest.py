@@ -15,6 +15,24 @@ from workflow_run import SMOKE, TABLE, copy_project, snakemake
 PARALLEL_JOBS = "8"
 
 
+# The tests that share the session's smoke run (and test_slurm.py's module fixtures with it): one
+# pytest-xdist worker runs them all, so the run is made once. Every other file is a group of its own
+# (its module fixtures are made once too).
+def _xdist_group(item) -> str:
+    return "smoke_run" if "smoke_run" in item.fixturenames or item.path.name == "test_slurm.py" else item.path.name
+
+
+def pytest_collection_modifyitems(config, items):
+    """Groups for `pytest -n N --dist loadgroup --no-loadscope-reorder` (`make test`): a worker takes
+    whole groups in collection order, so the longest go first (no worker left with a long group at
+    the end while the others idle): the smoke run's, then the groups that hold a slow test, then the rest."""
+    slow = {_xdist_group(item) for item in items if item.get_closest_marker("slow")}
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(_xdist_group(item)))
+    rank = {"smoke_run": 0, **{group: 1 for group in slow - {"smoke_run"}}}
+    items.sort(key=lambda item: rank.get(_xdist_group(item), 2))  # stable: file order within a rank
+
+
 @pytest.fixture(scope="session")
 def server(tmp_path_factory):
     with running_mlflow_server(tmp_path_factory.mktemp("mlflow-server")) as url:

@@ -7,11 +7,12 @@ evaluation file byte for byte, Table 5.1 and Table 6.1 row for row), and exactly
 job under the workflow's parent run, which proves the tracking URI and the parent run id reached the
 jobs through SLURM. Skips only where SLURM cannot be installed (no root, no apt-get).
 
-The SLURM run takes one SAC variant per actor type (plain, VAE latent, supervised) with the latent
-models they need, every stage's rule at least once, up to the evaluations and Table 5.1: the figures
-and Table 6.1 are `localrules` (they run beside Snakemake, not through sbatch), and the other four
-variants differ from these only in numbers the local run checks. Each sbatch job costs a Snakemake
-start-up on top of its work, so the full smoke config here took 5 of the suite's 13 minutes.
+The SLURM run takes the plain actor and a VAE latent actor (whose frozen decoder another sbatch job
+trained) with the latent model it needs, and one solver: every stage's rule at least once, up to the
+evaluations and Table 5.1. The figures and Table 6.1 are `localrules` (they run beside Snakemake,
+not through sbatch); the other variants and solvers differ from these only in numbers the local run
+checks. Each sbatch job costs a Snakemake start-up on top of its work, so the run is kept to the
+fewest jobs that cover every rule.
 """
 
 from __future__ import annotations
@@ -33,21 +34,19 @@ pytestmark = [pytest.mark.slurm, pytest.mark.slow]
 
 PROFILE = "profiles/slurm"
 SLURM_CONFIG = "config/smoke_slurm.yaml"
-# One SAC variant per actor type, and the latent-model groups they freeze.
-VARIANTS = ("baseline", "latent_2", "super_distance")
-LATENT_EXPERIMENTS = [
-    {"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]},
-    {"kind": "supervised", "loss": "distance", "n_joints": [2]},
-]
-SOLVERS = tuple(SOLVER_REGISTRY)
+# The plain actor and one with a frozen model, the latent-model group it freezes, one solver.
+VARIANTS = ("baseline", "latent_2")
+LATENT_EXPERIMENTS = [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]}]
+SOLVERS = ("ccd",)
 
 
 def slurm_config(project) -> dict:
-    """The smoke config cut to VARIANTS (same name and settings, so the same paths and numbers)."""
+    """The smoke config cut to VARIANTS and SOLVERS (same name and settings, so the same paths and numbers)."""
     config = yaml.safe_load((project / SMOKE).read_text())
     config["sac"]["variants"] = list(VARIANTS)
     config["latent"]["experiments"] = LATENT_EXPERIMENTS
-    assert config["solvers"]["variants"] == list(SOLVERS)
+    assert set(SOLVERS) <= set(config["solvers"]["variants"]) <= set(SOLVER_REGISTRY)
+    config["solvers"]["variants"] = list(SOLVERS)
     return config
 
 
