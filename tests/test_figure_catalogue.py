@@ -123,3 +123,15 @@ def test_input_files_walk_lists_and_groups():
     }
     assert list(figure_specs.input_files(spec)) == [("panels", "x.csv"), ("panels", "y.csv"), ("panels", "z.csv")]
     assert list(figure_specs.input_files({"kind": "uniform-ee", "out": "u.png"})) == []
+
+
+def test_panels_come_in_the_order_of_n_through_the_json_specs():
+    """The default config's relabelling comparison draws N = 2, 5, 10 left to right: the spec JSON that
+    a figure job gets keeps the catalogue's order (sorted keys put "N = 10" before "N = 2")."""
+    import json
+
+    config = _config("config")
+    (figure,) = [f for f in catalogue.figures_of(catalogue.training(config)) if "relabelling" in f.path]
+    (spec,) = json.loads(figure_specs.dumps([figure.spec]))
+    assert list(spec["panels"]) == ["N = 2", "N = 5", "N = 10"]
+    assert list(spec["panels"]["N = 10"]) == ["baseline", "baseline + HER"]

@@ -170,8 +170,10 @@ def draw(spec: Spec) -> Path:
 
 
 def dumps(specs: Sequence[Spec]) -> str:
-    """The JSON text of a list of specs (what ``ikrl figure batch --specs`` takes), keys in a fixed order."""
-    return json.dumps(list(specs), sort_keys=True)
+    """The JSON text of a list of specs (what ``ikrl figure batch --specs`` takes), keys in the order the
+    catalogue built them: panels and curves are drawn in that order ("N = 2" before "N = 10"; sorted
+    keys put 10 first), and it is fixed, since the catalogue is built from the config in a fixed order."""
+    return json.dumps(list(specs))
 
 
 def loads(text: str, source: str) -> list[dict[str, Any]]:
