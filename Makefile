@@ -23,12 +23,15 @@ report: setup
 
 # The tests start with the code's lint and format check (ruff, configured in pyproject.toml):
 # `ruff format .` fixes the format, `ruff check --fix .` what ruff can fix. The suite runs on every
-# core (pytest-xdist; tests/conftest.py keeps each file's tests, and the files that share the smoke
-# run, on one worker); plain `pytest` runs it in one process.
+# core (pytest-xdist; tests/conftest.py keeps each file's tests, and the tests that share the smoke
+# run, on one worker), with one worker more than cores: the end-to-end tests wait on subprocesses
+# (SLURM's status polls, MLflow servers), and the spare worker keeps the cores busy meanwhile
+# (CONTRIBUTING.md has the timings). Plain `pytest` runs the suite in one process.
+TEST_WORKERS ?= $(shell $(PYTHON) -c 'import os; print((os.cpu_count() or 1) + 1)')
 test: setup
 	ruff check .
 	ruff format --check .
-	pytest -n auto --dist loadgroup --no-loadscope-reorder
+	pytest -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder
 
 lint: setup
 	ruff check .

@@ -452,6 +452,10 @@ def test_sigkill_to_snakemake_then_a_checkpoint_with_pickled_code(tmp_path, faul
     proc = start_faults(project)
     try:
         (pid,) = wait_for(lambda: ikrl_pids(project, "train-sac"), 120, "the train-sac job", proc)
+        # mid-job for Snakemake too: it marks the job's outputs incomplete around the job's start, not
+        # before it (a kill before the mark left a rerun with "Nothing to be done", seen on a loaded host)
+        incomplete = project / ".snakemake" / "incomplete"
+        wait_for(lambda: incomplete.is_dir() and any(incomplete.iterdir()), 60, "Snakemake's incomplete mark", proc)
         os.kill(proc.pid, signal.SIGKILL)  # Snakemake only: its job runs on as an orphan
         proc.wait(timeout=30)
         wait_for(lambda: not pid_alive(pid), 120, "the orphaned job to end")
