@@ -24,14 +24,13 @@ report: setup
 # The tests start with the code's lint and format check (ruff, configured in pyproject.toml):
 # `ruff format .` fixes the format, `ruff check --fix .` what ruff can fix. The suite runs on every
 # core (pytest-xdist; tests/conftest.py keeps each file's tests, and the tests that share the smoke
-# run, on one worker), with one worker more than cores: the end-to-end tests wait on subprocesses
-# (SLURM's status polls, MLflow servers), and the spare worker keeps the cores busy meanwhile
-# (CONTRIBUTING.md has the timings). Plain `pytest` runs the suite in one process.
-TEST_WORKERS ?= $(shell $(PYTHON) -c 'import os; print((os.cpu_count() or 1) + 1)')
+# run, on one worker). One worker per core: a spare one was 36 s faster here but starved the in-process
+# learning tests to their time limits (CONTRIBUTING.md has the timings). Plain `pytest` runs the suite
+# in one process.
 test: setup
 	ruff check .
 	ruff format --check .
-	pytest -n $(TEST_WORKERS) --dist loadgroup --no-loadscope-reorder
+	pytest -n auto --dist loadgroup --no-loadscope-reorder
 
 lint: setup
 	ruff check .

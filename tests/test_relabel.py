@@ -248,7 +248,7 @@ def test_the_config_schema_admits_exactly_the_registered_variants():
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(600)  # 105 s in `make test` here, 279 s with a worker more than cores (CONTRIBUTING)
 def test_relabelling_learns_faster_than_plain_sac_at_five_joints():
     """N = 5, Table 9.3's gamma, 10,000 env steps of the per-step schedule, seeds 0 and 1 as one
     population each: goal relabelling (k = 4) solves more of the 9 x 9 grid than plain SAC on average,
