@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from ikrl.arguments import check_locations, int_at_least, real_in
+from ikrl.io import write_csv
 from ikrl.solvers import SOLVERS
 from ikrl.variants import POLICY_VARIANTS
 
@@ -43,12 +44,6 @@ _log = logging.getLogger("ikrl")
 # Each takes the parsed arguments and a run to log to, writes its output, and returns it.
 
 
-def _write_csv(frame, out: str) -> Path:
-    from ikrl.io import write_csv
-
-    return write_csv(frame, out)
-
-
 def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, source: str, run) -> Path:
     """The per-target table, keyed by the run it belongs to and what made it (``ikrl.evaluate.evaluation_table``)."""
     from ikrl.evaluate import evaluation_table
@@ -57,7 +52,7 @@ def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, source
         evaluation, variant=variant, n_joints=args.n_joints, seed=args.seed, source=source,
         segment_length=args.segment_length, epsilon=args.epsilon, n_time_steps=args.n_time_steps,
     )  # fmt: skip
-    out = _write_csv(frame, args.out)
+    out = write_csv(frame, args.out)
     run.log_metrics({"solved_ratio": evaluation.solved_ratio, "mean_min_distance": evaluation.mean_min_distance})
     run.log_artifact(out)
     return out
@@ -91,7 +86,7 @@ def cmd_solve_grid(args: argparse.Namespace, run) -> Path:
         budget_factor=args.budget_factor,
         epsilon=args.epsilon,
     )
-    out = _write_csv(frame, args.out)
+    out = write_csv(frame, args.out)
     run.log_metrics({"solved_ratio": frame["solved"].mean(), "mean_iterations": frame["iterations"].mean()})
     run.log_artifact(out)
     return out
@@ -103,7 +98,7 @@ def cmd_ccd_runtime(args: argparse.Namespace, run) -> Path:
     frame = ccd_runtime(
         args.n_joints, n_targets=args.n_targets, seed=args.seed, budget_factor=args.budget_factor, epsilon=args.epsilon
     )
-    out = _write_csv(frame, args.out)
+    out = write_csv(frame, args.out)
     means = frame.groupby("n_joints")["seconds"].mean()
     run.log_metrics({f"mean_seconds_N{n}": value for n, value in means.items()})
     run.log_artifact(out)
@@ -225,7 +220,7 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
             epsilon=args.epsilon,
             env_kwargs=env_kwargs,
         )
-        run.log_artifact(_write_csv(frame, trajectory))
+        run.log_artifact(write_csv(frame, trajectory))
     return written
 
 
@@ -273,7 +268,7 @@ def cmd_table_5_2(args: argparse.Namespace, run) -> Path:
         n_resamples=args.n_resamples,
         seed=args.seed,
     )
-    out = _write_csv(table, args.out)
+    out = write_csv(table, args.out)
     run.log_artifact(out)
     return out
 
@@ -355,7 +350,7 @@ def cmd_table_5_1(args: argparse.Namespace, run) -> Path:
     from ikrl.tables import table_5_1
 
     table = table_5_1(select_best(args.checkpoints), args.config_name)
-    out = _write_csv(table, args.out)
+    out = write_csv(table, args.out)
     run.log_artifact(out)
     return out
 
@@ -382,7 +377,7 @@ def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
         n_resamples=args.n_resamples,
         seed=args.seed,
     )
-    out = _write_csv(table, args.out)
+    out = write_csv(table, args.out)
     if args.markdown:
         from ikrl.io import atomic_output
         from ikrl.tables import table_6_1_markdown
