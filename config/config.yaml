@@ -62,6 +62,9 @@ sac:
     gamma: 0.0
     latent_scale: 2.0        # LatentActor: z = 2 tanh(u), +-2 prior std (N = 2: 0.80 of the grid vs 0.72 with 1)
   train_n_time_steps: 100
+  # Each seed's policy evaluated on a 9 x 9 grid every 4,500 env steps while it trains (10 points a run):
+  # the figures fig_sac_*_solved_ratio.png (solved ratio against env steps). Changes nothing of the training.
+  learning_curve: {every: 4500, grid_size: 9}
   by_n_joints: {}
   log_prob_last_episodes: 50
 

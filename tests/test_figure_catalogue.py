@@ -131,7 +131,29 @@ def test_panels_come_in_the_order_of_n_through_the_json_specs():
     import json
 
     config = _config("config")
-    (figure,) = [f for f in catalogue.figures_of(catalogue.training(config)) if "relabelling" in f.path]
-    (spec,) = json.loads(figure_specs.dumps([figure.spec]))
-    assert list(spec["panels"]) == ["N = 2", "N = 5", "N = 10"]
-    assert list(spec["panels"]["N = 10"]) == ["baseline", "baseline + HER"]
+    figures = [f for f in catalogue.figures_of(catalogue.training(config)) if "relabelling" in f.path]
+    assert len(figures) == 2  # the training curves and (the config has a learning curve) the solved ratio
+    for spec in json.loads(figure_specs.dumps([figure.spec for figure in figures])):
+        assert list(spec["panels"]) == ["N = 2", "N = 5", "N = 10"]
+        assert list(spec["panels"]["N = 10"]) == ["baseline", "baseline + HER"]
+
+
+def test_solved_ratio_curves_come_with_a_learning_curve_and_read_the_comparisons_histories(smoke):
+    from ikrl import grid
+
+    config = copy.deepcopy(smoke)
+    config["sac"]["variants"] = ["baseline", "baseline_her"]
+    config["sac"]["learning_curve"] = None
+    assert catalogue.training(config)["solved_curves"] == [] and grid.learning_curve(config) is None
+    config["sac"]["learning_curve"] = {"every": 500}
+    assert grid.learning_curve(config) == {
+        "every": 500, "grid_size": config["evaluation"]["grid_size"], "n_time_steps": config["env"]["n_time_steps"]
+    }  # fmt: skip
+    (figure,) = catalogue.training(config)["solved_curves"]
+    assert figure.path == "reports/figures/fig_sac_relabelling_solved_ratio.png"
+    assert figure.spec["kind"] == "solved-ratio-curves"
+    comparison = next(f for f in catalogue.training(config)["comparisons"] if "relabelling" in f.path)
+    assert figure.spec["panels"] == comparison.spec["panels"]
+    size = config["evaluation"]["grid_size"]
+    assert f"on the {size} x {size} grid, evaluated every 500 env steps" in figure.spec["title"]
+    figure_specs.check_spec(figure.spec)

@@ -164,6 +164,7 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.training_jobs``):
     per seed its own checkpoint, history and MLflow run nested under the job's."""
     from ikrl.grid import check_seeds
+    from ikrl.sac.learning_curve import LearningCurve
     from ikrl.training_jobs import train_sac_job
     from ikrl.variants import sac_config
 
@@ -173,11 +174,18 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     run.log_params({"sac_config": json.dumps(config.to_dict(), sort_keys=True)})  # after the variant's overrides
     seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
     outs, histories = _seed_paths(args.out, seeds, "--out"), _seed_paths(args.history, seeds, "--history")
+    curve = None
+    if args.learning_curve is not None:
+        try:
+            curve = LearningCurve.from_dict(_json_flag(args.learning_curve, "--learning-curve"))
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"--learning-curve: {error}") from None
     make_actor = _actor_factory(args, run)  # before training: a bad latent checkpoint fails at once
     return train_sac_job(
         config, args.n_joints, seeds, variant=args.variant, outs=outs, histories=histories, run=run,
         env_kwargs=_env_kwargs(args), make_actor=make_actor, checkpoint_interval=args.checkpoint_interval,
         population=args.seeds is not None,  # --seeds, even of one seed: the population trainer
+        learning_curve=curve,
     )[-1]  # fmt: skip
 
 
@@ -572,6 +580,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--history", required=True, help="per-episode training history (CSV)")
     sub.add_argument("--checkpoint-interval", type=NON_NEGATIVE, default=0,
                      help="write a resume state (resume.pt beside --out) every this many episodes; 0: never")  # fmt: skip
+    sub.add_argument("--learning-curve", metavar="JSON",
+                     help='evaluate on the grid while training, e.g. \'{"every": 1000, "grid_size": 17}\' '
+                          "(env steps; ikrl.sac.learning_curve): two more history columns")  # fmt: skip
     _add_env_args(sub)
 
     sub = command("evaluate-policy", cmd_evaluate_policy, "evaluate a trained policy on the grid (Table 6.1)")

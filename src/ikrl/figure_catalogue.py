@@ -249,7 +249,7 @@ def training(config: Config) -> Family:
             f"{CAPTIONS}/fig_5_6.rst", "5 Experiments", {"figure": "Fig. 5.6", "variants": variant},
             "SAC training curves",
         ))  # fmt: skip
-    comparisons = []
+    comparisons, solved_curves = [], []
     for comparison in TRAINING_COMPARISONS:
         compared = [v for v in comparison.variants if v in config["sac"]["variants"]]
         if not compared:
@@ -264,7 +264,17 @@ def training(config: Config) -> Family:
             f"{CAPTIONS}/{comparison.caption}", "5 Experiments",
             {"figure": comparison.number, "variants": ", ".join(comparison.variants)}, "SAC training curves",
         ))  # fmt: skip
-    return {"curves": curves, "comparisons": comparisons}
+        if curve := grid.learning_curve(config):  # the histories hold grid evaluations
+            every, size = curve["every"], curve["grid_size"]
+            solved_curves.append(Figure(
+                _spec("solved-ratio-curves", f"{FIGURES}/{comparison.stem}_solved_ratio.png", panels=panels,
+                      title=f"{comparison.number}: solved ratio on the {size} x {size} grid, evaluated every "
+                            f"{every:,} env steps: {comparison.title}"),
+                f"{CAPTIONS}/fig_solved_ratio_curves.rst", "5 Experiments",
+                {"figure": f"{comparison.number}, solved ratio", "variants": ", ".join(comparison.variants)},
+                "SAC learning curves",
+            ))  # fmt: skip
+    return {"curves": curves, "comparisons": comparisons, "solved_curves": solved_curves}
 
 
 # ------------------------------------------------- visited joint angles: Fig. 6.2 and 5.13

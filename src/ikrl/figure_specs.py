@@ -124,6 +124,9 @@ KINDS: dict[str, FigureKind] = {
         lambda panels, out, title="", x="episode": _figures().training_comparison(panels, out, title, x),
         ("panels",),
     ),
+    "solved-ratio-curves": FigureKind(
+        lambda panels, out, title="": _figures().solved_ratio_curves(panels, out, title), ("panels",)
+    ),
     "solved-ratio": FigureKind(_solved_ratio, ("table",)),
 }
 

@@ -323,6 +323,42 @@ def draw_training_comparison(
     return fig
 
 
+def solved_ratio_curves(panels: dict[str, dict[str, list[str | Path]]], out: str | Path, title: str) -> Path:
+    """The learning curve: solved ratio on the evaluation grid against environment steps, a panel per N.
+
+    ``panels`` maps a panel title (e.g. "N = 5") to curves: a variant label to the history CSVs
+    of its seeds, each with the ``grid_solved_ratio`` column of a run trained with a learning
+    curve (``ikrl.sac.learning_curve``: the policy evaluated on the grid every k env steps). A
+    curve is the mean ± std over seeds, each seed interpolated between its evaluations, from the
+    latest first to the earliest last evaluation of the seeds; "baseline" is drawn black and dashed.
+    """
+    if not panels:
+        raise ValueError("solved-ratio curves: no panels to draw")
+    columns = ("env_steps", "grid_solved_ratio")
+    read = {panel: {label: _read_histories(files, columns) for label, files in curves.items()}
+            for panel, curves in panels.items()}  # fmt: skip
+    for panel, curves in read.items():
+        for label, histories in curves.items():
+            for path, history in zip(panels[panel][label], histories):
+                if history["grid_solved_ratio"].notna().sum() == 0:
+                    raise ValueError(f"{path}: no grid evaluations (train with a learning curve: sac.learning_curve)")
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), squeeze=False, sharey=True)
+    labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
+    colours = {label: f"C{i}" for i, label in enumerate(labels)}
+    for ax, (panel, curves) in zip(axes[0], read.items()):
+        for label, histories in curves.items():
+            style = {"color": "black", "ls": "--", "lw": 1.2} if label == REFERENCE_CURVE else {"color": colours[label]}
+            _mean_std_band(ax, histories, "grid_solved_ratio", label, "env_steps", **style)
+        ax.set_title(panel)
+        ax.set_ylim(-0.02, 1.02)
+        _label_x(ax, "env_steps")
+        ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel("solved ratio on the evaluation grid\n(mean ± std over seeds)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
 def alpha_loss(history_files: list[str | Path], out: str | Path, title: str) -> Path:
     """Fig. 9.1: the temperature loss and α per episode, one line per seed."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)

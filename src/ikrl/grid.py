@@ -53,6 +53,20 @@ def sac_hyperparameters(config: Config, n_joints: int) -> dict[str, Any]:
     return {**sac["hyperparameters"], **by_n.get(int(n_joints), {})}
 
 
+def learning_curve(config: Config) -> dict[str, int] | None:
+    """The ``ikrl.sac.learning_curve.LearningCurve`` fields of the config's SAC runs (``sac.learning_curve``;
+    the grid size defaults to the evaluation's, the episodes are the evaluation's), or None where it is off."""
+    curve = config["sac"].get("learning_curve")
+    if not curve:
+        return None
+    grid_size = curve.get("grid_size") or config["evaluation"]["grid_size"]
+    return {
+        "every": int(curve["every"]),
+        "grid_size": int(grid_size),
+        "n_time_steps": int(config["env"]["n_time_steps"]),
+    }
+
+
 def solver_runs(config: Config) -> list[tuple[str, int, int]]:
     """Every (solver, N, seed) evaluated: classical solvers are deterministic, so one run (seed 0) per (solver, N)."""
     solvers = config["solvers"]

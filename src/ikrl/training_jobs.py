@@ -42,17 +42,20 @@ def train_sac_job(
     make_actor: Callable | None = None,
     checkpoint_interval: int = 0,
     population: bool = True,
+    learning_curve=None,
 ) -> list[Path]:
     """Train SAC ``variant`` (its ``SACConfig``: ``config``) at ``n_joints`` for ``seeds``; write seed i's
     checkpoint to ``outs[i]`` and history to ``histories[i]``; return the checkpoints. ``population=False``
     (one seed only) trains with ``train_sac`` in the job's own run, else every seed (one too) is a member
-    of one ``PopulationTrainer`` with a run of its own: the workflow's trainer, whatever its seed count."""
+    of one ``PopulationTrainer`` with a run of its own: the workflow's trainer, whatever its seed count.
+    ``learning_curve``: an ``ikrl.sac.learning_curve.LearningCurve`` (grid evaluations in the histories)."""
     from ikrl.sac import train_sac
     from ikrl.sac.population import train_population
 
     resume = resume_path(outs[0].parent)  # beside the outputs, not one of them: survives a rerun
     common = {"env_kwargs": env_kwargs, "make_actor": make_actor, "resume": resume,
-              "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}  # fmt: skip
+              "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run),
+              "learning_curve": learning_curve}  # fmt: skip
     if not population:
         _one_seed(seeds)
         metrics = tracking.BufferedMetrics(run)

@@ -3,6 +3,7 @@
 # layout is ikrl.paths.
 
 import json
+import shlex
 from pathlib import Path
 
 from ikrl import figure_catalogue, grid, paths
@@ -116,6 +117,12 @@ def latent_table_input(variant):
 
 def latent_table_flag(wildcards, input):
     return f"--latent-table {input.latent_table}" if input.latent_table else ""
+
+
+def learning_curve_flag():
+    """`--learning-curve JSON` where `sac.learning_curve` is set (ikrl.grid.learning_curve), else nothing."""
+    curve = grid.learning_curve(config)
+    return "" if curve is None else f"--learning-curve {shlex.quote(json.dumps(curve, sort_keys=True))}"
 
 
 def sac_hyperparameters(n_joints):

@@ -36,6 +36,7 @@ for index, seeds in enumerate(sac_seed_groups()):
             hyperparameters=lambda w: sac_hyperparameters(w.n_joints),
             env=env_args(n_time_steps=config["sac"]["train_n_time_steps"]),
             checkpoint_interval=config["sac"]["checkpoint_interval"],
+            learning_curve=learning_curve_flag(),
             latent=latent_table_flag,
             out=per_seed(policy_file),
             history=per_seed(history_file),
@@ -45,7 +46,7 @@ for index, seeds in enumerate(sac_seed_groups()):
         shell:
             "ikrl train-sac --variant {wildcards.variant} --n-joints {wildcards.n_joints} --seeds {params.seeds}"
             " --hyperparameters {params.hyperparameters:q} {params.env} {params.latent}"
-            " --history {params.history:q} --checkpoint-interval {params.checkpoint_interval}"
+            " --history {params.history:q} --checkpoint-interval {params.checkpoint_interval} {params.learning_curve}"
             " --out {params.out:q} --job {params.job:q} > {log} 2>&1"
 
     rule:

@@ -57,6 +57,7 @@ from ikrl.sac.agent import STATS, NonFiniteError
 from ikrl.sac.buffer import Batch
 from ikrl.sac.checkpoint import plain_data
 from ikrl.sac.config import SACConfig
+from ikrl.sac.learning_curve import LearningCurve, curve_identity
 from ikrl.sac.relabel import Relabeller
 from ikrl.sac.stacked import PopulationAgent
 from ikrl.sac.train import (
@@ -209,10 +210,14 @@ class PopulationTrainer:
         *,
         env_kwargs: dict[str, Any] | None = None,
         make_actor: ActorFactory | None = None,
+        learning_curve: LearningCurve | None = None,
     ) -> None:
         if not isinstance(config, SACConfig):
             raise TypeError(f"config must be a SACConfig, got {type(config).__name__}")
+        if learning_curve is not None and not isinstance(learning_curve, LearningCurve):
+            raise TypeError(f"learning_curve must be a LearningCurve, got {type(learning_curve).__name__}")
         self.config = config
+        self.learning_curve = learning_curve
         self.n_joints = int(n_joints)
         self.seeds = check_seeds(seeds)
         self.n = len(self.seeds)
@@ -273,6 +278,7 @@ class PopulationTrainer:
             "seeds": list(self.seeds),
             "actor_type": self.agents[0].actor.actor_type,
             "env_kwargs": plain_data(self.env_kwargs, "env_kwargs"),
+            **curve_identity(self.learning_curve),
         }
 
     def state_dict(self) -> dict[str, Any]:
@@ -514,6 +520,13 @@ class PopulationTrainer:
             "score_per_step_mean20": float(np.mean(self._recent_score[s])),
             "episode_length_mean20": float(np.mean(self._recent_length[s])),
         }
+        if self.learning_curve is not None:
+            previous = self.rows[s][-1]["env_steps"] if self.rows[s] else 0
+            if self.learning_curve.due(previous, row["env_steps"]):
+                self.population.policy.write_back(s, self.agents[s].actor.policy)  # seed s's current weights
+            row |= self.learning_curve.columns(
+                self.agents[s].actor, self.n_joints, self.env_kwargs, previous, row["env_steps"]
+            )
         self.rows[s].append(row)
         return row
 
@@ -531,6 +544,7 @@ def train_population(
     resume: str | Path | None = None,
     checkpoint_interval: int = 0,
     on_resume: Callable[[common.ResumeInfo], None] | None = None,
+    learning_curve: LearningCurve | None = None,
 ) -> list[TrainingResult]:
     """Train one SAC agent per seed on ``ikrl/PlanarArm-v0`` as one population; a result per seed.
 
@@ -544,6 +558,8 @@ def train_population(
     it is rewritten whenever the slowest seed passes a multiple of that many episodes. A resumed
     run ends with the same weights and histories as an uninterrupted one, bit for bit. The caller
     deletes it (``ikrl.resume.discard``) once its outputs are written.
+
+    ``learning_curve``: evaluate each seed's policy on the grid as it learns (``ikrl.sac.learning_curve``).
     """
     seeds = check_seeds(seeds)
     for name, values in (("loggers", loggers), ("checkpoints", checkpoints)):
@@ -553,7 +569,9 @@ def train_population(
         progress = sys.stderr.isatty()
     start = time.perf_counter()
     with torch_threads(config.torch_threads):
-        trainer = PopulationTrainer(config, n_joints, seeds, env_kwargs=env_kwargs, make_actor=make_actor)
+        trainer = PopulationTrainer(
+            config, n_joints, seeds, env_kwargs=env_kwargs, make_actor=make_actor, learning_curve=learning_curve
+        )
         if resume is not None and Path(resume).exists():
             info = sac_resume.load(trainer, resume)
             if on_resume is not None:

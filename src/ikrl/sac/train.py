@@ -45,6 +45,7 @@ from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
 from ikrl.sac.buffer import ReplayBuffer
 from ikrl.sac.checkpoint import plain_data
 from ikrl.sac.config import SACConfig
+from ikrl.sac.learning_curve import LearningCurve, curve_identity
 from ikrl.sac.policies import Actor, DeterministicPolicy, GaussianActor, TwinQ
 from ikrl.sac.relabel import Relabeller
 
@@ -161,9 +162,12 @@ class SACTrainer:
         *,
         env_kwargs: dict[str, Any] | None = None,
         make_actor: ActorFactory | None = None,
+        learning_curve: LearningCurve | None = None,
     ) -> None:
         if not isinstance(config, SACConfig):
             raise TypeError(f"config must be a SACConfig, got {type(config).__name__}")
+        if learning_curve is not None and not isinstance(learning_curve, LearningCurve):
+            raise TypeError(f"learning_curve must be a LearningCurve, got {type(learning_curve).__name__}")
         if config.device != "cpu":
             raise ValueError(
                 f"SACConfig.device {config.device!r}: the single-seed trainer runs on the CPU; "
@@ -173,6 +177,7 @@ class SACTrainer:
         self.n_joints = int(n_joints)
         self.seed = int(seed)
         self.env_kwargs = dict(env_kwargs or {})
+        self.learning_curve = learning_curve
         self.env = gymnasium.make(ikrl.ENV_ID, n_joints=self.n_joints, **self.env_kwargs)
         try:
             self._build(config, make_actor)
@@ -216,6 +221,7 @@ class SACTrainer:
             "seed": self.seed,
             "actor_type": self.agent.actor.actor_type,
             "env_kwargs": plain_data(self.env_kwargs, "env_kwargs"),
+            **curve_identity(self.learning_curve),
         }
 
     def state_dict(self) -> dict[str, Any]:
@@ -387,6 +393,9 @@ class SACTrainer:
             "score_per_step_mean20": float(np.mean(self._recent_score)),
             "episode_length_mean20": float(np.mean(self._recent_length)),
         }
+        if self.learning_curve is not None:
+            previous = self.rows[-1]["env_steps"] if self.rows else 0
+            row |= self.learning_curve.columns(actor, self.n_joints, self.env_kwargs, previous, self.env_steps)
         self.rows.append(row)
         return row
 
@@ -458,6 +467,7 @@ def train_sac(
     resume: str | Path | None = None,
     checkpoint_interval: int = 0,
     on_resume: Callable[[ResumeInfo], None] | None = None,
+    learning_curve: LearningCurve | None = None,
 ) -> TrainingResult:
     """Train SAC on ``gymnasium.make("ikrl/PlanarArm-v0", n_joints=n_joints, **env_kwargs)``.
 
@@ -473,12 +483,16 @@ def train_sac(
     deletes it (``ikrl.resume.discard``) once its outputs are written.
     A NaN or infinite loss, Q value, alpha, reward or action raises :class:`NonFiniteError`
     naming it and the episode (and update); nothing is written then.
+    ``learning_curve``: evaluate the policy on the grid as it learns (``ikrl.sac.learning_curve``:
+    two more history columns).
     """
     if progress is None:
         progress = sys.stderr.isatty()
     start = time.perf_counter()
     with torch_threads(config.torch_threads):
-        trainer = SACTrainer(config, n_joints, seed, env_kwargs=env_kwargs, make_actor=make_actor)
+        trainer = SACTrainer(
+            config, n_joints, seed, env_kwargs=env_kwargs, make_actor=make_actor, learning_curve=learning_curve
+        )
         bar = None
         try:
             if resume is not None and Path(resume).exists():
