@@ -32,6 +32,7 @@ sac:
     n_episodes: 4
     start_buffer_size: 100
   log_prob_last_episodes: 2
+  learning_curve: {every: 100}   # the evaluation's 5 x 5 grid
 
 datasets:
   sizes: {train: 200, val: 100, test: 100}

@@ -82,8 +82,12 @@ def test_table_has_every_solver_row(smoke_run):
         "fig_5_9_sac_vae.png", "fig_5_12_sac_vae_imitation.png", "fig_5_13_angles_N2.png",
         "fig_5_14_sac_super_distance.png", "fig_5_15_sac_super_imitation.png", "fig_summary_solved_ratio.png",
         "fig_6_3_min_distance_latent_8_N2.png", "fig_6_4_steps_super_imitation_N2.png", "fig_6_3_min_distance_ccd_N3.png",
+        "fig_5_9_sac_vae_solved_ratio.png",
     ):  # fmt: skip
         assert (project / "reports/figures" / figure).stat().st_size > 10_000, figure
+    # the config's learning curve: grid evaluations in the training histories
+    history = pd.read_csv(project / "results/smoke/sac/latent_4/N2_seed1/history.csv")
+    assert history["grid_solved_ratio"].notna().sum() >= 2 and history["grid_solved_ratio"].dropna().between(0, 1).all()
 
 
 def test_one_finished_mlflow_run_per_job(smoke_run, server):
