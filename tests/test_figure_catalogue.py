@@ -157,3 +157,22 @@ def test_solved_ratio_curves_come_with_a_learning_curve_and_read_the_comparisons
     size = config["evaluation"]["grid_size"]
     assert f"on the {size} x {size} grid, evaluated every 500 env steps" in figure.spec["title"]
     figure_specs.check_spec(figure.spec)
+
+
+def test_a_family_s_spec_file_is_named_by_its_content(smoke, tmp_path, monkeypatch):
+    """The rules pass specs as a file (a command line over 128 KiB cannot start): the same specs give the same
+    file, written once; other specs another file; the file holds exactly the family's specs."""
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    family = catalogue.policy_panels(smoke)
+    path = catalogue.spec_file(family, "policy_panels", smoke)
+    assert path.startswith("results/smoke/figure_specs/policy_panels-") and path.endswith(".json")
+    assert json.loads(Path(path).read_text()) == json.loads(catalogue.specs(family))
+    written = Path(path).stat().st_mtime_ns
+    assert catalogue.spec_file(catalogue.policy_panels(copy.deepcopy(smoke)), "policy_panels", smoke) == path
+    assert Path(path).stat().st_mtime_ns == written
+    other = copy.deepcopy(smoke)
+    other["sac"]["seeds"] = [0]
+    assert catalogue.spec_file(catalogue.policy_panels(other), "policy_panels", other) != path
+

@@ -430,6 +430,7 @@ def cmd_figure(args: argparse.Namespace, run) -> Path | None:
         specs = figure_specs.loads(args.specs, "--specs")
     else:
         specs = figure_specs.loads(Path(args.spec_file).read_text(), f"--spec-file {args.spec_file}")
+        run.log_artifact(Path(args.spec_file))  # what this job drew, beside the figures
     for spec in specs:  # all checked before any is drawn: a typo fails before minutes of drawing
         _check_spec_files(spec)
     for spec in specs:

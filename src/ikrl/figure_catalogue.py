@@ -10,11 +10,14 @@ output names to its figures; the rule's inputs are the files its specs read (:fu
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ikrl import figure_specs, grid
+from ikrl.io import atomic_output
 from ikrl.paths import FIGURES, TABLE_5_1, TABLE_5_2, ResultFiles
 from ikrl.variants import POLICY_VARIANTS
 
@@ -70,6 +73,20 @@ def figures_of(family: Family) -> list[Figure]:
 def specs(family: Family) -> str:
     """The JSON list of the family's figure specs: what its rule passes to ``ikrl figure batch --specs``."""
     return figure_specs.dumps([figure.spec for figure in figures_of(family)])
+
+
+def spec_file(family: Family, name: str, config: Config) -> str:
+    """The family's specs (:func:`specs`) in a JSON file named by its content, written if missing: what its
+    rule passes to ``ikrl figure batch --spec-file``. A file, not the JSON on the command line, because
+    a shell command longer than 128 KiB cannot start (E2BIG), and the thesis config's per-policy family
+    alone is ~66 KB; the name carries a hash of the content, so changed specs are a changed path and
+    Snakemake reruns the rule as it did for a changed JSON param."""
+    text = specs(family)
+    path = Path(_files(config).figure_specs(name, hashlib.sha256(text.encode()).hexdigest()[:16]))
+    if not path.exists():  # the same name holds the same content: nothing to rewrite
+        with atomic_output(path) as tmp:
+            tmp.write_text(text)
+    return str(path)
 
 
 def input_files(family: Family) -> list[str]:

@@ -26,6 +26,10 @@ class ResultFiles:
     def root(self) -> str:
         return f"results/{self.config_name}"
 
+    def figure_specs(self, family: str, digest: str) -> str:
+        """A figure job's specs (``ikrl figure batch --spec-file``), named by its family and content."""
+        return f"{self.root}/figure_specs/{family}-{digest}.json"
+
     def evaluation(self, variant, n_joints, seed) -> str:
         return f"{self.root}/evaluation/{variant}/N{n_joints}_seed{seed}.csv"
 

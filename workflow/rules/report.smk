@@ -5,8 +5,9 @@
 # Figure rules draw many figures in one job: one per solver for every N, one for each family of the
 # rest (the per-policy figures of every (variant, N) are one family). Which figures a config asks for,
 # their paths, inputs and what each plots are ikrl.figure_catalogue's; a rule passes its figures'
-# specs to `ikrl figure batch --specs` as JSON (through a function: Snakemake reads the braces of a
-# string param as wildcards). The families and figure_outputs are in common.smk.
+# specs to `ikrl figure batch --spec-file` as a JSON file that figure_catalogue.spec_file writes and
+# names by its content (the JSON itself on the command line would pass the shell's 128 KiB limit at
+# thesis size). The families and figure_outputs are in common.smk.
 
 
 # Tables and figures take seconds and little memory: on a cluster they run beside Snakemake on the
@@ -75,11 +76,11 @@ rule figure_classical:
         f"{BENCH}/figure_classical.tsv"
     params:
         job=job("figure_classical"),
-        specs=lambda w: figure_catalogue.specs(CLASSICAL),
+        spec_file=lambda w: figure_catalogue.spec_file(CLASSICAL, "classical", config),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_solver_maps:
@@ -93,11 +94,13 @@ rule figure_solver_maps:
         f"{BENCH}/figure_solver_maps/{{solver}}.tsv"
     params:
         job=job("figure_solver_maps"),
-        specs=lambda w: figure_catalogue.specs(figure_catalogue.solver_maps(config, w.solver)),
+        spec_file=lambda w: figure_catalogue.spec_file(
+            figure_catalogue.solver_maps(config, w.solver), f"solver_maps_{w.solver}", config
+        ),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_validation_curves:
@@ -111,11 +114,11 @@ rule figure_validation_curves:
         f"{BENCH}/figure_validation_curves.tsv"
     params:
         job=job("figure_validation_curves"),
-        specs=lambda w: figure_catalogue.specs(VALIDATION_CURVES),
+        spec_file=lambda w: figure_catalogue.spec_file(VALIDATION_CURVES, "validation_curves", config),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_training:
@@ -129,11 +132,11 @@ rule figure_training:
         f"{BENCH}/figure_training.tsv"
     params:
         job=job("figure_training"),
-        specs=lambda w: figure_catalogue.specs(TRAINING),
+        spec_file=lambda w: figure_catalogue.spec_file(TRAINING, "training", config),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_angles:
@@ -147,11 +150,11 @@ rule figure_angles:
         f"{BENCH}/figure_angles.tsv"
     params:
         job=job("figure_angles"),
-        specs=lambda w: figure_catalogue.specs(ANGLES),
+        spec_file=lambda w: figure_catalogue.spec_file(ANGLES, "angles", config),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule figure_policy_panels:
@@ -165,11 +168,11 @@ rule figure_policy_panels:
         f"{BENCH}/figure_policy_panels.tsv"
     params:
         job=job("figure_policy_panels"),
-        specs=lambda w: figure_catalogue.specs(POLICY_PANELS),
+        spec_file=lambda w: figure_catalogue.spec_file(POLICY_PANELS, "policy_panels", config),
     conda:
         "../envs/ikrl.yaml"
     shell:
-        "ikrl figure batch --specs {params.specs:q} --job {params.job:q} > {log} 2>&1"
+        "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
 
 rule table_5_2:
