@@ -48,9 +48,7 @@ class LearningCurve:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> LearningCurve:
-        if not isinstance(values, Mapping):
-            raise ValueError(f"learning_curve must be a mapping, got {values!r}")
-        require_known_keys("learning_curve", values, ("every", "grid_size", "n_time_steps"))
+        values = require_known_keys("learning_curve", values, ("every", "grid_size", "n_time_steps"))
         if "every" not in values:
             raise ValueError("learning_curve needs 'every' (env steps between two evaluations)")
         return cls(**values)
