@@ -175,4 +175,3 @@ def test_a_family_s_spec_file_is_named_by_its_content(smoke, tmp_path, monkeypat
     other = copy.deepcopy(smoke)
     other["sac"]["seeds"] = [0]
     assert catalogue.spec_file(catalogue.policy_panels(other), "policy_panels", other) != path
-
