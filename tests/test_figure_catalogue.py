@@ -167,7 +167,7 @@ def test_a_family_s_spec_file_is_named_by_its_content(smoke, tmp_path, monkeypat
     monkeypatch.chdir(tmp_path)
     family = catalogue.policy_panels(smoke)
     path = catalogue.spec_file(family, "policy_panels", smoke)
-    assert path.startswith("results/smoke/figure_specs/policy_panels-") and path.endswith(".json")
+    assert path.startswith(".snakemake/ikrl-figure-specs/smoke/policy_panels-") and path.endswith(".json")
     assert json.loads(Path(path).read_text()) == json.loads(catalogue.specs(family))
     written = Path(path).stat().st_mtime_ns
     assert catalogue.spec_file(catalogue.policy_panels(copy.deepcopy(smoke)), "policy_panels", smoke) == path

@@ -27,8 +27,10 @@ class ResultFiles:
         return f"results/{self.config_name}"
 
     def figure_specs(self, family: str, digest: str) -> str:
-        """A figure job's specs (``ikrl figure batch --spec-file``), named by its family and content."""
-        return f"{self.root}/figure_specs/{family}-{digest}.json"
+        """A figure job's specs (``ikrl figure batch --spec-file``), named by its family and content. In
+        Snakemake's own directory, not ``results/``: the rules write it while Snakemake builds the DAG, and
+        a workflow that stops before any job (a bad config, no MLflow server) must leave no results behind."""
+        return f".snakemake/ikrl-figure-specs/{self.config_name}/{family}-{digest}.json"
 
     def evaluation(self, variant, n_joints, seed) -> str:
         return f"{self.root}/evaluation/{variant}/N{n_joints}_seed{seed}.csv"
