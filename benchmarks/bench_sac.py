@@ -310,12 +310,16 @@ def time_thesis(n_joints: int, episodes: int, seed: int) -> dict[str, float]:
 
 
 def machine() -> dict[str, object]:
-    import stable_baselines3
+    try:  # the [bench] extra; --no-sb3 runs without it
+        import stable_baselines3
 
+        sb3_version = stable_baselines3.__version__
+    except ImportError:
+        sb3_version = None
     return machine_info(
         torch=torch.__version__,
         gymnasium=gym.__version__,
-        stable_baselines3=stable_baselines3.__version__,
+        stable_baselines3=sb3_version,
         torch_threads=torch.get_num_threads(),
     )
 

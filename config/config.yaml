@@ -65,7 +65,10 @@ sac:
   # Each seed's policy evaluated on a 9 x 9 grid every 4,500 env steps while it trains (10 points a run):
   # the figures fig_sac_*_solved_ratio.png (solved ratio against env steps). Changes nothing of the training.
   learning_curve: {every: 4500, grid_size: 9}
-  by_n_joints: {}
+  # N = 2 stops at 27,000 env steps: the baseline's and baseline_her's learning curves reach 0.95-1.00 of the
+  # grid by then (README, "Learning curves"), and the 40 % saved at N = 2 keeps the report near 30 minutes.
+  by_n_joints:
+    2: {max_env_steps: 27000}
   log_prob_last_episodes: 50
 
 datasets:
