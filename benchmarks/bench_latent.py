@@ -1,7 +1,8 @@
 """Latent-model training at thesis size: one seed per run vs a population of seeds, float32 vs bfloat16.
 
-Time per epoch per seed of ``train_latent`` (one seed) and of ``train_latent_population`` at S = 1
-and S = 10, in float32 and with ``precision="bfloat16"`` (the matmuls under CPU autocast), for the
+Time per epoch per seed of ``train_latent`` (one seed), of ``train_latent_population`` stacked at S = 1
+and S = 10 and of a sequential population (``batching="sequential"``: the seeds one after another in one
+process) of S = 10, in float32 and with ``precision="bfloat16"`` (the matmuls under CPU autocast), for the
 VAE (latent 4) and the supervised regressor at ``--n-joints``: Table 9.2's settings (10,000 training
 samples, batch 2,096, [128, 128] encoder, [256, 256] decoder / regressor), ``--epochs`` epochs after
 one warm-up epoch, median of ``--repeats``. Then the quality check of bfloat16: the best validation
@@ -12,10 +13,10 @@ seed-to-seed spread.
 ``--features`` chooses the models' inputs (``raw``: Table 4.1's, as ``config/thesis.yaml``;
 ``relative``: see docs/latent-models.md): with raw inputs at N >= 10 the models stay at
 the zero action's loss, so only ``relative`` shows what bfloat16 costs a model that learns.
-``--quality-only`` skips the timing.
+``--quality-only`` skips the timing, ``--no-quality`` the quality check.
 
     python benchmarks/bench_latent.py [--n-joints 10] [--epochs 5] [--repeats 3] [--quality-epochs 100]
-                                      [--features raw|relative] [--quality-only]
+                                      [--features raw|relative] [--quality-only | --no-quality]
 """
 
 from __future__ import annotations
@@ -34,13 +35,17 @@ from ikrl.data import generate_dataset, save_dataset
 from ikrl.latent import LatentConfig, train_latent
 from ikrl.latent.population import train_latent_population
 
+# (name, seeds of the run (None: train_latent), batching)
+COLUMNS = (("single", None, "stacked"), ("S1", 1, "stacked"), ("S10", 10, "stacked"), ("S10seq", 10, "sequential"))
+
 
 def config(kind: str, n_joints: int, epochs: int, precision: str, features: str = "raw") -> LatentConfig:
     return LatentConfig.thesis(kind, n_joints, latent_dim=4 if kind == "vae" else None, num_epochs=epochs,
                                val_interval=10**6, precision=precision, features=features)  # fmt: skip
 
 
-def per_seed_epoch_seconds(kind, n_joints, dataset, epochs, precision, n_seeds, tmp: Path, features="raw") -> float:
+def per_seed_epoch_seconds(kind, n_joints, dataset, epochs, precision, n_seeds, tmp: Path, features="raw",
+                           batching="stacked") -> float:  # fmt: skip
     """Wall seconds per epoch per seed: (time of 1 + epochs epochs - time of 1 epoch) / epochs / seeds."""
 
     def run(num_epochs: int) -> float:
@@ -50,7 +55,7 @@ def per_seed_epoch_seconds(kind, n_joints, dataset, epochs, precision, n_seeds, 
             train_latent(cfg, dataset, tmp / "single", seed=0, progress=False)
         else:
             train_latent_population(cfg, dataset, [tmp / f"pop{s}" for s in range(n_seeds)], seeds=range(n_seeds),
-                                    progress=False)  # fmt: skip
+                                    progress=False, batching=batching)  # fmt: skip
         return time.perf_counter() - start
 
     one = run(1)  # first, so that one-time costs (lazy initialisation, caches) fall on it, not on the difference
@@ -83,6 +88,7 @@ def main() -> None:
     parser.add_argument("--quality-epochs", type=int, default=100)
     parser.add_argument("--features", choices=("raw", "relative"), default="raw")
     parser.add_argument("--quality-only", action="store_true", help="skip the timing, run the quality check only")
+    parser.add_argument("--no-quality", action="store_true", help="the timing only")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/latent.json"))
     args = parser.parse_args()
     torch.set_num_threads(1)
@@ -100,9 +106,9 @@ def main() -> None:
                     per_seed_epoch_seconds(kind, args.n_joints, dataset, 1, precision, n_seeds, tmp, args.features)
             row = {"kind": kind, "n_joints": args.n_joints}
             for precision in ("float32", "bfloat16"):
-                for name, n_seeds in (("single", None), ("S1", 1), ("S10", 10)):
-                    times = [per_seed_epoch_seconds(kind, args.n_joints, dataset, args.epochs, precision, n_seeds, tmp, args.features)
-                             for _ in range(args.repeats)]  # fmt: skip
+                for name, n_seeds, batching in COLUMNS:
+                    times = [per_seed_epoch_seconds(kind, args.n_joints, dataset, args.epochs, precision, n_seeds, tmp,
+                                                    args.features, batching) for _ in range(args.repeats)]  # fmt: skip
                     row[f"{precision}_{name}_s_per_epoch_per_seed"] = statistics.median(times)
                     row[f"{precision}_{name}_repeats"] = times
             base = row["float32_single_s_per_epoch_per_seed"]
@@ -114,11 +120,12 @@ def main() -> None:
                 + "  ".join(
                     f"{p} {n} {row[f'{p}_{n}_s_per_epoch_per_seed']:.3f}"
                     for p in ("float32", "bfloat16")
-                    for n in ("single", "S1", "S10")
+                    for n, _, _ in COLUMNS
                 ),  # fmt: skip
                 flush=True,
             )
-            quality_check(kind, args, dataset, tmp, quality)
+            if not args.no_quality:
+                quality_check(kind, args, dataset, tmp, quality)
     out = {"machine": machine_info(torch=torch.__version__), "settings": vars(args) | {"out": str(args.out)},
            "timing": rows, "quality": quality}  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)

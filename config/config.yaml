@@ -41,9 +41,9 @@ sac:
   seeds: [0, 1, 2]
   # The usual off-policy schedule (an update every few env steps) instead of the thesis's
   # 20 updates per episode: far more sample-efficient, so a laptop budget reaches a table.
-  # The 3 seeds of a (variant, N) train as one population (one job, batched), so 21 jobs must fit
-  # ~15 minutes of 2 cores: one update of 128 transitions every 4 env steps, 45,000 env steps per
-  # run (~11,000 updates; measured ~70 s a population job). With 15,000 steps (the budget before
+  # The 3 seeds of a (variant, N) train as one population (one job, batched), so 24 jobs must fit
+  # ~20 minutes of 2 cores: one update of 128 transitions every 4 env steps, 45,000 env steps per
+  # run (~11,000 updates; measured 82-137 s a population job on 2026-12-15). With 15,000 steps (the budget before
   # population training) the baseline solved 0.54 / 0.39 / 0.33 at N = 2 / 5 / 10; with 45,000
   # 0.92 / 0.57 / 0.40 (seeds 0-2, README "The default config's Table 6.1"). Training episodes
   # last 100 steps (more targets per env step); evaluation keeps env.n_time_steps.

@@ -86,3 +86,7 @@ latent:                # FACTS §6; Table 9.2 (LatentConfig.thesis fills in the 
     supervised: {num_epochs: 3001, learning_rate: 0.0015, batch_size: 2096, val_interval: 5, features: raw,
                  precision: bfloat16}
   checkpoint_interval: 500   # a resume state every 500 epochs
+  # Seed after seed in each group's job: at batch 2,096 in bfloat16 stacking the seeds (vmap) is slower per
+  # seed than training them one at a time (VAE 0.099 vs 0.070 s an epoch, regressor 0.089 vs 0.054 at N = 5;
+  # README, "Benchmarks"). The same weights either way.
+  batching: sequential

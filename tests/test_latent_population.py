@@ -85,6 +85,65 @@ def test_a_killed_latent_population_resumes_bit_identically(datasets, tmp_path):
         train_latent_population(cfg, datasets["position"], outs[:1], seeds=[0], resume=resume)
 
 
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def test_sequential_batching_gives_the_stacked_populations_weights(datasets, tmp_path, precision):
+    """Seed after seed (train_latent per seed) is a speed choice only: the stacked population's histories
+    and weights in float32; in bfloat16 the batched matmuls round differently, so to bfloat16's tolerance."""
+    cfg = config("vae", num_epochs=5, precision=precision)
+    seeds = [2, 0]
+    stacked = train_latent_population(cfg, datasets["position"], [tmp_path / f"st{s}" for s in seeds], seeds=seeds)
+    sequential = train_latent_population(cfg, datasets["position"], [tmp_path / f"sq{s}" for s in seeds],
+                                         seeds=seeds, batching="sequential")  # fmt: skip
+    for seed, a, b in zip(seeds, stacked, sequential):
+        assert b.metadata["seed"] == seed and b.best_checkpoint == tmp_path / f"sq{seed}" / "best.pt"
+        exact = precision == "float32"
+        pd.testing.assert_frame_equal(
+            a.history, b.history, check_exact=exact, rtol=0 if exact else 2e-2, atol=0 if exact else 5e-3
+        )
+        mine = torch.load(a.last_checkpoint, weights_only=True)["state_dict"]
+        theirs = torch.load(b.last_checkpoint, weights_only=True)["state_dict"]
+        for key in mine:
+            if exact:
+                assert torch.equal(mine[key], theirs[key]), key
+            else:
+                torch.testing.assert_close(mine[key], theirs[key], rtol=0, atol=2e-2)
+
+
+def test_a_killed_sequential_population_resumes_each_seed_from_its_own_state(datasets, tmp_path):
+    cfg = config("vae", num_epochs=9)
+    seeds = [0, 1]
+    reference = train_latent_population(cfg, datasets["position"], [tmp_path / f"ref{s}" for s in seeds], seeds=seeds)
+
+    class Kill(Exception):
+        pass
+
+    class KillAt:
+        def log_metrics(self, metrics, step=None):
+            if step == 6:
+                raise Kill
+
+    outs = [tmp_path / f"run{s}" for s in seeds]
+    resume = outs[0] / "resume.pt"
+    with pytest.raises(Kill):  # seed 0 done, seed 1 killed after its epoch 6
+        train_latent_population(cfg, datasets["position"], outs, seeds=seeds, loggers=[None, KillAt()],
+                                resume=resume, checkpoint_interval=3, batching="sequential")  # fmt: skip
+    from ikrl.latent.population import resume_files
+
+    states = resume_files(resume, outs, "sequential")
+    assert states == [outs[0] / "resume.pt", outs[1] / "resume.pt"] and all(p.exists() for p in states)
+    infos = []
+    resumed = train_latent_population(cfg, datasets["position"], outs, seeds=seeds, resume=resume,
+                                      checkpoint_interval=3, on_resume=infos.append, batching="sequential")  # fmt: skip
+    assert [info.completed for info in infos] == [6, 6]  # seed 0 from its last state (epoch 6 of 9), seed 1 too
+    for a, b in zip(reference, resumed):
+        pd.testing.assert_frame_equal(a.history, b.history, check_exact=True)
+        for x, y in zip(torch.load(a.best_checkpoint, weights_only=True)["state_dict"].values(),
+                        torch.load(b.best_checkpoint, weights_only=True)["state_dict"].values()):  # fmt: skip
+            assert torch.equal(x, y)
+    with pytest.raises(ValueError, match="batching must be one of"):
+        train_latent_population(cfg, datasets["position"], outs, seeds=seeds, batching="parallel")
+
+
 def test_bad_populations_are_refused_before_training(datasets, tmp_path):
     cfg = config("vae")
     with pytest.raises(ValueError, match=r"repeated: \[1\]"):
@@ -115,8 +174,14 @@ def test_cli_trains_a_latent_population(datasets, tmp_path, monkeypatch):
     assert main(["train-latent", "--kind", "vae", "--n-joints", "3", "--latent-dim", "2", "--loss", "distance",
                  "--seeds", "0", "2", "--dataset", str(datasets["position"]), "--hyperparameters", hyper,
                  "--history", "s{seed}/history.csv", "--out", "s{seed}/best.pt"]) == 0  # fmt: skip
+    assert main(["train-latent", "--kind", "vae", "--n-joints", "3", "--latent-dim", "2", "--loss", "distance",
+                 "--seeds", "0", "2", "--dataset", str(datasets["position"]), "--hyperparameters", hyper,
+                 "--history", "q{seed}/history.csv", "--out", "q{seed}/best.pt", "--checkpoint-interval", "1",
+                 "--batching", "sequential"]) == 0  # fmt: skip
     for seed in (0, 2):
         history = pd.read_csv(tmp_path / f"s{seed}/history.csv")
         assert history["seed"].unique().tolist() == [seed]
         assert load_latent_model(tmp_path / f"s{seed}/best.pt")[1]["seed"] == seed
         assert (tmp_path / f"s{seed}/last.pt").exists()
+        pd.testing.assert_frame_equal(history, pd.read_csv(tmp_path / f"q{seed}/history.csv"))
+        assert not (tmp_path / f"q{seed}/resume.pt").exists()  # every seed's resume state removed at the end

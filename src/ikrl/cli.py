@@ -330,7 +330,7 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     )
     return train_latent_job(
         config, args.dataset, seeds, outs=outs, histories=histories, run=run,
-        checkpoint_interval=args.checkpoint_interval, population=args.seeds is not None,
+        checkpoint_interval=args.checkpoint_interval, population=args.seeds is not None, batching=args.batching,
     )[-1]  # fmt: skip
 
 
@@ -638,6 +638,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--history", required=True, help="validation history (CSV)")
     sub.add_argument("--checkpoint-interval", type=NON_NEGATIVE, default=0,
                      help="write a resume state (resume.pt beside --out) every this many epochs; 0: never")  # fmt: skip
+    sub.add_argument("--batching", choices=("stacked", "sequential"), default="stacked",
+                     help="--seeds: one batched computation (stacked) or seed after seed (sequential)")  # fmt: skip
 
     sub = command("table-5-1", cmd_table_5_1, "the best checkpoint per latent-model group: Table 5.1")
     sub.set_defaults(inputs=("checkpoints",), outputs=("out",))

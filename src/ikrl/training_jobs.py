@@ -86,12 +86,14 @@ def train_latent_job(
     run,
     checkpoint_interval: int = 0,
     population: bool = True,
+    batching: str = "stacked",
 ) -> list[Path]:
     """Train the latent model of ``config`` (a ``LatentConfig``) on ``dataset`` for ``seeds``; seed i's
     checkpoints go to ``outs[i]``'s directory, its history to ``histories[i]``; return the best checkpoints.
-    ``population`` as for ``train_sac_job``."""
+    ``population`` as for ``train_sac_job``; ``batching`` how a population trains
+    (``ikrl.latent.population``: stacked, or sequential seed after seed)."""
     from ikrl.latent import train_latent
-    from ikrl.latent.population import train_latent_population
+    from ikrl.latent.population import resume_files, train_latent_population
 
     resume = resume_path(outs[0].parent)  # the first seed's directory holds a population's state
     common = {"resume": resume, "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}
@@ -106,14 +108,24 @@ def train_latent_job(
     else:
         with tracking.seed_runs(run, seeds) as (children, loggers):
             results = train_latent_population(
-                config, dataset, [out.parent for out in outs], seeds=seeds, loggers=loggers, **common
+                config,
+                dataset,
+                [out.parent for out in outs],
+                seeds=seeds,
+                loggers=loggers,
+                batching=batching,
+                **common,
             )
             for logger in loggers:
                 logger.flush()
             for seed, result, child, history in zip(seeds, results, children, histories):
                 _latent_outputs(result, config, seed, history, child)
-        run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].elapsed_seconds})
-    discard(resume)
+        # a stacked population's results share one clock; a sequential one's each time their own seed
+        seconds = [r.elapsed_seconds for r in results]
+        run.log_metrics({"population_size": len(seeds),
+                         "wall_seconds": sum(seconds) if batching == "sequential" else seconds[0]})  # fmt: skip
+    for state in resume_files(resume, [out.parent for out in outs], batching if population else "stacked"):
+        discard(state)
     return [Path(result.best_checkpoint) for result in results]
 
 

@@ -29,7 +29,8 @@ rule make_dataset:
 
 
 # One job per (kind, loss, N, latent dim) trains every seed of latent.seeds as one population
-# (ikrl.latent.population: the seeds' models batched in one process, each as if trained alone).
+# (ikrl.latent.population: the seeds' models batched in one process, or seed after seed with
+# latent.batching: sequential; each as if trained alone).
 LATENT_GROUP = ("{kind}", "{loss}", "{n_joints}", "{latent_dim}")
 
 
@@ -56,6 +57,7 @@ rule train_latent:
         seeds=" ".join(map(str, config["latent"]["seeds"])),
         hyperparameters=lambda w: json.dumps(config["latent"]["hyperparameters"][w.kind], sort_keys=True),
         checkpoint_interval=config["latent"]["checkpoint_interval"],
+        batching=config["latent"]["batching"],
         out=lambda w: latent_run_file(w.kind, w.loss, w.n_joints, w.latent_dim, "{seed}", "best.pt"),
         history=lambda w: latent_run_file(w.kind, w.loss, w.n_joints, w.latent_dim, "{seed}", "history.csv"),
     threads: 1
@@ -65,5 +67,5 @@ rule train_latent:
         "ikrl train-latent --kind {wildcards.kind} --n-joints {wildcards.n_joints}"
         " --latent-dim {wildcards.latent_dim} --loss {wildcards.loss} --seeds {params.seeds}"
         " --dataset {input} --hyperparameters {params.hyperparameters:q} --history {params.history:q}"
-        " --checkpoint-interval {params.checkpoint_interval}"
+        " --checkpoint-interval {params.checkpoint_interval} --batching {params.batching}"
         " --out {params.out:q} --job {params.job:q} > {log} 2>&1"

@@ -245,3 +245,10 @@ properties:
         type: integer
         minimum: 0
         default: 0
+      batching:
+        description: >-
+          How a train_latent job trains its seeds: stacked (one batched computation; fastest where the
+          models are small) or sequential (one seed after another in the same process; faster at the
+          thesis's batch of 2,096, most of all in bfloat16). The same weights either way.
+        enum: [stacked, sequential]
+        default: stacked

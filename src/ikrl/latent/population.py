@@ -11,6 +11,12 @@ own; Adam is elementwise, so one Adam over the stacked weights is S independent 
 
 Per seed the outputs are today's: ``best.pt`` and ``last.pt`` in its ``out_dirs[i]`` and its
 validation history; each result is a :class:`ikrl.latent.train.LatentTrainingResult`.
+
+``batching="sequential"`` trains the seeds one after another with ``train_latent`` itself (one
+process, one start-up, each seed's resume state in its own directory). Stacking pays where a
+seed's matmuls are small (the default config's models: a job is mostly start-up and Python); at the
+thesis's batch of 2,096 rows each matmul is large already and the stacked path is slower per seed,
+most of all in bfloat16, where batched matmuls lose much of AMX's speed (README, "Benchmarks").
 """
 
 from __future__ import annotations
@@ -35,7 +41,16 @@ from ikrl.latent.checkpoint import checkpoint_metadata, save_checkpoint
 from ikrl.latent.config import LatentConfig
 from ikrl.latent.models import CVAE, Regressor
 from ikrl.latent.objective import SplitTensors, autocast, check_finite, evaluate_model, objective_terms
-from ikrl.latent.train import LatentTrainingResult, MetricsLogger, history_columns, show_progress, training_data
+from ikrl.latent.train import (
+    LatentTrainingResult,
+    MetricsLogger,
+    history_columns,
+    show_progress,
+    train_latent,
+    training_data,
+)
+
+BATCHINGS = ("stacked", "sequential")
 
 
 class _Member(nn.Module):
@@ -66,16 +81,17 @@ def train_latent_population(
     resume: str | os.PathLike | None = None,
     checkpoint_interval: int = 0,
     on_resume: Callable[[common.ResumeInfo], None] | None = None,
+    batching: str = "stacked",
 ) -> list[LatentTrainingResult]:
-    """Train one latent model per seed as one batched computation; write ``best.pt``, ``last.pt`` per seed.
+    """Train one latent model per seed in this process; write ``best.pt``, ``last.pt`` per seed.
 
-    ``loggers[i]`` gets seed i's validation rows as ``train_latent``'s logger does. ``resume``: a
-    resume state of the whole population (rewritten every ``checkpoint_interval`` epochs; a resumed
-    run ends bit-identical to an uninterrupted one); the caller deletes it after the outputs exist.
+    ``loggers[i]`` gets seed i's validation rows as ``train_latent``'s logger does. ``batching``
+    "stacked": one batched computation; ``resume`` is a resume state of the whole population
+    (rewritten every ``checkpoint_interval`` epochs; a resumed run ends bit-identical to an
+    uninterrupted one). "sequential": ``train_latent`` per seed, seed i's resume state in
+    ``out_dirs[i]`` under ``resume``'s file name (:func:`resume_files`). The caller deletes the
+    resume files after the outputs exist.
     """
-    import pandas as pd
-    from tqdm import tqdm
-
     seeds = check_seeds(seeds)
     out_dirs = [Path(d) for d in out_dirs]
     for name, values in (("out_dirs", out_dirs), ("loggers", loggers)):
@@ -83,6 +99,43 @@ def train_latent_population(
             raise ValueError(f"{name} has {len(values)} entries for {len(seeds)} seeds")
     if len(set(out_dirs)) != len(out_dirs):
         raise ValueError(f"the seeds' output directories must differ, got {[str(d) for d in out_dirs]}")
+    if batching not in BATCHINGS:
+        raise ValueError(f"latent batching must be one of {list(BATCHINGS)}, got {batching!r}")
+    if batching == "sequential":
+        resumes = resume_files(resume, out_dirs, batching)
+        return [
+            train_latent(
+                config,
+                dataset_path,
+                out_dir,
+                seed=seed,
+                logger=None if loggers is None else loggers[i],
+                progress=progress,
+                resume=resumes[i],
+                checkpoint_interval=checkpoint_interval,
+                on_resume=on_resume,
+            )
+            for i, (seed, out_dir) in enumerate(zip(seeds, out_dirs))
+        ]
+    return _train_stacked(config, dataset_path, out_dirs, seeds, loggers, progress, resume, checkpoint_interval,
+                          on_resume)  # fmt: skip
+
+
+def resume_files(
+    resume: str | os.PathLike | None, out_dirs: Sequence[str | os.PathLike], batching: str
+) -> list[Path | None]:
+    """The resume-state files a population job writes: ``resume`` itself when stacked (one state of
+    the whole population), one per seed directory under ``resume``'s name when sequential."""
+    if batching == "stacked":
+        return [None if resume is None else Path(resume)]
+    return [None if resume is None else Path(d) / Path(resume).name for d in out_dirs]
+
+
+def _train_stacked(config, dataset_path, out_dirs, seeds, loggers, progress, resume, checkpoint_interval,
+                   on_resume) -> list[LatentTrainingResult]:  # fmt: skip
+    import pandas as pd
+    from tqdm import tqdm
+
     dataset, lengths, (train, val, test) = training_data(config, dataset_path)
     n, vae = len(seeds), config.kind == "vae"
 
