@@ -11,7 +11,10 @@ extrapolated linearly to its full length:
   bound, trained policies' episodes end earlier. ``--single-seed`` times today's one-seed-per-job
   trainer instead (the estimate before population training).
 * train_latent: Table 9.2 (10,000 training samples, batch 2,096) for ``--latent-epochs`` epochs,
-  per kind and N; x 5,001 (VAE) or 3,001 (supervised) epochs.
+  per kind and N, one seed (``train_latent``: what a group's job does per seed with
+  ``latent.batching: sequential``, as config/thesis.yaml sets it); the time of 1 + epochs epochs less
+  that of 1 epoch, so one-time costs do not count per epoch; x 5,001 (VAE) or 3,001 (supervised)
+  epochs per seed.
 * make_dataset, evaluate_policy: one full-size job per N (evaluation of a never-succeeding policy:
   the 400-step worst case).
 * every job: ``--small-job`` seconds of start-up (interpreter, imports, its MLflow run) on top;
@@ -108,12 +111,19 @@ def latent_seconds_per_epoch(kind: str, n_joints: int, hyper: dict, epochs: int,
     path = tmp / f"N{n_joints}_{target_mode}.npz"
     if not path.exists():
         save_dataset(path, generate_dataset(n_joints, target_mode=target_mode, seed=0))
-    config = LatentConfig.thesis(
-        kind, n_joints, latent_dim=4 if kind == "vae" else None, **{**hyper, "num_epochs": epochs}
-    )
-    start = time.perf_counter()
-    train_latent(config, path, tmp / f"{kind}_N{n_joints}", seed=0, progress=False)
-    return (time.perf_counter() - start) / epochs
+
+    def run(num_epochs: int) -> float:
+        config = LatentConfig.thesis(
+            kind, n_joints, latent_dim=4 if kind == "vae" else None, **{**hyper, "num_epochs": num_epochs}
+        )
+        start = time.perf_counter()
+        train_latent(config, path, tmp / f"{kind}_N{n_joints}", seed=0, progress=False)
+        return time.perf_counter() - start
+
+    # the difference of 1 + epochs and 1 epoch: one-time costs (the first bfloat16 kernels of a process,
+    # loading the dataset, the test evaluation) fall on both runs, not on the per-epoch cost
+    one = run(1)
+    return (run(1 + epochs) - one) / epochs
 
 
 def dataset_seconds(n_joints: int) -> float:
