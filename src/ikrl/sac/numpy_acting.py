@@ -227,7 +227,9 @@ class NumpyFrozenModel(_CachedPerNetwork):
         model = actor._modules.get("model")
         if not isinstance(model, (CVAE, Regressor)):
             return None
-        return cls._cached(actor, model, lambda: cls._build(model, actor.scale))
+        # keyed by the network it views (not the CVAE's encoder too): the key is read on every step
+        viewed = model.decoder if isinstance(model, CVAE) else model.net
+        return cls._cached(actor, viewed, lambda: cls._build(model, actor.scale))
 
     @classmethod
     def _build(cls, model: CVAE | Regressor, scale: float) -> NumpyFrozenModel:
