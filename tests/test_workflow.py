@@ -176,6 +176,7 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
           "sac": {"variants": ["baseline"], "n_joints": [2], "seeds": [0]}},
          "latent.hyperparameters.supervised (no experiment uses it yet)"),
         ({"solvers": {"variants": ["ccd"], "n_joints": []}}, "solvers.n_joints is empty"),
+        ({"latent": {"seeds": [0], "experiments": [], "batching": "parallel"}}, "latent.batching: 'parallel'"),
     ],
 )  # fmt: skip
 def test_invalid_config_fails_before_any_job(tmp_path, patch, named):
