@@ -43,6 +43,7 @@ from pathlib import Path
 import gymnasium as gym
 import torch
 from machine import machine_info
+from threadpoolctl import threadpool_limits
 
 import ikrl
 from ikrl.sac import SACConfig, SACTrainer
@@ -346,6 +347,7 @@ def main() -> None:
         args.repeats, args.steps, args.thesis_episodes = 1, 1000, 20
         args.population_episodes, args.population_steps = 3, 500
     torch.set_num_threads(1)
+    threadpool_limits(1, user_api="blas")  # and numpy's BLAS, as ikrl commands (ikrl.cli.main)
     info = machine()
     if args.population_only:
         if args.out == Path("benchmarks/results/sac.json"):

@@ -44,6 +44,7 @@ import numpy as np
 import torch
 import yaml
 from machine import machine_info
+from threadpoolctl import threadpool_limits
 
 ROOT = Path(__file__).resolve().parents[1]
 WARMUP_EPISODES = 3  # 3 x 400 steps > start_buffer_size 1,000: updates run from episode 4
@@ -153,6 +154,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/thesis_estimate.json")
     args = parser.parse_args()
     torch.set_num_threads(1)  # jobs run one thread each
+    threadpool_limits(1, user_api="blas")  # and numpy's BLAS, as ikrl commands (ikrl.cli.main)
 
     config = thesis_config()
     latent = config["latent"]

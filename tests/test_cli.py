@@ -328,3 +328,22 @@ def test_a_checkpoint_records_its_variant(made):
     assert evaluation[["source", "segment_length", "epsilon", "n_time_steps"]].drop_duplicates().to_dict("records") == [
         {"source": "policy", "segment_length": 1.0, "epsilon": 0.1, "n_time_steps": 400}
     ]
+
+
+def test_commands_run_numpys_blas_on_one_thread(tmp_path, monkeypatch):
+    """As torch runs on the trainers' one thread: BLAS threads would wait for cores other jobs hold."""
+    import threadpoolctl
+
+    import ikrl.cli
+
+    def blas_threads() -> list[int]:
+        return [pool["num_threads"] for pool in threadpoolctl.threadpool_info() if pool["user_api"] == "blas"]
+
+    seen = []
+    monkeypatch.setattr(ikrl.cli, "run_command", lambda args: seen.append(blas_threads()))
+    config = tmp_path / "c.yaml"
+    config.write_text("name: x\n")
+    with threadpoolctl.threadpool_limits(2, user_api="blas"):  # as numpy starts on a machine of >= 2 cores
+        assert main(["check-config", str(config)]) == 0
+        assert blas_threads() == [2] * len(seen[0])  # restored afterwards
+    assert seen and seen[0] and set(seen[0]) == {1}

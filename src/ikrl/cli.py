@@ -30,6 +30,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from threadpoolctl import threadpool_limits
+
 from ikrl.arguments import check_locations, int_at_least, real_in
 from ikrl.io import write_csv
 from ikrl.solvers import SOLVERS
@@ -722,7 +724,11 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     args = build_parser().parse_args(argv)
     try:
-        out = run_command(args)
+        # numpy's BLAS on one thread, as torch (the trainers' num_threads): the acting path's small matmuls
+        # gain nothing from threads, and where the other cores run other jobs (two Snakemake jobs on two
+        # cores) those threads wait for a core at every env step (README, "BLAS threads")
+        with threadpool_limits(1, user_api="blas"):
+            out = run_command(args)
     except (ValueError, FileNotFoundError) as error:  # user errors: one line, exit 2 (ikrl.arguments)
         print(f"ikrl {args.command}: error: {error}", file=sys.stderr)
         return 2
