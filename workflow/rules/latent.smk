@@ -50,7 +50,8 @@ rule train_latent:
         loss="distance|imitation",
         latent_dim=r"\d+",
     resources:
-        runtime=60 + 10 * (len(config["latent"]["seeds"]) - 1),
+        # a thesis-size seed is ~6 min here (5,001 epochs, bfloat16), stacked or one after another: x 4 (docs/cluster.md)
+        runtime=30 + 25 * len(config["latent"]["seeds"]),
         mem_mb=1500 + 200 * len(config["latent"]["seeds"]),
     params:
         job=job("train_latent", seeds=grid.seeds_tag(config["latent"]["seeds"])),
