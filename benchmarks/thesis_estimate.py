@@ -123,6 +123,7 @@ def latent_seconds_per_epoch(kind: str, n_joints: int, hyper: dict, epochs: int,
 
     # the difference of 1 + epochs and 1 epoch: one-time costs (the first bfloat16 kernels of a process,
     # loading the dataset, the test evaluation) fall on both runs, not on the per-epoch cost
+    run(1)  # warm-up: the first bfloat16 run of a process pays one-time costs that a second does not
     one = run(1)
     return (run(1 + epochs) - one) / epochs
 
