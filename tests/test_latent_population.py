@@ -144,6 +144,33 @@ def test_a_killed_sequential_population_resumes_each_seed_from_its_own_state(dat
         train_latent_population(cfg, datasets["position"], outs, seeds=seeds, batching="parallel")
 
 
+def test_a_resume_state_of_the_other_batching_is_refused_naming_the_setting(datasets, tmp_path):
+    """A job whose latent.batching changed between attempts: told which setting resumes the state, nothing lost."""
+    cfg = config("vae", num_epochs=6)
+
+    class Kill(Exception):
+        pass
+
+    class KillAt:
+        def log_metrics(self, metrics, step=None):
+            if step == 4:
+                raise Kill
+
+    for wrote, now in (("stacked", "sequential"), ("sequential", "stacked")):
+        outs = [tmp_path / wrote / "a", tmp_path / wrote / "b"]
+        resume = outs[0] / "resume.pt"
+        with pytest.raises(Kill):
+            train_latent_population(cfg, datasets["position"], outs, seeds=[0, 1], loggers=[KillAt(), None],
+                                    resume=resume, checkpoint_interval=2, batching=wrote)  # fmt: skip
+        state = resume.read_bytes()
+        with pytest.raises(
+            ValueError, match=f"latent.batching: {wrote}.*trains {now}: rerun with latent.batching: {wrote}"
+        ):
+            train_latent_population(cfg, datasets["position"], outs, seeds=[0, 1], resume=resume,
+                                    checkpoint_interval=2, batching=now)  # fmt: skip
+        assert resume.read_bytes() == state  # the state is kept for the rerun
+
+
 def test_bad_populations_are_refused_before_training(datasets, tmp_path):
     cfg = config("vae")
     with pytest.raises(ValueError, match=r"repeated: \[1\]"):

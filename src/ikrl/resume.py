@@ -95,11 +95,17 @@ def save_state(path: str | os.PathLike, payload: Mapping[str, Any]) -> Path:
     return Path(path)
 
 
+def load_state_any(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a resume-state file of whatever format (a dict; empty if the file holds something else)."""
+    data = load_weights_only(Path(path), "resume state")
+    return data if isinstance(data, dict) else {}
+
+
 def load_state(path: str | os.PathLike, fmt: str, version: int) -> dict[str, Any]:
     """Read a resume state of format ``fmt``; ValueError naming the file if it is not one."""
     path = Path(path)
-    data = load_weights_only(path, "resume state")
-    if not isinstance(data, dict) or data.get("format") != fmt:
+    data = load_state_any(path)
+    if data.get("format") != fmt:
         raise ValueError(
             f"{path} is not a resume state of this job (no format {fmt!r} marker); delete it to start over"
         )

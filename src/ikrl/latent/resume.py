@@ -32,6 +32,22 @@ FORMAT_VERSION = 1
 """Bump it when a state's contents change, so an older file is refused, not misread."""
 
 
+def check_batching(path: str | os.PathLike, batching: str) -> None:
+    """Refuse, naming the setting, a resume state that the other ``latent.batching`` wrote: a stacked
+    population's state where a sequential job looks for its first seed's, or the other way round."""
+    path = Path(path)
+    if not path.exists():
+        return
+    data = common.load_state_any(path)
+    expected, other = (POPULATION_FORMAT, FORMAT) if batching == "stacked" else (FORMAT, POPULATION_FORMAT)
+    if data.get("format") == other:
+        wrote = "sequential" if other == FORMAT else "stacked"
+        raise ValueError(
+            f"{path} is the resume state of a {wrote} latent job (latent.batching: {wrote}), this job trains "
+            f"{batching}: rerun with latent.batching: {wrote} to resume it, or delete it to start over"
+        )
+
+
 def identity(config_dict: Mapping[str, Any], seed: int, dataset_metadata: Mapping[str, Any]) -> dict[str, Any]:
     """What must match for a resume state to belong to this run."""
     return {"config": dict(config_dict), "seed": int(seed), "dataset": dict(dataset_metadata)}
