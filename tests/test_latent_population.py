@@ -212,3 +212,17 @@ def test_cli_trains_a_latent_population(datasets, tmp_path, monkeypatch):
         assert (tmp_path / f"s{seed}/last.pt").exists()
         pd.testing.assert_frame_equal(history, pd.read_csv(tmp_path / f"q{seed}/history.csv"))
         assert not (tmp_path / f"q{seed}/resume.pt").exists()  # every seed's resume state removed at the end
+
+
+def test_a_resume_state_of_another_kind_says_what_it_found(tmp_path):
+    from ikrl.resume import load_state
+
+    path = tmp_path / "resume.pt"
+    torch.save({"format": "ikrl.sac.resume", "format_version": 1}, path)
+    with pytest.raises(
+        ValueError, match=r"resume.pt is not a resume state of this job \(its format is 'ikrl.sac.resume'\)"
+    ):
+        load_state(path, "ikrl.latent.resume", 1)
+    torch.save([1, 2], path)
+    with pytest.raises(ValueError, match="no format 'ikrl.latent.resume' marker"):
+        load_state(path, "ikrl.latent.resume", 1)

@@ -106,9 +106,8 @@ def load_state(path: str | os.PathLike, fmt: str, version: int) -> dict[str, Any
     path = Path(path)
     data = load_state_any(path)
     if data.get("format") != fmt:
-        raise ValueError(
-            f"{path} is not a resume state of this job (no format {fmt!r} marker); delete it to start over"
-        )
+        found = f"its format is {data['format']!r}" if "format" in data else f"no format {fmt!r} marker"
+        raise ValueError(f"{path} is not a resume state of this job ({found}); delete it to start over")
     if data.get("format_version") != version:
         raise ValueError(
             f"resume state {path} has format version {data.get('format_version')!r}, this ikrl reads {version}; "
