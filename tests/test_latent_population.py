@@ -23,6 +23,21 @@ def datasets(tmp_path_factory):
     return paths
 
 
+class Kill(Exception):
+    """What a killed job's process dies of, here."""
+
+
+class KillAt:
+    """A logger that kills the training when it is given the validation row of ``step``."""
+
+    def __init__(self, step: int) -> None:
+        self.step = step
+
+    def log_metrics(self, metrics, step=None):
+        if step == self.step:
+            raise Kill
+
+
 def config(kind: str, **changes) -> LatentConfig:
     hidden = {"encoder_hidden": (16,), "decoder_hidden": (16, 16)} if kind == "vae" else {"regressor_hidden": (16, 16)}
     settings = {"num_epochs": 7, "batch_size": 64, "val_interval": 2, **hidden, **changes}
@@ -58,18 +73,10 @@ def test_a_killed_latent_population_resumes_bit_identically(datasets, tmp_path):
     seeds = [0, 1]
     reference = train_latent_population(cfg, datasets["position"], [tmp_path / f"ref{s}" for s in seeds], seeds=seeds)
 
-    class Kill(Exception):
-        pass
-
-    class KillAt:
-        def log_metrics(self, metrics, step=None):
-            if step == 6:
-                raise Kill
-
     resume = tmp_path / "resume.pt"
     outs = [tmp_path / f"run{s}" for s in seeds]
     with pytest.raises(Kill):
-        train_latent_population(cfg, datasets["position"], outs, seeds=seeds, loggers=[KillAt(), None], resume=resume,
+        train_latent_population(cfg, datasets["position"], outs, seeds=seeds, loggers=[KillAt(6), None], resume=resume,
                                 checkpoint_interval=3)  # fmt: skip
     assert resume.exists()
     infos = []
@@ -114,18 +121,10 @@ def test_a_killed_sequential_population_resumes_each_seed_from_its_own_state(dat
     seeds = [0, 1]
     reference = train_latent_population(cfg, datasets["position"], [tmp_path / f"ref{s}" for s in seeds], seeds=seeds)
 
-    class Kill(Exception):
-        pass
-
-    class KillAt:
-        def log_metrics(self, metrics, step=None):
-            if step == 6:
-                raise Kill
-
     outs = [tmp_path / f"run{s}" for s in seeds]
     resume = outs[0] / "resume.pt"
     with pytest.raises(Kill):  # seed 0 done, seed 1 killed after its epoch 6
-        train_latent_population(cfg, datasets["position"], outs, seeds=seeds, loggers=[None, KillAt()],
+        train_latent_population(cfg, datasets["position"], outs, seeds=seeds, loggers=[None, KillAt(6)],
                                 resume=resume, checkpoint_interval=3, batching="sequential")  # fmt: skip
     from ikrl.latent.population import resume_files
 
@@ -148,19 +147,11 @@ def test_a_resume_state_of_the_other_batching_is_refused_naming_the_setting(data
     """A job whose latent.batching changed between attempts: told which setting resumes the state, nothing lost."""
     cfg = config("vae", num_epochs=6)
 
-    class Kill(Exception):
-        pass
-
-    class KillAt:
-        def log_metrics(self, metrics, step=None):
-            if step == 4:
-                raise Kill
-
     for wrote, now in (("stacked", "sequential"), ("sequential", "stacked")):
         outs = [tmp_path / wrote / "a", tmp_path / wrote / "b"]
         resume = outs[0] / "resume.pt"
         with pytest.raises(Kill):
-            train_latent_population(cfg, datasets["position"], outs, seeds=[0, 1], loggers=[KillAt(), None],
+            train_latent_population(cfg, datasets["position"], outs, seeds=[0, 1], loggers=[KillAt(4), None],
                                     resume=resume, checkpoint_interval=2, batching=wrote)  # fmt: skip
         state = resume.read_bytes()
         with pytest.raises(

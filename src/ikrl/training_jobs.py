@@ -95,13 +95,14 @@ def train_latent_job(
     from ikrl.latent import train_latent
     from ikrl.latent.population import resume_files, train_latent_population
 
-    resume = resume_path(outs[0].parent)  # the first seed's directory holds a population's state
+    out_dirs = [out.parent for out in outs]
+    resume = resume_path(out_dirs[0])  # the first seed's directory holds a population's state
     common = {"resume": resume, "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}
     if not population:
         _one_seed(seeds)
         metrics = tracking.BufferedMetrics(run)
         try:
-            results = [train_latent(config, dataset, outs[0].parent, seed=seeds[0], logger=metrics, **common)]
+            results = [train_latent(config, dataset, out_dirs[0], seed=seeds[0], logger=metrics, **common)]
         finally:
             metrics.flush()
         _latent_outputs(results[0], config, seeds[0], histories[0], run)
@@ -110,7 +111,7 @@ def train_latent_job(
             results = train_latent_population(
                 config,
                 dataset,
-                [out.parent for out in outs],
+                out_dirs,
                 seeds=seeds,
                 loggers=loggers,
                 batching=batching,
@@ -124,7 +125,7 @@ def train_latent_job(
         seconds = [r.elapsed_seconds for r in results]
         run.log_metrics({"population_size": len(seeds),
                          "wall_seconds": sum(seconds) if batching == "sequential" else seconds[0]})  # fmt: skip
-    for state in resume_files(resume, [out.parent for out in outs], batching if population else "stacked"):
+    for state in resume_files(resume, out_dirs, batching if population else "stacked"):
         discard(state)
     return [Path(result.best_checkpoint) for result in results]
 

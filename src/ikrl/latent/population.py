@@ -101,10 +101,10 @@ def train_latent_population(
         raise ValueError(f"the seeds' output directories must differ, got {[str(d) for d in out_dirs]}")
     if batching not in BATCHINGS:
         raise ValueError(f"latent batching must be one of {list(BATCHINGS)}, got {batching!r}")
-    if resume is not None:
-        latent_resume.check_batching(resume_files(resume, out_dirs, batching)[0], batching)
+    resumes = resume_files(resume, out_dirs, batching)
+    if resumes[0] is not None:
+        latent_resume.check_batching(resumes[0], batching)
     if batching == "sequential":
-        resumes = resume_files(resume, out_dirs, batching)
         return [
             train_latent(
                 config,

@@ -38,10 +38,8 @@ def check_batching(path: str | os.PathLike, batching: str) -> None:
     path = Path(path)
     if not path.exists():
         return
-    data = common.load_state_any(path)
-    expected, other = (POPULATION_FORMAT, FORMAT) if batching == "stacked" else (FORMAT, POPULATION_FORMAT)
-    if data.get("format") == other:
-        wrote = "sequential" if other == FORMAT else "stacked"
+    wrote = {POPULATION_FORMAT: "stacked", FORMAT: "sequential"}.get(common.load_state_any(path).get("format"))
+    if wrote is not None and wrote != batching:
         raise ValueError(
             f"{path} is the resume state of a {wrote} latent job (latent.batching: {wrote}), this job trains "
             f"{batching}: rerun with latent.batching: {wrote} to resume it, or delete it to start over"
