@@ -116,10 +116,13 @@ def test_seeds_that_start_and_stop_updating_at_different_episodes():
         )
 
 
-def test_stacked_gradients_equal_each_seeds_own_gradients():
-    """One update on the same minibatch and noise: each seed's gradients are its single agent's."""
-    config = small(start_buffer_size=10_000, n_episodes=2)
+@pytest.mark.parametrize("gamma", [0.98, 0.0])
+def test_stacked_gradients_equal_each_seeds_own_gradients(gamma):
+    """One update on the same minibatch and noise: each seed's gradients are its single agent's (with
+    gamma 0 the population skips s', the single agent computes it and multiplies it by 0)."""
+    config = small(start_buffer_size=10_000, n_episodes=2, gamma=gamma)
     population = PopulationTrainer(config, 3, [0, 1, 2], env_kwargs=ENV)
+    assert population.population.skip_next_state == (gamma == 0.0)
     while not population.done:
         population.advance()
     singles = []
@@ -140,6 +143,30 @@ def test_stacked_gradients_equal_each_seeds_own_gradients():
         single_critic = torch.cat([g.reshape(-1) for g in critic_grads])
         torch.testing.assert_close(single_critic, alone.agent._critic_flat.grad, rtol=1e-4, atol=1e-6)
         torch.testing.assert_close(single_actor, alone.agent._actor_flat.grad, rtol=1e-4, atol=1e-6)
+
+
+@pytest.mark.parametrize("schedule", ["episode", "step"])
+def test_a_myopic_critic_skips_the_next_state_and_trains_the_same(schedule):
+    """gamma 0: the TD target is the reward, so the update leaves s' out (no policy or target-critic
+    pass over it) and trains, bit for bit, what the full update (s' computed, multiplied by 0) trains."""
+    config = small(gamma=0.0, schedule=schedule, update_every=2, relabel={"strategy": "future", "k": 4})
+
+    def run(skip: bool) -> PopulationTrainer:
+        trainer = PopulationTrainer(config, 3, [0, 1], env_kwargs=ENV)
+        trainer.population.skip_next_state = skip
+        while not trainer.done:
+            trainer.advance()
+        return trainer
+
+    skipped, full = run(True), run(False)
+    assert skipped.updates.sum() > 0
+    for s in range(2):
+        assert skipped.history(s).equals(full.history(s))
+    agents = skipped.population, full.population
+    for module in ("policy", "critic", "critic_target"):
+        for x, y in zip(*(getattr(a, module).parameters() for a in agents)):
+            assert torch.equal(x, y), module
+    assert np.array_equal(agents[0].log_alpha, agents[1].log_alpha)
 
 
 def test_population_training_is_deterministic():

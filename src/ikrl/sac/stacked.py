@@ -221,6 +221,10 @@ class PopulationAgent:
         self.output_dim = self.policy.out_dim
         self.target_entropy = agents[0].target_entropy
         self.gamma, self.tau = float(config.gamma), float(config.tau)
+        # A myopic critic (gamma 0) has the reward as its TD target: the update skips s' (the policy's and
+        # the target critics' passes over it; 15-20 % of a population's training). Tests turn it off to
+        # compare with the full computation, which gives the same numbers bit for bit.
+        self.skip_next_state = self.gamma == 0.0
         self.log_alpha = np.zeros(self.n)
         self._actor_params = list(self.policy.parameters())
         self._critic_params = list(self.critic.parameters())
@@ -297,18 +301,23 @@ class PopulationAgent:
         alpha = self.alpha
         alpha_t = torch.from_numpy(alpha.astype(np.float32))[:, None].to(self.device)  # (S, 1)
 
-        # One policy pass for s (policy loss) and s' (TD target), as the single agent does.
-        x = torch.cat((obs, next_obs), dim=1)
+        # One policy pass for s (policy loss) and s' (TD target), as the single agent does; s alone when
+        # the critic is myopic. The noise for s' is drawn either way, so a seed's stream does not depend on it.
+        skip = self.skip_next_state
+        x = obs if skip else torch.cat((obs, next_obs), dim=1)
         noise = self.sample_noise((2 * n, self.output_dim), active)
-        y, log_prob = self.policy(x, noise)
+        y, log_prob = self.policy(x, noise[:, :n] if skip else noise)
         sampled = self.env_action(y, x)
         pi_action, pi_log_prob = sampled[:, :n], log_prob[:, :n]
-        next_action, next_log_prob = sampled[:, n:].detach(), log_prob[:, n:].detach()
 
-        # 1. TD target (eq. 3.21).
+        # 1. TD target (eq. 3.21); with gamma 0 the reward.
         with torch.no_grad():
-            next_q = self.q_values(self.critic_target, next_obs, next_action).amin(1)
-            td_target = reward + self.gamma * (1.0 - terminated) * (next_q - alpha_t * next_log_prob)
+            if skip:
+                td_target = reward.contiguous()  # the layout of the full path's result: its mean rounds the same
+            else:
+                next_action, next_log_prob = sampled[:, n:].detach(), log_prob[:, n:].detach()
+                next_q = self.q_values(self.critic_target, next_obs, next_action).amin(1)
+                td_target = reward + self.gamma * (1.0 - terminated) * (next_q - alpha_t * next_log_prob)
 
         # 2. Critic step: each seed's loss is the mean over its critics and minibatch; the sum over seeds.
         q = self.q_values(self.critic, obs, action)  # (S, 2, B)
