@@ -96,3 +96,37 @@ def test_check_config_names_the_key_and_the_n():
                         "hyperparameters": {"vae": {"num_epochs": "many"}}}  # fmt: skip
     with pytest.raises(ValueError, match=r"latent.hyperparameters.vae \(vae, distance, N = 2\)"):
         grid.check_config(latent)
+
+
+# Every config file in config/: a base config, or an overlay and the base it goes on (its header says so).
+BASE_CONFIGS = ("config", "smoke", "thesis")
+OVERLAYS = {
+    "default_her": "config",
+    "default_10seeds": "config",
+    "thesis_ablations": "thesis",
+    "thesis_her": "thesis",
+    "thesis_n5": "thesis",
+}
+
+
+def test_every_config_file_is_a_base_or_a_known_overlay():
+    names = {path.stem for path in (ROOT / "config").glob("*.yaml")}
+    assert names == set(BASE_CONFIGS) | set(OVERLAYS), "add a new config file to BASE_CONFIGS or OVERLAYS"
+    for overlay, base in OVERLAYS.items():
+        assert f"config/{base}.yaml" in (ROOT / f"config/{overlay}.yaml").read_text()  # its header names its base
+
+
+@pytest.mark.parametrize("name", [*BASE_CONFIGS, *OVERLAYS])
+def test_every_config_passes_the_checks_the_workflow_runs_before_any_job(name):
+    """What `snakemake --configfile BASE OVERLAY` checks first: the merged config against the schema, then
+    ``grid.check_config``; and an overlay writes to results of its own (its own name)."""
+    from snakemake.utils import update_config, validate
+
+    config = yaml.safe_load((ROOT / f"config/{OVERLAYS.get(name, name)}.yaml").read_text())
+    if name in OVERLAYS:
+        overlay = yaml.safe_load((ROOT / f"config/{name}.yaml").read_text())
+        assert overlay["name"] == name and overlay["name"] != config["name"]
+        update_config(config, overlay)
+    validate(config, str(ROOT / "workflow/schemas/config.schema.yaml"))
+    grid.check_config(config)
+    assert grid.sac_runs(config)
