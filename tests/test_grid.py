@@ -113,7 +113,8 @@ def test_every_config_file_is_a_base_or_a_known_overlay():
     names = {path.stem for path in (ROOT / "config").glob("*.yaml")}
     assert names == set(BASE_CONFIGS) | set(OVERLAYS), "add a new config file to BASE_CONFIGS or OVERLAYS"
     for overlay, base in OVERLAYS.items():
-        assert f"config/{base}.yaml" in (ROOT / f"config/{overlay}.yaml").read_text()  # its header names its base
+        first_line = (ROOT / f"config/{overlay}.yaml").read_text().splitlines()[0]
+        assert first_line.startswith(f"# Overlay on config/{base}.yaml"), first_line
 
 
 @pytest.mark.parametrize("name", [*BASE_CONFIGS, *OVERLAYS])
