@@ -194,9 +194,11 @@ def test_each_seed_gets_a_checkpoint_that_loads_alone(tmp_path):
     assert not torch.equal(*different)
 
 
+@pytest.mark.parametrize("gamma", [0.98, 0.0])
 @pytest.mark.parametrize("actor", ["latent", "super"])
-def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor):
-    """A LatentActor / SuperActor population shares one frozen model; each seed runs as its single run."""
+def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor, gamma):
+    """A LatentActor / SuperActor population shares one frozen model; each seed runs as its single run
+    (with gamma 0 the population's update skips s', the frozen model's pass over it included)."""
     from ikrl.latent import CVAE, Regressor
     from ikrl.sac import LatentActor, SuperActor
 
@@ -211,7 +213,7 @@ def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor):
             return LatentActor.from_model(model, obs_dim, config)
         return SuperActor.from_model(model, obs_dim, config, position_scale=2.0)
 
-    config = small(n_episodes=4)
+    config = small(n_episodes=4, gamma=gamma)
     results = train_population(config, 2, [0, 1], env_kwargs=ENV, make_actor=make_actor)
     for result in results:
         reference = single_run(config, result.seed, make_actor=make_actor).history
