@@ -66,6 +66,8 @@ for index, seeds in enumerate(sac_seed_groups()):
             variant="|".join(SAC_VARIANTS),
         group:
             "sac_run"
+        # before the next population starts: a long run's results land as each population finishes
+        priority: 1
         resources:
             runtime=5 + 2 * len(seeds),
             mem_mb=1500,
