@@ -222,7 +222,7 @@ class PopulationAgent:
         self.target_entropy = agents[0].target_entropy
         self.gamma, self.tau = float(config.gamma), float(config.tau)
         # A myopic critic (gamma 0) has the reward as its TD target: the update skips s' (the policy's and
-        # the target critics' passes over it; 15-20 % of a population's training). Tests turn it off to
+        # the target critics' passes over it; 9-28 % of a population's training, benchmarks/bench_myopic_update.py). Tests turn it off to
         # compare with the full computation, which gives the same numbers bit for bit.
         self.skip_next_state = self.gamma == 0.0
         self.log_alpha = np.zeros(self.n)
