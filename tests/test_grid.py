@@ -106,6 +106,7 @@ OVERLAYS = {
     "thesis_ablations": "thesis",
     "thesis_her": "thesis",
     "thesis_n5": "thesis",
+    "thesis_n20": "thesis",
 }
 
 

@@ -223,6 +223,8 @@ def test_variant_overrides_apply_over_the_config():
         sac_config("baseline_her_gamma0", thesis).relabel.k == 4
         and sac_config("baseline_her_gamma0", thesis).gamma == 0.0
     )
+    assert sac_config("baseline_her_gamma05", thesis).relabel.k == 4
+    assert sac_config("baseline_her_gamma05", thesis).gamma == 0.5
     assert sac_config("baseline_thesis_done", thesis).bootstrap_mask == "thesis_done"
     assert sac_config("baseline_mean_acting", thesis).exploration == "mean"
     assert POLICY_VARIANTS["latent_4_her"].latent_dim == 4 and POLICY_VARIANTS["latent_4_her"].actor == "latent"
