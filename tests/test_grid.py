@@ -107,6 +107,7 @@ OVERLAYS = {
     "thesis_her": "thesis",
     "thesis_n5": "thesis",
     "thesis_n20": "thesis",
+    "thesis_n20_batch256": "thesis",
 }
 
 

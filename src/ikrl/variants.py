@@ -67,7 +67,7 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
         _BASELINE.with_overrides("baseline_her", "baseline + HER", **HER),
         _LATENT_4.with_overrides("latent_4_her", "latent 4 + HER", **HER),
         _BASELINE.with_overrides("baseline_her_gamma0", "baseline + HER, gamma 0", **HER, gamma=0.0),
-        # a candidate for N >= 15, where the myopic critic folds the arm short of the far targets (README)
+        # a candidate for N = 20, where baseline_her_gamma0 is under-trained at the thesis budget (README)
         _BASELINE.with_overrides("baseline_her_gamma05", "baseline + HER, gamma 0.5", **HER, gamma=0.5),
         # ablations at the thesis protocol: what the thesis code did differently (FACTS §8)
         _BASELINE.with_overrides("baseline_thesis_done", "baseline, thesis done mask", bootstrap_mask="thesis_done"),
