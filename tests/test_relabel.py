@@ -225,6 +225,8 @@ def test_variant_overrides_apply_over_the_config():
     )
     assert sac_config("baseline_her_gamma05", thesis).relabel.k == 4
     assert sac_config("baseline_her_gamma05", thesis).gamma == 0.5
+    entropy_auto = sac_config("baseline_her_gamma0_entropy_auto", thesis)
+    assert entropy_auto.relabel.k == 4 and entropy_auto.gamma == 0.0 and entropy_auto.target_entropy == "auto"
     assert sac_config("baseline_thesis_done", thesis).bootstrap_mask == "thesis_done"
     assert sac_config("baseline_mean_acting", thesis).exploration == "mean"
     assert POLICY_VARIANTS["latent_4_her"].latent_dim == 4 and POLICY_VARIANTS["latent_4_her"].actor == "latent"

@@ -231,7 +231,8 @@ TRAINING_COMPARISONS = (
                "SAC + supervised regressor (distance + imitation loss), against the baseline"),
     # not in the thesis (README, "Reproducing the thesis, and doing better")
     Comparison("fig_sac_relabelling", "Relabelling", "fig_sac_relabelling.rst",
-               ("baseline_her", "baseline_her_gamma0", "baseline_her_gamma05", "latent_4_her"),
+               ("baseline_her", "baseline_her_gamma0", "baseline_her_gamma05", "baseline_her_gamma0_entropy_auto",
+                "latent_4_her"),
                "SAC with goal relabelling (HER), against the baseline"),
     Comparison("fig_sac_ablations", "Ablations", "fig_sac_ablations.rst",
                ("baseline_thesis_done", "baseline_mean_acting", "baseline_gamma0", "baseline_gamma05",

@@ -67,8 +67,10 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
         _BASELINE.with_overrides("baseline_her", "baseline + HER", **HER),
         _LATENT_4.with_overrides("latent_4_her", "latent 4 + HER", **HER),
         _BASELINE.with_overrides("baseline_her_gamma0", "baseline + HER, gamma 0", **HER, gamma=0.0),
-        # a candidate for N = 20, where baseline_her_gamma0 is under-trained at the thesis budget (README)
+        # candidates for N = 20, where baseline_her_gamma0's critic has not seen the actions it should take (README)
         _BASELINE.with_overrides("baseline_her_gamma05", "baseline + HER, gamma 0.5", **HER, gamma=0.5),
+        _BASELINE.with_overrides("baseline_her_gamma0_entropy_auto", "baseline + HER, gamma 0, target entropy auto",
+                                 **HER, gamma=0.0, target_entropy="auto"),
         # ablations at the thesis protocol: what the thesis code did differently (FACTS §8)
         _BASELINE.with_overrides("baseline_thesis_done", "baseline, thesis done mask", bootstrap_mask="thesis_done"),
         _BASELINE.with_overrides("baseline_mean_acting", "baseline, acting with the mean", exploration="mean"),

@@ -1,0 +1,100 @@
+"""Where a trained gamma-0 agent falls short of its objective's optimum: its critic or its actor.
+
+With gamma 0 the critic's target is the reward itself, so a trained critic should give Q(s, a) = r(s, a) (eq. 4.2,
+the negative distance after the action / N) and the policy's action should maximise it. This script rolls each
+seed's deterministic policy out on the far targets of the evaluation grid (the outer quarter of the reach, the
+stretched zero pose), and at every visited state of the first ``--steps`` steps compares the policy's action a_pi
+with the one-step optimum a* (``myopic_optimum.greedy_action``):
+
+- the true reward of both: how much the policy gives away per step (r(a*) - r(a_pi), in units of distance);
+- the critic's value of both: if Q(a*) > Q(a_pi) the critic knows a better action that the actor did not find
+  (the actor falls short); if Q(a*) <= Q(a_pi) the critic ranks the better action lower (the critic falls short);
+- the critic's error |min_j Q_j - r| at both actions.
+
+    python benchmarks/myopic_gap.py RUN_DIR --n-joints 20 [--seeds 0 1 2] [--steps 20]
+
+RUN_DIR holds ``N<n>_seed<s>/policy.pt`` of a gamma-0 variant (e.g. ``results/thesis_her/sac/baseline_her_gamma0``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+from myopic_optimum import greedy_action
+
+from ikrl.env import make_observation
+from ikrl.evaluate import PolarGrid
+from ikrl.kinematics import forward_kinematics, reach, segment_lengths
+from ikrl.sac.checkpoint import load_checkpoint
+
+
+def reward(q: np.ndarray, action: torch.Tensor, targets: np.ndarray) -> np.ndarray:
+    """Eq. 4.2 without bonus (the thesis's 0): the distance after the action over N, negated."""
+    return -np.linalg.norm(forward_kinematics(q + action.numpy()) - targets, axis=1) / q.shape[1]
+
+
+def seed_gap(path: Path, n_joints: int, grid_size: int, steps: int, generator: torch.Generator) -> dict:
+    checkpoint = load_checkpoint(path, expected_n_joints=n_joints)
+    if checkpoint.config.gamma != 0.0:
+        raise SystemExit(f"{path}: gamma {checkpoint.config.gamma}; this diagnosis needs a gamma-0 agent")
+    actor, critic = checkpoint.actor, checkpoint.agent.critic
+    max_radius = reach(segment_lengths(n_joints, 1.0))
+    grid = PolarGrid.cell_centres(max_radius, grid_size).targets
+    targets = grid[np.linalg.norm(grid, axis=1) / max_radius > 0.75]
+    q = np.zeros((len(targets), n_joints))
+    rows, running = [], np.ones(len(targets), bool)  # the states before a target is reached
+    for _ in range(steps):
+        obs = make_observation(targets, forward_kinematics(q), q)
+        with torch.no_grad():
+            obs_t = torch.from_numpy(obs)
+            a_pi = actor.deterministic(obs_t).double()
+            _, log_std = actor.policy.mean_and_log_std(obs_t)
+        a_star = greedy_action(torch.from_numpy(q), torch.from_numpy(targets), 16, 150, generator)
+
+        with torch.no_grad():
+            q_pi = critic.min_q(obs_t, a_pi.float()).double().numpy()
+            q_star = critic.min_q(obs_t, a_star.float()).double().numpy()
+        r_pi, r_star = reward(q, a_pi, targets), reward(q, a_star, targets)
+        difference = (a_star - a_pi).abs().mean(1).numpy()
+        std = log_std.exp().double().mean(1).numpy()
+        rows.append(np.stack((r_pi, r_star, q_pi, q_star, difference, std))[:, running])
+        q = np.remainder(q + a_pi.numpy(), 2 * np.pi)
+        running &= (
+            np.linalg.norm(forward_kinematics(q) - targets, axis=1) > checkpoint.metadata["env_kwargs"]["epsilon"]
+        )
+    r_pi, r_star, q_pi, q_star, difference, std = np.concatenate(rows, axis=1)
+    return {
+        "states": int(r_pi.size),
+        "action_difference": float(difference.mean()),  # mean |a* - a_pi| per joint (rad)
+        "policy_std": float(std.mean()),  # the policy's std per joint, before the tanh
+        "reward_given_away": float(np.mean(r_star - r_pi) * n_joints),  # distance units
+        "critic_prefers_optimum": float(np.mean(q_star > q_pi)),
+        "critic_value_gap": float(np.mean(q_star - q_pi) * n_joints),
+        "critic_error_at_policy": float(np.mean(np.abs(q_pi - r_pi)) * n_joints),
+        "critic_error_at_optimum": float(np.mean(np.abs(q_star - r_star)) * n_joints),
+        "critic_bias_at_optimum": float(np.mean(q_star - r_star) * n_joints),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dir", type=Path)
+    parser.add_argument("--n-joints", type=int, required=True)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--grid-size", type=int, default=17)
+    parser.add_argument("--steps", type=int, default=20)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    generator = torch.Generator().manual_seed(0)
+    results = [seed_gap(args.run_dir / f"N{args.n_joints}_seed{s}" / "policy.pt", args.n_joints, args.grid_size,
+                        args.steps, generator) for s in args.seeds]  # fmt: skip
+    for key in results[0]:
+        values = [r[key] for r in results]
+        print(f"{key:26s} mean {np.mean(values):8.3f}   per seed " + " ".join(f"{v:.3f}" for v in values))
+
+
+if __name__ == "__main__":
+    main()
