@@ -36,7 +36,9 @@ def reward(q: np.ndarray, action: torch.Tensor, targets: np.ndarray) -> np.ndarr
     return -np.linalg.norm(forward_kinematics(q + action.numpy()) - targets, axis=1) / q.shape[1]
 
 
-def seed_gap(path: Path, n_joints: int, grid_size: int, steps: int, generator: torch.Generator) -> dict:
+def seed_gap(
+    path: Path, n_joints: int, grid_size: int, steps: int, generator: torch.Generator, epsilon: float = 0.1
+) -> dict:
     checkpoint = load_checkpoint(path, expected_n_joints=n_joints)
     if checkpoint.config.gamma != 0.0:
         raise SystemExit(f"{path}: gamma {checkpoint.config.gamma}; this diagnosis needs a gamma-0 agent")
@@ -86,11 +88,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--grid-size", type=int, default=17)
     parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--epsilon", type=float, default=0.1, help="success radius (Table 9.1)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     generator = torch.Generator().manual_seed(0)
     results = [seed_gap(args.run_dir / f"N{args.n_joints}_seed{s}" / "policy.pt", args.n_joints, args.grid_size,
-                        args.steps, generator) for s in args.seeds]  # fmt: skip
+                        args.steps, generator, args.epsilon) for s in args.seeds]  # fmt: skip
     for key in results[0]:
         values = [r[key] for r in results]
         print(f"{key:26s} mean {np.mean(values):8.3f}   per seed " + " ".join(f"{v:.3f}" for v in values))
