@@ -64,9 +64,7 @@ def seed_gap(
         std = log_std.exp().double().mean(1).numpy()
         rows.append(np.stack((r_pi, r_star, q_pi, q_star, difference, std))[:, running])
         q = np.remainder(q + a_pi.numpy(), 2 * np.pi)
-        running &= (
-            np.linalg.norm(forward_kinematics(q) - targets, axis=1) > checkpoint.metadata["env_kwargs"]["epsilon"]
-        )
+        running &= np.linalg.norm(forward_kinematics(q) - targets, axis=1) > epsilon
     r_pi, r_star, q_pi, q_star, difference, std = np.concatenate(rows, axis=1)
     return {
         "states": int(r_pi.size),
