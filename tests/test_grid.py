@@ -108,6 +108,7 @@ OVERLAYS = {
     "thesis_n5": "thesis",
     "thesis_n20": "thesis",
     "thesis_n20_batch256": "thesis",
+    "thesis_n20_critic256": "thesis",
 }
 
 
