@@ -1,0 +1,84 @@
+"""Screen a SAC setting on targets drawn by eq. 4.4, not on the evaluation grid (tune there, report on the grid).
+
+Trains a config's SAC variant at one N as one population of seeds (``config/config.yaml``'s budget unless another
+config is given), once per setting — ``NAME=JSON``, SACConfig fields over the config's hyperparameters, ``ref={}``
+for the config as it is — and prints each seed's solved ratio on ``--targets`` targets drawn by eq. 4.4 from their
+own generator (seed ``--target-seed``), reached from the stretched zero pose in the env's 400 steps. Nothing is
+written but a JSON of the numbers.
+
+    python benchmarks/screen_sac_setting.py --n-joints 10 ref={} critic256='{"critic_hidden": [256, 256]}'
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import yaml
+
+from ikrl import ENV_ID
+from ikrl.grid import sac_hyperparameters
+from ikrl.sac.checkpoint import policy_from_checkpoint
+from ikrl.sac.population import train_population
+from ikrl.targets import sample_targets
+from ikrl.variants import sac_config
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def solved_ratio(checkpoint: Path, n_joints: int, targets: np.ndarray, n_time_steps: int) -> float:
+    policy = policy_from_checkpoint(checkpoint)
+    envs = gymnasium.make_vec(ENV_ID, num_envs=len(targets), vectorization_mode="vector_entry_point",
+                              n_joints=n_joints, n_time_steps=n_time_steps)  # fmt: skip
+    try:
+        obs, _ = envs.reset(options={"target": targets, "angles": np.zeros((len(targets), n_joints))})
+        solved, running = np.zeros(len(targets), bool), np.ones(len(targets), bool)
+        for _ in range(n_time_steps):
+            obs, _, terminated, truncated, _ = envs.step(policy(obs))
+            solved |= running & terminated
+            running &= ~(terminated | truncated)
+            if not running.any():
+                break
+    finally:
+        envs.close()
+    return float(solved.mean())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("settings", nargs="+", help="NAME=JSON: SACConfig fields over the config's")
+    parser.add_argument("--config", type=Path, default=ROOT / "config/config.yaml")
+    parser.add_argument("--variant", default="baseline_her")
+    parser.add_argument("--n-joints", type=int, default=10)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--targets", type=int, default=289)
+    parser.add_argument("--target-seed", type=int, default=999)
+    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/screen_sac_setting.json")
+    args = parser.parse_args()
+    config = yaml.safe_load(args.config.read_text())
+    env_kwargs = {"n_time_steps": config["sac"].get("train_n_time_steps", config["env"]["n_time_steps"])}
+    targets = sample_targets(np.random.default_rng(args.target_seed), args.targets, float(args.n_joints))
+    results = {}
+    for setting in args.settings:
+        name, _, overrides = setting.partition("=")
+        sac = sac_config(args.variant, {**sac_hyperparameters(config, args.n_joints), **json.loads(overrides or "{}")})
+        start = time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            checkpoints = [Path(tmp) / f"seed{s}.pt" for s in args.seeds]
+            train_population(sac, args.n_joints, args.seeds, env_kwargs=env_kwargs, checkpoints=checkpoints)
+            seconds = time.perf_counter() - start
+            solved = [solved_ratio(c, args.n_joints, targets, config["env"]["n_time_steps"]) for c in checkpoints]
+        results[name] = {"overrides": overrides, "solved": solved, "mean": float(np.mean(solved)), "seconds": seconds}
+        print(f"{name} {overrides}: solved {np.mean(solved):.3f} ({' '.join(f'{v:.2f}' for v in solved)}) "
+              f"on {args.targets} eq. 4.4 targets; trained in {seconds:.0f} s", flush=True)  # fmt: skip
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
