@@ -69,8 +69,13 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
         _BASELINE.with_overrides("baseline_her_gamma0", "baseline + HER, gamma 0", **HER, gamma=0.0),
         # candidates for N = 20, where baseline_her_gamma0's critic has not seen the actions it should take (README)
         _BASELINE.with_overrides("baseline_her_gamma05", "baseline + HER, gamma 0.5", **HER, gamma=0.5),
-        _BASELINE.with_overrides("baseline_her_gamma0_entropy_auto", "baseline + HER, gamma 0, target entropy auto",
-                                 **HER, gamma=0.0, target_entropy="auto"),
+        _BASELINE.with_overrides(
+            "baseline_her_gamma0_entropy_auto",
+            "baseline + HER, gamma 0, target entropy auto",
+            **HER,
+            gamma=0.0,
+            target_entropy="auto",
+        ),
         # ablations at the thesis protocol: what the thesis code did differently (FACTS §8)
         _BASELINE.with_overrides("baseline_thesis_done", "baseline, thesis done mask", bootstrap_mask="thesis_done"),
         _BASELINE.with_overrides("baseline_mean_acting", "baseline, acting with the mean", exploration="mean"),
