@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from myopic_optimum import greedy_action
+from myopic_optimum import ITERATIONS, STARTS, greedy_action
 
 from ikrl.env import make_observation
 from ikrl.evaluate import PolarGrid
@@ -54,7 +54,7 @@ def seed_gap(
             obs_t = torch.from_numpy(obs)
             a_pi = actor.deterministic(obs_t).double()
             _, log_std = actor.policy.mean_and_log_std(obs_t)
-        a_star = greedy_action(torch.from_numpy(q), torch.from_numpy(targets), 16, 150, generator)
+        a_star = greedy_action(torch.from_numpy(q), torch.from_numpy(targets), STARTS, ITERATIONS, generator)
 
         with torch.no_grad():
             q_pi = critic.min_q(obs_t, a_pi.float()).double().numpy()

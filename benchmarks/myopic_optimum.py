@@ -29,6 +29,7 @@ from ikrl.kinematics import forward_kinematics, reach, segment_lengths
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACE_STEPS = (1, 2, 3, 5)
+STARTS, ITERATIONS = 16, 150  # the argmax: random starting actions (besides a = 0) and Adam steps per env step
 
 
 def greedy_action(q: torch.Tensor, targets: torch.Tensor, starts: int, iterations: int, generator) -> torch.Tensor:
@@ -94,8 +95,8 @@ def main() -> None:
     parser.add_argument("--grid-size", type=int, default=17)
     parser.add_argument("--epsilon", type=float, default=0.1)
     parser.add_argument("--n-time-steps", type=int, default=400)
-    parser.add_argument("--starts", type=int, default=16, help="random starting actions of the argmax per step")
-    parser.add_argument("--iterations", type=int, default=150, help="Adam steps of the argmax per env step")
+    parser.add_argument("--starts", type=int, default=STARTS, help="random starting actions of the argmax per step")
+    parser.add_argument("--iterations", type=int, default=ITERATIONS, help="Adam steps of the argmax per env step")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/myopic_optimum.json")
     args = parser.parse_args()
