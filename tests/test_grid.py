@@ -109,6 +109,7 @@ OVERLAYS = {
     "thesis_n20": "thesis",
     "thesis_n20_batch256": "thesis",
     "thesis_n20_critic256": "thesis",
+    "thesis_kinematic": "thesis",
 }
 
 

@@ -120,6 +120,7 @@ OPTIONS = [
     {"relabel": {"strategy": "future", "k": 4}},
     {"bootstrap_mask": "thesis_done"},
     {"exploration": "mean"},
+    {"critic_features": "kinematic"},
 ]
 
 

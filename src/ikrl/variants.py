@@ -76,6 +76,15 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
             gamma=0.0,
             target_entropy="auto",
         ),
+        # the critic sees the end effector its action leads to (ikrl.sac.critic_features): the diagnosis's remedy (README)
+        _BASELINE.with_overrides(
+            "baseline_her_gamma0_kinematic",
+            "baseline + HER, gamma 0, kinematic critic",
+            **HER,
+            gamma=0.0,
+            critic_features="kinematic",
+        ),
+        _BASELINE.with_overrides("baseline_kinematic", "baseline, kinematic critic", critic_features="kinematic"),
         # ablations at the thesis protocol: what the thesis code did differently (FACTS §8)
         _BASELINE.with_overrides("baseline_thesis_done", "baseline, thesis done mask", bootstrap_mask="thesis_done"),
         _BASELINE.with_overrides("baseline_mean_acting", "baseline, acting with the mean", exploration="mean"),

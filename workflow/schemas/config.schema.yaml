@@ -104,14 +104,16 @@ properties:
           A latent variant needs its latent model in latent.experiments at each of its N.
           Not in the thesis: baseline_her, latent_4_her (goal relabelling), baseline_her_gamma0 /
           baseline_her_gamma05 (and gamma 0 / 0.5), baseline_her_gamma0_entropy_auto (and target
-          entropy auto); the ablations of the thesis code's defects baseline_thesis_done,
+          entropy auto); baseline_her_gamma0_kinematic, baseline_kinematic (critics that also see the end
+          effector the action leads to, SACConfig.critic_features); the ablations of the thesis code's defects baseline_thesis_done,
           baseline_mean_acting; baseline_gamma0 / 05 / 09 (gamma 0, 0.5, 0.9); baseline_entropy_auto (target entropy auto). Each sets its SAC
           hyperparameters over sac.hyperparameters (ikrl.variants).
         type: array
         items:
           enum: [baseline, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation,
                  baseline_her, latent_4_her, baseline_her_gamma0, baseline_her_gamma05,
-                 baseline_her_gamma0_entropy_auto, baseline_thesis_done,
+                 baseline_her_gamma0_entropy_auto, baseline_her_gamma0_kinematic, baseline_kinematic,
+                 baseline_thesis_done,
                  baseline_mean_acting, baseline_gamma0, baseline_gamma05, baseline_gamma09, baseline_entropy_auto]
         uniqueItems: true
         default: []

@@ -4,6 +4,7 @@ Modules, SB3-like in their split and CleanRL-like in their reading:
 
 * ``config``     -- :class:`SACConfig`, every hyperparameter (Table 9.3 defaults);
 * ``policies``   -- the :class:`Actor` interface, :class:`GaussianActor`, :class:`TwinQ` critics;
+* ``critic_features`` -- :class:`NextEndEffector`, what kinematic critics see besides (s, a);
 * ``latent_actors`` -- :class:`LatentActor` (frozen VAE decoder), :class:`SuperActor` (frozen regressor);
 * ``buffer``     -- :class:`ReplayBuffer`, a seeded numpy ring buffer;
 * ``agent``      -- :class:`SACAgent` and its ``update`` (eqs. 3.20-3.27), :class:`NonFiniteError`;

@@ -6,7 +6,8 @@ Layout (a dict; every value a tensor, str, int, float, bool, None, list or dict)
     ikrl_version     ikrl.__version__      torch_version   torch.__version__
     actor_type       e.g. "gaussian"       actor_kwargs    what rebuilds the actor (Actor.init_kwargs)
     n_joints, obs_dim, action_dim, output_dim, target_entropy
-    critic           {obs_dim, action_dim, hidden, activation, n_critics}
+    critic           {obs_dim, action_dim, hidden, activation, n_critics, features: None or
+                     NextEndEffector.to_dict() (SACConfig.critic_features "kinematic"; absent in older files)}
     config           SACConfig.to_dict()
     seed, episodes_trained, env_steps, updates, env_kwargs
     state            {actor, critic, critic_target: state dicts; log_alpha; optimizers: Adam state dicts}
@@ -31,6 +32,7 @@ import ikrl
 from ikrl.io import atomic_output, load_weights_only
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.config import SACConfig
+from ikrl.sac.critic_features import NextEndEffector
 from ikrl.sac.policies import ACTOR_TYPES, Actor, DeterministicPolicy, TwinQ
 
 FORMAT = "ikrl.sac"
@@ -87,6 +89,7 @@ def checkpoint_dict(
             "hidden": [int(w.shape[-1]) for w in critic.net.weights[:-1]],
             "activation": critic.net.activation,
             "n_critics": critic.n_critics,
+            "features": None if critic.features is None else critic.features.to_dict(),
         },
         "config": agent.config.to_dict(),
         "seed": int(seed),
@@ -194,12 +197,14 @@ def load_checkpoint(
         config = SACConfig.from_dict(data["config"])
         actor = ACTOR_TYPES[actor_type](**data["actor_kwargs"])
         critic_meta = data["critic"]
+        features = critic_meta.get("features")  # absent before critic_features existed
         critic = TwinQ(
             critic_meta["obs_dim"],
             critic_meta["action_dim"],
             critic_meta["hidden"],
             critic_meta["activation"],
             critic_meta["n_critics"],
+            features=None if features is None else NextEndEffector.from_dict(features),
         )
         agent = SACAgent(actor, critic, config)
         agent.load_state_dict(data["state"])

@@ -39,6 +39,7 @@ ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")
 BOOTSTRAP_MASKS = ("terminated", "thesis_done")
 EXPLORATIONS = ("sample", "mean")
 RELABEL_STRATEGIES = ("future",)
+CRITIC_FEATURES = ("none", "kinematic")
 
 THESIS_TARGET_ENTROPY = -40.0
 
@@ -53,6 +54,9 @@ class SACConfig:
             architecture only, the actor's; the critics mirror it ([128, 128]). Set [256, 256]
             for the usual SAC critics.
         activation: hidden activation of both (Table 9.3: ReLU).
+        critic_features: "none" (the thesis's: the critics see concat(s, a)) or "kinematic" (not in the
+            thesis): they also see the end effector the action puts the arm at and its offset to the target,
+            computed by the arm's forward kinematics (``ikrl.sac.critic_features``); the actor is unchanged.
         log_std_min, log_std_max: bounds of the policy's log standard deviation. The raw
             output is mapped smoothly into them, ``min + (max - min) * (tanh(x) + 1) / 2``
             (no dead gradient as with a hard clamp).
@@ -109,6 +113,7 @@ class SACConfig:
     actor_hidden: tuple[int, ...] = (128, 128)
     critic_hidden: tuple[int, ...] = (128, 128)
     activation: str = "relu"
+    critic_features: str = "none"
     log_std_min: float = -5.0
     log_std_max: float = 2.0
     latent_scale: float = 1.0
@@ -153,7 +158,7 @@ class SACConfig:
         for name in self._TUPLE_FIELDS:
             object.__setattr__(self, name, require_layer_sizes(f"SACConfig.{name}", getattr(self, name)))
         for name, choices in (("activation", ACTIVATIONS), ("bootstrap_mask", BOOTSTRAP_MASKS),
-                              ("exploration", EXPLORATIONS)):  # fmt: skip
+                              ("exploration", EXPLORATIONS), ("critic_features", CRITIC_FEATURES)):  # fmt: skip
             require_choice(f"SACConfig.{name}", getattr(self, name), choices)
         if isinstance(self.relabel, Mapping):
             object.__setattr__(self, "relabel", Relabel.from_dict(self.relabel))

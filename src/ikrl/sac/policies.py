@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import abc
 import math
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import torch
@@ -37,6 +37,10 @@ from torch import nn
 
 from ikrl.sac import numpy_acting
 from ikrl.sac.config import SACConfig
+from ikrl.sac.critic_features import critic_features
+
+if TYPE_CHECKING:
+    from ikrl.env import PlanarArmConfig
 
 _LOG2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -286,11 +290,12 @@ class EnsembleMLP(nn.Module):
 
 
 class TwinQ(nn.Module):
-    """The twin (clipped double-Q) critics Q_j(s, a), j = 0, 1, on concat(obs, action).
+    """The twin (clipped double-Q) critics Q_j(s, a), j = 0, 1, on concat(obs, action[, features(obs, action)]).
 
-    Each critic is an MLP (obs_dim + action_dim) -> hidden -> 1 (default [128, 128] ReLU,
-    ``SACConfig.critic_hidden``); both live in one :class:`EnsembleMLP`.
-    ``forward`` returns (n_critics, B).
+    Each critic is an MLP (obs_dim + action_dim [+ features.width]) -> hidden -> 1 (default [128, 128]
+    ReLU, ``SACConfig.critic_hidden``); both live in one :class:`EnsembleMLP`. ``features``: None (the
+    thesis's input), or a module of what else the critics see (``SACConfig.critic_features``,
+    ``ikrl.sac.critic_features``). ``forward`` returns (n_critics, B).
     """
 
     def __init__(
@@ -300,17 +305,30 @@ class TwinQ(nn.Module):
         hidden: tuple[int, ...] | list[int] = (128, 128),
         activation: str = "relu",
         n_critics: int = 2,
+        features: nn.Module | None = None,
     ) -> None:
         super().__init__()
         self.obs_dim, self.action_dim, self.n_critics = int(obs_dim), int(action_dim), int(n_critics)
-        self.net = EnsembleMLP(n_critics, obs_dim + action_dim, hidden, 1, activation)
+        self.features = features
+        width = 0 if features is None else int(features.width)
+        self.net = EnsembleMLP(n_critics, obs_dim + action_dim + width, hidden, 1, activation)
 
     @classmethod
-    def from_config(cls, obs_dim: int, action_dim: int, config: SACConfig) -> TwinQ:
-        return cls(obs_dim, action_dim, config.critic_hidden, config.activation)
+    def from_config(
+        cls, obs_dim: int, action_dim: int, config: SACConfig, env_config: PlanarArmConfig | None = None
+    ) -> TwinQ:
+        """The critics ``config`` describes; ``env_config`` (the arm) is needed for kinematic features."""
+        features = critic_features(config.critic_features, env_config)
+        return cls(obs_dim, action_dim, config.critic_hidden, config.activation, features=features)
+
+    def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """What the critics' MLPs see: (..., obs_dim + action_dim [+ features.width])."""
+        if self.features is None:
+            return torch.cat((obs, action), dim=-1)
+        return torch.cat((obs, action, self.features(obs, action)), dim=-1)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat((obs, action), dim=-1)).squeeze(-1)
+        return self.net(self.critic_input(obs, action)).squeeze(-1)
 
     def min_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """min_j Q_j(s, a), shape (B,)."""

@@ -227,7 +227,7 @@ class PopulationTrainer:
         obs_dim = int(env_config.observation_space().shape[0])
         self.obs_dim = obs_dim
         # Each seed's streams and agent, as SACTrainer makes them.
-        runs = [seeded_run(seed, config, obs_dim, self.n_joints, make_actor) for seed in self.seeds]
+        runs = [seeded_run(seed, config, obs_dim, self.n_joints, make_actor, env_config) for seed in self.seeds]
         self.random_rngs = [run.random_rng for run in runs]
         self.explore_rngs = [run.explore_rng for run in runs]
         self.generators = [run.generator for run in runs]

@@ -216,6 +216,9 @@ class PopulationAgent:
         hidden = [int(w.shape[-1]) for w in first.weights[:-1]]
         in_dim = int(first.weights[0].shape[1])
         self.n_critics = critics[0].n_critics
+        # What else the critics see (SACConfig.critic_features): one arm, so one module for every seed.
+        features = critics[0].features
+        self.critic_features = None if features is None else copy.deepcopy(features).to(self.device)
         self.critic = _ensemble_like(self.n * self.n_critics, in_dim, hidden, 1, first.activation).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.output_dim = self.policy.out_dim
@@ -276,7 +279,8 @@ class PopulationAgent:
 
     def q_values(self, net: EnsembleMLP, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Both critics of every seed: obs (S, B, o), action (S, B, N) -> (S, n_critics, B)."""
-        x = torch.cat((obs, action), dim=-1)
+        parts = (obs, action) if self.critic_features is None else (obs, action, self.critic_features(obs, action))
+        x = torch.cat(parts, dim=-1)
         s, b, width = x.shape
         x = x.unsqueeze(1).expand(s, self.n_critics, b, width).reshape(s * self.n_critics, b, width)
         return net(x).view(s, self.n_critics, b)

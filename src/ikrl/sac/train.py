@@ -39,6 +39,7 @@ import torch
 
 import ikrl
 from ikrl import resume as common
+from ikrl.env import PlanarArmConfig
 from ikrl.resume import ResumeInfo, write_progress
 from ikrl.sac import resume as sac_resume
 from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
@@ -126,17 +127,23 @@ class SeededRun:
 
 
 def seeded_run(
-    seed: int, config: SACConfig, obs_dim: int, n_joints: int, make_actor: ActorFactory | None = None
+    seed: int,
+    config: SACConfig,
+    obs_dim: int,
+    n_joints: int,
+    make_actor: ActorFactory | None = None,
+    env_config: PlanarArmConfig | None = None,
 ) -> SeededRun:
     """The streams of one seed's run, spawned from it (``SeedSequence(seed).spawn(6)``), and its agent,
     initialised under the init stream (the caller's global torch RNG untouched). One function for the
-    single-seed trainer and every member of a population, so a seed draws the same in both."""
+    single-seed trainer and every member of a population, so a seed draws the same in both.
+    ``env_config``: the arm, for critics with kinematic features (``SACConfig.critic_features``)."""
     env_ss, buffer_ss, random_ss, init_ss, noise_ss, explore_ss = np.random.SeedSequence(seed).spawn(6)
     make_actor = make_actor or GaussianActor.from_config
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(int(init_ss.generate_state(1, dtype=np.uint64)[0]))
         actor = make_actor(obs_dim, n_joints, config)
-        critic = TwinQ.from_config(obs_dim, n_joints, config)
+        critic = TwinQ.from_config(obs_dim, n_joints, config, env_config)
     if not isinstance(actor, Actor) or actor.action_dim != n_joints or actor.obs_dim != obs_dim:
         raise ValueError(f"make_actor must return an Actor for obs {obs_dim} -> {n_joints} actions")
     generator = torch.Generator().manual_seed(int(noise_ss.generate_state(1, dtype=np.uint64)[0]))
@@ -189,7 +196,7 @@ class SACTrainer:
         _check_action_space(self.env.action_space, self.n_joints)
         obs_dim = int(self.env.observation_space.shape[0])
 
-        run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor)
+        run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor, self.env.unwrapped.config)
         self._env_seed, self._random_rng, self._explore_rng = run.env_seed, run.random_rng, run.explore_rng
         self.generator, self.agent = run.generator, run.agent
         relabeller = None
