@@ -4,7 +4,8 @@ Rolls each seed's deterministic policy out on the 17 x 17 polar grid (Table 6.1'
 stretched zero pose, 400 steps) and reports, for the targets in the outer quarter of the reach:
 the solved ratio, the mean closest distance, and where the closest point was — the end effector's
 radius against the target's (radial shortfall) and its angle off the target's — and the end
-effector's radius as a fraction of the reach after 5, 20, 50, 100, 200 and 400 steps. An arm that
+effector's radius as a fraction of the reach after 5, 20, 50, 100, 200 and 400 steps (an arm that has
+ended, solved, counts where it ended). An arm that
 folds early and stays folded misses far targets by its radius, not its angle.
 
     python benchmarks/arm_extension.py RUN_DIR --n-joints 20 [--seeds 0 1 2] [--grid-size 17]
@@ -14,25 +15,22 @@ RUN_DIR holds ``N<n>_seed<s>/policy.pt`` (e.g. ``results/thesis_her/sac/baseline
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import gymnasium
 import numpy as np
+from far_targets import grid_targets, policy_path, run_arguments
 from threadpoolctl import threadpool_limits
 
 from ikrl import ENV_ID
 from ikrl.env import OBS_END_EFFECTOR
-from ikrl.evaluate import PolarGrid
-from ikrl.kinematics import reach, segment_lengths
 from ikrl.sac.checkpoint import policy_from_checkpoint
 
 TRACE_STEPS = (5, 20, 50, 100, 200, 400)
 
 
 def roll_out(policy_path: Path, n_joints: int, grid_size: int, epsilon: float, n_time_steps: int) -> dict:
-    max_radius = reach(segment_lengths(n_joints, 1.0))
-    targets = PolarGrid.cell_centres(max_radius, grid_size).targets
+    targets, far, max_radius = grid_targets(n_joints, grid_size)
     policy = policy_from_checkpoint(policy_path, expected_n_joints=n_joints)
     envs = gymnasium.make_vec(ENV_ID, num_envs=len(targets), vectorization_mode="vector_entry_point",
                               n_joints=n_joints, segment_length=1.0, n_time_steps=n_time_steps, epsilon=epsilon)  # fmt: skip
@@ -42,18 +40,20 @@ def roll_out(policy_path: Path, n_joints: int, grid_size: int, epsilon: float, n
         ee_at_closest = obs[:, OBS_END_EFFECTOR].copy()
         running = np.ones(len(targets), bool)
         radius_after = {}
+        ee_last = ee_at_closest.copy()
         for step in range(1, n_time_steps + 1):
             obs, _, terminated, truncated, info = envs.step(policy(obs))
             distance, ee = np.asarray(info["distance"], float), obs[:, OBS_END_EFFECTOR]
             better = running & (distance < closest)
             closest[better], ee_at_closest[better] = distance[better], ee[better]
+            # An arm that has ended stays where it ended (the vector env resets it to a random pose on its next step).
+            ee_last[running] = ee[running]
             if step in TRACE_STEPS:
-                radius_after[step] = np.linalg.norm(ee, axis=1) / max_radius
+                radius_after[step] = np.linalg.norm(ee_last, axis=1) / max_radius
             running &= ~(terminated | truncated)  # solved arms keep their closest point
     finally:
         envs.close()
     target_radius = np.linalg.norm(targets, axis=1)
-    far = target_radius / max_radius > 0.75
     ee_radius = np.linalg.norm(ee_at_closest, axis=1)
     off_angle = np.angle(np.exp(1j * (np.arctan2(ee_at_closest[:, 1], ee_at_closest[:, 0])
                                       - np.arctan2(targets[:, 1], targets[:, 0]))))  # fmt: skip
@@ -70,18 +70,13 @@ def roll_out(policy_path: Path, n_joints: int, grid_size: int, epsilon: float, n
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", type=Path)
-    parser.add_argument("--n-joints", type=int, required=True)
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--grid-size", type=int, default=17)
-    parser.add_argument("--epsilon", type=float, default=0.1)
+    parser = run_arguments(__doc__.splitlines()[0])
     parser.add_argument("--n-time-steps", type=int, default=400)
     args = parser.parse_args()
     threadpool_limits(1, user_api="blas")
     rows = []
     for seed in args.seeds:
-        path = args.run_dir / f"N{args.n_joints}_seed{seed}" / "policy.pt"
+        path = policy_path(args.run_dir, args.n_joints, seed)
         row = roll_out(path, args.n_joints, args.grid_size, args.epsilon, args.n_time_steps)
         rows.append(row)
         trace = ", ".join(f"{k}: {v:.2f}" for k, v in row["r_after"].items())

@@ -18,16 +18,15 @@ RUN_DIR holds ``N<n>_seed<s>/policy.pt`` of a gamma-0 variant (e.g. ``results/th
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 import torch
+from far_targets import grid_targets, policy_path, run_arguments
 from myopic_optimum import ITERATIONS, STARTS, greedy_action
 
 from ikrl.env import make_observation
-from ikrl.evaluate import PolarGrid
-from ikrl.kinematics import forward_kinematics, reach, segment_lengths
+from ikrl.kinematics import forward_kinematics
 from ikrl.sac.checkpoint import load_checkpoint
 
 
@@ -43,9 +42,8 @@ def seed_gap(
     if checkpoint.config.gamma != 0.0:
         raise SystemExit(f"{path}: gamma {checkpoint.config.gamma}; this diagnosis needs a gamma-0 agent")
     actor, critic = checkpoint.actor, checkpoint.agent.critic
-    max_radius = reach(segment_lengths(n_joints, 1.0))
-    grid = PolarGrid.cell_centres(max_radius, grid_size).targets
-    targets = grid[np.linalg.norm(grid, axis=1) / max_radius > 0.75]
+    grid, far, _ = grid_targets(n_joints, grid_size)
+    targets = grid[far]
     q = np.zeros((len(targets), n_joints))
     rows, running = [], np.ones(len(targets), bool)  # the states before a target is reached
     for _ in range(steps):
@@ -80,17 +78,12 @@ def seed_gap(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir", type=Path)
-    parser.add_argument("--n-joints", type=int, required=True)
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--grid-size", type=int, default=17)
+    parser = run_arguments(__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20)
-    parser.add_argument("--epsilon", type=float, default=0.1, help="success radius (Table 9.1)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     generator = torch.Generator().manual_seed(0)
-    results = [seed_gap(args.run_dir / f"N{args.n_joints}_seed{s}" / "policy.pt", args.n_joints, args.grid_size,
+    results = [seed_gap(policy_path(args.run_dir, args.n_joints, s), args.n_joints, args.grid_size,
                         args.steps, generator, args.epsilon) for s in args.seeds]  # fmt: skip
     for key in results[0]:
         values = [r[key] for r in results]
