@@ -149,8 +149,9 @@ def test_options_in_a_population_match_the_single_seed_run(options, schedule):
 
 @pytest.mark.parametrize("schedule", ["episode", "step"])
 def test_a_relabelling_population_is_independent_of_its_members_and_resumes_bit_identically(tmp_path, schedule):
+    """With the step schedule its critics are kinematic too (SACConfig.critic_features)."""
     config = SACConfig(n_episodes=6, start_buffer_size=50, train_iterations=5, schedule=schedule, update_every=3,
-                       relabel={"k": 4})  # fmt: skip
+                       relabel={"k": 4}, critic_features="kinematic" if schedule == "step" else "none")  # fmt: skip
     reference = train_population(config, 2, [0, 4], env_kwargs=ENV)
     alone = train_population(config, 2, [4], env_kwargs=ENV)[0]
     assert alone.history.equals(reference[1].history)
@@ -178,10 +179,12 @@ def test_a_relabelling_population_is_independent_of_its_members_and_resumes_bit_
             assert torch.equal(x, y)
 
 
-def test_a_relabelling_single_run_resumes_bit_identically(tmp_path):
+@pytest.mark.parametrize("critic_features", ["none", "kinematic"])
+def test_a_relabelling_single_run_resumes_bit_identically(tmp_path, critic_features):
     from ikrl.sac import resume as sac_resume
 
-    config = SACConfig(n_episodes=6, start_buffer_size=50, train_iterations=5, relabel={"k": 2})
+    config = SACConfig(n_episodes=6, start_buffer_size=50, train_iterations=5, relabel={"k": 2},
+                       critic_features=critic_features)  # fmt: skip
     reference = filled(config)
     first = SACTrainer(config, 2, 0, env_kwargs=ENV)
     for _ in range(3):
