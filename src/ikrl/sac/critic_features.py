@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_TARGET, PlanarArmConfig
+from ikrl.kinematics import forward_kinematics
 from ikrl.sac.config import CRITIC_FEATURES
 
 KINEMATIC_WIDTH = 4  # ee' (x, y) and ee' - target (x, y)
@@ -30,9 +31,8 @@ class NextEndEffector(nn.Module):
     """(obs (..., 4 + N), action (..., N)) -> (..., 4): ee' = FK(q + a) and ee' - target.
 
     The action is mapped as the environment maps it (``ikrl.env.apply_action``): clipped to the action space
-    [action_low, action_high], rescaled
-    to [action_min, action_max] if ``rescale_actions``, added to q ("strategic") or taken as the angles
-    ("one_shot"); the wrap to [0, 2 pi) is left out, since FK is periodic.
+    [action_low, action_high], rescaled to [action_min, action_max] if ``rescale_actions``, added to q
+    ("strategic") or taken as the angles ("one_shot"); the wrap to [0, 2 pi) is left out, since FK is periodic.
     """
 
     width = KINEMATIC_WIDTH
@@ -72,8 +72,7 @@ class NextEndEffector(nn.Module):
         if self.rescale_actions:
             applied = self.action_min + (applied + 1.0) * (0.5 * (self.action_max - self.action_min))
         angles = obs[..., OBS_ANGLES] + applied if self.action_mode == "strategic" else applied
-        lengths = self.lengths.to(angles.dtype)
-        ee = torch.stack(((lengths * torch.cos(angles)).sum(-1), (lengths * torch.sin(angles)).sum(-1)), dim=-1)
+        ee = forward_kinematics(angles, self.lengths)
         return torch.cat((ee, ee - obs[..., OBS_TARGET]), dim=-1)
 
     def to_dict(self) -> dict[str, Any]:
