@@ -20,11 +20,10 @@ from typing import Any
 import torch
 from torch import nn
 
-from ikrl.env import OBS_ANGLES, OBS_TARGET, PlanarArmConfig
+from ikrl.env import ACTION_MODES, OBS_ANGLES, OBS_TARGET, PlanarArmConfig
 from ikrl.kinematics import forward_kinematics
 from ikrl.sac.config import CRITIC_FEATURES
-
-KINEMATIC_WIDTH = 4  # ee' (x, y) and ee' - target (x, y)
+from ikrl.validation import require_choice
 
 
 class NextEndEffector(nn.Module):
@@ -35,7 +34,7 @@ class NextEndEffector(nn.Module):
     ("strategic") or taken as the angles ("one_shot"); the wrap to [0, 2 pi) is left out, since FK is periodic.
     """
 
-    width = KINEMATIC_WIDTH
+    width = 4  # ee' (x, y) and ee' - target (x, y)
 
     def __init__(
         self,
@@ -48,9 +47,8 @@ class NextEndEffector(nn.Module):
         action_high: float = 1.0,
     ) -> None:
         super().__init__()
-        if action_mode not in ("strategic", "one_shot"):
-            raise ValueError(f"action_mode must be 'strategic' or 'one_shot', got {action_mode!r}")
-        self.action_mode, self.rescale_actions = action_mode, bool(rescale_actions)
+        self.action_mode = require_choice("action_mode", action_mode, ACTION_MODES)
+        self.rescale_actions = bool(rescale_actions)
         self.action_min, self.action_max = float(action_min), float(action_max)
         self.action_low, self.action_high = float(action_low), float(action_high)
         self.register_buffer("lengths", torch.tensor([float(x) for x in lengths], dtype=torch.float32))

@@ -289,6 +289,14 @@ class EnsembleMLP(nn.Module):
         return torch.baddbmm(biases[-1], x, weights[-1])
 
 
+def critic_input(obs: torch.Tensor, action: torch.Tensor, features: nn.Module | None) -> torch.Tensor:
+    """What a critic's MLP sees: concat(obs, action[, features(obs, action)]), (..., o + N [+ features.width]).
+    One function for the single-seed critics (:class:`TwinQ`) and the population's (``ikrl.sac.stacked``)."""
+    if features is None:
+        return torch.cat((obs, action), dim=-1)
+    return torch.cat((obs, action, features(obs, action)), dim=-1)
+
+
 class TwinQ(nn.Module):
     """The twin (clipped double-Q) critics Q_j(s, a), j = 0, 1, on concat(obs, action[, features(obs, action)]).
 
@@ -321,14 +329,8 @@ class TwinQ(nn.Module):
         features = critic_features(config.critic_features, env_config)
         return cls(obs_dim, action_dim, config.critic_hidden, config.activation, features=features)
 
-    def critic_input(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """What the critics' MLPs see: (..., obs_dim + action_dim [+ features.width])."""
-        if self.features is None:
-            return torch.cat((obs, action), dim=-1)
-        return torch.cat((obs, action, self.features(obs, action)), dim=-1)
-
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.net(self.critic_input(obs, action)).squeeze(-1)
+        return self.net(critic_input(obs, action, self.features)).squeeze(-1)
 
     def min_q(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """min_j Q_j(s, a), shape (B,)."""

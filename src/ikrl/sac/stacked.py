@@ -28,7 +28,7 @@ from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
 from ikrl.sac.numpy_acting import NumpyFrozenModel, NumpyStackedPolicy
 from ikrl.sac.optim import _HAS_FUSED_ADAM
-from ikrl.sac.policies import EnsembleMLP, SquashedGaussian, squashed_gaussian_log_prob
+from ikrl.sac.policies import EnsembleMLP, SquashedGaussian, critic_input, squashed_gaussian_log_prob
 
 
 def _ensemble_like(n: int, in_dim: int, hidden: list[int], out_dim: int, activation: str) -> EnsembleMLP:
@@ -279,8 +279,7 @@ class PopulationAgent:
 
     def q_values(self, net: EnsembleMLP, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Both critics of every seed: obs (S, B, o), action (S, B, N) -> (S, n_critics, B)."""
-        parts = (obs, action) if self.critic_features is None else (obs, action, self.critic_features(obs, action))
-        x = torch.cat(parts, dim=-1)
+        x = critic_input(obs, action, self.critic_features)
         s, b, width = x.shape
         x = x.unsqueeze(1).expand(s, self.n_critics, b, width).reshape(s * self.n_critics, b, width)
         return net(x).view(s, self.n_critics, b)
