@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import gymnasium as gym
 import numpy as np
@@ -29,6 +29,8 @@ TASK_TYPES = ("ReachGoalTask",)
 OBS_TARGET = slice(0, 2)
 OBS_END_EFFECTOR = slice(2, 4)
 OBS_ANGLES = slice(4, None)
+
+ArrayT = TypeVar("ArrayT")  # np.ndarray or torch.Tensor (angles_after)
 
 # float32(2*pi) lies above 2*pi, so it bounds every float32-rounded angle in [0, 2*pi).
 _TWO_PI_F32 = np.float32(2.0 * math.pi)
@@ -178,17 +180,22 @@ def sample_reachable_targets(
 
 
 def apply_action(q: np.ndarray, action: np.ndarray, config: PlanarArmConfig) -> np.ndarray:
-    """Joint angles after ``action`` (both (..., N)), wrapped to [0, 2*pi).
+    """Joint angles after ``action`` (both (..., N)), wrapped to [0, 2*pi)."""
+    return wrap_to_2pi(angles_after(q, action, config))
 
-    The action is clipped to the action space first, then rescaled to [action_min, action_max]
-    if ``rescale_actions``; "strategic" adds it to ``q``, "one_shot" takes it as the new angles.
+
+def angles_after(q: ArrayT, action: ArrayT, arm: Any) -> ArrayT:
+    """Joint angles after ``action`` (both (..., N)), not wrapped: numpy arrays or torch tensors alike.
+
+    The action is clipped to [arm.action_low, arm.action_high] first, then rescaled to [action_min, action_max]
+    if ``arm.rescale_actions``; "strategic" adds it to ``q``, "one_shot" takes it as the new angles. ``arm`` is a
+    ``PlanarArmConfig`` or anything with those six attributes (the kinematic critic's features apply this map to
+    tensors, ``ikrl.sac.critic_features``), so the environment and the critic map an action the same way.
     """
-    applied = np.clip(action, config.action_low, config.action_high)
-    if config.rescale_actions:
-        applied = config.action_min + (applied + 1.0) * (0.5 * (config.action_max - config.action_min))
-    if config.action_mode == "strategic":
-        applied = q + applied
-    return wrap_to_2pi(applied)
+    applied = action.clip(arm.action_low, arm.action_high)
+    if arm.rescale_actions:
+        applied = arm.action_min + (applied + 1.0) * (0.5 * (arm.action_max - arm.action_min))
+    return q + applied if arm.action_mode == "strategic" else applied
 
 
 def end_effector_and_distance(q: np.ndarray, target: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

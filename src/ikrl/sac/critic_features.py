@@ -3,7 +3,7 @@
 ``SACConfig.critic_features = "kinematic"`` (not in the thesis; off by default) appends to each critic's
 input concat(s, a) the end effector after the action, ee' = FK(q + a), and its offset to the target,
 ee' - target: four numbers computed, differentiably, by the arm's own forward kinematics
-(``ikrl.kinematics.forward_kinematics``, the environment's action map ``ikrl.env.apply_action``).
+(``ikrl.kinematics.forward_kinematics``, the environment's action map ``ikrl.env.angles_after``).
 
 Why (README, "Why N = 20 stays at half the grid"): eq. 4.2's reward is a function of ee' and the target
 alone, so a critic on raw (s, a) has to learn the forward kinematics of N joints from the actions it has
@@ -20,7 +20,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from ikrl.env import ACTION_MODES, OBS_ANGLES, OBS_TARGET, PlanarArmConfig
+from ikrl.env import ACTION_MODES, OBS_ANGLES, OBS_TARGET, PlanarArmConfig, angles_after
 from ikrl.kinematics import forward_kinematics
 from ikrl.sac.config import CRITIC_FEATURES
 from ikrl.validation import require_choice
@@ -29,9 +29,10 @@ from ikrl.validation import require_choice
 class NextEndEffector(nn.Module):
     """(obs (..., 4 + N), action (..., N)) -> (..., 4): ee' = FK(q + a) and ee' - target.
 
-    The action is mapped as the environment maps it (``ikrl.env.apply_action``): clipped to the action space
-    [action_low, action_high], rescaled to [action_min, action_max] if ``rescale_actions``, added to q
-    ("strategic") or taken as the angles ("one_shot"); the wrap to [0, 2 pi) is left out, since FK is periodic.
+    The action is mapped by the environment's own map (``ikrl.env.angles_after``, with this module's six action
+    attributes): clipped to [action_low, action_high], rescaled to [action_min, action_max] if
+    ``rescale_actions``, added to q ("strategic") or taken as the angles ("one_shot"); without the environment's
+    wrap to [0, 2 pi), since FK is periodic.
     """
 
     width = 4  # ee' (x, y) and ee' - target (x, y)
@@ -66,11 +67,7 @@ class NextEndEffector(nn.Module):
         )
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        applied = action.clamp(self.action_low, self.action_high)
-        if self.rescale_actions:
-            applied = self.action_min + (applied + 1.0) * (0.5 * (self.action_max - self.action_min))
-        angles = obs[..., OBS_ANGLES] + applied if self.action_mode == "strategic" else applied
-        ee = forward_kinematics(angles, self.lengths)
+        ee = forward_kinematics(angles_after(obs[..., OBS_ANGLES], action, self), self.lengths)
         return torch.cat((ee, ee - obs[..., OBS_TARGET]), dim=-1)
 
     def to_dict(self) -> dict[str, Any]:
