@@ -161,3 +161,24 @@ def test_the_figure_draws_the_curves_and_names_a_history_without_them(tmp_path):
     with pytest.raises(ValueError, match="h4.csv: no grid evaluations"):
         figures.solved_ratio_curves({"N = 2": {"baseline": [str(tmp_path / "h4.csv")]}}, tmp_path / "g.png", "t")
     assert not (tmp_path / "g.png").exists()
+
+
+def test_a_curve_whose_seeds_share_one_evaluation_is_a_point(tmp_path):
+    """Relabelled runs at N = 2 end after ~100k env steps: with an evaluation every 50k, seeds may share only
+    the first; the curve is then drawn as a point with its error bar, not as a line of no length."""
+    import matplotlib.pyplot as plt
+
+    from ikrl import figures
+
+    histories = []
+    for seed, (stop, solved) in enumerate([(90, 0.8), (120, 0.6)]):
+        frame = pd.DataFrame({"episode": [1, 2, 3], "env_steps": [50, stop - 10, stop], "seed": seed,
+                              "grid_solved_ratio": [solved, math.nan, 1.0 if stop > 100 else math.nan]})  # fmt: skip
+        histories.append(frame.dropna(subset=["grid_solved_ratio"]))
+    fig, ax = plt.subplots()
+    line = figures._mean_std_band(ax, histories, "grid_solved_ratio", "baseline + HER", "env_steps", color="C0")
+    np.testing.assert_allclose(np.asarray(line.get_xdata(), dtype=float), [50])
+    np.testing.assert_allclose(np.asarray(line.get_ydata(), dtype=float), [0.7])
+    assert line.get_marker() == "o"
+    assert [t.get_text() for t in ax.legend().get_texts()] == ["baseline + HER (2 seeds)"]
+    plt.close(fig)

@@ -246,10 +246,18 @@ def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> 
 def _mean_std_band(
     ax: plt.Axes, histories: list[pd.DataFrame], column: str, label: str, x: str = "episode", **style
 ) -> plt.Line2D:
-    """Mean ± std over seeds of one per-episode column; returns the mean's line."""
+    """Mean ± std over seeds of one per-episode column; returns the mean's line.
+
+    Where the seeds share a single x (by env steps: e.g. learning curves of runs so short that every seed has
+    one grid evaluation in common) it is a point with an error bar, not a line of no length."""
     values = _aligned(histories, column, x)
     mean, std = values.mean(axis=1), values.std(axis=1, ddof=1) if values.shape[1] > 1 else 0 * values.mean(axis=1)
-    (line,) = ax.plot(mean.index, mean, label=f"{label} ({values.shape[1]} seeds)", **style)
+    label = f"{label} ({values.shape[1]} seeds)"
+    if len(mean) == 1:
+        colour = {"color": style["color"]} if "color" in style else {}
+        bar = ax.errorbar(mean.index, mean, yerr=std, fmt="o", capsize=3, label=label, **colour)
+        return bar.lines[0]
+    (line,) = ax.plot(mean.index, mean, label=label, **style)
     ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
     return line
 
