@@ -170,11 +170,9 @@ def test_a_curve_whose_seeds_share_one_evaluation_is_a_point(tmp_path):
 
     from ikrl import figures
 
-    histories = []
-    for seed, (stop, solved) in enumerate([(90, 0.8), (120, 0.6)]):
-        frame = pd.DataFrame({"episode": [1, 2, 3], "env_steps": [50, stop - 10, stop], "seed": seed,
-                              "grid_solved_ratio": [solved, math.nan, 1.0 if stop > 100 else math.nan]})  # fmt: skip
-        histories.append(frame.dropna(subset=["grid_solved_ratio"]))
+    # seed 0 is evaluated at 50 env steps only, seed 1 at 50 and 120: they share x = 50
+    histories = [pd.DataFrame({"env_steps": [50], "grid_solved_ratio": [0.8]}),
+                 pd.DataFrame({"env_steps": [50, 120], "grid_solved_ratio": [0.6, 1.0]})]  # fmt: skip
     fig, ax = plt.subplots()
     line = figures._mean_std_band(ax, histories, "grid_solved_ratio", "baseline + HER", "env_steps", color="C0")
     np.testing.assert_allclose(np.asarray(line.get_xdata(), dtype=float), [50])
