@@ -22,6 +22,23 @@ def _xdist_group(item) -> str:
     return "smoke_run" if "smoke_run" in item.fixturenames or item.path.name == "test_slurm.py" else item.path.name
 
 
+def pytest_addoption(parser):
+    parser.addoption(
+        "--learning-seed-offset", type=int, default=0,
+        help="add this to every learning test's seeds (marker 'learning'; benchmarks/learning_margins.py "
+        "measures their margins on other seeds)",
+    )  # fmt: skip
+
+
+@pytest.fixture
+def learning_seeds(request, record_property):
+    """``learning_seeds(0, 1)``: a learning test's seeds (shifted by --learning-seed-offset). Its measured
+    value goes to ``record_property("measured", ...)``, its bound to ``"bound"`` (in the JUnit XML)."""
+    offset = request.config.getoption("--learning-seed-offset")
+    record_property("seed_offset", offset)
+    return lambda *seeds: [seed + offset for seed in seeds]
+
+
 def pytest_collection_modifyitems(config, items):
     """Groups for `pytest -n N --dist loadgroup --no-loadscope-reorder` (`make test`): a worker takes
     whole groups in collection order, so the longest go first (no worker left with a long group at
@@ -29,6 +46,8 @@ def pytest_collection_modifyitems(config, items):
     slow = {_xdist_group(item) for item in items if item.get_closest_marker("slow")}
     for item in items:
         item.add_marker(pytest.mark.xdist_group(_xdist_group(item)))
+        if item.get_closest_marker("learning"):  # a learning test is numerically sensitive too
+            item.add_marker(pytest.mark.numerics)
     rank = {"smoke_run": 0, **{group: 1 for group in slow - {"smoke_run"}}}
     items.sort(key=lambda item: rank.get(_xdist_group(item), 2))  # stable: file order within a rank
 

@@ -77,8 +77,9 @@ def test_bad_critic_features_are_refused_naming_the_key():
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 @pytest.mark.timeout(300)
-def test_a_kinematic_critic_learns_ten_joints_faster():
+def test_a_kinematic_critic_learns_ten_joints_faster(learning_seeds, record_property):
     """N = 10, relabelling and gamma 0, 6,000 env steps of the default config's step schedule (an update of 128
     every 4 steps), seeds 0 and 1 as one population: the kinematic critic solves >= 0.55 of the 9 x 9 grid on
     average. Measured (seeds 0-3): kinematic 0.58 / 0.70 / 0.65 / 0.68, the same without it 0.40 / 0.49 / 0.41 /
@@ -89,6 +90,8 @@ def test_a_kinematic_critic_learns_ten_joints_faster():
         schedule="step", update_every=4, batch_size=128, start_buffer_size=1000, n_episodes=10**6, max_env_steps=6000,
         gamma=0.0, relabel={"strategy": "future", "k": 4}, critic_features="kinematic",
     )  # fmt: skip
-    results = train_population(config, 10, [0, 1], env_kwargs={"n_time_steps": 100})
+    results = train_population(config, 10, learning_seeds(0, 1), env_kwargs={"n_time_steps": 100})
     solved = [evaluate_policy(r.policy(), 10, grid_size=9).solved_ratio for r in results]
+    record_property("measured", solved)
+    record_property("bound", "mean >= 0.55")
     assert np.mean(solved) >= 0.55, solved

@@ -85,6 +85,7 @@ def assert_same_state(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) ->
 # ------------------------------------------------------------------------------ SAC resume
 
 
+@pytest.mark.numerics
 def test_sac_resume_is_bit_identical_to_an_uninterrupted_run(tmp_path):
     reference = train_sac(SAC, 2, seed=3, env_kwargs=ENV)
 
@@ -107,6 +108,7 @@ def test_sac_resume_is_bit_identical_to_an_uninterrupted_run(tmp_path):
     assert not resume.exists() and not progress_path(resume).exists() and not leftover.exists()
 
 
+@pytest.mark.numerics
 def test_sac_resume_with_the_episode_schedule(tmp_path):
     config = SAC.replace(schedule="episode", train_iterations=5, n_episodes=6)
     reference = train_sac(config, 3, seed=0, env_kwargs=ENV)
@@ -155,6 +157,7 @@ def dataset_file(tmp_path_factory):
 LATENT = LatentConfig(n_joints=2, kind="vae", latent_dim=2, num_epochs=9, batch_size=50, val_interval=2, shuffle=True)
 
 
+@pytest.mark.numerics
 def test_latent_resume_is_bit_identical_to_an_uninterrupted_run(tmp_path, dataset_file):
     reference = train_latent(LATENT, dataset_file, tmp_path / "reference", seed=1)
 
@@ -356,10 +359,27 @@ def kill_past(project: Path, proc: subprocess.Popen, episode: int, signum: int) 
     return pid, seen
 
 
-def assert_no_declared_output(project: Path) -> None:
+def assert_no_declared_output(project: Path, *, partial_files: bool = False) -> None:
+    """No output of the killed job; no temporary file either, unless a SIGKILL may have cut a write short
+    (``partial_files``: nothing can remove those until the job's next run)."""
     for name in ("policy.pt", "history.csv"):
         assert not (project / SAC_DIR / name).exists(), name
-    assert not list((project / SAC_DIR).glob("*.partial*"))
+    if not partial_files:
+        assert not list((project / SAC_DIR).glob(".*.partial*"))
+
+
+def kill_inside_a_write(target: Path) -> Path:
+    """What a SIGKILL inside a write of ``target`` leaves: a process killed within ``atomic_output``."""
+    code = (
+        "import os, signal, sys\n"
+        "from ikrl.io import atomic_output\n"
+        "with atomic_output(sys.argv[1]) as tmp:\n"
+        "    tmp.write_bytes(b'half a resume state')\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
+    assert subprocess.run([sys.executable, "-c", code, str(target)]).returncode == -signal.SIGKILL
+    (partial,) = target.parent.glob(f".{target.name}.*.partial*")
+    return partial
 
 
 def resumed_at(project: Path) -> tuple[int, int]:
@@ -393,7 +413,8 @@ def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, faults_sche
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-    assert_no_declared_output(project)
+    assert_no_declared_output(project, partial_files=True)  # the kill may have landed inside a write
+    killed_write = kill_inside_a_write(resume)  # and here it surely did, as far as the rerun can tell
     (orphan,) = runs_of(project, "train_sac")
     assert orphan.info.status == "RUNNING"  # nobody could close it
     assert orphan.data.tags["ikrl.pid"] == str(pid) and orphan.data.tags["ikrl.host"]
@@ -416,6 +437,7 @@ def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, faults_sche
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
     assert resumed_at(project) == (INTERVAL * (killed_at // INTERVAL), killed_at % INTERVAL)
+    assert not killed_write.exists()  # the rerun removed the killed write's temporary file
     assert_no_declared_output(project)
     second = runs_of(project, "train_sac")[-1]
     assert second.info.status == "KILLED" and "SIGTERM" in second.data.tags["error"]

@@ -27,6 +27,10 @@ from ikrl.latent import (
     train_latent,
 )
 
+# Equalities between differently batched computations, learning: .ci/run runs these twice.
+pytestmark = pytest.mark.numerics
+
+
 PI = math.pi
 
 
@@ -243,12 +247,16 @@ def _zero_action_distance(path) -> float:
 LEARNED_BOUND = 0.11
 
 
-def test_vae_learns_n2(data_n2, tmp_path):
+@pytest.mark.learning
+def test_vae_learns_n2(data_n2, tmp_path, learning_seeds, record_property):
     assert _zero_action_distance(data_n2["position"]) == pytest.approx(0.157, abs=0.01)
     config = LatentConfig(n_joints=2, latent_dim=4, num_epochs=200, batch_size=100, val_interval=10)
     logger = RecordingLogger()
-    result = train_latent(config, data_n2["position"], tmp_path, seed=0, logger=logger, progress=False)
+    (seed,) = learning_seeds(0)
+    result = train_latent(config, data_n2["position"], tmp_path, seed=seed, logger=logger, progress=False)
     history = result.history
+    record_property("measured", [result.test_distance, float(history["val_distance"].min())])
+    record_property("bound", f"test and best validation distance < {LEARNED_BOUND}")
     assert history["val_distance"].iloc[0] > 0.2
     assert result.test_distance < LEARNED_BOUND
     assert history["val_distance"].min() < LEARNED_BOUND
@@ -267,17 +275,21 @@ def test_vae_learns_n2(data_n2, tmp_path):
     raw = torch.load(result.best_checkpoint, weights_only=True)
     md = raw["metadata"]
     assert (md["kind"], md["n_joints"], md["latent_dim"], md["loss"], md["seed"], md["role"]) == (
-        "vae", 2, 4, "distance", 0, "best")  # fmt: skip
+        "vae", 2, 4, "distance", seed, "best")  # fmt: skip
     assert md["epoch"] == result.best_epoch and md["val_loss"] == pytest.approx(result.best_val_loss)
     assert md["test_loss"] == pytest.approx(result.test_loss) and md["config"] == config.to_dict()
     assert md["dataset"]["n_joints"] == 2 and md["dataset"]["mode"] == "target_gaussian"
     assert torch.load(result.last_checkpoint, weights_only=True)["metadata"]["epoch"] == 199
 
 
-def test_supervised_learns_n2(data_n2, tmp_path):
+@pytest.mark.learning
+def test_supervised_learns_n2(data_n2, tmp_path, learning_seeds, record_property):
     config = LatentConfig.thesis("supervised", 2, num_epochs=100, batch_size=100, val_interval=10,
                                  learning_rate=0.003)  # fmt: skip
-    result = train_latent(config, data_n2["position"], tmp_path, seed=0, progress=False)
+    (seed,) = learning_seeds(0)
+    result = train_latent(config, data_n2["position"], tmp_path, seed=seed, progress=False)
+    record_property("measured", result.test_distance)
+    record_property("bound", f"test distance < {LEARNED_BOUND}")
     assert result.history["val_distance"].iloc[0] > 0.3
     assert result.test_distance < LEARNED_BOUND
     assert result.history["val_kl"].isna().all()

@@ -258,8 +258,9 @@ def test_actor_refuses_a_model_of_another_arm():
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 @pytest.mark.timeout(400)
-def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path):
+def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path, learning_seeds, record_property):
     """A VAE decoder trained here (N = 2, latent 4, distance loss), frozen inside a
     LatentActor; SAC then trains the latent policy. The deterministic policy must
     solve >= 80 % of the 9 x 9 evaluation grid (from (2, 0), 400-step budget, epsilon 0.1).
@@ -279,7 +280,8 @@ def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path):
     sizes = {"train": 5000, "val": 1000, "test": 1000}
     save_dataset(dataset, generate_dataset(2, target_mode="position", seed=0, sizes=sizes))
     vae_config = LatentConfig.thesis("vae", 2, latent_dim=4, num_epochs=150, batch_size=256, val_interval=10)
-    vae = train_latent(vae_config, dataset, tmp_path / "vae", seed=0, progress=False)
+    (seed,) = learning_seeds(0)
+    vae = train_latent(vae_config, dataset, tmp_path / "vae", seed=seed, progress=False)
     assert vae.best_val_loss < 0.1, vae.history.tail(3)  # the decoder learnt to reach (the zero action: ~0.16)
 
     make_actor = frozen_model_actor_factory(vae.best_checkpoint, kind="vae", n_joints=2, latent_dim=4)
@@ -287,7 +289,9 @@ def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path):
         schedule="step", update_every=2, batch_size=128, tau=0.005, start_buffer_size=1000,
         n_episodes=10**6, max_env_steps=10_000, latent_scale=2.0, gamma=0.0,
     )  # fmt: skip
-    result = train_sac(config, 2, seed=0, env_kwargs={"n_time_steps": 100}, make_actor=make_actor)
+    result = train_sac(config, 2, seed=seed, env_kwargs={"n_time_steps": 100}, make_actor=make_actor)
     assert isinstance(result.agent.actor, LatentActor)
     evaluation = evaluate_policy(result.policy(), 2, grid_size=9)
+    record_property("measured", [vae.best_val_loss, evaluation.solved_ratio])
+    record_property("bound", "decoder val loss < 0.1, solved >= 0.8")
     assert evaluation.solved_ratio >= 0.8, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))

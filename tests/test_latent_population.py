@@ -10,6 +10,9 @@ from ikrl.data import generate_dataset, save_dataset
 from ikrl.latent import LatentConfig, load_latent_model, train_latent
 from ikrl.latent.population import train_latent_population
 
+# Equalities between differently batched computations, learning: .ci/run runs these twice.
+pytestmark = pytest.mark.numerics
+
 SIZES = {"train": 240, "val": 60, "test": 40}
 
 
@@ -21,6 +24,12 @@ def datasets(tmp_path_factory):
         paths[mode] = root / f"{mode}.npz"
         save_dataset(paths[mode], generate_dataset(3, "target_gaussian", seed=0, target_mode=mode, sizes=SIZES))
     return paths
+
+
+# Stacked (vmapped) against one-seed computations: equal to float32 rounding, 10x above the largest
+# difference measured over the dispatch settings tests/dispatch_settings.txt lists (7 epochs of tiny models).
+FLOAT32_HISTORY = {"check_exact": False, "rtol": 1e-4, "atol": 1e-6}
+FLOAT32_WEIGHTS = {"rtol": 1e-4, "atol": 1e-5}
 
 
 class Kill(Exception):
@@ -49,23 +58,41 @@ def config(kind: str, **changes) -> LatentConfig:
     [("vae", {}), ("vae", {"shuffle": True}), ("supervised", {}), ("vae", {"loss": "imitation"})],
     ids=["vae", "vae-shuffled", "supervised", "vae-imitation"],
 )
-def test_each_seed_is_its_single_run_bit_for_bit(datasets, tmp_path, kind, changes):
-    """Same initial weights, noise and batches per seed: histories and checkpoints equal exactly."""
+def test_each_seed_is_its_single_run(datasets, tmp_path, kind, changes):
+    """Same initial weights, noise and batches per seed: histories and checkpoints equal to float32 rounding.
+
+    Not bit for bit: the stacked matmuls are batched (vmap), the single run's are not, and which kernel
+    and summation order a CPU's MKL / oneDNN picks for each differs across CPUs (measured: 1e-7 to 7e-6
+    relative in the histories after these 7 epochs)."""
     cfg = config(kind, **changes)
     dataset = datasets[cfg.target_mode]
     seeds = [3, 0, 5]
     results = train_latent_population(cfg, dataset, [tmp_path / f"pop{s}" for s in seeds], seeds=seeds)
     for seed, result in zip(seeds, results):
         single = train_latent(cfg, dataset, tmp_path / f"single{seed}", seed=seed)
-        pd.testing.assert_frame_equal(result.history, single.history, check_exact=True)
-        assert (result.best_epoch, result.best_val_loss, result.test_loss) == (
-            single.best_epoch, single.best_val_loss, single.test_loss)  # fmt: skip
+        pd.testing.assert_frame_equal(result.history, single.history, **FLOAT32_HISTORY)
+        assert result.best_epoch == single.best_epoch
+        assert (result.best_val_loss, result.test_loss) == pytest.approx((single.best_val_loss, single.test_loss),
+                                                                        rel=FLOAT32_HISTORY["rtol"])  # fmt: skip
         for role in ("best", "last"):
             mine, _ = load_latent_model(tmp_path / f"pop{seed}" / f"{role}.pt", expect_kind=kind)
             theirs, metadata = load_latent_model(tmp_path / f"single{seed}" / f"{role}.pt")
             assert metadata["seed"] == seed
             for a, b in zip(mine.state_dict().values(), theirs.state_dict().values()):
-                assert torch.equal(a, b)
+                torch.testing.assert_close(a, b, **FLOAT32_WEIGHTS)
+
+
+def test_a_population_trained_twice_is_the_same_bit_for_bit(datasets, tmp_path):
+    """The same computation run twice in one process: here exact equality is the arithmetic's guarantee."""
+    cfg = config("vae", shuffle=True)
+    seeds = [1, 2]
+    runs = [train_latent_population(cfg, datasets["position"], [tmp_path / f"{i}_{s}" for s in seeds], seeds=seeds)
+            for i in range(2)]  # fmt: skip
+    for a, b in zip(*runs):
+        pd.testing.assert_frame_equal(a.history, b.history, check_exact=True)
+        for x, y in zip(torch.load(a.last_checkpoint, weights_only=True)["state_dict"].values(),
+                        torch.load(b.last_checkpoint, weights_only=True)["state_dict"].values()):  # fmt: skip
+            assert torch.equal(x, y)
 
 
 def test_a_killed_latent_population_resumes_bit_identically(datasets, tmp_path):
@@ -95,7 +122,8 @@ def test_a_killed_latent_population_resumes_bit_identically(datasets, tmp_path):
 @pytest.mark.parametrize("precision", ["float32", "bfloat16"])
 def test_sequential_batching_gives_the_stacked_populations_weights(datasets, tmp_path, precision):
     """Seed after seed (train_latent per seed) is a speed choice only: the stacked population's histories
-    and weights in float32; in bfloat16 the batched matmuls round differently, so to bfloat16's tolerance."""
+    and weights to float32 rounding in float32, to bfloat16's in bfloat16 (the batched matmuls round
+    differently from the single ones)."""
     cfg = config("vae", num_epochs=5, precision=precision)
     seeds = [2, 0]
     stacked = train_latent_population(cfg, datasets["position"], [tmp_path / f"st{s}" for s in seeds], seeds=seeds)
@@ -103,23 +131,22 @@ def test_sequential_batching_gives_the_stacked_populations_weights(datasets, tmp
                                          seeds=seeds, batching="sequential")  # fmt: skip
     for seed, a, b in zip(seeds, stacked, sequential):
         assert b.metadata["seed"] == seed and b.best_checkpoint == tmp_path / f"sq{seed}" / "best.pt"
-        exact = precision == "float32"
-        pd.testing.assert_frame_equal(
-            a.history, b.history, check_exact=exact, rtol=0 if exact else 2e-2, atol=0 if exact else 5e-3
-        )
+        float32 = precision == "float32"
+        history = FLOAT32_HISTORY if float32 else {"check_exact": False, "rtol": 2e-2, "atol": 5e-3}
+        pd.testing.assert_frame_equal(a.history, b.history, **history)
         mine = torch.load(a.last_checkpoint, weights_only=True)["state_dict"]
         theirs = torch.load(b.last_checkpoint, weights_only=True)["state_dict"]
         for key in mine:
-            if exact:
-                assert torch.equal(mine[key], theirs[key]), key
-            else:
-                torch.testing.assert_close(mine[key], theirs[key], rtol=0, atol=2e-2)
+            weights = FLOAT32_WEIGHTS if float32 else {"rtol": 0, "atol": 2e-2}
+            torch.testing.assert_close(mine[key], theirs[key], **weights)
 
 
 def test_a_killed_sequential_population_resumes_each_seed_from_its_own_state(datasets, tmp_path):
+    """Against an uninterrupted sequential run (the same computations): bit for bit."""
     cfg = config("vae", num_epochs=9)
     seeds = [0, 1]
-    reference = train_latent_population(cfg, datasets["position"], [tmp_path / f"ref{s}" for s in seeds], seeds=seeds)
+    reference = train_latent_population(cfg, datasets["position"], [tmp_path / f"ref{s}" for s in seeds], seeds=seeds,
+                                        batching="sequential")  # fmt: skip
 
     outs = [tmp_path / f"run{s}" for s in seeds]
     resume = outs[0] / "resume.pt"

@@ -23,6 +23,9 @@ from ikrl.sac.policies import TwinQ
 from ikrl.sac.population import PopulationTrainer
 from ikrl.sac.stacked import PopulationAgent
 
+# Equalities between differently batched computations, learning: .ci/run runs these twice.
+pytestmark = pytest.mark.numerics
+
 N = 3
 OBS_DIM = 4 + N
 ACTIVATIONS = ["relu", "tanh", "elu", "leaky_relu"]

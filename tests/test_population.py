@@ -12,6 +12,9 @@ from ikrl.sac import resume as sac_resume
 from ikrl.sac.population import PopulationTrainer, check_seeds, train_population
 from ikrl.sac.stacked import _to_single
 
+# Equalities between differently batched computations, learning: .ci/run runs these twice.
+pytestmark = pytest.mark.numerics
+
 ENV = {"n_time_steps": 30}
 COLUMNS = ["episode", "env_steps", "updates", "episode_length", "n_updates"]
 VALUES = ["return", "final_distance", "log_prob", "alpha", "critic_loss", "actor_loss", "q_value"]
@@ -227,8 +230,9 @@ def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor, 
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 @pytest.mark.timeout(300)
-def test_population_learns_to_reach_on_two_joints():
+def test_population_learns_to_reach_on_two_joints(learning_seeds, record_property):
     """N = 2, three seeds in one population with goal relabelling and a myopic critic (HER, gamma 0:
     the fastest learner of the README's default-budget table; the single-seed learning test keeps
     Table 9.3's gamma), 8,000 env steps: each seed's deterministic policy must solve >= 80 % of the
@@ -237,8 +241,10 @@ def test_population_learns_to_reach_on_two_joints():
         schedule="step", update_every=1, gradient_steps=1, batch_size=64, tau=0.005, start_buffer_size=1000,
         n_episodes=10**6, max_env_steps=8_000, gamma=0.0, relabel={"strategy": "future", "k": 4},
     )  # fmt: skip
-    results = train_population(config, 2, [0, 1, 2], env_kwargs={"n_time_steps": 100})
+    results = train_population(config, 2, learning_seeds(0, 1, 2), env_kwargs={"n_time_steps": 100})
     solved = [evaluate_policy(r.policy(), 2, grid_size=9).solved_ratio for r in results]
+    record_property("measured", solved)
+    record_property("bound", "min >= 0.8")
     assert min(solved) >= 0.8, solved
 
 

@@ -124,6 +124,7 @@ OPTIONS = [
 ]
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("options", OPTIONS, ids=lambda o: next(iter(o)))
 @pytest.mark.parametrize("schedule", ["episode", "step"])
 def test_options_in_a_population_match_the_single_seed_run(options, schedule):
@@ -147,6 +148,7 @@ def test_options_in_a_population_match_the_single_seed_run(options, schedule):
         np.testing.assert_allclose(result[values].to_numpy(), reference[values].to_numpy(), rtol=2e-3, atol=2e-4)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("schedule", ["episode", "step"])
 def test_a_relabelling_population_is_independent_of_its_members_and_resumes_bit_identically(tmp_path, schedule):
     """With the step schedule its critics are kinematic too (SACConfig.critic_features)."""
@@ -179,6 +181,7 @@ def test_a_relabelling_population_is_independent_of_its_members_and_resumes_bit_
             assert torch.equal(x, y)
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("critic_features", ["none", "kinematic"])
 def test_a_relabelling_single_run_resumes_bit_identically(tmp_path, critic_features):
     from ikrl.sac import resume as sac_resume
@@ -256,8 +259,9 @@ def test_the_config_schema_admits_exactly_the_registered_variants():
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 @pytest.mark.timeout(600)  # 105 s in `make test` here, 279 s with a worker more than cores (CONTRIBUTING)
-def test_relabelling_learns_faster_than_plain_sac_at_five_joints():
+def test_relabelling_learns_faster_than_plain_sac_at_five_joints(learning_seeds, record_property):
     """N = 5, Table 9.3's gamma, 10,000 env steps of the per-step schedule, seeds 0 and 1 as one
     population each: goal relabelling (k = 4) solves more of the 9 x 9 grid than plain SAC on average,
     by a margin (measured, 3 seeds each: plain 0.37 / 0.33 / 0.33, relabelled 0.51 / 0.73 / 0.37 for
@@ -269,8 +273,10 @@ def test_relabelling_learns_faster_than_plain_sac_at_five_joints():
             schedule="step", update_every=1, gradient_steps=1, batch_size=64, tau=0.005, start_buffer_size=1000,
             n_episodes=10**6, max_env_steps=10_000, relabel=relabel,
         )  # fmt: skip
-        results = train_population(config, 5, [0, 1], env_kwargs={"n_time_steps": 100})
+        results = train_population(config, 5, learning_seeds(0, 1), env_kwargs={"n_time_steps": 100})
         return [evaluate_policy(r.policy(), 5, grid_size=9).solved_ratio for r in results]
 
     plain, relabelled = solved(None), solved({"strategy": "future", "k": 4})
+    record_property("measured", [plain, relabelled])
+    record_property("bound", "mean(relabelled) >= mean(plain) + 0.1")
     assert np.mean(relabelled) >= np.mean(plain) + 0.1, (plain, relabelled)

@@ -273,6 +273,7 @@ def test_update_moves_the_networks_and_soft_updates_the_targets():
     assert all(p.grad is None and not p.requires_grad for p in agent.critic_target.parameters())
 
 
+@pytest.mark.numerics
 @pytest.mark.parametrize("fused", [True, False])
 def test_flat_adam_matches_torch_adam(monkeypatch, fused):
     import ikrl.sac.optim as optim
@@ -431,6 +432,7 @@ def test_refuses_an_action_space_the_tanh_cannot_cover():
 # --------------------------------------------------------------------------- determinism
 
 
+@pytest.mark.numerics
 def test_same_seed_same_history_other_seed_differs():
     config = TINY.replace(n_episodes=3)
     rng_state = torch.random.get_rng_state()
@@ -443,6 +445,7 @@ def test_same_seed_same_history_other_seed_differs():
     assert not first["return"].equals(other["return"])
 
 
+@pytest.mark.numerics
 def test_a_trainer_restored_from_its_state_dict_goes_on_as_if_never_stopped():
     """``load_state_dict(state_dict())`` between episodes, into a fresh trainer and into one that went on
     meanwhile: both end with the uninterrupted run's history and weights, bit for bit."""
@@ -619,8 +622,9 @@ def test_save_checkpoint_is_atomic_and_leaves_no_partial_files(trained, tmp_path
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 @pytest.mark.timeout(240)
-def test_sac_learns_to_reach_on_two_joints():
+def test_sac_learns_to_reach_on_two_joints(learning_seeds, record_property):
     """N = 2: the deterministic policy must solve >= 80 % of the 9 x 9 evaluation grid (from (2, 0),
     400-step budget, epsilon 0.1).
 
@@ -639,6 +643,9 @@ def test_sac_learns_to_reach_on_two_joints():
         n_episodes=10**6,
         max_env_steps=25_000,
     )
-    result = train_sac(config, 2, seed=0, env_kwargs={"n_time_steps": 100})
+    (seed,) = learning_seeds(0)
+    result = train_sac(config, 2, seed=seed, env_kwargs={"n_time_steps": 100})
     evaluation = evaluate_policy(result.policy(), 2, grid_size=9)
+    record_property("measured", evaluation.solved_ratio)
+    record_property("bound", ">= 0.8")
     assert evaluation.solved_ratio >= 0.8, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))

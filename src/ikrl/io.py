@@ -29,6 +29,19 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         tmp.unlink(missing_ok=True)
 
 
+def remove_partial_files(directory: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files of ``atomic_output`` writes that a SIGKILL cut short in ``directory``
+    (``.<name>.*.partial*``: nothing else can remove them); return what was deleted.
+
+    For a job's own output directory at the job's start: only that job writes there, so a partial file
+    is never a write in progress."""
+    folder = Path(directory)
+    stale = sorted(folder.glob(".*.partial*")) if folder.is_dir() else []
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return stale
+
+
 def write_csv(frame, path: str | os.PathLike) -> Path:
     """A pandas DataFrame as a CSV at ``path`` (no index), atomically."""
     with atomic_output(path) as tmp:

@@ -23,7 +23,7 @@ from typing import Any
 
 from ikrl import tracking
 from ikrl.histories import latent_history, sac_history
-from ikrl.io import write_csv
+from ikrl.io import remove_partial_files, write_csv
 from ikrl.resume import discard, resume_path
 
 _log = logging.getLogger("ikrl")
@@ -52,6 +52,7 @@ def train_sac_job(
     from ikrl.sac import train_sac
     from ikrl.sac.population import train_population
 
+    _remove_killed_writes(outs)
     resume = resume_path(outs[0].parent)  # beside the outputs, not one of them: survives a rerun
     common = {"env_kwargs": env_kwargs, "make_actor": make_actor, "resume": resume,
               "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run),
@@ -95,6 +96,7 @@ def train_latent_job(
     from ikrl.latent import train_latent
     from ikrl.latent.population import resume_files, train_latent_population
 
+    _remove_killed_writes(outs)
     out_dirs = [out.parent for out in outs]
     resume = resume_path(out_dirs[0])  # the first seed's directory holds a population's state
     common = {"resume": resume, "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}
@@ -128,6 +130,14 @@ def train_latent_job(
     for state in resume_files(resume, out_dirs, batching if population else "stacked"):
         discard(state)
     return [Path(result.best_checkpoint) for result in results]
+
+
+def _remove_killed_writes(outs: list[Path]) -> None:
+    """A SIGKILL inside a write (a resume state, a history) leaves its temporary file behind: the rerun
+    of the job removes them from its seeds' directories before it starts."""
+    for directory in dict.fromkeys(out.parent for out in outs):
+        for path in remove_partial_files(directory):
+            _log.info("removed %s, the temporary file of a write that was killed", path)
 
 
 def _one_seed(seeds: list[int]) -> None:
