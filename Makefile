@@ -1,6 +1,7 @@
 # Set-up and the two everyday commands. Everything runs inside .venv.
 #   make report   set up, then build reports/table_6_1.csv and the figures (default config)
-#   make test     set up, then lint the code (ruff) and run the test suite
+#   make test     set up, then lint the code (ruff), run the test suite, then its numerically
+#                 sensitive tests again under another kernel dispatch
 PYTHON ?= python3
 VENV ?= .venv
 CONFIG ?= config/config.yaml
@@ -27,10 +28,16 @@ report: setup
 # run, on one worker). One worker per core: a spare one was 36 s faster here but starved the in-process
 # learning tests to their time limits (CONTRIBUTING.md has the timings). Plain `pytest` runs the suite
 # in one process.
+# Then the numerically sensitive tests (markers numerics, learning) a second time under another CPU's kernels:
+# the line of tests/dispatch_settings.txt marked "ci" (docs/reproducibility.md). A test that passes only on one
+# CPU's MKL / ATen code path fails there.
+HASH := \#
+SECOND_DISPATCH := $(shell sed -n 's/[[:space:]]*$(HASH) ci$$//p' tests/dispatch_settings.txt)
 test: setup
 	ruff check .
 	ruff format --check .
 	pytest -n auto --dist loadgroup --no-loadscope-reorder
+	env $(SECOND_DISPATCH) pytest -n auto --dist loadgroup --no-loadscope-reorder -m "numerics or learning"
 
 lint: setup
 	ruff check .

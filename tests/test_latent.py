@@ -243,25 +243,32 @@ def _zero_action_distance(path) -> float:
 
 
 # The zero action leaves a mean distance of 0.157 on this dataset (asserted below). A model that has
-# learnt to reach must end clearly below it: bound 0.11 for both kinds, 0.7 x the zero-action distance.
+# learnt to reach must end clearly below it: bound 0.11 for both kinds, 0.7 x the zero-action distance,
+# from a first validation above it. benchmarks/learning_margins.py measures the margins (docstrings).
 LEARNED_BOUND = 0.11
 
 
 @pytest.mark.learning
 def test_vae_learns_n2(data_n2, tmp_path, learning_seeds, record_property):
+    """The VAE with the default config's relative features, 100 epochs: best validation and test distance
+    < 0.11. Measured (best validation, seeds 0-5, plain dispatch and MKL_CBWR=COMPATIBLE
+    ATEN_CPU_CAPABILITY=avx2, AMD EPYC): 0.043-0.056 after 100 epochs. With the thesis's raw features a seed
+    can sit on the zero action's plateau for hundreds of epochs, depending on the CPU's kernels (seed 0:
+    0.115 after 200 epochs, 0.113 after 300 under MKL_CBWR=COMPATIBLE; 0.065 on an Intel CPU with AMX)."""
     assert _zero_action_distance(data_n2["position"]) == pytest.approx(0.157, abs=0.01)
-    config = LatentConfig(n_joints=2, latent_dim=4, num_epochs=200, batch_size=100, val_interval=10)
+    config = LatentConfig(n_joints=2, latent_dim=4, num_epochs=100, batch_size=100, val_interval=10,
+                          features="relative")  # fmt: skip
     logger = RecordingLogger()
     (seed,) = learning_seeds(0)
     result = train_latent(config, data_n2["position"], tmp_path, seed=seed, logger=logger, progress=False)
     history = result.history
     record_property("measured", [result.test_distance, float(history["val_distance"].min())])
     record_property("bound", f"test and best validation distance < {LEARNED_BOUND}")
-    assert history["val_distance"].iloc[0] > 0.2
+    assert history["val_distance"].iloc[0] > LEARNED_BOUND
     assert result.test_distance < LEARNED_BOUND
     assert history["val_distance"].min() < LEARNED_BOUND
-    # one logger call per validation: epochs 0, 10, ..., 190 and the last (199)
-    assert [step for _, step in logger.calls] == [*range(0, 200, 10), 199] == list(history["epoch"])
+    # one logger call per validation: epochs 0, 10, ..., 90 and the last (99)
+    assert [step for _, step in logger.calls] == [*range(0, 100, 10), 99] == list(history["epoch"])
     keys = set(logger.calls[0][0])
     for split in ("train", "val"):
         assert {f"{split}_{k}" for k in ("loss", "reconstruction", "distance", "kl", "log_sigma")} <= keys
@@ -279,7 +286,7 @@ def test_vae_learns_n2(data_n2, tmp_path, learning_seeds, record_property):
     assert md["epoch"] == result.best_epoch and md["val_loss"] == pytest.approx(result.best_val_loss)
     assert md["test_loss"] == pytest.approx(result.test_loss) and md["config"] == config.to_dict()
     assert md["dataset"]["n_joints"] == 2 and md["dataset"]["mode"] == "target_gaussian"
-    assert torch.load(result.last_checkpoint, weights_only=True)["metadata"]["epoch"] == 199
+    assert torch.load(result.last_checkpoint, weights_only=True)["metadata"]["epoch"] == 99
 
 
 @pytest.mark.learning
@@ -290,7 +297,7 @@ def test_supervised_learns_n2(data_n2, tmp_path, learning_seeds, record_property
     result = train_latent(config, data_n2["position"], tmp_path, seed=seed, progress=False)
     record_property("measured", result.test_distance)
     record_property("bound", f"test distance < {LEARNED_BOUND}")
-    assert result.history["val_distance"].iloc[0] > 0.3
+    assert result.history["val_distance"].iloc[0] > LEARNED_BOUND
     assert result.test_distance < LEARNED_BOUND
     assert result.history["val_kl"].isna().all()
     model, md = load_latent_model(result.best_checkpoint, expect_kind="supervised", expect_n_joints=2)

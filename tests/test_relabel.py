@@ -262,10 +262,12 @@ def test_the_config_schema_admits_exactly_the_registered_variants():
 @pytest.mark.learning
 @pytest.mark.timeout(600)  # 105 s in `make test` here, 279 s with a worker more than cores (CONTRIBUTING)
 def test_relabelling_learns_faster_than_plain_sac_at_five_joints(learning_seeds, record_property):
-    """N = 5, Table 9.3's gamma, 10,000 env steps of the per-step schedule, seeds 0 and 1 as one
-    population each: goal relabelling (k = 4) solves more of the 9 x 9 grid than plain SAC on average,
-    by a margin (measured, 3 seeds each: plain 0.37 / 0.33 / 0.33, relabelled 0.51 / 0.73 / 0.37 for
-    seeds 0-2; seeds 3-5: 0.30 / 0.28 / 0.26 and 0.64 / 0.48 / 0.58; after 20,000 steps 0.49 against 0.73)."""
+    """N = 5, Table 9.3's gamma, 10,000 env steps of the per-step schedule, seeds 0-2 as one population
+    each: goal relabelling (k = 4) solves more of the 9 x 9 grid than plain SAC on average, by 0.1.
+    Measured (AMD EPYC, seeds 0-5 in one population): plain 0.36 / 0.31 / 0.42 and 0.36 / 0.30 / 0.42,
+    relabelled 0.53 / 0.72 / 0.62 and 0.78 / 0.67 / 0.56 (means of three 0.36 against 0.62 and 0.67); with
+    two seeds the gap fell to 0.07 under MKL_CBWR=AVX2. Every dispatch setting: benchmarks/learning_margins.py.
+    On an Intel CPU: seeds 0-2 plain 0.37 / 0.33 / 0.33, relabelled 0.51 / 0.73 / 0.37."""
     from ikrl.evaluate import evaluate_policy
 
     def solved(relabel) -> list[float]:
@@ -273,7 +275,7 @@ def test_relabelling_learns_faster_than_plain_sac_at_five_joints(learning_seeds,
             schedule="step", update_every=1, gradient_steps=1, batch_size=64, tau=0.005, start_buffer_size=1000,
             n_episodes=10**6, max_env_steps=10_000, relabel=relabel,
         )  # fmt: skip
-        results = train_population(config, 5, learning_seeds(0, 1), env_kwargs={"n_time_steps": 100})
+        results = train_population(config, 5, learning_seeds(0, 1, 2), env_kwargs={"n_time_steps": 100})
         return [evaluate_policy(r.policy(), 5, grid_size=9).solved_ratio for r in results]
 
     plain, relabelled = solved(None), solved({"strategy": "future", "k": 4})

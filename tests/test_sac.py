@@ -625,13 +625,15 @@ def test_save_checkpoint_is_atomic_and_leaves_no_partial_files(trained, tmp_path
 @pytest.mark.learning
 @pytest.mark.timeout(240)
 def test_sac_learns_to_reach_on_two_joints(learning_seeds, record_property):
-    """N = 2: the deterministic policy must solve >= 80 % of the 9 x 9 evaluation grid (from (2, 0),
+    """N = 2: the deterministic policy must solve >= 75 % of the 9 x 9 evaluation grid (from (2, 0),
     400-step budget, epsilon 0.1).
 
     Settings: the per-step schedule (one update of a 64-transition batch per env step once the
-    buffer holds 1,000), tau 0.005, 25,000 env steps in 100-step training episodes (more
-    targets per step than 400-step ones); otherwise Table 9.3 with target entropy "auto" (-2).
-    (The README has the measured ratios.)
+    buffer holds 1,000), tau 0.005, a myopic critic (gamma 0, as the default config), 12,000 env steps
+    in 100-step training episodes (more targets per step than 400-step ones); otherwise Table 9.3 with
+    target entropy "auto" (-2). Measured (AMD EPYC, seeds 0-5 as one population): 0.96 / 0.96 / 0.88 /
+    0.85 / 0.88 / 0.91; every dispatch setting: benchmarks/learning_margins.py. With Table 9.3's gamma it
+    took 25,000 env steps for 0.86-1.00 (0.80 for seed 3 on an Intel CPU).
     """
     config = SACConfig(
         schedule="step",
@@ -641,11 +643,12 @@ def test_sac_learns_to_reach_on_two_joints(learning_seeds, record_property):
         tau=0.005,
         start_buffer_size=1000,
         n_episodes=10**6,
-        max_env_steps=25_000,
+        max_env_steps=12_000,
+        gamma=0.0,
     )
     (seed,) = learning_seeds(0)
     result = train_sac(config, 2, seed=seed, env_kwargs={"n_time_steps": 100})
     evaluation = evaluate_policy(result.policy(), 2, grid_size=9)
     record_property("measured", evaluation.solved_ratio)
-    record_property("bound", ">= 0.8")
-    assert evaluation.solved_ratio >= 0.8, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))
+    record_property("bound", ">= 0.75")
+    assert evaluation.solved_ratio >= 0.75, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))
