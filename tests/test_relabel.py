@@ -260,14 +260,16 @@ def test_the_config_schema_admits_exactly_the_registered_variants():
 
 @pytest.mark.slow
 @pytest.mark.learning
-@pytest.mark.timeout(600)  # 105 s in `make test` here, 279 s with a worker more than cores (CONTRIBUTING)
+@pytest.mark.timeout(600)  # ~120 s alone on an AMD EPYC, ~210 s under MKL_CBWR=COMPATIBLE (its slower kernels)
 def test_relabelling_learns_faster_than_plain_sac_at_five_joints(learning_seeds, record_property):
     """N = 5, Table 9.3's gamma, 10,000 env steps of the per-step schedule, seeds 0-2 as one population
-    each: goal relabelling (k = 4) solves more of the 9 x 9 grid than plain SAC on average, by 0.1.
+    each: goal relabelling (k = 4) solves more of the 9 x 9 grid than plain SAC on average, by 0.05.
     Measured (AMD EPYC, seeds 0-5 in one population): plain 0.36 / 0.31 / 0.42 and 0.36 / 0.30 / 0.42,
-    relabelled 0.53 / 0.72 / 0.62 and 0.78 / 0.67 / 0.56 (means of three 0.36 against 0.62 and 0.67); with
-    two seeds the gap fell to 0.07 under MKL_CBWR=AVX2. Every dispatch setting: benchmarks/learning_margins.py.
-    On an Intel CPU: seeds 0-2 plain 0.37 / 0.33 / 0.33, relabelled 0.51 / 0.73 / 0.37."""
+    relabelled 0.53 / 0.72 / 0.62 and 0.78 / 0.67 / 0.56 (means of three 0.36 against 0.62 and 0.67). The
+    gap of the means of seeds 0-2 under the dispatch settings of tests/dispatch_settings.txt
+    (benchmarks/learning_margins.py): 0.26 plain, 0.18 under MKL_CBWR=COMPATIBLE, 0.12 under MKL_CBWR=AVX2 /
+    AVX512 (with two seeds it fell to 0.07 there). On an Intel CPU: seeds 0-2 plain 0.37 / 0.33 / 0.33,
+    relabelled 0.51 / 0.73 / 0.37."""
     from ikrl.evaluate import evaluate_policy
 
     def solved(relabel) -> list[float]:
@@ -280,5 +282,5 @@ def test_relabelling_learns_faster_than_plain_sac_at_five_joints(learning_seeds,
 
     plain, relabelled = solved(None), solved({"strategy": "future", "k": 4})
     record_property("measured", [plain, relabelled])
-    record_property("bound", "mean(relabelled) >= mean(plain) + 0.1")
-    assert np.mean(relabelled) >= np.mean(plain) + 0.1, (plain, relabelled)
+    record_property("bound", "mean(relabelled) >= mean(plain) + 0.05")
+    assert np.mean(relabelled) >= np.mean(plain) + 0.05, (plain, relabelled)
