@@ -291,6 +291,8 @@ def test_vae_learns_n2(data_n2, tmp_path, learning_seeds, record_property):
 
 @pytest.mark.learning
 def test_supervised_learns_n2(data_n2, tmp_path, learning_seeds, record_property):
+    """The regressor, 100 epochs: test distance < 0.11. Measured (seed 0, AMD EPYC, every dispatch setting of
+    tests/dispatch_settings.txt): 0.069-0.071; seed 3 0.066-0.070."""
     config = LatentConfig.thesis("supervised", 2, num_epochs=100, batch_size=100, val_interval=10,
                                  learning_rate=0.003)  # fmt: skip
     (seed,) = learning_seeds(0)

@@ -269,7 +269,9 @@ def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path, learnin
     a myopic critic (gamma 0, as the default config), 10,000 env steps in 100-step training episodes,
     latent scale 2 (z = 2 tanh(u): +-2 prior standard deviations); target entropy "auto" (-4, the
     latent size). Measured: 0.90 / 0.94 / 0.91 for SAC seeds 0-2 (with Table 9.3's gamma it took
-    25,000 env steps to reach 0.84).
+    25,000 env steps to reach 0.84); seed 0 on an AMD EPYC under every dispatch setting of
+    tests/dispatch_settings.txt (benchmarks/learning_margins.py): 0.95-0.98, the decoder's validation loss
+    0.040-0.043.
     """
     from ikrl.data import generate_dataset, save_dataset
     from ikrl.evaluate import evaluate_policy
