@@ -32,7 +32,7 @@ report: setup
 # the line of tests/dispatch_settings.txt marked "ci" (docs/reproducibility.md). A test that passes only on one
 # CPU's MKL / ATen code path fails there.
 HASH := \#
-SECOND_DISPATCH := $(shell sed -n 's/[[:space:]]*$(HASH) ci$$//p' tests/dispatch_settings.txt)
+SECOND_DISPATCH := $(shell sed -n '/$(HASH) ci:/s/[[:space:]]*$(HASH).*//p' tests/dispatch_settings.txt)
 test: setup
 	ruff check .
 	ruff format --check .
