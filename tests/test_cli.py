@@ -254,7 +254,11 @@ CASES = {
     # tables and the classical solvers
     "table-zero-resamples": (
         [*TABLE[:-1], "0", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
-        "argument --n-resamples: must be an integer >= 1",
+        "argument --n-resamples: must be an integer >= 100",
+    ),
+    "table-one-resample": (  # its "interval" would be a point that need not contain the mean
+        [*TABLE[:-1], "1", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],
+        "argument --n-resamples: must be an integer >= 100",
     ),
     "table-confidence-above-one": (
         [*TABLE, "--confidence", "1.5", "--evaluations", "{made}/ev.csv", "--out", "t.csv"],

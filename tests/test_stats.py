@@ -161,3 +161,10 @@ def test_confidence_outside_unit_interval_raises(confidence):
         bootstrap_ci(VALUES, confidence=confidence)
     with pytest.raises(ValueError):
         summarize(VALUES, confidence=confidence)
+
+
+@pytest.mark.parametrize("n_resamples", [0, 1, 99])
+def test_too_few_resamples_are_refused(n_resamples):
+    """One resample gave [0.754, 0.754] around a mean of 0.568: an "interval" that misses its own mean."""
+    with pytest.raises(ValueError, match=f"n_resamples must be at least 100, got {n_resamples}"):
+        bootstrap_ci(VALUES, n_resamples=n_resamples)

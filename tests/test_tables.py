@@ -122,7 +122,7 @@ def test_missing_column_raises_naming_the_file(tmp_path, column):
 def test_header_only_file_raises(tmp_path):
     frame = _evaluation_frame("baseline", 2, 0, *SEED0).iloc[:0]
     path = _write(tmp_path, "header.csv", frame)
-    with pytest.raises(ValueError, match="header.csv"):
+    with pytest.raises(ValueError, match="header.csv .* it has a header and no rows"):
         read_evaluations([path])
 
 

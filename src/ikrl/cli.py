@@ -35,9 +35,11 @@ from threadpoolctl import threadpool_limits
 from ikrl.arguments import check_locations, int_at_least, real_in
 from ikrl.io import write_csv
 from ikrl.solvers import SOLVERS
+from ikrl.stats import MIN_RESAMPLES
 from ikrl.variants import POLICY_VARIANTS
 
 POSITIVE, NON_NEGATIVE = int_at_least(1), int_at_least(0)
+RESAMPLES = int_at_least(MIN_RESAMPLES)
 
 _log = logging.getLogger("ikrl")
 
@@ -607,7 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--config-name", required=True)
     sub.add_argument("--last-episodes", type=POSITIVE, default=50)
     sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95)
-    sub.add_argument("--n-resamples", type=POSITIVE, default=10_000)
+    sub.add_argument("--n-resamples", type=RESAMPLES, default=10_000)
     sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="seed of the bootstrap")
 
     sub = command("make-dataset", cmd_make_dataset, "generate a latent-model dataset (.npz with metadata)")
@@ -655,7 +657,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--evaluations", nargs="+", required=True, help="per-run evaluation CSVs")
     sub.add_argument("--config-name", required=True)
     sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95)
-    sub.add_argument("--n-resamples", type=POSITIVE, default=10_000)
+    sub.add_argument("--n-resamples", type=RESAMPLES, default=10_000)
     sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="seed of the bootstrap")
     sub.add_argument("--summary-figure", help="also draw the solved ratio vs N of the table (PNG)")
     sub.add_argument("--summary-title", default="", help="its title")

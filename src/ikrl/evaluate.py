@@ -237,6 +237,8 @@ def read_evaluation_file(path) -> pd.DataFrame:
         missing = set(RUN_KEYS) - set(frame.columns)
         if missing:
             raise ValueError(f"missing columns {sorted(missing)}")
+        if frame.empty:
+            raise ValueError("it has a header and no rows")
         keys = [column for column in (*RUN_KEYS, *PROVENANCE) if column in frame.columns]
         runs = frame[keys].drop_duplicates()
         if len(runs) != 1:

@@ -50,6 +50,11 @@ def iqm(values) -> float:
     return float(array[cut : array.size - cut].mean())
 
 
+# A percentile interval from fewer resamples is not an interval (one resample gives a point that need not
+# contain the mean); the config schema's stats.n_resamples has the same minimum.
+MIN_RESAMPLES = 100
+
+
 def bootstrap_ci(
     values,
     confidence: float = 0.95,
@@ -63,6 +68,8 @@ def bootstrap_ci(
     """
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if n_resamples < MIN_RESAMPLES:
+        raise ValueError(f"n_resamples must be at least {MIN_RESAMPLES}, got {n_resamples}")
     array = _as_values(values)
     rng = np.random.default_rng(seed)
     resampled = rng.choice(array, size=(n_resamples, array.size), replace=True).mean(axis=1)
