@@ -409,3 +409,13 @@ def test_select_best_reads_metadata_not_file_names(tmp_path):
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match="bad.pt"):
         select_best([*paths, bad])
+
+
+@pytest.mark.parametrize("split, named", [("val", "no validation split"), ("test", "no test .* split")])
+def test_a_dataset_without_a_validation_or_test_split_is_refused(tmp_path, split, named):
+    """Without a test split Table 5.1 would report a test loss of None for the model: refused before training."""
+    sizes = {"train": 50, "val": 10, "test": 10, split: 0}
+    path = save_dataset(tmp_path / "d.npz", generate_dataset(2, seed=0, sizes=sizes))
+    with pytest.raises(ValueError, match=f"d.npz: the dataset has {named}"):
+        train_latent(LatentConfig(n_joints=2, latent_dim=2, num_epochs=1), path, tmp_path / "out", seed=0)
+    assert not (tmp_path / "out" / "best.pt").exists()

@@ -91,8 +91,9 @@ def training_data(config: LatentConfig, dataset_path: str | os.PathLike):
         dataset_path,
         expect={"n_joints": config.n_joints, "mode": config.dataset_mode, "target_mode": config.target_mode},
     )
-    if dataset.metadata["sizes"]["val"] < 1:
-        raise ValueError(f"{dataset_path}: the dataset has no validation split")
+    for split, why in (("val", "validation"), ("test", "test (Table 5.1 reports each model's test loss)")):
+        if dataset.metadata["sizes"][split] < 1:
+            raise ValueError(f"{dataset_path}: the dataset has no {why} split")
     lengths = torch.tensor(dataset.metadata["segment_lengths"], dtype=torch.float32)
     train, val = split_tensors(dataset.split("train")), split_tensors(dataset.split("val"))
     test = split_tensors(dataset.split("test")) if dataset.metadata["sizes"]["test"] > 0 else None
