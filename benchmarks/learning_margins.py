@@ -41,7 +41,11 @@ def run_learning_tests(env: dict[str, str], offset: int, select: str | None) -> 
                    f"--learning-seed-offset={offset}", f"--junitxml={xml}", "-o", "junit_family=xunit1"]  # fmt: skip
         if select:
             command += ["-k", select]
-        subprocess.run(command, cwd=ROOT, env={**os.environ, **env}, capture_output=True, text=True)
+        run = subprocess.run(command, cwd=ROOT, env={**os.environ, **env}, capture_output=True, text=True)
+        if not xml.exists():  # pytest failed before running anything: say why
+            raise SystemExit(
+                f"pytest under {env or 'no setting'} wrote no report:\n{run.stdout[-2000:]}{run.stderr[-2000:]}"
+            )
         results = {}
         for case in ET.parse(xml).getroot().iter("testcase"):
             props = {p.get("name"): p.get("value") for p in case.iter("property")}
