@@ -6,7 +6,8 @@ as ``ikrl.latent.train.train_latent`` trains it alone -- the same initial weight
 reparameterisation noise and the shuffling, in the same order -- but as one computation: the S
 models' weights are stacked (``torch.func.stack_module_state``) and the objective of all of them is
 one ``torch.func.vmap`` over ``functional_call``, so every layer of every seed is one batched
-matmul. The population minimises the sum of the seeds' objectives, so each seed's gradient is its
+matmul (so a seed equals its ``train_latent`` run to float32 rounding, not bit for bit: which kernel
+and summation order a batched matmul gets depends on the CPU; docs/reproducibility.md). The population minimises the sum of the seeds' objectives, so each seed's gradient is its
 own; Adam is elementwise, so one Adam over the stacked weights is S independent Adams.
 
 Per seed the outputs are today's: ``best.pt`` and ``last.pt`` in its ``out_dirs[i]`` and its
