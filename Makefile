@@ -26,7 +26,7 @@ report: setup
 # `ruff format .` fixes the format, `ruff check --fix .` what ruff can fix. The suite runs on every
 # core (pytest-xdist; tests/conftest.py keeps each file's tests, and the tests that share the smoke
 # run, on one worker). One worker per core: a spare one was 36 s faster here but starved the in-process
-# learning tests to their time limits (CONTRIBUTING.md has the timings). Plain `pytest` runs the suite
+# learning tests to their time limits. Plain `pytest` runs the suite
 # in one process.
 # Then the numerically sensitive tests (markers numerics, learning) a second time under another CPU's kernels:
 # the line of tests/dispatch_settings.txt marked "ci" (docs/reproducibility.md). A test that passes only on one
