@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
+from killed_write import kill_inside_a_write
 from workflow_run import (
     copy_project,
     ikrl_pids,
@@ -366,20 +367,6 @@ def assert_no_declared_output(project: Path, *, partial_files: bool = False) -> 
         assert not (project / SAC_DIR / name).exists(), name
     if not partial_files:
         assert not list((project / SAC_DIR).glob(".*.partial*"))
-
-
-def kill_inside_a_write(target: Path) -> Path:
-    """What a SIGKILL inside a write of ``target`` leaves: a process killed within ``atomic_output``."""
-    code = (
-        "import os, signal, sys\n"
-        "from ikrl.io import atomic_output\n"
-        "with atomic_output(sys.argv[1]) as tmp:\n"
-        "    tmp.write_bytes(b'half a resume state')\n"
-        "    os.kill(os.getpid(), signal.SIGKILL)\n"
-    )
-    assert subprocess.run([sys.executable, "-c", code, str(target)]).returncode == -signal.SIGKILL
-    (partial,) = target.parent.glob(f".{target.name}.*.partial*")
-    return partial
 
 
 def resumed_at(project: Path) -> tuple[int, int]:

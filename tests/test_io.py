@@ -1,12 +1,10 @@
 """Atomic outputs: complete or absent, never partial."""
 
 import os
-import signal
 import stat
-import subprocess
-import sys
 
 import pytest
+from killed_write import kill_inside_a_write
 
 from ikrl.io import atomic_output, remove_partial_files
 
@@ -43,17 +41,9 @@ def test_permissions_follow_umask(tmp_path):
 
 def test_the_temporary_files_of_killed_writes_are_removed_and_nothing_else(tmp_path):
     """What a SIGKILL inside atomic_output leaves (it cannot clean up) is what remove_partial_files deletes."""
-    code = (
-        "import os, signal, sys\n"
-        "from ikrl.io import atomic_output\n"
-        "with atomic_output(sys.argv[1]) as tmp:\n"
-        "    tmp.write_text('half written')\n"
-        "    os.kill(os.getpid(), signal.SIGKILL)\n"
-    )
-    for name in ("resume.pt", "history.csv"):
-        assert subprocess.run([sys.executable, "-c", code, str(tmp_path / name)]).returncode == -signal.SIGKILL
+    left = [kill_inside_a_write(tmp_path / name) for name in ("resume.pt", "history.csv")]
     stale = sorted(tmp_path.glob(".*.partial*"))
-    assert len(stale) == 2 and not (tmp_path / "resume.pt").exists()
+    assert stale == sorted(left) and not (tmp_path / "resume.pt").exists()
     kept = [tmp_path / "policy.pt", tmp_path / "notes.partial.txt", tmp_path / ".hidden"]
     for path in kept:
         path.write_text("complete")
