@@ -33,7 +33,7 @@ figures:
   trajectory_n_joints: [2, 5, 10]
 
 sac:
-  # Every variant of Table 6.1 (FACTS §6: the thesis ran the VAE ones up to N = 15, the
+  # Every variant of Table 6.1 (docs/thesis.md §6: the thesis ran the VAE ones up to N = 15, the
   # supervised ones up to N = 10, the baseline up to 20; this laptop config stops at 10).
   # baseline_her: the baseline with hindsight goal relabelling (not in the thesis; README, "Goal relabelling").
   variants: [baseline, baseline_her, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]

@@ -1,4 +1,4 @@
-# Overlay on config/config.yaml: every latent and supervised cell of the thesis's Table 6.1 (FACTS §6: the VAE
+# Overlay on config/config.yaml: every latent and supervised cell of the thesis's Table 6.1 (docs/thesis.md §6: the VAE
 # rows at N = 2, 5, 10, 15, the supervised rows at N = 2, 5, 10), and the baseline rows beside them, with 10 seeds at
 # the default config's budget: 45,000 env steps a run (27,000 at N = 2), ~11,000 updates against the thesis's
 # 100,000, gamma 0, the default's latent models. Issue 14's target "at every Table 6.1 cell a documented setting
@@ -15,7 +15,7 @@ ccd_runtime:
   n_joints: [2, 5, 10, 15]
 sac:
   n_joints: [2, 5, 10, 15]
-  n_joints_by_variant:   # as config/thesis.yaml (FACTS §6): SAC + supervised up to N = 10
+  n_joints_by_variant:   # as config/thesis.yaml (docs/thesis.md §6): SAC + supervised up to N = 10
     super_distance: [2, 5, 10]
     super_imitation: [2, 5, 10]
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]

@@ -1,4 +1,4 @@
-# The thesis's grid (FACTS §6): the full benchmark. Meant for a cluster
+# The thesis's grid (docs/thesis.md §6): the full benchmark. Meant for a cluster
 # (profiles/slurm); stages arrive as their issues land.
 name: thesis
 mlflow:
@@ -32,10 +32,10 @@ ccd_runtime:
 figures:
   trajectory_n_joints: [2, 5, 10, 15, 20]
 
-sac:                   # Table 9.3 and Alg. 1's schedule, 10 seeds (FACTS §6)
+sac:                   # Table 9.3 and Alg. 1's schedule, 10 seeds (docs/thesis.md §6)
   variants: [baseline, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
   n_joints: [2, 5, 10, 15, 20]
-  n_joints_by_variant:   # FACTS §6: SAC + VAE up to N = 15, SAC + supervised up to N = 10
+  n_joints_by_variant:   # docs/thesis.md §6: SAC + VAE up to N = 15, SAC + supervised up to N = 10
     latent_2: [2, 5, 10, 15]
     latent_4: [2, 5, 10, 15]
     latent_8: [2, 5, 10, 15]
@@ -69,7 +69,7 @@ datasets:              # Sec. 4.5: TargetGaussian, std 0.2, no truncation
   truncation: 0.0
   seed: 0
 
-latent:                # FACTS §6; Table 9.2 (LatentConfig.thesis fills in the rest)
+latent:                # docs/thesis.md §6; Table 9.2 (LatentConfig.thesis fills in the rest)
   seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   experiments:
     - {kind: vae, loss: distance, n_joints: [2, 5, 10, 15], latent_dims: [2, 4, 8]}

@@ -47,7 +47,7 @@ def test_latent_groups_give_supervised_models_latent_dim_0():
 
 
 def test_thesis_grid_sizes():
-    """FACTS §6: 7 variants, VAE variants to N = 15, supervised to 10, baseline to 20; 10 seeds."""
+    """docs/thesis.md §6: 7 variants, VAE variants to N = 15, supervised to 10, baseline to 20; 10 seeds."""
     config = yaml.safe_load((ROOT / "config/thesis.yaml").read_text())
     runs = grid.sac_runs(config)
     by_variant = {v: sorted({n for w, n, _ in runs if w == v}) for v in config["sac"]["variants"]}

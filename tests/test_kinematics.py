@@ -1,6 +1,6 @@
 """Tests of ikrl.kinematics: absolute-angle forward kinematics, wrapping, reach.
 
-Expected values are derived by hand from ee = sum_i l_i (cos q_i, sin q_i) (FACTS §1)
+Expected values are derived by hand from ee = sum_i l_i (cos q_i, sin q_i) (docs/thesis.md §1)
 or computed independently with ``math`` in plain Python loops.
 """
 

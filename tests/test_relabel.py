@@ -81,7 +81,7 @@ def test_a_relabelled_minibatch_has_a_reached_goal_and_its_reward_and_success():
 
 def test_thesis_done_mask_bootstraps_only_where_an_episode_ends():
     """bootstrap_mask="thesis_done": the stored flag that cuts the bootstrap is 1 - done, so only each
-    episode's last transition bootstraps (FACTS §8.1)."""
+    episode's last transition bootstraps (docs/thesis.md §8.1)."""
     trainer = filled(SACConfig(n_episodes=3, start_buffer_size=10_000, bootstrap_mask="thesis_done"))
     cut = trainer.buffer.data[: trainer.buffer.size, 9]  # [obs 0:6 | action 6:8 | reward 8 | terminated 9 | next_obs]
     lengths = [int(row["episode_length"]) for row in trainer.rows]

@@ -73,7 +73,7 @@ def test_config_defaults_are_table_9_3():
     assert (config.train_iterations, config.n_episodes, config.schedule) == (20, 5000, "episode")
     assert config.actor_hidden == (128, 128) and config.activation == "relu"
     assert config.random_steps == 0
-    assert config.target_entropy == "auto"  # FACTS §8.4; the thesis's -40 is in SACConfig.thesis()
+    assert config.target_entropy == "auto"  # docs/thesis.md §8.4; the thesis's -40 is in SACConfig.thesis()
     assert SACConfig.thesis().target_entropy == -40.0
     assert SACConfig.thesis(n_episodes=7).n_episodes == 7
 

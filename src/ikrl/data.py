@@ -1,4 +1,4 @@
-"""Datasets for the latent models (thesis Sec. 4.3 and 4.5, FACTS §3).
+"""Datasets for the latent models (thesis Sec. 4.3 and 4.5, docs/thesis.md §3).
 
 A dataset is K samples of a state (``target`` (K, 2), ``ee`` (K, 2), ``q`` (K, N)) and,
 where the mode has one, an ``action`` (K, N). Conventions as everywhere in ikrl: ``q``

@@ -8,7 +8,7 @@ distance reached during the episode (start included); per run the solved ratio a
 the mean closest distance ("max eval R" of the thesis, lower is better).
 
 The thesis's grid put 17 targets at the origin and counted the angle 0 twice
-(FACTS §8.8); here every target is the centre of one polar cell:
+(docs/thesis.md §8.8); here every target is the centre of one polar cell:
 radius ``(i + 1/2) * R / K`` for i < K and angle ``(j + 1/2) * 2*pi / K`` for j < K,
 with ``R`` the arm's reach. Targets are ordered radius-major: ``index = i * K + j``.
 """

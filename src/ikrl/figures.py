@@ -1,7 +1,7 @@
 """The thesis's figures, one function each, drawn from results files into PNGs.
 
 Polar heatmaps are drawn the right way round (the thesis's code swapped the axes,
-FACTS §8.8): the angle of a cell is the polar angle, its radius the distance from the
+docs/thesis.md §8.8): the angle of a cell is the polar angle, its radius the distance from the
 base. Unsolved cells are grey with a cross.
 """
 

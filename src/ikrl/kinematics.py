@@ -1,6 +1,6 @@
 """Forward kinematics of a planar N-joint arm with absolute joint angles.
 
-Conventions (thesis Sec. 4.2, FACTS §1):
+Conventions (thesis Sec. 4.2, docs/thesis.md §1):
 
 * The base is fixed at the origin. Segment ``i`` has length ``l_i`` (default 1).
 * Joint angles are **absolute**: ``q[..., i]`` is the heading of segment ``i`` against

@@ -1,6 +1,6 @@
 """Classical inverse-kinematics solvers for the planar N-joint arm, batched over targets.
 
-Angle convention (FACTS §1): ``q[:, i]`` is the **absolute** heading of segment ``i``
+Angle convention (docs/thesis.md §1): ``q[:, i]`` is the **absolute** heading of segment ``i``
 against +x, so ``ee = sum_i l_i (cos q_i, sin q_i)``. Rotating the physical joint ``i``
 (at position ``p_i``, index 0 being the base) by ``d`` turns every segment after it,
 i.e. adds ``d`` to ``q[:, i:]``.

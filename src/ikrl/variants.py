@@ -3,7 +3,7 @@
 One registry, read by the CLI, the workflow, the tables and the figures. Adding a variant is
 adding a line here (and, for a new actor type, a class registered with
 ``ikrl.sac.register_actor``). A variant may change SAC hyperparameters (``sac_overrides``):
-the thesis code's defects as ablations (FACTS §8.1-8.2), discounts, the target entropy, and
+the thesis code's defects as ablations (docs/thesis.md §8.1-8.2), discounts, the target entropy, and
 goal relabelling (HER, ``ikrl.sac.relabel``). They apply over the config's
 ``sac.hyperparameters`` (``sac_config``), so ``baseline_gamma0`` has gamma 0 whatever the config says.
 """
@@ -85,7 +85,7 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
             critic_features="kinematic",
         ),
         _BASELINE.with_overrides("baseline_kinematic", "baseline, kinematic critic", critic_features="kinematic"),
-        # ablations at the thesis protocol: what the thesis code did differently (FACTS §8)
+        # ablations at the thesis protocol: what the thesis code did differently (docs/thesis.md §8)
         _BASELINE.with_overrides("baseline_thesis_done", "baseline, thesis done mask", bootstrap_mask="thesis_done"),
         _BASELINE.with_overrides("baseline_mean_acting", "baseline, acting with the mean", exploration="mean"),
         _BASELINE.with_overrides("baseline_gamma0", "baseline, gamma 0", gamma=0.0),

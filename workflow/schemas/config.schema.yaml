@@ -124,7 +124,7 @@ properties:
         default: [2, 5, 10]
       n_joints_by_variant:
         description: >-
-          Per-variant N values instead of n_joints, e.g. {super_distance: [2, 5, 10]} (FACTS §6).
+          Per-variant N values instead of n_joints, e.g. {super_distance: [2, 5, 10]} (docs/thesis.md §6).
           null: none (an overlay's way to drop its base config's entries; --configfile merges keys).
         type: [object, "null"]
         default: {}
@@ -219,7 +219,7 @@ properties:
         minItems: 1
         default: [0, 1, 2]
       experiments:
-        description: "Groups of the grid (FACTS §6), e.g. {kind: vae, loss: distance, n_joints: [2, 5], latent_dims: [2, 4, 8]}."
+        description: "Groups of the grid (docs/thesis.md §6), e.g. {kind: vae, loss: distance, n_joints: [2, 5], latent_dims: [2, 4, 8]}."
         type: array
         default: []
         items:

@@ -4,7 +4,7 @@ A config is frozen and validated on construction: every field is checked (ValueE
 ``LatentConfig.<field>`` and the value), numpy scalars become plain Python, hidden sizes become
 tuples, so :meth:`LatentConfig.to_dict` is plain data for YAML, MLflow params, checkpoint
 metadata and the identity of a resume state. :meth:`LatentConfig.thesis` gives the settings of
-one experiment of FACTS §6.
+one experiment of docs/thesis.md §6.
 """
 
 from __future__ import annotations
@@ -143,7 +143,7 @@ class LatentConfig:
     def thesis(
         cls, kind: str, n_joints: int, latent_dim: int | None = None, loss: str = "distance", **overrides: Any
     ) -> LatentConfig:
-        """The thesis's settings for one experiment of FACTS §6.
+        """The thesis's settings for one experiment of docs/thesis.md §6.
 
         VAE: Table 9.2. Supervised: lr 0.0015, 3001 epochs. ``loss="imitation"``: target
         mode "action" and imitation weight 0.01. ``overrides`` go last.

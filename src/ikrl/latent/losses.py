@@ -1,4 +1,4 @@
-"""The latent-model criteria (thesis Sec. 4.4, eqs. 4.5-4.7; FACTS §4, §8.5).
+"""The latent-model criteria (thesis Sec. 4.4, eqs. 4.5-4.7; docs/thesis.md §4, §8.5).
 
 All return scalar tensors, means over the batch (every leading dimension), and are
 differentiable.

@@ -1,10 +1,10 @@
-"""The latent action models (thesis Sec. 4.1, 4.5, Table 4.1, Table 9.2; FACTS §4).
+"""The latent action models (thesis Sec. 4.1, 4.5, Table 4.1, Table 9.2; docs/thesis.md §4).
 
 * :class:`CVAE`, a conditional VAE. Encoder: ``x = p_target`` (2) with the condition
   ``c = (p_current, q)`` (2+N) -> hidden [128, 128] ReLU -> ``mu``, ``log_sigma`` (latent_dim
   each). Decoder: ``(z, c)`` -> hidden [256, 256] ReLU -> N, then the :class:`PostProcessor`.
   In training mode ``z = mu + sigma * eps`` (reparameterised, eps ~ N(0, I)); in eval mode,
-  or with ``sample=False``, ``z = mu`` (FACTS §8.5: the thesis's VAE never sampled).
+  or with ``sample=False``, ``z = mu`` (docs/thesis.md §8.5: the thesis's VAE never sampled).
 * :class:`Regressor`, the supervised model: ``s = (p_target, p_current, q)`` (4+N with raw features) ->
   hidden [256, 256] ReLU -> N -> the :class:`PostProcessor` (tanh).
 * :class:`PostProcessor`: tanh scaled to [min, max] (thesis: [-1, 1], i.e. plain tanh),

@@ -1,4 +1,4 @@
-"""Best checkpoint per (kind, N, latent dim, loss) across seeds (thesis Table 5.1, FACTS §8.9).
+"""Best checkpoint per (kind, N, latent dim, loss) across seeds (thesis Table 5.1, docs/thesis.md §8.9).
 
 The thesis found its "best" model with a file-name glob that could match the wrong latent
 size (``*latent_4*`` also matches ``latent_40``). Here every fact comes from the checkpoint's

@@ -1,7 +1,7 @@
 """Training one latent model (thesis Sec. 4.5, Table 9.2): the loop, its history and its outputs.
 
 :func:`train_latent` trains one model (one (kind, N, latent dim, loss, seed) of the grid,
-FACTS §6) on a dataset file written by :func:`ikrl.data.save_dataset`:
+docs/thesis.md §6) on a dataset file written by :func:`ikrl.data.save_dataset`:
 
 * Adam on the objective (``ikrl.latent.objective``), mini-batches of ``batch_size`` in dataset
   order (``shuffle`` False, the thesis's) or reshuffled every epoch from the run's generator. The

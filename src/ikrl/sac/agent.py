@@ -4,7 +4,7 @@ One update on a minibatch (s, a, r, s', terminated):
 
 1. TD target (eq. 3.21), no gradient:
    ``y = r + gamma (1 - terminated) (min_j Q_targ_j(s', a') - alpha log pi(a'|s'))``, ``a' ~ pi(.|s')``.
-   ``terminated`` (not ``done``): a truncated transition still bootstraps (FACTS §8.1).
+   ``terminated`` (not ``done``): a truncated transition still bootstraps (docs/thesis.md §8.1).
 2. Critic loss (eq. 3.20): the mean over both critics of ``mean (Q_j(s, a) - y)^2``; one Adam step.
 3. Policy loss (eq. 3.23), with the critics just updated: ``mean(alpha log pi(a~|s) - min_j Q_j(s, a~))``
    for the reparameterised ``a~ ~ pi(.|s)``; gradients flow to the actor's parameters only.

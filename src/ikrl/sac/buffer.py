@@ -4,7 +4,7 @@ One float32 row per transition, ``[obs | action | reward | terminated | next_obs
 minibatch is a single fancy-indexing gather; the tensors handed out share the memory of that
 one (B, width) block. ``terminated`` is stored, not
 ``done``: a transition that ended only because the episode was truncated still bootstraps
-(FACTS §8.1). Sampling draws indices uniformly with replacement from a seeded
+(docs/thesis.md §8.1). Sampling draws indices uniformly with replacement from a seeded
 ``np.random.Generator``. With a ``Relabeller`` (``SACConfig.relabel``) the buffer also records
 which rows share an episode (``end_episode`` closes one) and a sampled minibatch is relabelled
 (``ikrl.sac.relabel``).

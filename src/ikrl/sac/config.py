@@ -1,7 +1,7 @@
 """Every SAC hyperparameter in one typed, frozen object (thesis Table 9.3).
 
 The defaults are Table 9.3's values and Alg. 1's schedule, with one exception taken on
-purpose (FACTS §8.4): ``target_entropy`` defaults to ``"auto"`` (= minus the dimension of
+purpose (docs/thesis.md §8.4): ``target_entropy`` defaults to ``"auto"`` (= minus the dimension of
 what the policy samples) instead of the thesis's -40 for every action size.
 ``SACConfig.thesis()`` is Table 9.3 verbatim, -40 included.
 
@@ -84,11 +84,11 @@ class SACConfig:
 
     Ablations of the thesis code and goal relabelling (off by default; the thesis config leaves them off)
         bootstrap_mask: "terminated" (the bootstrap is cut where s' is a success, eq. 3.21) or
-            "thesis_done", the thesis code's defect (FACTS §8.1): the bootstrap multiplied by done,
+            "thesis_done", the thesis code's defect (docs/thesis.md §8.1): the bootstrap multiplied by done,
             so only a transition that ends its episode (success or the step limit) bootstraps and
             every other one is myopic. For the ablation only; never the default.
         exploration: "sample" (act with a sample of the policy while training) or "mean", the
-            thesis code's other defect (FACTS §8.2): act with the policy's mean (tanh(mu) through
+            thesis code's other defect (docs/thesis.md §8.2): act with the policy's mean (tanh(mu) through
             the actor's head), the sample still drawn for the log-probability the history records.
         relabel: None, or hindsight goal relabelling ``{"strategy": "future", "k": 4}``: each
             sampled transition, with probability k / (k + 1), gets as its target the end effector

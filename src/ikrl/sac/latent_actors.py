@@ -1,4 +1,4 @@
-"""SAC actors that act through a frozen latent model (thesis Sec. 4.1, Table 9.3; FACTS §5, §8.3).
+"""SAC actors that act through a frozen latent model (thesis Sec. 4.1, Table 9.3; docs/thesis.md §5, §8.3).
 
 Both sample a low-dimensional output ``y`` with a tanh-squashed Gaussian policy and map it,
 with a frozen pre-trained network, to the N joint actions the environment receives:
@@ -7,13 +7,13 @@ with a frozen pre-trained network, to the N joint actions the environment receiv
   latent dimension, ``z = latent_scale * y``; the frozen CVAE decoder maps ``(z, ee, q)`` (through
   the features it was trained on, ``ikrl.latent.models``) to N raw outputs and a tanh makes them
   joint actions in (-1, 1)^N (the decoder's own post-processor is bypassed: SAC applies its own
-  tanh, FACTS §4).
+  tanh, docs/thesis.md §4).
 * :class:`SuperActor` (the thesis's "SuperActor"): ``y`` is a desired end-effector position,
   ``p = position_scale * y`` with ``position_scale`` = the arm's reach, so ``p`` covers the
   square around the workspace; the frozen supervised regressor maps ``(p, ee, q)`` to N raw
   outputs, then tanh.
 
-The log-probability (FACTS §8.3). ``forward`` returns ``log pi(y | s)``, the density of what the
+The log-probability (docs/thesis.md §8.3). ``forward`` returns ``log pi(y | s)``, the density of what the
 policy samples, with the tanh correction over *y's own* dimensions: exactly
 ``squashed_gaussian_log_prob`` of the plain actor, over ``output_dim = latent_dim`` (or 2)
 dimensions. Everything after ``y`` -- the fixed scale, the frozen network, the last tanh -- is a

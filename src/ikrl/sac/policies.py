@@ -14,7 +14,7 @@ The update (``ikrl.sac.agent``) only ever sees an :class:`Actor`:
 and maps ``(z, p_current, q)`` through a frozen decoder and a tanh to the N joint actions; a
 ``SuperActor`` samples a 2-D desired position (``output_dim = 2``) and maps it through a frozen
 regressor and a tanh. Both reuse :class:`SquashedGaussian` for the sample and its log-density
-(over the latent / position, with the tanh correction over *those* dimensions, FACTS §8.3), keep
+(over the latent / position, with the tanh correction over *those* dimensions, docs/thesis.md §8.3), keep
 the frozen model as a submodule with ``requires_grad = False`` (the agent optimises only trainable
 parameters; the frozen weights still travel in the checkpoint's state dict), and register
 themselves with :func:`register_actor` so checkpoints can rebuild them.

@@ -441,7 +441,7 @@ class PopulationTrainer:
             noise = np.zeros((self.n, self.population.output_dim), dtype=np.float32)
             for s in acting:
                 noise[s] = self.explore_rngs[s].standard_normal(self.population.output_dim, dtype=np.float32)
-            # exploration "mean": the thesis code's acting (FACTS §8.2), for the ablation
+            # exploration "mean": the thesis code's acting (docs/thesis.md §8.2), for the ablation
             y, log_prob = self.population.act(self.obs, noise, acting, mean=config.exploration == "mean")
             actions[policy] = y
             episodes.log_prob_sum[acting] += log_prob[acting]

@@ -250,7 +250,7 @@ class PopulationAgent:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Acting in the env: one observation per seed (obs (S, o), noise (S, d), numpy) -> the joint
         actions (len(acting), N) of the seeds ``acting`` (indices) and every seed's log-prob of its
-        sample (S,). ``mean``: act with tanh(mean) (FACTS §8.2's ablation; the sample's log-prob is
+        sample (S,). ``mean``: act with tanh(mean) (docs/thesis.md §8.2's ablation; the sample's log-prob is
         still returned). On the CPU in numpy (``ikrl.sac.numpy_acting``: for one observation per seed,
         torch's cost per op outweighs the arithmetic); on another device in torch there (``numpy_path``
         forces either)."""

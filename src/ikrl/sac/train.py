@@ -338,7 +338,7 @@ class SACTrainer:
                 action = self._random_rng.uniform(-1.0, 1.0, self.n_joints).astype(np.float32)
             else:
                 action, log_prob = actor.explore(obs, self._explore_rng)
-                if config.exploration == "mean":  # the thesis code's acting (FACTS §8.2), for the ablation
+                if config.exploration == "mean":  # the thesis code's acting (docs/thesis.md §8.2), for the ablation
                     with torch.inference_mode():
                         action = actor.deterministic(torch.from_numpy(obs).unsqueeze(0))[0].numpy()
                 log_prob_sum += log_prob
@@ -422,7 +422,7 @@ class SACTrainer:
 
 def cuts_bootstrap(config: SACConfig, terminated, truncated):
     """What the buffer stores in its ``terminated`` column, the flag that cuts the bootstrap (eq. 3.21):
-    ``terminated``, or with ``bootstrap_mask="thesis_done"`` the thesis code's ``not done`` (FACTS §8.1:
+    ``terminated``, or with ``bootstrap_mask="thesis_done"`` the thesis code's ``not done`` (docs/thesis.md §8.1:
     only transitions that end the episode bootstrap). Scalars or numpy arrays."""
     if config.bootstrap_mask == "terminated":
         return terminated
