@@ -18,7 +18,7 @@ from mlflow import MlflowClient
 from mlflow_server import running_mlflow_server
 from workflow_run import SMOKE, TABLE, WORKFLOW_FILES, copy_project, snakemake
 
-from ikrl import tracking
+from ikrl import process, tracking
 from ikrl.tracking import (
     JobKilled,
     TrackingNotInitialized,
@@ -427,6 +427,109 @@ def test_child_runs_nest_under_the_job_run_and_end_with_it(project: Path):
     assert runs["train_sac-seeds=0-1"].info.status == "FAILED"
 
 
+# ------------------------------------------------------- runs a SIGKILLed attempt left RUNNING
+
+
+def exited_process() -> tuple[str, str]:
+    """(pid, start time) of a process that has exited: what a SIGKILLed job's run is tagged with."""
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; sys.stdin.read()"], stdin=subprocess.PIPE)
+    started = process.start_time(proc.pid) or ""
+    proc.communicate(b"")
+    return str(proc.pid), started
+
+
+JOB = {"rule": "train_sac", "wildcards": {"variant": "baseline", "N": "2", "seeds": "0-1"}}
+
+
+def job_description(experiment: str, **job) -> str:
+    return json.dumps({"experiment": experiment, "config_name": "unit", **JOB, **job}, sort_keys=True)
+
+
+def left_running(client: MlflowClient, exp_id: str, pid: str, started: str, *, host: str | None = None,
+                 rule: str = "train_sac", child_seeds: tuple[int, ...] = (), parent: str | None = None,
+                 **wildcards: str) -> list[str]:  # fmt: skip
+    """A RUNNING job run (and one nested run per seed) tagged as the workflow tags them, for process ``pid``."""
+    tags = {
+        "snakemake.rule": rule,
+        **{f"wildcard.{key}": value for key, value in {**JOB["wildcards"], **wildcards}.items()},
+        process.HOST_TAG: host or process.hostname(),
+        process.PID_TAG: pid,
+        process.START_TAG: started,
+    }
+    if parent:
+        tags[tracking.PARENT_RUN_ID_TAG] = parent
+    job = client.create_run(exp_id, run_name=rule, tags=tags).info.run_id
+    children = [
+        client.create_run(exp_id, run_name=f"{rule}-seed={seed}",
+                          tags={**tags, "wildcard.seed": str(seed), tracking.PARENT_RUN_ID_TAG: job}).info.run_id
+        for seed in child_seeds
+    ]  # fmt: skip
+    return [job, *children]
+
+
+def test_a_job_marks_failed_the_runs_its_killed_attempt_left_running(project: Path, monkeypatch, capsys):
+    """Only the same job's runs (rule, wildcards) whose process is gone on this host; one line on stderr."""
+    monkeypatch.delenv(tracking.PARENT_RUN_ENV, raising=False)
+    exp_id = init_tracking(EXP, project)
+    client = client_for(project)
+    dead, started = exited_process()
+    workflow = start_parent_run(EXP, project, "workflow")
+    gone = left_running(client, exp_id, dead, started, child_seeds=(0, 1), parent=workflow)
+    stay = [
+        *left_running(client, exp_id, dead, started, N="3", child_seeds=(0,)),  # other wildcards
+        *left_running(client, exp_id, dead, started, rule="train_latent"),  # another rule
+        *left_running(client, exp_id, dead, started, host="elsewhere"),  # another host
+        *left_running(client, exp_id, str(os.getpid()), process.start_time(os.getpid()) or ""),  # alive
+        workflow,  # the workflow's parent run: not the job's
+    ]
+    (finished,) = left_running(client, exp_id, dead, started)
+    client.set_terminated(finished, "FINISHED")
+
+    capsys.readouterr()
+    with tracking.workflow_job_run(job_description(EXP), project, {"seed": 0}) as run:
+        assert client.get_run(gone[0]).info.status == "FAILED"  # before the job's own run works
+    err = capsys.readouterr().err
+    label = "train_sac N=2 seeds=0-1 variant=baseline"
+    assert err == f"ikrl: marked FAILED 3 runs of {label} left RUNNING by process {dead} (gone)\n"
+    for run_id in gone:
+        got = client.get_run(run_id)
+        assert got.info.status == "FAILED" and got.info.end_time
+        assert f"process {dead} on {process.hostname()} is gone" in got.data.tags["error"]
+    assert [client.get_run(run_id).info.status for run_id in stay] == ["RUNNING"] * len(stay)
+    assert client.get_run(finished).info.status == "FINISHED"
+    assert client.get_run(run.run_id).info.status == "FINISHED"
+
+    # Nothing left to mark: the next attempt says nothing. A wildcard MLflow's filter cannot quote still matches.
+    with tracking.workflow_job_run(job_description(EXP), project, {}):
+        pass
+    odd = {"variant": "it's \\ odd", "N": "2", "seeds": "0-1"}
+    (quoted,) = left_running(client, exp_id, dead, started, **odd)
+    with tracking.workflow_job_run(job_description(EXP, wildcards=odd), project, {}):
+        pass
+    assert capsys.readouterr().err.count("ikrl: marked FAILED 1 run of ") == 1
+    assert client.get_run(quoted).info.status == "FAILED"
+    assert [client.get_run(run_id).info.status for run_id in stay] == ["RUNNING"] * len(stay)
+
+
+@pytest.mark.slow  # a real `mlflow server`
+def test_a_job_marks_its_killed_attempts_runs_failed_through_a_server(mlflow_server, tmp_path, monkeypatch, capsys):
+    url, _ = mlflow_server
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", url)
+    monkeypatch.delenv(tracking.PARENT_RUN_ENV, raising=False)
+    experiment = "killed-attempts"
+    exp_id = init_tracking(experiment, tmp_path)
+    client = MlflowClient(url)
+    dead, started = exited_process()
+    gone = left_running(client, exp_id, dead, started, child_seeds=(0,))
+    (other,) = left_running(client, exp_id, dead, started, N="3")
+    capsys.readouterr()
+    with tracking.workflow_job_run(job_description(experiment), tmp_path, {}):
+        pass
+    assert "ikrl: marked FAILED 2 runs of train_sac N=2" in capsys.readouterr().err
+    assert [client.get_run(run_id).info.status for run_id in gone] == ["FAILED", "FAILED"]
+    assert client.get_run(other).info.status == "RUNNING"
+
+
 # ------------------------------------------------------- a server that does not answer
 # MLflow's own HTTP client retries such a server for minutes; the probe in tracking._client
 # must fail within 30 s, in one line naming the URI, and let SIGTERM through (issue 15).
@@ -517,7 +620,7 @@ def test_ikrl_job_exits_2_in_one_line_when_server_does_not_answer(tmp_path: Path
 # A SIGTERM handler that only takes note, like Snakemake's while onstart runs: the probe must still end.
 SIGTERM_DURING_PROBE = textwrap.dedent("""
     import signal, sys
-    from ikrl import tracking
+    from ikrl import process, tracking
     signal.signal(signal.SIGTERM, lambda signum, frame: None)
     print("PROBING", flush=True)
     tracking.init_tracking("unit-config", sys.argv[1])

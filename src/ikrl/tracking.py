@@ -49,6 +49,7 @@ import signal
 import socket
 import ssl
 import subprocess
+import sys
 import threading
 import time
 import urllib.error
@@ -67,7 +68,7 @@ from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunStatus
 from mlflow.exceptions import MlflowException
 
-from ikrl.process import GONE, process_state, process_tags
+from ikrl.process import GONE, HOST_TAG, PID_TAG, hostname, process_state, process_tags
 
 __all__ = [
     "JobKilled",
@@ -608,6 +609,20 @@ def job_run(
     """
     client = _client(project_root)
     exp_id = _lookup_experiment(client, experiment_name)
+    with _open_job_run(client, exp_id, run_name, tags, params, parent_run_id) as job:
+        yield job
+
+
+@contextlib.contextmanager
+def _open_job_run(
+    client: MlflowClient,
+    exp_id: str,
+    run_name: str,
+    tags: Mapping[str, Any] | None,
+    params: Mapping[str, Any] | None,
+    parent_run_id: str | None,
+) -> Iterator[JobRun]:
+    """:func:`job_run` once the experiment is looked up."""
     run_tags = _tags(tags)
     if parent_run_id:
         run_tags[PARENT_RUN_ID_TAG] = parent_run_id
@@ -693,20 +708,59 @@ def orphaned_runs(project_root: PathLike, experiment_names: Iterable[str] | None
         ids = [_lookup_experiment(client, name) for name in experiment_names]
     if not ids:
         return []
-    runs = _retry(client.search_runs, ids, filter_string="attributes.status = 'RUNNING'", max_results=50_000)
-    return [run for run in runs if process_state(run.data.tags) == GONE]
+    runs = _retry(client.search_runs, ids, filter_string=_RUNNING, max_results=_MAX_SEARCH_RESULTS)
+    return _gone(runs)
 
 
 def mark_orphaned(run: Any, project_root: PathLike, status: str = "FAILED") -> None:
     """End an orphaned run with ``status``, saying why in its ``error`` tag."""
-    client = _client(project_root)
+    _mark_gone(_client(project_root), run, status, "marked by ikrl mlflow-cleanup")
+
+
+_RUNNING = "attributes.status = 'RUNNING'"
+_MAX_SEARCH_RESULTS = 50_000  # the most one search of MLflow's stores returns
+
+
+def _gone(runs: Iterable[Any]) -> list[Any]:
+    """The runs whose recorded process is gone (on this host): the one test of it, :func:`process_state`."""
+    return [run for run in runs if process_state(run.data.tags) == GONE]
+
+
+def _mark_gone(client: MlflowClient, run: Any, status: str, marked_by: str) -> None:
     tags = run.data.tags
-    reason = (
-        f"process {tags.get('ikrl.pid')} on {tags.get('ikrl.host')} is gone (killed with SIGKILL?); "
-        "marked by ikrl mlflow-cleanup"
-    )
+    reason = f"process {tags.get(PID_TAG)} on {tags.get(HOST_TAG)} is gone (killed with SIGKILL?); {marked_by}"
     _retry(client.set_tag, run.info.run_id, "error", reason)
     _retry(client.set_terminated, run.info.run_id, status=status)
+
+
+def _filter_value(value: str) -> bool:
+    # MLflow's filter strings have no escapes: a value with a quote or backslash is compared here instead.
+    return not any(char in value for char in "'\"\\")
+
+
+def _close_gone_runs_of(client: MlflowClient, exp_id: str, job_tags: Mapping[str, str], label: str) -> int:
+    """Mark FAILED the RUNNING runs of the same job (``job_tags``: its rule and wildcard tags, as tagged) that a
+    process now gone left behind on this host: a SIGKILLed earlier attempt's job run and its seed runs, which
+    carry the job's tags too. One search, filtered by status, host and those tags; says so in one line on stderr.
+    Returns how many runs it marked."""
+    wanted = {HOST_TAG: hostname(), **job_tags}
+    terms = [_RUNNING] + [
+        f"tags.`{key}` = '{value}'" for key, value in wanted.items() if "`" not in key and _filter_value(value)
+    ]
+    runs = _retry(client.search_runs, [exp_id], filter_string=" AND ".join(terms), max_results=_MAX_SEARCH_RESULTS)
+    same_job = [run for run in runs if all(run.data.tags.get(key) == value for key, value in wanted.items())]
+    gone = _gone(same_job)
+    for run in gone:
+        _mark_gone(client, run, "FAILED", f"marked when the job started again (process {os.getpid()})")
+    if gone:
+        pids = sorted({run.data.tags[PID_TAG] for run in gone}, key=int)  # GONE: a pid of digits
+        print(
+            f"ikrl: marked FAILED {len(gone)} run{'s' * (len(gone) != 1)} of {label} left RUNNING by "
+            f"process{'es' * (len(pids) != 1)} {', '.join(pids)} (gone)",
+            file=sys.stderr,
+            flush=True,
+        )
+    return len(gone)
 
 
 # ------------------------------------------------------------------ what a command logs to
@@ -716,7 +770,11 @@ def mark_orphaned(run: Any, project_root: PathLike, status: str = "FAILED") -> N
 def workflow_job_run(job_description: str, project_root: PathLike, params: Mapping[str, Any]) -> Iterator[JobRun]:
     """The MLflow run of one workflow job, from the ``--job`` JSON its rule passes (experiment, config name,
     rule, wildcards): named after the rule and its wildcards, tagged with them, the config and the git commit,
-    nested under the workflow's parent run (``PARENT_RUN_ENV``). ValueError for a malformed description."""
+    nested under the workflow's parent run (``PARENT_RUN_ENV``). ValueError for a malformed description.
+
+    Before it opens its run, it marks FAILED the runs of the same job (rule and wildcards) that an earlier
+    attempt killed with SIGKILL left RUNNING on this host (:func:`_close_gone_runs_of`), and says so on stderr;
+    runs of a live process or of another host stay as they are (``ikrl mlflow-cleanup`` covers the rest)."""
     try:
         job: dict[str, Any] = json.loads(job_description)
         rule, wildcards = job["rule"], job.get("wildcards", {})
@@ -730,9 +788,17 @@ def workflow_job_run(job_description: str, project_root: PathLike, params: Mappi
         **{f"wildcard.{key}": value for key, value in wildcards.items()},
     }
     run_name = "-".join([rule, *(f"{key}={value}" for key, value in wildcards.items())])
-    with job_run(
-        experiment, project_root, run_name, tags=tags, params=params, parent_run_id=os.environ.get(PARENT_RUN_ENV)
-    ) as run:
+    client = _client(project_root)
+    exp_id = _lookup_experiment(client, experiment)
+    job_tags = {
+        key: value for key, value in _tags(tags).items() if key == "snakemake.rule" or key.startswith("wildcard.")
+    }
+    label = " ".join([rule, *(f"{key}={value}" for key, value in wildcards.items())])
+    try:
+        _close_gone_runs_of(client, exp_id, job_tags, label)
+    except MlflowException as error:  # the job runs all the same; mlflow-cleanup can close them later
+        _log.warning("could not close the runs left RUNNING by earlier attempts of %s: %s", label, error)
+    with _open_job_run(client, exp_id, run_name, tags, params, os.environ.get(PARENT_RUN_ENV)) as run:
         yield run
 
 
