@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 from mlflow_server import running_mlflow_server
-from workflow_run import SMOKE, TABLE, copy_project, snakemake
+from workflow_run import PUBLISH, SMOKE, TABLE, copy_project, snakemake
 
 # More jobs than cores: the point is many processes writing to one store at once.
 PARALLEL_JOBS = "8"
@@ -60,9 +60,9 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def smoke_run(tmp_path_factory, server):
-    """The smoke workflow run once with 8 parallel jobs, against the server."""
+    """The smoke workflow run once with 8 parallel jobs, against the server, and its results archive."""
     project = copy_project(tmp_path_factory.mktemp("project"))
-    result = snakemake(project, "--cores", PARALLEL_JOBS, TABLE, "--configfile", SMOKE, tracking_uri=server)
+    result = snakemake(project, "--cores", PARALLEL_JOBS, TABLE, PUBLISH, "--configfile", SMOKE, tracking_uri=server)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
     return project, result
 

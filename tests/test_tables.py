@@ -377,8 +377,8 @@ def test_table_confidence_is_passed_through():
 # --------------------------------------------------------------------------- published values
 
 
-def test_thesis_table_matches_facts():
-    # FACTS §7, Table 6.1: a few cells spelled out, and the shape of the table.
+def test_thesis_table_matches_the_digest():
+    # docs/thesis.md §7, Table 6.1: a few cells spelled out, and the shape of the table.
     assert THESIS_TABLE_6_1[("baseline", 2)] == (0.73, 0.09)
     assert THESIS_TABLE_6_1[("baseline", 20)] == (0.30, 0.82)
     assert THESIS_TABLE_6_1[("latent_8", 15)] == (0.06, 4.22)

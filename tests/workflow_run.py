@@ -20,6 +20,7 @@ from polling import poll
 
 PROJECT = Path(__file__).resolve().parents[1]
 TABLE = "reports/table_6_1.csv"
+PUBLISH = "publish"  # the results archive target: docs/results/<config>/
 SMOKE = "config/smoke.yaml"
 EXPERIMENT = "ikrl-smoke"
 SEED_RUN_TAG = "population.seed"

@@ -411,6 +411,43 @@ def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
     return out
 
 
+def cmd_publish(args: argparse.Namespace, run) -> Path:
+    from ikrl import archive
+
+    stats = {"confidence": args.confidence, "n_resamples": args.n_resamples, "seed": args.seed}
+    commit = args.commit if args.commit is not None else _commit()
+    return archive.publish(args.out, config_name=args.config_name, tables=args.tables, evaluations=args.evaluations,
+                           histories=args.histories, benchmarks=args.benchmarks, figures=args.figures, stats=stats,
+                           commit=commit)  # fmt: skip
+
+
+def _commit() -> str:
+    from ikrl.tracking import git_commit
+
+    return git_commit(Path.cwd())
+
+
+def cmd_check_archive(args: argparse.Namespace, run) -> None:
+    from ikrl.archive import check_archive
+
+    for folder in args.folders:
+        check_archive(folder)
+    print(f"{len(args.folders)} results archive(s) consistent: {' '.join(args.folders)}")
+
+
+def cmd_render_docs(args: argparse.Namespace, run) -> None:
+    from ikrl.render import render_pages
+
+    changed = render_pages(args.pages, check=args.check)
+    if args.check and changed:
+        page, blocks = next(iter(changed.items()))
+        more = f" (and {len(changed) - 1} more pages)" if len(changed) > 1 else ""
+        raise ValueError(f"{page}: {blocks[0]} differs from what its data renders to{more}; run: ikrl render-docs "
+                         f"{' '.join(changed)}")  # fmt: skip
+    verb = "checked" if args.check else "rendered"
+    print(f"{len(args.pages)} page(s) {verb}; {len(changed)} changed: {' '.join(changed)}".rstrip(": "))
+
+
 def cmd_figure(args: argparse.Namespace, run) -> Path | None:
     """One figure from its flags, or with ``batch`` a list of figure specs (``ikrl.figure_specs``, JSON) in
     one process. Every spec is checked, its input files and output location too, before any is drawn.
@@ -662,6 +699,39 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--summary-figure", help="also draw the solved ratio vs N of the table (PNG)")
     sub.add_argument("--summary-title", default="", help="its title")
     sub.add_argument("--markdown", help="also write the table as Markdown (e.g. for a README)")
+
+    sub = command("publish", cmd_publish, "write a run's results archive (docs/results/<config>/)")
+    sub.set_defaults(inputs=("tables", "evaluations", "histories", "figures"), outputs=())
+    sub.add_argument("--config-name", required=True)
+    sub.add_argument("--tables", nargs="+", required=True, help="the run's table CSVs, copied as they are")
+    sub.add_argument("--evaluations", nargs="+", required=True, help="Table 6.1's per-run evaluation CSVs")
+    sub.add_argument("--histories", nargs="*", default=[], help="the SAC runs' training histories")
+    sub.add_argument("--benchmarks", help="the run's benchmark folder (results/<config>/benchmarks)")
+    sub.add_argument("--figures", nargs="*", default=[], help="the figures the config's page embeds (PNG)")
+    sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95, help="as Table 6.1 was made")
+    sub.add_argument("--n-resamples", type=RESAMPLES, default=10_000, help="as Table 6.1 was made")
+    sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="Table 6.1's bootstrap seed")
+    sub.add_argument("--commit", help="the commit that ran it (default: this working tree's)")
+
+    sub = commands.add_parser(
+        "check-archive",
+        help="recompute each results archive's Table 6.1 from its per_seed.csv and compare",
+        description="Recompute Table 6.1 from a results archive's per_seed.csv (with the statistics' settings in "
+        "its run.json) and fail, naming the cell, where table_6_1.csv differs.",
+    )
+    sub.add_argument("folders", nargs="+", help="e.g. docs/results/default")
+    sub.set_defaults(handler=cmd_check_archive, job=None)
+
+    sub = commands.add_parser(
+        "render-docs",
+        help="render the pages' generated tables from the results archive",
+        description="Rewrite the blocks between '<!-- render: KIND FOLDER... -->' and '<!-- end render -->' in "
+        "each page from the archive folders they name (ikrl.render); with --check, change nothing and fail where "
+        "a page differs from its data. Run from the project root.",
+    )
+    sub.add_argument("pages", nargs="+", help="Markdown pages, e.g. README.md docs/results/*.md")
+    sub.add_argument("--check", action="store_true", help="only check; exit 2 naming a page that differs")
+    sub.set_defaults(handler=cmd_render_docs, job=None)
 
     sub = commands.add_parser(
         "mlflow-cleanup",

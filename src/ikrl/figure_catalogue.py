@@ -419,6 +419,14 @@ def all_figures(config: Config) -> list[str]:
     return [figure.path for family in families for figure in figures_of(family)]
 
 
+def published_figures(config: Config) -> list[str]:
+    """The figures a config's results archive keeps for its page (ikrl.archive): the summary, the training
+    comparisons against the baseline (and their solved-ratio curves) and the latent models' validation curves."""
+    training_family = training(config)
+    chosen = [*training_family["comparisons"], *training_family["solved_curves"], *validation_curves(config)["curves"]]
+    return [SUMMARY_FIGURE, *(figure.path for figure in chosen)]
+
+
 def report_tables(config: Config) -> list[str]:
     """The other tables the main target brings along, for the stages the config runs."""
     latent = [TABLE_5_1] if config["latent"]["experiments"] else []

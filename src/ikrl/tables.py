@@ -17,7 +17,7 @@ from ikrl.variants import POLICY_VARIANTS
 SOLVER_VARIANTS = tuple(SOLVERS)
 VARIANTS = (*POLICY_VARIANTS, *SOLVER_VARIANTS)
 
-# Table 6.1 of the thesis (FACTS §7): (solved ratio, mean closest distance) per (variant, N),
+# Table 6.1 of the thesis (docs/thesis.md §7): (solved ratio, mean closest distance) per (variant, N),
 # one seed per cell. The thesis has no classical-solver rows.
 THESIS_TABLE_6_1: dict[tuple[str, int], tuple[float, float]] = {
     ("baseline", 2): (0.73, 0.09), ("baseline", 5): (0.83, 0.10), ("baseline", 10): (0.57, 0.32),

@@ -229,3 +229,36 @@ rule table_5_1:
     shell:
         "ikrl table-5-1 --checkpoints {input} --config-name {params.config_name}"
         " --out {output} --job {params.job:q} > {log} 2>&1"
+
+
+# The results archive (ikrl.archive): `snakemake --cores 2 publish --configfile F` writes
+# docs/results/<config name>/ from this run: its tables, per_seed.csv, job_times.csv, run.json and the
+# figures its page embeds. The folder is committed; `ikrl check-archive` recomputes its Table 6.1.
+localrules:
+    publish,
+
+
+rule publish:
+    input:
+        tables=[paths.TABLE_6_1, *figure_catalogue.report_tables(config)],
+        evaluations=table_evaluations(),
+        histories=[history_file(v, n, s) for v, n, s in sac_runs()],
+        figures=figure_catalogue.published_figures(config),
+    output:
+        directory(f"docs/results/{CONFIG_NAME}"),
+    log:
+        f"{LOGS}/publish.log",
+    params:
+        job=job("publish"),
+        config_name=CONFIG_NAME,
+        benchmarks=BENCH,
+        confidence=config["stats"]["confidence"],
+        n_resamples=config["stats"]["n_resamples"],
+        seed=config["stats"]["seed"],
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "ikrl publish --config-name {params.config_name} --tables {input.tables} --evaluations {input.evaluations}"
+        " --histories {input.histories} --figures {input.figures} --benchmarks {params.benchmarks}"
+        " --confidence {params.confidence} --n-resamples {params.n_resamples} --seed {params.seed}"
+        " --out {output} --job {params.job:q} > {log} 2>&1"

@@ -1,0 +1,270 @@
+"""The results archive: what a run publishes for people to read, cite and check (``docs/results/<config>/``).
+
+``ikrl publish`` (the workflow's ``publish`` target) writes one folder per config from a finished run:
+
+    table_6_1.csv, table_5_1.csv, table_5_2.csv   the tables as ``ikrl`` wrote them
+    per_seed.csv                                  a row per (variant, N, seed): every number of Table 6.1
+                                                  can be recomputed from it (``check_archive``)
+    job_times.csv                                 per rule: jobs, wall and CPU seconds, peak memory
+    run.json                                      config, commit, CPU model, torch, the statistics' settings
+    figures/*.png                                 the figures its page embeds
+
+Small files only: the folder is committed. ``check_archive`` recomputes Table 6.1 from ``per_seed.csv`` with
+the settings in ``run.json`` and refuses a table that differs, naming the cell.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import platform
+import re
+import shutil
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ikrl.io import read_table, write_csv
+
+PER_SEED = "per_seed.csv"
+JOB_TIMES = "job_times.csv"
+RUN_INFO = "run.json"
+FIGURES = "figures"
+
+# A row per run of Table 6.1, in the order the table read them (its bootstrap resamples in that order).
+PER_SEED_COLUMNS = (
+    "variant",
+    "n_joints",
+    "seed",
+    "solved_ratio",  # share of the grid's targets reached within epsilon
+    "min_distance",  # mean over the grid of the closest the end effector came to its target
+    "episodes",  # training episodes the policy reached (empty for a classical solver)
+    "env_steps",  # training env steps it reached
+    "train_wall_seconds",  # wall time of the training job (a population: shared by its seeds)
+    "train_cpu_seconds",  # CPU time of that job
+    "population_seeds",  # the seeds that job trained together ("0-1-2")
+)
+JOB_TIMES_COLUMNS = ("rule", "jobs", "wall_seconds", "cpu_seconds", "max_rss_mb")
+
+# Population jobs' benchmark files: <rule>/<variant>_N<n>_seeds<0-1-2>.tsv (workflow/rules/sac.smk).
+_POPULATION_BENCHMARK = re.compile(r"(?P<variant>.+)_N(?P<n_joints>\d+)_seeds(?P<seeds>\d+(?:-\d+)*)\.tsv")
+# Table 6.1's columns that check_archive recomputes from per_seed.csv.
+_RECOMPUTED = (
+    "n_seeds", "solved_ratio_mean", "solved_ratio_std", "solved_ratio_ci_low", "solved_ratio_ci_high",
+    "solved_ratio_min", "solved_ratio_max", "min_distance_mean", "min_distance_std", "min_distance_ci_low",
+    "min_distance_ci_high",
+)  # fmt: skip
+
+
+def read_benchmark(path: str | os.PathLike) -> dict[str, float]:
+    """One Snakemake benchmark TSV's first row: wall seconds ``s``, ``cpu_time`` and ``max_rss`` (MB);
+    NaN where Snakemake could not measure ("NA")."""
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle, delimiter="\t"))
+    if not rows:
+        raise ValueError(f"benchmark file {path} has no data row")
+
+    def number(key: str) -> float:
+        try:
+            return float(rows[0].get(key, ""))
+        except ValueError:
+            return math.nan
+
+    seconds = number("s")
+    if math.isnan(seconds):
+        raise ValueError(f"benchmark file {path} has no wall time (column 's')")
+    return {"s": seconds, "cpu_time": number("cpu_time"), "max_rss": number("max_rss")}
+
+
+def job_times(benchmarks: str | os.PathLike) -> pd.DataFrame:
+    """Per rule (the first folder under ``benchmarks``, or the file's stem): jobs, total wall and CPU
+    seconds, peak memory. Snakemake measures a job's last attempt: a job resumed after an interruption
+    counts from its resume."""
+    root = Path(benchmarks)
+    files = sorted(root.rglob("*.tsv"))
+    if not files:
+        raise FileNotFoundError(f"no benchmark files under {root} (has the workflow run there?)")
+    by_rule: dict[str, list[dict[str, float]]] = {}
+    for path in files:
+        parts = path.relative_to(root).parts
+        by_rule.setdefault(parts[0] if len(parts) > 1 else path.stem, []).append(read_benchmark(path))
+    rows = [
+        {
+            "rule": rule,
+            "jobs": len(found),
+            "wall_seconds": round(sum(row["s"] for row in found), 2),
+            "cpu_seconds": round(float(np.nansum([row["cpu_time"] for row in found])), 2),
+            "max_rss_mb": round(float(np.nanmax([row["max_rss"] for row in found])), 1)
+            if any(not math.isnan(row["max_rss"]) for row in found)
+            else math.nan,
+        }
+        for rule, found in sorted(by_rule.items())
+    ]
+    return pd.DataFrame(rows, columns=list(JOB_TIMES_COLUMNS))
+
+
+def training_times(benchmarks: str | os.PathLike) -> pd.DataFrame:
+    """Per trained (variant, N, seed): its population job's wall and CPU seconds and seeds, from the
+    ``train_sac`` benchmark files."""
+    rows = []
+    for path in sorted(Path(benchmarks, "train_sac").glob("*.tsv")):
+        match = _POPULATION_BENCHMARK.fullmatch(path.name)
+        if match is None:
+            raise ValueError(f"benchmark file {path} is not named <variant>_N<n>_seeds<seeds>.tsv")
+        times = read_benchmark(path)
+        for seed in match["seeds"].split("-"):
+            rows.append(
+                {
+                    "variant": match["variant"],
+                    "n_joints": int(match["n_joints"]),
+                    "seed": int(seed),
+                    "train_wall_seconds": times["s"],
+                    "train_cpu_seconds": times["cpu_time"],
+                    "population_seeds": match["seeds"],
+                }
+            )
+    return pd.DataFrame(
+        rows, columns=["variant", "n_joints", "seed", "train_wall_seconds", "train_cpu_seconds", "population_seeds"]
+    )
+
+
+def per_seed_summary(
+    evaluations: Iterable[str | os.PathLike],
+    histories: Iterable[str | os.PathLike] = (),
+    benchmarks: str | os.PathLike | None = None,
+) -> pd.DataFrame:
+    """``per_seed.csv``: each evaluation's solved ratio and mean closest distance (as Table 6.1 reads them,
+    ``ikrl.tables.read_evaluations``), with the training budget its history reached and its training job's
+    times. Rows in the evaluations' order."""
+    from ikrl.histories import SAC_KEYS
+    from ikrl.tables import read_evaluations
+
+    keys = list(SAC_KEYS)
+    runs = read_evaluations(evaluations).drop(columns="path")
+    reached = []
+    for path in histories:
+        history = read_table(path, [*keys, "episode", "env_steps"], what="training history")
+        if history.empty:
+            raise ValueError(f"training history {path} has a header and no rows")
+        last = history.iloc[-1]
+        reached.append({**{k: last[k] for k in keys}, "episodes": last["episode"], "env_steps": last["env_steps"]})
+    budgets = pd.DataFrame(reached, columns=[*keys, "episodes", "env_steps"])
+    times = training_times(benchmarks) if benchmarks is not None and Path(benchmarks, "train_sac").is_dir() else None
+    summary = runs.merge(budgets, on=keys, how="left", validate="one_to_one")
+    if times is not None:
+        summary = summary.merge(times, on=keys, how="left", validate="one_to_one")
+    for column in PER_SEED_COLUMNS:
+        if column not in summary:
+            summary[column] = np.nan
+    summary = summary[list(PER_SEED_COLUMNS)]
+    return summary.astype({"episodes": "Int64", "env_steps": "Int64"})
+
+
+# Environment variables that choose the CPU kernels, and so the last bits of every float (docs/reproducibility.md).
+DISPATCH_VARIABLES = ("MKL_CBWR", "ATEN_CPU_CAPABILITY", "DNNL_MAX_CPU_ISA")
+
+
+def machine() -> dict[str, object]:
+    """The CPU model and cores of this machine (``lscpu``'s model name, from /proc/cpuinfo) and the kernel
+    dispatch variables set (``DISPATCH_VARIABLES``)."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    dispatch = {name: os.environ[name] for name in DISPATCH_VARIABLES if name in os.environ}
+    return {"cpu_model": model, "cpus": os.cpu_count(), "kernel_dispatch": dispatch}
+
+
+def publish(
+    out: str | os.PathLike,
+    *,
+    config_name: str,
+    tables: Iterable[str | os.PathLike],
+    evaluations: Iterable[str | os.PathLike],
+    histories: Iterable[str | os.PathLike] = (),
+    benchmarks: str | os.PathLike | None = None,
+    figures: Iterable[str | os.PathLike] = (),
+    stats: dict[str, object],
+    commit: str = "",
+) -> Path:
+    """Write the archive of one config's run to ``out`` (replacing what was there) and check it.
+
+    ``stats``: the settings Table 6.1 was made with (confidence, n_resamples, seed), recorded in run.json
+    so that ``check_archive`` recomputes the same intervals."""
+    import torch
+
+    folder = Path(out)
+    staging = folder.with_name(f".{folder.name}.partial")  # all or nothing: moved into place when complete
+    shutil.rmtree(staging, ignore_errors=True)
+    (staging / FIGURES).mkdir(parents=True)
+    try:
+        for table in tables:
+            shutil.copyfile(table, staging / Path(table).name)
+        for figure in figures:
+            shutil.copyfile(figure, staging / FIGURES / Path(figure).name)
+        write_csv(per_seed_summary(evaluations, histories, benchmarks), staging / PER_SEED)
+        if benchmarks is not None:
+            write_csv(job_times(benchmarks), staging / JOB_TIMES)
+        info = {"config_name": config_name, "commit": commit, **machine(), "torch": torch.__version__,
+                "stats": stats}  # fmt: skip
+        (staging / RUN_INFO).write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
+        check_archive(staging)
+        shutil.rmtree(folder, ignore_errors=True)
+        os.replace(staging, folder)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return folder
+
+
+def recompute_table_6_1(folder: str | os.PathLike) -> pd.DataFrame:
+    """Table 6.1 from an archive's ``per_seed.csv`` with the statistics' settings of its ``run.json``."""
+    from ikrl.tables import table_6_1
+
+    folder = Path(folder)
+    info = json.loads((folder / RUN_INFO).read_text())
+    runs = read_table(folder / PER_SEED, PER_SEED_COLUMNS, what="per-seed summary")
+    stats = info["stats"]
+    return table_6_1(
+        runs[["variant", "n_joints", "seed", "solved_ratio", "min_distance"]],
+        config_name=info["config_name"],
+        confidence=float(stats["confidence"]),
+        n_resamples=int(stats["n_resamples"]),
+        seed=int(stats["seed"]),
+    )
+
+
+def check_archive(folder: str | os.PathLike) -> None:
+    """Refuse an archive whose ``table_6_1.csv`` is not what its ``per_seed.csv`` gives, naming the cell and
+    the column; a missing file is named."""
+    folder = Path(folder)
+    for name in ("table_6_1.csv", PER_SEED, RUN_INFO):
+        if not (folder / name).is_file():
+            raise ValueError(f"results archive {folder} lacks {name}")
+    published = read_table(folder / "table_6_1.csv", ("variant", "n_joints", *_RECOMPUTED), what="Table 6.1")
+    recomputed = recompute_table_6_1(folder)
+
+    def cells(table: pd.DataFrame) -> list[tuple[str, int]]:
+        return list(zip(table["variant"], table["n_joints"].astype(int)))
+
+    if cells(published) != cells(recomputed):
+        raise ValueError(
+            f"results archive {folder}: table_6_1.csv has the cells {cells(published)}, "
+            f"per_seed.csv gives {cells(recomputed)}"
+        )
+    for column in _RECOMPUTED:
+        mine, theirs = published[column].to_numpy(float), recomputed[column].to_numpy(float)
+        same = np.isclose(mine, theirs, rtol=1e-12, atol=0.0, equal_nan=True)
+        if not same.all():
+            i = int(np.flatnonzero(~same)[0])
+            raise ValueError(
+                f"results archive {folder}: table_6_1.csv's {column} of {published['variant'][i]} "
+                f"N = {published['n_joints'][i]} is {mine[i]!r}, per_seed.csv gives {theirs[i]!r}"
+            )

@@ -1,0 +1,167 @@
+"""Tables in the docs rendered from the results archive, between markers, so no number is typed by hand.
+
+A page marks each generated block with what to render and from which files (paths from the project root)::
+
+    <!-- render: table-6-1 docs/results/default -->
+    ...generated, replaced on every render...
+    <!-- end render -->
+
+``ikrl render-docs PAGE...`` rewrites the blocks; ``--check`` changes nothing and fails, naming the page and the
+block, where a page differs from what its data renders to (a test runs it over every tracked page). The kinds of
+block are ``RENDERERS``'s keys; each takes one or more archive folders (``ikrl.archive``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Callable
+from pathlib import Path
+
+import pandas as pd
+
+from ikrl.archive import JOB_TIMES, RUN_INFO
+
+BLOCK = re.compile(r"(<!-- render: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- end render -->)", re.S)
+
+
+def _number(value, digits: int = 2) -> str:
+    return "–" if pd.isna(value) else f"{value:.{digits}f}"
+
+
+def _read(folder: Path, name: str) -> pd.DataFrame:
+    path = folder / name
+    if not path.is_file():
+        raise ValueError(f"no {path}")
+    return pd.read_csv(path)
+
+
+def table_6_1(folder: Path) -> str:
+    """Table 6.1 of an archive beside the thesis's values (``ikrl.tables.table_6_1_markdown``)."""
+    from ikrl.tables import table_6_1_markdown
+
+    return table_6_1_markdown(_read(folder, "table_6_1.csv"))
+
+
+def table_5_1(folder: Path) -> str:
+    """Table 5.1: the selected latent model per group, its seed, epoch and losses."""
+    table = _read(folder, "table_5_1.csv")
+    lines = ["| kind | loss | N | latent dim | selected seed | epoch | validation loss | test loss |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for row in table.itertuples():
+        dim = "–" if pd.isna(row.latent_dim) else str(int(row.latent_dim))
+        lines.append(f"| {row.kind} | {row.loss} | {row.n_joints} | {dim} | {row.seed} | {row.epoch} | "
+                     f"{_number(row.val_loss, 4)} | {_number(row.test_loss, 4)} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def table_5_2(folder: Path) -> str:
+    """Table 5.2: the policy's log-probability at the end of training, beside the thesis's."""
+    table = _read(folder, "table_5_2.csv")
+    lines = ["| variant | N | seeds | log-prob mean ± std [CI] | thesis |", "|---|---|---|---|---|"]
+    for row in table.itertuples():
+        std = "" if pd.isna(row.log_prob_std) else f" ± {row.log_prob_std:.1f}"
+        thesis = "–" if pd.isna(row.thesis_log_prob_mean) else f"{row.thesis_log_prob_mean:.1f} ± {row.thesis_log_prob_std:.1f}"  # fmt: skip
+        lines.append(f"| {row.variant} | {row.n_joints} | {row.n_seeds} | {row.log_prob_mean:.1f}{std} "
+                     f"[{_number(row.log_prob_ci_low, 1)}, {_number(row.log_prob_ci_high, 1)}] | {thesis} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def cost(folder: Path) -> str:
+    """Where the run ran and what it cost: CPU model, cores, torch, commit, job and CPU hours per rule."""
+    info = json.loads((folder / RUN_INFO).read_text())
+    times = _read(folder, JOB_TIMES)
+    dispatch = " ".join(f"{k}={v}" for k, v in info.get("kernel_dispatch", {}).items()) or "the default"
+    lines = [
+        f"Ran on {info['cpu_model']} ({info['cpus']} CPUs), torch {info['torch']}, kernel dispatch {dispatch}, "
+        f"commit `{info['commit'][:12]}`.",
+        "",
+        "| rule | jobs | job hours (wall) | CPU hours | peak memory MB |",
+        "|---|---|---|---|---|",
+    ]
+    for row in times.itertuples():
+        lines.append(f"| {row.rule} | {row.jobs} | {row.wall_seconds / 3600:.2f} | {row.cpu_seconds / 3600:.2f} | "
+                     f"{_number(row.max_rss_mb, 0)} |")  # fmt: skip
+    lines.append(f"| **all** | {times['jobs'].sum()} | {times['wall_seconds'].sum() / 3600:.2f} | "
+                 f"{times['cpu_seconds'].sum() / 3600:.2f} | |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def compare_6_1(first: Path, second: Path) -> str:
+    """Two archives' Table 6.1 cell by cell: each mean ± std and seed range, the difference of the means, and
+    whether each mean lies within the other's seed range (the spread a rerun can be expected to fall in)."""
+    a, b = _read(first, "table_6_1.csv"), _read(second, "table_6_1.csv")
+    merged = a.merge(b, on=["variant", "n_joints"], suffixes=("_a", "_b"), validate="one_to_one")
+    lines = [
+        f"| variant | N | {first.name} | {second.name} | difference | within each other's seed range |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def cell(row, side: str) -> str:
+        std = getattr(row, f"solved_ratio_std_{side}")
+        return (f"{getattr(row, f'solved_ratio_mean_{side}'):.2f}{'' if pd.isna(std) else f' ± {std:.2f}'} "
+                f"({getattr(row, f'solved_ratio_min_{side}'):.2f}-{getattr(row, f'solved_ratio_max_{side}'):.2f})")  # fmt: skip
+
+    within = 0
+    for row in merged.itertuples():
+        inside = (row.solved_ratio_min_b <= row.solved_ratio_mean_a <= row.solved_ratio_max_b
+                  and row.solved_ratio_min_a <= row.solved_ratio_mean_b <= row.solved_ratio_max_a)  # fmt: skip
+        within += inside
+        difference = row.solved_ratio_mean_b - row.solved_ratio_mean_a
+        lines.append(f"| {row.variant} | {row.n_joints} | {cell(row, 'a')} | {cell(row, 'b')} | {difference:+.3f} | "
+                     f"{'yes' if inside else '**no**'} |")  # fmt: skip
+    lines.append("")
+    lines.append(f"{within} of {len(merged)} cells within each other's seed range; solved ratio, mean ± std "
+                 f"(lowest-highest seed).")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+RENDERERS: dict[str, Callable[..., str]] = {
+    "table-6-1": table_6_1,
+    "table-5-1": table_5_1,
+    "table-5-2": table_5_2,
+    "cost": cost,
+    "compare-6-1": compare_6_1,
+}
+
+
+def render_block(spec: str, root: Path) -> str:
+    """The text of one block: ``spec`` is ``KIND FOLDER...``, the folders relative to ``root``."""
+    kind, *folders = spec.split()
+    if kind not in RENDERERS:
+        raise ValueError(f"unknown block kind {kind!r}; known: {', '.join(RENDERERS)}")
+    return RENDERERS[kind](*(root / folder for folder in folders))
+
+
+def render_page(text: str, root: Path, page: str = "page") -> tuple[str, list[str]]:
+    """``text`` with every block rendered afresh, and the blocks that changed (as ``line N: SPEC``)."""
+    stale: list[str] = []
+
+    def replace(match: re.Match) -> str:
+        line = text.count("\n", 0, match.start()) + 1
+        try:
+            body = render_block(match["spec"], root)
+        except (ValueError, TypeError, OSError, KeyError) as error:
+            raise ValueError(f"{page}, line {line}, block '{match['spec']}': {error}") from None
+        if body != match["body"]:
+            stale.append(f"line {line}: {match['spec']}")
+        return f"{match.group(1)}{body}{match.group(4)}"
+
+    return BLOCK.sub(replace, text), stale
+
+
+def render_pages(
+    pages: list[str | os.PathLike], root: str | os.PathLike = ".", check: bool = False
+) -> dict[str, list[str]]:
+    """Render every block of ``pages``; return, per page that changed, its changed blocks (with ``check``:
+    the blocks that would change; nothing is written)."""
+    changed = {}
+    for page in pages:
+        path = Path(page)
+        text = path.read_text()
+        rendered, stale = render_page(text, Path(root), str(page))
+        if stale:
+            changed[str(page)] = stale
+            if not check:
+                path.write_text(rendered)
+    return changed

@@ -1,0 +1,91 @@
+"""The results archive (ikrl.archive): what `snakemake publish` writes, and the check that its Table 6.1 is what
+its per-seed summary gives, for the smoke run and for every archive committed under docs/results/."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+from workflow_run import PROJECT, SMOKE, TABLE
+
+from ikrl import archive, cli, figure_catalogue, grid
+from ikrl.paths import ResultFiles
+from ikrl.tables import read_evaluations
+
+COMMITTED = sorted(path.parent for path in (PROJECT / "docs" / "results").glob(f"*/{archive.RUN_INFO}"))
+
+
+def smoke_archive(project: Path) -> Path:
+    return project / "docs" / "results" / "smoke"
+
+
+def test_publish_writes_the_archive_of_the_run(smoke_run):
+    project, _ = smoke_run
+    folder = smoke_archive(project)
+    settings = yaml.safe_load((project / SMOKE).read_text())
+    # the tables as the workflow wrote them
+    for table in [TABLE, *figure_catalogue.report_tables(settings)]:
+        assert (folder / Path(table).name).read_bytes() == (project / table).read_bytes()
+    # a row per run of Table 6.1, with the numbers its evaluation file gives
+    per_seed = pd.read_csv(folder / archive.PER_SEED)
+    assert tuple(per_seed.columns) == archive.PER_SEED_COLUMNS
+    runs = [*grid.solver_runs(settings), *grid.sac_runs(settings)]
+    assert len(per_seed) == len(runs)
+    variant, n_joints, seed = grid.sac_runs(settings)[-1]
+    files = ResultFiles(settings["name"])
+    row = per_seed.query("variant == @variant and n_joints == @n_joints and seed == @seed").iloc[0]
+    evaluated = read_evaluations([project / files.evaluation(variant, n_joints, seed)]).iloc[0]
+    assert row.solved_ratio == evaluated.solved_ratio and row.min_distance == evaluated.min_distance
+    history = pd.read_csv(project / files.history(variant, n_joints, seed))
+    assert row.env_steps == history["env_steps"].iloc[-1] and row.episodes == history["episode"].iloc[-1]
+    assert row.train_wall_seconds > 0 and row.population_seeds == "-".join(map(str, settings["sac"]["seeds"]))
+    solvers = per_seed[per_seed["variant"].isin(settings["solvers"]["variants"])]
+    assert solvers[["env_steps", "train_wall_seconds"]].isna().all().all()
+    # where it ran and how the intervals were made; the cost per rule; the figures the page embeds
+    info = json.loads((folder / archive.RUN_INFO).read_text())
+    assert info["config_name"] == "smoke" and info["stats"]["n_resamples"] == settings["stats"]["n_resamples"]
+    assert info["cpu_model"] and info["cpus"] >= 1
+    job_times = pd.read_csv(folder / archive.JOB_TIMES)
+    assert {"train_sac", "evaluate_policy", "table_6_1"} <= set(job_times["rule"]) and (job_times["jobs"] > 0).all()
+    figures = {path.name for path in (folder / archive.FIGURES).iterdir()}
+    assert figures == {Path(path).name for path in figure_catalogue.published_figures(settings)}
+    archive.check_archive(folder)
+
+
+def test_check_archive_names_the_cell_that_differs(smoke_run, tmp_path, capsys):
+    folder = shutil.copytree(smoke_archive(smoke_run[0]), tmp_path / "smoke")
+    per_seed = pd.read_csv(folder / archive.PER_SEED)
+    changed = per_seed.index[per_seed["variant"] == "baseline"][0]
+    per_seed.loc[changed, "solved_ratio"] = 1.0 - per_seed.loc[changed, "solved_ratio"] / 2
+    per_seed.to_csv(folder / archive.PER_SEED, index=False)
+    with pytest.raises(ValueError, match=r"solved_ratio_mean of baseline N = 2 is .*per_seed.csv gives"):
+        archive.check_archive(folder)
+    # the command: one line, exit 2
+    assert cli.main(["check-archive", str(folder)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "baseline N = 2" in error
+    (folder / archive.PER_SEED).unlink()
+    with pytest.raises(ValueError, match="lacks per_seed.csv"):
+        archive.check_archive(folder)
+
+
+def test_a_failed_publish_leaves_the_archive_as_it_was(smoke_run, tmp_path):
+    project, _ = smoke_run
+    folder = shutil.copytree(smoke_archive(project), tmp_path / "smoke")
+    before = {path.name: path.read_bytes() for path in folder.iterdir() if path.is_file()}
+    with pytest.raises(ValueError, match="unreadable or incomplete"):
+        archive.publish(folder, config_name="smoke", tables=[project / TABLE], evaluations=[project / TABLE],
+                        stats={"confidence": 0.95, "n_resamples": 1000, "seed": 0})  # fmt: skip
+    assert {path.name: path.read_bytes() for path in folder.iterdir() if path.is_file()} == before
+    assert [path.name for path in tmp_path.iterdir()] == ["smoke"]  # no staging folder left
+
+
+@pytest.mark.parametrize("folder", COMMITTED, ids=[path.name for path in COMMITTED])
+def test_committed_archive_is_consistent(folder):
+    """Every number of a committed Table 6.1 is what its per_seed.csv gives (means, stds, intervals, ranges)."""
+    archive.check_archive(folder)
+    assert sum(path.stat().st_size for path in folder.rglob("*") if path.is_file()) < 10 * 2**20

@@ -1,0 +1,80 @@
+"""The docs' generated tables (ikrl.render): rendered from the results archive, checked against it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import pandas as pd
+import pytest
+from workflow_run import PROJECT
+
+from ikrl import archive, cli, render
+from ikrl.tables import table_6_1
+
+
+def tracked_pages() -> list[str]:
+    listed = subprocess.run(["git", "-C", str(PROJECT), "ls-files", "*.md"], capture_output=True, text=True)
+    if listed.returncode != 0:  # not a git checkout: every page under the project
+        return sorted(str(path.relative_to(PROJECT)) for path in PROJECT.rglob("*.md") if ".venv" not in path.parts)
+    return listed.stdout.split()
+
+
+def test_every_page_shows_what_its_data_renders_to(monkeypatch):
+    monkeypatch.chdir(PROJECT)
+    pages = tracked_pages()
+    assert "README.md" in pages
+    assert render.render_pages(pages, check=True) == {}
+
+
+def write_archive(folder, solved: dict[tuple[str, int], list[float]]):
+    """A small archive: Table 6.1 over the given per-seed solved ratios, its run.json and job times."""
+    rows = [{"variant": v, "n_joints": n, "seed": s, "solved_ratio": r, "min_distance": 0.1 + r / 10}
+            for (v, n), ratios in solved.items() for s, r in enumerate(ratios)]  # fmt: skip
+    folder.mkdir(parents=True)
+    stats = {"confidence": 0.95, "n_resamples": 200, "seed": 0}
+    table_6_1(pd.DataFrame(rows), folder.name, n_resamples=200).to_csv(folder / "table_6_1.csv", index=False)
+    pd.DataFrame(rows).to_csv(folder / archive.PER_SEED, index=False)
+    info = {"config_name": folder.name, "commit": "0123456789abcdef", "cpu_model": "Some CPU", "cpus": 2,
+            "torch": "2.13.0", "stats": stats}  # fmt: skip
+    (folder / archive.RUN_INFO).write_text(json.dumps(info))
+    pd.DataFrame([{"rule": "train_sac", "jobs": 2, "wall_seconds": 7200.0, "cpu_seconds": 3600.0, "max_rss_mb": 500.0}]
+                 ).to_csv(folder / archive.JOB_TIMES, index=False)  # fmt: skip
+    return folder
+
+
+def test_a_stale_block_is_named_and_rendering_fixes_it(tmp_path):
+    write_archive(tmp_path / "results" / "a", {("baseline", 2): [0.9, 0.8, 0.7], ("baseline", 5): [0.5, 0.6, 0.4]})
+    write_archive(tmp_path / "results" / "b", {("baseline", 2): [0.95, 0.9, 0.6], ("baseline", 5): [0.9, 0.95, 0.8]})
+    page = tmp_path / "page.md"
+    page.write_text(
+        "# A page\n\ntext\n<!-- render: table-6-1 results/a -->\n| typed by hand | 0.99 |\n<!-- end render -->\n"
+        "between\n<!-- render: compare-6-1 results/a results/b -->\n<!-- end render -->\n"
+        "<!-- render: cost results/a -->\n<!-- end render -->\nend\n"
+    )
+    changed = render.render_pages([page], root=tmp_path, check=True)
+    assert changed == {str(page): ["line 4: table-6-1 results/a", "line 8: compare-6-1 results/a results/b",
+                                   "line 10: cost results/a"]}  # fmt: skip
+    assert "typed by hand" in page.read_text()  # --check writes nothing
+    render.render_pages([page], root=tmp_path)
+    text = page.read_text()
+    assert "typed by hand" not in text and text.startswith("# A page\n\ntext\n") and text.endswith("end\n")
+    assert "| baseline | 2 | 3 | 0.80 ± 0.10" in text  # the mean and std of the seeds above
+    # N = 2's means lie within each other's seed range, N = 5's do not
+    assert "| baseline | 5 | 0.50 ± 0.10 (0.40-0.60) | 0.88 ± 0.08 (0.80-0.95) | +0.383 | **no** |" in text
+    assert "1 of 2 cells within each other's seed range" in text
+    assert "Some CPU (2 CPUs)" in text and "| **all** | 2 | 2.00 | 1.00 | |" in text
+    assert render.render_pages([page], root=tmp_path, check=True) == {}
+
+
+def test_the_command_fails_in_one_line_naming_the_page(tmp_path, monkeypatch, capsys):
+    page = tmp_path / "page.md"
+    page.write_text("x\n<!-- render: table-9-9 results/a -->\n<!-- end render -->\n")
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["render-docs", "--check", str(page)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1
+    assert f"{page}, line 2, block 'table-9-9 results/a': unknown block kind 'table-9-9'" in error
+    page.write_text("x\n<!-- render: table-6-1 results/missing -->\n<!-- end render -->\n")
+    with pytest.raises(ValueError, match=r"line 2, block 'table-6-1 results/missing': no .*missing/table_6_1.csv"):
+        render.render_pages([page], root=tmp_path, check=True)
