@@ -38,7 +38,8 @@ def write_archive(folder, solved: dict[tuple[str, int], list[float]]):
     info = {"config_name": folder.name, "commit": "0123456789abcdef", "cpu_model": "Some CPU", "cpus": 2,
             "torch": "2.13.0", "stats": stats}  # fmt: skip
     (folder / archive.RUN_INFO).write_text(json.dumps(info))
-    pd.DataFrame([{"rule": "train_sac", "jobs": 2, "wall_seconds": 7200.0, "cpu_seconds": 3600.0, "max_rss_mb": 500.0}]
+    pd.DataFrame([{"rule": "train_sac", "jobs": 2, "wall_seconds": 7200.0, "max_wall_seconds": 4000.0,
+                   "cpu_seconds": 3600.0, "max_rss_mb": 500.0}]
                  ).to_csv(folder / archive.JOB_TIMES, index=False)  # fmt: skip
     return folder
 
@@ -63,7 +64,11 @@ def test_a_stale_block_is_named_and_rendering_fixes_it(tmp_path):
     # N = 2's means lie within each other's seed range, N = 5's do not
     assert "| baseline | 5 | 0.50 ± 0.10 (0.40-0.60) | 0.88 ± 0.08 (0.80-0.95) | +0.383 | **no** |" in text
     assert "1 of 2 cells within each other's seed range" in text
-    assert "Some CPU (2 CPUs)" in text and "| **all** | 2 | 2.00 | 1.00 | |" in text
+    assert (
+        "Some CPU (2 CPUs)" in text
+        and "| **all** | 2 | 7,200 | | 3,600 | |" in text
+        and "1.00 CPU-hours in all" in text
+    )
     assert render.render_pages([page], root=tmp_path, check=True) == {}
 
 

@@ -48,7 +48,7 @@ PER_SEED_COLUMNS = (
     "train_cpu_seconds",  # CPU time of that job
     "population_seeds",  # the seeds that job trained together ("0-1-2")
 )
-JOB_TIMES_COLUMNS = ("rule", "jobs", "wall_seconds", "cpu_seconds", "max_rss_mb")
+JOB_TIMES_COLUMNS = ("rule", "jobs", "wall_seconds", "max_wall_seconds", "cpu_seconds", "max_rss_mb")
 
 # Population jobs' benchmark files: <rule>/<variant>_N<n>_seeds<0-1-2>.tsv (workflow/rules/sac.smk).
 _POPULATION_BENCHMARK = re.compile(r"(?P<variant>.+)_N(?P<n_joints>\d+)_seeds(?P<seeds>\d+(?:-\d+)*)\.tsv")
@@ -81,8 +81,8 @@ def read_benchmark(path: str | os.PathLike) -> dict[str, float]:
 
 
 def job_times(benchmarks: str | os.PathLike) -> pd.DataFrame:
-    """Per rule (the first folder under ``benchmarks``, or the file's stem): jobs, total wall and CPU
-    seconds, peak memory. Snakemake measures a job's last attempt: a job resumed after an interruption
+    """Per rule (the first folder under ``benchmarks``, or the file's stem): jobs, total and longest wall
+    seconds, total CPU seconds, peak memory (MB). Snakemake measures a job's last attempt: a job resumed after an interruption
     counts from its resume."""
     root = Path(benchmarks)
     files = sorted(root.rglob("*.tsv"))
@@ -97,6 +97,7 @@ def job_times(benchmarks: str | os.PathLike) -> pd.DataFrame:
             "rule": rule,
             "jobs": len(found),
             "wall_seconds": round(sum(row["s"] for row in found), 2),
+            "max_wall_seconds": round(max(row["s"] for row in found), 2),
             "cpu_seconds": round(float(np.nansum([row["cpu_time"] for row in found])), 2),
             "max_rss_mb": round(float(np.nanmax([row["max_rss"] for row in found])), 1)
             if any(not math.isnan(row["max_rss"]) for row in found)

@@ -76,14 +76,17 @@ def cost(folder: Path) -> str:
         f"Ran on {info['cpu_model']} ({info['cpus']} CPUs), torch {info['torch']}, kernel dispatch {dispatch}, "
         f"commit `{info['commit'][:12]}`.",
         "",
-        "| rule | jobs | job hours (wall) | CPU hours | peak memory MB |",
-        "|---|---|---|---|---|",
+        "| rule | jobs | wall s (sum) | longest job s | CPU s | peak memory MB |",
+        "|---|---|---|---|---|---|",
     ]
     for row in times.itertuples():
-        lines.append(f"| {row.rule} | {row.jobs} | {row.wall_seconds / 3600:.2f} | {row.cpu_seconds / 3600:.2f} | "
-                     f"{_number(row.max_rss_mb, 0)} |")  # fmt: skip
-    lines.append(f"| **all** | {times['jobs'].sum()} | {times['wall_seconds'].sum() / 3600:.2f} | "
-                 f"{times['cpu_seconds'].sum() / 3600:.2f} | |")  # fmt: skip
+        lines.append(f"| {row.rule} | {row.jobs} | {row.wall_seconds:,.0f} | {row.max_wall_seconds:,.0f} | "
+                     f"{row.cpu_seconds:,.0f} | {_number(row.max_rss_mb, 0)} |")  # fmt: skip
+    lines.append(f"| **all** | {times['jobs'].sum()} | {times['wall_seconds'].sum():,.0f} | | "
+                 f"{times['cpu_seconds'].sum():,.0f} | |")  # fmt: skip
+    lines.append("")
+    lines.append(f"{times['cpu_seconds'].sum() / 3600:.2f} CPU-hours in all. A job's wall time includes waiting for a "
+                 "core (two jobs ran at a time); its CPU time does not.")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
