@@ -170,6 +170,40 @@ def test_a_killed_sequential_population_resumes_each_seed_from_its_own_state(dat
         train_latent_population(cfg, datasets["position"], outs, seeds=seeds, batching="parallel")
 
 
+def test_a_resumed_sequential_population_job_records_each_seeds_resume_in_its_own_run(datasets, tmp_path, monkeypatch):
+    """Seed 0 finished and seed 1 killed part-way resume from different epochs: each seed's MLflow run records its
+    own (MLflow refuses a param logged twice with two values, which failed the job when they went to the job's run),
+    the job's run is tagged resumed, and the job ends with every seed's outputs."""
+    from mlflow import MlflowClient
+
+    from ikrl import tracking
+    from ikrl.resume import resume_path
+    from ikrl.training_jobs import train_latent_job
+
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    cfg = config("vae", num_epochs=9)
+    seeds = [0, 1]
+    outs = [tmp_path / f"seed{s}" / "best.pt" for s in seeds]
+    histories = [tmp_path / f"seed{s}" / "history.csv" for s in seeds]
+    with pytest.raises(Kill):  # seed 0 done (its last state after epoch 6), seed 1 killed at epoch 4 (state: 3)
+        train_latent_population(cfg, datasets["position"], [out.parent for out in outs], seeds=seeds,
+                                loggers=[None, KillAt(4)], resume=resume_path(outs[0].parent), checkpoint_interval=3,
+                                batching="sequential")  # fmt: skip
+    project = tmp_path / "project"
+    project.mkdir()
+    tracking.init_tracking("latent-resume", project)
+    with tracking.job_run("latent-resume", project, "train_latent", tags={"snakemake.rule": "train_latent"}) as run:
+        train_latent_job(cfg, datasets["position"], seeds, outs=outs, histories=histories, run=run,
+                         checkpoint_interval=3, batching="sequential")  # fmt: skip
+    client = MlflowClient(tracking.resolve_tracking_uri(project))
+    runs = client.search_runs([client.get_experiment_by_name("latent-resume").experiment_id])
+    job = next(r for r in runs if "population.seed" not in r.data.tags)
+    by_seed = {r.data.tags["population.seed"]: r for r in runs if "population.seed" in r.data.tags}
+    assert job.info.status == "FINISHED" and job.data.tags["resumed"] == "true"
+    assert {seed: r.data.params["resumed_from_epoch"] for seed, r in by_seed.items()} == {"0": "6", "1": "3"}
+    assert all(out.exists() and history.exists() for out, history in zip(outs, histories))
+
+
 def test_a_resume_state_of_the_other_batching_is_refused_naming_the_setting(datasets, tmp_path):
     """A job whose latent.batching changed between attempts: told which setting resumes the state, nothing lost."""
     cfg = config("vae", num_epochs=6)

@@ -117,7 +117,7 @@ def train_latent_job(
                 seeds=seeds,
                 loggers=loggers,
                 batching=batching,
-                **common,
+                **{**common, "on_resume": [report_resume(child, job_run=run) for child in children]},
             )
             for logger in loggers:
                 logger.flush()
@@ -145,14 +145,19 @@ def _one_seed(seeds: list[int]) -> None:
         raise ValueError(f"a job without population training trains one seed, got {len(seeds)}: {seeds}")
 
 
-def report_resume(run) -> Callable:
-    """on_resume callback: a resumed job says so in its log and in its MLflow run."""
+def report_resume(run, job_run=None) -> Callable:
+    """on_resume callback: a resumed run says so in the job's log and in its MLflow run (params: from where,
+    how much redone). A population seed's resume goes to the seed's own run (``run``), and ``job_run``, the
+    job's, is tagged resumed: the seeds of a sequential population resume from states of their own, and an
+    MLflow run's params cannot change once logged."""
 
     def report(info) -> None:
         _log.info("%s", info.describe())
         run.log_params({f"resumed_from_{info.unit}": info.completed,
                         f"{info.unit}s_redone": "unknown" if info.redone is None else info.redone})  # fmt: skip
-        run.set_tag("resumed", "true")
+        for tagged in (run, job_run):
+            if tagged is not None:
+                tagged.set_tag("resumed", "true")
 
     return report
 

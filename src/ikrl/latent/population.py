@@ -81,7 +81,7 @@ def train_latent_population(
     progress: bool | None = None,
     resume: str | os.PathLike | None = None,
     checkpoint_interval: int = 0,
-    on_resume: Callable[[common.ResumeInfo], None] | None = None,
+    on_resume: Callable[[common.ResumeInfo], None] | Sequence[Callable[[common.ResumeInfo], None]] | None = None,
     batching: str = "stacked",
 ) -> list[LatentTrainingResult]:
     """Train one latent model per seed in this process; write ``best.pt``, ``last.pt`` per seed.
@@ -91,7 +91,9 @@ def train_latent_population(
     (rewritten every ``checkpoint_interval`` epochs; a resumed run ends bit-identical to an
     uninterrupted one). "sequential": ``train_latent`` per seed, seed i's resume state in
     ``out_dirs[i]`` under ``resume``'s file name (:func:`resume_files`). The caller deletes the
-    resume files after the outputs exist.
+    resume files after the outputs exist. ``on_resume``: one callback, or one per seed; seed i's is
+    called with what seed i resumed from (sequential: its own state, so the seeds' resumes differ;
+    stacked: the population's one state, given to every seed's callback).
     """
     seeds = check_seeds(seeds)
     out_dirs = [Path(d) for d in out_dirs]
@@ -102,6 +104,7 @@ def train_latent_population(
         raise ValueError(f"the seeds' output directories must differ, got {[str(d) for d in out_dirs]}")
     if batching not in BATCHINGS:
         raise ValueError(f"latent batching must be one of {list(BATCHINGS)}, got {batching!r}")
+    callbacks = _per_seed(on_resume, len(seeds))
     resumes = resume_files(resume, out_dirs, batching)
     if resumes[0] is not None:
         latent_resume.check_batching(resumes[0], batching)
@@ -116,12 +119,27 @@ def train_latent_population(
                 progress=progress,
                 resume=resumes[i],
                 checkpoint_interval=checkpoint_interval,
-                on_resume=on_resume,
+                on_resume=callbacks[i],
             )
             for i, (seed, out_dir) in enumerate(zip(seeds, out_dirs))
         ]
+    distinct = list(dict.fromkeys(c for c in callbacks if c is not None))
+
+    def every_seeds(info: common.ResumeInfo) -> None:  # one state resumes every seed
+        for callback in distinct:
+            callback(info)
+
     return _train_stacked(config, dataset_path, out_dirs, seeds, loggers, progress, resume, checkpoint_interval,
-                          on_resume)  # fmt: skip
+                          every_seeds if distinct else None)  # fmt: skip
+
+
+def _per_seed(on_resume, n: int) -> list:
+    """``on_resume`` as one callback (or None) per seed."""
+    if on_resume is None or callable(on_resume):
+        return [on_resume] * n
+    if len(on_resume) != n:
+        raise ValueError(f"on_resume has {len(on_resume)} callbacks for {n} seeds")
+    return list(on_resume)
 
 
 def resume_files(
