@@ -52,4 +52,4 @@ mlflow-ui: setup
 	mlflow ui --backend-store-uri sqlite:///mlflow.db --host 127.0.0.1 --port 5000
 
 clean:
-	rm -rf results logs .snakemake reports/table_*.csv reports/figures
+	rm -rf results logs .snakemake reports/*/ reports/table_6_1.csv

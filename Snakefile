@@ -70,7 +70,7 @@ except ValueError as error:
 rule all:
     default_target: True
     input:
-        "reports/table_6_1.csv",
+        paths.TABLE_6_1,
 
 
 # One MLflow parent run per workflow invocation that runs jobs; the database and the

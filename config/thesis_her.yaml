@@ -7,7 +7,7 @@ name: thesis_her
 solvers:
   n_joints: [2, 5, 10, 15, 20]
 sac:
-  # the baseline again beside them, so that the learning-curve figure (reports/figures/fig_sac_relabelling_solved_ratio.png)
+  # the baseline again beside them, so that the learning-curve figure (reports/<config>/figures/fig_sac_relabelling_solved_ratio.png)
   # compares them in one config; its numbers are config/thesis.yaml's baseline row (same seeds, same training)
   variants: [baseline, baseline_her_gamma0, baseline_her]
   n_joints: [2, 5, 10, 15, 20]

@@ -71,7 +71,7 @@ def smoke_run(tmp_path_factory, server):
 # run per seed, Table 5.1: 9 jobs, 21 runs), 8 jobs at a time, without paying for a second full smoke
 # run (the full run against the server above is the reference for every other check): many writers at
 # once per CPU-second, each job writing its own run and its seeds' runs.
-SQLITE_TARGETS = ("reports/table_5_1.csv",)
+SQLITE_TARGETS = ("reports/smoke/table_5_1.csv",)
 
 
 @pytest.fixture(scope="session")

@@ -44,7 +44,7 @@ def _families(config):
 def test_every_figure_has_a_valid_spec_and_its_own_path(name):
     config = _config(name)
     paths = catalogue.all_figures(config)
-    assert len(paths) == len(set(paths)) and all(p.startswith("reports/figures/") for p in paths)
+    assert len(paths) == len(set(paths)) and all(p.startswith(f"reports/{config['name']}/figures/") for p in paths)
     for family in _families(config).values():
         for figure in catalogue.figures_of(family):
             figure_specs.check_spec(figure.spec)
@@ -56,7 +56,7 @@ def test_policy_panels_aggregate_every_seed_and_show_the_first_seeds_episode(smo
     cells = [(v, n) for v in smoke["sac"]["variants"] for n in smoke["sac"]["n_joints"]]
     assert all(len(figures) == len(cells) for figures in panels.values())
     maps = {f.path: f.spec for f in panels["min_distance"]}
-    spec = maps["reports/figures/fig_6_3_min_distance_latent_4_N2.png"]
+    spec = maps["reports/smoke/figures/fig_6_3_min_distance_latent_4_N2.png"]
     assert spec["evaluations"] == [f"results/smoke/evaluation/latent_4/N2_seed{s}.csv" for s in smoke["sac"]["seeds"]]
     inference = panels["inference"][0].spec
     assert inference["trajectory"] == "results/smoke/trajectories/baseline/N2_seed0.csv"
@@ -70,15 +70,15 @@ def test_comparisons_and_fig_5_13_only_for_variants_the_config_runs(smoke):
     config["sac"]["n_joints_by_variant"] = {"latent_4": [2, 5]}
     comparisons = {f.path: f.spec for f in catalogue.training(config)["comparisons"]}
     assert sorted(comparisons) == [
-        "reports/figures/fig_5_14_sac_super_distance.png",
-        "reports/figures/fig_5_9_sac_vae.png",
+        "reports/smoke/figures/fig_5_14_sac_super_distance.png",
+        "reports/smoke/figures/fig_5_9_sac_vae.png",
     ]
-    vae = comparisons["reports/figures/fig_5_9_sac_vae.png"]["panels"]
+    vae = comparisons["reports/smoke/figures/fig_5_9_sac_vae.png"]["panels"]
     # a column per N the compared variants train, the baseline beside them where it trains too
     assert list(vae) == ["N = 2", "N = 5"]
     assert list(vae["N = 2"]) == ["baseline", "latent 4"] and list(vae["N = 5"]) == ["latent 4"]
     latent = catalogue.angles(config)["latent"]
-    assert [f.path for f in latent] == ["reports/figures/fig_5_13_angles_N2.png"]  # N = 5: one variant only
+    assert [f.path for f in latent] == ["reports/smoke/figures/fig_5_13_angles_N2.png"]  # N = 5: one variant only
     assert list(latent[0].spec["groups"]) == ["baseline", "latent 4"]
 
 
@@ -94,7 +94,7 @@ def test_a_families_inputs_are_the_files_its_specs_read_each_once(smoke):
 
 def test_solver_maps_of_the_wildcard_are_patterns(smoke):
     family = catalogue.solver_maps(smoke, "{solver}")
-    assert [f.path for f in family["min_distance"]] == ["reports/figures/fig_6_3_min_distance_{solver}_N3.png"]
+    assert [f.path for f in family["min_distance"]] == ["reports/smoke/figures/fig_6_3_min_distance_{solver}_N3.png"]
     assert family["steps"][0].spec["evaluations"] == ["results/smoke/evaluation/{solver}/N3_seed0.csv"]
 
 
@@ -150,7 +150,7 @@ def test_solved_ratio_curves_come_with_a_learning_curve_and_read_the_comparisons
         "every": 500, "grid_size": config["evaluation"]["grid_size"], "n_time_steps": config["env"]["n_time_steps"]
     }  # fmt: skip
     (figure,) = catalogue.training(config)["solved_curves"]
-    assert figure.path == "reports/figures/fig_sac_relabelling_solved_ratio.png"
+    assert figure.path == "reports/smoke/figures/fig_sac_relabelling_solved_ratio.png"
     assert figure.spec["kind"] == "solved-ratio-curves"
     comparison = next(f for f in catalogue.training(config)["comparisons"] if "relabelling" in f.path)
     assert figure.spec["panels"] == comparison.spec["panels"]

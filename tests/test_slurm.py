@@ -81,7 +81,7 @@ def slurm_run(tmp_path_factory, slurm_env, slurm_server):
     project = copy_project(tmp_path_factory.mktemp("project-slurm"))
     config = slurm_config(project)
     (project / SLURM_CONFIG).write_text(yaml.safe_dump(config, sort_keys=False))
-    targets = [*evaluation_files(config), "reports/table_5_1.csv"]
+    targets = [*evaluation_files(config), "reports/smoke/table_5_1.csv"]
     result = snakemake(
         project,
         "--workflow-profile", PROFILE, *targets, "--configfile", SLURM_CONFIG,
@@ -134,8 +134,8 @@ def test_slurm_numbers_equal_local_numbers(slurm_run, smoke_run):
     pd.testing.assert_frame_equal(local_6_1.fillna(-1), slurm_6_1.fillna(-1), check_dtype=False)
 
     # and the same latent-model selection
-    slurm_5_1 = pd.read_csv(project / "reports/table_5_1.csv")
+    slurm_5_1 = pd.read_csv(project / "reports/smoke/table_5_1.csv")
     assert len(slurm_5_1) == len(LATENT_EXPERIMENTS)
     keys = ["kind", "loss", "n_joints", "latent_dim"]
-    local_5_1 = slurm_5_1[keys].merge(pd.read_csv(local / "reports/table_5_1.csv"), how="left")
+    local_5_1 = slurm_5_1[keys].merge(pd.read_csv(local / "reports/smoke/table_5_1.csv"), how="left")
     pd.testing.assert_frame_equal(local_5_1[slurm_5_1.columns], slurm_5_1, check_exact=True)

@@ -56,7 +56,7 @@ def test_table_has_every_solver_row(smoke_run):
         0.09,
     )
     assert policies.loc["latent_8", "thesis_solved_ratio"] == 0.72
-    table_5_1 = pd.read_csv(project / "reports/table_5_1.csv")
+    table_5_1 = pd.read_csv(project / "reports/smoke/table_5_1.csv")
     assert table_5_1[["kind", "loss", "n_joints"]].values.tolist() == [
         ["supervised", "distance", 2], ["supervised", "imitation", 2],
         ["vae", "distance", 2], ["vae", "distance", 2], ["vae", "distance", 2], ["vae", "imitation", 2],
@@ -70,7 +70,7 @@ def test_table_has_every_solver_row(smoke_run):
             for seed in (0, 1)
         ]
         assert row.val_loss == pytest.approx(min(val_losses))
-    table_5_2 = pd.read_csv(project / "reports/table_5_2.csv")
+    table_5_2 = pd.read_csv(project / "reports/smoke/table_5_2.csv")
     assert sorted(table_5_2[["variant", "n_joints", "n_seeds"]].values.tolist()) == sorted(
         [variant, 2, 2] for variant in trained
     )
@@ -84,7 +84,7 @@ def test_table_has_every_solver_row(smoke_run):
         "fig_6_3_min_distance_latent_8_N2.png", "fig_6_4_steps_super_imitation_N2.png", "fig_6_3_min_distance_ccd_N3.png",
         "fig_5_9_sac_vae_solved_ratio.png",
     ):  # fmt: skip
-        assert (project / "reports/figures" / figure).stat().st_size > 10_000, figure
+        assert (project / "reports/smoke/figures" / figure).stat().st_size > 10_000, figure
     # the config's learning curve: grid evaluations in the training histories
     history = pd.read_csv(project / "results/smoke/sac/latent_4/N2_seed1/history.csv")
     assert history["grid_solved_ratio"].notna().sum() >= 2 and history["grid_solved_ratio"].dropna().between(0, 1).all()
@@ -133,13 +133,45 @@ def test_second_run_does_nothing(smoke_run, server):
     assert len(job_runs(MlflowClient(server))) == before
 
 
+SMOKE_TABLE = "reports/smoke/table_6_1.csv"  # the smoke config's own Table 6.1 (TABLE: the last config's copy)
+
+
+def test_a_second_config_leaves_the_first_configs_reports(smoke_run, tmp_path):
+    """Each config's tables and figures under reports/<config name>/: running another config after the smoke one
+    leaves the smoke reports as they were; the main target is the table of the config asked for."""
+    project = tmp_path / "project"
+    shutil.copytree(smoke_run[0], project, symlinks=True)
+    smoke_reports = {path: path.read_bytes() for path in (project / "reports/smoke").rglob("*") if path.is_file()}
+    assert (project / TABLE).read_bytes() == (project / SMOKE_TABLE).read_bytes()
+    settings = yaml.safe_load((project / SMOKE).read_text())
+    settings |= {"name": "smoke_solvers", "sac": {**settings["sac"], "variants": []},
+                 "latent": {**settings["latent"], "experiments": []},
+                 "solvers": {**settings["solvers"], "variants": ["fabrik"]},
+                 "ccd_runtime": {**settings["ccd_runtime"], "n_joints": [2]}}  # fmt: skip
+    (project / "config/smoke_solvers.yaml").write_text(yaml.safe_dump(settings))
+    second = snakemake(project, "--cores", "2", TABLE, "--configfile", "config/smoke_solvers.yaml")
+    assert second.returncode == 0, second.stderr[-3000:]
+    assert {
+        path: path.read_bytes() for path in (project / "reports/smoke").rglob("*") if path.is_file()
+    } == smoke_reports
+    own = pd.read_csv(project / "reports/smoke_solvers/table_6_1.csv")
+    assert set(own["variant"]) == {"fabrik"} and set(own["config"]) == {"smoke_solvers"}
+    assert (project / TABLE).read_bytes() == (project / "reports/smoke_solvers/table_6_1.csv").read_bytes()
+    assert (project / "reports/smoke_solvers/figures/fig_summary_solved_ratio.png").is_file()
+    # the main target under the first config again: its own table, copied back, nothing else rebuilt
+    again = snakemake(project, "--cores", "2", TABLE, "--configfile", SMOKE)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert (project / TABLE).read_bytes() == smoke_reports[project / SMOKE_TABLE]
+    assert re.findall(r"^(?:local)?rule (\w+):$", again.stdout + again.stderr, flags=re.M) == ["latest_table_6_1"]
+
+
 def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path):
     project = tmp_path / "project"
     shutil.copytree(smoke_run[0], project, symlinks=True)
     # A garbled input: the jobs that read it (its Fig. 6.3 and the table) must fail, naming it.
     broken = project / "results/smoke/evaluation/dls/N3_seed0.csv"
     broken.write_text("variant,n_joints\nnot a table")
-    figure = project / "reports/figures/fig_6_3_min_distance_dls_N3.png"
+    figure = project / "reports/smoke/figures/fig_6_3_min_distance_dls_N3.png"
     failed = snakemake(project, "--cores", "1", TABLE, "--configfile", SMOKE, tracking_uri=server)
     assert failed.returncode != 0
     runs = [run for run in job_runs(MlflowClient(server)) if run.info.status == "FAILED"]
@@ -147,7 +179,7 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
     assert "N3_seed0.csv" in runs[0].data.tags["error"]
     # The failed job left nothing a rerun would take as complete: its output is gone,
     # no temporary file is left behind, and a dry run still schedules it.
-    output = figure if runs[0].data.tags["snakemake.rule"] == "figure_solver_maps" else project / TABLE
+    output = figure if runs[0].data.tags["snakemake.rule"] == "figure_solver_maps" else project / SMOKE_TABLE
     assert not output.exists()
     assert not list(project.rglob("*.partial*"))
     dry = snakemake(project, "-n", TABLE, "--configfile", SMOKE)

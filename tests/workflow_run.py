@@ -125,6 +125,15 @@ def job_key(rule: str, wildcards: dict[str, str]) -> tuple:
     return (rule, tuple(sorted(wildcards.items())))
 
 
+# Rules that are no ikrl command and no MLflow run: reports/table_6_1.csv as a copy of the config's own table.
+UNTRACKED_RULES = ("latest_table_6_1",)
+
+
+def untracked_jobs(output: str) -> int:
+    """Jobs of ``UNTRACKED_RULES`` that Snakemake ran (each prints its rule line once)."""
+    return sum(len(re.findall(rf"^\s*(?:local)?rule {rule}:$", output, flags=re.M)) for rule in UNTRACKED_RULES)
+
+
 def scheduled_jobs(output: str) -> Counter:
     """The jobs Snakemake scheduled, from the ``--job '{...}'`` JSON of each printed shell command."""
     jobs = Counter()
@@ -185,7 +194,7 @@ def check_one_finished_run_per_job(client: MlflowClient, project: Path, result: 
     output = result.stdout + result.stderr
     runs = job_runs(client)
     expected = scheduled_jobs(output)
-    assert sum(expected.values()) == finished_steps(output), "a job's shell command was not printed"
+    assert sum(expected.values()) + untracked_jobs(output) == finished_steps(output), "a job's command was not printed"
     got = run_keys(runs)
     lost, duplicated = expected - got, {key: n for key, n in got.items() if n > 1}
     assert not lost and not duplicated and got == expected, f"lost: {dict(lost)}, duplicated: {duplicated}"

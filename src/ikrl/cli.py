@@ -5,7 +5,7 @@
     ikrl ccd-runtime --n-joints 2 5 10 --out runtime.csv
     ikrl table-6-1 --evaluations results/default/evaluation/*/*.csv --config-name default --out table.csv
     ikrl train-sac --variant baseline --n-joints 2 --seed 0 --history h.csv --out policy.pt
-    ikrl train-sac --variant latent_4 --latent-table reports/table_5_1.csv --n-joints 2 --seed 0 ...
+    ikrl train-sac --variant latent_4 --latent-table reports/default/table_5_1.csv --n-joints 2 --seed 0 ...
     ikrl train-sac --variant baseline --n-joints 5 --seeds 0 1 2 --history 's{seed}/h.csv' --out 's{seed}/policy.pt'
     ikrl evaluate-policy --checkpoint policy.pt --variant baseline --n-joints 2 --seed 0 --out ev.csv
     ikrl evaluate-policy --checkpoint 's{seed}/policy.pt' --variant baseline --n-joints 5 --seeds 0 1 2 --out 'ev{seed}.csv'

@@ -18,13 +18,12 @@ from typing import Any
 
 from ikrl import figure_specs, grid
 from ikrl.io import atomic_output
-from ikrl.paths import FIGURES, TABLE_5_1, TABLE_5_2, ResultFiles
+from ikrl.paths import ReportFiles, ResultFiles
 from ikrl.variants import POLICY_VARIANTS
 
 Config = Mapping[str, Any]
 CAPTIONS = "../report"  # report captions, relative to workflow/rules/
 
-SUMMARY_FIGURE = f"{FIGURES}/fig_summary_solved_ratio.png"
 
 
 @dataclass(frozen=True)
@@ -57,6 +56,16 @@ def _spec(kind: str, out: str, **fields: Any) -> dict[str, Any]:
 
 def _label(variant: str) -> str:
     return POLICY_VARIANTS[variant].label if variant in POLICY_VARIANTS else variant
+
+
+def _figures(config: Config) -> str:
+    """The config's figure folder, reports/<config name>/figures."""
+    return ReportFiles(config["name"]).figures
+
+
+def summary_figure(config: Config) -> str:
+    """Solved ratio vs N of every variant, drawn from Table 6.1 by its job (not a figure rule's)."""
+    return f"{_figures(config)}/fig_summary_solved_ratio.png"
 
 
 def _files(config: Config) -> ResultFiles:
@@ -109,14 +118,14 @@ def classical(config: Config) -> Family:
     env, solvers, files = config["env"], config["solvers"], _files(config)
     segment_length, epsilon = float(env["segment_length"]), float(env["epsilon"])
     runtime = Figure(
-        _spec("ccd-runtime", f"{FIGURES}/fig_4_6_ccd_runtime.png", runtime=files.ccd_runtime()),
+        _spec("ccd-runtime", f"{_figures(config)}/fig_4_6_ccd_runtime.png", runtime=files.ccd_runtime()),
         f"{CAPTIONS}/fig_4_6.rst", "4 Method", {"figure": "Fig. 4.6", "N": "all"}, "CCD and datasets",
     )  # fmt: skip
     trajectories = [
         Figure(
             _spec(
                 "ccd-trajectory",
-                f"{FIGURES}/fig_3_11_ccd_trajectory_N{n}.png",
+                f"{_figures(config)}/fig_3_11_ccd_trajectory_N{n}.png",
                 n_joints=int(n),
                 budget_factor=int(solvers["budget_factor"]),
                 segment_length=segment_length,
@@ -130,7 +139,7 @@ def classical(config: Config) -> Family:
     ]
     sweeps = [
         Figure(
-            _spec("ccd-sweeps", f"{FIGURES}/fig_6_1_ccd_sweeps_N{n}.png", grid=files.solver_grid("ccd", n)),
+            _spec("ccd-sweeps", f"{_figures(config)}/fig_6_1_ccd_sweeps_N{n}.png", grid=files.solver_grid("ccd", n)),
             f"{CAPTIONS}/fig_6_1.rst",
             "3 Inverse kinematics",
             {"figure": "Fig. 3.12 / 6.1", "N": str(n)},
@@ -140,12 +149,12 @@ def classical(config: Config) -> Family:
     seed = int(config["datasets"]["seed"])
     datasets = [
         Figure(
-            _spec("uniform-ee", f"{FIGURES}/fig_4_4_uniform_end_effectors.png", n_joints_list=[2, 5, 10, 15, 20],
+            _spec("uniform-ee", f"{_figures(config)}/fig_4_4_uniform_end_effectors.png", n_joints_list=[2, 5, 10, 15, 20],
                   seed=seed),
             f"{CAPTIONS}/fig_4_4.rst", "4 Method", {"figure": "Fig. 4.4", "N": "all"}, "CCD and datasets",
         ),
         Figure(
-            _spec("ccd-angle-pairs", f"{FIGURES}/fig_4_5_ccd_angle_pairs.png", n_joints=2, seed=seed,
+            _spec("ccd-angle-pairs", f"{_figures(config)}/fig_4_5_ccd_angle_pairs.png", n_joints=2, seed=seed,
                   title="Joint angles of CCD solutions, N = 2"),
             f"{CAPTIONS}/fig_4_5.rst", "4 Method", {"figure": "Fig. 4.5", "N": "2"}, "CCD and datasets",
         ),
@@ -165,11 +174,11 @@ def solver_maps(config: Config, solver: str) -> Family:
         evaluations = [files.evaluation(solver, n, 0)]
         labels = {"variant": solver, "N": str(n)}
         family["min_distance"].append(Figure(
-            _spec("min-distance", f"{FIGURES}/fig_6_3_min_distance_{solver}_N{n}.png", evaluations=evaluations),
+            _spec("min-distance", f"{_figures(config)}/fig_6_3_min_distance_{solver}_N{n}.png", evaluations=evaluations),
             f"{CAPTIONS}/fig_6_3.rst", "6 Evaluation", {"figure": "Fig. 6.3", **labels}, f"Grid maps: {solver}",
         ))  # fmt: skip
         family["steps"].append(Figure(
-            _spec("steps-needed", f"{FIGURES}/fig_6_4_steps_{solver}_N{n}.png", evaluations=evaluations),
+            _spec("steps-needed", f"{_figures(config)}/fig_6_4_steps_{solver}_N{n}.png", evaluations=evaluations),
             f"{CAPTIONS}/fig_6_4.rst", "6 Evaluation", {"figure": "Fig. 6.4", **labels}, f"Grid maps: {solver}",
         ))  # fmt: skip
     return family
@@ -198,7 +207,7 @@ def validation_curves(config: Config) -> Family:
                 curve += [files.latent_run(kind, loss, n, d, s, "history.csv") for s in seeds]
         title = f"{kind} models, {loss} loss: validation distance (mean ± std over seeds)"
         curves.append(Figure(
-            _spec("validation-curves", f"{FIGURES}/fig_5_latent_{kind}_{loss}.png", panels=panels,
+            _spec("validation-curves", f"{_figures(config)}/fig_5_latent_{kind}_{loss}.png", panels=panels,
                   column="val_distance", title=title),
             f"{CAPTIONS}/fig_5_latent.rst", "5 Experiments",
             {"figure": VALIDATION_FIGURE_NUMBERS[(kind, loss)], "model": f"{kind}, {loss} loss"}, "Latent models",
@@ -262,7 +271,7 @@ def training(config: Config) -> Family:
         for n in grid.sac_n_joints(config, variant):
             groups.setdefault(f"N = {n}", []).extend(seeds_of(variant, n))
         curves.append(Figure(
-            _spec("training-curves", f"{FIGURES}/fig_5_6_training_{variant}.png", groups=groups, x=x,
+            _spec("training-curves", f"{_figures(config)}/fig_5_6_training_{variant}.png", groups=groups, x=x,
                   title=f"SAC {_label(variant)}"),
             f"{CAPTIONS}/fig_5_6.rst", "5 Experiments", {"figure": "Fig. 5.6", "variants": variant},
             "SAC training curves",
@@ -277,7 +286,7 @@ def training(config: Config) -> Family:
             for v in grid.variants_at(config, n, ["baseline", *compared]):
                 panels.setdefault(f"N = {n}", {}).setdefault(_label(v), []).extend(seeds_of(v, n))
         comparisons.append(Figure(
-            _spec("training-comparison", f"{FIGURES}/{comparison.stem}.png", panels=panels, x=x,
+            _spec("training-comparison", f"{_figures(config)}/{comparison.stem}.png", panels=panels, x=x,
                   title=f"{comparison.number}: {comparison.title}"),
             f"{CAPTIONS}/{comparison.caption}", "5 Experiments",
             {"figure": comparison.number, "variants": ", ".join(comparison.variants)}, "SAC training curves",
@@ -285,7 +294,7 @@ def training(config: Config) -> Family:
         if curve := grid.learning_curve(config):  # the histories hold grid evaluations
             every, size = curve["every"], curve["grid_size"]
             solved_curves.append(Figure(
-                _spec("solved-ratio-curves", f"{FIGURES}/{comparison.stem}_solved_ratio.png", panels=panels,
+                _spec("solved-ratio-curves", f"{_figures(config)}/{comparison.stem}_solved_ratio.png", panels=panels,
                       title=f"{comparison.number}: solved ratio on the {size} x {size} grid, evaluated every "
                             f"{every:,} env steps: {comparison.title}"),
                 f"{CAPTIONS}/fig_solved_ratio_curves.rst", "5 Experiments",
@@ -318,7 +327,7 @@ def angles(config: Config) -> Family:
         Figure(
             _spec(
                 "angle-histograms",
-                f"{FIGURES}/fig_6_2_angles_N{n}.png",
+                f"{_figures(config)}/fig_6_2_angles_N{n}.png",
                 groups=panels(n, None),
                 title=f"Fig. 6.2: joint angles (q0, q1) of visited states, N = {n}",
             ),
@@ -333,7 +342,7 @@ def angles(config: Config) -> Family:
         Figure(
             _spec(
                 "angle-histograms",
-                f"{FIGURES}/fig_5_13_angles_N{n}.png",
+                f"{_figures(config)}/fig_5_13_angles_N{n}.png",
                 groups=panels(n, FIG_5_13_VARIANTS),
                 title=f"Fig. 5.13: joint angles (q0, q1), baseline vs VAE actors, N = {n}",
             ),
@@ -396,7 +405,7 @@ def policy_panels(config: Config) -> Family:
         }  # fmt: skip
         for name, panel in POLICY_PANELS.items():
             family[name].append(Figure(
-                _spec(panel.kind, f"{FIGURES}/{panel.stem}_{v}_N{n}.png", **fields[name]),
+                _spec(panel.kind, f"{_figures(config)}/{panel.stem}_{v}_N{n}.png", **fields[name]),
                 f"{CAPTIONS}/{panel.caption}", panel.category, {"figure": panel.number, "variant": v, "N": str(n)},
                 f"{panel.subcategory}: {v}",
             ))  # fmt: skip
@@ -424,11 +433,12 @@ def published_figures(config: Config) -> list[str]:
     comparisons against the baseline (and their solved-ratio curves) and the latent models' validation curves."""
     training_family = training(config)
     chosen = [*training_family["comparisons"], *training_family["solved_curves"], *validation_curves(config)["curves"]]
-    return [SUMMARY_FIGURE, *(figure.path for figure in chosen)]
+    return [summary_figure(config), *(figure.path for figure in chosen)]
 
 
 def report_tables(config: Config) -> list[str]:
     """The other tables the main target brings along, for the stages the config runs."""
-    latent = [TABLE_5_1] if config["latent"]["experiments"] else []
-    sac = [TABLE_5_2] if config["sac"]["variants"] else []
+    reports = ReportFiles(config["name"])
+    latent = [reports.table_5_1] if config["latent"]["experiments"] else []
+    sac = [reports.table_5_2] if config["sac"]["variants"] else []
     return [*latent, *sac]

@@ -1,7 +1,8 @@
 """Where the workflow's files live: one layout for the rules, the figure catalogue and anyone reading results.
 
-Results are keyed by config name (``results/<config>/...``), so switching configs never mixes their
-numbers; the reports (tables, figures) are shared by every config and live in ``reports/``. Each
+Results and reports are keyed by config name (``results/<config>/...``, ``reports/<config>/...``), so switching
+configs never mixes their numbers and running one config leaves every other config's tables and figures in place;
+``reports/table_6_1.csv``, the workflow's main target, is a copy of the Table 6.1 of the config it last built. Each
 function takes its wildcards as values or as ``{wildcard}`` strings, so a rule can use it as a pattern.
 """
 
@@ -10,10 +11,35 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 REPORTS = "reports"
-FIGURES = f"{REPORTS}/figures"
-TABLE_5_1 = f"{REPORTS}/table_5_1.csv"
-TABLE_5_2 = f"{REPORTS}/table_5_2.csv"
+# The main target: the Table 6.1 of the config the command built (a copy of its ReportFiles.table_6_1).
 TABLE_6_1 = f"{REPORTS}/table_6_1.csv"
+
+
+@dataclass(frozen=True)
+class ReportFiles:
+    """The tables and figures of one config, under ``reports/<config name>/``, beside every other config's."""
+
+    config_name: str
+
+    @property
+    def root(self) -> str:
+        return f"{REPORTS}/{self.config_name}"
+
+    @property
+    def figures(self) -> str:
+        return f"{self.root}/figures"
+
+    @property
+    def table_5_1(self) -> str:
+        return f"{self.root}/table_5_1.csv"
+
+    @property
+    def table_5_2(self) -> str:
+        return f"{self.root}/table_5_2.csv"
+
+    @property
+    def table_6_1(self) -> str:
+        return f"{self.root}/table_6_1.csv"
 
 
 @dataclass(frozen=True)

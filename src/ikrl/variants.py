@@ -116,7 +116,7 @@ def sac_config(variant: str | PolicyVariant, hyperparameters: Mapping[str, Any])
 
 
 def selected_checkpoint(table_path: str | os.PathLike, variant: PolicyVariant, n_joints: int) -> str:
-    """The checkpoint Table 5.1 (``reports/table_5_1.csv``) selected for ``variant`` at N = ``n_joints``.
+    """The checkpoint Table 5.1 (``reports/<config>/table_5_1.csv``) selected for ``variant`` at N = ``n_joints``.
 
     ValueError naming the table when it has no row, or more than one, for the variant's
     (kind, loss, N, latent dim).

@@ -25,8 +25,10 @@ SOLVERS = list(SOLVER_REGISTRY)  # ikrl.solvers
 # Every SAC variant (src/ikrl/variants.py); a config trains the ones in `sac.variants`.
 SAC_VARIANTS = list(POLICY_VARIANTS)
 VARIANTS = SAC_VARIANTS + SOLVERS
+# Reports too: reports/<config name>/ holds this config's tables and figures, beside other configs'.
+REPORTS = paths.ReportFiles(CONFIG_NAME)
 # The latent actors freeze the checkpoint this table selected for their (kind, loss, N, latent dim).
-TABLE_5_1 = paths.TABLE_5_1
+TABLE_5_1 = REPORTS.table_5_1
 
 
 wildcard_constraints:
@@ -148,4 +150,4 @@ TRAINING = figure_catalogue.training(config)
 ANGLES = figure_catalogue.angles(config)
 POLICY_PANELS = figure_catalogue.policy_panels(config)
 SOLVER_MAPS = figure_catalogue.solver_maps(config, "{solver}")  # its paths are patterns of {solver}
-SUMMARY_FIGURE = figure_catalogue.SUMMARY_FIGURE
+SUMMARY_FIGURE = figure_catalogue.summary_figure(config)

@@ -1,6 +1,7 @@
-# What people look at: reports/table_6_1.csv, reports/figures/*.png and the HTML report
-# (`snakemake --report reports/report.html`). Asking for the table builds every figure too, so the
-# one main command yields the report; the summary figure is drawn from the table in its job.
+# What people look at: reports/<config name>/table_*.csv, reports/<config name>/figures/*.png and the HTML
+# report (`snakemake --report reports/<config name>/report.html --configfile F`). Asking for the table builds every figure too,
+# so the one main command yields the report; the summary figure is drawn from the table in its job.
+# reports/table_6_1.csv, the main target, is a copy of the Table 6.1 of the config that built it last.
 #
 # Figure rules draw many figures in one job: one per solver for every N, one for each family of the
 # rest (the per-policy figures of every (variant, N) are one family). Which figures a config asks for,
@@ -13,6 +14,7 @@
 # Tables and figures take seconds and little memory: on a cluster they run beside Snakemake on the
 # login node instead of waiting in the queue (no effect when running locally).
 localrules:
+    latest_table_6_1,
     table_6_1,
     table_5_1,
     table_5_2,
@@ -24,6 +26,23 @@ localrules:
     figure_policy_panels,
 
 
+# The main target, `snakemake --cores 2 reports/table_6_1.csv [--configfile F]`: the config's own table copied
+# to the shared name. Its params name the config, so asking for it under another config copies that one's.
+rule latest_table_6_1:
+    input:
+        REPORTS.table_6_1,
+    output:
+        paths.TABLE_6_1,
+    log:
+        f"{LOGS}/latest_table_6_1.log",
+    params:
+        config_name=CONFIG_NAME,
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "(cp {input} {output}.partial && mv {output}.partial {output}) > {log} 2>&1"
+
+
 rule table_6_1:
     input:
         evaluations=table_evaluations(),
@@ -31,7 +50,7 @@ rule table_6_1:
         tables=figure_catalogue.report_tables(config),
     output:
         table=report(
-            "reports/table_6_1.csv",
+            REPORTS.table_6_1,
             caption="../report/table_6_1.rst",
             category="6 Evaluation",
             subcategory="Tables",
@@ -180,7 +199,7 @@ rule table_5_2:
         histories=[history_file(v, n, s) for v, n, s in sac_runs()],
     output:
         report(
-            "reports/table_5_2.csv",
+            REPORTS.table_5_2,
             caption="../report/table_5_2.rst",
             category="5 Experiments",
             subcategory="Tables",
@@ -211,7 +230,7 @@ rule table_5_1:
         latent_best_checkpoints(),
     output:
         report(
-            "reports/table_5_1.csv",
+            REPORTS.table_5_1,
             caption="../report/table_5_1.rst",
             category="5 Experiments",
             subcategory="Tables",
@@ -240,7 +259,7 @@ localrules:
 
 rule publish:
     input:
-        tables=[paths.TABLE_6_1, *figure_catalogue.report_tables(config)],
+        tables=[REPORTS.table_6_1, *figure_catalogue.report_tables(config)],
         evaluations=table_evaluations(),
         histories=[history_file(v, n, s) for v, n, s in sac_runs()],
         figures=figure_catalogue.published_figures(config),
