@@ -13,6 +13,7 @@ import sys
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version, validate
 
+from ikrl import grid
 from ikrl.io import load_yaml
 
 min_version("9.0")
@@ -49,6 +50,15 @@ except WorkflowError as error:
     print(f"config error: config key {key or '(top level)'}: {cause.message if cause else error}", file=sys.stderr)
     sys.exit(2)
 
+# Settings the JSON schema cannot check (typed hyperparameter objects, keys that select nothing, a VAE
+# experiment without latent sizes) fail here too, before the rules read the config: one line naming
+# the key, exit code 2, before any job.
+try:
+    grid.check_config(config)
+except ValueError as error:
+    print(f"config error: {error}", file=sys.stderr)
+    sys.exit(2)
+
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/solvers.smk"
@@ -56,15 +66,6 @@ include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/latent.smk"
 include: "workflow/rules/sac.smk"
 include: "workflow/rules/report.smk"
-
-
-# Settings the JSON schema cannot check (typed hyperparameter objects, keys that select nothing)
-# fail here too: one line naming the key, exit code 2, before any job.
-try:
-    grid.check_config(config)
-except ValueError as error:
-    print(f"config error: {error}", file=sys.stderr)
-    sys.exit(2)
 
 
 rule all:

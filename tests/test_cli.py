@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from ikrl.cli import main
 
@@ -65,6 +66,18 @@ def made(tmp_path_factory) -> Path:
         frame.to_csv(root / f"ev_{name}.csv", index=False)
     assert main(["evaluate-policy", "--checkpoint", str(root / "policy.pt"), "--variant", "baseline", "--n-joints", "2",
                  "--seed", "1", "--grid-size", "4", "--out", str(root / "ev_grid4.csv")]) == 0  # fmt: skip
+    # checkpoints of diverged runs: one NaN weight each
+    policy = torch.load(root / "policy.pt", weights_only=True)
+    policy["state"]["actor"]["policy.net.layers.1.bias"][5] = float("nan")
+    torch.save(policy, root / "policy_nan.pt")
+    latent = torch.load(root / "d_vae" / "best.pt", weights_only=True)
+    name = next(iter(latent["state_dict"]))
+    latent["state_dict"][name].view(-1)[0] = float("inf")
+    (root / "vae_nan").mkdir()
+    torch.save(latent, root / "vae_nan" / "best.pt")
+    # an output directory holding directories where a training job keeps files of its own
+    for name in ("resume.pt", "resume.progress.json", "last.pt"):
+        (root / f"beside_{name}" / name).mkdir(parents=True)
     return root
 
 
@@ -158,6 +171,29 @@ CASES = {
         [*SAC, "--latent-checkpoint", "{made}/d_vae/best.pt", "--history", "h.csv", "--out", "p.pt"],
         "uses no latent model",
     ),
+    "sac-latent-model-with-nan-weights": (
+        [
+            "train-sac",
+            "--variant",
+            "latent_2",
+            *SAC[3:],
+            "--latent-checkpoint",
+            "{made}/vae_nan/best.pt",
+            "--history",
+            "h.csv",
+            "--out",
+            "p.pt",
+        ],
+        "vae_nan/best.pt: checkpoint holds non-finite weights: state_dict.",
+    ),
+    "sac-resume-state-is-a-directory": (
+        [*SAC, "--checkpoint-interval", "1", "--history", "h.csv", "--out", "{made}/beside_resume.pt/p.pt"],
+        "beside_resume.pt/resume.pt is a directory, but the job keeps its file resume.pt there",
+    ),
+    "sac-resume-progress-is-a-directory": (
+        [*SAC, "--history", "h.csv", "--out", "{made}/beside_resume.progress.json/p.pt"],
+        "resume.progress.json is a directory, but the job keeps its file resume.progress.json there",
+    ),
     "sac-population-without-template": (
         [
             "train-sac",
@@ -185,6 +221,10 @@ CASES = {
     "eval-missing-checkpoint": (
         [*EVAL[:2], "none.pt", *EVAL[3:], "--out", "e.csv"],
         "--checkpoint: no such file: none.pt",
+    ),
+    "eval-checkpoint-with-nan-weights": (  # not "action must be finite" once the policy acts
+        [*EVAL[:2], "{made}/policy_nan.pt", *EVAL[3:], "--out", "e.csv"],
+        "policy_nan.pt holds non-finite weights: state.actor.policy.net.layers.1.bias has 1 NaN/inf of its 128",
     ),
     "eval-out-is-a-directory": ([*EVAL, "--out", "adir"], "--out: adir is a directory"),
     "eval-out-is-the-checkpoint": ([*EVAL, "--out", "{made}/policy.pt"], "is also the input --checkpoint"),
@@ -230,6 +270,28 @@ CASES = {
     "dataset-zero-std": (
         ["make-dataset", "--n-joints", "2", "--seed", "0", "--std", "0", "--out", "d.npz"],
         "argument --std: must be a finite number in (0.0, inf)",
+    ),
+    "dataset-beyond-memory": (  # not a MemoryError traceback from the first allocation
+        ["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "1000000000000", "--out", "d.npz"],
+        "--train 1000000000000 (with --val 2000, --test 1000): 1000000003000 samples at N = 2 need about 349 TiB",
+    ),
+    "latent-resume-state-is-a-directory": (
+        [
+            *LATENT,
+            "--checkpoint-interval",
+            "1",
+            "--dataset",
+            "{made}/d.npz",
+            "--history",
+            "h.csv",
+            "--out",
+            "{made}/beside_resume.pt/best.pt",
+        ],
+        "beside_resume.pt/resume.pt is a directory, but the job keeps its file resume.pt there",
+    ),
+    "latent-last-checkpoint-is-a-directory": (
+        [*LATENT, "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "{made}/beside_last.pt/best.pt"],
+        "beside_last.pt/last.pt is a directory, but the job keeps its file last.pt there",
     ),
     "latent-dataset-is-a-directory": (
         [*LATENT, "--dataset", "adir", "--history", "h.csv", "--out", "m/best.pt"],
@@ -297,6 +359,10 @@ CASES = {
         "argument --n-targets: must be an integer >= 1",
     ),
     "cleanup-outside-a-project": (["mlflow-cleanup"], "nothing to clean up: No MLflow database at"),
+    # a --configfile Snakemake itself cannot read fails inside Snakemake (a traceback): check-config names it
+    "check-config-of-a-directory": (["check-config", "adir"], "config file adir: Is a directory"),
+    "check-config-of-no-file": (["check-config", "none.yaml"], "config file none.yaml: No such file or directory"),
+    "check-config-of-a-list": (["check-config", "afile"], "config file afile: not a mapping of keys at its top level"),
     "solver-out-under-a-file": (
         ["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "3", "--out", "afile/x/e.csv"],
         "afile is a file",

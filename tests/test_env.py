@@ -194,6 +194,9 @@ def test_bad_actions_raise_and_leave_the_state_unchanged(action, message):
         (2, {"target": (1.0,)}, "shape"),
         (2, {"angles": (0.0, 0.0, 0.0)}, "shape"),
         (2, {"angles": (np.inf, 0.0)}, "finite"),
+        # beyond 1e6 rad the wrap to [0, 2 pi) loses the angle (at 1e300 to an arbitrary one)
+        (2, {"angles": (1e300, 0.0)}, r"angles must lie within \+-1e\+06, got 1e\+300"),
+        (2, {"angles": (0.0, -2e6)}, r"angles must lie within \+-1e\+06, got -2000000.0"),
         (2, {"targets": (1.0, 0.0)}, "unknown reset option"),
     ],
 )
@@ -223,6 +226,11 @@ def test_bad_reset_options_raise_and_leave_the_state_unchanged(n_joints, options
         ({"segment_length": [1.0, 2.0]}, "segment_length"),
         ({"segment_length": -1.0}, "segment_length"),
         ({"segment_length": "long"}, "segment_length"),
+        # typed as n_joints is: a string is refused even where it would parse as a number
+        ({"segment_length": "1"}, "segment_length must be a positive number or 3 positive numbers, got '1'"),
+        ({"segment_length": ["1", "1", "1"]}, "segment_length must be a positive number"),
+        ({"segment_length": True}, "segment_length must be a positive number"),
+        ({"n_joints": "3"}, "n_joints must be an int >= 1, got '3'"),
         ({"discrete_mode": True}, "discrete_mode.*not supported"),
         ({"order": 0}, "order"),
         ({"action_min": 1.0, "action_max": -1.0}, "action_min"),
@@ -424,6 +432,10 @@ def test_vector_env_seeding_and_target_options():
     np.testing.assert_allclose(obs[:, :2], targets, rtol=1e-6)
     with pytest.raises(ValueError, match="reachable"):
         make_vec(5, 3).reset(options={"target": np.full((5, 2), 3.0)})
+    with pytest.raises(ValueError, match=r"angles must lie within \+-1e\+06, got 1e\+300"):
+        make_vec(5, 3).reset(options={"angles": np.array([[0.0, 0.0, 1e300]] * 5)})
+    obs, _ = make_vec(5, 3).reset(options={"angles": np.full((5, 3), 1e6)})  # the limit itself: wrapped
+    np.testing.assert_allclose(obs[:, 4:], np.mod(1e6, TWO_PI), rtol=1e-6)
 
 
 def test_vector_render_returns_a_frame_of_the_first_arm():

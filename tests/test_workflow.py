@@ -209,6 +209,19 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
          "latent.hyperparameters.supervised (no experiment uses it yet)"),
         ({"solvers": {"variants": ["ccd"], "n_joints": []}}, "solvers.n_joints is empty"),
         ({"latent": {"seeds": [0], "experiments": [], "batching": "parallel"}}, "latent.batching: 'parallel'"),
+        # a value of the wrong type, named by its dotted key
+        ({"env": {"segment_length": "one"}}, "config key env.segment_length: 'one' is not of type 'number'"),
+        ({"sac": {"seeds": 3}}, "config key sac.seeds: 3 is not of type 'array'"),
+        ({"evaluation": {"grid_size": [5]}}, "config key evaluation.grid_size: [5] is not of type 'integer'"),
+        ({"latent": {"experiments": {"kind": "vae"}}}, "config key latent.experiments: {'kind': 'vae'} is not of type 'array'"),
+        # a by_n_joints key that is no N (it failed as "invalid literal for int()")
+        ({"sac": {"variants": ["baseline"], "n_joints": [2], "seeds": [0], "by_n_joints": {"two": {"gamma": 0.5}}}},
+         "config key sac.by_n_joints.two: 'two' is not an N"),
+        # a VAE experiment without latent sizes (it was blamed on latent.hyperparameters.vae)
+        ({"latent": {"seeds": [0], "experiments": [{"kind": "supervised", "loss": "distance", "n_joints": [2]},
+                                                   {"kind": "vae", "loss": "distance", "n_joints": [2]}]},
+          "sac": {"variants": ["baseline"], "n_joints": [2], "seeds": [0]}},
+         "config key latent.experiments[1].latent_dims is missing"),
     ],
 )  # fmt: skip
 def test_invalid_config_fails_before_any_job(tmp_path, patch, named):

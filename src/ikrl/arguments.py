@@ -112,3 +112,18 @@ def check_locations(args: argparse.Namespace, inputs: Iterable[str] = (), output
         if key in written:
             raise UsageError(f"{flag} and {written[key]} both name {path}")
         written[key] = flag
+
+
+def check_files_beside(outs: Iterable[Path], names: Iterable[str], flag: str = "--out") -> None:
+    """The files a training job keeps beside its ``--out`` (``names`` in each output's directory: its resume
+    state ``resume.pt`` and ``resume.progress.json``, a latent model's ``last.pt``) must be files or absent:
+    a directory there would fail the job when it first reads or writes it (the resume state: at its start,
+    or after its first checkpoint interval)."""
+    for out in outs:
+        for name in names:
+            path = Path(out).parent / name
+            if path.is_dir():
+                raise UsageError(
+                    f"{flag} {out}: {path} is a directory, but the job keeps its file {name} there; "
+                    "move the directory away"
+                )

@@ -32,7 +32,7 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from ikrl.arguments import check_locations, int_at_least, real_in
+from ikrl.arguments import check_files_beside, check_locations, int_at_least, real_in
 from ikrl.io import write_csv
 from ikrl.solvers import SOLVERS
 from ikrl.stats import MIN_RESAMPLES
@@ -164,6 +164,13 @@ def _seed_paths(template: str, seeds: list[int], flag: str) -> list[Path]:
     return [Path(template.replace("{seed}", str(seed))) for seed in seeds]
 
 
+def _resume_files() -> list[str]:
+    """The names of a training job's resume-state files in its output directory (``ikrl.resume``)."""
+    from ikrl.resume import RESUME_FILENAME, progress_path
+
+    return [RESUME_FILENAME, progress_path(RESUME_FILENAME).name]
+
+
 def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.training_jobs``):
     per seed its own checkpoint, history and MLflow run nested under the job's."""
@@ -178,6 +185,7 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     run.log_params({"sac_config": json.dumps(config.to_dict(), sort_keys=True)})  # after the variant's overrides
     seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
     outs, histories = _seed_paths(args.out, seeds, "--out"), _seed_paths(args.history, seeds, "--history")
+    check_files_beside(outs[:1], _resume_files())  # the job's resume state: beside the first seed's --out
     curve = None
     if args.learning_curve is not None:
         try:
@@ -297,14 +305,16 @@ def _groups(specs: list[str]) -> dict[str, list[str]]:
 
 
 def cmd_make_dataset(args: argparse.Namespace, run) -> Path:
-    from ikrl.data import generate_dataset, save_dataset
+    from ikrl.data import check_memory, generate_dataset, save_dataset
 
+    sizes = {"train": args.train, "val": args.val, "test": args.test}
+    check_memory(args.n_joints, sizes, {name: f"--{name}" for name in sizes})  # before any allocation
     dataset = generate_dataset(
         args.n_joints,
         args.mode,
         seed=args.seed,
         target_mode=args.target_mode,
-        sizes={"train": args.train, "val": args.val, "test": args.test},
+        sizes=sizes,
         std=args.std,
         truncation=args.truncation,
         segment_length=args.segment_length,
@@ -325,6 +335,7 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
         raise ValueError("train-latent needs exactly one of --seed and --seeds")
     seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
     outs, histories = _seed_paths(args.out, seeds, "--out"), _seed_paths(args.history, seeds, "--history")
+    check_files_beside(outs, ["last.pt", *_resume_files()])  # a sequential population: a resume state per seed
     config = LatentConfig.thesis(
         args.kind,
         args.n_joints,

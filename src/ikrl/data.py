@@ -283,6 +283,59 @@ def _check_sizes(sizes: Mapping[str, int]) -> dict[str, int]:
     return out
 
 
+# Generating a dataset holds, at its peak, about 3 (uniform) to 5.2 (the CCD modes) times the float64 values it
+# stores, 4 + 2N per sample (target, ee, q, action; measured with tracemalloc at N = 2, 10, 20): 6 with margin.
+PEAK_BYTES_PER_VALUE = 6 * 8
+
+
+def memory_needed(n_joints: int, total: int) -> int:
+    """Bytes that generating and saving ``total`` samples at N = ``n_joints`` needs at its peak (an upper estimate)."""
+    return PEAK_BYTES_PER_VALUE * (4 + 2 * int(n_joints)) * int(total)
+
+
+def available_memory() -> int | None:
+    """Bytes of memory this machine can give a new allocation now: /proc/meminfo's MemAvailable, else the free
+    physical pages (``os.sysconf``); None where neither is known."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _bytes(count: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if count < 1024 or unit == "PiB":
+            return f"{count:.3g} {unit}"
+        count /= 1024
+    raise AssertionError  # unreachable
+
+
+def check_memory(n_joints: int, sizes: Mapping[str, int], labels: Mapping[str, str] | None = None) -> None:
+    """Refuse, before any allocation, sizes whose generation needs more memory than the machine has available
+    (where it can tell): ValueError naming the largest split (``labels``: how to call each split, e.g. its flag),
+    the samples and both amounts of memory. A MemoryError after minutes of CCD would name none of them."""
+    available = available_memory()
+    total = sum(int(v) for v in sizes.values())
+    needed = memory_needed(n_joints, total)
+    if available is None or needed <= available:
+        return
+    labels = labels or {name: f"sizes[{name!r}]" for name in sizes}
+    largest = max(sizes, key=lambda name: sizes[name])
+    others = ", ".join(f"{labels[name]} {sizes[name]}" for name in sizes if name != largest)
+    raise ValueError(
+        f"{labels[largest]} {sizes[largest]}{f' (with {others})' if others else ''}: {total} samples at N = {n_joints} "
+        f"need about {_bytes(needed)} of memory to generate, more than the {_bytes(available)} this machine has "
+        "available; generate fewer samples"
+    )
+
+
 def resolve_target_mode(mode: str, target_mode: str | None) -> str:
     """The target mode of ``mode``: ``uniform`` and ``expert_guided`` always carry an action."""
     if mode not in MODES:
@@ -321,6 +374,7 @@ def generate_dataset(
     target_mode = resolve_target_mode(mode, target_mode)
     sizes = _check_sizes(sizes)
     require_int("seed", seed, 0)
+    check_memory(n_joints, sizes)
     require_real("std", std, greater_than=0)
     require_real("truncation", truncation, at_least=0, note="0 = none")
     require_real("state_epsilon", state_epsilon, greater_than=0)

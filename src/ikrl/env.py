@@ -37,6 +37,10 @@ _TWO_PI_F32 = np.float32(2.0 * math.pi)
 # Relative slack for user-given targets on the reach boundary (well below a float32 ulp).
 _REACH_TOLERANCE = 1e-9
 _RESET_OPTIONS = frozenset({"target", "angles"})
+# Initial angles (reset options) are wrapped to [0, 2*pi), but only where the wrap is exact enough to mean the
+# angle given: float64 spacing is 1.2e-10 rad at 1e6 and exceeds 2*pi beyond 3.6e16, where 1e300 wraps to an
+# arbitrary angle. Nothing larger than a few turns is a pose anyone means.
+MAX_ABS_ANGLE = 1e6
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,10 +98,16 @@ def validate_env_args(
     """
     n_joints = require_int("n_joints", n_joints, 1)
     try:
+        kind = np.asarray(segment_length).dtype.kind
+    except (ValueError, TypeError):  # a ragged sequence
+        kind = "O"
+    try:
+        if kind not in "iuf":  # as n_joints: a number, never a string ("1") or a bool, nor a sequence of them
+            raise TypeError(f"segment_length has dtype kind {kind!r}")
         lengths = segment_lengths(n_joints, segment_length)
     except (ValueError, TypeError) as error:
         raise ValueError(
-            f"segment_length must be a positive scalar or {n_joints} positive lengths, got {segment_length!r}"
+            f"segment_length must be a positive number or {n_joints} positive numbers, got {segment_length!r}"
         ) from error
     n_time_steps = require_int("n_time_steps", n_time_steps, 1)
     require_choice("action_mode", action_mode, ACTION_MODES)
@@ -140,8 +150,9 @@ def validate_env_args(
     )
 
 
-def as_finite_array(value: Any, name: str, shapes: tuple[tuple[int, ...], ...]) -> np.ndarray:
-    """``value`` as a float64 array of one of ``shapes``; ValueError if non-numeric, misshaped or non-finite."""
+def as_finite_array(value: Any, name: str, shapes: tuple[tuple[int, ...], ...], limit: float = math.inf) -> np.ndarray:
+    """``value`` as a float64 array of one of ``shapes``; ValueError if non-numeric, misshaped, non-finite or
+    (``limit``) of an entry beyond ``+-limit``."""
     try:
         array = np.asarray(value)
     except (ValueError, TypeError) as error:  # ragged nested sequences
@@ -153,6 +164,9 @@ def as_finite_array(value: Any, name: str, shapes: tuple[tuple[int, ...], ...]) 
         raise ValueError(f"{name} must have shape {expected}, got {array.shape}")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must be finite, got {np.count_nonzero(~np.isfinite(array))} NaN/inf entries")
+    if np.any(np.abs(array) > limit):
+        worst = array.flat[int(np.argmax(np.abs(array)))]
+        raise ValueError(f"{name} must lie within +-{limit:g}, got {float(worst)!r}")
     return array.astype(np.float64)
 
 
@@ -343,7 +357,8 @@ class PlanarArmEnv(gym.Env[np.ndarray, np.ndarray]):
     `target_distribution="thesis"` (eq. 4.4) angle ~ U[0, 2 pi) and radius uniform (denser near
     the centre); with `"area_uniform"` uniformly over the area. For N = 1 only the circle `|p| = l`
     is reachable and targets lie on it. `reset(options=...)` may fix `"target"` (x, y), which must
-    be reachable, and/or `"angles"` q of shape `(N,)`.
+    be reachable, and/or `"angles"` q of shape `(N,)`, wrapped to `[0, 2 pi)`; an angle beyond `+-1e6` rad
+    (`MAX_ABS_ANGLE`, where the wrap loses its precision) raises `ValueError`.
 
     ## Episode End
 
@@ -355,7 +370,7 @@ class PlanarArmEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Arguments
 
     - `n_joints` (int, required): number of joints N.
-    - `segment_length` (float or N floats, default 1.0).
+    - `segment_length` (float or N floats, default 1.0; numbers, not strings).
     - `n_time_steps` (int, default 400): truncation horizon.
     - `action_mode` ("strategic" | "one_shot", default "strategic").
     - `discrete_mode` (default False; True is not supported).
@@ -456,7 +471,9 @@ class PlanarArmEnv(gym.Env[np.ndarray, np.ndarray]):
         target = as_finite_array(options["target"], "target", ((2,),)) if "target" in options else None
         if target is not None:
             check_reachable(target, self.config)
-        q = wrap_to_2pi(as_finite_array(options["angles"], "angles", ((n,),))) if "angles" in options else np.zeros(n)
+        q = np.zeros(n)
+        if "angles" in options:
+            q = wrap_to_2pi(as_finite_array(options["angles"], "angles", ((n,),), MAX_ABS_ANGLE))
 
         super().reset(seed=seed)
         self._target = sample_reachable_targets(self.np_random, (), self.config) if target is None else target
@@ -588,7 +605,8 @@ class PlanarArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray
             check_reachable(target, self.config)
         q = np.zeros((count, n))
         if "angles" in options:
-            q = wrap_to_2pi(np.broadcast_to(as_finite_array(options["angles"], "angles", ((n,), (b, n))), (b, n))[mask])
+            angles = as_finite_array(options["angles"], "angles", ((n,), (b, n)), MAX_ABS_ANGLE)
+            q = wrap_to_2pi(np.broadcast_to(angles, (b, n))[mask])
 
         super().reset(seed=seed)
         if self._q is None:

@@ -49,8 +49,18 @@ def variants_at(config: Config, n_joints: int, variants: Sequence[str] | None = 
 def sac_hyperparameters(config: Config, n_joints: int) -> dict[str, Any]:
     """The SACConfig fields of one N: ``sac.hyperparameters``, with ``sac.by_n_joints[N]`` over them."""
     sac = config["sac"]
-    by_n = {int(n): overrides for n, overrides in (sac.get("by_n_joints") or {}).items()}  # YAML keys: int or str
+    by_n = {_n_key(n): overrides for n, overrides in (sac.get("by_n_joints") or {}).items()}
     return {**sac["hyperparameters"], **by_n.get(int(n_joints), {})}
+
+
+def _n_key(key: Any) -> int:
+    """A ``sac.by_n_joints`` key as its N: YAML reads ``10:`` as an int, JSON and quoted keys are strings of
+    digits. ValueError naming the key for anything else (``two``, ``2.5``, ``true``)."""
+    if isinstance(key, str) and key.strip().isdigit():
+        key = int(key)
+    if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or key < 1:
+        raise ValueError(f"config key sac.by_n_joints.{key}: {key!r} is not an N (a joint count, an integer >= 1)")
+    return int(key)
 
 
 def learning_curve(config: Config) -> dict[str, int] | None:
@@ -128,10 +138,12 @@ def latent_kinds_and_losses(config: Config) -> list[tuple[str, str]]:
 
 
 def check_config(config: Config) -> None:
-    """Refuse, before any job, what the JSON schema cannot check: keys that select nothing
-    (:func:`check_selections`), SAC hyperparameters that are no ``SACConfig`` fields at some N (with each
-    variant's own overrides, ``ikrl.variants``), a latent variant whose latent model no experiment trains,
-    and latent hyperparameters that are no ``LatentConfig`` fields. ValueError naming the config key."""
+    """Refuse, before any job, what the JSON schema cannot check: a VAE experiment without latent sizes
+    (:func:`check_experiments`), keys that select nothing (:func:`check_selections`), SAC hyperparameters
+    that are no ``SACConfig`` fields at some N (with each variant's own overrides, ``ikrl.variants``), a
+    latent variant whose latent model no experiment trains, and latent hyperparameters that are no
+    ``LatentConfig`` fields. ValueError naming the config key."""
+    check_experiments(config)
     check_selections(config)
     _check_sac(config)
     _check_latent(config)
@@ -174,6 +186,18 @@ def _check_latent(config: Config) -> None:
             raise ValueError(f"config key latent.hyperparameters.{kind} ({kind}, {loss}, N = {n}): {error}") from None
 
 
+def check_experiments(config: Config) -> None:
+    """Refuse a ``kind: vae`` entry of ``latent.experiments`` without ``latent_dims``, naming the entry:
+    a VAE needs its latent sizes (a supervised model has none)."""
+    for i, experiment in enumerate((config.get("latent") or {}).get("experiments") or []):
+        if experiment.get("kind") == "vae" and "latent_dims" not in experiment:
+            raise ValueError(
+                f"config key latent.experiments[{i}].latent_dims is missing: the vae experiment "
+                f"(loss {experiment.get('loss')}, n_joints {experiment.get('n_joints')}) needs its latent sizes, "
+                "e.g. latent_dims: [2, 4, 8]"
+            )
+
+
 def check_selections(config: Config) -> None:
     """Refuse config keys that select nothing, naming the key: a variant whose N list is empty, a
     ``sac.by_n_joints`` override for an N no variant trains, solvers with no N to run at, and
@@ -187,7 +211,7 @@ def check_selections(config: Config) -> None:
                 f"SAC variant {variant} would train at no N"
             )
     trained = sorted({n for variant in sac.get("variants", []) for n in sac_n_joints(config, variant)})
-    unused = sorted(int(n) for n in sac.get("by_n_joints") or {} if int(n) not in trained)
+    unused = sorted(n for n in map(_n_key, sac.get("by_n_joints") or {}) if n not in trained)
     if unused:
         raise ValueError(
             f"config key sac.by_n_joints overrides N = {unused}, which no variant in sac.variants trains "

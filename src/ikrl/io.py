@@ -7,6 +7,7 @@ import os
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 
 @contextlib.contextmanager
@@ -66,8 +67,8 @@ def load_weights_only(path: str | os.PathLike, what: str = "checkpoint"):
     """``torch.load(path, weights_only=True)`` with errors that name the file and say why.
 
     A truncated or garbage file, and one holding pickled Python objects (code a plain
-    ``torch.load`` would run, e.g. through ``__reduce__``), raise ValueError; nothing in the
-    file is executed. A missing file stays FileNotFoundError.
+    ``torch.load`` would run, e.g. through ``__reduce__``), raise ValueError, and so does a
+    directory at ``path``; nothing in the file is executed. A missing file stays FileNotFoundError.
     """
     import pickle
 
@@ -75,7 +76,9 @@ def load_weights_only(path: str | os.PathLike, what: str = "checkpoint"):
 
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
-    except (FileNotFoundError, IsADirectoryError, PermissionError):
+    except IsADirectoryError:
+        raise ValueError(f"{what} {path} is a directory, not a file") from None
+    except (FileNotFoundError, PermissionError):
         raise
     except pickle.UnpicklingError as error:
         # torch names a refused class or function as a "GLOBAL"; other unpickling errors are garbage bytes
@@ -91,6 +94,26 @@ def load_weights_only(path: str | os.PathLike, what: str = "checkpoint"):
         raise ValueError(
             f"{what} {path} is unreadable (corrupt or truncated?): {type(error).__name__}: {error}"
         ) from error
+
+
+def first_non_finite(tree: Any, prefix: str) -> str | None:
+    """The dotted name of the first floating tensor in ``tree`` (nested dicts, lists, tuples of torch
+    tensors, as a checkpoint's state holds them) with a NaN or infinite entry, with the count; None if all
+    are finite. For refusing a diverged run's checkpoint when it is loaded, not when its policy acts."""
+    import torch
+
+    if isinstance(tree, torch.Tensor):
+        if tree.is_floating_point() or tree.is_complex():
+            bad = int((~torch.isfinite(tree)).sum())
+            if bad:
+                return f"{prefix} has {bad} NaN/inf of its {tree.numel()} entries"
+        return None
+    items = tree.items() if isinstance(tree, dict) else enumerate(tree) if isinstance(tree, (list, tuple)) else ()
+    for key, value in items:
+        found = first_non_finite(value, f"{prefix}.{key}")
+        if found is not None:
+            return found
+    return None
 
 
 def _umask() -> int:

@@ -230,7 +230,12 @@ properties:
             kind: {enum: [vae, supervised]}
             loss: {enum: [distance, imitation]}
             n_joints: {type: array, items: {type: integer, minimum: 1}, uniqueItems: true, minItems: 1}
-            latent_dims: {type: array, items: {type: integer, minimum: 1}, uniqueItems: true, minItems: 1}
+            latent_dims:
+              description: "The VAE's latent sizes: required for kind vae (checked by ikrl.grid), unused for supervised."
+              type: array
+              items: {type: integer, minimum: 1}
+              uniqueItems: true
+              minItems: 1
       hyperparameters:
         description: >-
           ikrl.latent.LatentConfig fields per kind, over the thesis's (Table 9.2; supervised lr 0.0015 and

@@ -23,7 +23,7 @@ from typing import Any
 
 import torch
 
-from ikrl.io import atomic_output, load_weights_only
+from ikrl.io import atomic_output, first_non_finite, load_weights_only
 from ikrl.latent.config import LatentConfig
 from ikrl.latent.models import CVAE, Regressor, build_model
 
@@ -82,6 +82,8 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any]:
     missing = [k for k in REQUIRED_METADATA if k not in payload["metadata"]]
     if missing:
         raise ValueError(f"{path}: checkpoint metadata lacks {missing}")
+    if (bad := first_non_finite(payload.get("state_dict"), "state_dict")) is not None:
+        raise ValueError(f"{path}: checkpoint holds non-finite weights: {bad}; did its training diverge?")
     return payload
 
 

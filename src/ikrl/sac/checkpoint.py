@@ -14,7 +14,8 @@ Layout (a dict; every value a tensor, str, int, float, bool, None, list or dict)
 
 Writing goes through ``ikrl.io.atomic_output`` (a killed job leaves no complete-looking file).
 Reading refuses, with a ValueError naming the file: an unreadable or truncated file, a file that
-is not an ikrl SAC checkpoint, and -- when asked -- another N or another actor type.
+is not an ikrl SAC checkpoint, a state with a NaN or infinite tensor (named: a diverged run), and --
+when asked -- another N or another actor type.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 import torch
 
 import ikrl
-from ikrl.io import atomic_output, load_weights_only
+from ikrl.io import atomic_output, first_non_finite, load_weights_only
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.config import SACConfig
 from ikrl.sac.critic_features import NextEndEffector
@@ -159,6 +160,8 @@ def _read(path: Path) -> dict[str, Any]:
         raise ValueError(
             f"checkpoint {path} has format version {data['format_version']}, this ikrl reads {FORMAT_VERSION}"
         )
+    if (bad := first_non_finite(data["state"], "state")) is not None:
+        raise ValueError(f"checkpoint {path} holds non-finite weights: {bad}; did its training diverge?")
     return data
 
 
