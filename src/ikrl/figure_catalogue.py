@@ -25,7 +25,6 @@ Config = Mapping[str, Any]
 CAPTIONS = "../report"  # report captions, relative to workflow/rules/
 
 
-
 @dataclass(frozen=True)
 class Figure:
     """One figure: what draws it (``spec``, whose ``out`` is its path) and its place in the HTML report."""
