@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
+
+
+class OutputWriteError(ValueError):
+    """An output file could not be written (a full disk, a file system that refuses it): named, one line."""
 
 
 @contextlib.contextmanager
@@ -15,7 +20,9 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it into place only on success.
 
     The rename is atomic on one filesystem, so readers (and Snakemake) see either the
-    old state or the complete new file, never a partial one.
+    old state or the complete new file, never a partial one. A write that fails (``OSError``, e.g. no
+    space left, or torch's writer's ``RuntimeError``) raises :class:`OutputWriteError` naming ``path`` and the
+    cause: one line from the CLI.
     """
     final = Path(path)
     final.parent.mkdir(parents=True, exist_ok=True)
@@ -26,8 +33,37 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
         yield tmp
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual permissions
         os.replace(tmp, final)
+    except (OSError, RuntimeError) as error:
+        if not _failed_write(error):
+            raise
+        if isinstance(error, OSError):
+            cause = error.strerror or str(error)
+        else:  # torch's zip writer does not say why; the free space usually does
+            free = shutil.disk_usage(final.parent).free
+            cause = f"torch's writer failed with {free:,} bytes free there (a full disk?): {str(error).splitlines()[0]}"
+        raise OutputWriteError(f"cannot write {final}: {cause}") from error
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def _failed_write(error: BaseException) -> bool:
+    """An OSError, or torch.save's RuntimeError for a file it could not write (its zip writer's "enforce fail at
+    inline_container.cc" on a full disk)."""
+    text = str(error)
+    return isinstance(error, OSError) or "inline_container" in text or "PytorchStreamWriter" in text
+
+
+@contextlib.contextmanager
+def all_or_nothing(paths: Iterable[str | os.PathLike]) -> Iterator[None]:
+    """A block that writes a job's output files ``paths`` (each with :func:`atomic_output`): if it fails, none of
+    them is left, not even those written before the failure, so no output of a failed job looks complete."""
+    paths = [Path(path) for path in paths]
+    try:
+        yield
+    except BaseException:
+        for path in paths:
+            path.unlink(missing_ok=True)
+        raise
 
 
 def remove_partial_files(directory: str | os.PathLike) -> list[Path]:

@@ -23,7 +23,7 @@ from typing import Any
 
 from ikrl import tracking
 from ikrl.histories import latent_history, sac_history
-from ikrl.io import remove_partial_files, write_csv
+from ikrl.io import all_or_nothing, remove_partial_files, write_csv
 from ikrl.resume import discard, resume_path
 
 _log = logging.getLogger("ikrl")
@@ -64,14 +64,16 @@ def train_sac_job(
             results = [train_sac(config, n_joints, seeds[0], logger=metrics, **common)]
         finally:
             metrics.flush()  # what was learnt before a failure stays visible in MLflow
-        _sac_outputs(results[0], variant, n_joints, histories[0], outs[0], run)
+        with all_or_nothing([histories[0], outs[0]]):
+            _sac_outputs(results[0], variant, n_joints, histories[0], outs[0], run)
     else:
         with tracking.seed_runs(run, seeds) as (children, loggers):
             results = train_population(config, n_joints, seeds, loggers=loggers, **common)
             for logger in loggers:
                 logger.flush()
-            for result, child, history, out in zip(results, children, histories, outs):
-                _sac_outputs(result, variant, n_joints, history, out, child)
+            with all_or_nothing([*histories, *outs]):  # per job: a failed job leaves no seed's files
+                for result, child, history, out in zip(results, children, histories, outs):
+                    _sac_outputs(result, variant, n_joints, history, out, child)
         run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].wall_seconds})
     discard(resume)
     return outs
@@ -100,29 +102,32 @@ def train_latent_job(
     out_dirs = [out.parent for out in outs]
     resume = resume_path(out_dirs[0])  # the first seed's directory holds a population's state
     common = {"resume": resume, "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}
-    if not population:
-        _one_seed(seeds)
-        metrics = tracking.BufferedMetrics(run)
-        try:
-            results = [train_latent(config, dataset, out_dirs[0], seed=seeds[0], logger=metrics, **common)]
-        finally:
-            metrics.flush()
-        _latent_outputs(results[0], config, seeds[0], histories[0], run)
-    else:
-        with tracking.seed_runs(run, seeds) as (children, loggers):
-            results = train_latent_population(
-                config,
-                dataset,
-                out_dirs,
-                seeds=seeds,
-                loggers=loggers,
-                batching=batching,
-                **{**common, "on_resume": [report_resume(child, job_run=run) for child in children]},
-            )
-            for logger in loggers:
-                logger.flush()
-            for seed, result, child, history in zip(seeds, results, children, histories):
-                _latent_outputs(result, config, seed, history, child)
+    # per job, not per seed: a failed job leaves no seed's checkpoints or history (the resume states stay)
+    written = [*(d / name for d in out_dirs for name in ("best.pt", "last.pt")), *histories]
+    with all_or_nothing(written):
+        if not population:
+            _one_seed(seeds)
+            metrics = tracking.BufferedMetrics(run)
+            try:
+                results = [train_latent(config, dataset, out_dirs[0], seed=seeds[0], logger=metrics, **common)]
+            finally:
+                metrics.flush()
+            _latent_outputs(results[0], config, seeds[0], histories[0], run)
+        else:
+            with tracking.seed_runs(run, seeds) as (children, loggers):
+                results = train_latent_population(
+                    config,
+                    dataset,
+                    out_dirs,
+                    seeds=seeds,
+                    loggers=loggers,
+                    batching=batching,
+                    **{**common, "on_resume": [report_resume(child, job_run=run) for child in children]},
+                )
+                for logger in loggers:
+                    logger.flush()
+                for seed, result, child, history in zip(seeds, results, children, histories):
+                    _latent_outputs(result, config, seed, history, child)
         # a stacked population's results share one clock; a sequential one's each time their own seed
         seconds = [r.elapsed_seconds for r in results]
         run.log_metrics({"population_size": len(seeds),
