@@ -22,12 +22,9 @@ from pathlib import Path
 import pandas as pd
 
 from ikrl.archive import JOB_TIMES, RUN_INFO
+from ikrl.tables import format_number as _number
 
 BLOCK = re.compile(r"(<!-- render: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- end render -->)", re.S)
-
-
-def _number(value, digits: int = 2) -> str:
-    return "–" if pd.isna(value) else f"{value:.{digits}f}"
 
 
 def _read(folder: Path, name: str) -> pd.DataFrame:

@@ -221,13 +221,17 @@ def _in_variant_order(table: pd.DataFrame) -> pd.DataFrame:
     return table.reset_index(drop=True)
 
 
+def format_number(value: float, digits: int = 2) -> str:
+    """A table cell for Markdown: the value to ``digits`` decimals, a dash where there is none."""
+    return "–" if pd.isna(value) else f"{value:.{digits}f}"
+
+
 def table_6_1_markdown(table: pd.DataFrame) -> str:
     """Table 6.1 as a Markdown table for a README: a row per (variant, N), the solved ratio's mean ± std
     [95 % CI] and seed range, the mean closest distance, the thesis's values and whether its solved ratio
     lies within the seeds' range."""
 
-    def number(value: float, digits: int = 2) -> str:
-        return "–" if pd.isna(value) else f"{value:.{digits}f}"
+    number = format_number
 
     lines = [
         "| variant | N | seeds | solved ratio mean ± std [CI] | seed range | closest distance | thesis | thesis within range |",
