@@ -260,22 +260,21 @@ def test_the_config_schema_admits_exactly_the_registered_variants():
 
 @pytest.mark.slow
 @pytest.mark.learning
-@pytest.mark.timeout(600)  # ~120 s alone on an AMD EPYC, ~210 s under MKL_CBWR=COMPATIBLE (its slower kernels)
+@pytest.mark.timeout(400)  # ~60 s alone on an AMD EPYC, ~150 s under MKL_CBWR=COMPATIBLE (its slower kernels)
 def test_relabelling_learns_faster_than_plain_sac_at_five_joints(learning_seeds, record_property):
-    """N = 5, Table 9.3's gamma, 10,000 env steps of the per-step schedule, seeds 0-2 as one population
+    """N = 5, Table 9.3's gamma, 6,000 env steps of the per-step schedule, seeds 0-2 as one population
     each: goal relabelling (k = 4) solves more of the 9 x 9 grid than plain SAC on average, by 0.05.
-    Measured (AMD EPYC, seeds 0-5 in one population): plain 0.36 / 0.31 / 0.42 and 0.36 / 0.30 / 0.42,
-    relabelled 0.53 / 0.72 / 0.62 and 0.78 / 0.67 / 0.56 (means of three 0.36 against 0.62 and 0.67). The
-    gap of the means of seeds 0-2 under the dispatch settings of tests/dispatch_settings.txt
-    (benchmarks/learning_margins.py): 0.26 plain, 0.18 under MKL_CBWR=COMPATIBLE, 0.12 under MKL_CBWR=AVX2 /
-    AVX512 (with two seeds it fell to 0.07 there). On an Intel CPU: seeds 0-2 plain 0.37 / 0.33 / 0.33,
-    relabelled 0.51 / 0.73 / 0.37."""
+    Measured on an AMD EPYC, seeds 0-5 as one population (a seed's numbers do not depend on the others),
+    the gap of the means of seeds 0-2 and of seeds 3-5 under the distinct dispatch settings of
+    tests/dispatch_settings.txt: 0.16 / 0.19 plain (plain 0.20 / 0.30 / 0.35, relabelled 0.44 / 0.52 /
+    0.35), 0.19 / 0.19 under MKL_CBWR=AVX2, 0.17 / 0.25 under MKL_CBWR=COMPATIBLE, 0.19 / 0.29 under
+    ATEN_CPU_CAPABILITY=default. (At 10,000 env steps, the budget before: 0.12-0.26, at twice the cost.)"""
     from ikrl.evaluate import evaluate_policy
 
     def solved(relabel) -> list[float]:
         config = SACConfig(
             schedule="step", update_every=1, gradient_steps=1, batch_size=64, tau=0.005, start_buffer_size=1000,
-            n_episodes=10**6, max_env_steps=10_000, relabel=relabel,
+            n_episodes=10**6, max_env_steps=6_000, relabel=relabel,
         )  # fmt: skip
         results = train_population(config, 5, learning_seeds(0, 1, 2), env_kwargs={"n_time_steps": 100})
         return [evaluate_policy(r.policy(), 5, grid_size=9).solved_ratio for r in results]
