@@ -2,7 +2,7 @@
 policy file in a run directory, and the grid's targets in the outer quarter of the reach.
 
 The outer quarter: the targets of the K x K polar grid (Table 6.1's) farther than 3/4 of the reach from the base,
-where a trained N = 20 policy fails (README, "Why N = 20 stays at half the grid").
+where a trained N = 20 policy fails (docs/findings.md, "Why N = 20 stays at half the grid").
 """
 
 from __future__ import annotations

@@ -35,7 +35,7 @@ figures:
 sac:
   # Every variant of Table 6.1 (docs/thesis.md §6: the thesis ran the VAE ones up to N = 15, the
   # supervised ones up to N = 10, the baseline up to 20; this laptop config stops at 10).
-  # baseline_her: the baseline with hindsight goal relabelling (not in the thesis; README, "Goal relabelling").
+  # baseline_her: the baseline with hindsight goal relabelling (not in the thesis; docs/findings.md, "Goal relabelling").
   variants: [baseline, baseline_her, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
   n_joints: [2, 5, 10]
   seeds: [0, 1, 2]
@@ -43,9 +43,9 @@ sac:
   # 20 updates per episode: far more sample-efficient, so a laptop budget reaches a table.
   # The 3 seeds of a (variant, N) train as one population (one job, batched), so 24 jobs must fit
   # ~20 minutes of 2 cores: one update of 128 transitions every 4 env steps, 45,000 env steps per
-  # run (~11,000 updates; measured 82-137 s a population job on 2026-12-15). With 15,000 steps (the budget before
+  # run (~11,000 updates; measured 82-137 s a population job at 7617d22). With 15,000 steps (the budget before
   # population training) the baseline solved 0.54 / 0.39 / 0.33 at N = 2 / 5 / 10; with 45,000
-  # 0.92 / 0.57 / 0.40 (seeds 0-2, README "The default config's Table 6.1"). Training episodes
+  # 0.92 / 0.57 / 0.40 (seeds 0-2, gamma 0.98, docs/findings.md "Goal relabelling"). Training episodes
   # last 100 steps (more targets per env step); evaluation keeps env.n_time_steps.
   hyperparameters:
     schedule: step
@@ -58,7 +58,7 @@ sac:
     # A myopic critic (Table 9.3: 0.98). The reward is the distance after the action, so closing it
     # now is nearly optimal for reaching, and gamma 0 learns it far faster: at this budget the
     # baseline solved 0.98 / 0.88 / 0.65 at N = 2 / 5 / 10 with gamma 0, 0.92 / 0.57 / 0.40 with 0.98
-    # (README, "Reproducing the thesis, and doing better"; config/default_her.yaml compares them).
+    # (docs/findings.md, "What explains the gap"; config/default_her.yaml compares them).
     gamma: 0.0
     latent_scale: 2.0        # LatentActor: z = 2 tanh(u), +-2 prior std (N = 2: 0.80 of the grid vs 0.72 with 1)
   train_n_time_steps: 100
@@ -66,7 +66,7 @@ sac:
   # the figures fig_sac_*_solved_ratio.png (solved ratio against env steps). Changes nothing of the training.
   learning_curve: {every: 4500, grid_size: 9}
   # N = 2 stops at 27,000 env steps: the baseline's and baseline_her's learning curves reach 0.95-1.00 of the
-  # grid by then (README, "Learning curves"), and the 40 % saved at N = 2 keeps the report near 30 minutes.
+  # grid by then (docs/findings.md, "Learning curves"), and the 40 % saved at N = 2 keeps the report near 30 minutes.
   by_n_joints:
     2: {max_env_steps: 27000}
   log_prob_last_episodes: 50
@@ -78,7 +78,7 @@ datasets:
   seed: 0
 
 latent:
-  # A reduced grid (thesis: 10 seeds, 5001 / 3001 epochs); see README "Configs". One seed: the
+  # A reduced grid (thesis: 10 seeds, 5001 / 3001 epochs); see docs/configs.md. One seed: the
   # 30-minute budget goes to the decoders' quality (epochs) rather than to a choice among seeds.
   seeds: [0]
   experiments:

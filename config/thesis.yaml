@@ -81,12 +81,12 @@ latent:                # docs/thesis.md §6; Table 9.2 (LatentConfig.thesis fill
     # "Latent-model inputs"); `features: relative` in both lines gives models that do.
     # precision bfloat16: the matmuls under CPU autocast (float32 weights, losses, Adam): an epoch at this size
     # costs half on a CPU with bfloat16 units, at a validation loss within float32's seed-to-seed spread
-    # (README, "Benchmarks"); on a CPU without them, set float32 (emulated bfloat16 is slower).
+    # (docs/benchmarks.md); on a CPU without them, set float32 (emulated bfloat16 is slower).
     vae: {num_epochs: 5001, learning_rate: 0.003, batch_size: 2096, val_interval: 5, features: raw, precision: bfloat16}
     supervised: {num_epochs: 3001, learning_rate: 0.0015, batch_size: 2096, val_interval: 5, features: raw,
                  precision: bfloat16}
   checkpoint_interval: 500   # a resume state every 500 epochs
   # Seed after seed in each group's job: at batch 2,096 in bfloat16 stacking the seeds (vmap) is slower per
   # seed than training them one at a time (VAE 0.099 vs 0.070 s an epoch, regressor 0.089 vs 0.054 at N = 5;
-  # README, "Benchmarks"). The same weights either way.
+  # docs/benchmarks.md). The same weights either way.
   batching: sequential

@@ -2,7 +2,7 @@
 # protocol, every N, 10 seeds (issue 14). baseline_her_gamma0_kinematic is config/thesis_her.yaml's
 # baseline_her_gamma0 (relabelling, gamma 0) with SACConfig.critic_features "kinematic": the critics' input
 # concat(s, a) gains ee' = FK(q + a) and ee' - target (ikrl.sac.critic_features). At N = 20 baseline_her_gamma0
-# solves half the grid because its learned critic undervalues the actions that reach the far targets (README,
+# solves half the grid because its learned critic undervalues the actions that reach the far targets (docs/findings.md,
 # "Why N = 20 stays at half the grid"); with ee' in its input a gamma-0 critic has a function of four numbers to
 # learn. baseline_kinematic (Table 9.3's settings otherwise, gamma 0.98) separates the input from the rest.
 #   snakemake reports/table_6_1.csv --configfile config/thesis.yaml config/thesis_kinematic.yaml

@@ -3,7 +3,7 @@
 # 3 seeds (issue 14), at the thesis protocol and thesis-size latent models:
 #   snakemake reports/table_6_1.csv --configfile config/thesis.yaml config/thesis_n5.yaml
 # Results go to results/thesis_n5 (the name below); the baseline row at every N with 10 seeds
-# comes from config/thesis.yaml itself (README, "Reproducing the thesis").
+# comes from config/thesis.yaml itself (docs/findings.md).
 name: thesis_n5
 solvers:
   n_joints: [5]

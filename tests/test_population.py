@@ -234,7 +234,7 @@ def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor, 
 @pytest.mark.timeout(300)
 def test_population_learns_to_reach_on_two_joints(learning_seeds, record_property):
     """N = 2, three seeds in one population with goal relabelling and a myopic critic (HER, gamma 0:
-    the fastest learner of the README's default-budget table; the single-seed learning test keeps
+    the fastest learner of docs/findings.md's default-budget table; the single-seed learning test keeps
     Table 9.3's gamma), 8,000 env steps: the seeds' deterministic policies solve >= 80 % of the 9 x 9 grid
     on average, each >= 60 %. Measured (AMD EPYC): seeds 0-2 0.98 / 0.96 / 0.79, seeds 3-5 0.89 / 0.95 /
     0.88; under MKL_CBWR=COMPATIBLE ATEN_CPU_CAPABILITY=avx2 0.93 / 0.99 / 0.89 and 0.94 / 0.93 / 0.75

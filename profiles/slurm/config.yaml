@@ -1,6 +1,6 @@
 # SLURM profile (Snakemake 9, snakemake-executor-plugin-slurm 2.8, the `cluster` extra):
 #
-#   export MLFLOW_TRACKING_URI=http://<head-node-address>:5000      # the tracking server, see the README
+#   export MLFLOW_TRACKING_URI=http://<head-node-address>:5000      # the tracking server, see docs/cluster.md
 #   snakemake --workflow-profile profiles/slurm reports/table_6_1.csv --configfile config/thesis.yaml
 #
 # Every job is one sbatch job that runs one `ikrl` command in this project directory, which must be on
@@ -46,7 +46,7 @@ replace-workflow-config: true
 
 # --- resources ----------------------------------------------------------------------------------------
 # Sized for config/thesis.yaml from the measured `benchmark:` files (benchmarks/job_times.py) and
-# timings at thesis size; the README's "Running on a cluster" has the table and the arithmetic.
+# timings at thesis size; docs/cluster.md has the table and the arithmetic.
 # runtime is in minutes, mem_mb in MB. Every ikrl job is single-threaded (torch uses one thread).
 default-resources:
   runtime: 15
@@ -57,7 +57,7 @@ default-resources:
   # slurm_account: "my-project"
 
 # train_sac, evaluate_policy and train_latent set their runtime and memory in their rules, from the
-# seeds each job trains (workflow/rules/sac.smk, latent.smk); the README's "Running on a cluster" has
+# seeds each job trains (workflow/rules/sac.smk, latent.smk); docs/cluster.md has
 # the arithmetic. To override one here, add e.g.
 #   set-resources:
 #     train_latent:

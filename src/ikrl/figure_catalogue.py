@@ -237,7 +237,7 @@ TRAINING_COMPARISONS = (
                "SAC + supervised regressor (distance loss), against the baseline"),
     Comparison("fig_5_15_sac_super_imitation", "Fig. 5.15", "fig_5_15.rst", ("super_imitation",),
                "SAC + supervised regressor (distance + imitation loss), against the baseline"),
-    # not in the thesis (README, "Reproducing the thesis, and doing better")
+    # not in the thesis (docs/findings.md)
     Comparison("fig_sac_relabelling", "Relabelling", "fig_sac_relabelling.rst",
                ("baseline_her", "baseline_her_gamma0", "baseline_her_gamma05", "baseline_her_gamma0_entropy_auto",
                 "latent_4_her"),

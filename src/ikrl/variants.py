@@ -67,7 +67,7 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
         _BASELINE.with_overrides("baseline_her", "baseline + HER", **HER),
         _LATENT_4.with_overrides("latent_4_her", "latent 4 + HER", **HER),
         _BASELINE.with_overrides("baseline_her_gamma0", "baseline + HER, gamma 0", **HER, gamma=0.0),
-        # candidates for N = 20, where baseline_her_gamma0's critic has not seen the actions it should take (README)
+        # candidates for N = 20, where baseline_her_gamma0's critic has not seen the actions it should take (docs/findings.md)
         _BASELINE.with_overrides("baseline_her_gamma05", "baseline + HER, gamma 0.5", **HER, gamma=0.5),
         _BASELINE.with_overrides(
             "baseline_her_gamma0_entropy_auto",
@@ -76,7 +76,7 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
             gamma=0.0,
             target_entropy="auto",
         ),
-        # the critic sees the end effector its action leads to (ikrl.sac.critic_features): the diagnosis's remedy (README)
+        # the critic sees the end effector its action leads to (ikrl.sac.critic_features): the diagnosis's remedy (docs/findings.md)
         _BASELINE.with_overrides(
             "baseline_her_gamma0_kinematic",
             "baseline + HER, gamma 0, kinematic critic",

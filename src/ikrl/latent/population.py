@@ -17,7 +17,7 @@ validation history; each result is a :class:`ikrl.latent.train.LatentTrainingRes
 process, one start-up, each seed's resume state in its own directory). Stacking pays where a
 seed's matmuls are small (the default config's models: a job is mostly start-up and Python); at the
 thesis's batch of 2,096 rows each matmul is large already and the stacked path is slower per seed,
-most of all in bfloat16, where batched matmuls lose much of AMX's speed (README, "Benchmarks").
+most of all in bfloat16, where batched matmuls lose much of AMX's speed (docs/benchmarks.md).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ input concat(s, a) the end effector after the action, ee' = FK(q + a), and its o
 ee' - target: four numbers computed, differentiably, by the arm's own forward kinematics
 (``ikrl.kinematics.forward_kinematics``, the environment's action map ``ikrl.env.angles_after``).
 
-Why (README, "Why N = 20 stays at half the grid"): eq. 4.2's reward is a function of ee' and the target
+Why (docs/findings.md, "Why N = 20 stays at half the grid"): eq. 4.2's reward is a function of ee' and the target
 alone, so a critic on raw (s, a) has to learn the forward kinematics of N joints from the actions it has
 seen; at N = 20 it is right near the policy's own actions and undervalues the ones that reach the far
 targets. With ee' in its input a gamma-0 critic only has to learn a function of four numbers, and the

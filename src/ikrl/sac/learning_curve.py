@@ -14,7 +14,7 @@ weights and histories). The values live in the history rows, so ``history.csv``,
 per-episode metrics and the resume states carry them with no state of their own.
 
 The grid is the evaluation grid, not targets of eq. 4.4: the curve is a measurement, drawn in
-the figures, never used to choose anything (README, "Goal relabelling").
+the figures, never used to choose anything (docs/findings.md, "Learning curves").
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Why not ``torch.optim.Adam``: SAC's networks here are tiny (tens of thousands of weights) and
 updated with minibatches of 32, so an update is dominated by per-call overhead, not arithmetic,
 and ``Optimizer.step`` + ``zero_grad`` pay Python overhead per parameter tensor (the profile is in
-the README, "Benchmarks"). Here each network's trainable parameters are moved into one contiguous
+docs/benchmarks.md). Here each network's trainable parameters are moved into one contiguous
 buffer (the ``Parameter`` objects stay, their ``.data`` become views into it) and their gradients
 into a second one, so zeroing the gradients, an Adam step and the soft target update are a handful
 of whole-buffer tensor ops -- one fused kernel for Adam where torch has it for the CPU
