@@ -52,6 +52,12 @@ def made(tmp_path_factory) -> Path:
     metadata = json.loads(str(arrays["metadata"][()]))
     arrays["metadata"] = np.array(json.dumps({**metadata, "segment_lengths": [2.0, 2.0]}))
     np.savez(root / "d_lies.npz", **arrays)
+    # metadata whose test split is empty (make-dataset refuses --test 0; a dataset made otherwise may say so)
+    sizes = metadata["sizes"]
+    keep = sizes["train"] + sizes["val"]
+    trimmed = {name: value[:keep] for name, value in arrays.items() if name != "metadata"}
+    trimmed["metadata"] = np.array(json.dumps({**metadata, "sizes": {**sizes, "test": 0}}))
+    np.savez(root / "d_no_test.npz", **trimmed)
     evaluation = pd.read_csv(root / "ev.csv")
     doctored = {
         "negative": evaluation.assign(min_distance=-0.5),
@@ -66,6 +72,28 @@ def made(tmp_path_factory) -> Path:
         frame.to_csv(root / f"ev_{name}.csv", index=False)
     assert main(["evaluate-policy", "--checkpoint", str(root / "policy.pt"), "--variant", "baseline", "--n-joints", "2",
                  "--seed", "1", "--grid-size", "4", "--out", str(root / "ev_grid4.csv")]) == 0  # fmt: skip
+    # origin: a policy of 6 episodes, evaluated as seed 1 of the same config as ev.csv's and of another config
+    six = json.dumps({"n_episodes": 6, "start_buffer_size": 10})
+    assert main(["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "1", "--hyperparameters", six,
+                 "--n-time-steps", "20", "--history", str(root / "h6.csv"), "--out", str(root / "policy6.pt")]) == 0  # fmt: skip
+    for name, config in (("ev_six_episodes", []), ("ev_other_config", ["--config-name", "six"])):
+        assert main(["evaluate-policy", "--checkpoint", str(root / "policy6.pt"), "--variant", "baseline",
+                     "--n-joints", "2", "--seed", "1", "--grid-size", "3", *config,
+                     "--out", str(root / f"{name}.csv")]) == 0  # fmt: skip
+    from ikrl.evaluate import ORIGIN
+
+    evaluation.drop(columns=list(ORIGIN)).to_csv(root / "ev_unoriginated.csv", index=False)
+    evaluation.assign(seed=1).to_csv(root / "ev_same_checkpoint.csv", index=False)
+    text = (root / "ev.csv").read_text()
+    (root / "ev_cut.csv").write_text(text[:-3])  # cut inside the last row's last number
+    # ten seeds whose mean closest distances are skewed: at a confidence of 0.02 their interval misses the mean
+    for seed, distance in enumerate([1.01, 0.66, 6.97, 4.53, 0.02, 0.06, 0.77, 0.53, 1.38, 1.39]):
+        evaluation.assign(seed=seed, solved=False, steps=400, min_distance=distance, final_distance=distance,
+                          checkpoint_sha256=f"{seed:064x}").to_csv(root / f"ev_skewed_{seed}.csv", index=False)  # fmt: skip
+    # training histories cut short: inside the last row, a row lost
+    lines = (root / "h6.csv").read_text().splitlines(keepends=True)
+    (root / "h6_cut.csv").write_text("".join(lines)[: -len(lines[-1]) // 2])
+    (root / "h6_gap.csv").write_text("".join(lines[:3] + lines[4:]))
     # checkpoints of diverged runs: one NaN weight each
     policy = torch.load(root / "policy.pt", weights_only=True)
     policy["state"]["actor"]["policy.net.layers.1.bias"][5] = float("nan")
@@ -309,6 +337,10 @@ CASES = {
         [*LATENT, "--dataset", "{made}/d_lies.npz", "--history", "h.csv", "--out", "m/best.pt"],
         "the arrays are not of the arm the metadata names",
     ),
+    "latent-dataset-without-a-test-split": (  # Table 5.1 reported its model's test_loss as None
+        [*LATENT, "--dataset", "{made}/d_no_test.npz", "--history", "h.csv", "--out", "m/best.pt"],
+        "d_no_test.npz: the dataset has no test (Table 5.1 reports each model's test loss) split",
+    ),
     "latent-bad-json": (
         [*LATENT[:-1], "{", "--dataset", "{made}/d.npz", "--history", "h.csv", "--out", "m/best.pt"],
         "--hyperparameters: not valid JSON",
@@ -338,6 +370,54 @@ CASES = {
     "table-radius-not-the-reach": table("ev_wrong_radius.csv", named="grid's radius 2.0 is not the reach 5 of N = 5"),
     "table-file-without-provenance": table("ev_unprovenanced.csv", named="missing the provenance columns"),
     "table-grids-differ": table("ev.csv", "ev_grid4.csv", named="different tasks or grids (grid: 3 x 3 vs 4 x 4)"),
+    # origin (issue 29): two configs' evaluations (2 and 6 episodes) were one row of 2 seeds
+    "table-configs-differ": table(
+        "ev.csv",
+        "ev_other_config.csv",
+        named="ev_other_config.csv were made for different configs (config_name: 'unnamed' vs 'six')",
+    ),
+    "table-budgets-differ-in-a-row": table(
+        "ev.csv",
+        "ev_six_episodes.csv",
+        named="ev_six_episodes.csv of baseline N = 2 were trained to different budgets (training_budget: "
+        "'2 episodes' vs '6 episodes')",
+    ),
+    "table-one-checkpoint-as-two-seeds": table(
+        "ev.csv", "ev_same_checkpoint.csv", named="evaluate the same checkpoint"
+    ),
+    "table-file-without-origin": table(
+        "ev_unoriginated.csv", named="missing the origin columns ['config_name', 'checkpoint_sha256', "
+    ),
+    "table-file-cut-inside-its-last-row": table(
+        "ev_cut.csv",
+        named="ev_cut.csv is unreadable or incomplete: its last line has no newline at its end: the file was cut short",
+    ),
+    "table-interval-excludes-its-mean": (
+        [
+            *TABLE[:-1],
+            "1000",
+            "--confidence",
+            "0.02",
+            "--evaluations",
+            *(f"{{made}}/ev_skewed_{seed}.csv" for seed in range(10)),
+            "--out",
+            "t.csv",
+        ],
+        "baseline N = 2, min_distance: the 0.02 bootstrap interval [1.654",
+    ),
+    "table-5-2-history-cut-mid-row": (
+        ["table-5-2", "--config-name", "x", "--histories", "{made}/h.csv", "{made}/h6_cut.csv", "--out", "t.csv"],
+        "h6_cut.csv is unreadable or incomplete: its last line has no newline at its end",
+    ),
+    "table-5-2-history-lost-a-row": (
+        ["table-5-2", "--config-name", "x", "--histories", "{made}/h6_gap.csv", "--out", "t.csv"],
+        "h6_gap.csv is incomplete: its 5 rows disagree with its episode count (episodes 1 to 6",
+    ),
+    "table-5-2-one-resample": (
+        ["table-5-2", "--config-name", "x", "--n-resamples", "1", "--histories", "{made}/h.csv", "--out", "t.csv"],
+        "argument --n-resamples: must be an integer >= 100",
+    ),
+    "eval-empty-config-name": ([*EVAL, "--config-name", " ", "--out", "e.csv"], "--config-name must not be empty"),
     "table-5-2-history-is-a-directory": (
         ["table-5-2", "--config-name", "x", "--histories", "adir", "--out", "t.csv"],
         "--histories: adir is a directory",
@@ -398,6 +478,45 @@ def test_a_checkpoint_records_its_variant(made):
     assert evaluation[["source", "segment_length", "epsilon", "n_time_steps"]].drop_duplicates().to_dict("records") == [
         {"source": "policy", "segment_length": 1.0, "epsilon": 0.1, "n_time_steps": 400}
     ]
+
+
+def test_an_evaluation_records_its_origin(made):
+    """The config it was made for, its checkpoint's content hash, the budget the checkpoint's config set and
+    what it reached (ikrl.evaluate.ORIGIN)."""
+    from ikrl.evaluate import ORIGIN, file_sha256
+    from ikrl.sac.checkpoint import load_checkpoint
+
+    metadata = load_checkpoint(made / "policy6.pt").metadata
+    assert metadata["episodes_trained"] == 6
+    for name, config in (("ev_six_episodes", "unnamed"), ("ev_other_config", "six")):
+        origin = pd.read_csv(made / f"{name}.csv")[list(ORIGIN)].drop_duplicates().to_dict("records")
+        assert origin == [{"config_name": config, "checkpoint_sha256": file_sha256(made / "policy6.pt"),
+                           "training_budget": "6 episodes", "trained_episodes": 6,
+                           "trained_env_steps": metadata["env_steps"]}]  # fmt: skip
+    assert file_sha256(made / "policy6.pt") != file_sha256(made / "policy.pt")
+
+
+@pytest.mark.parametrize(
+    ("job", "flag", "recorded"),
+    [(None, None, "unnamed"), (None, "mine", "mine"), ("thesis", None, "thesis"), ("thesis", "thesis", "thesis")],
+)
+def test_the_config_name_of_an_evaluation_comes_from_the_job_or_the_flag(job, flag, recorded):
+    import argparse
+
+    from ikrl.cli import _evaluation_config_name
+
+    described = None if job is None else json.dumps({"experiment": "e", "config_name": job, "rule": "r"})
+    assert _evaluation_config_name(argparse.Namespace(job=described, config_name=flag)) == recorded
+
+
+def test_a_config_name_that_contradicts_the_job_is_refused():
+    import argparse
+
+    from ikrl.cli import _evaluation_config_name
+
+    job = json.dumps({"experiment": "e", "config_name": "thesis", "rule": "evaluate_policy"})
+    with pytest.raises(ValueError, match="--config-name 'smoke' contradicts the --job's config_name 'thesis'"):
+        _evaluation_config_name(argparse.Namespace(job=job, config_name="smoke"))
 
 
 def test_commands_run_numpys_blas_on_one_thread(tmp_path, monkeypatch):

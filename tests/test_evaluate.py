@@ -387,3 +387,33 @@ def test_ccd_runtime_is_seeded():
 def test_ccd_runtime_budget_factor():
     frame = ccd_runtime([3], n_targets=5, seed=0, budget_factor=0)
     assert (frame["sweeps"] == 0).all()
+
+
+# --------------------------------------------------------------------------- origin
+
+
+def test_training_budget_says_which_limit_ends_the_run():
+    from ikrl.evaluate import training_budget
+
+    assert training_budget(5000, None) == "5000 episodes"
+    assert training_budget(1_000_000, 45_000) == "1000000 episodes or 45000 env steps"
+
+
+def test_origin_of_a_checkpoint_is_its_bytes_budget_and_progress(tmp_path):
+    import hashlib
+
+    from ikrl.evaluate import Origin, file_sha256
+
+    path = tmp_path / "p.pt"
+    path.write_bytes(b"weights" * 100_000)  # more than one read block
+    assert file_sha256(path) == hashlib.sha256(path.read_bytes()).hexdigest()
+    metadata = {"config": {"n_episodes": 1_000_000, "max_env_steps": 45_000}, "episodes_trained": 812,
+                "env_steps": 45_000}  # fmt: skip
+    origin = Origin.of_checkpoint(path, metadata, "default")
+    assert origin.as_dict() == {"config_name": "default", "checkpoint_sha256": file_sha256(path),
+                                "training_budget": "1000000 episodes or 45000 env steps", "trained_episodes": 812,
+                                "trained_env_steps": 45_000}  # fmt: skip
+    with pytest.raises(ValueError, match="p.pt does not record the training budget it reached"):
+        Origin.of_checkpoint(path, {**metadata, "env_steps": None}, "default")
+    assert Origin("default").as_dict() == {"config_name": "default", "checkpoint_sha256": "-",
+                                           "training_budget": "-", "trained_episodes": 0, "trained_env_steps": 0}  # fmt: skip

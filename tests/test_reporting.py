@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from ikrl import figures
-from ikrl.evaluate import evaluate_policy, evaluation_table, rollout
+from ikrl.evaluate import Origin, evaluate_policy, evaluation_table, rollout
 from ikrl.kinematics import forward_kinematics
 from ikrl.solvers import SolverPolicy
 from ikrl.tables import TABLE_5_2_COLUMNS, table_5_2
@@ -272,7 +272,8 @@ def test_angle_histograms_name_a_bad_angles_file(tmp_path):
 def _evaluation_file(path: Path, solver: str, seed: int) -> Path:
     evaluation = evaluate_policy(SolverPolicy(solver, 5), 5, grid_size=4, n_time_steps=3)
     frame = evaluation_table(evaluation, variant="baseline", n_joints=5, seed=seed, source="policy",
-                             segment_length=1.0, epsilon=0.1, n_time_steps=3)  # fmt: skip
+                             segment_length=1.0, epsilon=0.1, n_time_steps=3,
+                             origin=Origin("test", f"{seed:064x}", "1 episodes", 1, 3))  # fmt: skip
     frame.to_csv(path, index=False)
     return path
 

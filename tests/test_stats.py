@@ -8,7 +8,8 @@ import statistics
 import numpy as np
 import pytest
 
-from ikrl.stats import SeedSummary, bootstrap_ci, iqm, summarize
+from ikrl import stats
+from ikrl.stats import IntervalExcludesMean, SeedSummary, bootstrap_ci, iqm, summarize
 
 VALUES = [0.73, 0.81, 0.65, 0.90, 0.77]
 
@@ -168,3 +169,37 @@ def test_too_few_resamples_are_refused(n_resamples):
     """One resample gave [0.754, 0.754] around a mean of 0.568: an "interval" that misses its own mean."""
     with pytest.raises(ValueError, match=f"n_resamples must be at least 100, got {n_resamples}"):
         bootstrap_ci(VALUES, n_resamples=n_resamples)
+
+
+def test_an_interval_that_excludes_its_mean_is_refused(monkeypatch):
+    """The case of issue 29: one resample of two seeds' distances (0.382, 0.754) drew 0.754 twice, and the
+    "95 % interval" [0.754, 0.754] excluded the mean 0.568. With the minimum of resamples lifted, the interval's
+    own check refuses it."""
+    monkeypatch.setattr(stats, "MIN_RESAMPLES", 1)
+    with pytest.raises(
+        IntervalExcludesMean, match=r"interval \[0.754, 0.754\] of 2 values .* excludes their mean 0.568"
+    ):
+        bootstrap_ci([0.382, 0.754], n_resamples=1, seed=0)
+    with pytest.raises(IntervalExcludesMean):
+        summarize([0.382, 0.754], n_resamples=1, seed=0)
+    assert bootstrap_ci([0.382, 0.754], n_resamples=1, seed=1) == pytest.approx(
+        (0.568, 0.568)
+    )  # both drawn: no refusal
+
+
+def test_a_narrow_interval_of_skewed_values_that_misses_the_mean_is_refused():
+    """Enough resamples, a low confidence: the central 2 % of ten skewed values' resampled means lie below
+    their mean (the resampled means' median is not their mean)."""
+    skewed = [1.01, 0.66, 6.97, 4.53, 0.02, 0.06, 0.77, 0.53, 1.38, 1.39]
+    with pytest.raises(IntervalExcludesMean, match=r"the 0.02 bootstrap interval \[1.654\d*, 1.688\] of 10 values "
+                       r"\(1000 resamples, seed 0\) excludes their mean 1.732"):  # fmt: skip
+        summarize(skewed, confidence=0.02, n_resamples=1000)
+    low, high = bootstrap_ci(skewed, confidence=0.95, n_resamples=1000)
+    assert low < np.mean(skewed) < high
+
+
+def test_intervals_of_identical_values_are_not_refused_for_rounding():
+    # a resample sums the values in another order than their mean: the last bits may differ
+    for values in ([0.1, 0.2, 0.3] * 3, [1e-300] * 5, [0.7] * 11, [3.3, 3.3 + 4e-16, 3.3]):
+        low, high = bootstrap_ci(values, n_resamples=500)
+        assert low <= high

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from ikrl.evaluate import Evaluation, PolarGrid, evaluation_table
+from ikrl.evaluate import ORIGIN, Evaluation, Origin, PolarGrid, evaluation_table
 from ikrl.tables import (
     SOLVER_VARIANTS,
     TABLE_6_1_COLUMNS,
@@ -19,8 +20,18 @@ from ikrl.tables import (
 from ikrl.variants import POLICY_VARIANTS
 
 
-def _evaluation_frame(variant, n_joints, seed, solved, min_distance):
-    """A per-target table as the CLI writes it (ikrl.evaluate.evaluation_table)."""
+def _origin(variant, n_joints, seed, config="c", budget="6 episodes", checkpoint=None) -> Origin:
+    """Where a made-up evaluation came from: a solver trained nothing; a policy's checkpoint hash is made up
+    (one per run unless ``checkpoint`` names one), trained to ``budget``."""
+    if variant in SOLVER_VARIANTS:
+        return Origin(config_name=config)
+    episodes = int(budget.split()[0])
+    digest = hashlib.sha256(f"{checkpoint or (variant, n_joints, seed)}".encode()).hexdigest()
+    return Origin(config, digest, budget, trained_episodes=episodes, trained_env_steps=20 * episodes)
+
+
+def _evaluation_frame(variant, n_joints, seed, solved, min_distance, **origin):
+    """A per-target table as the CLI writes it (ikrl.evaluate.evaluation_table); ``origin``: ``_origin``'s."""
     size = int(math.isqrt(len(solved)))
     assert size * size == len(solved)
     solved = np.asarray(solved, dtype=bool)
@@ -34,7 +45,8 @@ def _evaluation_frame(variant, n_joints, seed, solved, min_distance):
     )
     source = "solver" if variant in SOLVER_VARIANTS else "policy"
     return evaluation_table(evaluation, variant=variant, n_joints=n_joints, seed=seed, source=source,
-                            segment_length=1.0, epsilon=2.0, n_time_steps=400)  # fmt: skip
+                            segment_length=1.0, epsilon=2.0, n_time_steps=400,
+                            origin=_origin(variant, n_joints, seed, **origin))  # fmt: skip
     # epsilon 2: every hand-picked distance of a solved target lies within it, as a real run's must
 
 
@@ -206,12 +218,98 @@ def test_file_truncated_mid_row_raises(tmp_path, keep_rows, partial):
         read_evaluations([path])
 
 
+@pytest.mark.parametrize("cut", [1, 3, 8])
+def test_file_cut_inside_its_last_number_raises(tmp_path, cut):
+    # "...,0.0512345\n" cut to "...,0.05": every row parses, the grid is full, but the last number is another
+    path = _truncated_copy(tmp_path, 16)
+    path.write_text(path.read_text()[:-cut])
+    with pytest.raises(ValueError, match="truncated.csv .*no newline at its end: the file was cut short"):
+        read_evaluations([path])
+
+
+def test_file_with_a_short_last_row_raises_naming_the_line(tmp_path):
+    path = _truncated_copy(tmp_path, 15, "fields:13")
+    path.write_text(path.read_text() + "\n")  # the newline back: only the field count tells
+    with pytest.raises(ValueError, match="truncated.csv .*its line 17 has 14 fields, its header 23: cut short"):
+        read_evaluations([path])
+
+
 def test_truncated_summary_would_be_wrong(tmp_path):
     # Documents why the truncation checks above matter: the intact file gives 0.5 / the mean distance.
     intact = _truncated_copy(tmp_path, 16)
     runs = read_evaluations([intact])
     assert runs.loc[0, "solved_ratio"] == pytest.approx(0.5)
     assert runs.loc[0, "min_distance"] == pytest.approx(TRUNCATION_DISTANCES.mean())
+
+
+# --------------------------------------------------------------------------- origin
+
+
+def test_evaluations_of_two_configs_are_refused_naming_two_files_and_the_configs(tmp_path):
+    # the symptom: two configs' evaluations (2 and 6 training episodes) averaged into one row of 2 seeds
+    a = _write(tmp_path, "a.csv", _evaluation_frame("baseline", 2, 0, *SEED0, config="two", budget="2 episodes"))
+    b = _write(tmp_path, "b.csv", _evaluation_frame("baseline", 2, 1, *SEED1, config="six", budget="6 episodes"))
+    with pytest.raises(ValueError, match=r"a.csv and .*b.csv were made for different configs \(config_name: 'two' vs "
+                       r"'six'\)"):  # fmt: skip
+        read_evaluations([a, b])
+    # a solver's evaluation belongs to a config too
+    ccd = _write(tmp_path, "ccd.csv", _evaluation_frame("ccd", 2, 0, *SEED0, config="six"))
+    with pytest.raises(ValueError, match="different configs"):
+        read_evaluations([a, ccd])
+
+
+def test_one_row_of_two_training_budgets_is_refused_other_rows_may_differ(tmp_path):
+    a = _write(tmp_path, "a.csv", _evaluation_frame("baseline", 2, 0, *SEED0, budget="2 episodes"))
+    b = _write(tmp_path, "b.csv", _evaluation_frame("baseline", 2, 1, *SEED1, budget="6 episodes"))
+    with pytest.raises(ValueError, match=r"a.csv and .*b.csv of baseline N = 2 were trained to different budgets "
+                       r"\(training_budget: '2 episodes' vs '6 episodes'\)"):  # fmt: skip
+        read_evaluations([a, b])
+    # another N (sac.by_n_joints) or variant may train to another budget: rows are compared, not the table
+    other = _write(tmp_path, "n5.csv", _evaluation_frame("baseline", 5, 0, [True] * 4, [0.1] * 4, budget="9 episodes"))
+    runs = read_evaluations([a, other])
+    assert runs["training_budget"].tolist() == ["2 episodes", "9 episodes"] and set(ORIGIN) <= set(runs)
+
+
+def test_one_checkpoint_evaluated_as_two_seeds_is_refused(tmp_path):
+    a = _write(tmp_path, "a.csv", _evaluation_frame("baseline", 2, 0, *SEED0, checkpoint="p.pt"))
+    b = _write(tmp_path, "b.csv", _evaluation_frame("baseline", 2, 1, *SEED1, checkpoint="p.pt"))
+    with pytest.raises(ValueError, match="a.csv and .*b.csv evaluate the same checkpoint .* seed 0 and baseline N = 2 "
+                       "seed 1"):  # fmt: skip
+        read_evaluations([a, b])
+
+
+@pytest.mark.parametrize(
+    ("change", "named"),
+    [
+        ({"drop": list(ORIGIN)}, "missing the origin columns .*rerun its evaluation"),
+        ({"drop": ["checkpoint_sha256"]}, r"missing the origin columns \['checkpoint_sha256'\]"),
+        ({"checkpoint_sha256": "abc"}, "'checkpoint_sha256' is not a SHA-256 in hex, got 'abc'"),
+        ({"config_name": np.nan}, "column 'config_name' is empty"),
+        ({"trained_episodes": 0}, "a policy trained for 0 episodes and 120 env steps is impossible"),
+        ({"trained_env_steps": -1}, "'trained_env_steps' must be an integer >= 0, got -1"),
+    ],
+    ids=["older-file", "no-hash", "bad-hash", "no-config", "untrained", "negative-steps"],
+)
+def test_an_evaluation_without_a_possible_origin_is_refused(tmp_path, change, named):
+    frame = _evaluation_frame("baseline", 2, 0, *SEED0)
+    frame = frame.drop(columns=change.pop("drop", [])).assign(**change)
+    with pytest.raises(ValueError, match=f"odd.csv .*{named}"):
+        read_evaluations([_write(tmp_path, "odd.csv", frame)])
+
+
+def test_a_solver_evaluation_records_no_checkpoint(tmp_path):
+    frame = _evaluation_frame("ccd", 2, 0, *SEED0)
+    assert frame[list(ORIGIN)].iloc[0].tolist() == ["c", "-", "-", 0, 0]
+    path = _write(tmp_path, "ccd.csv", frame.assign(trained_episodes=5))
+    with pytest.raises(ValueError, match="ccd.csv .*a solver's evaluation records a checkpoint or training"):
+        read_evaluations([path])
+
+
+def test_text_columns_stay_text(tmp_path):
+    # a config named "2024" and a hash of digits are names, not numbers: read back as written
+    frame = _evaluation_frame("baseline", 2, 0, *SEED0, config="2024").assign(checkpoint_sha256="1" * 64)
+    runs = read_evaluations([_write(tmp_path, "digits.csv", frame)])
+    assert runs.loc[0, "config_name"] == "2024" and runs.loc[0, "checkpoint_sha256"] == "1" * 64
 
 
 # --------------------------------------------------------------------------- table_6_1
@@ -372,6 +470,19 @@ def test_table_confidence_is_passed_through():
     assert narrow["solved_ratio_ci_high"] < wide["solved_ratio_ci_high"]
     with pytest.raises(ValueError):
         table_6_1(runs, "x", confidence=1.0)
+
+
+# Ten seeds' mean closest distances, skewed: at a confidence of 0.02 the percentile interval of their
+# resampled means ([1.654, 1.688]) lies below their mean 1.732 (tests/test_stats.py)
+SKEWED = [1.01, 0.66, 6.97, 4.53, 0.02, 0.06, 0.77, 0.53, 1.38, 1.39]
+
+
+def test_table_refuses_an_interval_that_excludes_its_mean_naming_the_cell():
+    runs = _runs([("baseline", 5, s, 0.5, d) for s, d in enumerate(SKEWED)])
+    with pytest.raises(ValueError, match=r"baseline N = 5, min_distance: the 0.02 bootstrap interval \[1.654"
+                       r"\d*, 1.688\d*\] of 10 values .*excludes their mean 1.732"):  # fmt: skip
+        table_6_1(runs, "x", confidence=0.02, n_resamples=1000)
+    assert table_6_1(runs, "x", confidence=0.95, n_resamples=1000).loc[0, "min_distance_ci_low"] < 1.732
 
 
 # --------------------------------------------------------------------------- published values

@@ -7,7 +7,7 @@
     ikrl train-sac --variant baseline --n-joints 2 --seed 0 --history h.csv --out policy.pt
     ikrl train-sac --variant latent_4 --latent-table reports/default/table_5_1.csv --n-joints 2 --seed 0 ...
     ikrl train-sac --variant baseline --n-joints 5 --seeds 0 1 2 --history 's{seed}/h.csv' --out 's{seed}/policy.pt'
-    ikrl evaluate-policy --checkpoint policy.pt --variant baseline --n-joints 2 --seed 0 --out ev.csv
+    ikrl evaluate-policy --checkpoint policy.pt --variant baseline --n-joints 2 --seed 0 --config-name mine --out ev.csv
     ikrl evaluate-policy --checkpoint 's{seed}/policy.pt' --variant baseline --n-joints 5 --seeds 0 1 2 --out 'ev{seed}.csv'
     ikrl figure {ccd-sweeps,min-distance,training-curves,inference,...} ...
     ikrl figure batch --specs '[{"kind": "inference", "trajectory": "t.csv", "out": "a.png"}, ...]'
@@ -32,7 +32,7 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
-from ikrl.arguments import check_files_beside, check_locations, int_at_least, real_in
+from ikrl.arguments import UsageError, check_files_beside, check_locations, int_at_least, real_in
 from ikrl.io import write_csv
 from ikrl.solvers import SOLVERS
 from ikrl.stats import MIN_RESAMPLES
@@ -48,13 +48,33 @@ _log = logging.getLogger("ikrl")
 # Each takes the parsed arguments and a run to log to, writes its output, and returns it.
 
 
-def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, source: str, run) -> Path:
-    """The per-target table, keyed by the run it belongs to and what made it (``ikrl.evaluate.evaluation_table``)."""
+def _evaluation_config_name(args: argparse.Namespace) -> str:
+    """The config an evaluation is made for: the workflow's ``--job`` names it (its ``config_name``), or
+    ``--config-name`` by hand (both: they must agree); neither: ``ikrl.evaluate.UNNAMED_CONFIG``."""
+    from ikrl.evaluate import UNNAMED_CONFIG
+
+    job = None
+    if args.job:
+        try:
+            job = json.loads(args.job)["config_name"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            job = None  # the job's run refuses a malformed --job, naming what it lacks
+    if job is not None and args.config_name is not None and str(job) != args.config_name:
+        raise UsageError(f"--config-name {args.config_name!r} contradicts the --job's config_name {job!r}")
+    name = args.config_name if args.config_name is not None else UNNAMED_CONFIG if job is None else str(job)
+    if not name.strip():
+        raise UsageError("--config-name must not be empty")
+    return name
+
+
+def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, source: str, origin, run) -> Path:
+    """The per-target table, keyed by the run it belongs to, what made it and where it came from
+    (``ikrl.evaluate.evaluation_table``)."""
     from ikrl.evaluate import evaluation_table
 
     frame = evaluation_table(
         evaluation, variant=variant, n_joints=args.n_joints, seed=args.seed, source=source,
-        segment_length=args.segment_length, epsilon=args.epsilon, n_time_steps=args.n_time_steps,
+        segment_length=args.segment_length, epsilon=args.epsilon, n_time_steps=args.n_time_steps, origin=origin,
     )  # fmt: skip
     out = write_csv(frame, args.out)
     run.log_metrics({"solved_ratio": evaluation.solved_ratio, "mean_min_distance": evaluation.mean_min_distance})
@@ -63,9 +83,10 @@ def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, source
 
 
 def cmd_evaluate_solver(args: argparse.Namespace, run) -> Path:
-    from ikrl.evaluate import evaluate_policy
+    from ikrl.evaluate import Origin, evaluate_policy
     from ikrl.solvers import SolverPolicy
 
+    origin = Origin(config_name=_evaluation_config_name(args))  # nothing trained
     policy = SolverPolicy(args.solver, args.n_joints, segment_length=args.segment_length)
     evaluation = evaluate_policy(
         policy,
@@ -76,7 +97,7 @@ def cmd_evaluate_solver(args: argparse.Namespace, run) -> Path:
         epsilon=args.epsilon,
         env_kwargs={"bonus": args.bonus, "normalize": args.normalize},
     )
-    return _write_evaluation(evaluation, args, args.solver, "solver", run)
+    return _write_evaluation(evaluation, args, args.solver, "solver", origin, run)
 
 
 def cmd_solve_grid(args: argparse.Namespace, run) -> Path:
@@ -203,17 +224,21 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
 
 def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Path, angles, trajectory, run) -> Path:
     """Evaluate one seed's checkpoint on the grid; write its evaluation (and visited angles, trajectory)."""
-    from ikrl.evaluate import evaluate_policy, inference_target, rollout, save_visited_angles
-    from ikrl.sac import policy_from_checkpoint
+    from ikrl.evaluate import Origin, evaluate_policy, inference_target, rollout, save_visited_angles
+    from ikrl.sac.checkpoint import load_checkpoint
+    from ikrl.sac.policies import DeterministicPolicy
     from ikrl.variants import policy_variant
 
-    policy = policy_from_checkpoint(
+    loaded = load_checkpoint(
         checkpoint,
         expected_n_joints=args.n_joints,
         expected_actor=policy_variant(args.variant).actor,
         expected_variant=args.variant,
         expected_segment_length=args.segment_length,
     )
+    # the file's hash, its config's budget and what it reached, recorded with the evaluation
+    origin = Origin.of_checkpoint(checkpoint, loaded.metadata, _evaluation_config_name(args))
+    policy = DeterministicPolicy(loaded.actor)
     env_kwargs = {"bonus": args.bonus, "normalize": args.normalize}
     evaluation = evaluate_policy(
         policy,
@@ -226,7 +251,7 @@ def _evaluate_one(args: argparse.Namespace, seed: int, checkpoint: Path, out: Pa
         record_angles=angles is not None,
     )
     written = _write_evaluation(
-        evaluation, argparse.Namespace(**{**vars(args), "seed": seed, "out": out}), args.variant, "policy", run
+        evaluation, argparse.Namespace(**{**vars(args), "seed": seed, "out": out}), args.variant, "policy", origin, run
     )
     if angles is not None:
         save_visited_angles(evaluation, angles)
@@ -538,6 +563,11 @@ def _add_env_args(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--no-normalize", dest="normalize", action="store_false", help="reward not divided by N")
 
 
+CONFIG_NAME_HELP = (
+    "the config the evaluation is made for, recorded in its file (table-6-1 tabulates one config's); "
+    "default: the --job's config_name, else 'unnamed'"
+)
+
 FIGURES = (
     "ccd-sweeps", "min-distance", "ccd-trajectory", "ccd-runtime", "training-curves", "alpha-loss",
     "inference", "distance-per-step", "steps-needed", "angle-histograms", "validation-curves",
@@ -599,6 +629,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--seed", type=NON_NEGATIVE, default=0, help="recorded with the result (solvers are deterministic)"
     )
     sub.add_argument("--grid-size", type=POSITIVE, default=17)
+    sub.add_argument("--config-name", help=CONFIG_NAME_HELP)
     _add_env_args(sub)
 
     sub = command("solve-grid", cmd_solve_grid, "solve every grid target unconstrained from the zero pose")
@@ -649,6 +680,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--grid-size", type=POSITIVE, default=17)
     sub.add_argument("--visited-angles", help="also write the angles of every visited state (.npy)")
     sub.add_argument("--trajectory", help="also write the episode from (N, 0) to (-N/2, N/2) (CSV)")
+    sub.add_argument("--config-name", help=CONFIG_NAME_HELP)
     _add_env_args(sub)
 
     sub = command("table-5-2", cmd_table_5_2, "policy log-probabilities over the last episodes (Table 5.2)")

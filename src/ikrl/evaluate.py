@@ -15,6 +15,8 @@ with ``R`` the arm's reach. Targets are ordered radius-major: ``index = i * K + 
 
 from __future__ import annotations
 
+import io
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -156,6 +158,65 @@ PROVENANCE = ("source", "segment_length", "epsilon", "n_time_steps")
 from ``ikrl.variants``) or "solver" (``ikrl.solvers``), the arm's segment length, and the task's
 success radius and episode length."""
 
+ORIGIN = ("config_name", "checkpoint_sha256", "training_budget", "trained_episodes", "trained_env_steps")
+"""Columns that say where an evaluation came from (:class:`Origin`): the workflow config it was made for, the
+SHA-256 of the checkpoint's bytes, the training budget its config set and what the checkpoint reached."""
+
+NO_CHECKPOINT = "-"
+"""``checkpoint_sha256`` and ``training_budget`` of a classical solver's evaluation: nothing was trained."""
+
+UNNAMED_CONFIG = "unnamed"
+"""``config_name`` of an evaluation made by hand, with neither ``--config-name`` nor ``--job``."""
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where one evaluation came from: its config's name, and for a policy its checkpoint (content hash),
+    the training budget the checkpoint's config set (``training_budget``: "5000 episodes", or "1000000
+    episodes or 45000 env steps" where ``max_env_steps`` ends the run) and what it reached."""
+
+    config_name: str
+    checkpoint_sha256: str = NO_CHECKPOINT
+    training_budget: str = NO_CHECKPOINT
+    trained_episodes: int = 0
+    trained_env_steps: int = 0
+
+    @classmethod
+    def of_checkpoint(cls, path, metadata: dict, config_name: str) -> Origin:
+        """A SAC checkpoint's origin, from its bytes (``path``) and its metadata (``ikrl.sac.checkpoint``)."""
+        config = metadata.get("config") or {}
+        episodes, env_steps = metadata.get("episodes_trained"), metadata.get("env_steps")
+        if episodes is None or env_steps is None or "n_episodes" not in config:
+            raise ValueError(f"checkpoint {path} does not record the training budget it reached; retrain it")
+        return cls(
+            config_name=config_name,
+            checkpoint_sha256=file_sha256(path),
+            training_budget=training_budget(config["n_episodes"], config.get("max_env_steps")),
+            trained_episodes=int(episodes),
+            trained_env_steps=int(env_steps),
+        )
+
+    def as_dict(self) -> dict[str, object]:
+        return {name: getattr(self, name) for name in ORIGIN}
+
+
+def training_budget(n_episodes: int, max_env_steps: int | None) -> str:
+    """The budget a SAC config sets, as evaluation files record it: "5000 episodes" or
+    "1000000 episodes or 45000 env steps" (the run stops at whichever comes first)."""
+    budget = f"{int(n_episodes)} episodes"
+    return budget if max_env_steps is None else f"{budget} or {int(max_env_steps)} env steps"
+
+
+def file_sha256(path) -> str:
+    """The SHA-256 of a file's bytes, as hex."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
 
 def _check_values(frame: pd.DataFrame) -> None:
     """Values no evaluation can produce: ValueError naming the column."""
@@ -180,11 +241,14 @@ def evaluation_table(
     segment_length: float,
     epsilon: float,
     n_time_steps: int,
+    origin: Origin,
 ) -> pd.DataFrame:
-    """The per-target CSV of one run: its keys (``RUN_KEYS``), what made it (``PROVENANCE``), the grid rows."""
+    """The per-target CSV of one run: its keys (``RUN_KEYS``), what made it (``PROVENANCE``), where it came
+    from (``ORIGIN``), the grid rows."""
     frame = evaluation.to_frame()
     keys = {"variant": variant, "n_joints": int(n_joints), "seed": int(seed), "source": source,
-            "segment_length": float(segment_length), "epsilon": float(epsilon), "n_time_steps": int(n_time_steps)}  # fmt: skip
+            "segment_length": float(segment_length), "epsilon": float(epsilon), "n_time_steps": int(n_time_steps),
+            **origin.as_dict()}  # fmt: skip
     for i, (name, value) in enumerate(keys.items()):
         frame.insert(i, name, value)
     return frame
@@ -226,25 +290,74 @@ def _check_provenance(frame: pd.DataFrame) -> None:
         raise ValueError(f"a target marked solved has min_distance above epsilon = {numbers['epsilon']}")
 
 
+_SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
+def _check_origin(frame: pd.DataFrame) -> None:
+    """An evaluation file's origin (``ORIGIN``): present, and possible for its source (a policy's checkpoint
+    hash and budget; a solver's nothing trained)."""
+    missing = [column for column in ORIGIN if column not in frame.columns]
+    if missing:
+        raise ValueError(
+            f"missing the origin columns {missing} (written by an older ikrl, before evaluation files recorded "
+            "their config, checkpoint and training budget: rerun its evaluation)"
+        )
+    row = frame.iloc[0]
+    text = {name: row[name] for name in ("config_name", "checkpoint_sha256", "training_budget")}
+    for name, value in text.items():
+        if not isinstance(value, str) or not value.strip():
+            raise ValueError(f"column {name!r} is empty")
+    numbers = {name: pd.to_numeric(pd.Series([row[name]]), errors="coerce").iloc[0]
+               for name in ("trained_episodes", "trained_env_steps")}  # fmt: skip
+    for name, value in numbers.items():
+        if not (np.isfinite(value) and value == int(value) and value >= 0):
+            raise ValueError(f"column {name!r} must be an integer >= 0, got {row[name]}")
+    if row["source"] == "solver":
+        trained = {**{k: text[k] for k in ("checkpoint_sha256", "training_budget")}, **numbers}
+        if trained != {"checkpoint_sha256": NO_CHECKPOINT, "training_budget": NO_CHECKPOINT,
+                       "trained_episodes": 0, "trained_env_steps": 0}:  # fmt: skip
+            raise ValueError(f"a solver's evaluation records a checkpoint or training ({trained})")
+        return
+    if not _SHA256.fullmatch(text["checkpoint_sha256"]):
+        raise ValueError(f"column 'checkpoint_sha256' is not a SHA-256 in hex, got {text['checkpoint_sha256']!r}")
+    if numbers["trained_episodes"] < 1 or numbers["trained_env_steps"] < numbers["trained_episodes"]:
+        raise ValueError(
+            f"a policy trained for {int(numbers['trained_episodes'])} episodes and "
+            f"{int(numbers['trained_env_steps'])} env steps is impossible (at least 1 episode, 1 step each)"
+        )
+
+
+# Read as text whatever they hold (a config named "1", a hash of digits), not as numbers.
+_TEXT_COLUMNS = {"variant": str, "source": str, "config_name": str, "checkpoint_sha256": str, "training_budget": str}
+
+
 def read_evaluation_file(path) -> pd.DataFrame:
     """Read one per-target evaluation CSV; a missing, truncated or garbled file is named.
 
-    The file must describe exactly one run (``RUN_KEYS``, ``PROVENANCE``) over a full polar grid
-    with possible values, its variant registered for its source and its grid the arm's reach.
+    The file must be complete as the writer leaves it (``ikrl.validation.check_complete_csv``: every row
+    as long as the header, the last one ended), describe exactly one run (``RUN_KEYS``, ``PROVENANCE``,
+    ``ORIGIN``) over a full polar grid with possible values, its variant registered for its source and its
+    grid the arm's reach.
     """
+    from ikrl.validation import check_complete_csv
+
     try:
-        frame = pd.read_csv(path)
+        with open(path, encoding="utf-8", newline="") as handle:
+            text = handle.read()
+        check_complete_csv(text)
+        frame = pd.read_csv(io.StringIO(text), dtype=_TEXT_COLUMNS)
         missing = set(RUN_KEYS) - set(frame.columns)
         if missing:
             raise ValueError(f"missing columns {sorted(missing)}")
         if frame.empty:
             raise ValueError("it has a header and no rows")
-        keys = [column for column in (*RUN_KEYS, *PROVENANCE) if column in frame.columns]
+        keys = [column for column in (*RUN_KEYS, *PROVENANCE, *ORIGIN) if column in frame.columns]
         runs = frame[keys].drop_duplicates()
         if len(runs) != 1:
             raise ValueError(f"it mixes runs {runs.to_dict('records')}")
         Evaluation.from_frame(frame)  # checks the grid columns, completeness and values
         _check_provenance(frame)
+        _check_origin(frame)
     except (ValueError, OSError, pd.errors.ParserError) as error:
         raise ValueError(f"evaluation file {path} is unreadable or incomplete: {error}") from error
     return frame

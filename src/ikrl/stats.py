@@ -50,6 +50,10 @@ def iqm(values) -> float:
     return float(array[cut : array.size - cut].mean())
 
 
+class IntervalExcludesMean(ValueError):
+    """A bootstrap interval that does not contain the mean it is an interval of."""
+
+
 # A percentile interval from fewer resamples is not an interval (one resample gives a point that need not
 # contain the mean); the config schema's stats.n_resamples has the same minimum.
 MIN_RESAMPLES = 100
@@ -65,6 +69,10 @@ def bootstrap_ci(
 
     Resamples the seeds with replacement ``n_resamples`` times from a generator seeded
     by ``seed``. With a single value (or identical values) the interval collapses to it.
+
+    An interval that excludes the values' own mean is refused (:class:`IntervalExcludesMean`): it is no
+    interval of the mean. Fewer than ``MIN_RESAMPLES`` resamples can give one (one resample: a point), and so
+    can a low ``confidence`` over skewed values (the central quantiles of the resampled means, not their mean).
     """
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
@@ -75,6 +83,15 @@ def bootstrap_ci(
     resampled = rng.choice(array, size=(n_resamples, array.size), replace=True).mean(axis=1)
     alpha = (1.0 - confidence) / 2.0
     low, high = np.quantile(resampled, [alpha, 1.0 - alpha])
+    mean = float(array.mean())
+    # a resample of the values themselves sums them in another order: its mean may differ in the last bits
+    slack = 4 * array.size * np.finfo(np.float64).eps * float(np.abs(array).max())
+    if not low - slack <= mean <= high + slack:
+        raise IntervalExcludesMean(
+            f"the {confidence:.4g} bootstrap interval [{low:.6g}, {high:.6g}] of {array.size} values "
+            f"({n_resamples} resamples, seed {seed}) excludes their mean {mean:.6g}: it is no interval of the mean "
+            "(a higher confidence or more resamples)"
+        )
     return float(low), float(high)
 
 

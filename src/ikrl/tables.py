@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ikrl.evaluate import RUN_KEYS, read_evaluation_file
+from ikrl.evaluate import NO_CHECKPOINT, ORIGIN, RUN_KEYS, read_evaluation_file
 from ikrl.solvers import SOLVERS
 from ikrl.stats import summarize
 from ikrl.variants import POLICY_VARIANTS
@@ -77,7 +77,9 @@ def read_evaluations(paths: Iterable[str | Path]) -> pd.DataFrame:
 
     Each file carries its variant, n_joints and seed as columns, so the table is built
     from what the files say they are, not from their names; files made on different grids or
-    tasks (grid shape, segment length, epsilon, episode length) are refused, naming two of them.
+    tasks (grid shape, segment length, epsilon, episode length) or for different configs are refused, and so are
+    files of one row (variant, N) whose checkpoints' training budgets differ, and two files of one checkpoint;
+    each naming two of the files and the values.
     """
     rows = []
     first: tuple[str, dict] | None = None
@@ -94,17 +96,46 @@ def read_evaluations(paths: Iterable[str | Path]) -> pd.DataFrame:
             )
         rows.append(
             {
-                **frame[list(RUN_KEYS)].iloc[0].to_dict(),
+                **frame[[*RUN_KEYS, *ORIGIN]].iloc[0].to_dict(),
                 "solved_ratio": frame["solved"].astype(bool).mean(),
                 "min_distance": frame["min_distance"].mean(),
                 "path": str(path),
             }
         )
-    runs = pd.DataFrame(rows, columns=[*RUN_KEYS, "solved_ratio", "min_distance", "path"])
+    runs = pd.DataFrame(rows, columns=[*RUN_KEYS, *ORIGIN, "solved_ratio", "min_distance", "path"])
     duplicated = runs.duplicated(list(RUN_KEYS), keep=False)
     if duplicated.any():
         raise ValueError(f"several evaluation files for the same run: {runs.loc[duplicated, 'path'].tolist()}")
+    _check_origins(runs)
     return runs
+
+
+def _check_origins(runs: pd.DataFrame) -> None:
+    """One table, one config; one row (variant, N), one training budget; one checkpoint, one file."""
+
+    def refuse(a: pd.Series, b: pd.Series, what: str, column: str) -> None:
+        raise ValueError(
+            f"evaluation files {a['path']} and {b['path']} {what} ({column}: {a[column]!r} vs {b[column]!r}); "
+            "a row of Table 6.1 averages the seeds of one config and one training budget"
+        )
+
+    if len(configs := runs.drop_duplicates("config_name")) > 1:
+        refuse(configs.iloc[0], configs.iloc[1], "were made for different configs", "config_name")
+    for (variant, n_joints), group in runs.groupby(["variant", "n_joints"], sort=False):
+        if len(budgets := group.drop_duplicates("training_budget")) > 1:
+            refuse(budgets.iloc[0], budgets.iloc[1], f"of {variant} N = {n_joints} were trained to different "
+                   "budgets", "training_budget")  # fmt: skip
+    policies = runs[runs["checkpoint_sha256"] != NO_CHECKPOINT]
+    same = policies[policies.duplicated("checkpoint_sha256", keep=False)]
+    if not same.empty:
+        a, b = (
+            row for _, row in same[same["checkpoint_sha256"] == same["checkpoint_sha256"].iloc[0]].head(2).iterrows()
+        )
+        raise ValueError(
+            f"evaluation files {a['path']} and {b['path']} evaluate the same checkpoint (checkpoint_sha256 "
+            f"{a['checkpoint_sha256']}) as {a['variant']} N = {a['n_joints']} seed {a['seed']} and {b['variant']} "
+            f"N = {b['n_joints']} seed {b['seed']}: one policy would count as two runs"
+        )
 
 
 def _task(frame: pd.DataFrame) -> dict:
@@ -134,8 +165,12 @@ def table_6_1(
         raise ValueError(f"unknown variants {sorted(unknown)}; known: {VARIANTS}")
     rows = []
     for (variant, n_joints), group in runs.groupby(["variant", "n_joints"], sort=False):
-        solved = summarize(group["solved_ratio"], confidence, n_resamples, seed)
-        distance = summarize(group["min_distance"], confidence, n_resamples, seed)
+        solved = _summary(
+            group["solved_ratio"], f"{variant} N = {n_joints}, solved_ratio", confidence, n_resamples, seed
+        )
+        distance = _summary(
+            group["min_distance"], f"{variant} N = {n_joints}, min_distance", confidence, n_resamples, seed
+        )
         thesis = THESIS_TABLE_6_1.get((variant, int(n_joints)), (np.nan, np.nan))
         rows.append(
             {
@@ -187,7 +222,7 @@ def table_5_2(
         per_seed = [
             run.sort_values("episode")["log_prob"].tail(last_episodes).mean() for _, run in group.groupby("seed")
         ]
-        summary = summarize(per_seed, confidence, n_resamples, seed)
+        summary = _summary(per_seed, f"{variant} N = {n_joints}, log_prob", confidence, n_resamples, seed)
         thesis = THESIS_TABLE_5_2.get((variant, int(n_joints)), (np.nan, np.nan))
         rows.append(
             {
@@ -204,6 +239,15 @@ def table_5_2(
             }
         )
     return _in_variant_order(pd.DataFrame(rows, columns=list(TABLE_5_2_COLUMNS)))
+
+
+def _summary(values, cell: str, confidence: float, n_resamples: int, seed: int):
+    """``ikrl.stats.summarize`` of one cell's per-seed values; its refusal (an interval that excludes the mean)
+    names the cell."""
+    try:
+        return summarize(values, confidence, n_resamples, seed)
+    except ValueError as error:
+        raise ValueError(f"{cell}: {error}") from error
 
 
 def table_5_1(selection: pd.DataFrame, config_name: str) -> pd.DataFrame:

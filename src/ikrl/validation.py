@@ -90,3 +90,29 @@ def require_layer_sizes(name: str, value: Any, *, non_empty: bool = False) -> tu
         what = "a non-empty sequence" if non_empty else "a sequence"
         raise ValueError(f"{name} must be {what} of positive ints, got {value!r}")
     return tuple(int(v) for v in sizes)
+
+
+# ----------------------------------------------------------------------------- files the tables read
+
+
+def check_complete_csv(text: str) -> None:
+    """A CSV's text as its writer (pandas' ``to_csv``, ``ikrl.io.write_csv``) leaves it: a header, every row
+    as many fields as the header, and a newline after the last row (the writer always ends with one). A file
+    cut short can still parse: a cut inside the last number leaves a shorter number, a cut inside the last
+    row leaves empty values that look like missing ones. ValueError saying which (the caller names the file).
+    """
+    import csv
+    import io
+
+    if not text:
+        raise ValueError("it is empty")
+    if not text.endswith("\n"):
+        raise ValueError("its last line has no newline at its end: the file was cut short (truncated?)")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = next(reader)
+    for row in reader:
+        if row and len(row) != len(header):
+            raise ValueError(
+                f"its line {reader.line_num} has {len(row)} fields, its header {len(header)}: "
+                f"{'cut short (truncated?)' if len(row) < len(header) else 'a garbled row'}"
+            )
