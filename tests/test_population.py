@@ -234,13 +234,16 @@ def test_frozen_model_actor_population_matches_its_single_runs(tmp_path, actor, 
 @pytest.mark.timeout(300)
 def test_population_learns_to_reach_on_two_joints(learning_seeds, record_property):
     """N = 2, three seeds in one population with goal relabelling and a myopic critic (HER, gamma 0:
-    the fastest learner of docs/findings.md's default-budget table; the single-seed learning test keeps
-    Table 9.3's gamma), 8,000 env steps: the seeds' deterministic policies solve >= 80 % of the 9 x 9 grid
-    on average, each >= 60 %. Measured (AMD EPYC): seeds 0-2 0.98 / 0.96 / 0.79, seeds 3-5 0.89 / 0.95 /
-    0.88; under MKL_CBWR=COMPATIBLE ATEN_CPU_CAPABILITY=avx2 0.93 / 0.99 / 0.89 and 0.94 / 0.93 / 0.75
-    (means 0.87-0.93); benchmarks/learning_margins.py for every dispatch setting."""
+    the fastest learner of docs/findings.md's default-budget table; the single-seed learning test keeps one update per
+    env step), 8,000 env steps with an update of 128 transitions every 2 env steps: the seeds'
+    deterministic policies solve >= 80 % of the 9 x 9 grid on average, each >= 60 %. Measured on an AMD
+    EPYC, seeds 0-5 as one population (a seed's numbers do not depend on the others): 0.95 / 0.94 / 0.95
+    and 0.99 / 0.79 / 0.90 plain and under MKL_CBWR=AVX2 (the same numbers), 0.82 / 0.95 / 0.96 and
+    0.91 / 0.98 / 0.90 under MKL_CBWR=COMPATIBLE, 0.94 / 0.95 / 0.91 and 0.96 / 0.90 / 0.95 under
+    ATEN_CPU_CAPABILITY=default (means of three 0.89-0.95); with one update of 64 every env step (the
+    settings before, twice the updates) 0.75-0.99 a seed."""
     config = SACConfig(
-        schedule="step", update_every=1, gradient_steps=1, batch_size=64, tau=0.005, start_buffer_size=1000,
+        schedule="step", update_every=2, gradient_steps=1, batch_size=128, tau=0.005, start_buffer_size=1000,
         n_episodes=10**6, max_env_steps=8_000, gamma=0.0, relabel={"strategy": "future", "k": 4},
     )  # fmt: skip
     results = train_population(config, 2, learning_seeds(0, 1, 2), env_kwargs={"n_time_steps": 100})
