@@ -841,7 +841,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         # numpy's BLAS on one thread, as torch (the trainers' num_threads): the acting path's small matmuls
         # gain nothing from threads, and where the other cores run other jobs (two Snakemake jobs on two
-        # cores) those threads wait for a core at every env step (README, "BLAS threads")
+        # cores) those threads wait for a core at every env step (docs/benchmarks.md, "BLAS threads")
         with threadpool_limits(1, user_api="blas"):
             out = run_command(args)
     except (ValueError, FileNotFoundError) as error:  # user errors: one line, exit 2 (ikrl.arguments)
