@@ -13,7 +13,7 @@ import sys
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import min_version, validate
 
-from ikrl import grid
+from ikrl import grid, kernels
 from ikrl.io import load_yaml
 
 min_version("9.0")
@@ -55,6 +55,14 @@ except WorkflowError as error:
 # the key, exit code 2, before any job.
 try:
     grid.check_config(config)
+except ValueError as error:
+    print(f"config error: {error}", file=sys.stderr)
+    sys.exit(2)
+
+# kernels: pinned puts MKL_CBWR=COMPATIBLE into this process's environment, which every job inherits
+# (local jobs and sbatch's --export=ALL alike) and reads before its libraries load.
+try:
+    kernels.apply(config.get("kernels", "default"))
 except ValueError as error:
     print(f"config error: {error}", file=sys.stderr)
     sys.exit(2)

@@ -3,6 +3,9 @@
 name: default
 mlflow:
   experiment: ikrl-default
+# default: each library picks its fastest kernels for this CPU (another CPU kind gives other per-seed numbers);
+# pinned: MKL on its one code path for every x86-64 CPU, MKL_CBWR=COMPATIBLE (docs/reproducibility.md).
+kernels: default
 
 env:                   # Table 9.1
   segment_length: 1.0

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ikrl import kernels
 from ikrl.io import read_table, write_csv
 
 PER_SEED = "per_seed.csv"
@@ -165,13 +166,9 @@ def per_seed_summary(
     return summary.astype({"episodes": "Int64", "env_steps": "Int64"})
 
 
-# Environment variables that choose the CPU kernels, and so the last bits of every float (docs/reproducibility.md).
-DISPATCH_VARIABLES = ("MKL_CBWR", "ATEN_CPU_CAPABILITY", "DNNL_MAX_CPU_ISA")
-
-
 def machine() -> dict[str, object]:
     """The CPU model and cores of this machine (``lscpu``'s model name, from /proc/cpuinfo) and the kernel
-    dispatch variables set (``DISPATCH_VARIABLES``)."""
+    dispatch variables set (``ikrl.kernels.DISPATCH_VARIABLES``)."""
     model = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -180,8 +177,7 @@ def machine() -> dict[str, object]:
                 break
     except OSError:
         pass
-    dispatch = {name: os.environ[name] for name in DISPATCH_VARIABLES if name in os.environ}
-    return {"cpu_model": model, "cpus": os.cpu_count(), "kernel_dispatch": dispatch}
+    return {"cpu_model": model, "cpus": os.cpu_count(), "kernel_dispatch": kernels.dispatch()}
 
 
 def publish(

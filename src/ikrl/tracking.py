@@ -68,6 +68,7 @@ from mlflow import MlflowClient
 from mlflow.entities import Metric, Param, RunStatus
 from mlflow.exceptions import MlflowException
 
+from ikrl import kernels
 from ikrl.process import GONE, HOST_TAG, PID_TAG, hostname, process_state, process_tags
 
 __all__ = [
@@ -94,6 +95,7 @@ T = TypeVar("T")
 DB_FILENAME = "mlflow.db"
 ARTIFACTS_DIRNAME = "mlartifacts"
 PARENT_RUN_ID_TAG = "mlflow.parentRunId"  # the tag the MLflow UI nests runs by
+KERNELS_TAG = "ikrl.kernel_dispatch"  # "default" or the dispatch variables set, e.g. "MKL_CBWR=COMPATIBLE"
 # The workflow opens the parent run in onstart and hands its id to the jobs through this variable.
 PARENT_RUN_ENV = "IKRL_MLFLOW_PARENT_RUN_ID"
 
@@ -454,6 +456,7 @@ def _tags(tags: Mapping[str, Any] | None) -> dict[str, str]:
         out.setdefault("mlflow.user", getpass.getuser())
     for key, value in process_tags().items():  # lets mlflow-cleanup tell a SIGKILLed run from a live one
         out.setdefault(key, value)
+    out.setdefault(KERNELS_TAG, kernels.describe())  # which CPU kernels made its numbers (docs/reproducibility.md)
     return out
 
 

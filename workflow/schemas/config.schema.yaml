@@ -19,6 +19,13 @@ properties:
         description: MLflow experiment that receives every run of this config.
         type: string
         minLength: 1
+  kernels:
+    description: >-
+      Which CPU kernels compute the floats (docs/reproducibility.md). default: each library picks its
+      fastest kernels for this CPU, so another CPU kind gives other last bits and other per-seed numbers.
+      pinned: every job runs MKL on its one code path for every x86-64 CPU (MKL_CBWR=COMPATIBLE; slower).
+    enum: [default, pinned]
+    default: default
   env:
     description: The environment's rules (Table 9.1); evaluation plays by them too.
     type: object
