@@ -66,6 +66,27 @@ def test_the_critics_input_grows_by_the_features_and_a_checkpoint_rebuilds_them(
         torch.testing.assert_close(loaded(obs, action), trained(obs, action))
 
 
+def test_a_latent_actor_with_relabelling_and_the_kinematic_critic_trains_on_joint_actions():
+    """latent_4_her_gamma0_kinematic: the critics see the decoder's joint moves (N of them) and the end effector
+    they lead to, not the latent action; a population with goal relabelling trains and stays finite."""
+    from ikrl.latent.models import CVAE
+    from ikrl.sac import LatentActor
+    from ikrl.variants import sac_config
+
+    torch.manual_seed(0)
+    model = CVAE(3, 4, features="relative")
+    config = sac_config("latent_4_her_gamma0_kinematic", {"n_episodes": 4, "start_buffer_size": 40,
+                                                           "train_iterations": 5, "latent_scale": 2.0})  # fmt: skip
+    make = lambda obs, n, c: LatentActor.from_model(model, obs, c)  # noqa: E731
+    results = train_population(config, 3, [0, 1], env_kwargs={"n_time_steps": 30}, make_actor=make)
+    for result in results:
+        critic = result.agent.critic
+        assert critic.features is not None and critic.net.weights[0].shape[1] == (4 + 3) + 3 + 4  # obs, a, ee'
+        assert result.agent.actor.latent_dim == 4
+        assert len(result.history) == 4 and np.isfinite(result.history["critic_loss"].dropna()).all()
+        assert result.history["critic_loss"].notna().any()
+
+
 def test_bad_critic_features_are_refused_naming_the_key():
     with pytest.raises(ValueError, match="critic_features"):
         SACConfig(critic_features="forward_kinematics")

@@ -51,22 +51,41 @@ class PolicyVariant:
 
 _BASELINE = PolicyVariant("baseline", "baseline", "gaussian")
 _LATENT_4 = PolicyVariant("latent_4", "latent 4", "latent", "vae", "distance", 4)
+# The thesis's latent and supervised rows of Table 6.1: each acts through a frozen Table 5.1 model.
+THESIS_LATENT_ROWS = (
+    PolicyVariant("latent_2", "latent 2", "latent", "vae", "distance", 2),
+    _LATENT_4,
+    PolicyVariant("latent_8", "latent 8", "latent", "vae", "distance", 8),
+    PolicyVariant("latent_imitation_4", "latent imitation 4", "latent", "vae", "imitation", 4),
+    PolicyVariant("super_distance", "super distance", "super", "supervised", "distance"),
+    PolicyVariant("super_imitation", "super imitation", "super", "supervised", "imitation"),
+)
+# A sound agent (not in the thesis; docs/findings.md): goal relabelling with a myopic critic, and with the
+# kinematic critic besides. Suffix -> (label suffix, SAC overrides); the baseline and every latent row get each.
+SOUND_AGENT = {
+    "her_gamma0": ("+ HER, gamma 0", {**HER, "gamma": 0.0}),
+    "her_gamma0_kinematic": ("+ HER, gamma 0, kinematic critic", {**HER, "gamma": 0.0, "critic_features": "kinematic"}),
+}
+
+
+def _sound(row: PolicyVariant) -> tuple[PolicyVariant, ...]:
+    return tuple(
+        row.with_overrides(f"{row.name}_{suffix}", f"{row.label} {label}", **overrides)
+        for suffix, (label, overrides) in SOUND_AGENT.items()
+    )
 
 
 POLICY_VARIANTS: dict[str, PolicyVariant] = {
     v.name: v
     for v in (
         _BASELINE,
-        PolicyVariant("latent_2", "latent 2", "latent", "vae", "distance", 2),
-        _LATENT_4,
-        PolicyVariant("latent_8", "latent 8", "latent", "vae", "distance", 8),
-        PolicyVariant("latent_imitation_4", "latent imitation 4", "latent", "vae", "imitation", 4),
-        PolicyVariant("super_distance", "super distance", "super", "supervised", "distance"),
-        PolicyVariant("super_imitation", "super imitation", "super", "supervised", "imitation"),
-        # goal relabelling (issue 14): not in the thesis
+        *THESIS_LATENT_ROWS,
+        # goal relabelling: not in the thesis
         _BASELINE.with_overrides("baseline_her", "baseline + HER", **HER),
         _LATENT_4.with_overrides("latent_4_her", "latent 4 + HER", **HER),
-        _BASELINE.with_overrides("baseline_her_gamma0", "baseline + HER, gamma 0", **HER, gamma=0.0),
+        # baseline_her_gamma0 and baseline_her_gamma0_kinematic (the kinematic critic: ikrl.sac.critic_features),
+        # and each latent row with the same agent: the thesis's question asked of a sound agent
+        *(variant for row in (_BASELINE, *THESIS_LATENT_ROWS) for variant in _sound(row)),
         # candidates for N = 20, where baseline_her_gamma0's critic has not seen the actions it should take (docs/findings.md)
         _BASELINE.with_overrides("baseline_her_gamma05", "baseline + HER, gamma 0.5", **HER, gamma=0.5),
         _BASELINE.with_overrides(
@@ -75,14 +94,6 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
             **HER,
             gamma=0.0,
             target_entropy="auto",
-        ),
-        # the critic sees the end effector its action leads to (ikrl.sac.critic_features): the diagnosis's remedy (docs/findings.md)
-        _BASELINE.with_overrides(
-            "baseline_her_gamma0_kinematic",
-            "baseline + HER, gamma 0, kinematic critic",
-            **HER,
-            gamma=0.0,
-            critic_features="kinematic",
         ),
         _BASELINE.with_overrides("baseline_kinematic", "baseline, kinematic critic", critic_features="kinematic"),
         # ablations at the thesis protocol: what the thesis code did differently (docs/thesis.md §8)
