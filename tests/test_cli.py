@@ -9,6 +9,7 @@ traceback, and write nothing. Training commands get a budget of hours (``n_episo
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from pathlib import Path
 
@@ -98,6 +99,9 @@ def made(tmp_path_factory) -> Path:
     policy = torch.load(root / "policy.pt", weights_only=True)
     policy["state"]["actor"]["policy.net.layers.1.bias"][5] = float("nan")
     torch.save(policy, root / "policy_nan.pt")
+    # a job's two seeds, the second diverged: the first seed's evaluation must not be left
+    shutil.copyfile(root / "policy.pt", root / "pair0.pt")
+    shutil.copyfile(root / "policy_nan.pt", root / "pair1.pt")
     latent = torch.load(root / "d_vae" / "best.pt", weights_only=True)
     name = next(iter(latent["state_dict"]))
     latent["state_dict"][name].view(-1)[0] = float("inf")
@@ -113,6 +117,8 @@ SAC_RUN = ["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0
 SAC = [*SAC_RUN, "--hyperparameters", HOURS_OF_SAC]
 EVAL = ["evaluate-policy", "--checkpoint", "{made}/policy.pt", "--variant", "baseline", "--n-joints", "2", "--seed", "0",
         "--grid-size", "3"]  # fmt: skip
+EVAL_TWO_SEEDS = ["evaluate-policy", "--checkpoint", "{made}/pair{seed}.pt", "--variant", "baseline", "--n-joints",
+                  "2", "--seeds", "0", "1", "--grid-size", "3"]  # fmt: skip
 LATENT = ["train-latent", "--kind", "vae", "--n-joints", "2", "--latent-dim", "2", "--loss", "distance", "--seed", "0",
           "--hyperparameters", HOURS_OF_LATENT]  # fmt: skip
 TABLE = ["table-6-1", "--config-name", "x", "--n-resamples", "100"]
@@ -253,6 +259,10 @@ CASES = {
     "eval-checkpoint-with-nan-weights": (  # not "action must be finite" once the policy acts
         [*EVAL[:2], "{made}/policy_nan.pt", *EVAL[3:], "--out", "e.csv"],
         "policy_nan.pt holds non-finite weights: state.actor.policy.net.layers.1.bias has 1 NaN/inf of its 128",
+    ),
+    "evaluate-two-seeds-the-second-diverged": (
+        [*EVAL_TWO_SEEDS, "--out", "e{seed}.csv", "--visited-angles", "a{seed}.csv", "--trajectory", "t{seed}.csv"],
+        "pair1.pt holds non-finite weights",
     ),
     "eval-out-is-a-directory": ([*EVAL, "--out", "adir"], "--out: adir is a directory"),
     "eval-out-is-the-checkpoint": ([*EVAL, "--out", "{made}/policy.pt"], "is also the input --checkpoint"),

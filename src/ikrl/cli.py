@@ -33,7 +33,7 @@ from typing import Any
 from threadpoolctl import threadpool_limits
 
 from ikrl.arguments import UsageError, check_files_beside, check_locations, int_at_least, real_in
-from ikrl.io import write_csv
+from ikrl.io import all_or_nothing, write_csv
 from ikrl.solvers import SOLVERS
 from ikrl.stats import MIN_RESAMPLES
 from ikrl.variants import POLICY_VARIANTS
@@ -288,16 +288,18 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     missing = [str(p) for p in paths["checkpoint"] if not p.exists()]
     if missing:
         raise FileNotFoundError(f"--checkpoint: no such file: {', '.join(missing)}")
-    if args.seeds is None:
-        return _evaluate_one(
-            args, seeds[0], *(paths[k][0] for k in ("checkpoint", "out", "visited_angles", "trajectory")), run
-        )
-    with tracking.seed_runs(run, seeds) as (children, _):
-        for i, (seed, child) in enumerate(zip(seeds, children)):
-            child.log_params({"checkpoint": str(paths["checkpoint"][i])})
-            out = _evaluate_one(
-                args, seed, *(paths[k][i] for k in ("checkpoint", "out", "visited_angles", "trajectory")), child
+    outputs = [path for key in ("out", "visited_angles", "trajectory") for path in paths[key] if path is not None]
+    with all_or_nothing(outputs):  # a failed job leaves no seed's files (a later seed's checkpoint may be refused)
+        if args.seeds is None:
+            return _evaluate_one(
+                args, seeds[0], *(paths[k][0] for k in ("checkpoint", "out", "visited_angles", "trajectory")), run
             )
+        with tracking.seed_runs(run, seeds) as (children, _):
+            for i, (seed, child) in enumerate(zip(seeds, children)):
+                child.log_params({"checkpoint": str(paths["checkpoint"][i])})
+                out = _evaluate_one(
+                    args, seed, *(paths[k][i] for k in ("checkpoint", "out", "visited_angles", "trajectory")), child
+                )
     return out
 
 
