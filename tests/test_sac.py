@@ -618,6 +618,22 @@ def test_save_checkpoint_is_atomic_and_leaves_no_partial_files(trained, tmp_path
     assert [p.name for p in out.parent.iterdir()] == ["a.pt"]
 
 
+def test_the_same_agent_saves_to_the_same_bytes_whatever_the_file_name(trained, tmp_path):
+    """An evaluation records its checkpoint's SHA-256: the same weights and metadata must give the same file
+    (torch.save to a path names the archive's records after the temporary file the atomic write uses)."""
+    import hashlib
+
+    from ikrl.resume import save_state
+
+    result, _ = trained
+    digests = {hashlib.sha256(save_checkpoint(tmp_path / name, result.agent, seed=1, episodes_trained=3).read_bytes())
+               .hexdigest() for name in ("a.pt", "b.pt", "policy.pt")}  # fmt: skip
+    assert len(digests) == 1
+    states = {hashlib.sha256(save_state(tmp_path / name, {"x": torch.arange(3)}).read_bytes()).hexdigest()
+              for name in ("r1.pt", "resume.pt")}  # fmt: skip
+    assert len(states) == 1
+
+
 # --------------------------------------------------------------------------- it learns
 
 

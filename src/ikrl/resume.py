@@ -91,7 +91,8 @@ def save_state(path: str | os.PathLike, payload: Mapping[str, Any]) -> Path:
     import torch
 
     with atomic_output(path) as tmp:
-        torch.save(dict(payload), tmp)
+        with open(tmp, "wb") as handle:  # the same bytes for the same state, whatever the temporary name
+            torch.save(dict(payload), handle)
     return Path(path)
 
 

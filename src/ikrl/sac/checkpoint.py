@@ -120,7 +120,8 @@ def save_checkpoint(
         variant=variant,
     )  # fmt: skip
     with atomic_output(path) as tmp:
-        torch.save(data, tmp)
+        with open(tmp, "wb") as handle:  # to a path, torch names the archive's records after the temporary file
+            torch.save(data, handle)
     return Path(path)
 
 
