@@ -75,10 +75,11 @@ def test_a_training_job_whose_policy_cannot_be_written_leaves_none_of_its_output
     last_policy = tmp_path / f"s{seeds[-1]}" / "policy.pt"
     save = torch.save
 
-    def disk_full(obj, path, *args, **kwargs):
-        if Path(path).name.startswith(".policy.pt.") and Path(path).parent == last_policy.parent:
+    def disk_full(obj, file, *args, **kwargs):
+        path = Path(getattr(file, "name", file))  # a path, or the handle a checkpoint is written through
+        if path.name.startswith(".policy.pt.") and path.parent == last_policy.parent:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
-        return save(obj, path, *args, **kwargs)
+        return save(obj, file, *args, **kwargs)
 
     monkeypatch.setattr(torch, "save", disk_full)
     seed_flags = ["--seeds", *seeds] if population else ["--seed", "0"]
