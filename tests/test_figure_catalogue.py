@@ -175,3 +175,54 @@ def test_a_family_s_spec_file_is_named_by_its_content(smoke, tmp_path, monkeypat
     other = copy.deepcopy(smoke)
     other["sac"]["seeds"] = [0]
     assert catalogue.spec_file(catalogue.policy_panels(other), "policy_panels", other) != path
+
+
+# ------------------------------------------------------ `ikrl figure KIND`: every registered kind
+
+# A value for each field a figure's flags give, as flags: files need not exist to be parsed.
+_FLAGS = {
+    "grid": ["--grid", "g.csv"],
+    "evaluations": ["--evaluations", "e0.csv", "e1.csv"],
+    "runtime": ["--runtime", "r.csv"],
+    "histories": ["--histories", "h.csv"],
+    "trajectory": ["--trajectory", "t.csv"],
+    "table": ["--table", "table_6_1.csv"],
+    "n_joints": ["--n-joints", "2"],
+    "groups": ["--group", "N = 2=h0.csv,h1.csv"],
+    "panels": ["--group", "N = 2::baseline=h0.csv,h1.csv"],
+}
+
+
+@pytest.mark.parametrize("kind", list(figure_specs.KINDS))
+def test_ikrl_figure_takes_every_registered_kind(kind):
+    """The registry is the CLI's list of figures: each kind parses, and its flags give a valid spec of it."""
+    from ikrl import cli
+
+    flags = [flag for field in figure_specs.KINDS[kind].fields for flag in _FLAGS.get(field, [])]
+    args = cli.build_parser().parse_args(["figure", kind, *flags, "--out", "f.png"])
+    spec = cli._figure_spec_from_flags(args)
+    figure_specs.check_spec(spec)
+    assert spec["kind"] == kind and spec["out"] == "f.png"
+    assert all(spec.get(field) is not None for field in figure_specs.KINDS[kind].inputs)
+
+
+def test_ikrl_figure_draws_the_kinds_that_need_no_results(tmp_path):
+    """Drawn end to end by `ikrl figure KIND`: the kinds computed from scratch, and the learning curve."""
+    import matplotlib.image
+    import pandas as pd
+
+    from ikrl import cli
+
+    history = tmp_path / "h.csv"
+    pd.DataFrame({"variant": "baseline", "n_joints": 2, "seed": 0, "episode": [1, 2, 3], "env_steps": [100, 200, 300],
+                  "grid_solved_ratio": [0.0, None, 0.5]}).to_csv(history, index=False)  # fmt: skip
+    commands = {
+        "ccd-trajectory": ["--n-joints", "2"],
+        "uniform-ee": ["--n-joints-list", "2", "3"],
+        "ccd-angle-pairs": [],
+        "solved-ratio-curves": ["--group", f"N = 2::baseline={history}"],
+    }
+    for kind, flags in commands.items():
+        out = tmp_path / f"{kind}.png"
+        assert cli.main(["figure", kind, *flags, "--out", str(out)]) == 0, kind
+        assert matplotlib.image.imread(out).ndim == 3, kind

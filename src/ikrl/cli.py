@@ -570,17 +570,13 @@ CONFIG_NAME_HELP = (
     "default: the --job's config_name, else 'unnamed'"
 )
 
-FIGURES = (
-    "ccd-sweeps", "min-distance", "ccd-trajectory", "ccd-runtime", "training-curves", "alpha-loss",
-    "inference", "distance-per-step", "steps-needed", "angle-histograms", "validation-curves",
-    "uniform-ee", "ccd-angle-pairs", "training-comparison", "solved-ratio",
-    "batch",  # several of the above in one process: --specs JSON or --spec-file FILE (ikrl.figure_specs)
-)  # fmt: skip
-
 
 def _add_figure_args(sub: argparse.ArgumentParser) -> None:
     """The flags of `ikrl figure`: a figure kind's fields of the same names (ikrl.figure_specs), and batch's."""
-    sub.add_argument("figure", choices=FIGURES)
+    from ikrl.figure_specs import KINDS
+
+    # every registered kind, and batch: several of them in one process (--specs JSON or --spec-file FILE)
+    sub.add_argument("figure", choices=(*KINDS, "batch"))
     sub.add_argument("--out", help="output PNG (written atomically); every figure but batch needs it")
     sub.add_argument("--specs", help="batch: a JSON list of figure specs (ikrl.figure_specs)")
     sub.add_argument("--spec-file", help="batch: a JSON file holding that list")
