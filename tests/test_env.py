@@ -2,20 +2,25 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import shlex
 import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+import yaml
 from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 import ikrl
-from ikrl.env import PlanarArmEnv, PlanarArmVectorEnv
+from ikrl.env import EnvRules, PlanarArmEnv, PlanarArmVectorEnv, env_flags, validate_env_args
 from ikrl.kinematics import forward_kinematics
 
 TWO_PI = 2.0 * math.pi
+SCHEMA = Path(__file__).resolve().parents[1] / "workflow/schemas/config.schema.yaml"
 
 
 def make(n_joints: int = 2, **kwargs) -> PlanarArmEnv:
@@ -444,3 +449,51 @@ def test_vector_render_returns_a_frame_of_the_first_arm():
     (frame,) = envs.render()
     assert frame.shape == (400, 400, 3) and frame.dtype == np.uint8
     envs.close()
+
+
+# --- the rules a config and the CLI set: one list (EnvRules) -----------------------------------------------
+
+
+def test_the_config_schema_states_the_env_rules_of_ikrl_env():
+    """The schema's ``env`` is a file of its own; this keeps it to EnvRules's keys, order, types, defaults and
+    bounds, so the two cannot drift apart."""
+    schema = yaml.safe_load(SCHEMA.read_text())["properties"]["env"]["properties"]
+    rules = dataclasses.fields(EnvRules)
+    assert list(schema) == [rule.name for rule in rules]
+    json_types = {bool: "boolean", int: "integer", float: "number"}
+    for rule in rules:
+        entry = schema[rule.name]
+        assert entry["type"] == json_types[type(rule.default)], rule.name
+        assert entry["default"] == rule.default and type(entry["default"]) is type(rule.default), rule.name
+        assert entry.get("exclusiveMinimum") == rule.metadata.get("greater_than"), rule.name
+        assert entry.get("minimum") == rule.metadata.get("at_least"), rule.name
+        assert not set(entry) - {"type", "default", "exclusiveMinimum", "minimum", "description"}, rule.name
+
+
+def test_the_env_s_defaults_and_checks_are_its_rules():
+    config = validate_env_args(2)
+    for rule in dataclasses.fields(EnvRules):
+        value = getattr(config, rule.name) if rule.name != "segment_length" else config.lengths[0]
+        assert value == rule.default, rule.name
+    for name, bad in (("segment_length", 0.0), ("n_time_steps", 0), ("epsilon", 0.0), ("bonus", math.nan),
+                      ("normalize", 1)):  # fmt: skip
+        with pytest.raises(ValueError, match=f"^{name} must be"):
+            validate_env_args(2, **{name: bad})
+        with pytest.raises(ValueError, match=f"^{name} must be"):
+            EnvRules(**{name: bad})
+
+
+def test_env_flags_are_the_cli_s_flags_of_the_same_rules():
+    """What the workflow's rules pass (env_flags of a config's ``env``) parses back to the same rules."""
+    from ikrl import cli
+
+    parser = cli.build_parser()
+    command = ["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--out", "e.csv"]
+    assert cli._env_kwargs(parser.parse_args(command)) == dataclasses.asdict(EnvRules())
+    for rules in (EnvRules(), EnvRules(segment_length=0.5, n_time_steps=7, epsilon=0.25, bonus=-1.5, normalize=False)):
+        flags = env_flags(dataclasses.asdict(rules))
+        assert cli._env_kwargs(parser.parse_args([*command, *shlex.split(flags)])) == dataclasses.asdict(rules)
+    assert (
+        env_flags(dataclasses.asdict(EnvRules())) == "--segment-length 1.0 --n-time-steps 400 --epsilon 0.1 --bonus 0.0"
+    )
+    assert env_flags({**dataclasses.asdict(EnvRules()), "segment_length": 2}).startswith("--segment-length 2 ")

@@ -23,8 +23,10 @@ written atomically, so a failed job leaves nothing that looks complete.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
+import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -33,6 +35,7 @@ from typing import Any
 from threadpoolctl import threadpool_limits
 
 from ikrl.arguments import UsageError, check_files_beside, check_locations, int_at_least, real_in
+from ikrl.env import EnvRules
 from ikrl.io import all_or_nothing, write_csv
 from ikrl.solvers import SOLVERS
 from ikrl.stats import MIN_RESAMPLES
@@ -131,13 +134,8 @@ def cmd_ccd_runtime(args: argparse.Namespace, run) -> Path:
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    return {
-        "segment_length": args.segment_length,
-        "n_time_steps": args.n_time_steps,
-        "epsilon": args.epsilon,
-        "bonus": args.bonus,
-        "normalize": args.normalize,
-    }
+    """The environment's rules from their flags (``ikrl.env.EnvRules``), in its order."""
+    return {rule.name: getattr(args, rule.name) for rule in dataclasses.fields(EnvRules)}
 
 
 def _actor_factory(args: argparse.Namespace, run):
@@ -556,13 +554,25 @@ def _figure_spec_from_flags(args: argparse.Namespace) -> dict[str, Any]:
 # ------------------------------------------------------------------------------ parser
 
 
-def _add_env_args(parser: argparse.ArgumentParser) -> None:
+def _add_env_args(parser: argparse.ArgumentParser, *names: str) -> None:
+    """The environment's flags, all of them or those of ``names``: one per rule of ``ikrl.env.EnvRules``, with
+    its default and its bounds; a bool rule is a switch that turns its default around (``--no-normalize``)."""
     group = parser.add_argument_group("environment (Table 9.1)")
-    group.add_argument("--segment-length", type=real_in(0.0), default=1.0)
-    group.add_argument("--n-time-steps", type=POSITIVE, default=400)
-    group.add_argument("--epsilon", type=real_in(0.0), default=0.1)
-    group.add_argument("--bonus", type=float, default=0.0)
-    group.add_argument("--no-normalize", dest="normalize", action="store_false", help="reward not divided by N")
+    for rule in dataclasses.fields(EnvRules):
+        if names and rule.name not in names:
+            continue
+        name, help = rule.name.replace("_", "-"), rule.metadata["help"]
+        if isinstance(rule.default, bool):  # a switch that turns the default around
+            switch, action = (f"--no-{name}", "store_false") if rule.default else (f"--{name}", "store_true")
+            group.add_argument(switch, dest=rule.name, action=action, help=f"{'off' if rule.default else 'on'}: {help}")
+            continue
+        if isinstance(rule.default, int):
+            at_least = rule.metadata.get("at_least")
+            kind = int if at_least is None else int_at_least(at_least)
+        else:
+            greater_than = rule.metadata.get("greater_than")
+            kind = real_in(-math.inf if greater_than is None else float(greater_than))  # finite, above the bound
+        group.add_argument(f"--{name}", type=kind, default=rule.default, help=f"{help} (default: {rule.default})")
 
 
 CONFIG_NAME_HELP = (
@@ -602,8 +612,7 @@ def _add_figure_args(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--runtime", help="ccd-runtime: output of ccd-runtime")
     sub.add_argument("--n-joints", type=int, help="ccd-trajectory")
     sub.add_argument("--budget-factor", type=int, default=20)
-    sub.add_argument("--segment-length", type=float, default=1.0)
-    sub.add_argument("--epsilon", type=float, default=0.1)
+    _add_env_args(sub, "segment_length", "epsilon")  # ccd-trajectory, inference, distance-per-step
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -635,15 +644,14 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--n-joints", type=POSITIVE, required=True)
     sub.add_argument("--grid-size", type=POSITIVE, default=17)
     sub.add_argument("--budget-factor", type=POSITIVE, default=20, help="iterations = budget factor * N")
-    sub.add_argument("--segment-length", type=real_in(0.0), default=1.0)
-    sub.add_argument("--epsilon", type=real_in(0.0), default=0.1)
+    _add_env_args(sub, "segment_length", "epsilon")
 
     sub = command("ccd-runtime", cmd_ccd_runtime, "time single-target CCD solves per N (Fig. 4.6)")
     sub.add_argument("--n-joints", type=POSITIVE, nargs="+", required=True)
     sub.add_argument("--n-targets", type=POSITIVE, default=200)
     sub.add_argument("--seed", type=NON_NEGATIVE, default=0)
     sub.add_argument("--budget-factor", type=POSITIVE, default=20)
-    sub.add_argument("--epsilon", type=real_in(0.0), default=0.1)
+    _add_env_args(sub, "epsilon")
 
     sub = command(
         "train-sac",
@@ -700,7 +708,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--test", type=POSITIVE, default=1_000)
     sub.add_argument("--std", type=real_in(0.0), default=0.2)
     sub.add_argument("--truncation", type=real_in(0.0, include_low=True), default=0.0)
-    sub.add_argument("--segment-length", type=real_in(0.0), default=1.0)
+    _add_env_args(sub, "segment_length")
 
     sub = command(
         "train-latent",

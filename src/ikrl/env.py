@@ -8,7 +8,8 @@ observation), so the two cannot drift apart.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
 from typing import Any, TypeVar
 
 import gymnasium as gym
@@ -41,6 +42,53 @@ _RESET_OPTIONS = frozenset({"target", "angles"})
 # angle given: float64 spacing is 1.2e-10 rad at 1e6 and exceeds 2*pi beyond 3.6e16, where 1e300 wraps to an
 # arbitrary angle. Nothing larger than a few turns is a pose anyone means.
 MAX_ABS_ANGLE = 1e6
+
+
+@dataclass(frozen=True)
+class EnvRules:
+    """The task's rules that a workflow config (key ``env``) and the commands' environment flags set (Table 9.1):
+    the one list of their names, defaults and bounds.
+
+    ``ikrl.cli`` builds its flags from it (``--segment-length`` ... ``--no-normalize``), the workflow's rules
+    pass a config's ``env`` as those flags (:func:`env_flags`), and :func:`validate_env_args` takes its
+    defaults and checks from it; ``tests/test_env.py`` checks that the config schema's ``env`` states the same
+    keys, defaults and bounds. A bool rule's flag turns its default around (``--no-normalize``).
+    """
+
+    segment_length: float = field(default=1.0, metadata={"greater_than": 0, "help": "length of each segment"})
+    n_time_steps: int = field(default=400, metadata={"at_least": 1, "help": "episode length (truncation horizon)"})
+    epsilon: float = field(default=0.1, metadata={"greater_than": 0, "help": "success radius"})
+    bonus: float = field(default=0.0, metadata={"help": "reward added on success"})
+    normalize: bool = field(default=True, metadata={"help": "reward divided by N"})
+
+    def __post_init__(self) -> None:
+        for rule in fields(self):
+            check_rule(rule.name, getattr(self, rule.name))
+
+
+def check_rule(name: str, value: Any) -> int | float | bool:
+    """``value`` as the type of :class:`EnvRules`'s ``name``, within its bounds; ValueError naming it if not."""
+    rule = next(rule for rule in fields(EnvRules) if rule.name == name)
+    if isinstance(rule.default, bool):
+        return require_bool(name, value)
+    if isinstance(rule.default, int):
+        return require_int(name, value, rule.metadata.get("at_least"))
+    return require_real(name, value, greater_than=rule.metadata.get("greater_than"))
+
+
+def env_flags(rules: Mapping[str, Any]) -> str:
+    """The command-line flags that set ``rules`` (a config's ``env``: every rule of :class:`EnvRules`), each
+    value written as given: ``--segment-length 1.0 --n-time-steps 400 --epsilon 0.1 --bonus 0.0``, and
+    ``--no-normalize`` where ``normalize`` is false."""
+    flags = []
+    for rule in fields(EnvRules):
+        name, value = rule.name.replace("_", "-"), rules[rule.name]
+        if isinstance(rule.default, bool):
+            if bool(value) != rule.default:
+                flags.append(f"--no-{name}" if rule.default else f"--{name}")
+        else:
+            flags.append(f"--{name} {value}")
+    return " ".join(flags)
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,17 +126,17 @@ class PlanarArmConfig:
 
 def validate_env_args(
     n_joints: int,
-    segment_length: float | np.ndarray | list[float] = 1.0,
-    n_time_steps: int = 400,
+    segment_length: float | np.ndarray | list[float] = EnvRules.segment_length,
+    n_time_steps: int = EnvRules.n_time_steps,
     action_mode: str = "strategic",
     discrete_mode: bool = False,
     rescale_actions: bool = False,
     action_min: float = -1.0,
     action_max: float = 1.0,
     task_type: str = "ReachGoalTask",
-    epsilon: float = 0.1,
-    bonus: float = 0.0,
-    normalize: bool = True,
+    epsilon: float = EnvRules.epsilon,
+    bonus: float = EnvRules.bonus,
+    normalize: bool = EnvRules.normalize,
     order: int = 2,
     target_distribution: str = "thesis",
 ) -> PlanarArmConfig:
@@ -109,7 +157,7 @@ def validate_env_args(
         raise ValueError(
             f"segment_length must be a positive number or {n_joints} positive numbers, got {segment_length!r}"
         ) from error
-    n_time_steps = require_int("n_time_steps", n_time_steps, 1)
+    n_time_steps = check_rule("n_time_steps", n_time_steps)
     require_choice("action_mode", action_mode, ACTION_MODES)
     if require_bool("discrete_mode", discrete_mode):
         raise ValueError("discrete_mode=True is not supported: the arm only has continuous actions")
@@ -119,7 +167,7 @@ def validate_env_args(
     if action_min >= action_max:
         raise ValueError(f"action_min must be < action_max, got {action_min} >= {action_max}")
     require_choice("task_type", task_type, TASK_TYPES)
-    epsilon = require_real("epsilon", epsilon, greater_than=0)
+    epsilon = check_rule("epsilon", epsilon)
     require_choice("target_distribution", target_distribution, TARGET_DISTRIBUTIONS)
 
     # The policy acts in the action space; rescaling maps its [-1, 1] onto [action_min, action_max].
@@ -139,8 +187,8 @@ def validate_env_args(
         action_max=action_max,
         task_type=task_type,
         epsilon=epsilon,
-        bonus=require_real("bonus", bonus),
-        normalize=require_bool("normalize", normalize),
+        bonus=check_rule("bonus", bonus),
+        normalize=check_rule("normalize", normalize),
         order=require_int("order", order, 1),
         target_distribution=target_distribution,
         reach=reach(lengths),
@@ -402,17 +450,17 @@ class PlanarArmEnv(gym.Env[np.ndarray, np.ndarray]):
     def __init__(
         self,
         n_joints: int,
-        segment_length: float | np.ndarray | list[float] = 1.0,
-        n_time_steps: int = 400,
+        segment_length: float | np.ndarray | list[float] = EnvRules.segment_length,
+        n_time_steps: int = EnvRules.n_time_steps,
         action_mode: str = "strategic",
         discrete_mode: bool = False,
         rescale_actions: bool = False,
         action_min: float = -1.0,
         action_max: float = 1.0,
         task_type: str = "ReachGoalTask",
-        epsilon: float = 0.1,
-        bonus: float = 0.0,
-        normalize: bool = True,
+        epsilon: float = EnvRules.epsilon,
+        bonus: float = EnvRules.bonus,
+        normalize: bool = EnvRules.normalize,
         order: int = 2,
         target_distribution: str = "thesis",
         render_mode: str | None = None,

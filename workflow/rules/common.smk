@@ -7,6 +7,7 @@ import shlex
 from pathlib import Path
 
 from ikrl import figure_catalogue, grid, paths
+from ikrl.env import env_flags
 from ikrl.solvers import SOLVERS as SOLVER_REGISTRY
 from ikrl.variants import POLICY_VARIANTS
 
@@ -57,13 +58,10 @@ def job(rule_name, **extra):
 
 
 def env_args(n_time_steps=None):
-    """The environment's rules (config `env`), as `ikrl` flags; `n_time_steps` overrides the episode length."""
+    """The environment's rules (config `env`, ikrl.env.EnvRules), as `ikrl` flags; `n_time_steps` overrides
+    the episode length."""
     env = config["env"]
-    flags = (
-        f"--segment-length {env['segment_length']} --n-time-steps {n_time_steps or env['n_time_steps']} "
-        f"--epsilon {env['epsilon']} --bonus {env['bonus']}"
-    )
-    return flags + ("" if env["normalize"] else " --no-normalize")
+    return env_flags({**env, "n_time_steps": n_time_steps or env["n_time_steps"]})
 
 
 evaluation_file = FILES.evaluation

@@ -27,7 +27,9 @@ properties:
     enum: [default, pinned]
     default: default
   env:
-    description: The environment's rules (Table 9.1); evaluation plays by them too.
+    description: >-
+      The environment's rules (Table 9.1); evaluation plays by them too. The same keys, defaults and bounds
+      as ikrl.env.EnvRules (tests/test_env.py keeps them equal).
     type: object
     additionalProperties: false
     default: {}
