@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from killed_write import kill_inside_a_write
 
-from ikrl.io import OutputWriteError, atomic_output, remove_partial_files
+from ikrl.io import OutputWriteError, all_or_nothing, atomic_output, remove_partial_files
 
 
 def test_output_appears_only_on_success(tmp_path):
@@ -92,3 +92,153 @@ def test_a_training_job_whose_policy_cannot_be_written_leaves_none_of_its_output
     assert f"cannot write {last_policy}: No space left on device" in error
     left = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
     assert not [p for p in left if p.name in ("history.csv", "policy.pt") or ".partial" in p.name], left
+
+
+# ------------------------------------------------------------- staged blocks: a job's files appear together
+
+
+def test_a_staged_block_shows_its_files_only_when_all_are_written(tmp_path):
+    outs = [tmp_path / "a.csv", tmp_path / "sub" / "b.csv"]
+    with all_or_nothing(outs, staged=True):
+        for out in outs:
+            with atomic_output(out) as tmp:
+                tmp.write_text(out.name)
+            assert not out.exists()  # complete, but not yet in place
+        with atomic_output(tmp_path / "other.csv") as tmp:  # not one of the block's: in place at once
+            tmp.write_text("x")
+        assert (tmp_path / "other.csv").exists()
+    assert [out.read_text() for out in outs] == ["a.csv", "b.csv"]
+    assert not list(tmp_path.rglob(".*.partial*"))
+
+
+def test_a_staged_block_that_fails_leaves_none_of_its_files(tmp_path):
+    outs = [tmp_path / "a.csv", tmp_path / "b.csv"]
+    outs[1].write_text("an earlier run's")  # an old output goes too: it belongs to no complete run now
+    with pytest.raises(OutputWriteError, match=f"cannot write {outs[1]}: No space left on device"):
+        with all_or_nothing(outs, staged=True):
+            with atomic_output(outs[0]) as tmp:
+                tmp.write_text("complete")
+            with atomic_output(outs[1]) as tmp:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(tmp))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unwritable_place_is_named_as_a_failed_write(tmp_path):
+    blocker = tmp_path / "figures"
+    blocker.write_text("a file where the folder belongs")
+    with pytest.raises(OutputWriteError, match=f"cannot write {blocker / 'a.png'}: "):
+        with atomic_output(blocker / "a.png") as tmp:
+            tmp.write_text("x")
+
+
+def _trajectory_specs(tmp_path, count: int = 3) -> list[dict]:
+    """Cheap figures (Fig. 3.11 at N = 2: CCD computed in the job) for batches."""
+    return [
+        {"kind": "ccd-trajectory", "n_joints": 2, "out": str(tmp_path / "figs" / f"f{i}.png")} for i in range(count)
+    ]
+
+
+def test_a_figure_batch_whose_second_write_fails_leaves_none_of_its_figures(tmp_path, monkeypatch):
+    """A full disk at the second of three PNGs: one line naming that figure and the cause, no PNG (not the
+    first, complete one) and no temporary file left; the same batch then draws all three."""
+    import matplotlib.figure
+
+    from ikrl import figure_specs
+
+    specs = _trajectory_specs(tmp_path)
+    savefig = matplotlib.figure.Figure.savefig
+    calls = []
+
+    def disk_full_at_the_second(self, fname, *args, **kwargs):
+        calls.append(fname)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fname))
+        return savefig(self, fname, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", disk_full_at_the_second)
+    with pytest.raises(ValueError) as refused:
+        figure_specs.draw_batch(specs)
+    message = str(refused.value)
+    assert (
+        message
+        == f"figure ccd-trajectory -> {specs[1]['out']}: cannot write {specs[1]['out']}: No space left on device"
+    )
+    assert list((tmp_path / "figs").iterdir()) == []
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    assert figure_specs.draw_batch(specs) == [Path(spec["out"]) for spec in specs]
+    assert sorted(p.name for p in (tmp_path / "figs").iterdir()) == ["f0.png", "f1.png", "f2.png"]
+
+
+def test_a_figure_batch_with_a_bad_input_after_good_figures_leaves_none(tmp_path):
+    from ikrl import figure_specs
+
+    cut = tmp_path / "cut.csv"
+    cut.write_text("variant,n_joints,seed,episode,alpha_loss,alpha\nbaseline,2,0,1,0.5,0.2\nbaseline,2,0,2,0.")
+    specs = [*_trajectory_specs(tmp_path, 2),
+             {"kind": "alpha-loss", "histories": [str(cut)], "title": "t", "out": str(tmp_path / "figs" / "a.png")}]  # fmt: skip
+    with pytest.raises(ValueError, match=rf"^figure alpha-loss -> {specs[2]['out']}: training history {cut} is "):
+        figure_specs.draw_batch(specs)
+    assert list((tmp_path / "figs").iterdir()) == []
+    with pytest.raises(ValueError, match="figure ccd-trajectory writes it too"):
+        figure_specs.draw_batch([*specs[:2], {**specs[0], "n_joints": 3}])
+
+
+_KILLED_BATCH = (
+    "import json, os, signal, sys\n"
+    "import matplotlib.figure\n"
+    "from ikrl import figure_specs\n"
+    "savefig, calls = matplotlib.figure.Figure.savefig, []\n"
+    "def killed_at_the_third(self, *args, **kwargs):\n"
+    "    calls.append(1)\n"
+    "    if len(calls) == 3:\n"
+    "        os.kill(os.getpid(), signal.SIGKILL)\n"
+    "    return savefig(self, *args, **kwargs)\n"
+    "matplotlib.figure.Figure.savefig = killed_at_the_third\n"
+    "figure_specs.draw_batch(json.loads(sys.argv[1]))\n"
+)
+
+
+def test_a_figure_batch_killed_midway_leaves_no_figure_under_its_name(tmp_path):
+    """SIGKILL while the third of three PNGs is drawn: the two drawn before are complete but stay under their
+    temporary names, which the next attempt's clean-up (remove_partial_files) deletes."""
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    specs = _trajectory_specs(tmp_path)
+    killed = subprocess.run([sys.executable, "-c", _KILLED_BATCH, json.dumps(specs)], capture_output=True)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr.decode()[-2000:]
+    figures = tmp_path / "figs"
+    assert not [spec["out"] for spec in specs if Path(spec["out"]).exists()], (
+        "a killed batch left complete-looking PNGs"
+    )
+    assert len(remove_partial_files(figures)) == 3  # two complete, one just created
+    assert list(figures.iterdir()) == []
+
+
+@pytest.mark.xfail(
+    strict=True, reason="`ikrl figure batch` (cli.cmd_figure) draws spec by spec, not through figure_specs.draw_batch"
+)
+def test_the_figure_batch_command_leaves_none_of_its_figures_when_one_fails(tmp_path, monkeypatch, capsys):
+    import json
+
+    import matplotlib.figure
+
+    from ikrl import cli
+
+    specs = _trajectory_specs(tmp_path)
+    savefig, calls = matplotlib.figure.Figure.savefig, []
+
+    def disk_full_at_the_second(self, fname, *args, **kwargs):
+        calls.append(fname)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fname))
+        return savefig(self, fname, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", disk_full_at_the_second)
+    code = cli.main(["figure", "batch", "--specs", json.dumps(specs)])
+    error = capsys.readouterr().err
+    assert code == 2 and error.count("\n") == 1 and "Traceback" not in error, error
+    assert f"cannot write {specs[1]['out']}: No space left on device" in error
+    assert list((tmp_path / "figs").iterdir()) == []

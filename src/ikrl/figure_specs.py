@@ -3,7 +3,8 @@
 A spec is ``{"kind": KIND, "out": PNG, ...fields}``; its fields are the keyword arguments of the kind's
 draw function (:data:`KINDS`), e.g. ``{"kind": "min-distance", "evaluations": [...], "out": "f.png"}``.
 ``ikrl figure batch`` draws a list of them in one process (the workflow's figure rules, their specs
-written by ``ikrl.figure_catalogue``); ``ikrl figure KIND`` builds one from its flags.
+written by ``ikrl.figure_catalogue``), all or nothing (:func:`draw_batch`); ``ikrl figure KIND`` builds one
+from its flags.
 """
 
 from __future__ import annotations
@@ -170,6 +171,31 @@ def draw(spec: Spec) -> Path:
     check_spec(spec)
     fields = {key: value for key, value in spec.items() if key != "kind"}
     return KINDS[spec["kind"]].draw(**fields)
+
+
+def draw_batch(specs: Sequence[Spec]) -> list[Path]:
+    """Draw checked specs as one job's outputs, all or nothing (``ikrl.io.all_or_nothing``, staged): every PNG
+    is written under a temporary name and all are moved into place after the last is drawn, so a batch that
+    fails (a bad input, a full disk) or is killed leaves none of its figures, not the first few that look
+    complete. A failure is one ValueError naming the figure and its cause: ``figure KIND -> OUT: ...``.
+    Returns the PNGs, in the specs' order, once all are in place."""
+    import os
+
+    from ikrl.io import all_or_nothing
+
+    outs = [Path(spec["out"]) for spec in specs]
+    seen: dict[str, Spec] = {}
+    for spec in specs:
+        if (key := os.path.abspath(spec["out"])) in seen:
+            raise ValueError(f"figure {spec['kind']} -> {spec['out']}: figure {seen[key]['kind']} writes it too")
+        seen[key] = spec
+    with all_or_nothing(outs, staged=True):
+        for spec in specs:
+            try:
+                draw(spec)
+            except (ValueError, OSError) as error:  # OutputWriteError is a ValueError; a missing input an OSError
+                raise ValueError(f"figure {spec['kind']} -> {spec['out']}: {error}") from error
+    return outs
 
 
 def dumps(specs: Sequence[Spec]) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import os
 import shutil
 import tempfile
@@ -15,6 +16,11 @@ class OutputWriteError(ValueError):
     """An output file could not be written (a full disk, a file system that refuses it): named, one line."""
 
 
+# The outputs of the innermost staged all_or_nothing block (absolute path -> its written temporary file, None
+# until written): atomic_output keeps such a file's temporary file instead of moving it into place.
+_STAGED: contextvars.ContextVar[dict[str, Path | None] | None] = contextvars.ContextVar("ikrl_staged", default=None)
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it into place only on success.
@@ -22,17 +28,32 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
     The rename is atomic on one filesystem, so readers (and Snakemake) see either the
     old state or the complete new file, never a partial one. A write that fails (``OSError``, e.g. no
     space left, or torch's writer's ``RuntimeError``) raises :class:`OutputWriteError` naming ``path`` and the
-    cause: one line from the CLI.
+    cause: one line from the CLI. Inside a staged :func:`all_or_nothing` block that holds ``path``, the
+    complete temporary file stays under its temporary name until the block moves the block's files into place.
     """
     final = Path(path)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    handle, tmp_name = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".partial" + final.suffix, dir=final.parent)
+    try:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        handle, tmp_name = tempfile.mkstemp(
+            prefix=f".{final.name}.", suffix=".partial" + final.suffix, dir=final.parent
+        )
+    except OSError as error:  # an unwritable or missing place: named, as a failed write is
+        raise OutputWriteError(f"cannot write {final}: {error.strerror or error}") from error
     os.close(handle)
     tmp = Path(tmp_name)
+    staging = _STAGED.get()
+    key = os.path.abspath(final)
+    kept = False
     try:
         yield tmp
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the usual permissions
-        os.replace(tmp, final)
+        if staging is not None and key in staging:
+            previous, staging[key] = staging[key], tmp  # moved into place with the block's other outputs
+            kept = True
+            if previous is not None:  # written twice in the block: the later write counts
+                previous.unlink(missing_ok=True)
+        else:
+            os.replace(tmp, final)
     except (OSError, RuntimeError) as error:
         if not _failed_write(error):
             raise
@@ -43,7 +64,8 @@ def atomic_output(path: str | os.PathLike) -> Iterator[Path]:
             cause = f"torch's writer failed with {free:,} bytes free there (a full disk?): {str(error).splitlines()[0]}"
         raise OutputWriteError(f"cannot write {final}: {cause}") from error
     finally:
-        tmp.unlink(missing_ok=True)
+        if not kept:
+            tmp.unlink(missing_ok=True)
 
 
 def _failed_write(error: BaseException) -> bool:
@@ -54,16 +76,37 @@ def _failed_write(error: BaseException) -> bool:
 
 
 @contextlib.contextmanager
-def all_or_nothing(paths: Iterable[str | os.PathLike]) -> Iterator[None]:
+def all_or_nothing(paths: Iterable[str | os.PathLike], *, staged: bool = False) -> Iterator[None]:
     """A block that writes a job's output files ``paths`` (each with :func:`atomic_output`): if it fails, none of
-    them is left, not even those written before the failure, so no output of a failed job looks complete."""
+    them is left, not even those written before the failure, so no output of a failed job looks complete.
+
+    ``staged``: none of them appears before all are written either. Each file stays under its temporary name
+    (``.NAME.*.partial*``, what :func:`remove_partial_files` deletes after a SIGKILL) until the block ends,
+    then all are moved into place together; for a job of many files each of which alone looks complete (a
+    figure batch's PNGs), which a kill between two of them would otherwise leave half-made."""
     paths = [Path(path) for path in paths]
+    staging: dict[str, Path | None] | None = {os.path.abspath(path): None for path in paths} if staged else None
+    token = _STAGED.set(staging) if staged else None
     try:
-        yield
+        try:
+            yield
+        finally:
+            if token is not None:
+                _STAGED.reset(token)
+        for final, tmp in (staging or {}).items():
+            if tmp is not None:
+                try:
+                    os.replace(tmp, final)
+                except OSError as error:
+                    raise OutputWriteError(f"cannot write {final}: {error.strerror or error}") from error
     except BaseException:
         for path in paths:
             path.unlink(missing_ok=True)
         raise
+    finally:
+        for tmp in (staging or {}).values():
+            if tmp is not None:
+                tmp.unlink(missing_ok=True)
 
 
 def remove_partial_files(directory: str | os.PathLike) -> list[Path]:
