@@ -105,3 +105,136 @@ def test_a_history_of_two_runs_or_no_rows_is_refused(tmp_path):
         read_log_probs([header])
     with pytest.raises(ValueError, match="empty.csv is unreadable or incomplete: it is empty"):
         read_log_probs([_cut(path, "", "empty.csv")])
+
+
+# ----------------------------------------------- every reader of a history: the figures, the results archive
+
+
+def _curves_history(tmp_path, name: str = "history.csv", episodes: int = 6) -> Path:
+    """A SAC history with what the training figures plot (running means, alpha, env steps)."""
+    rows = pd.DataFrame(
+        {
+            "episode": range(1, episodes + 1),
+            "env_steps": [20 * e for e in range(1, episodes + 1)],
+            "score_per_step_mean20": [-0.5 + 0.05 * e for e in range(episodes)],
+            "episode_length_mean20": [20.0 - e for e in range(episodes)],
+            "alpha_loss": [0.1234567 * e for e in range(episodes)],
+            "alpha": 0.2,
+        }
+    )
+    return write_csv(sac_history(rows, "baseline", 2, 0), tmp_path / name)
+
+
+def _cut_mid_row(path: Path) -> Path:
+    """``path`` cut inside its last row's first number after the keys (a write that stopped there)."""
+    text = path.read_text()
+    last = text.splitlines(keepends=True)[-1]
+    return _cut(path, text[: len(text) - len(last) + len("baseline,2,0,") + 1], f"cut_{path.name}")
+
+
+def test_the_training_figures_refuse_a_history_cut_mid_row_naming_it(tmp_path):
+    from ikrl import figures
+
+    good = _curves_history(tmp_path)
+    cut = _cut_mid_row(good)
+    named = rf"training history {cut} is unreadable or incomplete: its last line has no newline"
+    draws = {
+        "training-curves": lambda out: figures.training_curves({"N = 2": [good, cut]}, out, "t"),
+        "training-comparison": lambda out: figures.training_comparison({"N = 2": {"baseline": [good, cut]}}, out, "t"),
+        "by env steps": lambda out: figures.training_curves({"N = 2": [good, cut]}, out, "t", x="env_steps"),
+        "alpha-loss": lambda out: figures.alpha_loss([good, cut], out, "t"),
+    }
+    for name, draw in draws.items():
+        out = tmp_path / f"{name}.png"
+        with pytest.raises(ValueError, match=named):
+            draw(out)
+        assert not out.exists(), name
+    assert figures.alpha_loss([good], tmp_path / "good.png", "t").stat().st_size > 0
+
+
+def test_the_figure_command_refuses_a_history_cut_mid_row_in_one_line(tmp_path, capsys):
+    from ikrl import cli
+
+    cut = _cut_mid_row(_curves_history(tmp_path))
+    out = tmp_path / "alpha.png"
+    code = cli.main(["figure", "alpha-loss", "--histories", str(cut), "--title", "t", "--out", str(out)])
+    error = capsys.readouterr().err
+    assert code == 2 and error.count("\n") == 1 and "Traceback" not in error, error
+    assert f"training history {cut} is unreadable or incomplete" in error and not out.exists()
+
+
+def _evaluation(tmp_path) -> Path:
+    """An evaluation file of baseline N = 2 seed 0 as evaluate-policy writes it (a 2 x 2 grid)."""
+    import hashlib
+
+    import numpy as np
+
+    from ikrl.evaluate import Evaluation, Origin, PolarGrid, evaluation_table
+
+    solved = np.array([True, False, True, True])
+    evaluation = Evaluation(grid=PolarGrid.cell_centres(2.0, 2), solved=solved, steps=np.where(solved, 7, 400),
+                            min_distance=np.array([0.05, 0.3, 0.08, 0.07]), final_distance=np.full(4, 0.31))  # fmt: skip
+    origin = Origin("c", hashlib.sha256(b"policy").hexdigest(), "6 episodes", trained_episodes=6, trained_env_steps=120)
+    frame = evaluation_table(evaluation, variant="baseline", n_joints=2, seed=0, source="policy",
+                             segment_length=1.0, epsilon=2.0, n_time_steps=400, origin=origin)  # fmt: skip
+    return write_csv(frame, tmp_path / "evaluation.csv")
+
+
+def test_the_results_archive_refuses_a_history_cut_mid_row_naming_it(tmp_path):
+    """per_seed.csv records the budget each history reached: a cut history would record a wrong one."""
+    from ikrl import archive
+
+    evaluation, good = _evaluation(tmp_path), _curves_history(tmp_path)
+    summary = archive.per_seed_summary([evaluation], [good])
+    assert (summary["episodes"].tolist(), summary["env_steps"].tolist()) == ([6], [120])
+    text = good.read_text()
+    lost = _cut(good, "".join(line for i, line in enumerate(text.splitlines(keepends=True)) if i != 3), "lost.csv")
+    for bad, named in ((_cut_mid_row(good), "is unreadable or incomplete: its last line has no newline"),
+                       (lost, "is incomplete: its 5 rows disagree with its episode count")):  # fmt: skip
+        with pytest.raises(ValueError, match=rf"training history {bad} {named}"):
+            archive.per_seed_summary([evaluation], [bad])
+
+
+def _latent_history(tmp_path, epochs=(0, 2, 4, 5), name: str = "latent.csv") -> Path:
+    """A latent model's validation history as its trainer writes it (6 epochs, val_interval 2)."""
+    rows = pd.DataFrame({"epoch": list(epochs), "train_loss": 0.5, "val_loss": [0.4 - 0.01 * e for e in epochs],
+                         "val_distance": [0.3 - 0.01 * e for e in epochs]})  # fmt: skip
+    return write_csv(latent_history(rows, "vae", 2, "distance", 4, 0), tmp_path / name)
+
+
+@pytest.mark.parametrize(
+    ("epochs", "named"),
+    [
+        ((0, 2, 6, 8, 9), "its epochs 0, 2, 6, 8, 9 are not"),  # of 10 epochs, the row of epoch 4 lost
+        ((0, 2, 2, 4, 5), "its epochs 0, 2, 2, 4, 5 are not"),  # a row repeated
+        ((2, 4, 5), "its epochs 2, 4, 5 are not"),  # the first row lost
+        ((0, 2, 5), "its epochs 0, 2, 5 are not"),  # the row of epoch 4 lost: the last step longer
+    ],
+    ids=["a-lost-row", "a-repeated-row", "the-first-row-lost", "the-row-before-the-last-lost"],
+)
+def test_a_latent_history_whose_epochs_are_not_the_trainers_is_refused(tmp_path, epochs, named):
+    """Epoch 0, every val_interval epochs, the last: a lost row shows where it breaks that spacing (of 0, 2, 4, 5
+    the row of 2 lost leaves 0, 4, 5, what val_interval 4 writes: no reader can tell those apart)."""
+    from ikrl.histories import read_latent_history
+
+    assert read_latent_history(_latent_history(tmp_path), ["val_loss"])["epoch"].tolist() == [0, 2, 4, 5]
+    assert read_latent_history(_latent_history(tmp_path, (0, 3, 6), "even.csv"))["epoch"].tolist() == [0, 3, 6]
+    bad = _latent_history(tmp_path, epochs, "bad.csv")
+    with pytest.raises(ValueError, match=re.escape(f"training history {bad} is incomplete: {named}")):
+        read_latent_history(bad)
+
+
+def test_the_validation_curves_refuse_a_latent_history_cut_mid_row(tmp_path):
+    from ikrl import figures
+    from ikrl.histories import read_latent_history
+
+    good = _latent_history(tmp_path)
+    text = good.read_text()
+    cut = _cut(good, text[: text.rindex(",")], "cut.csv")  # inside the last row's last number, no newline
+    with pytest.raises(ValueError, match=f"training history {cut} is unreadable or incomplete: its last line"):
+        read_latent_history(cut)
+    out = tmp_path / "curves.png"
+    with pytest.raises(ValueError, match=f"training history {cut} is unreadable or incomplete"):
+        figures.validation_curves({"N = 2": {"latent 4": [good, cut]}}, out, "t")
+    assert not out.exists()
+    assert figures.validation_curves({"N = 2": {"latent 4": [good]}}, out, "t").stat().st_size > 0

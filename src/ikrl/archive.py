@@ -142,17 +142,14 @@ def per_seed_summary(
     """``per_seed.csv``: each evaluation's solved ratio and mean closest distance (as Table 6.1 reads them,
     ``ikrl.tables.read_evaluations``), with the training budget its history reached and its training job's
     times. Rows in the evaluations' order."""
-    from ikrl.histories import SAC_KEYS
+    from ikrl.histories import SAC_KEYS, read_sac_history
     from ikrl.tables import read_evaluations
 
     keys = list(SAC_KEYS)
     runs = read_evaluations(evaluations).drop(columns="path")
     reached = []
-    for path in histories:
-        history = read_table(path, [*keys, "episode", "env_steps"], what="training history")
-        if history.empty:
-            raise ValueError(f"training history {path} has a header and no rows")
-        last = history.iloc[-1]
+    for path in histories:  # each complete: a history cut short would report a budget it did not reach
+        last = read_sac_history(path, ["env_steps"]).iloc[-1]
         reached.append({**{k: last[k] for k in keys}, "episodes": last["episode"], "env_steps": last["env_steps"]})
     budgets = pd.DataFrame(reached, columns=[*keys, "episodes", "env_steps"])
     times = training_times(benchmarks) if benchmarks is not None and Path(benchmarks, "train_sac").is_dir() else None

@@ -27,9 +27,11 @@ DPI = 120
 
 
 def _save(fig: plt.Figure, out: str | Path) -> Path:
-    with atomic_output(out) as tmp:
-        fig.savefig(tmp, dpi=DPI, bbox_inches="tight", format="png")
-    plt.close(fig)
+    try:
+        with atomic_output(out) as tmp:
+            fig.savefig(tmp, dpi=DPI, bbox_inches="tight", format="png")
+    finally:  # closed also when the write fails: a batch goes on holding no figure it did not save
+        plt.close(fig)
     return Path(out)
 
 
@@ -207,7 +209,12 @@ def ccd_runtime(runtime_file: str | Path, out: str | Path) -> Path:
 
 
 def _read_histories(files: list[str | Path], columns: tuple[str, ...], index: str = "episode") -> list[pd.DataFrame]:
-    return [read_table(path, (index, *columns), what="training history") for path in files]
+    """Training histories, each complete (``ikrl.histories``: a file cut short or with rows lost is refused,
+    naming it): SAC histories by episode, latent models' validation histories by epoch."""
+    from ikrl.histories import read_latent_history, read_sac_history
+
+    read = {"episode": read_sac_history, "epoch": read_latent_history}[index]
+    return [read(path, columns) for path in files]
 
 
 X_AXES = {
@@ -370,8 +377,8 @@ def solved_ratio_curves(panels: dict[str, dict[str, list[str | Path]]], out: str
 def alpha_loss(history_files: list[str | Path], out: str | Path, title: str) -> Path:
     """Fig. 9.1: the temperature loss and α per episode, one line per seed."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for path, history in zip(history_files, _read_histories(history_files, ("alpha_loss", "alpha"))):
-        label = f"seed {int(history['seed'].iloc[0])}" if "seed" in history else Path(path).stem
+    for history in _read_histories(history_files, ("alpha_loss", "alpha")):
+        label = f"seed {int(history['seed'].iloc[0])}"
         top.plot(history["episode"], history["alpha_loss"], lw=0.8, label=label)
         bottom.plot(history["episode"], history["alpha"], lw=0.8, label=label)
     top.set_ylabel("α loss (mean per episode)")
