@@ -143,7 +143,9 @@ def test_the_figure_draws_the_curves_and_names_a_history_without_them(tmp_path):
 
     def history(seed: int, with_curve: bool) -> str:
         steps = np.arange(1, 11) * 100
-        frame = pd.DataFrame({"episode": np.arange(1, 11), "env_steps": steps, "seed": seed})
+        frame = pd.DataFrame(
+            {"variant": "baseline", "n_joints": 2, "seed": seed, "episode": np.arange(1, 11), "env_steps": steps}
+        )
         if with_curve:
             frame["grid_solved_ratio"] = [v if i % 3 == 2 else math.nan for i, v in enumerate(np.linspace(0, 1, 10))]
         path = tmp_path / f"h{seed}_{with_curve}.csv"

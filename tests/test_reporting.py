@@ -72,8 +72,10 @@ def _history_csv(path, seed, n=30):
     rng = np.random.default_rng(seed)
     pd.DataFrame(
         {
-            "episode": range(n),
+            "variant": "baseline",
+            "n_joints": 2,
             "seed": seed,
+            "episode": range(1, n + 1),
             "score_per_step_mean20": -rng.random(n),
             "episode_length_mean20": 400 * rng.random(n),
             "alpha_loss": rng.normal(size=n),
@@ -125,7 +127,8 @@ def _training_history(path, seed, episode_lengths, score=-0.5):
     """A history whose episodes have the given lengths (env_steps is their running sum)."""
     lengths = np.asarray(episode_lengths, dtype=float)
     pd.DataFrame(
-        {"episode": np.arange(1, len(lengths) + 1), "seed": seed, "env_steps": np.cumsum(lengths),
+        {"variant": "baseline", "n_joints": 2, "seed": seed, "episode": np.arange(1, len(lengths) + 1),
+         "env_steps": np.cumsum(lengths),
          "score_per_step_mean20": np.full(len(lengths), score), "episode_length_mean20": lengths}
     ).to_csv(path, index=False)  # fmt: skip
     return path
