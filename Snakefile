@@ -10,11 +10,11 @@
 import os
 import sys
 
-from snakemake.exceptions import WorkflowError
-from snakemake.utils import min_version, validate
+from snakemake.utils import min_version
 
-from ikrl import grid, kernels
+from ikrl import kernels
 from ikrl.io import load_yaml
+from ikrl.validation import check_workflow_config
 
 min_version("9.0")
 
@@ -23,8 +23,10 @@ min_version("9.0")
 # replace-workflow-config (default profile) does that in the main process only; the jobs a remote executor
 # spawns (SLURM) get --configfiles without it and would otherwise merge config.yaml's keys into their config,
 # running other settings than the main process planned (see snakemake/spawn_jobs.py).
-# A YAML syntax error names the file and line (Snakemake's message names neither); a broken
-# --configfile fails inside Snakemake before this runs: `ikrl check-config FILE` names its line.
+# A YAML syntax error names the file and line (Snakemake's message names neither). A --configfile that is
+# broken, missing, a directory or no mapping fails inside Snakemake before this runs (its command line loads
+# every --configfile before it reads this file): `ikrl check-config FILE`, which `make report` runs first,
+# names it in one line.
 for path in workflow.overwrite_configfiles or ["config/config.yaml"]:
     try:
         load_yaml(path)
@@ -41,20 +43,12 @@ if not workflow.overwrite_configfiles:
 report: "workflow/report/workflow.rst"
 
 
-# Unknown keys and wrong types fail here, naming the key, before any job runs (one line, exit 2).
+# Unknown keys and wrong types at any key (the schema), and settings the JSON schema cannot check (typed
+# hyperparameter objects, keys that select nothing, a VAE experiment without latent sizes), fail here before
+# the rules read the config and before any job: one line naming the dotted key, exit code 2
+# (ikrl.validation.check_workflow_config; the schema's defaults are filled in here).
 try:
-    validate(config, "workflow/schemas/config.schema.yaml")
-except WorkflowError as error:
-    cause = error.__context__ if hasattr(error.__context__, "absolute_path") else None  # jsonschema's error
-    key = ".".join(map(str, cause.absolute_path)) if cause is not None else ""
-    print(f"config error: config key {key or '(top level)'}: {cause.message if cause else error}", file=sys.stderr)
-    sys.exit(2)
-
-# Settings the JSON schema cannot check (typed hyperparameter objects, keys that select nothing, a VAE
-# experiment without latent sizes) fail here too, before the rules read the config: one line naming
-# the key, exit code 2, before any job.
-try:
-    grid.check_config(config)
+    check_workflow_config(config, "workflow/schemas/config.schema.yaml")
 except ValueError as error:
     print(f"config error: {error}", file=sys.stderr)
     sys.exit(2)

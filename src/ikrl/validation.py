@@ -116,3 +116,43 @@ def check_complete_csv(text: str) -> None:
                 f"its line {reader.line_num} has {len(row)} fields, its header {len(header)}: "
                 f"{'cut short (truncated?)' if len(row) < len(header) else 'a garbled row'}"
             )
+
+
+# ----------------------------------------------------------------------------- a workflow config
+
+
+def config_key(config: Any, path: Sequence[Any]) -> str:
+    """The dotted name of the value at ``path`` (keys and list indices, as jsonschema's ``absolute_path``) in
+    ``config``: ``latent.experiments[1].latent_dims``, ``sac.by_n_joints.10``; ``(top level)`` for none."""
+    name, node = "", config
+    for part in path:
+        if isinstance(node, list) and isinstance(part, int):
+            name += f"[{part}]"
+        else:
+            name += f".{part}" if name else str(part)
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            node = None
+    return name or "(top level)"
+
+
+def check_workflow_config(config: dict[str, Any], schema: str | Any) -> None:
+    """What the workflow checks of its config before any job (the Snakefile runs it): the JSON schema
+    ``schema`` (unknown keys, wrong types and limits at any key; its defaults are filled into ``config``, which
+    the rules read), then ``ikrl.grid.check_config`` (what the schema cannot say). ValueError of one line
+    naming the dotted key, e.g. ``config key latent.experiments[0].kind: 5 is not one of ['vae', ...]``."""
+    from snakemake.exceptions import WorkflowError
+    from snakemake.utils import validate
+
+    from ikrl import grid
+
+    try:
+        validate(config, str(schema))
+    except WorkflowError as error:
+        cause = error.__context__ if hasattr(error.__context__, "absolute_path") else None  # jsonschema's error
+        if cause is None:
+            raise ValueError(f"config: {' '.join(str(error).split())}") from None
+        message = " ".join(cause.message.split())
+        raise ValueError(f"config key {config_key(config, list(cause.absolute_path))}: {message}") from None
+    grid.check_config(config)
