@@ -30,6 +30,7 @@ from ikrl.tracking import (
     job_run,
     resolve_tracking_uri,
     start_parent_run,
+    store,
 )
 
 EXP = "unit-config"
@@ -80,6 +81,52 @@ def child_env(tracking_uri: str | None = None) -> dict[str, str]:
     if tracking_uri:
         env["MLFLOW_TRACKING_URI"] = tracking_uri
     return env
+
+
+# ------------------------------------------------------------------ the package
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_the_package_s_modules_use_only_those_below_them_and_import_mlflow_late():
+    """store <- runs <- workflow: each module imports only those before it, and none imports mlflow at its top
+    (the training loops import the run protocol; a command run by hand never opens the store)."""
+    import ast
+
+    layers = ["store", "runs", "workflow"]
+    for i, name in enumerate(layers):
+        tree = ast.parse((ROOT / f"src/ikrl/tracking/{name}.py").read_text())
+        imported: set[str] = set()
+        for node in tree.body:  # the module's top level: what importing it runs
+            if isinstance(node, ast.Import):
+                imported |= {alias.name for alias in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                imported |= {node.module, *(f"{node.module}.{alias.name}" for alias in node.names)}
+        used = {module.split(".")[2] for module in imported if module.startswith("ikrl.tracking.")}
+        assert used <= set(layers[:i]), (name, used)
+        assert not any(module.split(".")[0] == "mlflow" for module in imported), name
+    code = "import sys, ikrl.tracking, ikrl.sac.train, ikrl.latent.train; print('mlflow' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "False\n"
+
+
+def test_job_runs_and_no_tracking_are_runs_and_buffered_metrics_a_metrics_logger():
+    """One protocol for what the training loops and the commands log to (ikrl.tracking.Run, MetricsLogger)."""
+    import inspect
+
+    def methods(protocol):
+        return {name for name, _ in inspect.getmembers(protocol, inspect.isfunction) if not name.startswith("_")}
+
+    assert methods(tracking.Run) >= methods(tracking.MetricsLogger) == {"log_metrics"}
+    for implementation in (tracking.JobRun, tracking.NoTracking):
+        assert methods(tracking.Run) <= methods(implementation), implementation
+        for name in methods(tracking.Run):
+            expected = inspect.signature(getattr(tracking.Run, name)).parameters
+            assert list(inspect.signature(getattr(implementation, name)).parameters) == list(expected), name
+    assert methods(tracking.MetricsLogger) <= methods(tracking.BufferedMetrics)
+    from ikrl.latent.train import MetricsLogger as latent_logger
+    from ikrl.sac.train import MetricsLogger as sac_logger
+
+    assert sac_logger is latent_logger is tracking.MetricsLogger
 
 
 # ------------------------------------------------------------------ helpers, URIs
@@ -336,7 +383,7 @@ def test_concurrent_jobs_share_sqlite_store(project: Path):
 def test_retry_rides_out_locked_database(monkeypatch):
     from mlflow.exceptions import MlflowException
 
-    monkeypatch.setattr(tracking, "_RETRY_BASE_DELAY", 0.001)
+    monkeypatch.setattr(store, "_RETRY_BASE_DELAY", 0.001)
     calls = []
 
     def flaky():
@@ -345,13 +392,13 @@ def test_retry_rides_out_locked_database(monkeypatch):
             raise MlflowException("(sqlite3.OperationalError) database is locked")
         return "ok"
 
-    assert tracking._retry(flaky) == "ok" and len(calls) == 3
+    assert store.retry(flaky) == "ok" and len(calls) == 3
 
     def broken():
         raise MlflowException("no such table: runs")
 
     with pytest.raises(MlflowException, match="no such table"):
-        tracking._retry(broken)
+        store.retry(broken)
 
 
 # ------------------------------------------------------------------ mlflow server
@@ -531,7 +578,7 @@ def test_a_job_marks_its_killed_attempts_runs_failed_through_a_server(mlflow_ser
 
 
 # ------------------------------------------------------- a server that does not answer
-# MLflow's own HTTP client retries such a server for minutes; the probe in tracking._client
+# MLflow's own HTTP client retries such a server for minutes; the probe in tracking.store.open_client
 # must fail within 30 s, in one line naming the URI, and let SIGTERM through (issue 15).
 
 
@@ -561,7 +608,7 @@ def test_job_run_fails_fast_when_server_does_not_answer(tmp_path: Path, monkeypa
     assert "connection refused" in str(info.value)
 
     # What the workflow's onstart calls fails the same way (a shorter budget: the bound is shown above).
-    monkeypatch.setattr(tracking, "_PROBE_BUDGET", 1.0)
+    monkeypatch.setattr(store, "_PROBE_BUDGET", 1.0)
     for call in (lambda: init_tracking(EXP, tmp_path), lambda: start_parent_run(EXP, tmp_path, "workflow")):
         with pytest.raises(TrackingServerUnreachable, match=uri):
             call()
@@ -569,8 +616,8 @@ def test_job_run_fails_fast_when_server_does_not_answer(tmp_path: Path, monkeypa
 
 
 def test_server_that_accepts_but_never_answers_fails_too(tmp_path: Path, monkeypatch):
-    monkeypatch.setattr(tracking, "_PROBE_BUDGET", 2.0)
-    monkeypatch.setattr(tracking, "_PROBE_TIMEOUT", 1.0)
+    monkeypatch.setattr(store, "_PROBE_BUDGET", 2.0)
+    monkeypatch.setattr(store, "_PROBE_TIMEOUT", 1.0)
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as hung:  # the kernel accepts, nobody reads
         hung.bind(("127.0.0.1", 0))
         hung.listen(8)

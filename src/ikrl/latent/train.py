@@ -12,7 +12,7 @@ docs/thesis.md §6) on a dataset file written by :func:`ikrl.data.save_dataset`:
   ones are written to ``best.pt`` and ``last.pt`` (``ikrl.latent.checkpoint``, atomically, at the
   end); both are then evaluated on the test split, whose ``test_loss`` / ``test_distance`` go
   into their metadata.
-* A ``logger`` (anything with ``log_metrics(dict, step=...)``, e.g. an ``ikrl.tracking``
+* A ``logger`` (an ``ikrl.tracking.MetricsLogger``: anything with ``log_metrics(dict, step=...)``, e.g. a
   ``JobRun``) gets one call per validation with ``train_*`` (the epoch's means over its
   batches, train mode) and ``val_*`` of ``loss``, ``reconstruction``, ``distance``,
   ``imitation`` (with labels), ``kl`` and ``log_sigma`` (mean log sigma; VAE).
@@ -37,7 +37,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import torch
 
@@ -47,11 +47,8 @@ from ikrl.latent.checkpoint import checkpoint_metadata, save_checkpoint
 from ikrl.latent.config import LatentConfig
 from ikrl.latent.objective import TERMS, check_finite, evaluate_model, objective, split_tensors
 from ikrl.resume import ResumeInfo, write_progress
+from ikrl.tracking import MetricsLogger
 from ikrl.validation import require_int
-
-
-class MetricsLogger(Protocol):
-    def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None: ...
 
 
 @dataclass(frozen=True)

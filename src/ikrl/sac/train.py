@@ -30,7 +30,7 @@ from collections import deque
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -49,6 +49,7 @@ from ikrl.sac.config import SACConfig
 from ikrl.sac.learning_curve import LearningCurve, curve_identity
 from ikrl.sac.policies import Actor, DeterministicPolicy, GaussianActor, TwinQ
 from ikrl.sac.relabel import Relabeller
+from ikrl.tracking import MetricsLogger
 
 ActorFactory = Callable[[int, int, SACConfig], Actor]
 """(obs_dim, n_joints, config) -> a fresh actor; called under the run's seeded torch RNG."""
@@ -64,10 +65,6 @@ _STAT_LABELS = {
     "alpha_loss": "alpha_loss",
     "alpha": "alpha",
 }
-
-
-class MetricsLogger(Protocol):
-    def log_metrics(self, metrics: dict[str, float], step: int | None = None) -> None: ...
 
 
 @dataclass
