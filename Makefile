@@ -28,16 +28,16 @@ report: setup
 # run, on one worker). One worker per core: a spare one was 36 s faster here but starved the in-process
 # learning tests to their time limits. Plain `pytest` runs the suite
 # in one process.
-# Then the numerically sensitive tests (markers numerics, learning) a second time under another CPU's kernels:
-# the line of tests/dispatch_settings.txt marked "ci" (docs/reproducibility.md). A test that passes only on one
-# CPU's MKL / ATen code path fails there.
+# Beside it, the numerically sensitive tests (markers numerics, learning) a second time under another CPU's
+# kernels, in one process: the line of tests/dispatch_settings.txt marked "ci" (docs/reproducibility.md). A
+# test that passes only on one CPU's MKL / ATen code path fails there. tests/run_suite.sh runs the two
+# passes side by side (the second fills the core the first leaves idle) and prints the second's output after.
 HASH := \#
 SECOND_DISPATCH := $(shell sed -n '/$(HASH) ci:/s/[[:space:]]*$(HASH).*//p' tests/dispatch_settings.txt)
 test: setup
 	ruff check .
 	ruff format --check .
-	pytest -n auto --dist loadgroup --no-loadscope-reorder
-	env $(SECOND_DISPATCH) pytest -n auto --dist loadgroup --no-loadscope-reorder -m "numerics or learning"
+	tests/run_suite.sh $(SECOND_DISPATCH)
 
 lint: setup
 	ruff check .

@@ -14,6 +14,7 @@ import shutil
 import subprocess
 import sys
 from collections import Counter
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -32,7 +33,10 @@ from workflow_run import (
 
 from ikrl import grid
 from ikrl.tables import TABLE_6_1_COLUMNS
+from ikrl.validation import check_workflow_config
 from ikrl.variants import POLICY_VARIANTS
+
+ROOT = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.slow
 
@@ -224,7 +228,31 @@ def test_failing_job_leaves_failed_run_and_no_output(smoke_run, server, tmp_path
          "config key latent.experiments[1].latent_dims is missing"),
     ],
 )  # fmt: skip
+def test_invalid_config_is_refused_naming_its_key(patch, named):
+    """What the Snakefile runs first (ikrl.validation.check_workflow_config), in process: one line naming the
+    key. The next test runs two of these cases through Snakemake: that the workflow stops there, before any job."""
+    config = yaml.safe_load((ROOT / SMOKE).read_text())
+    config.update(patch)
+    with pytest.raises(ValueError) as refused:
+        check_workflow_config(config, ROOT / "workflow/schemas/config.schema.yaml")
+    message = str(refused.value)
+    assert named in message and "\n" not in message
+
+
+@pytest.mark.parametrize(
+    ("patch", "named"),
+    [
+        ({"evaluation": {"grid_size": "five"}}, "config key evaluation.grid_size: 'five' is not of type 'integer'"),
+        # latent_4 needs a VAE of latent dim 4 at N = 2, which this latent grid does not train (ikrl.grid)
+        (
+            {"latent": {"seeds": [0], "experiments": [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]}]},
+             "sac": {"variants": ["latent_4"], "n_joints": [2], "seeds": [0]}},
+            "sac.variants: latent_4 at N = 2",
+        ),
+    ],
+)  # fmt: skip
 def test_invalid_config_fails_before_any_job(tmp_path, patch, named):
+    """A schema refusal and one of ikrl.grid.check_config's, through the workflow: exit 2, one line, no job."""
     project = copy_project(tmp_path / "project")
     config = yaml.safe_load((project / "config/smoke.yaml").read_text())
     config.update(patch)
