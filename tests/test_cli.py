@@ -480,6 +480,22 @@ def test_bad_input_is_refused_with_one_line_and_nothing_written(argv, named, mad
     assert elapsed < 60, f"refused after {elapsed:.0f} s: after some work, not before it"
 
 
+def test_a_table_whose_figure_fails_leaves_neither_table_nor_markdown(made, tmp_path, monkeypatch, capsys):
+    """table-6-1's three outputs are one job's: the figure's failure (a full disk, here made up) after the CSV
+    and the Markdown were written leaves none of them."""
+    from ikrl import figures
+
+    def full_disk(*args, **kwargs):
+        raise ValueError("cannot write s.png: No space left on device")
+
+    monkeypatch.setattr(figures, "solved_ratio_summary", full_disk)
+    monkeypatch.chdir(tmp_path)
+    argv = [*table("ev.csv", named="")[0], "--markdown", "t.md", "--summary-figure", "s.png"]
+    assert _run([arg.replace("{made}", str(made)) for arg in argv]) == 2
+    assert "No space left on device" in capsys.readouterr().err.strip().splitlines()[-1]
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
 def test_a_checkpoint_records_its_variant(made):
     from ikrl.sac.checkpoint import load_checkpoint
 

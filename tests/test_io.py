@@ -217,9 +217,6 @@ def test_a_figure_batch_killed_midway_leaves_no_figure_under_its_name(tmp_path):
     assert list(figures.iterdir()) == []
 
 
-@pytest.mark.xfail(
-    strict=True, reason="`ikrl figure batch` (cli.cmd_figure) draws spec by spec, not through figure_specs.draw_batch"
-)
 def test_the_figure_batch_command_leaves_none_of_its_figures_when_one_fails(tmp_path, monkeypatch, capsys):
     import json
 

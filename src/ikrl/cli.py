@@ -425,17 +425,21 @@ def cmd_table_6_1(args: argparse.Namespace, run) -> Path:
         n_resamples=args.n_resamples,
         seed=args.seed,
     )
-    out = write_csv(table, args.out)
-    if args.markdown:
-        from ikrl.io import atomic_output
-        from ikrl.tables import table_6_1_markdown
+    outputs = [args.out, *(path for path in (args.markdown, args.summary_figure) if path)]
+    with all_or_nothing(outputs):  # the table, its Markdown and its figure, or none of them
+        out = write_csv(table, args.out)
+        if args.markdown:
+            from ikrl.io import atomic_output
+            from ikrl.tables import table_6_1_markdown
 
-        with atomic_output(args.markdown) as tmp:
-            Path(tmp).write_text(table_6_1_markdown(table))
+            with atomic_output(args.markdown) as tmp:
+                Path(tmp).write_text(table_6_1_markdown(table))
+        if args.summary_figure:
+            from ikrl import figures
+
+            summary = figures.solved_ratio_summary(out, args.summary_figure, args.summary_title)
     if args.summary_figure:
-        from ikrl import figures
-
-        run.log_artifact(figures.solved_ratio_summary(out, args.summary_figure, args.summary_title))
+        run.log_artifact(summary)
     for row in table.itertuples():
         run.log_metrics(
             {
@@ -510,11 +514,7 @@ def cmd_figure(args: argparse.Namespace, run) -> Path | None:
         run.log_artifact(Path(args.spec_file))  # what this job drew, beside the figures
     for spec in specs:  # all checked before any is drawn: a typo fails before minutes of drawing
         _check_spec_files(spec)
-    for spec in specs:
-        try:
-            out = figure_specs.draw(spec)
-        except (ValueError, FileNotFoundError) as error:
-            raise ValueError(f"figure {spec['kind']} -> {spec['out']}: {error}") from error
+    for out in figure_specs.draw_batch(specs):  # all or nothing: the PNGs appear together, or none
         run.log_artifact(out)
         _log.info("wrote %s", out)
     run.log_metrics({"figures": len(specs)})
