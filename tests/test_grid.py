@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from ikrl import grid
+from ikrl.variants import POLICY_VARIANTS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -111,6 +112,7 @@ OVERLAYS = {
     "thesis_n20_critic256": "thesis",
     "thesis_kinematic": "thesis",
     "thesis_rehearsal": "thesis",
+    "thesis_sound_agent": "thesis",
 }
 
 
@@ -123,9 +125,11 @@ def test_every_config_file_is_a_base_or_a_known_overlay():
 
 
 @pytest.mark.parametrize("name", [*BASE_CONFIGS, *OVERLAYS])
-def test_every_config_passes_the_checks_the_workflow_runs_before_any_job(name):
+def test_every_config_passes_the_checks_the_workflow_runs_before_any_job(name, tmp_path, monkeypatch):
     """What `snakemake --configfile BASE OVERLAY` checks first: the merged config against the schema, then
-    ``grid.check_config``; and an overlay writes to results of its own (its own name)."""
+    ``grid.check_config``; and an overlay writes to results of its own (its own name). A config that reuses
+    another's latent models (latent.selection_from) is refused until that config's Table 5.1 exists, except
+    for its variants that need none."""
     from snakemake.utils import update_config, validate
 
     config = yaml.safe_load((ROOT / f"config/{OVERLAYS.get(name, name)}.yaml").read_text())
@@ -134,5 +138,95 @@ def test_every_config_passes_the_checks_the_workflow_runs_before_any_job(name):
         assert overlay["name"] == name and overlay["name"] != config["name"]
         update_config(config, overlay)
     validate(config, str(ROOT / "workflow/schemas/config.schema.yaml"))
+    if source := config["latent"].get("selection_from"):
+        monkeypatch.chdir(tmp_path)  # a fresh project: no other config's results
+        with pytest.raises(ValueError, match=f"its Table 5.1 reports/{source}/table_5_1.csv does not exist"):
+            grid.check_config(config)
+        config["sac"]["variants"] = [v for v in config["sac"]["variants"] if not POLICY_VARIANTS[v].uses_latent_model]
+        by_variant = grid.n_joints_by_variant(config)
+        config["sac"]["n_joints_by_variant"] = {v: by_variant[v] for v in config["sac"]["variants"] if v in by_variant}
     grid.check_config(config)
     assert grid.sac_runs(config)
+
+
+# ------------------------------------------------- latent.selection_from: another config's latent models
+
+
+@pytest.fixture(scope="module")
+def reused_project(tmp_path_factory):
+    """A project holding config "thesis"'s Table 5.1 for latent_2 at N = 2, its checkpoint a tiny VAE of the
+    segment-length-1 arm; and a second table whose checkpoint is of an arm of segment length 2."""
+    import json
+
+    import pandas as pd
+
+    from ikrl.cli import main
+
+    project = tmp_path_factory.mktemp("reused")
+    for name, length in (("thesis", "1.0"), ("long_arm", "2.0")):
+        latent = project / f"results/{name}/latent/vae_distance/N2_z2_seed0"
+        assert main(["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "64", "--val", "32", "--test", "16",
+                     "--segment-length", length, "--out", str(project / f"{name}.npz")]) == 0  # fmt: skip
+        assert main(["train-latent", "--kind", "vae", "--n-joints", "2", "--latent-dim", "2", "--loss", "distance",
+                     "--seed", "0", "--dataset", str(project / f"{name}.npz"), "--hyperparameters",
+                     json.dumps({"num_epochs": 2, "batch_size": 32, "val_interval": 1}),
+                     "--history", str(latent / "history.csv"), "--out", str(latent / "best.pt")]) == 0  # fmt: skip
+        (project / f"reports/{name}").mkdir(parents=True)
+        pd.DataFrame([{"kind": "vae", "loss": "distance", "n_joints": 2, "latent_dim": 2,
+                       "checkpoint": str((latent / "best.pt").relative_to(project))}]).to_csv(
+            project / f"reports/{name}/table_5_1.csv", index=False)  # fmt: skip
+    return project
+
+
+def _reusing(selection_from: str, variants=("baseline", "latent_2")) -> dict:
+    """The smoke config as "reuser": latent_2 at N = 2 on another config's selection, no latent models of its own."""
+    from snakemake.utils import validate
+
+    config = yaml.safe_load((ROOT / "config/smoke.yaml").read_text())
+    config["name"] = "reuser"
+    config["sac"].update(variants=list(variants), n_joints=[2])
+    config["latent"] = {"seeds": [0], "experiments": [], "selection_from": selection_from}
+    validate(config, str(ROOT / "workflow/schemas/config.schema.yaml"))
+    return config
+
+
+def test_a_reused_selection_is_that_configs_table_and_is_checked_before_any_job(reused_project, monkeypatch):
+    monkeypatch.chdir(reused_project)
+    config = _reusing("thesis")
+    grid.check_config(config)  # the table, its row and its checkpoint (kind, N, latent dim, arm) all fit
+    assert grid.latent_selection_table(config) == "reports/thesis/table_5_1.csv"
+    del config["latent"]["selection_from"]
+    assert grid.latent_selection_table(config) == "reports/reuser/table_5_1.csv"  # its own, without the key
+
+
+@pytest.mark.parametrize(
+    ("selection_from", "change", "named"),
+    [
+        ("nothing_here", {}, "'nothing_here': its Table 5.1 reports/nothing_here/table_5_1.csv does not exist"),
+        ("long_arm", {}, "but the SAC arm has segment length 1.0"),  # a decoder of the arm of segment length 2
+        ("thesis", {"n_joints": [2, 5]}, "'thesis': latent_2 at N = 5: reports/thesis/table_5_1.csv has no row"),
+        ("reuser", {}, "'reuser' is this config's own name"),
+    ],
+)
+def test_a_reused_selection_that_does_not_fit_is_refused_naming_the_key(reused_project, monkeypatch, selection_from,
+                                                                       change, named):  # fmt: skip
+    monkeypatch.chdir(reused_project)
+    config = _reusing(selection_from)
+    config["sac"].update(change)
+    with pytest.raises(ValueError, match="^config key latent.selection_from: ") as refused:
+        grid.check_config(config)
+    assert named in str(refused.value)
+
+
+def test_a_reused_selection_with_latent_experiments_of_its_own_is_refused(reused_project, monkeypatch):
+    monkeypatch.chdir(reused_project)
+    config = _reusing("thesis")
+    config["latent"]["experiments"] = [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]}]
+    with pytest.raises(ValueError, match="reuses that config's latent models, so this config trains none"):
+        grid.check_config(config)
+
+
+def test_without_latent_variants_a_missing_reused_selection_is_no_error(tmp_path, monkeypatch):
+    """The config's plain variants can run before the other config has its Table 5.1."""
+    monkeypatch.chdir(tmp_path)
+    grid.check_config(_reusing("thesis", variants=("baseline", "baseline_her_gamma0")))

@@ -17,10 +17,16 @@ import numpy as np
 Config = Mapping[str, Any]
 
 
+def n_joints_by_variant(config: Config) -> dict[str, list[int]]:
+    """``sac.n_joints_by_variant`` without its null entries (an overlay's way to drop one of its base
+    config's entries: --configfile merges the mappings key by key)."""
+    by_variant = config["sac"].get("n_joints_by_variant") or {}
+    return {variant: list(values) for variant, values in by_variant.items() if values is not None}
+
+
 def sac_n_joints(config: Config, variant: str) -> list[int]:
     """The N values ``variant`` trains on: ``sac.n_joints_by_variant[variant]``, else ``sac.n_joints``."""
-    sac = config["sac"]
-    return list((sac.get("n_joints_by_variant") or {}).get(variant, sac["n_joints"]))
+    return n_joints_by_variant(config).get(variant, list(config["sac"]["n_joints"]))
 
 
 def sac_runs(config: Config) -> list[tuple[str, int, int]]:
@@ -162,8 +168,11 @@ def _check_sac(config: Config) -> None:
                     sac_config(variant, sac_hyperparameters(config, n))
         except ValueError as error:
             raise ValueError(f"config key sac.hyperparameters (N = {n}): {error}") from None
-    if unused := sorted(set(sac.get("n_joints_by_variant") or {}) - set(sac["variants"])):
+    if unused := sorted(set(n_joints_by_variant(config)) - set(sac["variants"])):
         raise ValueError(f"config key sac.n_joints_by_variant names variants not in sac.variants: {unused}")
+    if config["latent"].get("selection_from") is not None:
+        _check_reused_selection(config)
+        return
     # A latent variant needs its latent-model group trained at each of its N (Table 5.1 row).
     groups = set(latent_groups(config))
     for variant in sac["variants"]:
@@ -174,6 +183,47 @@ def _check_sac(config: Config) -> None:
                     f"config key sac.variants: {variant} at N = {n} acts through the {v.latent_kind} model "
                     f"(loss {v.loss}, latent dim {v.latent_dim}), but latent.experiments trains no such model"
                 )
+
+
+def latent_selection_table(config: Config) -> str:
+    """The Table 5.1 whose selected checkpoints the latent variants freeze: this config's own, or that of the
+    config named by ``latent.selection_from`` (its latent models reused, not retrained)."""
+    from ikrl.paths import ReportFiles
+
+    return ReportFiles(config["latent"].get("selection_from") or config["name"]).table_5_1
+
+
+def _check_reused_selection(config: Config) -> None:
+    """``latent.selection_from``: the other config's Table 5.1 exists, has a row for every latent variant at
+    each of its N, and each selected checkpoint exists and is that model for this arm (kind, N, latent dim,
+    segment length: what train-sac checks, here before any job). Relative to the project root, where the
+    workflow runs. ValueError naming the key."""
+    from pathlib import Path
+
+    from ikrl.sac.latent_actors import frozen_model_actor_factory
+    from ikrl.variants import POLICY_VARIANTS, selected_checkpoint
+
+    source = config["latent"]["selection_from"]
+    key = f"config key latent.selection_from: {source!r}"
+    if source == config["name"]:
+        raise ValueError(f"{key} is this config's own name; drop the key to use this config's Table 5.1")
+    if config["latent"]["experiments"]:
+        raise ValueError(
+            f"{key} reuses that config's latent models, so this config trains none: empty latent.experiments"
+        )
+    table = latent_selection_table(config)
+    needed = [(POLICY_VARIANTS[variant], n) for variant in config["sac"]["variants"]
+              for n in sac_n_joints(config, variant) if POLICY_VARIANTS[variant].uses_latent_model]  # fmt: skip
+    if needed and not Path(table).is_file():
+        raise ValueError(f"{key}: its Table 5.1 {table} does not exist (build it with that config first)")
+    segment_length = config["env"]["segment_length"]
+    for variant, n in needed:
+        try:
+            checkpoint = selected_checkpoint(table, variant, n)
+            frozen_model_actor_factory(checkpoint, kind=variant.latent_kind, n_joints=n, latent_dim=variant.latent_dim,
+                                       position_scale=segment_length * n, segment_length=segment_length)  # fmt: skip
+        except (ValueError, OSError) as error:
+            raise ValueError(f"{key}: {variant.name} at N = {n}: {error}") from None
 
 
 def _check_latent(config: Config) -> None:

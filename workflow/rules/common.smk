@@ -28,8 +28,9 @@ SAC_VARIANTS = list(POLICY_VARIANTS)
 VARIANTS = SAC_VARIANTS + SOLVERS
 # Reports too: reports/<config name>/ holds this config's tables and figures, beside other configs'.
 REPORTS = paths.ReportFiles(CONFIG_NAME)
-# The latent actors freeze the checkpoint this table selected for their (kind, loss, N, latent dim).
-TABLE_5_1 = REPORTS.table_5_1
+# The latent actors freeze the checkpoint this table selected for their (kind, loss, N, latent dim): this
+# config's Table 5.1, or another config's (latent.selection_from: its latent models reused).
+TABLE_5_1 = grid.latent_selection_table(config)
 
 
 wildcard_constraints:

@@ -141,11 +141,12 @@ properties:
       n_joints_by_variant:
         description: >-
           Per-variant N values instead of n_joints, e.g. {super_distance: [2, 5, 10]} (docs/thesis.md §6).
-          null: none (an overlay's way to drop its base config's entries; --configfile merges keys).
+          null: none (an overlay's way to drop its base config's entries; --configfile merges keys); an entry
+          null drops that one entry, e.g. {super_distance: null}.
         type: [object, "null"]
         default: {}
         additionalProperties:
-          type: array
+          type: [array, "null"]
           items: {type: integer, minimum: 1}
           uniqueItems: true
       seeds:
@@ -252,6 +253,15 @@ properties:
               items: {type: integer, minimum: 1}
               uniqueItems: true
               minItems: 1
+      selection_from:
+        description: >-
+          Another config's name: the latent variants freeze the latent models that config's Table 5.1
+          (reports/<name>/table_5_1.csv, and the checkpoints it names) selected, reused instead of retrained;
+          this config trains none of its own (latent.experiments empty). Checked before any job: the table
+          exists, has a row for every latent variant and N, and each checkpoint is of that model and this arm.
+        type: [string, "null"]
+        pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+        default: null
       hyperparameters:
         description: >-
           ikrl.latent.LatentConfig fields per kind, over the thesis's (Table 9.2; supervised lr 0.0015 and
