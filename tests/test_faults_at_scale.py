@@ -340,13 +340,9 @@ def test_the_mlflow_server_killed_and_restarted_mid_job_loses_and_duplicates_not
             print(f"server killed mid-job, back too late: exit {code}, no output, {retries} retries, "
                   f"{tracebacks} tracebacks in the job log; job run {runs[0].info.status}, seed runs "
                   f"{sorted(r.info.status for r in seeds)}")  # fmt: skip
-            if tracebacks:  # everything above holds; the one line does not yet
-                pytest.xfail(
-                    "a tracking server gone for longer than MLflow's retries ends the job in MlflowException "
-                    "tracebacks (ikrl.tracking / cli.main do not turn it into one line)"
-                )
+            assert tracebacks == 0, job_log[-3000:]  # one line naming the server (ikrl.tracking.TrackingServerLost)
             (line,) = [line for line in job_log.splitlines() if "error:" in line]
-            assert str(server.port) in line, line
+            assert str(server.port) in line and "stopped answering" in line, line
             return
         print(
             f"server killed mid-job, back in time: waited and finished (exit {code}; {retries} retries in the job log)"

@@ -268,6 +268,8 @@ def _close_run(job: JobRun, status: str, exc: BaseException) -> None:
     try:
         job.set_tag("error", f"{type(exc).__name__}: {exc}")
         store.retry(job._client.set_terminated, job.run_id, status=status)
+    except store.TrackingServerLost as gone:  # the job's own error says so already: one line, no traceback
+        _log.warning("could not mark MLflow run %s as %s: %s", job.run_id, status, gone)
     except Exception:
         _log.exception("could not mark MLflow run %s as %s", job.run_id, status)
 

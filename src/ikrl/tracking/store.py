@@ -218,11 +218,30 @@ def _is_locked_error(exc: BaseException) -> bool:
     return any(marker in str(exc).lower() for marker in _LOCK_MARKERS)
 
 
+class TrackingServerLost(TrackingServerUnreachable):
+    """The tracking server stopped answering mid-job, past MLflow's own HTTP retries
+    (``MLFLOW_HTTP_REQUEST_MAX_RETRIES``): one line naming the server, not MLflow's traceback."""
+
+
+# What MLflow's REST client says once its retries of a server that does not answer are spent.
+_UNREACHABLE_MARKERS = ("max retries exceeded", "connection refused", "failed to establish a new connection")
+
+
+def _unreachable(exc: BaseException) -> TrackingServerLost | None:
+    text = str(exc)
+    if not any(marker in text.lower() for marker in _UNREACHABLE_MARKERS):
+        return None
+    uri = os.environ.get("MLFLOW_TRACKING_URI", "the tracking server")
+    cause = "connection refused" if "refused" in text.lower() else "no answer"
+    return TrackingServerLost(f"tracking server {uri} stopped answering ({cause}, after MLflow's retries)")
+
+
 def retry(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
     """Call ``fn``, retrying with jittered exponential backoff while SQLite is locked.
 
     Safe for writes: a locked SQLite transaction is rolled back, so nothing was
-    written by the failed attempt.
+    written by the failed attempt. A server that no longer answers, once MLflow's
+    own HTTP retries are spent, raises :class:`TrackingServerLost`.
     """
     from mlflow.exceptions import MlflowException
 
@@ -230,6 +249,8 @@ def retry(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         try:
             return fn(*args, **kwargs)
         except MlflowException as exc:
+            if (gone := _unreachable(exc)) is not None:
+                raise gone from None
             if attempt == _RETRY_ATTEMPTS or not _is_locked_error(exc):
                 raise
             delay = min(_RETRY_MAX_DELAY, _RETRY_BASE_DELAY * 2**attempt)
