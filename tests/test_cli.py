@@ -110,9 +110,15 @@ def made(tmp_path_factory) -> Path:
     # an output directory holding directories where a training job keeps files of its own
     for name in ("resume.pt", "resume.progress.json", "last.pt"):
         (root / f"beside_{name}" / name).mkdir(parents=True)
+    # per-seed rows of a results archive: latent_4 has one seed at N = 5
+    pd.DataFrame(
+        {"variant": ["baseline"] * 4 + ["latent_4"] * 3, "n_joints": [2, 2, 5, 5, 2, 2, 5], "seed": [0, 1, 0, 1, 0, 1, 0],
+         "solved_ratio": [0.5, 0.6, 0.4, 0.3, 0.9, 1.0, 0.8]}
+    ).to_csv(root / "per_seed.csv", index=False)  # fmt: skip
     return root
 
 
+COMPARE = ["compare", "--per-seed", "{made}/per_seed.csv"]
 SAC_RUN = ["train-sac", "--variant", "baseline", "--n-joints", "2", "--seed", "0"]
 SAC = [*SAC_RUN, "--hyperparameters", HOURS_OF_SAC]
 EVAL = ["evaluate-policy", "--checkpoint", "{made}/policy.pt", "--variant", "baseline", "--n-joints", "2", "--seed", "0",
@@ -453,6 +459,30 @@ CASES = {
     "check-config-of-a-directory": (["check-config", "adir"], "config file adir: Is a directory"),
     "check-config-of-no-file": (["check-config", "none.yaml"], "config file none.yaml: No such file or directory"),
     "check-config-of-a-list": (["check-config", "afile"], "config file afile: not a mapping of keys at its top level"),
+    "compare-pair-without-baseline": (
+        [*COMPARE, "--pairs", "latent_4", "--out", "c.csv"],
+        "--pairs: 'latent_4' is not VARIANT:BASELINE",
+    ),
+    "compare-one-seed-at-an-n": (
+        [*COMPARE, "--pairs", "latent_4:baseline", "--across-n", "a.csv", "--out", "c.csv"],
+        "per_seed.csv: latent_4 against baseline at N = 5: the variant has 1 seed(s)",
+    ),
+    "compare-variant-without-rows": (
+        [*COMPARE, "--pairs", "latent_8:baseline", "--out", "c.csv"],
+        "latent_8 has no per-seed rows",
+    ),
+    "compare-unknown-metric": (
+        [*COMPARE, "--pairs", "latent_4:baseline", "--metric", "episodes", "--out", "c.csv"],
+        "unknown metric 'episodes'; one of solved_ratio, min_distance",
+    ),
+    "compare-a-history-as-per-seed-rows": (
+        ["compare", "--per-seed", "{made}/h.csv", "--pairs", "latent_4:baseline", "--out", "c.csv"],
+        "h.csv: per-seed rows lack the column(s) solved_ratio",
+    ),
+    "compare-no-per-seed-file": (
+        ["compare", "--per-seed", "none.csv", "--pairs", "latent_4:baseline", "--out", "c.csv"],
+        "--per-seed: no such file: none.csv",
+    ),
     "solver-out-under-a-file": (
         ["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "3", "--out", "afile/x/e.csv"],
         "afile is a file",
@@ -562,3 +592,19 @@ def test_commands_run_numpys_blas_on_one_thread(tmp_path, monkeypatch):
         assert main(["check-config", str(config)]) == 0
         assert blas_threads() == [2] * len(seen[0])  # restored afterwards
     assert seen and seen[0] and set(seen[0]) == {1}
+
+
+def test_compare_writes_the_per_n_and_across_n_tables(tmp_path):
+    # N = 2: 0.9, 1.0 against 0.5, 0.6: difference 0.4, se sqrt(0.005 / 2 + 0.005 / 2), df 2, so the interval
+    # 0.4 +- 4.303 * 0.0707 lies above 0; every latent_4 run beats every baseline run: P(X > Y) = 1
+    pd.DataFrame(
+        {"variant": ["baseline", "baseline", "latent_4", "latent_4"], "n_joints": [2] * 4, "seed": [0, 1, 0, 1],
+         "solved_ratio": [0.5, 0.6, 0.9, 1.0]}
+    ).to_csv(tmp_path / "per_seed.csv", index=False)  # fmt: skip
+    argv = ["compare", "--per-seed", str(tmp_path / "per_seed.csv"), "--pairs", "latent_4:baseline",
+            "--n-resamples", "200", "--across-n", str(tmp_path / "across.csv"), "--out", str(tmp_path / "per_n.csv")]  # fmt: skip
+    assert main(argv) == 0
+    per_n, across = pd.read_csv(tmp_path / "per_n.csv"), pd.read_csv(tmp_path / "across.csv")
+    assert per_n["difference"].item() == pytest.approx(0.4)
+    assert per_n["verdict"].item() == "helps"
+    assert across["probability_of_improvement"].item() == 1.0

@@ -488,6 +488,38 @@ def cmd_render_docs(args: argparse.Namespace, run) -> None:
     print(f"{len(args.pages)} page(s) {verb}; {len(changed)} changed: {' '.join(changed)}".rstrip(": "))
 
 
+def cmd_compare(args: argparse.Namespace, run) -> Path:
+    """Each (variant, baseline) pair of ``--pairs`` from a ``per_seed.csv``: per N the difference with its Welch
+    interval and verdict (``--out``), and with ``--across-n`` the IQM and probability of improvement over N
+    (``ikrl.comparison``). Both tables are computed before either is written."""
+    import pandas as pd
+
+    from ikrl import comparison
+
+    def pair(text: str) -> tuple[str, str]:
+        variant, colon, baseline = text.partition(":")
+        if not (colon and variant and baseline):
+            raise ValueError(f"--pairs: {text!r} is not VARIANT:BASELINE")
+        return variant, baseline
+
+    pairs = [pair(text) for text in args.pairs]
+    try:  # what is wrong is in the file (or the pairs asked of it): its name leads the message
+        rows = pd.read_csv(args.per_seed)
+        per_n = comparison.per_n_comparison(rows, pairs, args.metric, args.confidence)
+        across = None
+        if args.across_n:
+            settings = (args.metric, args.confidence, args.n_resamples, args.seed)
+            across = comparison.across_n_comparison(rows, pairs, *settings)
+    except ValueError as error:
+        raise ValueError(f"--per-seed {args.per_seed}: {error}") from error
+    with all_or_nothing([args.out, *([args.across_n] if args.across_n else [])]):
+        out = write_csv(per_n, args.out)
+        if across is not None:
+            run.log_artifact(write_csv(across, args.across_n))
+    run.log_artifact(out)
+    return out
+
+
 def cmd_figure(args: argparse.Namespace, run) -> Path | None:
     """One figure from its flags, or with ``batch`` a list of figure specs (``ikrl.figure_specs``, JSON) in
     one process. Every spec is checked, its input files and output location too, before any is drawn.
@@ -761,6 +793,16 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--n-resamples", type=RESAMPLES, default=10_000, help="as Table 6.1 was made")
     sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="Table 6.1's bootstrap seed")
     sub.add_argument("--commit", help="the commit that ran it (default: this working tree's)")
+
+    sub = command("compare", cmd_compare, "a variant against its baseline per N (Welch) and across N (IQM, P(X > Y))")
+    sub.set_defaults(inputs=("per_seed",), outputs=("out", "across_n"))
+    sub.add_argument("--per-seed", required=True, help="per-seed rows, e.g. docs/results/<config>/per_seed.csv")
+    sub.add_argument("--pairs", nargs="+", required=True, help="VARIANT:BASELINE, e.g. latent_4:baseline")
+    sub.add_argument("--metric", default="solved_ratio", help="solved_ratio (higher is better) or min_distance")
+    sub.add_argument("--across-n", help="also write the across-N table (CSV)")
+    sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95)
+    sub.add_argument("--n-resamples", type=RESAMPLES, default=10_000, help="the across-N stratified bootstrap's")
+    sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="seed of the across-N bootstrap")
 
     sub = commands.add_parser(
         "check-archive",

@@ -8,10 +8,11 @@ stratified bootstrap over tasks and the pandas tables built from them, none of w
 **Per N** (a cell of 5-10 seeds against the baseline's): the difference of means, variant minus baseline, with
 Welch's t interval (Welch 1947, "The generalization of 'Student's' problem when several different population
 variances are involved", Biometrika 34). The pages use Welch: the two arms' variances differ (a baseline that
-solves the whole grid on every seed has almost none), and at 5-10 seeds per arm Welch's t keeps its nominal
-error rate where bootstrap intervals undercover (Colas, Sigaud and Oudeyer 2019, "A Hitchhiker's Guide to
-Statistical Comparisons of Reinforcement Learning Algorithms", which recommends Welch's t-test for such
-samples). Seeds of the two arms are separate training runs, so the samples are independent, not paired.
+solves the whole grid on every seed has almost none), and at 5-10 seeds per arm Welch's t-test stays close to
+its nominal false-positive rate where the bootstrap's exceeds it (Colas, Sigaud and Oudeyer 2019, "A
+Hitchhiker's Guide to Statistical Comparisons of Reinforcement Learning Algorithms", who recommend Welch's
+t-test at such sample sizes). Seeds of the two arms are separate training runs, so the samples are independent,
+not paired.
 ``bootstrap_difference_ci`` (a percentile bootstrap resampling each arm on its own) is there as a check of the
 Welch interval, not for the verdict.
 
@@ -24,7 +25,9 @@ counting 1/2, averaged over tasks). Their intervals come from rliable's stratifi
 runs resampled with replacement within that task (``StratifiedBootstrap``), the two algorithms of a
 probability of improvement independently (``StratifiedIndependentBootstrap``), percentile intervals. Tasks may
 have different numbers of runs here (rliable needs a runs x tasks matrix). Every resample is drawn from a
-``numpy.random.Generator`` seeded by the ``seed`` argument, one spawned stream per algorithm.
+``numpy.random.Generator`` seeded by the ``seed`` argument, one spawned stream per algorithm. The IQM pools
+scores of different N, which rliable does with normalised scores: the solved ratio is one (a share of the
+grid); the closest distance is not, so its IQM leans on the Ns with the largest distances.
 
 Scores are oriented by the metric: a higher solved ratio is better, a lower closest distance is
 (``METRICS``); differences and IQMs keep the metric's units, verdicts and the probability of improvement mean
