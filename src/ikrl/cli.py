@@ -37,6 +37,7 @@ from threadpoolctl import threadpool_limits
 from ikrl.arguments import UsageError, check_files_beside, check_locations, int_at_least, real_in
 from ikrl.env import EnvRules
 from ikrl.io import all_or_nothing, write_csv
+from ikrl.latent.kinds import LATENT_KINDS
 from ikrl.solvers import SOLVERS
 from ikrl.stats import MIN_RESAMPLES
 from ikrl.variants import POLICY_VARIANTS
@@ -748,7 +749,7 @@ def build_parser() -> argparse.ArgumentParser:
         "train a VAE or regressor for one seed or a population of seeds; --out is best.pt",
     )
     sub.set_defaults(inputs=("dataset",), outputs=("out", "history"))
-    sub.add_argument("--kind", required=True, choices=("vae", "supervised"))
+    sub.add_argument("--kind", required=True, choices=tuple(LATENT_KINDS))
     sub.add_argument("--n-joints", type=POSITIVE, required=True)
     sub.add_argument("--latent-dim", type=NON_NEGATIVE, default=0, help="VAE latent size; 0 for supervised")
     sub.add_argument("--loss", required=True, choices=("distance", "imitation"))

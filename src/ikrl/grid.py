@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ikrl.latent.kinds import has_latent_dim
+
 Config = Mapping[str, Any]
 
 
@@ -133,7 +135,7 @@ def latent_groups(config: Config) -> list[tuple[str, str, int, int]]:
     """
     groups = []
     for experiment in config["latent"]["experiments"]:
-        dims = experiment.get("latent_dims", [0]) if experiment["kind"] == "vae" else [0]
+        dims = experiment.get("latent_dims", [0]) if has_latent_dim(experiment["kind"]) else [0]
         groups += [(experiment["kind"], experiment["loss"], n, d) for n in experiment["n_joints"] for d in dims]
     return groups
 
@@ -240,9 +242,9 @@ def check_experiments(config: Config) -> None:
     """Refuse a ``kind: vae`` entry of ``latent.experiments`` without ``latent_dims``, naming the entry:
     a VAE needs its latent sizes (a supervised model has none)."""
     for i, experiment in enumerate((config.get("latent") or {}).get("experiments") or []):
-        if experiment.get("kind") == "vae" and "latent_dims" not in experiment:
+        if has_latent_dim(experiment.get("kind")) and "latent_dims" not in experiment:
             raise ValueError(
-                f"config key latent.experiments[{i}].latent_dims is missing: the vae experiment "
+                f"config key latent.experiments[{i}].latent_dims is missing: the {experiment['kind']} experiment "
                 f"(loss {experiment.get('loss')}, n_joints {experiment.get('n_joints')}) needs its latent sizes, "
                 "e.g. latent_dims: [2, 4, 8]"
             )
@@ -278,6 +280,7 @@ def check_selections(config: Config) -> None:
         from ikrl.latent import LatentConfig
 
         try:
-            LatentConfig.thesis(kind, 2, latent_dim=2 if kind == "vae" else None, loss="distance", **hyperparameters)
+            LatentConfig.thesis(kind, 2, latent_dim=2 if has_latent_dim(kind) else None, loss="distance",
+                                **hyperparameters)  # fmt: skip
         except (TypeError, ValueError) as error:
             raise ValueError(f"config key latent.hyperparameters.{kind} (no experiment uses it yet): {error}") from None

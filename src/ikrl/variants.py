@@ -25,7 +25,9 @@ class PolicyVariant:
 
     ``actor``: the checkpoint's actor type ("gaussian", "latent", "super"). For the latent ones,
     ``latent_kind`` / ``loss`` / ``latent_dim`` name the latent-model group of Table 5.1 whose
-    selected checkpoint the actor freezes (``latent_dim`` None for the supervised regressor).
+    selected checkpoint the actor freezes (``latent_kind``: a name of ``ikrl.latent.kinds.LATENT_KINDS``,
+    whose record's actor class has this ``actor`` type; ``latent_dim`` None for a kind without one, the
+    supervised regressor).
     """
 
     name: str

@@ -3,11 +3,11 @@
 A checkpoint is ``{"format_version": 1, "state_dict": {name: tensor}, "metadata": {...}}`` with
 plain Python values only, so ``torch.load(path, weights_only=True)`` reads it (and refuses pickled
 code). Metadata (:func:`checkpoint_metadata` and the per-file keys ``train_latent`` adds):
-``kind`` ("vae" | "supervised"), ``n_joints``, ``latent_dim`` (None for supervised), ``loss``
-("distance" | "imitation"), ``seed``, ``role`` ("best" | "last"), ``epoch``, ``val_loss``,
-``val_distance``, ``test_loss``, ``test_distance``, ``model`` (constructor arguments), ``config``
-(:meth:`LatentConfig.to_dict`), ``dataset`` (the dataset's metadata), ``dataset_path``,
-``ikrl_version``, ``torch_version``.
+``kind`` (a name of ``ikrl.latent.kinds.LATENT_KINDS``: "vae" | "supervised"), ``n_joints``,
+``latent_dim`` (None for a kind without one), ``loss`` ("distance" | "imitation"), ``seed``, ``role``
+("best" | "last"), ``epoch``, ``val_loss``, ``val_distance``, ``test_loss``, ``test_distance``, ``model``
+(constructor arguments), ``config`` (:meth:`LatentConfig.to_dict`), ``dataset`` (the dataset's metadata),
+``dataset_path``, ``ikrl_version``, ``torch_version``.
 
 Table 5.1's selection (``ikrl.latent.select``) and the SAC actors that freeze a latent model
 (``ikrl.sac.latent_actors``) read checkpoints through :func:`load_checkpoint` /
@@ -25,7 +25,7 @@ import torch
 
 from ikrl.io import atomic_output, first_non_finite, load_weights_only
 from ikrl.latent.config import LatentConfig
-from ikrl.latent.models import CVAE, Regressor, build_model
+from ikrl.latent.models import LatentModel, build_model
 
 CHECKPOINT_FORMAT_VERSION = 1
 
@@ -33,7 +33,7 @@ CHECKPOINT_FORMAT_VERSION = 1
 def checkpoint_metadata(
     config: LatentConfig,
     seed: int,
-    model: CVAE | Regressor,
+    model: LatentModel,
     dataset_metadata: Mapping[str, Any],
     dataset_path: str | os.PathLike,
 ) -> dict[str, Any]:
@@ -55,7 +55,7 @@ def checkpoint_metadata(
     }
 
 
-def save_checkpoint(path: str | os.PathLike, model: CVAE | Regressor, metadata: Mapping[str, Any]) -> Path:
+def save_checkpoint(path: str | os.PathLike, model: LatentModel, metadata: Mapping[str, Any]) -> Path:
     """Write ``{"format_version", "state_dict", "metadata"}`` to ``path`` atomically."""
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
     payload = {"format_version": CHECKPOINT_FORMAT_VERSION, "state_dict": state, "metadata": dict(metadata)}
@@ -92,7 +92,7 @@ def load_latent_model(
     expect_kind: str | None = None,
     expect_n_joints: int | None = None,
     expect_latent_dim: int | None = None,
-) -> tuple[CVAE | Regressor, dict[str, Any]]:
+) -> tuple[LatentModel, dict[str, Any]]:
     """Rebuild the model of a checkpoint, in eval mode, and return it with its metadata.
 
     Each ``expect_*`` that is not None must equal the checkpoint's value, else ValueError

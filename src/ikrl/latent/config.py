@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from ikrl.data import MODES, TARGET_MODES
-from ikrl.latent.models import ACTIVATIONS, CVAE, FEATURES, Regressor
+from ikrl.latent.kinds import LATENT_KINDS, latent_kind
+from ikrl.latent.models import ACTIVATIONS, FEATURES, LatentModel
 from ikrl.validation import (
     is_int,
     require_bool,
@@ -28,12 +29,11 @@ from ikrl.validation import (
     require_real,
 )
 
-KINDS = ("vae", "supervised")
+KINDS = tuple(LATENT_KINDS)
 LOSSES = ("distance", "imitation")
 PRECISIONS = ("float32", "bfloat16")
 
 THESIS_IMITATION_WEIGHT = 0.01
-THESIS_SUPERVISED = {"learning_rate": 0.0015, "num_epochs": 3001}
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,8 @@ class LatentConfig:
     """Hyperparameters of one latent-model run; defaults are Table 9.2 (the VAE).
 
     Model
-        kind: "vae" (the conditional VAE) or "supervised" (the regressor).
+        kind: a name of ``ikrl.latent.kinds.LATENT_KINDS``: "vae" (the conditional VAE) or
+            "supervised" (the regressor).
         n_joints: N. latent_dim: VAE latent size (thesis 2, 4, 8); None (or 0) for supervised.
         encoder_hidden, decoder_hidden: VAE hidden sizes ([128, 128], [256, 256]).
         regressor_hidden: the supervised model's hidden sizes ([256, 256], thesis code).
@@ -116,11 +117,13 @@ class LatentConfig:
             require_choice(f"LatentConfig.{name}", getattr(self, name), allowed)
         for name, low in {"n_joints": 1, "num_epochs": 1, "val_interval": 1, "batch_size": 1}.items():
             require_int(f"LatentConfig.{name}", getattr(self, name), low)
-        if self.kind == "vae":
+        if latent_kind(self.kind).has_latent_dim:
             if not is_int(self.latent_dim) or self.latent_dim < 1:
-                raise ValueError(f"LatentConfig.latent_dim must be an int >= 1 for kind 'vae', got {self.latent_dim!r}")
+                raise ValueError(
+                    f"LatentConfig.latent_dim must be an int >= 1 for kind {self.kind!r}, got {self.latent_dim!r}"
+                )
         elif self.latent_dim not in (None, 0):
-            raise ValueError(f"LatentConfig.latent_dim must be None for kind 'supervised', got {self.latent_dim!r}")
+            raise ValueError(f"LatentConfig.latent_dim must be None for kind {self.kind!r}, got {self.latent_dim!r}")
         else:
             object.__setattr__(self, "latent_dim", None)
         bounds = {"learning_rate": {"greater_than": 0}, "action_min": {}, "action_max": {},
@@ -145,12 +148,13 @@ class LatentConfig:
     ) -> LatentConfig:
         """The thesis's settings for one experiment of docs/thesis.md §6.
 
-        VAE: Table 9.2. Supervised: lr 0.0015, 3001 epochs. ``loss="imitation"``: target
-        mode "action" and imitation weight 0.01. ``overrides`` go last.
+        Table 9.2, then the kind's ``thesis_settings`` (``ikrl.latent.kinds``; supervised: lr 0.0015,
+        3001 epochs). ``loss="imitation"``: target mode "action" and imitation weight 0.01.
+        ``overrides`` go last.
         """
         settings: dict[str, Any] = {"kind": kind, "n_joints": n_joints, "latent_dim": latent_dim, "loss": loss}
-        if kind == "supervised":
-            settings.update(THESIS_SUPERVISED)
+        if isinstance(kind, str) and kind in LATENT_KINDS:  # another value: refused by the checks, naming it
+            settings.update(LATENT_KINDS[kind].thesis_settings)
         if loss == "imitation":
             settings.update(target_mode="action", imitation_loss_weight=THESIS_IMITATION_WEIGHT)
         return cls(**{**settings, **overrides})
@@ -178,10 +182,6 @@ class LatentConfig:
             raise ValueError("LatentConfig needs 'n_joints'")
         return cls(**fields)
 
-    def build_model(self) -> CVAE | Regressor:
-        """A freshly initialised model (uses torch's global generator)."""
-        common = {"activation": self.activation, "postprocess": self.postprocess,
-                  "action_min": self.action_min, "action_max": self.action_max, "features": self.features}  # fmt: skip
-        if self.kind == "vae":
-            return CVAE(self.n_joints, self.latent_dim, self.encoder_hidden, self.decoder_hidden, **common)
-        return Regressor(self.n_joints, self.regressor_hidden, **common)
+    def build_model(self) -> LatentModel:
+        """A freshly initialised model of this config's kind (uses torch's global generator)."""
+        return latent_kind(self.kind).model_class.from_config(self)

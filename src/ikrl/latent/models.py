@@ -31,11 +31,16 @@ postprocess=...)``; both are differentiable in every input.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import torch
 from torch import nn
+
+from ikrl.latent.kinds import latent_kind
+
+if TYPE_CHECKING:
+    from ikrl.latent.config import LatentConfig
 
 ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU}
 FEATURES = ("raw", "relative")
@@ -118,7 +123,7 @@ class VAEOutput(NamedTuple):
 class CVAE(nn.Module):
     """Conditional VAE: x = goal (2), condition c = state features; output N joint actions."""
 
-    kind = "vae"
+    kind = "vae"  # its record in ikrl.latent.kinds
 
     def __init__(
         self,
@@ -153,6 +158,12 @@ class CVAE(nn.Module):
         self.encoder = mlp(2 + condition, encoder_hidden, 2 * self.latent_dim, activation)
         self.decoder = mlp(self.latent_dim + condition, decoder_hidden, self.n_joints, activation)
         self.postprocessor = PostProcessor(postprocess, action_min, action_max)
+
+    @classmethod
+    def from_config(cls, config: LatentConfig) -> CVAE:
+        """A freshly initialised VAE of ``config`` (uses torch's global generator)."""
+        return cls(config.n_joints, config.latent_dim, config.encoder_hidden, config.decoder_hidden,
+                   **_common_arguments(config))  # fmt: skip
 
     def encode(self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(mu, log_sigma)`` of q(z | x = goal, c = state features)."""
@@ -192,7 +203,7 @@ class CVAE(nn.Module):
 class Regressor(nn.Module):
     """Supervised model: (goal, state features) of (target, ee, q) -> N joint actions."""
 
-    kind = "supervised"
+    kind = "supervised"  # its record in ikrl.latent.kinds
     latent_dim = None
 
     def __init__(
@@ -222,6 +233,11 @@ class Regressor(nn.Module):
         self.net = mlp(2 + state_dim(self.features, self.n_joints), hidden, self.n_joints, activation)
         self.postprocessor = PostProcessor(postprocess, action_min, action_max)
 
+    @classmethod
+    def from_config(cls, config: LatentConfig) -> Regressor:
+        """A freshly initialised regressor of ``config`` (uses torch's global generator)."""
+        return cls(config.n_joints, config.regressor_hidden, **_common_arguments(config))
+
     def predict(
         self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None
     ) -> torch.Tensor:
@@ -234,10 +250,16 @@ class Regressor(nn.Module):
         return self.predict(target, ee, q, postprocess)
 
 
-def build_model(kind: str, hparams: dict[str, Any]) -> CVAE | Regressor:
+LatentModel = CVAE | Regressor
+"""A model of any kind of ``ikrl.latent.kinds.LATENT_KINDS`` (their model classes)."""
+
+
+def build_model(kind: str, hparams: dict[str, Any]) -> LatentModel:
     """Rebuild a model from its ``kind`` and ``hparams`` (as stored in a checkpoint)."""
-    if kind == "vae":
-        return CVAE(**hparams)
-    if kind == "supervised":
-        return Regressor(**hparams)
-    raise ValueError(f"unknown latent model kind {kind!r}; expected 'vae' or 'supervised'")
+    return latent_kind(kind).model_class(**hparams)
+
+
+def _common_arguments(config: LatentConfig) -> dict[str, Any]:
+    """The constructor arguments every kind takes from a config: activation, post-processor, features."""
+    return {"activation": config.activation, "postprocess": config.postprocess,
+            "action_min": config.action_min, "action_max": config.action_max, "features": config.features}  # fmt: skip

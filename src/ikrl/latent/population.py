@@ -40,7 +40,8 @@ from ikrl.grid import check_seeds
 from ikrl.latent import resume as latent_resume
 from ikrl.latent.checkpoint import checkpoint_metadata, save_checkpoint
 from ikrl.latent.config import LatentConfig
-from ikrl.latent.models import CVAE, Regressor
+from ikrl.latent.kinds import latent_kind
+from ikrl.latent.models import LatentModel
 from ikrl.latent.objective import SplitTensors, autocast, check_finite, evaluate_model, objective_terms
 from ikrl.latent.train import (
     LatentTrainingResult,
@@ -56,19 +57,16 @@ BATCHINGS = ("stacked", "sequential")
 
 class _Member(nn.Module):
     """One model as a function of its inputs and the reparameterisation noise (no generator inside,
-    so ``vmap`` can run it): (action, mu, log_sigma); mu and log_sigma None for the regressor."""
+    so ``vmap`` can run it): (action, mu, log_sigma), its kind's objective outputs; mu and log_sigma
+    None for a model without a latent; ``eps`` None: ``z = mu``."""
 
-    def __init__(self, model: CVAE | Regressor) -> None:
+    def __init__(self, model: LatentModel) -> None:
         super().__init__()
         self.model = model
+        self.outputs = latent_kind(model.kind).objective_outputs
 
     def forward(self, target, ee, q, eps=None):
-        model = self.model
-        if isinstance(model, CVAE):
-            mu, log_sigma = model.encode(target, ee, q)
-            z = mu if eps is None else mu + torch.exp(log_sigma) * eps
-            return model.decode(z, ee, q), mu, log_sigma
-        return model(target, ee, q), None, None
+        return tuple(self.outputs(self.model, target, ee, q, None if eps is None else lambda mu: eps))
 
 
 def train_latent_population(
@@ -158,7 +156,7 @@ def _train_stacked(config, dataset_path, out_dirs, seeds, loggers, progress, res
     from tqdm import tqdm
 
     dataset, lengths, (train, val, test) = training_data(config, dataset_path)
-    n, vae = len(seeds), config.kind == "vae"
+    n, draws_noise = len(seeds), latent_kind(config.kind).has_latent_dim  # a latent is sampled in training
 
     previous_threads = torch.get_num_threads()
     if config.num_threads is not None:
@@ -186,7 +184,7 @@ def _train_stacked(config, dataset_path, out_dirs, seeds, loggers, progress, res
             return vmap(member_objective, in_dims=(0, 0, split_dims, split_dims, split_dims, label_dim,
                                                    0 if with_noise else None))  # fmt: skip
 
-        shared_batch, own_batch, plain = batched(None, vae), batched(0, vae), batched(None, False)
+        shared_batch, own_batch, plain = batched(None, draws_noise), batched(0, draws_noise), batched(None, False)
 
         n_train = len(train)
         starts = range(0, n_train, config.batch_size)
@@ -231,7 +229,7 @@ def _train_stacked(config, dataset_path, out_dirs, seeds, loggers, progress, res
                         run = own_batch
                     size = batch.q.shape[-2]
                     eps = None
-                    if vae:
+                    if draws_noise:
                         eps = torch.stack([torch.randn((size, config.latent_dim), generator=g) for g in generators])
                     with autocast(config):
                         losses, terms = run(params, buffers, batch.target, batch.ee, batch.q, batch.label, eps)

@@ -31,18 +31,23 @@ travel in the SAC checkpoint's state dict, so a checkpoint is self-contained.
 
 The training loops act through the numpy form of ``g`` (``ikrl.sac.numpy_acting.NumpyFrozenModel``,
 tested against :meth:`_FrozenModelActor.env_action`).
+
+Each latent model kind's record (``ikrl.latent.kinds``) names its actor class here;
+:func:`frozen_model_actor_factory` builds the actor of a checkpoint's kind through
+:meth:`_FrozenModelActor.around_frozen_model`, which every such class implements.
 """
 
 from __future__ import annotations
 
 import os
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
+from ikrl.latent.kinds import latent_kind
 from ikrl.latent.models import CVAE, Regressor
 from ikrl.sac import numpy_acting
 from ikrl.sac.config import SACConfig
@@ -52,10 +57,13 @@ from ikrl.sac.policies import Actor, SquashedGaussian, register_actor
 class _FrozenModelActor(Actor):
     """The shared part: a policy over ``output_dim`` dims, a scale, a frozen network, a tanh.
 
-    Subclasses set ``actor_type``, build ``self.model`` and implement ``_raw_action(scaled_y, obs)``.
+    Subclasses set ``actor_type`` (and ``needs_position_scale``), build ``self.model`` and implement
+    ``_raw_action(scaled_y, obs)`` and :meth:`around_frozen_model`.
     """
 
     model: nn.Module
+    needs_position_scale: ClassVar[bool] = False
+    """Whether the policy's output is scaled by the arm's reach (``position_scale``)."""
 
     def _setup(
         self,
@@ -98,6 +106,13 @@ class _FrozenModelActor(Actor):
         )  # fmt: skip
         actor.model.load_state_dict(model.state_dict())
         return actor
+
+    @classmethod
+    def around_frozen_model(
+        cls, model: nn.Module, obs_dim: int, config: SACConfig, position_scale: float | None, source: dict[str, Any]
+    ) -> _FrozenModelActor:
+        """The actor :func:`frozen_model_actor_factory` makes around ``model`` (a copy of its weights)."""
+        raise NotImplementedError
 
     def init_kwargs(self) -> dict[str, Any]:
         return dict(self._kwargs)
@@ -168,6 +183,10 @@ class LatentActor(_FrozenModelActor):
         """A LatentActor around a copy of ``model``'s weights (the caller's model is not touched)."""
         return cls._around(model, obs_dim, config, config.latent_scale, source=source)
 
+    @classmethod
+    def around_frozen_model(cls, model, obs_dim, config, position_scale, source) -> LatentActor:
+        return cls.from_model(model, obs_dim, config, source)  # scaled by config.latent_scale, not the reach
+
     @property
     def latent_dim(self) -> int:
         return self.output_dim
@@ -185,6 +204,7 @@ class SuperActor(_FrozenModelActor):
     """
 
     actor_type = "super"
+    needs_position_scale = True
 
     def __init__(
         self,
@@ -221,6 +241,10 @@ class SuperActor(_FrozenModelActor):
         """A SuperActor around a copy of ``model``'s weights."""
         return cls._around(model, obs_dim, config, float(position_scale), source=source)
 
+    @classmethod
+    def around_frozen_model(cls, model, obs_dim, config, position_scale, source) -> SuperActor:
+        return cls.from_model(model, obs_dim, config, float(position_scale), source)
+
     def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         return self.model.predict(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES], postprocess=False)
 
@@ -239,23 +263,24 @@ def frozen_model_actor_factory(
     The checkpoint is loaded (``weights_only``) and checked *now*, before any training: its kind,
     N and latent dimension must be the ones asked for, and (given ``segment_length``, the SAC
     arm's) its dataset's arm must have those segments, else ValueError naming the file.
-    ``kind`` "vae" -> :class:`LatentActor`; "supervised" -> :class:`SuperActor` (needs
-    ``position_scale``, the arm's reach).
+    The actor is the kind's ``actor_class`` (``ikrl.latent.kinds``): "vae" -> :class:`LatentActor`
+    (needs ``latent_dim``); "supervised" -> :class:`SuperActor` (needs ``position_scale``, the arm's reach).
     """
     from ikrl.latent.checkpoint import load_latent_model
 
-    if kind not in ("vae", "supervised"):
-        raise ValueError(f"unknown latent model kind {kind!r}; expected 'vae' or 'supervised'")
-    if kind == "vae" and latent_dim is None:
-        raise ValueError("a LatentActor needs the decoder's latent_dim")
-    if kind == "supervised" and position_scale is None:
-        raise ValueError("a SuperActor needs position_scale (the arm's reach)")
+    record = latent_kind(kind)
+    actor_class = record.actor_class
+    if record.has_latent_dim and latent_dim is None:
+        raise ValueError(f"a {actor_class.__name__} needs the model's latent_dim")
+    if actor_class.needs_position_scale and position_scale is None:
+        raise ValueError(f"a {actor_class.__name__} needs position_scale (the arm's reach)")
     path = os.fspath(checkpoint)
     if not os.path.exists(path):
         raise FileNotFoundError(f"latent-model checkpoint {path} does not exist")
     model, metadata = load_latent_model(
-        path, expect_kind=kind, expect_n_joints=int(n_joints), expect_latent_dim=latent_dim if kind == "vae" else None
-    )
+        path, expect_kind=kind, expect_n_joints=int(n_joints),
+        expect_latent_dim=latent_dim if record.has_latent_dim else None,
+    )  # fmt: skip
     trained_on = (metadata.get("dataset") or {}).get("segment_lengths")
     if segment_length is not None and trained_on is not None:
         if not np.allclose(trained_on, float(segment_length), rtol=1e-9, atol=0.0):
@@ -269,8 +294,6 @@ def frozen_model_actor_factory(
     def make_actor(obs_dim: int, action_dim: int, config: SACConfig) -> Actor:
         if action_dim != model.n_joints:
             raise ValueError(f"{path}: the latent model is for N = {model.n_joints}, the arm has N = {action_dim}")
-        if kind == "vae":
-            return LatentActor.from_model(model, obs_dim, config, source)
-        return SuperActor.from_model(model, obs_dim, config, float(position_scale), source)
+        return actor_class.around_frozen_model(model, obs_dim, config, position_scale, source)
 
     return make_actor

@@ -14,7 +14,8 @@ this module's; a change of its arithmetic changes them.)
 * :class:`NumpyStackedPolicy`: the same for the S policies of a
   :class:`~ikrl.sac.stacked.StackedPolicy`, one input and one given noise vector per seed;
 * :class:`NumpyFrozenModel`: the deterministic map ``g(y, s)`` of a ``LatentActor`` (frozen CVAE
-  decoder) or ``SuperActor`` (frozen regressor), for one sample or a batch;
+  decoder) or ``SuperActor`` (frozen regressor), for one sample or a batch, built by the model kind's
+  ``numpy_form`` (``ikrl.latent.kinds``): :func:`vae_numpy_form`, :func:`regressor_numpy_form`;
 * :func:`explore`: the single-seed loop's action, ``Actor.explore`` of the plain and the
   frozen-model actors.
 
@@ -36,9 +37,11 @@ import numpy as np
 from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
-from ikrl.latent.models import CVAE, Regressor, goal_features, state_features_numpy
+from ikrl.latent.kinds import LATENT_KINDS
+from ikrl.latent.models import goal_features, state_features_numpy
 
 if TYPE_CHECKING:
+    from ikrl.latent.models import CVAE, Regressor
     from ikrl.sac.policies import MLP, Actor, SquashedGaussian
     from ikrl.sac.stacked import StackedPolicy
 
@@ -210,9 +213,8 @@ class NumpyStackedPolicy(_CachedPerNetwork):
 class NumpyFrozenModel(_CachedPerNetwork):
     """``env_action`` of a ``LatentActor`` or ``SuperActor``: ``g(y, s) = tanh(model(scale * y, ee, q))``.
 
-    The model's network, with its input built as the model builds it: the CVAE's decoder on
-    ``(z, state features)`` (``CVAE.decode``), the regressor's net on ``(goal features, state
-    features)`` (``Regressor.predict``); both without their post-processor (the actor's tanh instead).
+    The model's acting network (its kind's ``acting_network``), with its input built as the model builds
+    it (its kind's ``numpy_form``), without its post-processor (the actor's tanh instead).
     """
 
     def __init__(self, net: NumpyMLP, scale: float, model_input: Callable[..., np.ndarray]) -> None:
@@ -225,32 +227,38 @@ class NumpyFrozenModel(_CachedPerNetwork):
         """The numpy form of ``actor``'s frozen model; None for an actor without one of these models."""
         # the submodule itself, not getattr: for an actor without one that would raise and catch on every step
         model = actor._modules.get("model")
-        if not isinstance(model, (CVAE, Regressor)):
+        kind = LATENT_KINDS.get(getattr(model, "kind", None))  # None: no latent model (a plain actor)
+        if kind is None or not isinstance(model, kind.model_class):
             return None
         # keyed by the network it views (not the CVAE's encoder too): the key is read on every step
-        viewed = model.decoder if isinstance(model, CVAE) else model.net
-        return cls._cached(actor, viewed, lambda: cls._build(model, actor.scale))
-
-    @classmethod
-    def _build(cls, model: CVAE | Regressor, scale: float) -> NumpyFrozenModel:
-        features = model.features
-        if isinstance(model, CVAE):
-
-            def decoder_input(z: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
-                return np.concatenate((z, state_features_numpy(ee, q, features)), axis=-1)
-
-            return cls(NumpyMLP.from_sequential(model.decoder), scale, decoder_input)
-
-        def regressor_input(target: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
-            return np.concatenate((goal_features(target, ee, features), state_features_numpy(ee, q, features)), axis=-1)
-
-        return cls(NumpyMLP.from_sequential(model.net), scale, regressor_input)
+        viewed = getattr(model, kind.acting_network)
+        return cls._cached(actor, viewed, lambda: kind.numpy_form(model, actor.scale))
 
     def env_action(self, y: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """y (d,) and obs (obs_dim,), or a batch of both ((B, d), (B, obs_dim)) -> joint actions (..., N)."""
         scaled = y.astype(np.float32) * self.scale
         x = self.model_input(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES])
         return np.tanh(self.net(x))
+
+
+def vae_numpy_form(model: CVAE, scale: float) -> NumpyFrozenModel:
+    """The CVAE's decoder on ``(z, state features)``, as ``CVAE.decode`` builds its input."""
+    features = model.features
+
+    def decoder_input(z: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.concatenate((z, state_features_numpy(ee, q, features)), axis=-1)
+
+    return NumpyFrozenModel(NumpyMLP.from_sequential(model.decoder), scale, decoder_input)
+
+
+def regressor_numpy_form(model: Regressor, scale: float) -> NumpyFrozenModel:
+    """The regressor's net on ``(goal features, state features)``, as ``Regressor.predict`` builds its input."""
+    features = model.features
+
+    def regressor_input(target: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.concatenate((goal_features(target, ee, features), state_features_numpy(ee, q, features)), axis=-1)
+
+    return NumpyFrozenModel(NumpyMLP.from_sequential(model.net), scale, regressor_input)
 
 
 def explore(actor: Actor, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
