@@ -288,7 +288,7 @@ FAULTS = "ikrl-faults"
 SAC_DIR = "results/faults/sac/baseline/N2_seed0"
 POLICY = f"{SAC_DIR}/policy.pt"
 EVALUATION = "results/faults/evaluation/baseline/N2_seed0.csv"
-N_EPISODES, INTERVAL = 12, 3
+N_EPISODES, INTERVAL = 30, 3  # the kills come after episodes 5 and 8: the job must not end first on a loaded host
 
 
 @pytest.fixture(scope="module")
