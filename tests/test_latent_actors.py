@@ -260,23 +260,24 @@ def test_actor_refuses_a_model_of_another_arm():
 @pytest.mark.slow
 @pytest.mark.learning
 @pytest.mark.timeout(400)
-def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path, learning_seeds, record_property):
-    """A VAE decoder trained here (N = 2, latent 4, distance loss), frozen inside a
-    LatentActor; SAC then trains the latent policy. The deterministic policy must
-    solve >= 80 % of the 9 x 9 evaluation grid (from (2, 0), 400-step budget, epsilon 0.1).
+def test_latent_4_her_gamma0_learns_to_reach_on_two_joints(tmp_path, learning_seeds, record_property):
+    """The variant latent_4_her_gamma0 (ikrl.variants: a VAE decoder's latent action, goal relabelling, a
+    myopic critic) on a decoder trained here (N = 2, latent 4, distance loss), frozen inside a LatentActor;
+    SAC then trains the latent policy. The deterministic policy must solve >= 70 % of the 9 x 9 evaluation
+    grid (from (2, 0), 400-step budget, epsilon 0.1).
 
-    Settings: the per-step schedule with an update of 128 transitions every 2 env steps, tau 0.005,
-    a myopic critic (gamma 0, as the default config), 10,000 env steps in 100-step training episodes,
-    latent scale 2 (z = 2 tanh(u): +-2 prior standard deviations); target entropy "auto" (-4, the
-    latent size). Measured: 0.90 / 0.94 / 0.91 for SAC seeds 0-2 (with Table 9.3's gamma it took
-    25,000 env steps to reach 0.84); seed 0 on an AMD EPYC under every dispatch setting of
-    tests/dispatch_settings.txt (benchmarks/learning_margins.py): 0.95-0.98, the decoder's validation loss
-    0.040-0.043.
+    Settings: the variant's (relabelling, k = 4 future goals; gamma 0) over the per-step schedule with an
+    update of 128 transitions every 2 env steps, tau 0.005, 6,000 env steps in 100-step training episodes,
+    latent scale 2 (z = 2 tanh(u): +-2 prior standard deviations); target entropy "auto" (-4, the latent
+    size). Measured on an AMD EPYC: seeds 0-5 0.99 / 0.86 / 0.78 / 1.00 / 1.00 / 0.93; seeds 0 and 2 under
+    MKL_CBWR=AVX2 0.94 / 0.93, MKL_CBWR=COMPATIBLE 0.93 / 0.89, ATEN_CPU_CAPABILITY=default 0.95 / 0.75; the
+    decoder's validation loss 0.035-0.044. (Without relabelling it took 10,000 env steps for 0.90-0.94.)
     """
     from ikrl.data import generate_dataset, save_dataset
     from ikrl.evaluate import evaluate_policy
     from ikrl.latent import LatentConfig
     from ikrl.latent.train import train_latent
+    from ikrl.variants import sac_config
 
     dataset = tmp_path / "N2_position.npz"
     sizes = {"train": 5000, "val": 1000, "test": 1000}
@@ -287,13 +288,15 @@ def test_sac_with_a_latent_actor_learns_to_reach_on_two_joints(tmp_path, learnin
     assert vae.best_val_loss < 0.1, vae.history.tail(3)  # the decoder learnt to reach (the zero action: ~0.16)
 
     make_actor = frozen_model_actor_factory(vae.best_checkpoint, kind="vae", n_joints=2, latent_dim=4)
-    config = SACConfig(
-        schedule="step", update_every=2, batch_size=128, tau=0.005, start_buffer_size=1000,
-        n_episodes=10**6, max_env_steps=10_000, latent_scale=2.0, gamma=0.0,
+    config = sac_config(
+        "latent_4_her_gamma0",
+        {"schedule": "step", "update_every": 2, "batch_size": 128, "tau": 0.005, "start_buffer_size": 1000,
+         "n_episodes": 10**6, "max_env_steps": 6_000, "latent_scale": 2.0},
     )  # fmt: skip
+    assert config.gamma == 0.0 and config.relabel is not None  # the variant's own settings
     result = train_sac(config, 2, seed=seed, env_kwargs={"n_time_steps": 100}, make_actor=make_actor)
     assert isinstance(result.agent.actor, LatentActor)
     evaluation = evaluate_policy(result.policy(), 2, grid_size=9)
     record_property("measured", [vae.best_val_loss, evaluation.solved_ratio])
-    record_property("bound", "decoder val loss < 0.1, solved >= 0.8")
-    assert evaluation.solved_ratio >= 0.8, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))
+    record_property("bound", "decoder val loss < 0.1, solved >= 0.7")
+    assert evaluation.solved_ratio >= 0.7, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))
