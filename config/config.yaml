@@ -69,7 +69,7 @@ sac:
   # the figures fig_sac_*_solved_ratio.png (solved ratio against env steps). Changes nothing of the training.
   learning_curve: {every: 4500, grid_size: 9}
   # N = 2 stops at 27,000 env steps: the baseline's and baseline_her's learning curves reach 0.95-1.00 of the
-  # grid by then (docs/findings.md, "Learning curves"), and the 40 % saved at N = 2 keeps the report near 30 minutes.
+  # grid by then (docs/findings.md, "Learning curves"), and stopping there saves 40 % of an N = 2 run.
   by_n_joints:
     2: {max_env_steps: 27000}
   log_prob_last_episodes: 50

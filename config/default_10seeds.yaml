@@ -1,8 +1,8 @@
 # Overlay on config/config.yaml: every latent and supervised cell of the thesis's Table 6.1 (docs/thesis.md §6: the VAE
 # rows at N = 2, 5, 10, 15, the supervised rows at N = 2, 5, 10), and the baseline rows beside them, with 10 seeds at
 # the default config's budget: 45,000 env steps a run (27,000 at N = 2), ~11,000 updates against the thesis's
-# 100,000, gamma 0, the default's latent models. Issue 14's target "at every Table 6.1 cell a documented setting
-# whose 10-seed mean is at or above the thesis's value at no more than its budget": config/thesis_her.yaml's
+# 100,000, gamma 0, the default's latent models. The question "is there, at every Table 6.1 cell, a documented setting
+# whose 10-seed mean is at or above the thesis's value at no more than its budget?": config/thesis_her.yaml's
 # baseline_her_gamma0 meets it for the baseline row at every N; this config measures the other rows.
 #   snakemake reports/table_6_1.csv --cores 2 --configfile config/config.yaml config/default_10seeds.yaml
 # Results go to results/default_10seeds (the name below), the MLflow experiment ikrl-default-10seeds.

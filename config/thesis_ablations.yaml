@@ -1,4 +1,4 @@
-# Overlay on config/thesis.yaml: what moves the solved ratio at the thesis protocol (issue 14).
+# Overlay on config/thesis.yaml: what moves the solved ratio at the thesis protocol.
 # The thesis code's two SAC defects as options (docs/thesis.md §8.1 done mask, §8.2 acting with the mean),
 # the discount, the target entropy, and goal relabelling (HER), baseline actor, N = 5 and 10,
 # seeds 0-4 (ikrl.variants names each variant's settings):

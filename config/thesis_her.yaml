@@ -1,4 +1,4 @@
-# Overlay on config/thesis.yaml: goal relabelling (HER) at the thesis protocol, every N, 10 seeds (issue 14):
+# Overlay on config/thesis.yaml: goal relabelling (HER) at the thesis protocol, every N, 10 seeds:
 # baseline_her_gamma0 (relabelling and a myopic critic, the best setting at the default budget) and
 # baseline_her (relabelling alone, Table 9.3's gamma 0.98), and the baseline, with learning curves.
 #   snakemake reports/table_6_1.csv --configfile config/thesis.yaml config/thesis_her.yaml

@@ -1,5 +1,5 @@
 # Overlay on config/thesis.yaml: critics that also see the end effector their action leads to, at the thesis
-# protocol, every N, 10 seeds (issue 14). baseline_her_gamma0_kinematic is config/thesis_her.yaml's
+# protocol, every N, 10 seeds. baseline_her_gamma0_kinematic is config/thesis_her.yaml's
 # baseline_her_gamma0 (relabelling, gamma 0) with SACConfig.critic_features "kinematic": the critics' input
 # concat(s, a) gains ee' = FK(q + a) and ee' - target (ikrl.sac.critic_features). At N = 20 baseline_her_gamma0
 # solves half the grid because its learned critic undervalues the actions that reach the far targets (docs/findings.md,

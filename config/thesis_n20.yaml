@@ -1,4 +1,4 @@
-# Overlay on config/thesis.yaml: candidates for N = 20 at the thesis protocol, 10 seeds (issue 14). There
+# Overlay on config/thesis.yaml: candidates for N = 20 at the thesis protocol, 10 seeds. There
 # config/thesis_her.yaml's baseline_her_gamma0 solves half the grid though the optimum of its myopic objective
 # solves all of it: its critic undervalues the actions it should take, which its policy never tries (docs/findings.md,
 # "Why N = 20 stays at half the grid"; benchmarks/myopic_gap.py). baseline_her_gamma0_entropy_auto explores more (target

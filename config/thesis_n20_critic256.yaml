@@ -1,4 +1,4 @@
-# Overlay on config/thesis.yaml: a candidate for N = 20 at the thesis protocol, 10 seeds (issue 14):
+# Overlay on config/thesis.yaml: a candidate for N = 20 at the thesis protocol, 10 seeds:
 # config/thesis_her.yaml's baseline_her_gamma0 (relabelling, gamma 0; half the grid solved at N = 20) with critics of
 # [256, 256] instead of Table 9.3's [128, 128]. Its learned critic is what limits it there (docs/findings.md,
 # "Why N = 20 stays at half the grid": the same actor against the true reward solves the grid in the same updates), and at the default budget

@@ -1,6 +1,6 @@
 # Overlay on config/thesis.yaml: the latent and supervised rows of Table 6.1 at N = 5 (and latent_4
 # with goal relabelling, latent_4_her) with
-# 3 seeds (issue 14), at the thesis protocol and thesis-size latent models:
+# 3 seeds, at the thesis protocol and thesis-size latent models:
 #   snakemake reports/table_6_1.csv --configfile config/thesis.yaml config/thesis_n5.yaml
 # Results go to results/thesis_n5 (the name below); the baseline row at every N with 10 seeds
 # comes from config/thesis.yaml itself (docs/findings.md).

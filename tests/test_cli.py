@@ -386,7 +386,7 @@ CASES = {
     "table-radius-not-the-reach": table("ev_wrong_radius.csv", named="grid's radius 2.0 is not the reach 5 of N = 5"),
     "table-file-without-provenance": table("ev_unprovenanced.csv", named="missing the provenance columns"),
     "table-grids-differ": table("ev.csv", "ev_grid4.csv", named="different tasks or grids (grid: 3 x 3 vs 4 x 4)"),
-    # origin (issue 29): two configs' evaluations (2 and 6 episodes) were one row of 2 seeds
+    # origin: two configs' evaluations (2 and 6 episodes) were one row of 2 seeds
     "table-configs-differ": table(
         "ev.csv",
         "ev_other_config.csv",

@@ -25,6 +25,8 @@ STALE_STATUS = re.compile(
     r"|\bas (?:they|it|each|the (?:runs?|jobs?|seeds?|cells?)) finish(?:es)?\b"
     r"|\b(?:running|queued) (?:now|at the moment|as (?:of|we speak))\b"
     r"|\|\s*(?:running|queued|pending|in progress)\s*\|"
+    # and no tracker's issue numbers ("(issue 14)"): a reader has no tracker; the text says what was asked
+    r"|\b[Ii]ssues? #?\d+\b"
 )
 
 # What git does not track but a checkout may hold (where there is no readable index to ask).
@@ -85,7 +87,7 @@ def test_the_pages_and_config_comments_carry_no_stale_status():
 @pytest.mark.parametrize(
     "line",
     ["The run is still running.", "Seeds 5-9 are queued.", "The table fills in as they finish.",
-     "| thesis_her | running |", "N = 20 is currently in progress."],
+     "| thesis_her | running |", "N = 20 is currently in progress.", "10 seeds (issue 14):"],
 )  # fmt: skip
 def test_a_status_word_is_found(line):
     assert stale_lines(prose(f"# A page\n\n{line}\n"), "page.md") == [f"page.md:3: {line}"]

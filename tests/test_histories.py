@@ -55,7 +55,7 @@ def _cut(path: Path, text: str, name: str) -> Path:
 
 
 def test_a_history_cut_mid_row_is_refused_naming_the_file(tmp_path):
-    """The symptom of issue 29: a history.csv cut inside its last row was read, and Table 5.2's mean moved."""
+    """The case this guards against: a history.csv cut inside its last row was read, and Table 5.2's mean moved."""
     path = _history(tmp_path)
     text = path.read_text()
     assert read_log_probs([path])["log_prob"].mean() == pytest.approx(0.401216)

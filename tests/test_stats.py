@@ -172,7 +172,7 @@ def test_too_few_resamples_are_refused(n_resamples):
 
 
 def test_an_interval_that_excludes_its_mean_is_refused(monkeypatch):
-    """The case of issue 29: one resample of two seeds' distances (0.382, 0.754) drew 0.754 twice, and the
+    """The case this guards against: one resample of two seeds' distances (0.382, 0.754) drew 0.754 twice, and the
     "95 % interval" [0.754, 0.754] excluded the mean 0.568. With the minimum of resamples lifted, the interval's
     own check refuses it."""
     monkeypatch.setattr(stats, "MIN_RESAMPLES", 1)

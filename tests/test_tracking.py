@@ -579,7 +579,7 @@ def test_a_job_marks_its_killed_attempts_runs_failed_through_a_server(mlflow_ser
 
 # ------------------------------------------------------- a server that does not answer
 # MLflow's own HTTP client retries such a server for minutes; the probe in tracking.store.open_client
-# must fail within 30 s, in one line naming the URI, and let SIGTERM through (issue 15).
+# must fail within 30 s, in one line naming the URI, and let SIGTERM through.
 
 
 def closed_port_uri() -> str:
