@@ -138,16 +138,11 @@ def _trajectory_specs(tmp_path, count: int = 3) -> list[dict]:
     ]
 
 
-def test_a_figure_batch_whose_second_write_fails_leaves_none_of_its_figures(tmp_path, monkeypatch):
-    """A full disk at the second of three PNGs: one line naming that figure and the cause, no PNG (not the
-    first, complete one) and no temporary file left; the same batch then draws all three."""
+def _disk_full_at_the_second_figure(monkeypatch):
+    """Every figure's save fails at the second call as on a full disk (ENOSPC); returns the real savefig."""
     import matplotlib.figure
 
-    from ikrl import figure_specs
-
-    specs = _trajectory_specs(tmp_path)
-    savefig = matplotlib.figure.Figure.savefig
-    calls = []
+    savefig, calls = matplotlib.figure.Figure.savefig, []
 
     def disk_full_at_the_second(self, fname, *args, **kwargs):
         calls.append(fname)
@@ -156,6 +151,18 @@ def test_a_figure_batch_whose_second_write_fails_leaves_none_of_its_figures(tmp_
         return savefig(self, fname, *args, **kwargs)
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", disk_full_at_the_second)
+    return savefig
+
+
+def test_a_figure_batch_whose_second_write_fails_leaves_none_of_its_figures(tmp_path, monkeypatch):
+    """A full disk at the second of three PNGs: one line naming that figure and the cause, no PNG (not the
+    first, complete one) and no temporary file left; the same batch then draws all three."""
+    import matplotlib.figure
+
+    from ikrl import figure_specs
+
+    specs = _trajectory_specs(tmp_path)
+    savefig = _disk_full_at_the_second_figure(monkeypatch)
     with pytest.raises(ValueError) as refused:
         figure_specs.draw_batch(specs)
     message = str(refused.value)
@@ -220,20 +227,10 @@ def test_a_figure_batch_killed_midway_leaves_no_figure_under_its_name(tmp_path):
 def test_the_figure_batch_command_leaves_none_of_its_figures_when_one_fails(tmp_path, monkeypatch, capsys):
     import json
 
-    import matplotlib.figure
-
     from ikrl import cli
 
     specs = _trajectory_specs(tmp_path)
-    savefig, calls = matplotlib.figure.Figure.savefig, []
-
-    def disk_full_at_the_second(self, fname, *args, **kwargs):
-        calls.append(fname)
-        if len(calls) == 2:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fname))
-        return savefig(self, fname, *args, **kwargs)
-
-    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", disk_full_at_the_second)
+    _disk_full_at_the_second_figure(monkeypatch)
     code = cli.main(["figure", "batch", "--specs", json.dumps(specs)])
     error = capsys.readouterr().err
     assert code == 2 and error.count("\n") == 1 and "Traceback" not in error, error
