@@ -109,3 +109,27 @@ def test_each_kinds_pieces_fit_together(name, tmp_path):
     numpy_action = NumpyFrozenModel.of(actor).env_action(y, obs)
     np.testing.assert_allclose(numpy_action, torch_action, rtol=0, atol=1e-5)
     np.testing.assert_array_equal(kind.numpy_form(actor.model, actor.scale).env_action(y, obs), numpy_action)
+
+
+def test_the_vae_objectives_outputs_are_its_forward_pass():
+    """vae_outputs (what the objective trains) writes CVAE.forward's reparameterisation again, without the
+    model's own sampling switch: the same noise gives the same action, mu and log sigma, and no noise is mu."""
+    from ikrl.latent.objective import vae_outputs
+
+    config = LatentConfig.thesis("vae", N, latent_dim=2, encoder_hidden=(8,), decoder_hidden=(8,))
+    torch.manual_seed(0)
+    model = config.build_model().train()
+    rng = np.random.default_rng(1)
+    obs = np.concatenate((rng.uniform(-N, N, (6, 4)), rng.uniform(0, 2 * np.pi, (6, N))), axis=1).astype(np.float32)
+    target, ee, q = (torch.as_tensor(obs[:, part]) for part in (slice(0, 2), slice(2, 4), slice(4, None)))
+
+    forward = model(target, ee, q, sample=True, generator=torch.Generator().manual_seed(7))
+    noise = torch.Generator().manual_seed(7)
+    trained = vae_outputs(model, target, ee, q, lambda mu: torch.randn(mu.shape, generator=noise, dtype=mu.dtype))
+    for ours, theirs in (
+        (trained.action, forward.action),
+        (trained.mu, forward.mu),
+        (trained.log_sigma, forward.log_sigma),
+    ):
+        assert torch.equal(ours, theirs)  # the same operations on the same inputs: bit for bit
+    assert torch.equal(vae_outputs(model, target, ee, q, None).action, model(target, ee, q, sample=False).action)
