@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats as scipy_stats
 
-from ikrl.stats import MIN_RESAMPLES, iqm
+from ikrl.stats import check_bootstrap, iqm, iqm_rows, percentile_interval
 
 # Per-seed metrics a comparison reads (per_seed.csv's and read_evaluations' columns): +1 where higher is better.
 METRICS = {"solved_ratio": +1, "min_distance": -1}
@@ -74,16 +74,6 @@ def _values(values, what: str) -> np.ndarray:
     return array
 
 
-def _check_confidence(confidence: float) -> None:
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-
-
-def _check_resamples(n_resamples: int) -> None:
-    if n_resamples < MIN_RESAMPLES:
-        raise ValueError(f"n_resamples must be at least {MIN_RESAMPLES}, got {n_resamples}")
-
-
 def _tasks(tasks: Sequence, what: str) -> list[np.ndarray]:
     """One 1-D array of run scores per task, each with at least one run."""
     arrays = [_values(task, f"{what}'s scores") for task in tasks]
@@ -93,12 +83,6 @@ def _tasks(tasks: Sequence, what: str) -> list[np.ndarray]:
         if array.size == 0:
             raise ValueError(f"{what} has no runs on task {index}")
     return arrays
-
-
-def _percentile_interval(resampled: np.ndarray, confidence: float) -> tuple[float, float]:
-    alpha = (1.0 - confidence) / 2.0
-    low, high = np.quantile(resampled, [alpha, 1.0 - alpha])
-    return float(low), float(high)
 
 
 def _streams(seed: int, count: int) -> list[np.random.Generator]:
@@ -127,7 +111,7 @@ def welch_interval(variant, baseline, confidence: float = 0.95) -> WelchInterval
     The standard error is sqrt(s_v^2 / n_v + s_b^2 / n_b), the degrees of freedom Welch-Satterthwaite's
     se^4 / ((s_v^2 / n_v)^2 / (n_v - 1) + (s_b^2 / n_b)^2 / (n_b - 1)). Needs at least 2 values per arm.
     """
-    _check_confidence(confidence)
+    check_bootstrap(confidence)
     arms = {"variant": _values(variant, "variant values"), "baseline": _values(baseline, "baseline values")}
     for name, array in arms.items():
         if array.size < 2:
@@ -149,15 +133,14 @@ def bootstrap_difference_ci(
 ) -> tuple[float, float]:
     """Percentile bootstrap interval of mean(variant) - mean(baseline): each arm's seeds resampled with
     replacement on their own (the arms are independent runs), from generators spawned from ``seed``."""
-    _check_confidence(confidence)
-    _check_resamples(n_resamples)
+    check_bootstrap(confidence, n_resamples)
     v, b = _values(variant, "variant values"), _values(baseline, "baseline values")
     if v.size == 0 or b.size == 0:
         raise ValueError("a bootstrap of a difference needs at least one value per arm")
     rng_v, rng_b = _streams(seed, 2)
     means_v = v[rng_v.integers(0, v.size, size=(n_resamples, v.size))].mean(axis=1)
     means_b = b[rng_b.integers(0, b.size, size=(n_resamples, b.size))].mean(axis=1)
-    return _percentile_interval(means_v - means_b, confidence)
+    return percentile_interval(means_v - means_b, confidence)
 
 
 def verdict(ci_low: float, ci_high: float, direction: int = +1) -> str:
@@ -204,21 +187,14 @@ def _resample_within_tasks(tasks: list[np.ndarray], n_resamples: int, rng: np.ra
     return [task[rng.integers(0, task.size, size=(n_resamples, task.size))] for task in tasks]
 
 
-def _iqm_rows(pooled: np.ndarray) -> np.ndarray:
-    """``ikrl.stats.iqm`` of each row of (n_resamples, runs)."""
-    cut = pooled.shape[1] // 4
-    return np.sort(pooled, axis=1)[:, cut : pooled.shape[1] - cut].mean(axis=1)
-
-
 def aggregate_iqm_ci(
     tasks: Sequence, confidence: float = 0.95, n_resamples: int = 10_000, seed: int = 0
 ) -> tuple[float, float]:
     """Stratified bootstrap percentile interval of ``aggregate_iqm``: runs resampled within each task."""
-    _check_confidence(confidence)
-    _check_resamples(n_resamples)
+    check_bootstrap(confidence, n_resamples)
     (rng,) = _streams(seed, 1)
     pooled = np.concatenate(_resample_within_tasks(_tasks(tasks, "the scores"), n_resamples, rng), axis=1)
-    return _percentile_interval(_iqm_rows(pooled), confidence)
+    return percentile_interval(iqm_rows(pooled), confidence)
 
 
 def iqm_difference_ci(
@@ -226,13 +202,12 @@ def iqm_difference_ci(
 ) -> tuple[float, float]:
     """Stratified bootstrap percentile interval of aggregate_iqm(X) - aggregate_iqm(Y), X and Y resampled
     independently (as rliable's ``StratifiedIndependentBootstrap``)."""
-    _check_confidence(confidence)
-    _check_resamples(n_resamples)
+    check_bootstrap(confidence, n_resamples)
     xs, ys = _tasks(tasks_x, "X"), _tasks(tasks_y, "Y")
     rng_x, rng_y = _streams(seed, 2)
-    iqm_x = _iqm_rows(np.concatenate(_resample_within_tasks(xs, n_resamples, rng_x), axis=1))
-    iqm_y = _iqm_rows(np.concatenate(_resample_within_tasks(ys, n_resamples, rng_y), axis=1))
-    return _percentile_interval(iqm_x - iqm_y, confidence)
+    iqm_x = iqm_rows(np.concatenate(_resample_within_tasks(xs, n_resamples, rng_x), axis=1))
+    iqm_y = iqm_rows(np.concatenate(_resample_within_tasks(ys, n_resamples, rng_y), axis=1))
+    return percentile_interval(iqm_x - iqm_y, confidence)
 
 
 def probability_of_improvement_ci(
@@ -240,8 +215,7 @@ def probability_of_improvement_ci(
 ) -> tuple[float, float]:
     """Stratified bootstrap percentile interval of ``probability_of_improvement``: X's and Y's runs resampled
     independently within each task (rliable's ``StratifiedIndependentBootstrap``)."""
-    _check_confidence(confidence)
-    _check_resamples(n_resamples)
+    check_bootstrap(confidence, n_resamples)
     xs, ys = _tasks(tasks_x, "X"), _tasks(tasks_y, "Y")
     if len(xs) != len(ys):
         raise ValueError(f"X has {len(xs)} tasks and Y {len(ys)}; a probability of improvement pairs them")
@@ -249,7 +223,7 @@ def probability_of_improvement_ci(
     resampled_x = _resample_within_tasks(xs, n_resamples, rng_x)
     resampled_y = _resample_within_tasks(ys, n_resamples, rng_y)
     per_task = np.stack([_task_improvement(x, y) for x, y in zip(resampled_x, resampled_y)])
-    return _percentile_interval(per_task.mean(axis=0), confidence)
+    return percentile_interval(per_task.mean(axis=0), confidence)
 
 
 # --------------------------------------------------------------------------- tables from per-seed rows
@@ -324,7 +298,7 @@ def per_n_comparison(
     seeds.
     """
     direction = _direction(metric)
-    _check_confidence(confidence)
+    check_bootstrap(confidence)
     rows = _check_rows(rows, metric)
     table = []
     for variant, baseline in _check_pairs(pairs, rows):
@@ -373,8 +347,7 @@ def across_n_comparison(
     every pair over the same Ns.
     """
     direction = _direction(metric)
-    _check_confidence(confidence)
-    _check_resamples(n_resamples)
+    check_bootstrap(confidence, n_resamples)
     rows = _check_rows(rows, metric)
     table = []
     for variant, baseline in _check_pairs(pairs, rows):

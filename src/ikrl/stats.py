@@ -45,9 +45,13 @@ def iqm(values) -> float:
     Defined as in rliable: sort, drop ``floor(0.25 n)`` values from each end (for
     n < 4 nothing is dropped), average the rest.
     """
-    array = np.sort(_as_values(values))
-    cut = int(np.floor(0.25 * array.size))
-    return float(array[cut : array.size - cut].mean())
+    return float(iqm_rows(_as_values(values)[np.newaxis, :])[0])
+
+
+def iqm_rows(scores: np.ndarray) -> np.ndarray:
+    """:func:`iqm` of each row of a 2-D array (e.g. bootstrap resamples, one a row)."""
+    cut = scores.shape[1] // 4
+    return np.sort(scores, axis=1)[:, cut : scores.shape[1] - cut].mean(axis=1)
 
 
 class IntervalExcludesMean(ValueError):
@@ -57,6 +61,21 @@ class IntervalExcludesMean(ValueError):
 # A percentile interval from fewer resamples is not an interval (one resample gives a point that need not
 # contain the mean); the config schema's stats.n_resamples has the same minimum.
 MIN_RESAMPLES = 100
+
+
+def check_bootstrap(confidence: float, n_resamples: int | None = None) -> None:
+    """A confidence in (0, 1) and, where given, at least ``MIN_RESAMPLES`` resamples; ValueError otherwise."""
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    if n_resamples is not None and n_resamples < MIN_RESAMPLES:
+        raise ValueError(f"n_resamples must be at least {MIN_RESAMPLES}, got {n_resamples}")
+
+
+def percentile_interval(resampled: np.ndarray, confidence: float) -> tuple[float, float]:
+    """The central ``confidence`` quantiles of resampled statistics."""
+    alpha = (1.0 - confidence) / 2.0
+    low, high = np.quantile(resampled, [alpha, 1.0 - alpha])
+    return float(low), float(high)
 
 
 def bootstrap_ci(
@@ -74,15 +93,11 @@ def bootstrap_ci(
     interval of the mean. Fewer than ``MIN_RESAMPLES`` resamples can give one (one resample: a point), and so
     can a low ``confidence`` over skewed values (the central quantiles of the resampled means, not their mean).
     """
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    if n_resamples < MIN_RESAMPLES:
-        raise ValueError(f"n_resamples must be at least {MIN_RESAMPLES}, got {n_resamples}")
+    check_bootstrap(confidence, n_resamples)
     array = _as_values(values)
     rng = np.random.default_rng(seed)
     resampled = rng.choice(array, size=(n_resamples, array.size), replace=True).mean(axis=1)
-    alpha = (1.0 - confidence) / 2.0
-    low, high = np.quantile(resampled, [alpha, 1.0 - alpha])
+    low, high = percentile_interval(resampled, confidence)
     mean = float(array.mean())
     # a resample of the values themselves sums them in another order: its mean may differ in the last bits
     slack = 4 * array.size * np.finfo(np.float64).eps * float(np.abs(array).max())
