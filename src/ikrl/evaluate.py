@@ -15,7 +15,6 @@ with ``R`` the arm's reach. Targets are ordered radius-major: ``index = i * K + 
 
 from __future__ import annotations
 
-import io
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -339,13 +338,10 @@ def read_evaluation_file(path) -> pd.DataFrame:
     ``ORIGIN``) over a full polar grid with possible values, its variant registered for its source and its
     grid the arm's reach.
     """
-    from ikrl.validation import check_complete_csv
+    from ikrl.validation import read_complete_csv
 
     try:
-        with open(path, encoding="utf-8", newline="") as handle:
-            text = handle.read()
-        check_complete_csv(text)
-        frame = pd.read_csv(io.StringIO(text), dtype=_TEXT_COLUMNS)
+        frame = read_complete_csv(path, dtype=_TEXT_COLUMNS)
         missing = set(RUN_KEYS) - set(frame.columns)
         if missing:
             raise ValueError(f"missing columns {sorted(missing)}")

@@ -6,7 +6,6 @@ the key columns come first, so concatenated histories of many runs stay tellable
 
 from __future__ import annotations
 
-import io
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -42,17 +41,13 @@ def _read_complete(path: str | Path, keys: tuple[str, ...], index: str, columns:
     (``ikrl.validation.check_complete_csv``: a file cut inside its last row still parses, into a shorter number
     or empty values), the run's ``keys``, ``index`` and ``columns`` present, rows, one run. ValueError naming the
     file otherwise."""
-    from ikrl.validation import check_complete_csv
+    from ikrl.validation import read_complete_csv
 
     what = f"training history {path}"
     try:
-        with open(path, encoding="utf-8", newline="") as handle:
-            text = handle.read()
+        history = read_complete_csv(path, dtype={key: str for key in ("variant", "kind", "loss") if key in keys})
     except (OSError, UnicodeDecodeError) as error:
         raise ValueError(f"cannot read {what}: {error}") from error
-    try:
-        check_complete_csv(text)
-        history = pd.read_csv(io.StringIO(text), dtype={key: str for key in ("variant", "kind", "loss") if key in keys})
     except (ValueError, pd.errors.ParserError) as error:
         raise ValueError(f"{what} is unreadable or incomplete: {error}") from error
     if missing := sorted({*keys, index, *columns} - set(history.columns)):

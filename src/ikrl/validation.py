@@ -118,6 +118,20 @@ def check_complete_csv(text: str) -> None:
             )
 
 
+def read_complete_csv(path, dtype: Mapping[str, Any] | None = None):
+    """A CSV this project's writers left (a history, an evaluation), checked complete (:func:`check_complete_csv`)
+    and parsed. OSError or UnicodeDecodeError where it cannot be read; ValueError (or pandas' ParserError) where
+    it is cut short or garbled. The caller names the file."""
+    import io
+
+    import pandas as pd
+
+    with open(path, encoding="utf-8", newline="") as handle:
+        text = handle.read()
+    check_complete_csv(text)
+    return pd.read_csv(io.StringIO(text), dtype=dtype)
+
+
 # ----------------------------------------------------------------------------- a workflow config
 
 
