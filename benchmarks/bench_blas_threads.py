@@ -11,9 +11,14 @@ episode of 400 steps, then 20 updates; the policies never succeed, so every epis
 length), ``--seeds`` seeds, the latent actor (a CVAE of Table 9.2's size, its weights untrained:
 they do not change the cost) and the plain actor, N = ``--n-joints``; BLAS threads as numpy starts
 them, or limited to one with ``threadpoolctl``; alone, and beside ``--neighbours`` processes that keep
-one core each busy. ``--episodes`` episodes after 3 warm-up episodes, median of ``--repeats``.
+one core each busy (``--neighbours 0``: alone only). ``--episodes`` episodes after 3 warm-up episodes, median of
+``--repeats``; ``--hyperparameters`` (SACConfig fields over the thesis config's) and ``--n-time-steps`` (the
+episode's length) shrink it to a smoke run.
 
     python benchmarks/bench_blas_threads.py [--seeds 10] [--n-joints 5] [--episodes 6] [--repeats 2]
+
+Prints a line per (actor, neighbours): seconds per episode with BLAS at its default and on one thread, and the
+speed-up; writes the rows with the machine's description as JSON.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import json
 import multiprocessing
 import os
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -46,18 +52,21 @@ def busy(stop) -> None:
                 a = np.tanh(a @ a)
 
 
-def seconds_per_episode(actor: str, n_joints: int, seeds: int, episodes: int) -> float:
+def seconds_per_episode(
+    actor: str, n_joints: int, seeds: int, episodes: int, overrides: dict | None = None, n_time_steps: int = 400
+) -> float:
     from ikrl.latent.models import CVAE
     from ikrl.sac import LatentActor, SACConfig
     from ikrl.sac.population import PopulationTrainer
 
     hyper = yaml.safe_load((ROOT / "config/thesis.yaml").read_text())["sac"]["hyperparameters"]
-    config = SACConfig.from_dict({**hyper, "n_episodes": WARMUP_EPISODES + episodes})
+    config = SACConfig.from_dict({**hyper, **(overrides or {}), "n_episodes": WARMUP_EPISODES + episodes})
     make = None
     if actor == "latent":
         model = CVAE(n_joints, 4)
         make = lambda obs, n, c: LatentActor.from_model(model, obs, c)  # noqa: E731
-    trainer = PopulationTrainer(config, n_joints, list(range(seeds)), make_actor=make, env_kwargs={"epsilon": 1e-9})
+    env = {"epsilon": 1e-9, "n_time_steps": n_time_steps}  # a success radius never reached: full-length episodes
+    trainer = PopulationTrainer(config, n_joints, list(range(seeds)), make_actor=make, env_kwargs=env)
     for _ in range(WARMUP_EPISODES):
         trainer.advance()
     start = time.perf_counter()
@@ -66,7 +75,7 @@ def seconds_per_episode(actor: str, n_joints: int, seeds: int, episodes: int) ->
     return (time.perf_counter() - start) / episodes
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--n-joints", type=int, default=5)
@@ -74,11 +83,17 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--neighbours", type=int, default=max(1, (os.cpu_count() or 2) - 1))
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/blas_threads.json")
-    args = parser.parse_args()
+    parser.add_argument("--hyperparameters", type=json.loads, default={}, help="JSON of SACConfig fields")
+    parser.add_argument("--n-time-steps", type=int, default=400, help="the episode's length (Table 9.1)")
+    args = parser.parse_args(argv)
+    if min(args.seeds, args.n_joints, args.episodes, args.repeats, args.n_time_steps) < 1 or args.neighbours < 0:
+        parser.error("--seeds, --n-joints, --episodes, --repeats and --n-time-steps must be >= 1, --neighbours >= 0")
+    measure = dict(n_joints=args.n_joints, seeds=args.seeds, episodes=args.episodes,
+                   overrides=args.hyperparameters, n_time_steps=args.n_time_steps)  # fmt: skip
     torch.set_num_threads(1)
     default_threads = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
     rows = []
-    for neighbours in (0, args.neighbours):
+    for neighbours in sorted({0, args.neighbours}):
         stop = multiprocessing.Event()
         jobs = [multiprocessing.Process(target=busy, args=(stop,), daemon=True) for _ in range(neighbours)]
         for job in jobs:
@@ -87,9 +102,9 @@ def main() -> None:
             for actor in ("latent", "gaussian"):
                 times: dict[str, list[float]] = {"default": [], "one": []}
                 for _ in range(args.repeats):  # alternating, so drifts of the host fall on both
-                    times["default"].append(seconds_per_episode(actor, args.n_joints, args.seeds, args.episodes))
+                    times["default"].append(seconds_per_episode(actor, **measure))
                     with threadpool_limits(1, user_api="blas"):
-                        times["one"].append(seconds_per_episode(actor, args.n_joints, args.seeds, args.episodes))
+                        times["one"].append(seconds_per_episode(actor, **measure))
                 row = {"actor": actor, "neighbours": neighbours, "repeats": times,
                        **{f"{k}_s_per_episode": statistics.median(v) for k, v in times.items()}}  # fmt: skip
                 row["one_thread_speedup"] = row["default_s_per_episode"] / row["one_s_per_episode"]
@@ -106,7 +121,8 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

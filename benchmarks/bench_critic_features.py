@@ -8,8 +8,12 @@ filled by the warm-up, for ``config/thesis.yaml``'s setting of ``baseline_her_ga
 relabelling, gamma 0) and the default config's (batches of 128), with and without the features. The two settings
 alternate within each repeat so that load from other processes hits both alike; median of ``--repeats``. torch and
 numpy's BLAS on one thread each, as in an ``ikrl`` job. Updates per second and the ratio are printed.
+``--hyperparameters`` (SACConfig fields over both settings, e.g. a smaller ``start_buffer_size``) shrinks it to a
+smoke run.
 
     python benchmarks/bench_critic_features.py [--n-joints 10 20] [--seeds 10] [--updates 500] [--repeats 3]
+
+Writes the rows (N, setting, both updates per second, their ratio) with the machine's description as JSON.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -33,10 +38,11 @@ ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = {"thesis": {}, "default": {"batch_size": 128}}
 
 
-def updates_per_second(n_joints: int, seeds: int, updates: int, batch: dict, features: str) -> float:
-    config = sac_config("baseline_her_gamma0", SACConfig.thesis(**batch).to_dict()).replace(
-        critic_features=features, torch_threads=1
-    )
+def updates_per_second(
+    n_joints: int, seeds: int, updates: int, batch: dict, features: str, overrides: dict | None = None
+) -> float:
+    config = sac_config("baseline_her_gamma0", {**SACConfig.thesis(**batch).to_dict(), **(overrides or {})})
+    config = config.replace(critic_features=features, torch_threads=1)
     trainer = PopulationTrainer(config, n_joints, list(range(seeds)), env_kwargs={"n_time_steps": 100})
     while trainer.buffer.size.min() <= config.start_buffer_size:  # the warm-up: episodes, no update yet
         trainer.advance()
@@ -48,14 +54,17 @@ def updates_per_second(n_joints: int, seeds: int, updates: int, batch: dict, fea
     return updates / (time.perf_counter() - start)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n-joints", type=int, nargs="+", default=[10, 20])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--updates", type=int, default=500)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--hyperparameters", type=json.loads, default={}, help="JSON of SACConfig fields")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/critic_features.json")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    if min(args.seeds, args.updates, args.repeats, *args.n_joints) < 1:
+        parser.error("--n-joints, --seeds, --updates and --repeats must be >= 1")
     torch.set_num_threads(1)
     rows = []
     with threadpool_limits(1, "blas"):
@@ -64,7 +73,11 @@ def main() -> None:
                 times: dict[str, list[float]] = {"none": [], "kinematic": []}
                 for _ in range(args.repeats):
                     for features in times:
-                        times[features].append(updates_per_second(n_joints, args.seeds, args.updates, batch, features))
+                        times[features].append(
+                            updates_per_second(
+                                n_joints, args.seeds, args.updates, batch, features, args.hyperparameters
+                            )
+                        )
                 plain, kinematic = statistics.median(times["none"]), statistics.median(times["kinematic"])
                 rows.append({"n_joints": n_joints, "setting": setting, "plain_updates_per_s": plain,
                              "kinematic_updates_per_s": kinematic, "ratio": kinematic / plain})  # fmt: skip
@@ -73,7 +86,8 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"machine": machine_info(), "args": {k: str(v) for k, v in vars(args).items()},
                                     "rows": rows}, indent=2))  # fmt: skip
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -6,6 +6,9 @@ its throughput is B x vector steps per second. Each measurement is warmed up, re
 median reported.
 
     python benchmarks/bench_env.py [--quick] [--out benchmarks/results/env.json]
+    python benchmarks/bench_env.py --n-joints 2 --num-envs 8 --single-steps 20 --vector-steps 2 --repeats 1
+
+Prints env steps per second per (env, N) and writes them with the machine's description as JSON.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -66,22 +70,29 @@ def machine() -> dict[str, object]:
     return machine_info(gymnasium=gym.__version__)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/env.json"))
     parser.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke run)")
-    args = parser.parse_args()
+    parser.add_argument("--n-joints", type=int, nargs="+", default=list(N_JOINTS))
+    parser.add_argument("--num-envs", type=int, default=NUM_ENVS, help="arms of the vector env")
+    parser.add_argument("--single-steps", type=int, help="timed steps of the single env (default 20,000, quick 2,000)")
+    parser.add_argument("--vector-steps", type=int, help="timed steps of the vector env (default 200, quick 20)")
+    parser.add_argument("--repeats", type=int, help="timed runs per measurement (default 5, quick 3)")
+    args = parser.parse_args(argv)
 
-    repeats = 3 if args.quick else 5
-    single_steps = 2_000 if args.quick else 20_000
-    vector_steps = 20 if args.quick else 200
+    repeats = args.repeats or (3 if args.quick else 5)
+    single_steps = args.single_steps or (2_000 if args.quick else 20_000)
+    vector_steps = args.vector_steps or (20 if args.quick else 200)
+    if min(repeats, single_steps, vector_steps, args.num_envs, *args.n_joints) < 1:
+        parser.error("--n-joints, --num-envs, --single-steps, --vector-steps and --repeats must be >= 1")
 
     results = []
-    for n in N_JOINTS:
+    for n in args.n_joints:
         single = measure(time_single, repeats, n_joints=n, steps=single_steps)
         results.append({"env": "single", "n_joints": n, "num_envs": 1, "steps": single_steps, **single})
-        vector = measure(time_vector, repeats, n_joints=n, num_envs=NUM_ENVS, steps=vector_steps)
-        results.append({"env": "vector", "n_joints": n, "num_envs": NUM_ENVS, "steps": vector_steps, **vector})
+        vector = measure(time_vector, repeats, n_joints=n, num_envs=args.num_envs, steps=vector_steps)
+        results.append({"env": "vector", "n_joints": n, "num_envs": args.num_envs, "steps": vector_steps, **vector})
 
     report = {
         "machine": machine(),
@@ -95,7 +106,8 @@ def main() -> None:
     for row in results:
         print(f"{row['env']:<8}{row['n_joints']:>4}{row['num_envs']:>6}{row['env_steps_per_s']:>24,.0f}")
     print(f"written to {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

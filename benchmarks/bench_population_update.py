@@ -3,8 +3,8 @@
 ``PopulationAgent.update`` (``ikrl.sac.stacked``): every seed's critic step, policy step, temperature step
 and soft target update as batched products. Timed in a ``PopulationTrainer`` built from a config's SAC
 hyperparameters (``--config``: the default config's step schedule, an update of 128 transitions every
-4 env steps, gamma 0; or config/thesis.yaml's Table 9.3, batch 32, gamma 0.98), ``--seeds`` seeds, at each
-``--n-joints``, its buffer filled by the 1,000-step warm-up. Per variant the median ms per update over
+4 env steps, gamma 0; or config/thesis.yaml's Table 9.3, batch 32, gamma 0.98; ``--hyperparameters``: SACConfig fields over them), ``--seeds`` seeds, at each ``--n-joints``, its buffer
+filled by the warm-up (``start_buffer_size`` env steps: 1,000). Per variant the median ms per update over
 ``--updates`` updates after ``--warmup`` (compilation happens in the warm-up, its seconds reported apart),
 and whether two runs of a variant from the same state give the same statistics (run to run):
 
@@ -19,6 +19,9 @@ A profile of the eager update (``--profile``) shows where its time goes (torch.p
 per op). torch and numpy's BLAS run on one thread, as in an ``ikrl`` job.
 
     python benchmarks/bench_population_update.py [--config config/config.yaml] [--n-joints 2 10 20] [--seeds 3]
+
+Prints a line per (N, variant): ms per update, the speed-up over eager, the warm-up's seconds and whether its runs
+agree; writes the rows with the machine's description as JSON.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import argparse
 import copy
 import json
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -37,22 +41,21 @@ from machine import machine_info
 from threadpoolctl import threadpool_limits
 
 ROOT = Path(__file__).resolve().parents[1]
-WARMUP_STEPS = 1000
 VARIANTS = ("eager", "compile-update", "compile-nets")
 
 
-def warmed_trainer(config_path: Path, n_joints: int, seeds: int):
+def warmed_trainer(config_path: Path, n_joints: int, seeds: int, overrides: dict | None = None):
     """A PopulationTrainer past its warm-up (the buffer holds its random transitions), and its config."""
     from ikrl.sac import SACConfig
     from ikrl.sac.population import PopulationTrainer
 
     config_file = yaml.safe_load(config_path.read_text())
-    hyper = {**config_file["sac"]["hyperparameters"], "torch_threads": 1, "max_env_steps": 10**9}
+    hyper = {**config_file["sac"]["hyperparameters"], **(overrides or {}), "torch_threads": 1, "max_env_steps": 10**9}
     config = SACConfig.from_dict(hyper)
     env_kwargs = {"n_time_steps": config_file["sac"].get("train_n_time_steps") or config_file["env"]["n_time_steps"]}
     trainer = PopulationTrainer(config, n_joints, list(range(seeds)), env_kwargs=env_kwargs)
     torch.set_flush_denormal(True)  # as a training job runs (SACConfig.flush_denormal)
-    while trainer.env_steps.min() < WARMUP_STEPS:
+    while trainer.env_steps.min() < config.start_buffer_size:
         trainer.advance()
     return trainer, config
 
@@ -94,7 +97,7 @@ def profile(trainer, config, updates: int) -> str:
     return prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", type=Path, default=ROOT / "config/config.yaml")
     parser.add_argument("--n-joints", type=int, nargs="+", default=[2, 10, 20])
@@ -105,14 +108,17 @@ def main() -> None:
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=VARIANTS)
     parser.add_argument("--profile", action="store_true", help="print the eager update's profile per N")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/population_update.json")
-    args = parser.parse_args()
+    parser.add_argument("--hyperparameters", type=json.loads, default={}, help="JSON of SACConfig fields")
+    args = parser.parse_args(argv)
+    if min(args.seeds, args.updates, args.repeats, *args.n_joints) < 1 or args.warmup < 0:
+        parser.error("--n-joints, --seeds, --updates and --repeats must be >= 1, --warmup >= 0")
     torch.set_num_threads(1)
     rows = []
     with threadpool_limits(1, "blas"):
         for n_joints in args.n_joints:
-            trainer, config = warmed_trainer(args.config, n_joints, args.seeds)
+            trainer, config = warmed_trainer(args.config, n_joints, args.seeds, args.hyperparameters)
             if args.profile:
-                print(f"N = {n_joints}, eager update:\n{profile(trainer, config, 100)}", flush=True)
+                print(f"N = {n_joints}, eager update:\n{profile(trainer, config, args.updates)}", flush=True)
             active = np.ones(args.seeds, dtype=bool)
             batches = [trainer.buffer.sample(config.batch_size, active) for _ in range(8)]  # the same for all
             runs: dict[str, list[dict]] = {v: [] for v in args.variants}
@@ -135,7 +141,8 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

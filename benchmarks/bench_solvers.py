@@ -9,6 +9,7 @@ machine's description, and a table is printed.
 
     python benchmarks/bench_solvers.py            # B = 1000, 5 repeats
     python benchmarks/bench_solvers.py --quick    # B = 200, 1 repeat (a smoke run)
+    python benchmarks/bench_solvers.py --n-joints 2 5 --batch 4 --repeats 1
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
 from pathlib import Path
 
@@ -63,20 +65,21 @@ def print_table(cells: list[dict[str, object]]) -> None:
         )
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/solvers.json"))
     parser.add_argument("--quick", action="store_true", help="smoke run: batch 200, 1 repeat")
     parser.add_argument("--batch", type=int, default=None, help="targets per solve (default 1000, quick 200)")
     parser.add_argument("--repeats", type=int, default=None, help="timed runs per cell (default 5, quick 1)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--n-joints", type=int, nargs="+", default=list(JOINT_COUNTS))
     args = parser.parse_args(argv)
     batch = args.batch or (200 if args.quick else 1000)
     repeats = args.repeats or (1 if args.quick else 5)
-    if batch < 1 or repeats < 1:
-        parser.error("--batch and --repeats must be >= 1")
+    if batch < 1 or repeats < 1 or min(args.n_joints) < 1:
+        parser.error("--batch, --repeats and --n-joints must be >= 1")
 
-    cells = [bench_cell(name, n_joints, batch, repeats, args.seed) for name in SOLVERS for n_joints in JOINT_COUNTS]
+    cells = [bench_cell(name, n_joints, batch, repeats, args.seed) for name in SOLVERS for n_joints in args.n_joints]
     print_table(cells)
     report = {
         "benchmark": "classical IK solvers, batched, from the straight pose to eq. 4.4 targets",
@@ -89,7 +92,8 @@ def main(argv: list[str] | None = None) -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

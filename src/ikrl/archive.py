@@ -109,6 +109,21 @@ def job_times(benchmarks: str | os.PathLike) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(JOB_TIMES_COLUMNS))
 
 
+def job_times_markdown(table: pd.DataFrame) -> str:
+    """``job_times``'s table as Markdown (``ikrl job-times``): per rule jobs, mean and longest wall seconds, CPU
+    seconds and peak memory, a row of totals and a line of them."""
+    lines = ["| rule | jobs | mean s | max s | CPU s | max RSS MB |", "|---|---|---|---|---|---|"]
+    for row in table.itertuples():
+        rss = "n/a" if math.isnan(row.max_rss_mb) else f"{row.max_rss_mb:.0f}"
+        lines.append(f"| {row.rule} | {row.jobs} | {row.wall_seconds / row.jobs:.1f} | {row.max_wall_seconds:.1f} | "
+                     f"{row.cpu_seconds:.0f} | {rss} |")  # fmt: skip
+    lines.append(f"| **all** | {table['jobs'].sum()} | | | {table['cpu_seconds'].sum():.0f} | |")
+    lines.append("")
+    lines.append(f"{table['jobs'].sum()} jobs, {table['wall_seconds'].sum():,.0f} job-seconds, "
+                 f"{table['cpu_seconds'].sum():,.0f} CPU-seconds in total.")  # fmt: skip
+    return "\n".join(lines)
+
+
 def training_times(benchmarks: str | os.PathLike) -> pd.DataFrame:
     """Per trained (variant, N, seed): its population job's wall and CPU seconds and seeds, from the
     ``train_sac`` benchmark files."""

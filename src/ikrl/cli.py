@@ -13,6 +13,7 @@
     ikrl figure batch --specs '[{"kind": "inference", "trajectory": "t.csv", "out": "a.png"}, ...]'
     ikrl figure batch --spec-file specs.json         # the same list in a file (ikrl.figure_specs)
     ikrl mlflow-cleanup [--apply]      # RUNNING runs whose process is gone -> FAILED
+    ikrl job-times results/default/benchmarks [--csv]   # per-rule job times of a run
 
 With ``--job JSON`` (what the workflow's rules pass: experiment, config name, rule,
 wildcards) the command is also one MLflow run: the parsed arguments become its
@@ -843,6 +844,18 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("files", nargs="+", help="config files, e.g. config/thesis.yaml config/thesis_n5.yaml")
     sub.set_defaults(handler=cmd_check_config, job=None)
 
+    # operations tools: read what a run left behind, print for a person (no --out, no MLflow run)
+    sub = commands.add_parser(
+        "job-times",
+        help="per-rule job times and memory of a run, from its benchmark: files",
+        description="Per rule: jobs, mean and longest wall seconds, CPU seconds and peak memory, from the "
+        "Snakemake benchmark files under a run's results/<config>/benchmarks (ikrl.archive.job_times); the "
+        "numbers the SLURM profile's resources are sized from (docs/cluster.md).",
+    )
+    sub.add_argument("benchmarks", help="a run's benchmark folder, e.g. results/default/benchmarks")
+    sub.add_argument("--csv", action="store_true", help="print CSV instead of a Markdown table")
+    sub.set_defaults(handler=cmd_job_times, job=None)
+
     sub = commands.add_parser(
         "figure",
         help="draw thesis figures",
@@ -868,6 +881,17 @@ def cmd_check_config(args: argparse.Namespace, run) -> None:
         if not isinstance(load_yaml(path), dict):
             raise ValueError(f"config file {path}: not a mapping of keys at its top level")
     print(f"{len(args.files)} config file(s) parse: {' '.join(args.files)}")
+
+
+def cmd_job_times(args: argparse.Namespace, run) -> None:
+    from ikrl.archive import job_times, job_times_markdown
+
+    folder = Path(args.benchmarks)
+    if not folder.is_dir():
+        kind = "a file, not a folder" if folder.exists() else "no such folder"
+        raise ValueError(f"benchmark folder {folder}: {kind} (a run's results/<config>/benchmarks)")
+    table = job_times(folder)
+    print(table.to_csv(index=False) if args.csv else job_times_markdown(table), end="\n" if not args.csv else "")
 
 
 def run_command(args: argparse.Namespace) -> Path:

@@ -8,18 +8,21 @@ effector's radius as a fraction of the reach after 5, 20, 50, 100, 200 and 400 s
 ended, solved, counts where it ended). An arm that
 folds early and stays folded misses far targets by its radius, not its angle.
 
-    python benchmarks/arm_extension.py RUN_DIR --n-joints 20 [--seeds 0 1 2] [--grid-size 17]
+    python analyses/arm_extension.py RUN_DIR --n-joints 20 [--seeds 0 1 2] [--grid-size 17] [--out FILE.csv]
 
-RUN_DIR holds ``N<n>_seed<s>/policy.pt`` (e.g. ``results/thesis_her/sac/baseline_her_gamma0``).
+RUN_DIR holds ``N<n>_seed<s>/policy.pt`` (e.g. ``results/thesis_her/sac/baseline_her_gamma0``). Prints a line per
+seed and their mean; ``--out`` writes the per-seed numbers as CSV (a row per seed; ``r_after_<step>``: the radius
+trace). Rule ``arm_extension`` (workflow/rules/analyses.smk) runs it on a config's trained policies.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import gymnasium
 import numpy as np
-from far_targets import grid_targets, policy_path, run_arguments
+from far_targets import grid_targets, policy_paths, run_arguments, write_rows
 from threadpoolctl import threadpool_limits
 
 from ikrl import ENV_ID
@@ -69,20 +72,20 @@ def roll_out(policy_path: Path, n_joints: int, grid_size: int, epsilon: float, n
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = run_arguments(__doc__.splitlines()[0])
     parser.add_argument("--n-time-steps", type=int, default=400)
-    args = parser.parse_args()
-    threadpool_limits(1, user_api="blas")
+    args = parser.parse_args(argv)
+    paths = policy_paths(parser, args)
     rows = []
-    for seed in args.seeds:
-        path = policy_path(args.run_dir, args.n_joints, seed)
-        row = roll_out(path, args.n_joints, args.grid_size, args.epsilon, args.n_time_steps)
-        rows.append(row)
-        trace = ", ".join(f"{k}: {v:.2f}" for k, v in row["r_after"].items())
-        print(f"seed {seed}: {row['far_targets']} far targets (r/R {row['target_r']:.2f}), solved {row['solved']:.2f}, "
-              f"closest {row['closest']:.2f}; at the closest point r/R {row['closest_r']:.2f} (shortfall "
-              f"{row['radial_shortfall']:.2f}), {row['off_angle_deg']:.1f} deg off; r/R after step {trace}")  # fmt: skip
+    with threadpool_limits(1, user_api="blas"):
+        for seed, path in zip(args.seeds, paths, strict=True):
+            row = roll_out(path, args.n_joints, args.grid_size, args.epsilon, args.n_time_steps)
+            rows.append(row)
+            trace = ", ".join(f"{k}: {v:.2f}" for k, v in row["r_after"].items())
+            print(f"seed {seed}: {row['far_targets']} far targets (r/R {row['target_r']:.2f}), solved {row['solved']:.2f}, "
+                  f"closest {row['closest']:.2f}; at the closest point r/R {row['closest_r']:.2f} (shortfall "
+                  f"{row['radial_shortfall']:.2f}), {row['off_angle_deg']:.1f} deg off; r/R after step {trace}")  # fmt: skip
     mean = {
         k: np.mean([r[k] for r in rows])
         for k in ("solved", "closest", "closest_r", "radial_shortfall", "off_angle_deg")
@@ -91,7 +94,11 @@ def main() -> None:
     print(f"mean of {len(rows)} seeds: solved {mean['solved']:.2f}, closest {mean['closest']:.2f}, at the closest point "
           f"r/R {mean['closest_r']:.2f} (shortfall {mean['radial_shortfall']:.2f}), {mean['off_angle_deg']:.1f} deg off; "
           f"r/R after step {trace}")  # fmt: skip
+    flat = [{**{k: v for k, v in r.items() if k != "r_after"}, **{f"r_after_{k}": v for k, v in r["r_after"].items()}}
+            for r in rows]  # fmt: skip
+    write_rows(flat, args.seeds, args.out)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

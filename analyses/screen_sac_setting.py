@@ -4,15 +4,20 @@ Trains a config's SAC variant at one N as one population of seeds (``config/conf
 config is given), once per setting — ``NAME=JSON``, SACConfig fields over the config's hyperparameters, ``ref={}``
 for the config as it is — and prints each seed's solved ratio on ``--targets`` targets drawn by eq. 4.4 from their
 own generator (seed ``--target-seed``), reached from the stretched zero pose in the env's 400 steps. Nothing is
-written but a JSON of the numbers.
+written but a JSON of the numbers (default analyses/results/screen_sac_setting.json, not committed).
 
-    python benchmarks/screen_sac_setting.py --n-joints 10 ref={} critic256='{"critic_hidden": [256, 256]}'
+    python analyses/screen_sac_setting.py --n-joints 10 ref={} critic256='{"critic_hidden": [256, 256]}'
+    python analyses/screen_sac_setting.py --config config/smoke.yaml --n-joints 2 --seeds 0 ref={}   # in seconds
+
+It trains through ``ikrl.sac.population.train_population`` and reads the policies back with
+``ikrl.sac.checkpoint.policy_from_checkpoint``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -49,7 +54,7 @@ def solved_ratio(checkpoint: Path, n_joints: int, targets: np.ndarray, n_time_st
     return float(solved.mean())
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("settings", nargs="+", help="NAME=JSON: SACConfig fields over the config's")
     parser.add_argument("--config", type=Path, default=ROOT / "config/config.yaml")
@@ -58,27 +63,41 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--targets", type=int, default=289)
     parser.add_argument("--target-seed", type=int, default=999)
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/screen_sac_setting.json")
-    args = parser.parse_args()
+    parser.add_argument("--out", type=Path, default=ROOT / "analyses/results/screen_sac_setting.json")
+    args = parser.parse_args(argv)
+    settings = {}
+    for setting in args.settings:
+        name, sep, overrides = setting.partition("=")
+        try:
+            settings[name] = json.loads(overrides or "{}") if sep and name else None
+        except json.JSONDecodeError as error:
+            parser.error(f"setting {setting!r}: its JSON does not parse ({error})")
+        if not isinstance(settings[name], dict):
+            parser.error(f"setting {setting!r} is not NAME=JSON of SACConfig fields, e.g. ref={{}}")
     config = yaml.safe_load(args.config.read_text())
     env_kwargs = {"n_time_steps": config["sac"].get("train_n_time_steps", config["env"]["n_time_steps"])}
     targets = sample_targets(np.random.default_rng(args.target_seed), args.targets, float(args.n_joints))
     results = {}
-    for setting in args.settings:
-        name, _, overrides = setting.partition("=")
-        sac = sac_config(args.variant, {**sac_hyperparameters(config, args.n_joints), **json.loads(overrides or "{}")})
+    for name, overrides in settings.items():
+        sac = sac_config(args.variant, {**sac_hyperparameters(config, args.n_joints), **overrides})
         start = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
             checkpoints = [Path(tmp) / f"seed{s}.pt" for s in args.seeds]
             train_population(sac, args.n_joints, args.seeds, env_kwargs=env_kwargs, checkpoints=checkpoints)
             seconds = time.perf_counter() - start
             solved = [solved_ratio(c, args.n_joints, targets, config["env"]["n_time_steps"]) for c in checkpoints]
-        results[name] = {"overrides": overrides, "solved": solved, "mean": float(np.mean(solved)), "seconds": seconds}
-        print(f"{name} {overrides}: solved {np.mean(solved):.3f} ({' '.join(f'{v:.2f}' for v in solved)}) "
+        results[name] = {
+            "overrides": json.dumps(overrides),
+            "solved": solved,
+            "mean": float(np.mean(solved)),
+            "seconds": seconds,
+        }
+        print(f"{name} {json.dumps(overrides)}: solved {np.mean(solved):.3f} ({' '.join(f'{v:.2f}' for v in solved)}) "
               f"on {args.targets} eq. 4.4 targets; trained in {seconds:.0f} s", flush=True)  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results}, indent=2))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

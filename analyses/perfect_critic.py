@@ -11,13 +11,18 @@ of those states per env step of all arms. Then it evaluates the actor on the 17 
 If this actor solves the grid where SAC's does not (`baseline_her_gamma0`, the same actor and objective with a
 learned critic), the learned critic is what limits SAC there, not the actor network or the myopic objective.
 
-    python benchmarks/perfect_critic.py [--n-joints 10 20] [--updates 100000] [--seed 0]
+    python analyses/perfect_critic.py [--n-joints 10 20] [--updates 100000] [--seeds 0] [--out FILE.json]
+
+Prints, per N and seed, the grid's solved ratio (overall and by quarter of the reach), the mean closest distance
+and the share of training episodes solved; writes the same as JSON (default analyses/results/perfect_critic.json,
+not committed). It builds SAC's actor from ``ikrl.sac.policies`` (``GaussianActor``, ``DeterministicPolicy``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -72,7 +77,7 @@ def train(n_joints: int, updates: int, arms: int, batch_size: int, episode_lengt
     return actor, successes / max(episodes, 1)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--n-joints", type=int, nargs="+", default=[10, 20])
     parser.add_argument("--updates", type=int, default=100_000, help="Table 9.3's budget: 5,000 episodes x 20")
@@ -82,8 +87,8 @@ def main() -> None:
     parser.add_argument("--episode-length", type=int, default=100)
     parser.add_argument("--grid-size", type=int, default=17)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/perfect_critic.json")
-    args = parser.parse_args()
+    parser.add_argument("--out", type=Path, default=ROOT / "analyses/results/perfect_critic.json")
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
     results = []
     for n in args.n_joints:
@@ -108,7 +113,8 @@ def main() -> None:
             )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results}, indent=2))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -11,18 +11,23 @@ with the one-step optimum a* (``myopic_optimum.greedy_action``):
   (the actor falls short); if Q(a*) <= Q(a_pi) the critic ranks the better action lower (the critic falls short);
 - the critic's error |min_j Q_j - r| at both actions.
 
-    python benchmarks/myopic_gap.py RUN_DIR --n-joints 20 [--seeds 0 1 2] [--steps 20]
+    python analyses/myopic_gap.py RUN_DIR --n-joints 20 [--seeds 0 1 2] [--steps 20] [--out FILE.csv]
 
 RUN_DIR holds ``N<n>_seed<s>/policy.pt`` of a gamma-0 variant (e.g. ``results/thesis_her/sac/baseline_her_gamma0``).
+Prints each number's mean and its value per seed; ``--out`` writes them as CSV (a row per seed). ``--starts`` and
+``--iterations`` size the argmax (``myopic_optimum.py``). Rule ``myopic_gap`` (workflow/rules/analyses.smk) runs it
+on a config's trained gamma-0 policies. It reads the checkpoint's critic and the actor's policy network
+(``ikrl.sac.checkpoint.load_checkpoint``: ``agent.critic.min_q``, ``actor.policy.mean_and_log_std``).
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
 import torch
-from far_targets import grid_targets, policy_path, run_arguments
+from far_targets import grid_targets, policy_paths, run_arguments, write_rows
 from myopic_optimum import ITERATIONS, STARTS, greedy_action
 
 from ikrl.env import make_observation
@@ -36,11 +41,18 @@ def reward(q: np.ndarray, action: torch.Tensor, targets: np.ndarray) -> np.ndarr
 
 
 def seed_gap(
-    path: Path, n_joints: int, grid_size: int, steps: int, generator: torch.Generator, epsilon: float = 0.1
+    path: Path,
+    n_joints: int,
+    grid_size: int,
+    steps: int,
+    generator: torch.Generator,
+    epsilon: float = 0.1,
+    starts: int = STARTS,
+    iterations: int = ITERATIONS,
 ) -> dict:
     checkpoint = load_checkpoint(path, expected_n_joints=n_joints)
     if checkpoint.config.gamma != 0.0:
-        raise SystemExit(f"{path}: gamma {checkpoint.config.gamma}; this diagnosis needs a gamma-0 agent")
+        raise ValueError(f"{path}: gamma {checkpoint.config.gamma}; this diagnosis needs a gamma-0 agent")
     actor, critic = checkpoint.actor, checkpoint.agent.critic
     grid, far, _ = grid_targets(n_joints, grid_size)
     targets = grid[far]
@@ -52,7 +64,7 @@ def seed_gap(
             obs_t = torch.from_numpy(obs)
             a_pi = actor.deterministic(obs_t).double()
             _, log_std = actor.policy.mean_and_log_std(obs_t)
-        a_star = greedy_action(torch.from_numpy(q), torch.from_numpy(targets), STARTS, ITERATIONS, generator)
+        a_star = greedy_action(torch.from_numpy(q), torch.from_numpy(targets), starts, iterations, generator)
 
         with torch.no_grad():
             q_pi = critic.min_q(obs_t, a_pi.float()).double().numpy()
@@ -77,18 +89,26 @@ def seed_gap(
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = run_arguments(__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20)
-    args = parser.parse_args()
+    parser.add_argument("--starts", type=int, default=STARTS, help="random starting actions of the argmax per state")
+    parser.add_argument("--iterations", type=int, default=ITERATIONS, help="Adam steps of the argmax per state")
+    args = parser.parse_args(argv)
+    paths = policy_paths(parser, args)
     torch.set_num_threads(1)
     generator = torch.Generator().manual_seed(0)
-    results = [seed_gap(policy_path(args.run_dir, args.n_joints, s), args.n_joints, args.grid_size,
-                        args.steps, generator, args.epsilon) for s in args.seeds]  # fmt: skip
+    try:
+        results = [seed_gap(path, args.n_joints, args.grid_size, args.steps, generator, args.epsilon, args.starts,
+                            args.iterations) for path in paths]  # fmt: skip
+    except ValueError as error:
+        parser.error(str(error))
     for key in results[0]:
         values = [r[key] for r in results]
         print(f"{key:26s} mean {np.mean(values):8.3f}   per seed " + " ".join(f"{v:.3f}" for v in values))
+    write_rows(results, args.seeds, args.out)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

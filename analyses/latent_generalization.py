@@ -5,14 +5,18 @@ effector): a model at or above it has learnt nothing that carries over to unseen
 ``ikrl.latent.train_latent`` at the thesis's hyperparameters (Table 9.2, ``LatentConfig`` defaults)
 except what the options change, on a TargetGaussian POSITION dataset made here, and prints the history.
 
-    python benchmarks/latent_generalization.py --kind vae --n-joints 10 --latent-dim 4 --epochs 600
-    python benchmarks/latent_generalization.py --kind supervised --n-joints 10 --epochs 600
-    python benchmarks/latent_generalization.py --kind vae --n-joints 10 --features relative
+    python analyses/latent_generalization.py --kind vae --n-joints 10 --latent-dim 4 --epochs 600
+    python analyses/latent_generalization.py --kind supervised --n-joints 10 --epochs 600
+    python analyses/latent_generalization.py --kind vae --n-joints 10 --features relative
+
+Prints the history (epoch, train and validation distance, the VAE's validation KL) and a last line with the best
+epoch's and the last epoch's distances and the seconds it took (docs/latent-models.md quotes these).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -25,7 +29,7 @@ from ikrl.latent.models import FEATURES
 from ikrl.latent.train import train_latent
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--kind", choices=("vae", "supervised"), default="vae")
     parser.add_argument("--n-joints", type=int, default=10)
@@ -36,7 +40,7 @@ def main() -> None:
     parser.add_argument("--val", type=int, default=1_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--features", choices=FEATURES, default="raw", help="what the networks see (raw = Table 4.1)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
     config = LatentConfig.thesis(
@@ -63,7 +67,8 @@ def main() -> None:
         f" val {best['val_distance']:.3f}); last epoch {int(last['epoch'])} (train {last['train_distance']:.3f},"
         f" val {last['val_distance']:.3f}); {seconds:.0f} s"
     )
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -7,17 +7,18 @@ pose, 400 steps, success at distance <= epsilon) on the K x K polar grid, the ar
 Adam over the action from several random starts, the best kept). If it solves a target, a myopic critic's
 objective does not stand in the way there: a gamma-0 agent that misses it has not learned its own optimum.
 
-    python benchmarks/myopic_optimum.py [--n-joints 5 10 15 20] [--grid-size 17] [--starts 16]
+    python analyses/myopic_optimum.py [--n-joints 5 10 15 20] [--grid-size 17] [--starts 16] [--out FILE.json]
 
 Prints, per N, the solved ratio over the grid and by the target's distance from the base (quarters of the reach),
 the mean steps to success, and the end effector's radius (fraction of the reach) after 1, 2, 3, 5 steps on the
-outer quarter's targets; writes benchmarks/results/myopic_optimum.json.
+outer quarter's targets; writes the same as JSON (default analyses/results/myopic_optimum.json, not committed).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -89,7 +90,7 @@ def roll_out(n_joints: int, grid_size: int, epsilon: float, n_time_steps: int, s
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--n-joints", type=int, nargs="+", default=[5, 10, 15, 20])
     parser.add_argument("--grid-size", type=int, default=17)
@@ -98,8 +99,8 @@ def main() -> None:
     parser.add_argument("--starts", type=int, default=STARTS, help="random starting actions of the argmax per step")
     parser.add_argument("--iterations", type=int, default=ITERATIONS, help="Adam steps of the argmax per env step")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/myopic_optimum.json")
-    args = parser.parse_args()
+    parser.add_argument("--out", type=Path, default=ROOT / "analyses/results/myopic_optimum.json")
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
     results = []
     for n in args.n_joints:
@@ -115,7 +116,8 @@ def main() -> None:
               f"({result['seconds']:.0f} s)", flush=True)  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results}, indent=2))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -26,7 +26,13 @@ the jobs pack perfectly onto ``--cores`` cores (a lower bound), and on a cluster
 nodes the critical path: dataset -> the longest latent run -> selection -> the longest SAC run
 -> evaluation -> table.
 
-    python benchmarks/thesis_estimate.py [--cores 2] [--sac-episodes 30] [--latent-epochs 20]
+    python tools/thesis_estimate.py [--cores 2] [--sac-episodes 30] [--latent-epochs 20]
+
+Prints each measured job kind's minutes per job as it goes, then the job counts, core-hours per rule and the wall
+hours (this machine, a cluster); writes them with the per-run minutes and the machine's description as JSON
+(``--out``, default benchmarks/results/thesis_estimate.json, not committed). An operator's planning step before a
+thesis run (docs/cluster.md, docs/benchmarks.md): it measures this machine at the thesis's sizes for minutes and
+asks Snakemake for the job counts, so it lives beside the repository's configs, not in the package.
 """
 
 from __future__ import annotations
@@ -43,8 +49,9 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
-from machine import machine_info
 from threadpoolctl import threadpool_limits
+
+from ikrl.archive import machine
 
 ROOT = Path(__file__).resolve().parents[1]
 WARMUP_EPISODES = 3  # 3 x 400 steps > start_buffer_size 1,000: updates run from episode 4
@@ -145,7 +152,7 @@ def evaluation_seconds(n_joints: int, grid_size: int) -> float:
     return time.perf_counter() - start
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cores", type=int, default=2)
     parser.add_argument("--sac-episodes", type=int, default=30)
@@ -153,7 +160,7 @@ def main() -> None:
     parser.add_argument("--small-job", type=float, default=8.0, help="seconds per cheap job (start-up bound)")
     parser.add_argument("--single-seed", action="store_true", help="time one seed per SAC job (before populations)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/thesis_estimate.json")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)  # jobs run one thread each
     threadpool_limits(1, user_api="blas")  # and numpy's BLAS, as ikrl commands (ikrl.cli.main)
 
@@ -223,13 +230,14 @@ def main() -> None:
         },
         "method": {"sac_episodes_timed": args.sac_episodes, "single_seed": args.single_seed, "latent_epochs_timed": args.latent_epochs,
                    "small_job_seconds": args.small_job, "cores": args.cores, "n_joints": ns},
-        "machine": machine_info(torch=torch.__version__),
+        "machine": {**machine(), "torch": torch.__version__, "numpy": np.__version__},
     }  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(summary, indent=2))
     keys = ("jobs", "core_hours", "wall_hours_this_machine", "wall_hours_cluster_unlimited", "wall_hours_cluster")
     print(json.dumps({k: summary[k] for k in keys}, indent=2))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

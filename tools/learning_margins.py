@@ -1,11 +1,13 @@
 """The learning tests' margins: each learning test (pytest marker ``learning``) run under every kernel
 dispatch setting of ``tests/dispatch_settings.txt`` and seed offset, its measured values beside its bound.
 
-    python benchmarks/learning_margins.py                      # every setting, seeds as the tests have them
-    python benchmarks/learning_margins.py --offsets 0 10 -k population   # and seeds + 10, one test
+    python tools/learning_margins.py                      # every setting, seeds as the tests have them
+    python tools/learning_margins.py --offsets 0 10 -k population   # and seeds + 10, one test
 
 Each (setting, offset) is one ``pytest -m learning -n auto`` run; the tests record what they measured
-(``record_property``) in its JUnit XML, which this script reads. A markdown table goes to stdout.
+(``record_property``) in its JUnit XML, which this script reads. A markdown table goes to stdout: a row per
+(test, setting, offset) with its outcome, measured value, bound and seconds. A developer's tool of the test suite
+(it runs ``tests/``), not of the package: CONTRIBUTING.md says when to run it.
 """
 
 from __future__ import annotations
@@ -46,13 +48,18 @@ def run_learning_tests(env: dict[str, str], offset: int, select: str | None) -> 
             raise SystemExit(
                 f"pytest under {env or 'no setting'} wrote no report:\n{run.stdout[-2000:]}{run.stderr[-2000:]}"
             )
-        results = {}
-        for case in ET.parse(xml).getroot().iter("testcase"):
-            props = {p.get("name"): p.get("value") for p in case.iter("property")}
-            failed = case.find("failure") is not None or case.find("error") is not None
-            outcome = "skipped" if case.find("skipped") is not None else "FAILED" if failed else "passed"
-            results[case.get("name")] = {"outcome": outcome, "seconds": float(case.get("time", "nan")), **props}
-        return results
+        return junit_results(xml)
+
+
+def junit_results(xml: Path) -> dict[str, dict[str, str]]:
+    """A JUnit XML's test cases: {name: {outcome, seconds, and the properties the test recorded}}."""
+    results = {}
+    for case in ET.parse(xml).getroot().iter("testcase"):
+        props = {p.get("name"): p.get("value") for p in case.iter("property")}
+        failed = case.find("failure") is not None or case.find("error") is not None
+        outcome = "skipped" if case.find("skipped") is not None else "FAILED" if failed else "passed"
+        results[case.get("name")] = {"outcome": outcome, "seconds": float(case.get("time", "nan")), **props}
+    return results
 
 
 def main(argv: list[str] | None = None) -> int:

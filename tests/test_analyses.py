@@ -1,0 +1,131 @@
+"""The research analyses (``analyses/*.py``) run on tiny sizes, in this process: each finishes and prints or
+writes what its docstring says, in the shape it says (docs/findings.md and docs/latent-models.md quote their
+numbers at full size). The two that read a training run's outputs get a tiny gamma-0 run of two seeds, trained
+here in well under a second; their workflow rules are checked against the scripts in ``test_the_analysis_rules_
+run_the_scripts_on_a_configs_policies``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import re
+import sys
+
+import pandas as pd
+import pytest
+from workflow_run import PROJECT
+
+from ikrl.sac.population import train_population
+from ikrl.variants import sac_config
+
+ANALYSES = PROJECT / "analyses"
+N_JOINTS, SEEDS = 2, (0, 1)
+
+
+def analysis(name: str):
+    """The script ``analyses/<name>.py`` as a module (its directory on the path: they share ``far_targets``)."""
+    if str(ANALYSES) not in sys.path:
+        sys.path.insert(0, str(ANALYSES))
+    return importlib.import_module(name)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """``results/<config>/sac/baseline_gamma0`` of a tiny run: N = 2, seeds 0 and 1, a few updates each."""
+    root = tmp_path_factory.mktemp("run") / "sac" / "baseline_gamma0"
+    tiny = {"n_episodes": 2, "start_buffer_size": 10, "batch_size": 8, "actor_hidden": [16], "critic_hidden": [16]}
+    checkpoints = [root / f"N{N_JOINTS}_seed{seed}" / "policy.pt" for seed in SEEDS]
+    train_population(sac_config("baseline_gamma0", tiny), N_JOINTS, list(SEEDS), env_kwargs={"n_time_steps": 20},
+                     checkpoints=checkpoints, progress=False)  # fmt: skip
+    return root
+
+
+RUN = ["--n-joints", str(N_JOINTS), "--seeds", *map(str, SEEDS), "--grid-size", "3"]
+
+
+def test_arm_extension_prints_a_line_per_seed_and_writes_their_rows(run_dir, tmp_path, capsys):
+    out = tmp_path / "arm.csv"
+    assert analysis("arm_extension").main([str(run_dir), *RUN, "--n-time-steps", "20", "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in lines] == ["seed 0", "seed 1", "mean of 2 seeds"]
+    rows = pd.read_csv(out)
+    assert rows["seed"].tolist() == list(SEEDS)
+    assert {"solved", "closest", "radial_shortfall", "off_angle_deg", "r_after_5", "r_after_20"} <= set(rows)
+    assert "r_after_50" not in rows  # the trace stops at the episode's end
+    assert rows["far_targets"].tolist() == [3, 3]  # the 3 x 3 grid's outer ring (radius 5/6 of the reach)
+    assert rows["solved"].between(0, 1).all() and (rows["closest"] > 0).all()
+
+
+def test_myopic_gap_prints_each_number_per_seed_and_writes_their_rows(run_dir, tmp_path, capsys):
+    out = tmp_path / "gap.csv"
+    argv = [str(run_dir), *RUN, "--steps", "2", "--starts", "2", "--iterations", "3", "--out", str(out)]
+    assert analysis("myopic_gap").main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = pd.read_csv(out)
+    assert rows["seed"].tolist() == list(SEEDS)
+    assert [line.split()[0] for line in lines] == list(rows.columns[1:])
+    assert all(re.fullmatch(r"\S+ +mean +-?[\d.]+ +per seed -?[\d.]+ -?[\d.]+", line) for line in lines), lines
+    assert (rows["states"] >= 3).all()  # at least the first step's 3 far targets
+    assert rows["critic_prefers_optimum"].between(0, 1).all()
+
+
+def test_the_far_target_analyses_name_a_missing_policy(run_dir, capsys):
+    for name in ("arm_extension", "myopic_gap"):
+        with pytest.raises(SystemExit) as exit:
+            analysis(name).main([str(run_dir), "--n-joints", str(N_JOINTS), "--seeds", "7"])
+        assert exit.value.code == 2
+        assert f"no policy at {run_dir / 'N2_seed7' / 'policy.pt'}" in capsys.readouterr().err.splitlines()[-1]
+
+
+def test_myopic_optimum_solves_a_short_arm_and_writes_its_numbers(tmp_path, capsys):
+    out = tmp_path / "optimum.json"
+    argv = ["--n-joints", "2", "--grid-size", "5", "--n-time-steps", "3", "--starts", "2", "--iterations", "30",
+            "--out", str(out)]  # fmt: skip
+    assert analysis("myopic_optimum").main(argv) == 0
+    assert capsys.readouterr().out.startswith("N = 2: solved ")
+    (result,) = json.loads(out.read_text())["results"]
+    assert result["n_joints"] == 2 and len(result["solved_ratio_by_quarter"]) == 4
+    assert result["solved_ratio"] > 0.5  # one step of at most 1 rad a joint reaches most of a 2-joint arm's grid
+
+
+def test_perfect_critic_trains_and_evaluates_each_n_and_seed(tmp_path, capsys):
+    out = tmp_path / "perfect.json"
+    argv = ["--n-joints", "2", "--seeds", "0", "1", "--updates", "3", "--arms", "4", "--batch-size", "4",
+            "--grid-size", "5", "--out", str(out)]  # fmt: skip
+    assert analysis("perfect_critic").main(argv) == 0
+    assert [line.split(":")[0] for line in capsys.readouterr().out.splitlines()] == ["N = 2 seed 0", "N = 2 seed 1"]
+    results = json.loads(out.read_text())["results"]
+    assert [(r["n_joints"], r["seed"]) for r in results] == [(2, 0), (2, 1)]
+    assert all(0 <= r["solved_ratio"] <= 1 and len(r["solved_ratio_by_quarter"]) == 4 for r in results)
+
+
+def test_screen_sac_setting_trains_each_setting_and_scores_each_seed(tmp_path, capsys):
+    out = tmp_path / "screen.json"
+    # the smoke config's budget, cut to two 100-step episodes of small networks
+    short = {"n_episodes": 2, "actor_hidden": [16], "critic_hidden": [16]}
+    argv = ["--config", str(PROJECT / "config/smoke.yaml"), "--variant", "baseline", "--n-joints", "2",
+            "--seeds", "0", "1", "--targets", "4", f"ref={json.dumps(short)}",
+            f"batch16={json.dumps({**short, 'batch_size': 16})}", "--out", str(out)]  # fmt: skip
+    assert analysis("screen_sac_setting").main(argv) == 0
+    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()] == ["ref", "batch16"]
+    results = json.loads(out.read_text())["results"]
+    assert list(results) == ["ref", "batch16"] and json.loads(results["batch16"]["overrides"])["batch_size"] == 16
+    assert all(len(r["solved"]) == 2 and 0 <= r["mean"] <= 1 for r in results.values())
+
+
+def test_screen_sac_setting_refuses_a_setting_without_json(capsys):
+    with pytest.raises(SystemExit) as exit:
+        analysis("screen_sac_setting").main(["--n-joints", "2", "ref"])
+    assert exit.value.code == 2
+    assert "setting 'ref' is not NAME=JSON" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["vae", "supervised"])
+def test_latent_generalization_prints_the_history_and_its_summary(kind, capsys):
+    argv = ["--kind", kind, "--n-joints", "2", "--latent-dim", "2", "--epochs", "2", "--batch-size", "32",
+            "--train", "64", "--val", "16"]  # fmt: skip
+    assert analysis("latent_generalization").main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == ["epoch", "train_distance", "val_distance"] + (["val_kl"] if kind == "vae" else [])
+    assert re.match(rf"{kind} N=2.* raw batch=32 train=64: best epoch \d+ \(train [\d.]+, val [\d.]+\)", lines[-1])
