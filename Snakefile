@@ -68,6 +68,8 @@ include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/latent.smk"
 include: "workflow/rules/sac.smk"
 include: "workflow/rules/report.smk"
+# On demand (`snakemake analyses`): no input of the default target.
+include: "workflow/rules/analyses.smk"
 
 
 rule all:

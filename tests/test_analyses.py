@@ -10,11 +10,15 @@ from __future__ import annotations
 import importlib
 import json
 import re
+import shlex
+import shutil
 import sys
+from pathlib import Path
 
 import pandas as pd
 import pytest
-from workflow_run import PROJECT
+import yaml
+from workflow_run import PROJECT, copy_project, snakemake
 
 from ikrl.sac.population import train_population
 from ikrl.variants import sac_config
@@ -129,3 +133,31 @@ def test_latent_generalization_prints_the_history_and_its_summary(kind, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split() == ["epoch", "train_distance", "val_distance"] + (["val_kl"] if kind == "vae" else [])
     assert re.match(rf"{kind} N=2.* raw batch=32 train=64: best epoch \d+ \(train [\d.]+, val [\d.]+\)", lines[-1])
+
+
+def test_the_analysis_rules_run_the_scripts_on_a_configs_policies(run_dir, tmp_path, monkeypatch, capsys):
+    """``snakemake analyses`` plans one job per script and (variant, N), reading the run's policies where training
+    left them; each planned command, run here (myopic_gap's argmax cut short), writes its rows into the config's
+    reports."""
+    project = copy_project(tmp_path / "project")
+    config = yaml.safe_load((project / "config/smoke.yaml").read_text())
+    config["name"] = "tiny"
+    config["sac"].update(variants=["baseline_gamma0"], n_joints=[N_JOINTS], seeds=list(SEEDS))
+    (project / "config/tiny.yaml").write_text(yaml.safe_dump(config))
+    shutil.copytree(run_dir, project / "results/tiny/sac/baseline_gamma0")  # as train_sac leaves them
+    dry = snakemake(project, "-n", "-p", "analyses", "--configfile", "config/tiny.yaml")
+    assert dry.returncode == 0, dry.stderr[-3000:]
+    commands = [line.split("Shell command: ", 1)[1] for line in dry.stdout.splitlines() if "python analyses/" in line]
+    assert sorted(shlex.split(c)[1] for c in commands) == ["analyses/arm_extension.py", "analyses/myopic_gap.py"]
+    # the policies are where train_sac leaves them: the two analyses are all that runs
+    stats = dry.stdout.split("Job stats:", 1)[1].split("total", 1)[0]
+    assert re.findall(r"^(\w+) +\d+$", stats, flags=re.M) == ["arm_extension", "myopic_gap", "analyses"]
+    monkeypatch.chdir(project)
+    shorter = {"myopic_gap": ["--steps", "2", "--starts", "2", "--iterations", "3"]}  # its argmax at full size: s
+    for command in commands:
+        argv = shlex.split(command.split(" > ", 1)[0])  # the job's own stdout goes to its log
+        name = Path(argv[1]).stem
+        assert analysis(name).main(argv[2:] + shorter.get(name, [])) == 0
+    for name in ("arm_extension", "myopic_gap"):
+        rows = pd.read_csv(project / f"reports/tiny/analyses/{name}/baseline_gamma0_N{N_JOINTS}.csv")
+        assert rows["seed"].tolist() == list(SEEDS)

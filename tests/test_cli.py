@@ -487,6 +487,9 @@ CASES = {
         ["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "3", "--out", "afile/x/e.csv"],
         "afile is a file",
     ),
+    "job-times-of-no-folder": (["job-times", "none"], "benchmark folder none: no such folder"),
+    "job-times-of-a-file": (["job-times", "afile"], "benchmark folder afile: a file, not a folder"),
+    "job-times-of-a-folder-without-benchmarks": (["job-times", "adir"], "no benchmark files under adir"),
 }
 
 

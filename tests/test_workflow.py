@@ -284,7 +284,7 @@ def test_a_yaml_syntax_error_names_the_file_and_line(tmp_path):
 @pytest.mark.parametrize("config", ["config/config.yaml", "config/smoke.yaml", "config/thesis.yaml"])
 def test_dry_run_of_every_config(tmp_path, config):
     project = copy_project(tmp_path / "project")
-    result = snakemake(project, "-n", TABLE, "--configfile", config)
+    result = snakemake(project, "-n", TABLE, "analyses", "--configfile", config)
     assert result.returncode == 0, result.stderr[-3000:]
     assert "table_6_1" in result.stdout
     # the DAG trains what ikrl.grid says the config asks for (the benchmarks count on it)
@@ -296,6 +296,9 @@ def test_dry_run_of_every_config(tmp_path, config):
     assert len(grid.sac_jobs(settings)) * len(settings["sac"]["seeds"]) == len(grid.sac_runs(settings))
     # one population job per latent group: all latent.seeds in one train_latent job
     assert counts["train_latent"] == len(grid.latent_groups(settings))
+    # the on-demand analyses (rule `analyses`, asked for beside the table): one job per (variant, N) and script
+    assert counts["arm_extension"] == len(grid.sac_cells(settings))
+    assert counts.get("myopic_gap", 0) == len(grid.myopic_cells(settings))
 
 
 def test_seeds_per_job_splits_the_populations(tmp_path):

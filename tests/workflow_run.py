@@ -24,8 +24,9 @@ PUBLISH = "publish"  # the results archive target: docs/results/<config>/
 SMOKE = "config/smoke.yaml"
 EXPERIMENT = "ikrl-smoke"
 SEED_RUN_TAG = "population.seed"
-# What a workflow run reads from the project (the package comes installed).
-WORKFLOW_FILES = ("Snakefile", "profiles", "workflow", "config")
+# What a workflow run reads from the project (the package comes installed; the on-demand analysis rules run
+# analyses/*.py).
+WORKFLOW_FILES = ("Snakefile", "profiles", "workflow", "config", "analyses")
 
 
 def copy_project(dest: Path) -> Path:

@@ -3,7 +3,7 @@ asks for, the SAC hyperparameters of each N, and the checks of what the JSON sch
 
 SAC runs are trained as populations (``ikrl.sac.population``): one job per (variant, N) and group
 of seeds. One enumeration for everything that needs it: the workflow's rules (``workflow/rules/common.smk``)
-``benchmarks/thesis_estimate.py`` and the figure catalogue (``ikrl.figure_catalogue``). ``config`` is a workflow config as a dict (``config/*.yaml``);
+``tools/thesis_estimate.py`` and the figure catalogue (``ikrl.figure_catalogue``). ``config`` is a workflow config as a dict (``config/*.yaml``);
 keys the schema gives defaults for may be missing.
 """
 
@@ -45,6 +45,13 @@ def sac_variant_n_joints(config: Config) -> list[int]:
 def sac_cells(config: Config) -> list[tuple[str, int]]:
     """Every (variant, N) a policy is trained and evaluated for (each over all ``sac.seeds``), in config order."""
     return [(v, n) for v in config["sac"]["variants"] for n in sac_n_joints(config, v)]
+
+
+def myopic_cells(config: Config) -> list[tuple[str, int]]:
+    """The (variant, N) cells that train with gamma 0, a myopic critic (the ones ``analyses/myopic_gap.py`` reads)."""
+    from ikrl.variants import sac_config
+
+    return [(v, n) for v, n in sac_cells(config) if sac_config(v, sac_hyperparameters(config, n)).gamma == 0.0]
 
 
 def variants_at(config: Config, n_joints: int, variants: Sequence[str] | None = None) -> list[str]:

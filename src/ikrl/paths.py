@@ -41,6 +41,10 @@ class ReportFiles:
     def table_6_1(self) -> str:
         return f"{self.root}/table_6_1.csv"
 
+    def analysis(self, name, variant, n_joints) -> str:
+        """What analysis ``analyses/<name>.py`` found in one (variant, N)'s trained policies (on demand)."""
+        return f"{self.root}/analyses/{name}/{variant}_N{n_joints}.csv"
+
 
 @dataclass(frozen=True)
 class ResultFiles:
@@ -61,8 +65,12 @@ class ResultFiles:
     def evaluation(self, variant, n_joints, seed) -> str:
         return f"{self.root}/evaluation/{variant}/N{n_joints}_seed{seed}.csv"
 
+    def sac_variant(self, variant) -> str:
+        """A variant's runs: ``N<n>_seed<s>/`` of each (N, seed), what the far-target analyses read."""
+        return f"{self.root}/sac/{variant}"
+
     def policy(self, variant, n_joints, seed) -> str:
-        return f"{self.root}/sac/{variant}/N{n_joints}_seed{seed}/policy.pt"
+        return f"{self.sac_variant(variant)}/N{n_joints}_seed{seed}/policy.pt"
 
     def history(self, variant, n_joints, seed) -> str:
         return f"{self.root}/sac/{variant}/N{n_joints}_seed{seed}/history.csv"

@@ -1,0 +1,73 @@
+# On-demand analyses of a config's trained SAC policies (analyses/*.py, whose numbers docs/findings.md quotes):
+# no input of reports/table_6_1.csv leads here, so the main target never runs them. Ask for one file, or for
+# rule `analyses`: every analysis the config's runs support (arm_extension for every (variant, N), myopic_gap
+# for the gamma-0 ones, ikrl.grid.myopic_cells), training what is not trained yet:
+#
+#   snakemake --cores 2 reports/thesis_her/analyses/arm_extension/baseline_her_gamma0_N20.csv --configfile config/thesis_her.yaml
+#   snakemake --cores 2 analyses --configfile config/smoke.yaml
+#
+# Each job runs one script with explicit flags (the config's grid size and env rules; the seeds of sac.seeds) and
+# writes a CSV with a row per seed into reports/<config>/analyses/<analysis>/. The scripts read finished runs and
+# train nothing, so a job is no MLflow run: its CSV and its log are its record. The logic is the scripts'.
+
+
+localrules:
+    analyses,
+
+
+def analysis_inputs(w):
+    """Every seed's policy of the (variant, N) an analysis reads."""
+    return [policy_file(w.variant, w.n_joints, seed) for seed in config["sac"]["seeds"]]
+
+
+ANALYSIS_FLAGS = (
+    f"--seeds {' '.join(map(str, config['sac']['seeds']))} --grid-size {config['evaluation']['grid_size']}"
+    f" --epsilon {config['env']['epsilon']}"
+)
+
+
+rule analyses:
+    input:
+        [REPORTS.analysis("arm_extension", v, n) for v, n in grid.sac_cells(config)],
+        [REPORTS.analysis("myopic_gap", v, n) for v, n in grid.myopic_cells(config)],
+
+
+rule arm_extension:
+    input:
+        analysis_inputs,
+    output:
+        REPORTS.analysis("arm_extension", "{variant}", "{n_joints}"),
+    log:
+        f"{LOGS}/analyses/arm_extension/{{variant}}_N{{n_joints}}.log",
+    wildcard_constraints:
+        variant="|".join(SAC_VARIANTS),
+    params:
+        run_dir=lambda w: FILES.sac_variant(w.variant),
+        flags=ANALYSIS_FLAGS,
+        n_time_steps=config["env"]["n_time_steps"],
+    threads: 1
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "python analyses/arm_extension.py {params.run_dir} --n-joints {wildcards.n_joints} {params.flags}"
+        " --n-time-steps {params.n_time_steps} --out {output} > {log} 2>&1"
+
+
+rule myopic_gap:
+    input:
+        analysis_inputs,
+    output:
+        REPORTS.analysis("myopic_gap", "{variant}", "{n_joints}"),
+    log:
+        f"{LOGS}/analyses/myopic_gap/{{variant}}_N{{n_joints}}.log",
+    wildcard_constraints:
+        variant="|".join(SAC_VARIANTS),
+    params:
+        run_dir=lambda w: FILES.sac_variant(w.variant),
+        flags=ANALYSIS_FLAGS,
+    threads: 1
+    conda:
+        "../envs/ikrl.yaml"
+    shell:
+        "python analyses/myopic_gap.py {params.run_dir} --n-joints {wildcards.n_joints} {params.flags}"
+        " --out {output} > {log} 2>&1"
