@@ -2,6 +2,8 @@
 #   make report   set up, then build reports/table_6_1.csv and the figures (default config)
 #   make test     set up, then lint the code (ruff), run the test suite, then its numerically
 #                 sensitive tests again under another kernel dispatch
+#   make benchmark set up, then time the environment and the solvers (benchmarks/; the other
+#                 bench_*.py, analyses/ and tools/ run alone: docs/benchmarks.md)
 PYTHON ?= python3
 VENV ?= .venv
 CONFIG ?= config/config.yaml

@@ -25,7 +25,7 @@ def _xdist_group(item) -> str:
 def pytest_addoption(parser):
     parser.addoption(
         "--learning-seed-offset", type=int, default=0,
-        help="add this to every learning test's seeds (marker 'learning'; benchmarks/learning_margins.py "
+        help="add this to every learning test's seeds (marker 'learning'; tools/learning_margins.py "
         "measures their margins on other seeds)",
     )  # fmt: skip
 

@@ -105,7 +105,7 @@ def test_a_kinematic_critic_learns_ten_joints_faster(learning_seeds, record_prop
     every 4 steps), seeds 0 and 1 as one population: the kinematic critic solves >= 0.55 of the 9 x 9 grid on
     average. Measured (seeds 0-3): kinematic 0.58 / 0.70 / 0.65 / 0.68, the same without it 0.40 / 0.49 / 0.41 /
     0.43; at 10,000 steps (seeds 0-2) 0.68 / 0.72 / 0.69 against 0.49 / 0.49 / 0.47. On an AMD EPYC under every
-    dispatch setting of tests/dispatch_settings.txt (benchmarks/learning_margins.py): means 0.65-0.66."""
+    dispatch setting of tests/dispatch_settings.txt (tools/learning_margins.py): means 0.65-0.66."""
     from ikrl.evaluate import evaluate_policy
 
     config = SACConfig(

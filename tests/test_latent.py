@@ -244,7 +244,7 @@ def _zero_action_distance(path) -> float:
 
 # The zero action leaves a mean distance of 0.157 on this dataset (asserted below). A model that has
 # learnt to reach must end clearly below it: bound 0.11 for both kinds, 0.7 x the zero-action distance,
-# from a first validation above it. benchmarks/learning_margins.py measures the margins (docstrings).
+# from a first validation above it. tools/learning_margins.py measures the margins (docstrings).
 LEARNED_BOUND = 0.11
 
 

@@ -648,7 +648,7 @@ def test_sac_learns_to_reach_on_two_joints(learning_seeds, record_property):
     buffer holds 1,000), tau 0.005, a myopic critic (gamma 0, as the default config), 12,000 env steps
     in 100-step training episodes (more targets per step than 400-step ones); otherwise Table 9.3 with
     target entropy "auto" (-2). Measured (AMD EPYC, seeds 0-5 as one population): 0.96 / 0.96 / 0.88 /
-    0.85 / 0.88 / 0.91; every dispatch setting: benchmarks/learning_margins.py. With Table 9.3's gamma it
+    0.85 / 0.88 / 0.91; every dispatch setting: tools/learning_margins.py. With Table 9.3's gamma it
     took 25,000 env steps for 0.86-1.00 (0.80 for seed 3 on an Intel CPU).
     """
     config = SACConfig(

@@ -45,7 +45,7 @@ replace-workflow-config: true
 # they set their own runtime and memory from their number of seeds. The group's runtime is the sum.
 
 # --- resources ----------------------------------------------------------------------------------------
-# Sized for config/thesis.yaml from the measured `benchmark:` files (benchmarks/job_times.py) and
+# Sized for config/thesis.yaml from the measured `benchmark:` files (`ikrl job-times`) and
 # timings at thesis size; docs/cluster.md has the table and the arithmetic.
 # runtime is in minutes, mem_mb in MB. Every ikrl job is single-threaded (torch uses one thread).
 default-resources:

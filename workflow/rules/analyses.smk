@@ -3,8 +3,9 @@
 # rule `analyses`: every analysis the config's runs support (arm_extension for every (variant, N), myopic_gap
 # for the gamma-0 ones, ikrl.grid.myopic_cells), training what is not trained yet:
 #
-#   snakemake --cores 2 reports/thesis_her/analyses/arm_extension/baseline_her_gamma0_N20.csv --configfile config/thesis_her.yaml
-#   snakemake --cores 2 analyses --configfile config/smoke.yaml
+#   snakemake --cores 2 reports/thesis_her/analyses/arm_extension/baseline_her_gamma0_N20.csv \
+#       --configfile config/thesis.yaml config/thesis_her.yaml
+#   snakemake --cores 2 analyses --configfile config/config.yaml
 #
 # Each job runs one script with explicit flags (the config's grid size and env rules; the seeds of sac.seeds) and
 # writes a CSV with a row per seed into reports/<config>/analyses/<analysis>/. The scripts read finished runs and
@@ -13,17 +14,6 @@
 
 localrules:
     analyses,
-
-
-def analysis_inputs(w):
-    """Every seed's policy of the (variant, N) an analysis reads."""
-    return [policy_file(w.variant, w.n_joints, seed) for seed in config["sac"]["seeds"]]
-
-
-ANALYSIS_FLAGS = (
-    f"--seeds {' '.join(map(str, config['sac']['seeds']))} --grid-size {config['evaluation']['grid_size']}"
-    f" --epsilon {config['env']['epsilon']}"
-)
 
 
 rule analyses:

@@ -96,7 +96,7 @@ def sac_seed_groups():
 def sac_runtime_minutes(n_seeds):
     """A cluster's time limit for one population job (config/thesis.yaml sizes): one seed's run plus a
     third of it per further seed (a batched seed's cost), with room for cores 4x slower than the ones
-    measured (docs/cluster.md; benchmarks/job_times.py prints the measured job times)."""
+    measured (docs/cluster.md; `ikrl job-times` prints the measured job times)."""
     return 60 + 20 * (n_seeds - 1)
 
 
@@ -150,3 +150,16 @@ ANGLES = figure_catalogue.angles(config)
 POLICY_PANELS = figure_catalogue.policy_panels(config)
 SOLVER_MAPS = figure_catalogue.solver_maps(config, "{solver}")  # its paths are patterns of {solver}
 SUMMARY_FIGURE = figure_catalogue.summary_figure(config)
+
+
+# The on-demand analyses (analyses.smk): what each one reads, and the flags every one takes from the config.
+
+def analysis_inputs(w):
+    """Every seed's policy of the (variant, N) an analysis reads."""
+    return [policy_file(w.variant, w.n_joints, seed) for seed in config["sac"]["seeds"]]
+
+
+ANALYSIS_FLAGS = (
+    f"--seeds {' '.join(map(str, config['sac']['seeds']))} --grid-size {config['evaluation']['grid_size']}"
+    f" --epsilon {config['env']['epsilon']}"
+)
