@@ -8,10 +8,11 @@ from __future__ import annotations
 import importlib
 import json
 import sys
+from pathlib import Path
 
 import pytest
-from workflow_run import PROJECT
 
+PROJECT = Path(__file__).resolve().parents[1]
 BENCHMARKS = PROJECT / "benchmarks"
 # A SAC population a few updates long: a 20-transition warm-up, small networks and batches.
 TINY_SAC = json.dumps({"start_buffer_size": 20, "batch_size": 8, "actor_hidden": [16], "critic_hidden": [16]})

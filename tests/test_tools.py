@@ -7,12 +7,13 @@ from __future__ import annotations
 import importlib
 import io
 import sys
+from pathlib import Path
 
 import pandas as pd
-from workflow_run import PROJECT
 
 from ikrl.cli import main
 
+PROJECT = Path(__file__).resolve().parents[1]
 TOOLS = PROJECT / "tools"
 BENCHMARK_HEADER = "s\th:m:s\tmax_rss\tmax_vms\tmax_uss\tmax_pss\tio_in\tio_out\tmean_load\tcpu_time\n"
 

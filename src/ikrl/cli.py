@@ -891,7 +891,7 @@ def cmd_job_times(args: argparse.Namespace, run) -> None:
         kind = "a file, not a folder" if folder.exists() else "no such folder"
         raise ValueError(f"benchmark folder {folder}: {kind} (a run's results/<config>/benchmarks)")
     table = job_times(folder)
-    print(table.to_csv(index=False) if args.csv else job_times_markdown(table), end="\n" if not args.csv else "")
+    print(table.to_csv(index=False).rstrip("\n") if args.csv else job_times_markdown(table))
 
 
 def run_command(args: argparse.Namespace) -> Path:
