@@ -1,8 +1,7 @@
 """The research analyses (``analyses/*.py``) run on tiny sizes, in this process: each finishes and prints or
 writes what its docstring says, in the shape it says (docs/findings.md and docs/latent-models.md quote their
 numbers at full size). The two that read a training run's outputs get a tiny gamma-0 run of two seeds, trained
-here in well under a second; their workflow rules are checked against the scripts in ``test_the_analysis_rules_
-run_the_scripts_on_a_configs_policies``.
+here in well under a second; the last test runs the commands their workflow rules plan (``snakemake -n -p``).
 """
 
 from __future__ import annotations
