@@ -123,6 +123,44 @@ def test_list_items_are_named_by_their_index():
     assert config_key(config, []) == "(top level)"
 
 
+# The keywords of JSON schema (draft 2020-12) a schema node may hold; anything else in a node is a typo or YAML
+# misread (an unquoted comma in a flow mapping's description splits it into stray keys, which jsonschema ignores).
+SCHEMA_KEYWORDS = {
+    *("$schema", "$id", "$ref", "$defs", "$comment", "title", "description", "default", "examples", "deprecated"),
+    *("type", "enum", "const", "properties", "additionalProperties", "patternProperties", "propertyNames"),
+    *("required", "minProperties", "maxProperties", "items", "prefixItems", "minItems", "maxItems", "uniqueItems"),
+    *("contains", "minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum", "multipleOf"),
+    *("minLength", "maxLength", "pattern", "format", "anyOf", "oneOf", "allOf", "not", "if", "then", "else"),
+}
+
+
+def _schema_nodes(node: dict, path: str = "(root)") -> Iterator[tuple[str, dict]]:
+    """Every schema node under ``node`` (not its data: defaults and enums are values), with a dotted path."""
+    yield path, node
+    for name, sub in node.get("properties", {}).items():
+        yield from _schema_nodes(sub, f"{path}.{name}")
+    for name, sub in node.get("patternProperties", {}).items():
+        yield from _schema_nodes(sub, f"{path}[{name}]")
+    for keyword in ("items", "additionalProperties", "not", "if", "then", "else", "contains", "propertyNames"):
+        if isinstance(node.get(keyword), dict):
+            yield from _schema_nodes(node[keyword], f"{path}.{keyword}")
+    for keyword in ("anyOf", "oneOf", "allOf", "prefixItems"):
+        for index, sub in enumerate(node.get(keyword, [])):
+            yield from _schema_nodes(sub, f"{path}.{keyword}[{index}]")
+
+
+def test_every_schema_node_holds_only_json_schema_keywords_and_one_description_string():
+    nodes = list(_schema_nodes(yaml.safe_load(SCHEMA.read_text())))
+    assert len(nodes) > 50  # the walk reaches the nested sections
+    for path, node in nodes:
+        assert set(node) <= SCHEMA_KEYWORDS, f"{path}: not JSON-schema keywords: {sorted(set(node) - SCHEMA_KEYWORDS)}"
+        if "description" in node:
+            description = node["description"]
+            assert isinstance(description, str) and description.strip(), f"{path}: description {description!r}"
+            # a description cut at a comma leaves an unclosed parenthesis
+            assert description.count("(") == description.count(")"), f"{path}: description {description!r}"
+
+
 # ------------------------------------------------------------------------------ through Snakemake
 
 

@@ -222,7 +222,7 @@ properties:
         default: {train: 10000, val: 2000, test: 1000}
       std: {description: std of the target's distance from the end effector, type: number, exclusiveMinimum: 0, default: 0.2}
       truncation: {description: "0 = none; else the radius is redrawn above it", type: number, minimum: 0, default: 0.0}
-      seed: {description: one dataset per (N, target mode), drawn with this seed, type: integer, minimum: 0, default: 0}
+      seed: {description: "one dataset per (N, target mode), drawn with this seed", type: integer, minimum: 0, default: 0}
   latent:
     description: Latent models (VAE / supervised), trained per (kind, loss, N, latent dim, seed).
     type: object
