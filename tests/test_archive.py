@@ -89,3 +89,26 @@ def test_committed_archive_is_consistent(folder):
     """Every number of a committed Table 6.1 is what its per_seed.csv gives (means, stds, intervals, ranges)."""
     archive.check_archive(folder)
     assert sum(path.stat().st_size for path in folder.rglob("*") if path.is_file()) < 10 * 2**20
+
+
+@pytest.mark.parametrize("name", ["table_6_1.csv", archive.PER_SEED])
+def test_check_archive_refuses_a_table_cut_short_naming_it(name, tmp_path):
+    """A committed archive with one of its tables cut inside the last row (which still parses, into a shorter
+    last number) or left with its header only is refused, naming the file, not recomputed as it reads."""
+    folder = shutil.copytree(COMMITTED[0], tmp_path / "archive", ignore=shutil.ignore_patterns("figures"))
+    text = (folder / name).read_text()
+    (folder / name).write_text(text[:-2])
+    with pytest.raises(ValueError, match=f"{name} is unreadable or incomplete: its last line has no newline"):
+        archive.check_archive(folder)
+    (folder / name).write_text(text.splitlines(keepends=True)[0])
+    with pytest.raises(ValueError, match=f"{name} has a header and no rows"):
+        archive.check_archive(folder)
+
+
+def test_publish_refuses_a_table_cut_short_before_writing_anything(tmp_path):
+    cut = tmp_path / "table_5_2.csv"
+    cut.write_text((COMMITTED[0] / "table_5_2.csv").read_text()[:-2])
+    with pytest.raises(ValueError, match="table_5_2.csv is unreadable or incomplete: its last line has no newline"):
+        archive.publish(tmp_path / "out", config_name="x", tables=[cut], evaluations=[cut],
+                        stats={"confidence": 0.95, "n_resamples": 1000, "seed": 0})  # fmt: skip
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["table_5_2.csv"]  # no archive, no staging folder

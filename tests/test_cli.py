@@ -115,6 +115,7 @@ def made(tmp_path_factory) -> Path:
         {"variant": ["baseline"] * 4 + ["latent_4"] * 3, "n_joints": [2, 2, 5, 5, 2, 2, 5], "seed": [0, 1, 0, 1, 0, 1, 0],
          "solved_ratio": [0.5, 0.6, 0.4, 0.3, 0.9, 1.0, 0.8]}
     ).to_csv(root / "per_seed.csv", index=False)  # fmt: skip
+    (root / "per_seed_cut.csv").write_text((root / "per_seed.csv").read_text()[:-3])  # its last 0.8 read as 0
     return root
 
 
@@ -478,6 +479,10 @@ CASES = {
     "compare-a-history-as-per-seed-rows": (
         ["compare", "--per-seed", "{made}/h.csv", "--pairs", "latent_4:baseline", "--out", "c.csv"],
         "h.csv: per-seed rows lack the column(s) solved_ratio",
+    ),
+    "compare-per-seed-cut-in-its-last-row": (
+        ["compare", "--per-seed", "{made}/per_seed_cut.csv", "--pairs", "latent_4:baseline", "--out", "c.csv"],
+        "per_seed_cut.csv is unreadable or incomplete: its last line has no newline at its end",
     ),
     "compare-no-per-seed-file": (
         ["compare", "--per-seed", "none.csv", "--pairs", "latent_4:baseline", "--out", "c.csv"],

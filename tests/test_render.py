@@ -83,3 +83,13 @@ def test_the_command_fails_in_one_line_naming_the_page(tmp_path, monkeypatch, ca
     page.write_text("x\n<!-- render: table-6-1 results/missing -->\n<!-- end render -->\n")
     with pytest.raises(ValueError, match=r"line 2, block 'table-6-1 results/missing': no .*missing/table_6_1.csv"):
         render.render_pages([page], root=tmp_path, check=True)
+
+
+def test_a_table_cut_short_is_named_not_rendered(tmp_path):
+    folder = write_archive(tmp_path / "results" / "a", {("baseline", 2): [0.9, 0.8, 0.7]})
+    table = folder / "table_6_1.csv"
+    table.write_text(table.read_text()[:-2])  # the last number shorter, and no newline
+    page = tmp_path / "page.md"
+    page.write_text("<!-- render: table-6-1 results/a -->\n<!-- end render -->\n")
+    with pytest.raises(ValueError, match="table_6_1.csv is unreadable or incomplete: its last line has no newline"):
+        render.render_pages([page], root=tmp_path, check=True)

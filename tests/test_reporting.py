@@ -310,3 +310,85 @@ def test_angle_panels_say_how_many_seeds_they_pool(tmp_path, monkeypatch):
     fig = _drawn(monkeypatch, lambda: figures.angle_histograms({"baseline": files}, tmp_path / "h.png", "t"))
     assert fig.axes[0].get_title() == "baseline (2 seeds, 100 states)"
     matplotlib.pyplot.close("all")
+
+
+# ------------------------------------------------- the solver figures' inputs, checked as written
+
+
+def _damaged_csvs(good: Path, tmp_path: Path, drop: str) -> dict[str, tuple[Path, str]]:
+    """Copies of ``good`` (a CSV as its writer left it) damaged the ways a killed job or a wrong file leaves
+    them, each with what its refusal must say: cut inside its last row, its header only, column ``drop`` gone."""
+    text = good.read_text()
+    damaged = {
+        "cut.csv": (text[:-3], "its last line has no newline at its end"),
+        "header.csv": (text.splitlines(keepends=True)[0], "has a header and no rows"),
+        "short.csv": (text.rstrip("\n").rsplit(",", 1)[0] + "\n", "has 12 fields, its header 13: cut short"),
+    }
+    frame = pd.read_csv(good)
+    paths = {}
+    for name, (content, named) in damaged.items():
+        (tmp_path / name).write_text(content)
+        paths[name] = (tmp_path / name, named)
+    frame.drop(columns=drop).to_csv(tmp_path / "no_column.csv", index=False)
+    paths["no_column.csv"] = (tmp_path / "no_column.csv", f"lacks columns ['{drop}']")
+    return paths
+
+
+def test_ccd_sweeps_refuses_a_grid_file_cut_short_or_wrong_naming_it(tmp_path):
+    from ikrl.evaluate import solve_grid
+
+    grid = tmp_path / "grid.csv"
+    frame = solve_grid("ccd", 2, grid_size=3)
+    frame.to_csv(grid, index=False)
+    assert _is_picture(figures.ccd_sweeps(grid, tmp_path / "ok.png"))
+    cases = _damaged_csvs(grid, tmp_path, drop="iterations")
+    frame.assign(iterations=frame["budget"] + 1).to_csv(tmp_path / "over.csv", index=False)
+    cases["over.csv"] = (tmp_path / "over.csv", "'iterations' column holds 41, beyond its budget 40")
+    pd.concat([frame, solve_grid("ccd", 3, grid_size=3)]).to_csv(tmp_path / "two.csv", index=False)
+    cases["two.csv"] = (tmp_path / "two.csv", "mixes runs")
+    frame.iloc[1:].to_csv(tmp_path / "hole.csv", index=False)  # a target lost
+    cases["hole.csv"] = (tmp_path / "hole.csv", "does not cover a 3 x 3 polar grid exactly once")
+    for name, (path, named) in cases.items():
+        with pytest.raises(ValueError) as refused:
+            figures.ccd_sweeps(path, tmp_path / "f.png")
+        message = str(refused.value)
+        assert f"solve-grid table {path}" in message and named in message, (name, message)
+        assert "\n" not in message
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_ccd_runtime_refuses_a_runtime_file_cut_short_or_wrong_naming_it(tmp_path):
+    runtime = tmp_path / "runtime.csv"
+    rows = [{"n_joints": n, "target_index": i, "seconds": 1e-4 * n * (1 + i), "sweeps": 3, "solved": True}
+            for n in (2, 5) for i in range(3)]  # fmt: skip
+    pd.DataFrame(rows).to_csv(runtime, index=False)
+    assert _is_picture(figures.ccd_runtime(runtime, tmp_path / "ok.png"))
+    cases = _damaged_csvs(runtime, tmp_path, drop="seconds")
+    del cases["short.csv"]  # five columns here, not thirteen
+    pd.DataFrame(rows).assign(seconds=-1.0).to_csv(tmp_path / "negative.csv", index=False)
+    cases["negative.csv"] = (tmp_path / "negative.csv", "'seconds' column holds a time that is not > 0")
+    pd.DataFrame(rows).assign(n_joints=2.5).to_csv(tmp_path / "half.csv", index=False)
+    cases["half.csv"] = (tmp_path / "half.csv", "'n_joints' column holds a value that is no integer >= 1")
+    for name, (path, named) in cases.items():
+        with pytest.raises(ValueError) as refused:
+            figures.ccd_runtime(path, tmp_path / "f.png")
+        assert f"CCD runtime table {path}" in str(refused.value) and named in str(refused.value), (name, refused)
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_the_summary_figure_and_trajectory_figures_refuse_a_file_cut_short(tmp_path):
+    table = _table_6_1(tmp_path / "table.csv")
+    trajectory = tmp_path / "trajectory.csv"
+    rollout(SolverPolicy("ccd", 3), 3, (-1.5, 1.5)).to_csv(trajectory, index=False)
+    for path, draw in (
+        (table, lambda p: figures.solved_ratio_summary(p, tmp_path / "f.png")),
+        (trajectory, lambda p: figures.inference(p, tmp_path / "f.png", "ccd")),
+    ):
+        text = path.read_text()
+        path.write_text(text[:-2])
+        with pytest.raises(ValueError, match=f"{path.name} is unreadable or incomplete: its last line has no newline"):
+            draw(path)
+        path.write_text(text.splitlines(keepends=True)[0])
+        with pytest.raises(ValueError, match=f"{path.name} has a header and no rows"):
+            draw(path)
+    assert not (tmp_path / "f.png").exists()

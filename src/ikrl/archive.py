@@ -193,20 +193,21 @@ def publish(
 
     ``stats``: the settings Table 6.1 was made with (confidence, n_resamples, seed), recorded in run.json
     so that ``check_archive`` recomputes the same intervals."""
-    import torch
-
     folder = Path(out)
     staging = folder.with_name(f".{folder.name}.partial")  # all or nothing: moved into place when complete
     shutil.rmtree(staging, ignore_errors=True)
     (staging / FIGURES).mkdir(parents=True)
     try:
         for table in tables:
+            read_table(table)  # complete, with rows: the archive is what the docs render and cite
             shutil.copyfile(table, staging / Path(table).name)
         for figure in figures:
             shutil.copyfile(figure, staging / FIGURES / Path(figure).name)
         write_csv(per_seed_summary(evaluations, histories, benchmarks), staging / PER_SEED)
         if benchmarks is not None:
             write_csv(job_times(benchmarks), staging / JOB_TIMES)
+        import torch  # its version only; late, so that a bad table is refused without the import
+
         info = {"config_name": config_name, "commit": commit, **machine(), "torch": torch.__version__,
                 "stats": stats}  # fmt: skip
         (staging / RUN_INFO).write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")

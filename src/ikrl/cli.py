@@ -493,9 +493,8 @@ def cmd_compare(args: argparse.Namespace, run) -> Path:
     """Each (variant, baseline) pair of ``--pairs`` from a ``per_seed.csv``: per N the difference with its Welch
     interval and verdict (``--out``), and with ``--across-n`` the IQM and probability of improvement over N
     (``ikrl.comparison``). Both tables are computed before either is written."""
-    import pandas as pd
-
     from ikrl import comparison
+    from ikrl.io import read_table
 
     def pair(text: str) -> tuple[str, str]:
         variant, colon, baseline = text.partition(":")
@@ -504,8 +503,8 @@ def cmd_compare(args: argparse.Namespace, run) -> Path:
         return variant, baseline
 
     pairs = [pair(text) for text in args.pairs]
+    rows = read_table(args.per_seed, what="per-seed rows")  # complete: a cut last row is no shorter number
     try:  # what is wrong is in the file (or the pairs asked of it): its name leads the message
-        rows = pd.read_csv(args.per_seed)
         per_n = comparison.per_n_comparison(rows, pairs, args.metric, args.confidence)
         across = None
         if args.across_n:

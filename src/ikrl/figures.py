@@ -92,12 +92,54 @@ def polar_heatmap(
     return fig
 
 
+SOLVER_GRID_COLUMNS = (
+    *("solver", "n_joints", "budget", "radius_index", "angle_index", "radius", "angle", "max_radius"),
+    *("solved", "iterations", "error"),
+)
+
+
+def _numbers(frame: pd.DataFrame, column: str, what: str) -> np.ndarray:
+    """A column's values as floats; ValueError naming ``what`` (the file) where one is no finite number."""
+    values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=float)
+    if not np.isfinite(values).all():
+        raise ValueError(f"{what}: its {column!r} column holds a non-number, NaN or infinity")
+    return values
+
+
+def _whole_numbers(frame: pd.DataFrame, column: str, what: str, minimum: int) -> np.ndarray:
+    values = _numbers(frame, column, what)
+    if not (np.array_equal(values, np.round(values)) and (values >= minimum).all()):
+        raise ValueError(f"{what}: its {column!r} column holds a value that is no integer >= {minimum}")
+    return values.astype(int)
+
+
+def read_solver_grid(grid_file: str | Path) -> tuple[pd.DataFrame, Evaluation]:
+    """A ``solve-grid`` table (``ikrl.evaluate.solve_grid``) as its writer left it, and its grid as an
+    :class:`Evaluation` (steps: the iterations). Complete, one run (solver, N, budget), iterations whole
+    numbers within the budget, errors finite and not negative, the cells a full polar grid; ValueError naming
+    the file otherwise."""
+    what = f"solve-grid table {grid_file}"
+    frame = read_table(grid_file, SOLVER_GRID_COLUMNS, what="solve-grid table")
+    if len(runs := frame[["solver", "n_joints", "budget"]].drop_duplicates()) > 1:
+        raise ValueError(f"{what} mixes runs {runs.to_dict('records')}")
+    _whole_numbers(frame, "n_joints", what, 1)
+    budget = int(_whole_numbers(frame, "budget", what, 1)[0])
+    if (iterations := _whole_numbers(frame, "iterations", what, 0)).max() > budget:
+        raise ValueError(f"{what}: its 'iterations' column holds {iterations.max()}, beyond its budget {budget}")
+    if (_numbers(frame, "error", what) < 0).any():
+        raise ValueError(f"{what}: its 'error' column holds a negative value")
+    try:
+        evaluation = Evaluation.from_frame(
+            frame.assign(steps=frame["iterations"], min_distance=frame["error"], final_distance=frame["error"])
+        )
+    except ValueError as error:  # the grid's cells: missing, repeated, off their centres
+        raise ValueError(f"{what}: {error}") from error
+    return frame, evaluation
+
+
 def ccd_sweeps(grid_file: str | Path, out: str | Path) -> Path:
     """Fig. 3.12 / 6.1: CCD sweeps needed from (N, 0) to each grid target."""
-    frame = pd.read_csv(grid_file)
-    evaluation = Evaluation.from_frame(
-        frame.assign(steps=frame["iterations"], min_distance=frame["error"], final_distance=frame["error"])
-    )
+    frame, evaluation = read_solver_grid(grid_file)
     n_joints = int(frame["n_joints"].iloc[0])
     budget = int(frame["budget"].iloc[0])
     fig = polar_heatmap(
@@ -177,9 +219,20 @@ def ccd_trajectory(
     return _save(fig, out)
 
 
+def read_ccd_runtime(runtime_file: str | Path) -> pd.DataFrame:
+    """A ``ccd-runtime`` table (``ikrl.evaluate.ccd_runtime``) as its writer left it: complete, N whole numbers
+    >= 1, every time a finite number > 0 (a log axis and a mean read them); ValueError naming the file."""
+    what = f"CCD runtime table {runtime_file}"
+    frame = read_table(runtime_file, ("n_joints", "seconds"), what="CCD runtime table")
+    frame["n_joints"] = _whole_numbers(frame, "n_joints", what, 1)
+    if not (_numbers(frame, "seconds", what) > 0).all():
+        raise ValueError(f"{what}: its 'seconds' column holds a time that is not > 0")
+    return frame
+
+
 def ccd_runtime(runtime_file: str | Path, out: str | Path) -> Path:
     """Fig. 4.6: distribution of CCD runtime per target for each N, and the mean vs N."""
-    frame = pd.read_csv(runtime_file)
+    frame = read_ccd_runtime(runtime_file)
     n_values = sorted(frame["n_joints"].unique())
     per_n = [frame.loc[frame["n_joints"] == n, "seconds"].to_numpy() * 1e3 for n in n_values]
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))

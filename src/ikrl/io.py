@@ -130,15 +130,23 @@ def write_csv(frame, path: str | os.PathLike) -> Path:
 
 
 def read_table(path: str | os.PathLike, columns: Iterable[str] = (), what: str = "table"):
-    """Read a CSV that a job needs; an unreadable file or a missing column is named."""
+    """A CSV this project wrote that a job needs, as its writer left it: complete (``ikrl.validation.
+    read_complete_csv``: a file cut inside its last row still parses, into a shorter number or empty values),
+    with ``columns`` and at least one row. ValueError naming ``what`` and the file otherwise."""
     import pandas as pd
 
+    from ikrl.validation import read_complete_csv
+
     try:
-        frame = pd.read_csv(path)
-    except Exception as error:  # truncated, garbled, missing: say which file
-        raise ValueError(f"cannot read {what} {path}: {error}") from error
+        frame = read_complete_csv(path)
+    except OSError as error:
+        raise ValueError(f"cannot read {what} {path}: {error.strerror or error}") from error
+    except (ValueError, pd.errors.ParserError) as error:  # cut short, garbled, not text
+        raise ValueError(f"{what} {path} is unreadable or incomplete: {error}") from error
     if missing := sorted(set(columns) - set(frame.columns)):
         raise ValueError(f"{what} {path} lacks columns {missing}")
+    if frame.empty:
+        raise ValueError(f"{what} {path} has a header and no rows")
     return frame
 
 

@@ -28,10 +28,14 @@ BLOCK = re.compile(r"(<!-- render: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- end
 
 
 def _read(folder: Path, name: str) -> pd.DataFrame:
+    """An archive's table, complete and with rows (``ikrl.io.read_table``): a file cut short is named, not
+    rendered into the docs as shorter numbers."""
+    from ikrl.io import read_table
+
     path = folder / name
     if not path.is_file():
         raise ValueError(f"no {path}")
-    return pd.read_csv(path)
+    return read_table(path, what="results archive table")
 
 
 def table_6_1(folder: Path) -> str:
