@@ -109,6 +109,29 @@ def test_publish_refuses_a_table_cut_short_before_writing_anything(tmp_path):
     cut = tmp_path / "table_5_2.csv"
     cut.write_text((COMMITTED[0] / "table_5_2.csv").read_text()[:-2])
     with pytest.raises(ValueError, match="table_5_2.csv is unreadable or incomplete: its last line has no newline"):
-        archive.publish(tmp_path / "out", config_name="x", tables=[cut], evaluations=[cut],
+        archive.publish(tmp_path / "out", config_name="x", tables=[COMMITTED[0] / "table_6_1.csv", cut], evaluations=[cut],
                         stats={"confidence": 0.95, "n_resamples": 1000, "seed": 0})  # fmt: skip
     assert sorted(path.name for path in tmp_path.iterdir()) == ["table_5_2.csv"]  # no archive, no staging folder
+
+
+def test_publish_refuses_an_out_that_is_a_file_or_tables_without_table_6_1(tmp_path):
+    stats = {"confidence": 0.95, "n_resamples": 1000, "seed": 0}
+    table = COMMITTED[0] / "table_6_1.csv"
+    (tmp_path / "afile").write_text("a file\n")
+    with pytest.raises(ValueError, match="results archive .*afile is a file; the archive is a folder"):
+        archive.publish(tmp_path / "afile", config_name="x", tables=[table], evaluations=[table], stats=stats)
+    with pytest.raises(ValueError, match="table_5_1.csv hold no table_6_1.csv"):  # not ".out.partial lacks ..."
+        archive.publish(tmp_path / "out", config_name="x", tables=[COMMITTED[0] / "table_5_1.csv"],
+                        evaluations=[table], stats=stats)  # fmt: skip
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["afile"]
+
+
+@pytest.mark.parametrize(
+    ("content", "named"),
+    [("{not json", "run.json is no valid JSON: "), ('{"config_name": "x"}', "run.json lacks stats.confidence, ")],
+)
+def test_check_archive_names_a_run_json_it_cannot_use(content, named, tmp_path):
+    folder = shutil.copytree(COMMITTED[0], tmp_path / "archive", ignore=shutil.ignore_patterns("figures"))
+    (folder / archive.RUN_INFO).write_text(content)
+    with pytest.raises(ValueError, match=named):
+        archive.check_archive(folder)

@@ -480,6 +480,48 @@ CASES = {
         ["compare", "--per-seed", "{made}/h.csv", "--pairs", "latent_4:baseline", "--out", "c.csv"],
         "h.csv: per-seed rows lack the column(s) solved_ratio",
     ),
+    # held-out trials: a place nothing can be created in, a grid beyond memory, repeated inputs, flags' ranges
+    "sac-out-where-no-file-can-be-created": (  # os.access says yes to root in /proc; the write would fail at the end
+        [*SAC, "--history", "h.csv", "--out", "/proc/p.pt"],
+        "--out: cannot write /proc/p.pt: ",
+    ),
+    "sac-learning-curve-not-json": (
+        [*SAC, "--learning-curve", "every=100", "--history", "h.csv", "--out", "p.pt"],
+        "train-sac: error: --learning-curve: not valid JSON",  # the flag named once
+    ),
+    "eval-grid-beyond-memory": (  # not numpy's MemoryError traceback
+        [*EVAL[:-1], "200000", "--out", "e.csv"],
+        "--grid-size 200000: its 40000000000 targets at N = 2 need at least 5.24 TiB of memory",
+    ),
+    "solver-grid-beyond-memory": (
+        ["evaluate-solver", "--solver", "ccd", "--n-joints", "2", "--grid-size", "100000", "--out", "e.csv"],
+        "--grid-size 100000: its 10000000000 targets at N = 2 need at least",
+    ),
+    "ccd-runtime-repeated-n": (
+        ["ccd-runtime", "--n-joints", "2", "5", "2", "--n-targets", "3", "--out", "r.csv"],
+        "--n-joints repeats N = [2]: each N is timed once",
+    ),
+    "table-5-2-one-history-twice": (  # n_seeds 2 of one run
+        ["table-5-2", "--config-name", "x", "--histories", "{made}/h.csv", "{made}/h.csv", "--out", "t.csv"],
+        "h.csv are of the same run (variant baseline, n_joints 2, seed 0); each run counts once",
+    ),
+    "figure-negative-seed": (
+        ["figure", "ccd-angle-pairs", "--seed", "-5", "--out", "f.png"],
+        "argument --seed: must be an integer >= 0, got -5",
+    ),
+    "figure-without-its-groups": (  # drew an empty figure
+        ["figure", "training-curves", "--out", "f.png"],
+        "figure training-curves needs groups",
+    ),
+    "figure-min-distance-of-two-configs": (  # averaged as two seeds
+        ["figure", "min-distance", "--evaluations", "{made}/ev.csv", "{made}/ev_other_config.csv", "--out", "f.png"],
+        "were made for different configs (config_name: 'unnamed' vs 'six')",
+    ),
+    "figure-steps-needed-one-file-twice": (
+        ["figure", "steps-needed", "--evaluations", "{made}/ev.csv", "{made}/ev.csv", "--out", "f.png"],
+        "several evaluation files for the same run",
+    ),
+    "check-config-of-binary-bytes": (["check-config", "{made}/policy.pt"], "policy.pt: not UTF-8 text"),
     "compare-per-seed-cut-in-its-last-row": (
         ["compare", "--per-seed", "{made}/per_seed_cut.csv", "--pairs", "latent_4:baseline", "--out", "c.csv"],
         "per_seed_cut.csv is unreadable or incomplete: its last line has no newline at its end",
@@ -613,3 +655,22 @@ def test_compare_writes_the_per_n_and_across_n_tables(tmp_path):
     assert per_n["difference"].item() == pytest.approx(0.4)
     assert per_n["verdict"].item() == "helps"
     assert across["probability_of_improvement"].item() == 1.0
+
+
+def test_check_config_checks_the_merged_files_as_the_workflow_does(tmp_path, monkeypatch, capsys):
+    """A config merged onto its base (as ``--configfile BASE OVERLAY``): beyond its YAML, the schema and what the
+    schema cannot say, before Snakemake, naming the key (it said "1 config file(s) parse" of any mapping)."""
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(root)
+    overlays = {
+        "grid.yaml": ("evaluation: {grid_size: 0}\n", "config key evaluation.grid_size: 0 is less than the minimum"),
+        "typo.yaml": ("evaluaton: {grid_size: 5}\n", "('evaluaton' was unexpected)"),
+        "nan.yaml": ("datasets: {std: .nan}\n", "config key datasets.std: nan is not a finite number"),
+    }
+    for name, (text, named) in overlays.items():
+        (tmp_path / name).write_text(text)
+        assert main(["check-config", "config/smoke.yaml", str(tmp_path / name)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and named in err and f"config/smoke.yaml {tmp_path / name}: " in err, err
+    assert main(["check-config", "config/thesis.yaml", "config/thesis_n5.yaml"]) == 0
+    assert "2 config file(s) valid" in capsys.readouterr().out

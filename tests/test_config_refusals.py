@@ -101,6 +101,10 @@ def test_a_wrong_type_at_any_key_is_refused_in_one_line_naming_it(path, wrong):
         ({"latent": {"batching": ["stacked"]}}, "config key latent.batching: ['stacked'] is not one of"),
         ({"name": 7}, "config key name: 7 is not of type 'string'"),
         ({"datasets": {"sizes": {"train": "many"}}}, "config key datasets.sizes.train: 'many' is not of type"),
+        # NaN passes the schema's bounds (every comparison with it is false); the job would refuse it, not the start
+        ({"datasets": {"std": float("nan")}}, "config key datasets.std: nan is not a finite number"),
+        ({"env": {"epsilon": float("inf")}}, "config key env.epsilon: inf is not a finite number"),
+        ({"datasets": {"truncation": 1e-12}}, "config key datasets.truncation: truncation 1e-12 keeps only"),
     ],
     ids=lambda case: case if isinstance(case, str) else None,
 )

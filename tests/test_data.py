@@ -180,6 +180,20 @@ def test_load_refuses_corrupt_files(tmp_path):
     assert zipfile.is_zipfile(good)
 
 
+def test_a_csv_is_named_no_dataset_without_numpys_advice_to_load_it_unsafely(tmp_path):
+    (tmp_path / "table.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError) as refused:
+        load_dataset(tmp_path / "table.csv")
+    assert "table.csv: not a readable ikrl dataset (neither an .npy nor an .npz file" in str(refused.value)
+    assert "allow_pickle" not in str(refused.value)
+
+
+def test_a_truncation_that_keeps_almost_no_draws_is_refused_not_redrawn_for_ever():
+    with pytest.raises(ValueError, match=r"truncation 1e-12 keeps only 3.99e-12 of the radii \|N\(0, 0.2\)\| draws"):
+        generate_dataset(2, seed=0, sizes=SMALL, std=0.2, truncation=1e-12)
+    generate_dataset(2, seed=0, sizes={"train": 8, "val": 4, "test": 4}, std=0.2, truncation=0.01)  # keeps 4 %
+
+
 def test_figure_4_4_data():
     ee = uniform_end_effectors(10, 2000, seed=0)
     assert ee.shape == (2000, 2) and np.all(np.linalg.norm(ee, axis=1) <= 1 + 1e-12)

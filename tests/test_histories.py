@@ -28,7 +28,7 @@ def test_read_log_probs_keeps_the_keys_and_names_a_history_without_them(tmp_path
     sac_history(pd.DataFrame({"episode": [1], "log_prob": [-1.0], "alpha": [0.2]}), "baseline", 2, 0).to_csv(
         good, index=False
     )
-    assert list(read_log_probs([good, good]).columns) == ["variant", "n_joints", "seed", "episode", "log_prob"]
+    assert list(read_log_probs([good]).columns) == ["variant", "n_joints", "seed", "episode", "log_prob"]
     bad = tmp_path / "bad.csv"
     pd.DataFrame({"episode": [1], "log_prob": [-1.0]}).to_csv(bad, index=False)
     with pytest.raises(ValueError, match="bad.csv"):
@@ -105,6 +105,20 @@ def test_a_history_of_two_runs_or_no_rows_is_refused(tmp_path):
         read_log_probs([header])
     with pytest.raises(ValueError, match="empty.csv is unreadable or incomplete: it is empty"):
         read_log_probs([_cut(path, "", "empty.csv")])
+
+
+def test_one_run_given_twice_is_refused_not_counted_as_two_seeds(tmp_path):
+    from ikrl import figures
+
+    path = _history(tmp_path)
+    copy = _cut(path, path.read_text(), "copy.csv")
+    for files in ([path, path], [path, copy]):
+        with pytest.raises(ValueError, match=r"are of the same run \(variant baseline, n_joints 2, seed 0\)"):
+            read_log_probs(files)
+    with pytest.raises(ValueError, match="c.csv are of the same run"):
+        figures.training_curves({"N = 2": [_curves_history(tmp_path), _curves_history(tmp_path, "c.csv")]},
+                                tmp_path / "f.png", "baseline")  # fmt: skip
+    assert not (tmp_path / "f.png").exists()
 
 
 # ----------------------------------------------- every reader of a history: the figures, the results archive

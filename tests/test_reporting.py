@@ -267,6 +267,21 @@ def test_angle_histograms_name_a_bad_angles_file(tmp_path):
     (tmp_path / "bad.npy").write_bytes(b"not numpy")
     with pytest.raises(ValueError, match="bad.npy"):
         figures.angle_histograms({"x": [tmp_path / "bad.npy"]}, tmp_path / "h.png", "x")
+    (tmp_path / "angles.csv").write_text("q_0,q_1\n0.1,0.2\n")  # an evaluation's CSV given for its .npy
+    with pytest.raises(ValueError, match=r"angles.csv: neither an .npy nor an .npz file") as refused:
+        figures.angle_histograms({"x": [tmp_path / "angles.csv"]}, tmp_path / "h.png", "x")
+    assert "allow_pickle" not in str(refused.value)  # numpy's own words invite loading it unsafely
+
+
+def test_a_figure_spec_with_no_files_is_refused_not_drawn_empty():
+    from ikrl.figure_specs import check_spec
+
+    for spec, named in (
+        ({"kind": "training-curves", "groups": {}, "out": "f.png"}, "figure training-curves needs groups"),
+        ({"kind": "min-distance", "evaluations": [], "out": "f.png"}, "figure min-distance needs evaluations"),
+    ):
+        with pytest.raises(ValueError, match=named):
+            check_spec(spec)
 
 
 # ------------------------------------------------------------------ legends say what is drawn
@@ -301,6 +316,28 @@ def test_grid_maps_name_the_targets_no_seed_solved(tmp_path, monkeypatch):
     assert fig.axes[0].get_legend().get_texts()[0].get_text().startswith("unsolved (")
     assert "seed 1, solved ratio" in fig.axes[0].get_title()
     matplotlib.pyplot.close("all")
+
+
+def test_grid_maps_refuse_files_that_are_no_seeds_of_one_cell(tmp_path):
+    """min-distance and steps-needed average their files as seeds of one (variant, N): a file given twice, files
+    of two configs or of two variants are refused as Table 6.1 refuses them (they were drawn as "mean of 2")."""
+    first = _evaluation_file(tmp_path / "e0.csv", "ccd", 0)
+    other_config = tmp_path / "other.csv"
+    pd.read_csv(first).assign(seed=1, config_name="other", checkpoint_sha256=f"{1:064x}").to_csv(
+        other_config, index=False
+    )
+    other_variant = tmp_path / "her.csv"
+    pd.read_csv(first).assign(variant="baseline_her", checkpoint_sha256=f"{2:064x}").to_csv(other_variant, index=False)
+    for files, named in (
+        ([first, first], "several evaluation files for the same run"),
+        ([first, other_config], "were made for different configs (config_name: 'test' vs 'other')"),
+        ([first, other_variant], "a grid map draws one (variant, N); the evaluation files hold"),
+    ):
+        for draw in (figures.min_distance, figures.steps_needed):
+            with pytest.raises(ValueError) as refused:
+                draw(files, tmp_path / "f.png")
+            assert named in str(refused.value), refused.value
+    assert not (tmp_path / "f.png").exists()
 
 
 def test_angle_panels_say_how_many_seeds_they_pool(tmp_path, monkeypatch):
@@ -369,6 +406,8 @@ def test_ccd_runtime_refuses_a_runtime_file_cut_short_or_wrong_naming_it(tmp_pat
     cases["negative.csv"] = (tmp_path / "negative.csv", "'seconds' column holds a time that is not > 0")
     pd.DataFrame(rows).assign(n_joints=2.5).to_csv(tmp_path / "half.csv", index=False)
     cases["half.csv"] = (tmp_path / "half.csv", "'n_joints' column holds a value that is no integer >= 1")
+    pd.DataFrame(rows + rows).to_csv(tmp_path / "twice.csv", index=False)  # two runs' rows: a mean over both
+    cases["twice.csv"] = (tmp_path / "twice.csv", "a target of one N is timed twice")
     for name, (path, named) in cases.items():
         with pytest.raises(ValueError) as refused:
             figures.ccd_runtime(path, tmp_path / "f.png")

@@ -194,6 +194,14 @@ def publish(
     ``stats``: the settings Table 6.1 was made with (confidence, n_resamples, seed), recorded in run.json
     so that ``check_archive`` recomputes the same intervals."""
     folder = Path(out)
+    tables = list(tables)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"results archive {folder} is a file; the archive is a folder")
+    if "table_6_1.csv" not in {Path(table).name for table in tables}:
+        raise ValueError(
+            f"the tables {', '.join(map(str, tables))} hold no table_6_1.csv: the archive's Table 6.1, "
+            "which check_archive recomputes from its per-seed rows"
+        )
     staging = folder.with_name(f".{folder.name}.partial")  # all or nothing: moved into place when complete
     shutil.rmtree(staging, ignore_errors=True)
     (staging / FIGURES).mkdir(parents=True)
@@ -219,12 +227,33 @@ def publish(
     return folder
 
 
+def read_run_info(folder: str | os.PathLike) -> dict:
+    """An archive's ``run.json``, with the config name and the statistics' settings that Table 6.1 is recomputed
+    with; ValueError naming the file where it is unreadable, no JSON or lacks them."""
+    path = Path(folder) / RUN_INFO
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise ValueError(f"cannot read {path}: {error.strerror or error}") from None
+    except ValueError as error:  # JSONDecodeError, UnicodeDecodeError
+        raise ValueError(f"{path} is no valid JSON: {error}") from None
+    stats = info.get("stats") if isinstance(info, dict) else None
+    lacks = (["config_name"] if not isinstance(info, dict) or "config_name" not in info else []) + [
+        f"stats.{key}"
+        for key in ("confidence", "n_resamples", "seed")
+        if not isinstance(stats, dict) or key not in stats
+    ]
+    if lacks:
+        raise ValueError(f"{path} lacks {', '.join(lacks)} (what Table 6.1 is recomputed with)")
+    return info
+
+
 def recompute_table_6_1(folder: str | os.PathLike) -> pd.DataFrame:
     """Table 6.1 from an archive's ``per_seed.csv`` with the statistics' settings of its ``run.json``."""
     from ikrl.tables import table_6_1
 
     folder = Path(folder)
-    info = json.loads((folder / RUN_INFO).read_text())
+    info = read_run_info(folder)
     runs = read_table(folder / PER_SEED, PER_SEED_COLUMNS, what="per-seed summary")
     stats = info["stats"]
     return table_6_1(

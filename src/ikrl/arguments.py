@@ -80,6 +80,21 @@ def check_output_location(path: Path, flag: str) -> None:
         raise UsageError(f"{flag}: cannot write {path}: {parent} is a file, so no directory can be made under it")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise UsageError(f"{flag}: cannot write {path}: directory {parent} is not writable")
+    _probe_write(parent, path, flag)
+
+
+def _probe_write(directory: Path, path: Path, flag: str) -> None:
+    """Create and remove a file in ``directory``: ``os.access`` says yes to root everywhere, also where nothing
+    can be created (``/proc``, a read-only mount), and the job would fail only when it writes, after its work."""
+    import tempfile
+
+    try:
+        handle, probe = tempfile.mkstemp(prefix=".ikrl-write-probe-", dir=directory)
+    except OSError as error:
+        raise UsageError(f"{flag}: cannot write {path}: no file can be created in {directory} "
+                         f"({error.strerror or error})") from None  # fmt: skip
+    os.close(handle)
+    os.unlink(probe)
 
 
 def _paths(args: argparse.Namespace, dests: Iterable[str], seeds: Sequence[int]) -> Iterator[tuple[str, Path]]:

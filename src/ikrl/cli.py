@@ -87,10 +87,11 @@ def _write_evaluation(evaluation, args: argparse.Namespace, variant: str, source
 
 
 def cmd_evaluate_solver(args: argparse.Namespace, run) -> Path:
-    from ikrl.evaluate import Origin, evaluate_policy
+    from ikrl.evaluate import Origin, check_grid_memory, evaluate_policy
     from ikrl.solvers import SolverPolicy
 
     origin = Origin(config_name=_evaluation_config_name(args))  # nothing trained
+    check_grid_memory(args.n_joints, args.grid_size)
     policy = SolverPolicy(args.solver, args.n_joints, segment_length=args.segment_length)
     evaluation = evaluate_policy(
         policy,
@@ -105,8 +106,9 @@ def cmd_evaluate_solver(args: argparse.Namespace, run) -> Path:
 
 
 def cmd_solve_grid(args: argparse.Namespace, run) -> Path:
-    from ikrl.evaluate import solve_grid
+    from ikrl.evaluate import check_grid_memory, solve_grid
 
+    check_grid_memory(args.n_joints, args.grid_size)
     frame = solve_grid(
         args.solver,
         args.n_joints,
@@ -124,6 +126,8 @@ def cmd_solve_grid(args: argparse.Namespace, run) -> Path:
 def cmd_ccd_runtime(args: argparse.Namespace, run) -> Path:
     from ikrl.evaluate import ccd_runtime
 
+    if repeated := sorted({n for n in args.n_joints if args.n_joints.count(n) > 1}):
+        raise ValueError(f"--n-joints repeats N = {repeated}: each N is timed once (its rows would count twice)")
     frame = ccd_runtime(
         args.n_joints, n_targets=args.n_targets, seed=args.seed, budget_factor=args.budget_factor, epsilon=args.epsilon
     )
@@ -208,8 +212,9 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     check_files_beside(outs[:1], _resume_files())  # the job's resume state: beside the first seed's --out
     curve = None
     if args.learning_curve is not None:
+        spec = _json_flag(args.learning_curve, "--learning-curve")  # its errors name the flag
         try:
-            curve = LearningCurve.from_dict(_json_flag(args.learning_curve, "--learning-curve"))
+            curve = LearningCurve.from_dict(spec)
         except (TypeError, ValueError) as error:
             raise ValueError(f"--learning-curve: {error}") from None
     make_actor = _actor_factory(args, run)  # before training: a bad latent checkpoint fails at once
@@ -272,10 +277,12 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     """One seed's checkpoint (``--seed``), or every seed of ``--seeds`` in turn (paths with ``{seed}``),
     each with its own MLflow run nested under the job's."""
     from ikrl import tracking
+    from ikrl.evaluate import check_grid_memory
     from ikrl.grid import check_seeds
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("evaluate-policy needs exactly one of --seed and --seeds")
+    check_grid_memory(args.n_joints, args.grid_size)  # before any checkpoint is loaded
     seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
     paths = {
         "checkpoint": _seed_paths(args.checkpoint, seeds, "--checkpoint"),
@@ -639,11 +646,11 @@ def _add_figure_args(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--trajectory", help="inference, distance-per-step: a trajectory CSV of evaluate-policy")
     sub.add_argument("--title", default="", help="figure title")
     sub.add_argument("--column", default="val_distance", help="validation-curves: the history column to plot")
-    sub.add_argument("--n-joints-list", type=int, nargs="+", default=[2, 5, 10, 15, 20], help="uniform-ee")
-    sub.add_argument("--seed", type=int, default=0, help="uniform-ee, ccd-angle-pairs: sampling seed")
+    sub.add_argument("--n-joints-list", type=POSITIVE, nargs="+", default=[2, 5, 10, 15, 20], help="uniform-ee")
+    sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="uniform-ee, ccd-angle-pairs: sampling seed")
     sub.add_argument("--runtime", help="ccd-runtime: output of ccd-runtime")
-    sub.add_argument("--n-joints", type=int, help="ccd-trajectory")
-    sub.add_argument("--budget-factor", type=int, default=20)
+    sub.add_argument("--n-joints", type=POSITIVE, help="ccd-trajectory")
+    sub.add_argument("--budget-factor", type=POSITIVE, default=20)
     _add_env_args(sub, "segment_length", "epsilon")  # ccd-trajectory, inference, distance-per-step
 
 
@@ -836,9 +843,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub.add_argument("--apply", action="store_true", help="change the runs (default: only list them)")
 
-    sub = commands.add_parser("check-config", help="check workflow config files: YAML syntax (file and line)",
-                              description="Check workflow config files' YAML syntax, naming the file and line of an "
-                                          "error (Snakemake's own message for a broken --configfile names neither).")  # fmt: skip
+    sub = commands.add_parser("check-config", help="check workflow config files as the workflow does, before any job",
+                              description="Check workflow config files, merged in order as snakemake --configfile "
+                                          "FILE... reads them: YAML syntax, naming the file and line of an error "
+                                          "(Snakemake's own message for a broken --configfile names neither), then "
+                                          "the schema and the settings it cannot check, naming the key. Run from "
+                                          "the project root.")  # fmt: skip
     sub.add_argument("files", nargs="+", help="config files, e.g. config/thesis.yaml config/thesis_n5.yaml")
     sub.set_defaults(handler=cmd_check_config, job=None)
 
@@ -860,13 +870,33 @@ def _version() -> str:
     return __version__
 
 
+CONFIG_SCHEMA = "workflow/schemas/config.schema.yaml"  # from the project root, as the Snakefile reads it
+
+
 def cmd_check_config(args: argparse.Namespace, run) -> None:
+    """The files as ``snakemake --configfile FILE...`` reads them (each merged onto those before it), checked as
+    the Snakefile checks its config before any job (``ikrl.validation.check_workflow_config``): the YAML's
+    syntax (file and line), then unknown keys, wrong types and values at any key. Run from the project root."""
     from ikrl.io import load_yaml
 
-    for path in args.files:
-        if not isinstance(load_yaml(path), dict):
+    loaded = [load_yaml(path) for path in args.files]  # every file's syntax before Snakemake's slow import
+    for path, content in zip(args.files, loaded):
+        if not isinstance(content, dict):
             raise ValueError(f"config file {path}: not a mapping of keys at its top level")
-    print(f"{len(args.files)} config file(s) parse: {' '.join(args.files)}")
+    from snakemake.utils import update_config
+
+    from ikrl.validation import check_workflow_config
+
+    config: dict[str, Any] = {}
+    for content in loaded:
+        update_config(config, content)
+    if not Path(CONFIG_SCHEMA).is_file():
+        raise ValueError(f"no {CONFIG_SCHEMA} here: run ikrl check-config from the project root")
+    try:
+        check_workflow_config(config, CONFIG_SCHEMA)
+    except ValueError as error:
+        raise ValueError(f"{' '.join(args.files)}: {error}") from None
+    print(f"{len(args.files)} config file(s) valid: {' '.join(args.files)}")
 
 
 def run_command(args: argparse.Namespace) -> Path:

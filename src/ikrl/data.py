@@ -78,7 +78,7 @@ from typing import Any
 
 import numpy as np
 
-from ikrl.io import atomic_output
+from ikrl.io import atomic_output, numpy_load_error
 from ikrl.kinematics import TWO_PI, forward_kinematics, inner_reach, reach, segment_lengths, wrap_to_pi
 from ikrl.solvers import DEFAULT_EPSILON, ccd, default_max_iterations
 from ikrl.targets import sample_targets
@@ -176,6 +176,23 @@ def _half_normal_radius(rng: np.random.Generator, size: int, std: float, truncat
             radius[pending] = np.abs(rng.normal(0.0, std, pending.size))
             pending = pending[radius[pending] > truncation]
     return radius
+
+
+# Below this share of the half-normal's draws kept, rejection sampling redraws each radius a thousand times
+# on average, and a truncation far below std (1e-12) would redraw for ever.
+MIN_TRUNCATION_KEPT = 1e-3
+
+
+def check_truncation(std: float, truncation: float) -> None:
+    """Refuse a truncation that keeps too few draws of ``|N(0, std)|`` (its share ``erf(t / (std sqrt 2))``)."""
+    import math
+
+    kept = math.erf(truncation / (std * math.sqrt(2))) if truncation > 0 else 1.0
+    if kept < MIN_TRUNCATION_KEPT:
+        raise ValueError(
+            f"truncation {truncation:g} keeps only {kept:.3g} of the radii |N(0, {std:g})| draws (about "
+            f"{1 / kept if kept > 0 else math.inf:.3g} draws per target): make it larger, or 0 for none"
+        )
 
 
 def gaussian_targets(
@@ -377,6 +394,7 @@ def generate_dataset(
     check_memory(n_joints, sizes)
     require_real("std", std, greater_than=0)
     require_real("truncation", truncation, at_least=0, note="0 = none")
+    check_truncation(std, truncation)
     require_real("state_epsilon", state_epsilon, greater_than=0)
     require_real("label_epsilon", label_epsilon, greater_than=0)
     lengths = segment_lengths(n_joints, segment_length)
@@ -501,7 +519,7 @@ def load_dataset(path: str | os.PathLike, expect: Mapping[str, Any] | None = Non
     except FileNotFoundError:
         raise
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not a readable ikrl dataset ({type(exc).__name__}: {exc})") from exc
+        raise ValueError(f"{path}: not a readable ikrl dataset ({numpy_load_error(exc)})") from exc
     if not isinstance(metadata, dict):
         raise ValueError(f"{path}: dataset metadata is not a JSON object")
     if metadata.get("format_version") != FORMAT_VERSION:

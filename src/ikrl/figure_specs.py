@@ -162,7 +162,8 @@ def check_spec(spec: Any) -> None:
     fields = KINDS[kind].fields
     if unknown := sorted(set(spec) - {"kind", "out", *fields}):
         raise ValueError(f"figure {kind} takes no {', '.join(unknown)} (its fields: {', '.join(fields)})")
-    if missing := [field for field in KINDS[kind].required if spec.get(field) is None]:
+    # an empty list or mapping of files is missing too: it would draw an empty figure
+    if missing := [field for field in KINDS[kind].required if spec.get(field) in (None, [], {}, "")]:
         raise ValueError(f"figure {kind} needs {', '.join(missing)}")
 
 

@@ -20,7 +20,7 @@ from matplotlib.colors import LogNorm  # noqa: E402
 from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file  # noqa: E402
-from ikrl.io import atomic_output, read_table  # noqa: E402
+from ikrl.io import atomic_output, numpy_load_error, read_table  # noqa: E402
 from ikrl.kinematics import joint_positions  # noqa: E402
 
 DPI = 120
@@ -167,10 +167,25 @@ def _unsolved_by(n_runs: int) -> str:
     return "unsolved by every seed" if n_runs > 1 else "unsolved"
 
 
+def _read_cell(evaluation_files: list[str | Path]) -> list[pd.DataFrame]:
+    """The evaluation files of one grid map: one (variant, N), each file a different run of one config, task
+    and grid (``ikrl.tables.read_evaluations`` checks them as Table 6.1 does: a file given twice, or files of two
+    configs, would otherwise be averaged as seeds)."""
+    from ikrl.tables import read_evaluations
+
+    runs = read_evaluations(evaluation_files)
+    if len(cells := runs[["variant", "n_joints"]].drop_duplicates()) > 1:
+        raise ValueError(
+            f"a grid map draws one (variant, N); the evaluation files hold {cells.to_dict('records')}: "
+            f"{', '.join(map(str, evaluation_files))}"
+        )
+    return [read_evaluation_file(path) for path in evaluation_files]
+
+
 def min_distance(evaluation_files: list[str | Path], out: str | Path) -> Path:
     """Fig. 6.3: closest distance reached per grid target (mean over the given runs); crossed: the targets
     that no run solved."""
-    frames = [read_evaluation_file(path) for path in evaluation_files]
+    frames = _read_cell(evaluation_files)
     evaluations = [Evaluation.from_frame(frame) for frame in frames]
     variant, n_joints = frames[0]["variant"].iloc[0], int(frames[0]["n_joints"].iloc[0])
     distance = np.mean([e.min_distance for e in evaluations], axis=0)
@@ -225,6 +240,8 @@ def read_ccd_runtime(runtime_file: str | Path) -> pd.DataFrame:
     what = f"CCD runtime table {runtime_file}"
     frame = read_table(runtime_file, ("n_joints", "seconds"), what="CCD runtime table")
     frame["n_joints"] = _whole_numbers(frame, "n_joints", what, 1)
+    if "target_index" in frame and frame.duplicated(["n_joints", "target_index"]).any():
+        raise ValueError(f"{what}: a target of one N is timed twice (two runs in one file?)")
     if not (_numbers(frame, "seconds", what) > 0).all():
         raise ValueError(f"{what}: its 'seconds' column holds a time that is not > 0")
     return frame
@@ -264,10 +281,12 @@ def ccd_runtime(runtime_file: str | Path, out: str | Path) -> Path:
 def _read_histories(files: list[str | Path], columns: tuple[str, ...], index: str = "episode") -> list[pd.DataFrame]:
     """Training histories, each complete (``ikrl.histories``: a file cut short or with rows lost is refused,
     naming it): SAC histories by episode, latent models' validation histories by epoch."""
-    from ikrl.histories import read_latent_history, read_sac_history
+    from ikrl.histories import LATENT_KEYS, SAC_KEYS, check_distinct_runs, read_latent_history, read_sac_history
 
-    read = {"episode": read_sac_history, "epoch": read_latent_history}[index]
-    return [read(path, columns) for path in files]
+    read, keys = {"episode": (read_sac_history, SAC_KEYS), "epoch": (read_latent_history, LATENT_KEYS)}[index]
+    histories = [read(path, columns) for path in files]
+    check_distinct_runs(histories, files, keys)  # a curve's seeds: a file given twice is no second seed
+    return histories
 
 
 X_AXES = {
@@ -499,7 +518,7 @@ def distance_per_step(trajectory_file: str | Path, out: str | Path, title: str, 
 
 def steps_needed(evaluation_files: list[str | Path], out: str | Path) -> Path:
     """Fig. 6.4: steps needed per grid target, mean over the seeds that solved it."""
-    frames = [read_evaluation_file(path) for path in evaluation_files]
+    frames = _read_cell(evaluation_files)
     evaluations = [Evaluation.from_frame(frame) for frame in frames]
     solved = np.array([e.solved for e in evaluations])  # (seeds, targets)
     steps = np.array([e.steps for e in evaluations], dtype=float)
@@ -524,7 +543,7 @@ def _load_angles(path: str | Path) -> np.ndarray:
     try:
         angles = np.load(path)
     except Exception as error:  # missing, truncated, not an .npy
-        raise ValueError(f"cannot read visited angles {path}: {error}") from error
+        raise ValueError(f"cannot read visited angles {path}: {numpy_load_error(error)}") from error
     if angles.ndim != 2:
         raise ValueError(f"visited angles {path}: expected an (M, N) array, got shape {angles.shape}")
     return angles

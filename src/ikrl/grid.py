@@ -149,12 +149,23 @@ def check_config(config: Config) -> None:
     """Refuse, before any job, what the JSON schema cannot check: a VAE experiment without latent sizes
     (:func:`check_experiments`), keys that select nothing (:func:`check_selections`), SAC hyperparameters
     that are no ``SACConfig`` fields at some N (with each variant's own overrides, ``ikrl.variants``), a
-    latent variant whose latent model no experiment trains, and latent hyperparameters that are no
-    ``LatentConfig`` fields. ValueError naming the config key."""
+    latent variant whose latent model no experiment trains, latent hyperparameters that are no
+    ``LatentConfig`` fields, and a dataset truncation that keeps almost no draws. ValueError naming the config key."""
     check_experiments(config)
     check_selections(config)
     _check_sac(config)
     _check_latent(config)
+    _check_datasets(config)
+
+
+def _check_datasets(config: Config) -> None:
+    from ikrl.data import check_truncation
+
+    datasets = config.get("datasets", {})
+    try:  # a truncation far below std: the make_dataset jobs would redraw for ever
+        check_truncation(datasets.get("std", 0.2), datasets.get("truncation", 0.0))
+    except ValueError as error:
+        raise ValueError(f"config key datasets.truncation: {error}") from None
 
 
 def _check_sac(config: Config) -> None:

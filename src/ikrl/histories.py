@@ -6,7 +6,7 @@ the key columns come first, so concatenated histories of many runs stay tellable
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -105,8 +105,25 @@ def read_latent_history(path: str | Path, columns: Iterable[str] = ()) -> pd.Dat
     return history
 
 
+def check_distinct_runs(histories: Sequence[pd.DataFrame], paths: Sequence[str | Path], keys: tuple[str, ...]) -> None:
+    """Refuse two histories of one run (a file given twice, or a copy): a mean over seeds would count it twice.
+    ValueError naming both files and the run."""
+    seen: dict[tuple, str | Path] = {}
+    for history, path in zip(histories, paths):
+        run = tuple(history[key].iloc[0] for key in keys)
+        if run in seen:
+            named = ", ".join(f"{key} {value}" for key, value in zip(keys, run))
+            raise ValueError(
+                f"training histories {seen[run]} and {path} are of the same run ({named}); each run counts once"
+            )
+        seen[run] = path
+
+
 def read_log_probs(paths: Iterable[str | Path]) -> pd.DataFrame:
     """The SAC histories' keys, episode and log-probability (Table 5.2's input), one row per episode of each;
-    each history complete (:func:`read_sac_history`)."""
+    each history complete (:func:`read_sac_history`), each of another run."""
     columns = [*SAC_KEYS, "episode", "log_prob"]
-    return pd.concat([read_sac_history(path, columns)[columns] for path in paths])
+    paths = list(paths)
+    histories = [read_sac_history(path, columns)[columns] for path in paths]
+    check_distinct_runs(histories, paths, SAC_KEYS)
+    return pd.concat(histories)

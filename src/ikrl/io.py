@@ -150,6 +150,15 @@ def read_table(path: str | os.PathLike, columns: Iterable[str] = (), what: str =
     return frame
 
 
+def numpy_load_error(error: BaseException) -> str:
+    """What ``np.load(..., allow_pickle=False)``'s error means, in words for a message naming the file: a file
+    that is no .npy or .npz (a CSV, text) reaches numpy's pickle fallback, whose refusal would invite the user
+    to load it "unsafely" (``allow_pickle=True``, which runs code in the file)."""
+    if isinstance(error, ValueError) and "allow_pickle" in str(error):
+        return "neither an .npy nor an .npz file (numpy would read it as pickled objects, which are refused)"
+    return f"{type(error).__name__}: {error}"
+
+
 def load_weights_only(path: str | os.PathLike, what: str = "checkpoint"):
     """``torch.load(path, weights_only=True)`` with errors that name the file and say why.
 
@@ -222,6 +231,8 @@ def load_yaml(path: str | os.PathLike):
             return yaml.safe_load(handle)
     except OSError as error:
         raise ValueError(f"config file {path}: {error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise ValueError(f"config file {path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f", line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

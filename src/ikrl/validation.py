@@ -151,6 +151,16 @@ def config_key(config: Any, path: Sequence[Any]) -> str:
     return name or "(top level)"
 
 
+def _check_finite(config: Any, node: Any, path: list) -> None:
+    """No NaN or infinity at any key (YAML's ``.nan``, ``.inf``): JSON schema's bounds pass NaN (every comparison
+    with it is false), and the job that gets it as a flag would fail only when it runs."""
+    if isinstance(node, float) and not math.isfinite(node):
+        raise ValueError(f"config key {config_key(config, path)}: {node} is not a finite number")
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for key, value in items:
+        _check_finite(config, value, [*path, key])
+
+
 def check_workflow_config(config: dict[str, Any], schema: str | Any) -> None:
     """What the workflow checks of its config before any job (the Snakefile runs it): the JSON schema
     ``schema`` (unknown keys, wrong types and limits at any key; its defaults are filled into ``config``, which
@@ -161,6 +171,7 @@ def check_workflow_config(config: dict[str, Any], schema: str | Any) -> None:
 
     from ikrl import grid
 
+    _check_finite(config, config, [])
     try:
         validate(config, str(schema))
     except WorkflowError as error:
