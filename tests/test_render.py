@@ -93,3 +93,14 @@ def test_a_table_cut_short_is_named_not_rendered(tmp_path):
     page.write_text("<!-- render: table-6-1 results/a -->\n<!-- end render -->\n")
     with pytest.raises(ValueError, match="table_6_1.csv is unreadable or incomplete: its last line has no newline"):
         render.render_pages([page], root=tmp_path, check=True)
+
+
+def test_a_run_json_without_what_the_cost_block_shows_is_named(tmp_path):
+    folder = write_archive(tmp_path / "results" / "a", {("baseline", 2): [0.9, 0.8, 0.7]})
+    info = json.loads((folder / archive.RUN_INFO).read_text())
+    del info["cpu_model"]
+    (folder / archive.RUN_INFO).write_text(json.dumps(info))
+    page = tmp_path / "page.md"
+    page.write_text("<!-- render: cost results/a -->\n<!-- end render -->\n")
+    with pytest.raises(ValueError, match=r"line 1, block 'cost results/a': its data lacks 'cpu_model'$"):
+        render.render_pages([page], root=tmp_path, check=True)

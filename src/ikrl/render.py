@@ -145,7 +145,9 @@ def render_page(text: str, root: Path, page: str = "page") -> tuple[str, list[st
         line = text.count("\n", 0, match.start()) + 1
         try:
             body = render_block(match["spec"], root)
-        except (ValueError, TypeError, OSError, KeyError) as error:
+        except KeyError as error:  # a key the block reads, missing from its archive's run.json (or a column)
+            raise ValueError(f"{page}, line {line}, block '{match['spec']}': its data lacks {error}") from None
+        except (ValueError, TypeError, OSError) as error:
             raise ValueError(f"{page}, line {line}, block '{match['spec']}': {error}") from None
         if body != match["body"]:
             stale.append(f"line {line}: {match['spec']}")
