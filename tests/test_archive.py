@@ -135,3 +135,8 @@ def test_check_archive_names_a_run_json_it_cannot_use(content, named, tmp_path):
     (folder / archive.RUN_INFO).write_text(content)
     with pytest.raises(ValueError, match=named):
         archive.check_archive(folder)
+
+
+def test_check_archive_names_a_folder_that_is_not_there(tmp_path):
+    with pytest.raises(ValueError, match="results archive .*nowhere is no folder"):
+        archive.check_archive(tmp_path / "nowhere")

@@ -104,3 +104,9 @@ def test_a_run_json_without_what_the_cost_block_shows_is_named(tmp_path):
     page.write_text("<!-- render: cost results/a -->\n<!-- end render -->\n")
     with pytest.raises(ValueError, match=r"line 1, block 'cost results/a': its data lacks 'cpu_model'$"):
         render.render_pages([page], root=tmp_path, check=True)
+
+
+def test_a_page_that_does_not_exist_is_named(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["render-docs", "--check", "nowhere.md"]) == 2
+    assert capsys.readouterr().err == "ikrl render-docs: error: page nowhere.md: No such file or directory\n"

@@ -269,6 +269,8 @@ def check_archive(folder: str | os.PathLike) -> None:
     """Refuse an archive whose ``table_6_1.csv`` is not what its ``per_seed.csv`` gives, naming the cell and
     the column; a missing file is named."""
     folder = Path(folder)
+    if not folder.is_dir():
+        raise ValueError(f"results archive {folder} is no folder")
     for name in ("table_6_1.csv", PER_SEED, RUN_INFO):
         if not (folder / name).is_file():
             raise ValueError(f"results archive {folder} lacks {name}")

@@ -164,7 +164,10 @@ def render_pages(
     changed = {}
     for page in pages:
         path = Path(page)
-        text = path.read_text()
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"page {page}: {getattr(error, 'strerror', None) or error}") from None
         rendered, stale = render_page(text, Path(root), str(page))
         if stale:
             changed[str(page)] = stale
