@@ -267,6 +267,21 @@ def test_angle_histograms_name_a_bad_angles_file(tmp_path):
     (tmp_path / "bad.npy").write_bytes(b"not numpy")
     with pytest.raises(ValueError, match="bad.npy"):
         figures.angle_histograms({"x": [tmp_path / "bad.npy"]}, tmp_path / "h.png", "x")
+    (tmp_path / "angles.csv").write_text("q_0,q_1\n0.1,0.2\n")  # an evaluation's CSV given for its .npy
+    with pytest.raises(ValueError, match=r"angles.csv: neither an .npy nor an .npz file") as refused:
+        figures.angle_histograms({"x": [tmp_path / "angles.csv"]}, tmp_path / "h.png", "x")
+    assert "allow_pickle" not in str(refused.value)  # numpy's own words invite loading it unsafely
+
+
+def test_a_figure_spec_with_no_files_is_refused_not_drawn_empty():
+    from ikrl.figure_specs import check_spec
+
+    for spec, named in (
+        ({"kind": "training-curves", "groups": {}, "out": "f.png"}, "figure training-curves needs groups"),
+        ({"kind": "min-distance", "evaluations": [], "out": "f.png"}, "figure min-distance needs evaluations"),
+    ):
+        with pytest.raises(ValueError, match=named):
+            check_spec(spec)
 
 
 # ------------------------------------------------------------------ legends say what is drawn
@@ -303,6 +318,28 @@ def test_grid_maps_name_the_targets_no_seed_solved(tmp_path, monkeypatch):
     matplotlib.pyplot.close("all")
 
 
+def test_grid_maps_refuse_files_that_are_no_seeds_of_one_cell(tmp_path):
+    """min-distance and steps-needed average their files as seeds of one (variant, N): a file given twice, files
+    of two configs or of two variants are refused as Table 6.1 refuses them (they were drawn as "mean of 2")."""
+    first = _evaluation_file(tmp_path / "e0.csv", "ccd", 0)
+    other_config = tmp_path / "other.csv"
+    pd.read_csv(first).assign(seed=1, config_name="other", checkpoint_sha256=f"{1:064x}").to_csv(
+        other_config, index=False
+    )
+    other_variant = tmp_path / "her.csv"
+    pd.read_csv(first).assign(variant="baseline_her", checkpoint_sha256=f"{2:064x}").to_csv(other_variant, index=False)
+    for files, named in (
+        ([first, first], "several evaluation files for the same run"),
+        ([first, other_config], "were made for different configs (config_name: 'test' vs 'other')"),
+        ([first, other_variant], "a grid map draws one (variant, N); the evaluation files hold"),
+    ):
+        for draw in (figures.min_distance, figures.steps_needed):
+            with pytest.raises(ValueError) as refused:
+                draw(files, tmp_path / "f.png")
+            assert named in str(refused.value), refused.value
+    assert not (tmp_path / "f.png").exists()
+
+
 def test_angle_panels_say_how_many_seeds_they_pool(tmp_path, monkeypatch):
     files = [tmp_path / f"s{seed}.npy" for seed in range(2)]
     for seed, path in enumerate(files):
@@ -310,3 +347,87 @@ def test_angle_panels_say_how_many_seeds_they_pool(tmp_path, monkeypatch):
     fig = _drawn(monkeypatch, lambda: figures.angle_histograms({"baseline": files}, tmp_path / "h.png", "t"))
     assert fig.axes[0].get_title() == "baseline (2 seeds, 100 states)"
     matplotlib.pyplot.close("all")
+
+
+# ------------------------------------------------- the solver figures' inputs, checked as written
+
+
+def _damaged_csvs(good: Path, tmp_path: Path, drop: str) -> dict[str, tuple[Path, str]]:
+    """Copies of ``good`` (a CSV as its writer left it) damaged the ways a killed job or a wrong file leaves
+    them, each with what its refusal must say: cut inside its last row, its header only, column ``drop`` gone."""
+    text = good.read_text()
+    damaged = {
+        "cut.csv": (text[:-3], "its last line has no newline at its end"),
+        "header.csv": (text.splitlines(keepends=True)[0], "has a header and no rows"),
+        "short.csv": (text.rstrip("\n").rsplit(",", 1)[0] + "\n", "has 12 fields, its header 13: cut short"),
+    }
+    frame = pd.read_csv(good)
+    paths = {}
+    for name, (content, named) in damaged.items():
+        (tmp_path / name).write_text(content)
+        paths[name] = (tmp_path / name, named)
+    frame.drop(columns=drop).to_csv(tmp_path / "no_column.csv", index=False)
+    paths["no_column.csv"] = (tmp_path / "no_column.csv", f"lacks columns ['{drop}']")
+    return paths
+
+
+def test_ccd_sweeps_refuses_a_grid_file_cut_short_or_wrong_naming_it(tmp_path):
+    from ikrl.evaluate import solve_grid
+
+    grid = tmp_path / "grid.csv"
+    frame = solve_grid("ccd", 2, grid_size=3)
+    frame.to_csv(grid, index=False)
+    assert _is_picture(figures.ccd_sweeps(grid, tmp_path / "ok.png"))
+    cases = _damaged_csvs(grid, tmp_path, drop="iterations")
+    frame.assign(iterations=frame["budget"] + 1).to_csv(tmp_path / "over.csv", index=False)
+    cases["over.csv"] = (tmp_path / "over.csv", "'iterations' column holds 41, beyond its budget 40")
+    pd.concat([frame, solve_grid("ccd", 3, grid_size=3)]).to_csv(tmp_path / "two.csv", index=False)
+    cases["two.csv"] = (tmp_path / "two.csv", "mixes runs")
+    frame.iloc[1:].to_csv(tmp_path / "hole.csv", index=False)  # a target lost
+    cases["hole.csv"] = (tmp_path / "hole.csv", "does not cover a 3 x 3 polar grid exactly once")
+    for name, (path, named) in cases.items():
+        with pytest.raises(ValueError) as refused:
+            figures.ccd_sweeps(path, tmp_path / "f.png")
+        message = str(refused.value)
+        assert f"solve-grid table {path}" in message and named in message, (name, message)
+        assert "\n" not in message
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_ccd_runtime_refuses_a_runtime_file_cut_short_or_wrong_naming_it(tmp_path):
+    runtime = tmp_path / "runtime.csv"
+    rows = [{"n_joints": n, "target_index": i, "seconds": 1e-4 * n * (1 + i), "sweeps": 3, "solved": True}
+            for n in (2, 5) for i in range(3)]  # fmt: skip
+    pd.DataFrame(rows).to_csv(runtime, index=False)
+    assert _is_picture(figures.ccd_runtime(runtime, tmp_path / "ok.png"))
+    cases = _damaged_csvs(runtime, tmp_path, drop="seconds")
+    del cases["short.csv"]  # five columns here, not thirteen
+    pd.DataFrame(rows).assign(seconds=-1.0).to_csv(tmp_path / "negative.csv", index=False)
+    cases["negative.csv"] = (tmp_path / "negative.csv", "'seconds' column holds a time that is not > 0")
+    pd.DataFrame(rows).assign(n_joints=2.5).to_csv(tmp_path / "half.csv", index=False)
+    cases["half.csv"] = (tmp_path / "half.csv", "'n_joints' column holds a value that is no integer >= 1")
+    pd.DataFrame(rows + rows).to_csv(tmp_path / "twice.csv", index=False)  # two runs' rows: a mean over both
+    cases["twice.csv"] = (tmp_path / "twice.csv", "a target of one N is timed twice")
+    for name, (path, named) in cases.items():
+        with pytest.raises(ValueError) as refused:
+            figures.ccd_runtime(path, tmp_path / "f.png")
+        assert f"CCD runtime table {path}" in str(refused.value) and named in str(refused.value), (name, refused)
+    assert not (tmp_path / "f.png").exists()
+
+
+def test_the_summary_figure_and_trajectory_figures_refuse_a_file_cut_short(tmp_path):
+    table = _table_6_1(tmp_path / "table.csv")
+    trajectory = tmp_path / "trajectory.csv"
+    rollout(SolverPolicy("ccd", 3), 3, (-1.5, 1.5)).to_csv(trajectory, index=False)
+    for path, draw in (
+        (table, lambda p: figures.solved_ratio_summary(p, tmp_path / "f.png")),
+        (trajectory, lambda p: figures.inference(p, tmp_path / "f.png", "ccd")),
+    ):
+        text = path.read_text()
+        path.write_text(text[:-2])
+        with pytest.raises(ValueError, match=f"{path.name} is unreadable or incomplete: its last line has no newline"):
+            draw(path)
+        path.write_text(text.splitlines(keepends=True)[0])
+        with pytest.raises(ValueError, match=f"{path.name} has a header and no rows"):
+            draw(path)
+    assert not (tmp_path / "f.png").exists()

@@ -130,16 +130,33 @@ def write_csv(frame, path: str | os.PathLike) -> Path:
 
 
 def read_table(path: str | os.PathLike, columns: Iterable[str] = (), what: str = "table"):
-    """Read a CSV that a job needs; an unreadable file or a missing column is named."""
+    """A CSV this project wrote that a job needs, as its writer left it: complete (``ikrl.validation.
+    read_complete_csv``: a file cut inside its last row still parses, into a shorter number or empty values),
+    with ``columns`` and at least one row. ValueError naming ``what`` and the file otherwise."""
     import pandas as pd
 
+    from ikrl.validation import read_complete_csv
+
     try:
-        frame = pd.read_csv(path)
-    except Exception as error:  # truncated, garbled, missing: say which file
-        raise ValueError(f"cannot read {what} {path}: {error}") from error
+        frame = read_complete_csv(path)
+    except OSError as error:
+        raise ValueError(f"cannot read {what} {path}: {error.strerror or error}") from error
+    except (ValueError, pd.errors.ParserError) as error:  # cut short, garbled, not text
+        raise ValueError(f"{what} {path} is unreadable or incomplete: {error}") from error
     if missing := sorted(set(columns) - set(frame.columns)):
         raise ValueError(f"{what} {path} lacks columns {missing}")
+    if frame.empty:
+        raise ValueError(f"{what} {path} has a header and no rows")
     return frame
+
+
+def numpy_load_error(error: BaseException) -> str:
+    """What ``np.load(..., allow_pickle=False)``'s error means, in words for a message naming the file: a file
+    that is no .npy or .npz (a CSV, text) reaches numpy's pickle fallback, whose refusal would invite the user
+    to load it "unsafely" (``allow_pickle=True``, which runs code in the file)."""
+    if isinstance(error, ValueError) and "allow_pickle" in str(error):
+        return "neither an .npy nor an .npz file (numpy would read it as pickled objects, which are refused)"
+    return f"{type(error).__name__}: {error}"
 
 
 def load_weights_only(path: str | os.PathLike, what: str = "checkpoint"):
@@ -214,6 +231,8 @@ def load_yaml(path: str | os.PathLike):
             return yaml.safe_load(handle)
     except OSError as error:
         raise ValueError(f"config file {path}: {error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise ValueError(f"config file {path}: not UTF-8 text ({error.reason} at byte {error.start})") from None
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f", line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

@@ -28,10 +28,14 @@ BLOCK = re.compile(r"(<!-- render: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- end
 
 
 def _read(folder: Path, name: str) -> pd.DataFrame:
+    """An archive's table, complete and with rows (``ikrl.io.read_table``): a file cut short is named, not
+    rendered into the docs as shorter numbers."""
+    from ikrl.io import read_table
+
     path = folder / name
     if not path.is_file():
         raise ValueError(f"no {path}")
-    return pd.read_csv(path)
+    return read_table(path, what="results archive table")
 
 
 def table_6_1(folder: Path) -> str:
@@ -141,7 +145,9 @@ def render_page(text: str, root: Path, page: str = "page") -> tuple[str, list[st
         line = text.count("\n", 0, match.start()) + 1
         try:
             body = render_block(match["spec"], root)
-        except (ValueError, TypeError, OSError, KeyError) as error:
+        except KeyError as error:  # a key the block reads, missing from its archive's run.json (or a column)
+            raise ValueError(f"{page}, line {line}, block '{match['spec']}': its data lacks {error}") from None
+        except (ValueError, TypeError, OSError) as error:
             raise ValueError(f"{page}, line {line}, block '{match['spec']}': {error}") from None
         if body != match["body"]:
             stale.append(f"line {line}: {match['spec']}")
@@ -158,7 +164,10 @@ def render_pages(
     changed = {}
     for page in pages:
         path = Path(page)
-        text = path.read_text()
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"page {page}: {getattr(error, 'strerror', None) or error}") from None
         rendered, stale = render_page(text, Path(root), str(page))
         if stale:
             changed[str(page)] = stale
