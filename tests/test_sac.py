@@ -644,23 +644,28 @@ def test_sac_learns_to_reach_on_two_joints(learning_seeds, record_property):
     """N = 2: the deterministic policy must solve >= 75 % of the 9 x 9 evaluation grid (from (2, 0),
     400-step budget, epsilon 0.1).
 
-    Settings: the per-step schedule (one update of a 64-transition batch per env step once the
-    buffer holds 1,000), tau 0.005, a myopic critic (gamma 0, as the default config), 12,000 env steps
-    in 100-step training episodes (more targets per step than 400-step ones); otherwise Table 9.3 with
-    target entropy "auto" (-2). Measured (AMD EPYC, seeds 0-5 as one population): 0.96 / 0.96 / 0.88 /
-    0.85 / 0.88 / 0.91; every dispatch setting: tools/learning_margins.py. With Table 9.3's gamma it
-    took 25,000 env steps for 0.86-1.00 (0.80 for seed 3 on an Intel CPU).
+    Settings: the per-step schedule with an update of 128 transitions every 2 env steps once the buffer
+    holds 1,000, tau 0.005, a myopic critic (gamma 0, as the default config), [64, 64] networks, 12,000 env
+    steps in 100-step training episodes (more targets per step than 400-step ones); otherwise Table 9.3 with
+    target entropy "auto" (-2). Measured on an AMD EPYC (seeds 0-5 as one population): 0.86 / 0.91 / 0.90 /
+    0.89 / 0.89 / 0.85; seed 0 alone 0.91 plain, 0.83 under MKL_CBWR=AVX2 ATEN_CPU_CAPABILITY=avx2, 0.91 under
+    MKL_CBWR=COMPATIBLE and under ATEN_CPU_CAPABILITY=default (tools/learning_margins.py). The six seeds
+    took 45 CPU s; with [128, 128] networks on this schedule 102 CPU s (0.96 / 0.95 / 0.93 / 0.96 / 0.90 /
+    0.88); [64, 64] with an update of 64 every env step 74 CPU s and 0.70 for seed 0. With Table 9.3's gamma
+    it took 25,000 env steps for 0.86-1.00 (0.80 for seed 3 on an Intel CPU).
     """
     config = SACConfig(
         schedule="step",
-        update_every=1,
+        update_every=2,
         gradient_steps=1,
-        batch_size=64,
+        batch_size=128,
         tau=0.005,
         start_buffer_size=1000,
         n_episodes=10**6,
         max_env_steps=12_000,
         gamma=0.0,
+        actor_hidden=(64, 64),
+        critic_hidden=(64, 64),
     )
     (seed,) = learning_seeds(0)
     result = train_sac(config, 2, seed=seed, env_kwargs={"n_time_steps": 100})
