@@ -1,8 +1,9 @@
 """Gymnasium environments of a planar N-joint arm reaching a target (thesis Sec. 4.2, Table 9.1).
 
-``PlanarArmEnv`` is one arm; ``PlanarArmVectorEnv`` steps a batch of arms at once in numpy.
-Both share the module-level helpers below (argument validation, action application, reward,
-observation), so the two cannot drift apart.
+``PlanarArmEnv`` is one arm; ``PlanarArmVectorEnv`` steps a batch of arms at once in numpy;
+``SeededArms`` steps a batch of arms each drawing its targets from its own generator (what population
+training steps). All three share the module-level helpers below (argument validation, action
+application, reward, observation), so they cannot drift apart.
 """
 
 from __future__ import annotations
@@ -278,6 +279,17 @@ def compute_reward(distance: np.ndarray | float, config: PlanarArmConfig) -> tup
     return -distance / scale + config.bonus * success, success
 
 
+def arm_transition(
+    q: np.ndarray, action: np.ndarray, target: np.ndarray, config: PlanarArmConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One step of arm(s) at angles ``q`` (..., N) towards ``target`` (..., 2): the new angles, end effector,
+    distance, reward and success (the step of ``PlanarArmEnv`` and ``SeededArms``)."""
+    q = apply_action(q, action, config)
+    ee, distance = end_effector_and_distance(q, target, config.lengths)
+    reward, success = compute_reward(distance, config)
+    return q, ee, distance, reward, success
+
+
 def make_observation(target: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
     """float32 observation(s) (..., 4+N) = (target, end effector, q)."""
     obs = np.concatenate((target, ee, q), axis=-1).astype(np.float32)
@@ -537,9 +549,7 @@ class PlanarArmEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._q is None:
             raise ResetNeeded("call reset() before step()")
         action = validate_action(action, self.action_space.shape)
-        q = apply_action(self._q, action, self.config)
-        ee, distance = end_effector_and_distance(q, self._target, self.config.lengths)
-        reward, success = compute_reward(distance, self.config)
+        q, ee, distance, reward, success = arm_transition(self._q, action, self._target, self.config)
         self._q = q
         self._steps += 1
         self._distance = float(distance)
@@ -710,3 +720,43 @@ class PlanarArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+class SeededArms:
+    """S arms of one task stepped as one numpy batch, each drawing its targets from its own generator.
+
+    Unlike ``PlanarArmVectorEnv`` (one generator for the batch, autoreset), arm s has its own generator
+    (seeded like ``PlanarArmEnv.reset(seed=...)``), so its targets are those a single environment seeded
+    the same way draws, and the caller resets and steps only the arms it names (``members``): a
+    population's seed plays the same episodes whatever seeds share it. No argument checks: the caller
+    passes actions of its own policies and a ``PlanarArmConfig`` from ``validate_env_args``.
+    """
+
+    def __init__(self, config: PlanarArmConfig, env_seeds: list[int]) -> None:
+        self.config = config
+        self.n = len(env_seeds)
+        self.rngs = [gym.utils.seeding.np_random(seed)[0] for seed in env_seeds]
+        self.q = np.zeros((self.n, self.config.n_joints))
+        self.target = np.zeros((self.n, 2))
+        self.steps = np.zeros(self.n, dtype=np.int64)
+
+    def reset(self, members: np.ndarray) -> np.ndarray:
+        """Start a new episode for the arms in ``members`` (indices): pose 0, a fresh target each."""
+        for s in members:
+            self.target[s] = sample_reachable_targets(self.rngs[s], (), self.config)
+        self.q[members] = 0.0
+        self.steps[members] = 0
+        ee, _ = end_effector_and_distance(self.q[members], self.target[members], self.config.lengths)
+        return make_observation(self.target[members], ee, self.q[members])
+
+    def step(
+        self, members: np.ndarray, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step the arms in ``members`` with ``actions`` (len(members), N); obs, rewards, terminated,
+        truncated, distances of those arms (``PlanarArmEnv.step``'s values)."""
+        target = self.target[members]
+        q, ee, distance, reward, success = arm_transition(self.q[members], actions, target, self.config)
+        self.q[members] = q
+        self.steps[members] += 1
+        truncated = self.steps[members] >= self.config.n_time_steps
+        return make_observation(target, ee, q), reward, success, truncated, distance

@@ -35,21 +35,12 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 import pandas as pd
 import torch
 
 from ikrl import resume as common
-from ikrl.env import (
-    PlanarArmConfig,
-    apply_action,
-    compute_reward,
-    end_effector_and_distance,
-    make_observation,
-    sample_reachable_targets,
-    validate_env_args,
-)
+from ikrl.env import SeededArms, validate_env_args
 from ikrl.grid import check_seeds
 from ikrl.resume import write_progress
 from ikrl.sac import resume as sac_resume
@@ -73,45 +64,6 @@ from ikrl.sac.train import (
     seeded_run,
     torch_threads,
 )
-
-
-class SeededArms:
-    """S arms of one task stepped as one numpy batch, each drawing its targets from its own generator.
-
-    The composition of ``ikrl.env``'s pure functions that ``PlanarArmEnv`` and ``PlanarArmVectorEnv``
-    make too; the difference is a generator per arm (seeded like ``PlanarArmEnv.reset(seed=...)``),
-    so arm s's targets are those a single environment seeded the same way draws, and stepping only
-    some arms (``members``).
-    """
-
-    def __init__(self, config: PlanarArmConfig, env_seeds: list[int]) -> None:
-        self.config = config
-        self.n = len(env_seeds)
-        self.rngs = [gymnasium.utils.seeding.np_random(seed)[0] for seed in env_seeds]
-        self.q = np.zeros((self.n, self.config.n_joints))
-        self.target = np.zeros((self.n, 2))
-        self.steps = np.zeros(self.n, dtype=np.int64)
-
-    def reset(self, members: np.ndarray) -> np.ndarray:
-        """Start a new episode for the arms in ``members`` (indices): pose 0, a fresh target each."""
-        for s in members:
-            self.target[s] = sample_reachable_targets(self.rngs[s], (), self.config)
-        self.q[members] = 0.0
-        self.steps[members] = 0
-        ee, _ = end_effector_and_distance(self.q[members], self.target[members], self.config.lengths)
-        return make_observation(self.target[members], ee, self.q[members])
-
-    def step(self, members: np.ndarray, actions: np.ndarray):
-        """Step the arms in ``members`` with ``actions`` (len(members), N); obs, rewards, terminated,
-        truncated, distances of those arms (``PlanarArmEnv.step``'s values)."""
-        q = apply_action(self.q[members], actions, self.config)
-        target = self.target[members]
-        ee, distance = end_effector_and_distance(q, target, self.config.lengths)
-        reward, success = compute_reward(distance, self.config)
-        self.q[members] = q
-        self.steps[members] += 1
-        truncated = self.steps[members] >= self.config.n_time_steps
-        return make_observation(target, ee, q), reward, success, truncated, distance
 
 
 class PopulationBuffer:
