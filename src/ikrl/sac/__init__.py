@@ -8,7 +8,8 @@ Modules, SB3-like in their split and CleanRL-like in their reading:
 * ``latent_actors`` -- :class:`LatentActor` (frozen VAE decoder), :class:`SuperActor` (frozen regressor);
 * ``buffer``     -- :class:`ReplayBuffer`, a seeded numpy ring buffer;
 * ``agent``      -- :class:`SACAgent` and its ``update`` (eqs. 3.20-3.27), :class:`NonFiniteError`;
-* ``train``      -- :func:`train_sac` and the episode loop (:class:`SACTrainer`);
+* ``train``      -- :func:`train_sac` and the episode loop (:class:`SACTrainer`), the readable reference;
+* ``loop``       -- what both trainers share: the history row, the non-finite guard, the driver;
 * ``checkpoint`` -- :func:`save_checkpoint`, :func:`load_checkpoint`, :func:`policy_from_checkpoint`.
 
 Typical use::
@@ -25,6 +26,7 @@ from ikrl.sac.buffer import Batch, ReplayBuffer
 from ikrl.sac.checkpoint import Checkpoint, load_checkpoint, policy_from_checkpoint, save_checkpoint
 from ikrl.sac.config import SCHEDULES, THESIS_TARGET_ENTROPY, SACConfig
 from ikrl.sac.latent_actors import LatentActor, SuperActor, frozen_model_actor_factory
+from ikrl.sac.loop import TrainingResult, runtime
 from ikrl.sac.policies import (
     ACTOR_TYPES,
     Actor,
@@ -37,7 +39,7 @@ from ikrl.sac.policies import (
     squashed_gaussian_log_prob,
     tanh_log_abs_det_jacobian,
 )
-from ikrl.sac.train import SACTrainer, TrainingResult, runtime, train_sac
+from ikrl.sac.train import SACTrainer, train_sac
 
 __all__ = [
     "ACTOR_TYPES",

@@ -28,9 +28,7 @@ config give the same outputs, run after run.
 from __future__ import annotations
 
 import math
-import sys
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -42,28 +40,29 @@ import torch
 from ikrl import resume as common
 from ikrl.env import SeededArms, validate_env_args
 from ikrl.grid import check_seeds
-from ikrl.resume import write_progress
-from ikrl.sac import resume as sac_resume
-from ikrl.sac.agent import STATS, NonFiniteError
+from ikrl.sac.agent import STATS
 from ikrl.sac.buffer import Batch
 from ikrl.sac.checkpoint import plain_data
 from ikrl.sac.config import SACConfig
 from ikrl.sac.learning_curve import LearningCurve, curve_identity
-from ikrl.sac.relabel import Relabeller
-from ikrl.sac.stacked import PopulationAgent
-from ikrl.sac.train import (
-    _STAT_LABELS,
-    RUNNING_WINDOW,
+from ikrl.sac.loop import (
     ActorFactory,
-    MetricsLogger,
+    RunningMeans,
     TrainingResult,
-    _check_action_space,
-    _metrics_for_logger,
+    check_action_space,
     cuts_bootstrap,
+    drive,
+    history_row,
+    non_finite_action,
+    non_finite_reward,
+    non_finite_update,
     runtime,
     seeded_run,
     torch_threads,
 )
+from ikrl.sac.relabel import Relabeller
+from ikrl.sac.stacked import PopulationAgent
+from ikrl.tracking import MetricsLogger
 
 
 class PopulationBuffer:
@@ -129,7 +128,7 @@ class PopulationBuffer:
         )
 
 
-class _Episodes:
+class EpisodesInProgress:
     """Per-seed accumulators of the episodes in progress."""
 
     FIELDS = ("reward", "length", "log_prob_sum", "log_prob_count", "stats_sum", "n_updates", "terminated", "distance")
@@ -152,7 +151,10 @@ class _Episodes:
 
 
 class PopulationTrainer:
-    """The state of S seeds' SAC runs and the loop that advances them; ``train_population`` drives it."""
+    """The state of S seeds' SAC runs and the loop that advances them; ``train_population`` drives it
+    (``ikrl.sac.loop.drive``)."""
+
+    RESUME_FORMAT = "ikrl.sac.population.resume"
 
     def __init__(
         self,
@@ -175,7 +177,7 @@ class PopulationTrainer:
         self.n = len(self.seeds)
         self.env_kwargs = dict(env_kwargs or {})
         env_config = validate_env_args(self.n_joints, **self.env_kwargs)  # the environment's own checks
-        _check_action_space(env_config.action_space(), self.n_joints)
+        check_action_space(env_config.action_space(), self.n_joints)
         obs_dim = int(env_config.observation_space().shape[0])
         self.obs_dim = obs_dim
         # Each seed's streams and agent, as SACTrainer makes them.
@@ -196,11 +198,10 @@ class PopulationTrainer:
         self.env_steps = np.zeros(self.n, dtype=np.int64)
         self.updates = np.zeros(self.n, dtype=np.int64)
         self.rows: list[list[dict[str, float]]] = [[] for _ in self.seeds]
-        self._recent_score = [deque(maxlen=RUNNING_WINDOW) for _ in self.seeds]
-        self._recent_length = [deque(maxlen=RUNNING_WINDOW) for _ in self.seeds]
+        self.running = [RunningMeans() for _ in self.seeds]
         self.obs = np.zeros((self.n, obs_dim), dtype=np.float32)
         self.playing = np.zeros(self.n, dtype=bool)  # an episode in progress
-        self.episodes = _Episodes(self.n)
+        self.episodes = EpisodesInProgress(self.n)
 
     # ------------------------------------------------------------------ state
 
@@ -213,6 +214,13 @@ class PopulationTrainer:
     @property
     def done(self) -> bool:
         return bool(self.done_mask.all())
+
+    @property
+    def completed(self) -> int:
+        return int(self.episode.min())
+
+    def rows_by_seed(self) -> list[list[dict[str, float]]]:
+        return self.rows
 
     def history(self, s: int) -> pd.DataFrame:
         return pd.DataFrame(self.rows[s])
@@ -271,7 +279,7 @@ class PopulationTrainer:
                 "q": torch.from_numpy(arms.q.copy()),
                 "target": torch.from_numpy(arms.target.copy()),
                 "steps": arms.steps.tolist(),
-                "episodes": {name: torch.from_numpy(np.array(getattr(e, name))) for name in _Episodes.FIELDS},
+                "episodes": {name: torch.from_numpy(np.array(getattr(e, name))) for name in EpisodesInProgress.FIELDS},
             },
         }
 
@@ -310,18 +318,14 @@ class PopulationTrainer:
         self.rows = [[dict(row) for row in rows] for rows in state["rows"]]
         if [len(rows) for rows in self.rows] != self.episode.tolist():
             raise ValueError(f"{[len(rows) for rows in self.rows]} history rows for {self.episode.tolist()} episodes")
-        for s, rows in enumerate(self.rows):  # the running means are the means of the last rows
-            self._recent_score[s].clear()
-            self._recent_length[s].clear()
-            for row in rows[-RUNNING_WINDOW:]:
-                self._recent_score[s].append(row["score_per_step"])
-                self._recent_length[s].append(row["episode_length"])
+        for running, rows in zip(self.running, self.rows):
+            running.restore(rows)
         progress = state["in_progress"]
         self.obs[:] = progress["obs"].numpy()
         self.playing[:] = progress["playing"]
         arms.q[:], arms.target[:] = progress["q"].numpy(), progress["target"].numpy()
         arms.steps[:] = progress["steps"]
-        for name in _Episodes.FIELDS:
+        for name in EpisodesInProgress.FIELDS:
             getattr(e, name)[...] = progress["episodes"][name].numpy()
 
     # ------------------------------------------------------------------ the loop
@@ -399,15 +403,17 @@ class PopulationTrainer:
             episodes.log_prob_sum[acting] += log_prob[acting]
             episodes.log_prob_count[acting] += 1
             if not np.isfinite(actions[policy]).all():
-                bad = int(acting[np.flatnonzero(~np.isfinite(actions[policy]).all(axis=1))[0]])
-                raise NonFiniteError(
-                    f"seed {self.seeds[bad]}: non-finite action {actions[int(np.flatnonzero(members == bad)[0])]} from the policy at episode "
-                    f"{self.episode[bad] + 1}, step {episodes.length[bad] + 1} (after {self.updates[bad]} updates)"
-                )
+                i = int(np.flatnonzero(~np.isfinite(actions[policy]).all(axis=1))[0])
+                bad = int(acting[i])
+                step = episodes.length[bad] + 1
+                raise non_finite_action(f"seed {self.seeds[bad]}: ", actions[policy[i]], self.episode[bad] + 1, step,
+                                        self.updates[bad])  # fmt: skip
         next_obs, reward, terminated, truncated, distance = self.arms.step(members, actions)
         if not np.isfinite(reward).all():
-            bad = int(members[np.flatnonzero(~np.isfinite(reward))[0]])
-            raise NonFiniteError(f"seed {self.seeds[bad]}: non-finite reward at episode {self.episode[bad] + 1}")
+            i = int(np.flatnonzero(~np.isfinite(reward))[0])
+            bad = int(members[i])
+            raise non_finite_reward(f"seed {self.seeds[bad]}: ", reward[i], self.episode[bad] + 1,
+                                    episodes.length[bad] + 1)  # fmt: skip
         self.buffer.add(
             members, self.obs[members], actions, reward, next_obs, cuts_bootstrap(config, terminated, truncated)
         )
@@ -423,55 +429,32 @@ class PopulationTrainer:
         stats = self.population.update(self.buffer.sample(self.config.batch_size, active), active)
         self.updates[active] += 1
         self.episodes.n_updates[active] += 1
-        finite = np.isfinite(stats)
-        for s in np.flatnonzero(active & ~finite.all(axis=0)):
-            bad = [f"{_STAT_LABELS[name]} = {stats[i, s]}" for i, name in enumerate(STATS) if not finite[i, s]]
-            first = STATS[int(np.flatnonzero(~finite[:, s])[0])]
-            raise NonFiniteError(
-                f"seed {self.seeds[s]}: non-finite {_STAT_LABELS[first]} at episode {self.episode[s] + 1}, update "
-                f"{self.episodes.n_updates[s]} of the episode (update {self.updates[s]} of the run): {', '.join(bad)}"
-            )
+        for s in np.flatnonzero(active & ~np.isfinite(stats).all(axis=0)):
+            raise non_finite_update(f"seed {self.seeds[s]}: ", stats[:, s].tolist(), self.episode[s] + 1,
+                                    self.episodes.n_updates[s], self.updates[s])  # fmt: skip
         self.episodes.stats_sum[:, active] += stats[:, active]
 
     def _finish(self, s: int) -> dict[str, float]:
         """Close seed s's episode: its history row (``SACTrainer.run_episode``'s columns)."""
         e = self.episodes
         episode = int(self.episode[s]) + 1
-        count = int(e.log_prob_count[s])
-        log_prob = float(e.log_prob_sum[s]) / count if count else math.nan
-        if count and not math.isfinite(log_prob):
-            raise NonFiniteError(f"seed {self.seeds[s]}: non-finite log_prob {log_prob} at episode {episode}")
-        n_updates = int(e.n_updates[s])
-        means = e.stats_sum[:, s] / n_updates if n_updates else np.full(len(STATS), math.nan)
-        stats = dict(zip(STATS, (float(v) for v in means)))
-        alpha = float(self.population.alpha[s])
-        if not math.isfinite(alpha):
-            raise NonFiniteError(f"seed {self.seeds[s]}: non-finite alpha {alpha} at the end of episode {episode}")
-        length = int(e.length[s])
-        score = float(e.reward[s]) / length
-        self._recent_score[s].append(score)
-        self._recent_length[s].append(length)
+        row = history_row(
+            prefix=f"seed {self.seeds[s]}: ",
+            episode=episode,
+            env_steps=int(self.env_steps[s]),
+            updates=int(self.updates[s]),
+            length=int(e.length[s]),
+            total_reward=float(e.reward[s]),
+            terminated=bool(e.terminated[s]),
+            distance=float(e.distance[s]),
+            log_prob_sum=float(e.log_prob_sum[s]),
+            log_prob_count=int(e.log_prob_count[s]),
+            stats_sum=e.stats_sum[:, s],
+            n_updates=int(e.n_updates[s]),
+            alpha=float(self.population.alpha[s]),
+            running=self.running[s],
+        )
         self.episode[s] = episode
-        row = {
-            "episode": episode,
-            "env_steps": int(self.env_steps[s]),
-            "updates": int(self.updates[s]),
-            "episode_length": length,
-            "return": float(e.reward[s]),
-            "score_per_step": score,
-            "success": float(e.terminated[s]),
-            "final_distance": float(e.distance[s]),
-            "log_prob": log_prob,
-            "alpha": alpha,
-            "critic_loss": stats["critic_loss"],
-            "actor_loss": stats["actor_loss"],
-            "alpha_loss": stats["alpha_loss"],
-            "q_value": stats["q_value"],
-            "td_target": stats["td_target"],
-            "n_updates": n_updates,
-            "score_per_step_mean20": float(np.mean(self._recent_score[s])),
-            "episode_length_mean20": float(np.mean(self._recent_length[s])),
-        }
         if self.learning_curve is not None:
             previous = self.rows[s][-1]["env_steps"] if self.rows[s] else 0
             if self.learning_curve.due(previous, row["env_steps"]):
@@ -517,45 +500,14 @@ def train_population(
     for name, values in (("loggers", loggers), ("checkpoints", checkpoints)):
         if values is not None and len(values) != len(seeds):
             raise ValueError(f"{name} has {len(values)} entries for {len(seeds)} seeds")
-    if progress is None:
-        progress = sys.stderr.isatty()
     start = time.perf_counter()
     with torch_threads(config.torch_threads):
         trainer = PopulationTrainer(
             config, n_joints, seeds, env_kwargs=env_kwargs, make_actor=make_actor, learning_curve=learning_curve
         )
-        if resume is not None and Path(resume).exists():
-            info = sac_resume.load(trainer, resume)
-            if on_resume is not None:
-                on_resume(info)
-            for s, rows in enumerate(trainer.rows):
-                for row in rows if loggers is not None and loggers[s] is not None else ():
-                    loggers[s].log_metrics(_metrics_for_logger(row), step=row["episode"])
-        reported = int(trainer.episode.min())
-        saved_mark = reported // checkpoint_interval if checkpoint_interval > 0 else 0
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=config.n_episodes * len(seeds), desc=f"SAC N={n_joints} seeds={seeds}", unit="ep",
-                       file=sys.stderr)  # fmt: skip
-        try:
-            while not trainer.done:
-                for s, row in trainer.advance():
-                    if loggers is not None and loggers[s] is not None:
-                        loggers[s].log_metrics(_metrics_for_logger(row), step=row["episode"])
-                    if bar is not None:
-                        bar.update(1)
-                slowest = int(trainer.episode.min())
-                if resume is not None and checkpoint_interval > 0 and slowest > reported:
-                    if slowest // checkpoint_interval > saved_mark and not trainer.done:
-                        saved_mark = slowest // checkpoint_interval
-                        sac_resume.save(trainer, resume)
-                    write_progress(resume, slowest)
-                    reported = slowest
-        finally:
-            if bar is not None:
-                bar.close()
+        drive(trainer, loggers if loggers is not None else [None] * len(seeds),
+              description=f"SAC N={n_joints} seeds={seeds}", progress=progress, resume=resume,
+              checkpoint_interval=checkpoint_interval, on_resume=on_resume)  # fmt: skip
         trainer.sync_agents()
     wall = time.perf_counter() - start
     results = [

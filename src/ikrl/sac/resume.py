@@ -1,8 +1,9 @@
 """Resume states of SAC runs (see ``ikrl.resume``): a trainer's state in a file, and back.
 
 A resume file is ``{"format", "format_version", "identity", **trainer.state_dict()}``: the format
-marker says which trainer wrote it (:data:`FORMAT` for :class:`ikrl.sac.train.SACTrainer`,
-:data:`POPULATION_FORMAT` for :class:`ikrl.sac.population.PopulationTrainer`), the identity
+marker says which trainer wrote it (each declares its own, ``RESUME_FORMAT``: ``"ikrl.sac.resume"``
+for :class:`ikrl.sac.train.SACTrainer`, ``"ikrl.sac.population.resume"`` for
+:class:`ikrl.sac.population.PopulationTrainer`), the identity
 (``trainer.identity()``: ``SACConfig``, N, seed(s), actor type, environment settings) which run.
 What a state holds is the trainer's business (its ``state_dict`` / ``load_state_dict``): the
 agents, replay buffers, every random generator, the counters and history rows, and for a
@@ -18,49 +19,50 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
 from ikrl import resume as common
 
-if TYPE_CHECKING:
-    from ikrl.sac.population import PopulationTrainer
-    from ikrl.sac.train import SACTrainer
-
-FORMAT = "ikrl.sac.resume"
-POPULATION_FORMAT = "ikrl.sac.population.resume"
 FORMAT_VERSION = 1
 """Bump it when a trainer's ``state_dict`` changes shape, so an older file is refused, not misread."""
 
 
-def _format(trainer: SACTrainer | PopulationTrainer) -> str:
-    from ikrl.sac.population import PopulationTrainer
+class Resumable(Protocol):
+    """What a trainer gives to be saved and restored."""
 
-    return POPULATION_FORMAT if isinstance(trainer, PopulationTrainer) else FORMAT
+    RESUME_FORMAT: ClassVar[str]  # the format marker of its files
+    episode: Any  # episodes finished: an int, or one per seed
+
+    def identity(self) -> dict[str, Any]: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
 
 
-def payload(trainer: SACTrainer | PopulationTrainer) -> dict[str, Any]:
+def payload(trainer: Resumable) -> dict[str, Any]:
     """What :func:`save` writes: the format marker, the run's identity and the trainer's state."""
     return {
-        "format": _format(trainer),
+        "format": trainer.RESUME_FORMAT,
         "format_version": FORMAT_VERSION,
         "identity": trainer.identity(),
         **trainer.state_dict(),
     }
 
 
-def save(trainer: SACTrainer | PopulationTrainer, path: str | os.PathLike) -> Path:
+def save(trainer: Resumable, path: str | os.PathLike) -> Path:
     """Write the trainer's resume state atomically (call between episodes / rounds)."""
     return common.save_state(path, payload(trainer))
 
 
-def load(trainer: SACTrainer | PopulationTrainer, path: str | os.PathLike) -> common.ResumeInfo:
+def load(trainer: Resumable, path: str | os.PathLike) -> common.ResumeInfo:
     """Put a freshly built trainer into the state saved at ``path``; refuse another run's state.
 
     ``ResumeInfo.completed``: the episodes done (a population's: those of its slowest seed)."""
     path = Path(path)
-    data = common.load_state(path, _format(trainer), FORMAT_VERSION)
+    data = common.load_state(path, trainer.RESUME_FORMAT, FORMAT_VERSION)
     common.check_identity(path, data.get("identity", {}), trainer.identity())
     try:
         trainer.load_state_dict(data)

@@ -2,8 +2,13 @@
 
 ``train_sac(config, n_joints, seed)`` runs ``config.n_episodes`` episodes (or stops at
 ``config.max_env_steps``) and returns a :class:`TrainingResult` with the agent and the
-per-episode history. The loop lives in :class:`SACTrainer` (state + ``run_episode``) so that
-periodic checkpoints and resumption can be added around it without touching the episode logic.
+per-episode history. The episode lives in :class:`SACTrainer` (state + ``run_episode``); what goes
+around it (resume, periodic resume states, loggers, the progress bar) is ``ikrl.sac.loop.drive``,
+which drives the population trainer too.
+
+This is the readable reference, one seed top to bottom (``SACAgent.update`` the update, a gymnasium
+environment): ``ikrl.sac.population`` trains S seeds as one batched computation, and the tests hold
+each of its seeds to this trainer's run of that seed (draws exactly, numbers to float tolerance).
 
 Per episode the history (and the logger, one ``log_metrics`` call) gets: ``score_per_step``
 (mean reward per step), ``episode_length``, ``success``, ``return``, ``final_distance``,
@@ -22,13 +27,9 @@ in the updates. Same config + seed -> the same history on one machine.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import sys
 import time
-from collections import deque
-from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -39,124 +40,35 @@ import torch
 
 import ikrl
 from ikrl import resume as common
-from ikrl.env import PlanarArmConfig
-from ikrl.resume import ResumeInfo, write_progress
-from ikrl.sac import resume as sac_resume
-from ikrl.sac.agent import STATS, NonFiniteError, SACAgent
+from ikrl.resume import ResumeInfo
+from ikrl.sac.agent import STATS
 from ikrl.sac.buffer import ReplayBuffer
 from ikrl.sac.checkpoint import plain_data
 from ikrl.sac.config import SACConfig
 from ikrl.sac.learning_curve import LearningCurve, curve_identity
-from ikrl.sac.policies import Actor, DeterministicPolicy, GaussianActor, TwinQ
+from ikrl.sac.loop import (
+    ActorFactory,
+    RunningMeans,
+    TrainingResult,
+    check_action_space,
+    cuts_bootstrap,
+    drive,
+    history_row,
+    non_finite_action,
+    non_finite_reward,
+    non_finite_update,
+    runtime,
+    seeded_run,
+    torch_threads,
+)
 from ikrl.sac.relabel import Relabeller
 from ikrl.tracking import MetricsLogger
 
-ActorFactory = Callable[[int, int, SACConfig], Actor]
-"""(obs_dim, n_joints, config) -> a fresh actor; called under the run's seeded torch RNG."""
-
-RUNNING_WINDOW = 20
-
-_STAT_LABELS = {
-    "q_value": "Q value",
-    "td_target": "TD target",
-    "critic_loss": "critic_loss",
-    "log_prob": "log_prob (policy update)",
-    "actor_loss": "actor_loss",
-    "alpha_loss": "alpha_loss",
-    "alpha": "alpha",
-}
-
-
-@dataclass
-class TrainingResult:
-    """What a finished run returns: the agent, its per-episode history and where it came from."""
-
-    agent: SACAgent
-    history: pd.DataFrame
-    config: SACConfig
-    n_joints: int
-    seed: int
-    episodes: int
-    env_steps: int
-    updates: int
-    wall_seconds: float
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-
-    def save_checkpoint(self, path: str | Path, variant: str | None = None) -> Path:
-        """Write the final agent with its config and provenance (see ``ikrl.sac.checkpoint``);
-        ``variant``: the ``ikrl.variants`` name it was trained as."""
-        from ikrl.sac.checkpoint import save_checkpoint
-
-        return save_checkpoint(
-            path,
-            self.agent,
-            seed=self.seed,
-            episodes_trained=self.episodes,
-            env_steps=self.env_steps,
-            updates=self.updates,
-            env_kwargs=self.env_kwargs,
-            variant=variant,
-        )
-
-    def policy(self) -> DeterministicPolicy:
-        """The deterministic policy, obs batch (B, 4+N) -> actions (B, N), for ``evaluate_policy``."""
-        return DeterministicPolicy(self.agent.actor)
-
-
-def _check_action_space(space: gymnasium.spaces.Box, n_joints: int) -> None:
-    if space.shape != (n_joints,) or not (np.all(space.low == -1.0) and np.all(space.high == 1.0)):
-        raise ValueError(
-            f"SAC's tanh policy acts in [-1, 1]^{n_joints}, but the environment's action space is {space}; "
-            "use the 'strategic' mode with action_min=-1, action_max=1, or rescale_actions=True"
-        )
-
-
-@dataclass
-class SeededRun:
-    """What one seed's run draws from, and its freshly initialised agent (see :func:`seeded_run`)."""
-
-    env_seed: int
-    buffer_rng: np.random.Generator
-    random_rng: np.random.Generator
-    explore_rng: np.random.Generator
-    generator: torch.Generator
-    agent: SACAgent
-
-
-def seeded_run(
-    seed: int,
-    config: SACConfig,
-    obs_dim: int,
-    n_joints: int,
-    make_actor: ActorFactory | None = None,
-    env_config: PlanarArmConfig | None = None,
-) -> SeededRun:
-    """The streams of one seed's run, spawned from it (``SeedSequence(seed).spawn(6)``), and its agent,
-    initialised under the init stream (the caller's global torch RNG untouched). One function for the
-    single-seed trainer and every member of a population, so a seed draws the same in both.
-    ``env_config``: the arm, for critics with kinematic features (``SACConfig.critic_features``)."""
-    env_ss, buffer_ss, random_ss, init_ss, noise_ss, explore_ss = np.random.SeedSequence(seed).spawn(6)
-    make_actor = make_actor or GaussianActor.from_config
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(int(init_ss.generate_state(1, dtype=np.uint64)[0]))
-        actor = make_actor(obs_dim, n_joints, config)
-        critic = TwinQ.from_config(obs_dim, n_joints, config, env_config)
-    if not isinstance(actor, Actor) or actor.action_dim != n_joints or actor.obs_dim != obs_dim:
-        raise ValueError(f"make_actor must return an Actor for obs {obs_dim} -> {n_joints} actions")
-    generator = torch.Generator().manual_seed(int(noise_ss.generate_state(1, dtype=np.uint64)[0]))
-    actor.set_generator(generator)
-    return SeededRun(
-        env_seed=int(env_ss.generate_state(1)[0]),
-        buffer_rng=np.random.default_rng(buffer_ss),
-        random_rng=np.random.default_rng(random_ss),
-        explore_rng=np.random.default_rng(explore_ss),
-        generator=generator,
-        agent=SACAgent(actor, critic, config),
-    )
-
 
 class SACTrainer:
-    """The state of one training run and its episode step; ``train_sac`` drives it."""
+    """The state of one training run and its episode step; ``train_sac`` drives it (``ikrl.sac.loop.drive``)."""
+
+    RESUME_FORMAT = "ikrl.sac.resume"
 
     def __init__(
         self,
@@ -190,7 +102,7 @@ class SACTrainer:
             raise
 
     def _build(self, config: SACConfig, make_actor: ActorFactory | None = None) -> None:
-        _check_action_space(self.env.action_space, self.n_joints)
+        check_action_space(self.env.action_space, self.n_joints)
         obs_dim = int(self.env.observation_space.shape[0])
 
         run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor, self.env.unwrapped.config)
@@ -207,13 +119,19 @@ class SACTrainer:
         self.env_steps = 0
         self.updates = 0
         self.rows: list[dict[str, float]] = []
-        self._recent_score: deque[float] = deque(maxlen=RUNNING_WINDOW)
-        self._recent_length: deque[float] = deque(maxlen=RUNNING_WINDOW)
+        self.running = RunningMeans()
 
     @property
     def done(self) -> bool:
         limit = self.config.max_env_steps
         return self.episode >= self.config.n_episodes or (limit is not None and self.env_steps >= limit)
+
+    @property
+    def completed(self) -> int:
+        return self.episode
+
+    def rows_by_seed(self) -> list[list[dict[str, float]]]:
+        return [self.rows]
 
     # ------------------------------------------------------------------ state
 
@@ -291,12 +209,7 @@ class SACTrainer:
         self.rows = [dict(row) for row in state["rows"]]
         if len(self.rows) != self.episode:
             raise ValueError(f"{len(self.rows)} history rows for {self.episode} episodes")
-        # the running means are not saved: they are the means of the last rows
-        self._recent_score.clear()
-        self._recent_length.clear()
-        for row in self.rows[-RUNNING_WINDOW:]:
-            self._recent_score.append(row["score_per_step"])
-            self._recent_length.append(row["episode_length"])
+        self.running.restore(self.rows)
 
     @property
     def history(self) -> pd.DataFrame:
@@ -305,15 +218,30 @@ class SACTrainer:
     def close(self) -> None:
         self.env.close()
 
+    def result(self, wall_seconds: float) -> TrainingResult:
+        return TrainingResult(
+            agent=self.agent,
+            history=self.history,
+            config=self.config,
+            n_joints=self.n_joints,
+            seed=self.seed,
+            episodes=self.episode,
+            env_steps=self.env_steps,
+            updates=self.updates,
+            wall_seconds=wall_seconds,
+            env_kwargs=self.env_kwargs,
+        )
+
     # ------------------------------------------------------------------ one episode
+
+    def advance(self) -> list[tuple[int, dict[str, float]]]:
+        """One episode, as the driver (``ikrl.sac.loop.drive``) takes it: [(0, its history row)]."""
+        return [(0, self.run_episode())]
 
     def run_episode(self) -> dict[str, float]:
         """Play one episode (sampled actions), updating by the schedule; returns its history row.
 
-        Runs under the config's runtime settings (``torch_threads``, ``flush_denormal``), restored
-        afterwards: on these tiny tensors torch's default of one thread per core costs far more in
-        synchronisation than it gains, worst when the other cores are busy.
-        """
+        Runs under the config's runtime settings (``ikrl.sac.loop.runtime``), restored afterwards."""
         with runtime(self.config):
             return self._run_episode()
 
@@ -341,13 +269,10 @@ class SACTrainer:
                 log_prob_sum += log_prob
                 log_prob_count += 1
                 if not np.isfinite(action).all():
-                    raise NonFiniteError(
-                        f"non-finite action {action} from the policy at episode {episode}, step {length + 1} "
-                        f"(after {self.updates} updates)"
-                    )
+                    raise non_finite_action("", action, episode, length + 1, self.updates)
             next_obs, reward, terminated, truncated, info = self.env.step(action)
             if not math.isfinite(reward):
-                raise NonFiniteError(f"non-finite reward {reward} at episode {episode}, step {length + 1}")
+                raise non_finite_reward("", reward, episode, length + 1)
             buffer.add(obs, action, reward, next_obs, cuts_bootstrap(config, terminated, truncated))
             obs = next_obs
             total_reward += reward
@@ -365,38 +290,23 @@ class SACTrainer:
                 n_updates += 1
                 self._update(episode, n_updates)
 
-        log_prob = log_prob_sum / log_prob_count if log_prob_count else math.nan
-        if log_prob_count and not math.isfinite(log_prob):
-            raise NonFiniteError(f"non-finite log_prob {log_prob} of the sampled actions at episode {episode}")
-        means = [total / n_updates for total in self._stats_sum] if n_updates else [math.nan] * len(STATS)
-        stats = dict(zip(STATS, means))
-        alpha = agent.alpha
-        if not math.isfinite(alpha):
-            raise NonFiniteError(f"non-finite alpha {alpha} at the end of episode {episode}")
-        score = total_reward / length
-        self._recent_score.append(score)
-        self._recent_length.append(length)
+        row = history_row(
+            prefix="",
+            episode=episode,
+            env_steps=self.env_steps,
+            updates=self.updates,
+            length=length,
+            total_reward=total_reward,
+            terminated=terminated,
+            distance=float(info["distance"]),
+            log_prob_sum=log_prob_sum,
+            log_prob_count=log_prob_count,
+            stats_sum=self._stats_sum,
+            n_updates=n_updates,
+            alpha=agent.alpha,
+            running=self.running,
+        )
         self.episode = episode
-        row = {
-            "episode": episode,
-            "env_steps": self.env_steps,
-            "updates": self.updates,
-            "episode_length": length,
-            "return": total_reward,
-            "score_per_step": score,
-            "success": float(terminated),
-            "final_distance": float(info["distance"]),
-            "log_prob": log_prob,
-            "alpha": alpha,
-            "critic_loss": stats["critic_loss"],
-            "actor_loss": stats["actor_loss"],
-            "alpha_loss": stats["alpha_loss"],
-            "q_value": stats["q_value"],
-            "td_target": stats["td_target"],
-            "n_updates": n_updates,
-            "score_per_step_mean20": float(np.mean(self._recent_score)),
-            "episode_length_mean20": float(np.mean(self._recent_length)),
-        }
         if self.learning_curve is not None:
             previous = self.rows[-1]["env_steps"] if self.rows else 0
             row |= self.learning_curve.columns(actor, self.n_joints, self.env_kwargs, previous, self.env_steps)
@@ -406,56 +316,10 @@ class SACTrainer:
     def _update(self, episode: int, index: int) -> None:
         stats = self.agent.update(self.buffer.sample(self.config.batch_size))
         self.updates += 1
+        if not all(math.isfinite(value) for value in stats):
+            raise non_finite_update("", stats, episode, index, self.updates)
         for i, value in enumerate(stats):
-            if not math.isfinite(value):
-                bad = [f"{_STAT_LABELS[name]} = {v}" for name, v in zip(STATS, stats) if not math.isfinite(v)]
-                names = ", ".join(bad)
-                raise NonFiniteError(
-                    f"non-finite {_STAT_LABELS[STATS[i]]} at episode {episode}, update {index} of the episode "
-                    f"(update {self.updates} of the run): {names}"
-                )
             self._stats_sum[i] += value
-
-
-def cuts_bootstrap(config: SACConfig, terminated, truncated):
-    """What the buffer stores in its ``terminated`` column, the flag that cuts the bootstrap (eq. 3.21):
-    ``terminated``, or with ``bootstrap_mask="thesis_done"`` the thesis code's ``not done`` (docs/thesis.md §8.1:
-    only transitions that end the episode bootstrap). Scalars or numpy arrays."""
-    if config.bootstrap_mask == "terminated":
-        return terminated
-    return ~(np.asarray(terminated) | np.asarray(truncated))
-
-
-@contextlib.contextmanager
-def torch_threads(n: int | None) -> Iterator[None]:
-    """Run with ``torch.set_num_threads(n)`` (None: leave it), restoring the previous value."""
-    if n is None:
-        yield
-        return
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
-
-
-@contextlib.contextmanager
-def runtime(config: SACConfig) -> Iterator[None]:
-    """``torch_threads(config.torch_threads)`` and, if ``config.flush_denormal``, denormals flushed to zero."""
-    with torch_threads(config.torch_threads):
-        if not config.flush_denormal:
-            yield
-            return
-        torch.set_flush_denormal(True)
-        try:
-            yield
-        finally:
-            torch.set_flush_denormal(False)
-
-
-def _metrics_for_logger(row: dict[str, float]) -> dict[str, float]:
-    return {k: float(v) for k, v in row.items() if k != "episode" and math.isfinite(v)}
 
 
 def train_sac(
@@ -490,56 +354,17 @@ def train_sac(
     ``learning_curve``: evaluate the policy on the grid as it learns (``ikrl.sac.learning_curve``:
     two more history columns).
     """
-    if progress is None:
-        progress = sys.stderr.isatty()
     start = time.perf_counter()
     with torch_threads(config.torch_threads):
         trainer = SACTrainer(
             config, n_joints, seed, env_kwargs=env_kwargs, make_actor=make_actor, learning_curve=learning_curve
         )
-        bar = None
         try:
-            if resume is not None and Path(resume).exists():
-                info = sac_resume.load(trainer, resume)
-                if on_resume is not None:
-                    on_resume(info)
-                if logger is not None:  # the new run's metrics cover the whole history
-                    for row in trainer.rows:
-                        logger.log_metrics(_metrics_for_logger(row), step=row["episode"])
-            if progress:
-                from tqdm.auto import tqdm
-
-                bar = tqdm(total=config.n_episodes, initial=trainer.episode, desc=f"SAC N={n_joints} seed={seed}",
-                           unit="ep", file=sys.stderr)  # fmt: skip
-            while not trainer.done:
-                row = trainer.run_episode()
-                if resume is not None and checkpoint_interval > 0:
-                    if trainer.episode % checkpoint_interval == 0 and not trainer.done:
-                        sac_resume.save(trainer, resume)
-                    write_progress(resume, trainer.episode)
-                if logger is not None:
-                    logger.log_metrics(_metrics_for_logger(row), step=row["episode"])
-                if bar is not None:
-                    bar.update(1)
-                    if row["episode"] % 10 == 0:
-                        score, length = row["score_per_step_mean20"], row["episode_length_mean20"]
-                        bar.set_postfix(score=f"{score:.3f}", length=f"{length:.0f}")
+            drive(trainer, [logger], description=f"SAC N={n_joints} seed={seed}", progress=progress, resume=resume,
+                  checkpoint_interval=checkpoint_interval, on_resume=on_resume)  # fmt: skip
         finally:
-            if bar is not None:
-                bar.close()
             trainer.close()
-    result = TrainingResult(
-        agent=trainer.agent,
-        history=trainer.history,
-        config=config,
-        n_joints=trainer.n_joints,
-        seed=trainer.seed,
-        episodes=trainer.episode,
-        env_steps=trainer.env_steps,
-        updates=trainer.updates,
-        wall_seconds=time.perf_counter() - start,
-        env_kwargs=trainer.env_kwargs,
-    )
+    result = trainer.result(time.perf_counter() - start)
     if checkpoint is not None:
         result.save_checkpoint(checkpoint)
     return result
