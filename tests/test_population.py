@@ -58,8 +58,8 @@ def test_each_seed_draws_what_its_single_run_draws():
     for s, seed in enumerate(population.seeds):
         alone = single_run(config, seed, n_joints=3)
         rows = population.buffer.data[s, : population.buffer.size[s]]
-        assert population.buffer.size[s] == alone.buffer.size
-        mine = alone.buffer.data[: alone.buffer.size]
+        assert population.buffer.size[s] == alone.buffer.size[0]
+        mine = alone.buffer.data[0, : alone.buffer.size[0]]
         np.testing.assert_array_equal(rows[:, :2], mine[:, :2])  # the targets, exactly
         np.testing.assert_allclose(rows, mine, rtol=1e-5, atol=1e-5)  # actions and what follows
 

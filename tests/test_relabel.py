@@ -55,12 +55,13 @@ def test_a_relabelled_minibatch_has_a_reached_goal_and_its_reward_and_success():
     config = SACConfig(n_episodes=4, start_buffer_size=10_000, relabel={"strategy": "future", "k": 4})
     trainer = filled(config)
     buffer, env_config = trainer.buffer, validate_env_args(2, **ENV)
-    stored = buffer.data.copy()
-    state = buffer.rng.bit_generator.state
-    indices = buffer.rng.integers(0, buffer.size, size=4000)
-    buffer.rng.bit_generator.state = state
-    batch = buffer.sample(4000)
-    assert np.array_equal(buffer.data, stored)  # the stored rows keep their true targets
+    stored = buffer.data[0].copy()
+    rng = buffer.rngs[0]
+    state = rng.bit_generator.state
+    indices = rng.integers(0, buffer.size[0], size=4000)
+    rng.bit_generator.state = state
+    batch = buffer.sample(4000, np.ones(1, dtype=bool)).seed(0)
+    assert np.array_equal(buffer.data[0], stored)  # the stored rows keep their true targets
     obs, reward, terminated, next_obs = (x.numpy() for x in (batch.obs, batch.reward, batch.terminated, batch.next_obs))
     original = stored[indices]
     relabelled = ~np.all(obs[:, :2] == original[:, :2], axis=1)
@@ -68,7 +69,7 @@ def test_a_relabelled_minibatch_has_a_reached_goal_and_its_reward_and_success():
     np.testing.assert_array_equal(obs[:, :2], next_obs[:, :2])
     np.testing.assert_array_equal(obs[:, 2:], original[:, : obs.shape[1]][:, 2:])  # only the target changes
     # each new target is an end effector the arm reached in that episode, at or after the transition
-    reached = {tuple(row) for row in stored[: buffer.size, 12:14]}  # s' end effector
+    reached = {tuple(row) for row in stored[: buffer.size[0], 12:14]}  # s' end effector
     assert all(tuple(goal) in reached for goal in obs[relabelled, :2])
     distance = np.hypot(*(next_obs[:, 2:4] - next_obs[:, :2]).T)
     expected_reward, success = compute_reward(distance, env_config)
@@ -83,14 +84,16 @@ def test_thesis_done_mask_bootstraps_only_where_an_episode_ends():
     """bootstrap_mask="thesis_done": the stored flag that cuts the bootstrap is 1 - done, so only each
     episode's last transition bootstraps (docs/thesis.md §8.1)."""
     trainer = filled(SACConfig(n_episodes=3, start_buffer_size=10_000, bootstrap_mask="thesis_done"))
-    cut = trainer.buffer.data[: trainer.buffer.size, 9]  # [obs 0:6 | action 6:8 | reward 8 | terminated 9 | next_obs]
+    cut = trainer.buffer.data[
+        0, : trainer.buffer.size[0], 9
+    ]  # [obs 0:6 | action 6:8 | reward 8 | terminated 9 | next_obs]
     lengths = [int(row["episode_length"]) for row in trainer.rows]
     ends = np.cumsum(lengths) - 1
     expected = np.ones(sum(lengths), dtype=np.float32)
     expected[ends] = 0.0
     np.testing.assert_array_equal(cut, expected)
     default = filled(SACConfig(n_episodes=3, start_buffer_size=10_000))
-    assert default.buffer.data[: default.buffer.size, 9].sum() == sum(row["success"] for row in default.rows)
+    assert default.buffer.data[0, : default.buffer.size[0], 9].sum() == sum(row["success"] for row in default.rows)
 
 
 @pytest.mark.parametrize("actor_path", ["single", "population"])
@@ -98,7 +101,7 @@ def test_mean_exploration_acts_with_the_policy_mean(actor_path):
     config = SACConfig(n_episodes=2, start_buffer_size=10_000, exploration="mean")
     if actor_path == "single":
         trainer = filled(config)
-        actor, data = trainer.agent.actor, trainer.buffer.data[: trainer.buffer.size]
+        actor, data = trainer.agent.actor, trainer.buffer.data[0, : trainer.buffer.size[0]]
     else:
         population = PopulationTrainer(config, 2, [0], env_kwargs=ENV)
         while not population.done:
@@ -111,9 +114,9 @@ def test_mean_exploration_acts_with_the_policy_mean(actor_path):
     sampled = filled(SACConfig(n_episodes=2, start_buffer_size=10_000))
     with torch.inference_mode():
         mean_of_sampled = sampled.agent.actor.deterministic(
-            torch.from_numpy(sampled.buffer.data[:60, :6].copy())
+            torch.from_numpy(sampled.buffer.data[0, :60, :6].copy())
         ).numpy()
-    assert not np.allclose(sampled.buffer.data[:60, 6:8], mean_of_sampled, atol=1e-3)
+    assert not np.allclose(sampled.buffer.data[0, :60, 6:8], mean_of_sampled, atol=1e-3)
 
 
 OPTIONS = [
@@ -138,9 +141,9 @@ def test_options_in_a_population_match_the_single_seed_run(options, schedule):
     for s, seed in enumerate(population.seeds):
         alone = filled(config, seed)
         result, reference = population.history(s), alone.history
-        assert population.buffer.size[s] == alone.buffer.size
+        assert population.buffer.size[s] == alone.buffer.size[0]
         np.testing.assert_array_equal(
-            population.buffer.data[s, : alone.buffer.size, :2], alone.buffer.data[: alone.buffer.size, :2]
+            population.buffer.data[s, : alone.buffer.size[0], :2], alone.buffer.data[0, : alone.buffer.size[0], :2]
         )
         counts = ["episode", "env_steps", "updates", "episode_length", "n_updates"]
         assert result[counts].equals(reference[counts])

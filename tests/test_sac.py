@@ -38,6 +38,7 @@ from ikrl.sac import (
     train_sac,
 )
 from ikrl.sac.optim import FlatAdam, FlatParameters
+from ikrl.sac.train import ACTIVE, ONE
 
 
 @pytest.fixture(autouse=True)
@@ -252,15 +253,15 @@ def test_update_moves_the_networks_and_soft_updates_the_targets():
     torch.manual_seed(0)
     obs_dim, n = 6, 2
     agent = SACAgent(GaussianActor(obs_dim, n, (16, 16)), TwinQ(obs_dim, n, (16, 16)), SACConfig(tau=0.1))
-    buffer = ReplayBuffer(100, obs_dim, n, np.random.default_rng(0))
+    buffer = ReplayBuffer(100, obs_dim, n, [np.random.default_rng(0)])
     rng = np.random.default_rng(1)
     for _ in range(50):
-        buffer.add(rng.normal(size=obs_dim), rng.uniform(-1, 1, n), -rng.random(), rng.normal(size=obs_dim), False)
+        buffer.add(ONE, rng.normal(size=obs_dim), rng.uniform(-1, 1, n), -rng.random(), rng.normal(size=obs_dim), False)
     critic_before = [p.detach().clone() for p in agent.critic.parameters()]
     target_before = [p.detach().clone() for p in agent.critic_target.parameters()]
     actor_before = [p.detach().clone() for p in agent.actor.parameters()]
     log_alpha_before = agent.log_alpha
-    agent.update(buffer.sample(16))
+    agent.update(buffer.sample(16, ACTIVE).seed(0))
     for p, before, target, target_old in zip(
         agent.critic.parameters(), critic_before, agent.critic_target.parameters(), target_before
     ):
@@ -345,20 +346,26 @@ def test_actor_interface_admits_a_latent_style_actor():
 
 
 def test_replay_buffer_ring_and_seeded_sampling():
-    buffer = ReplayBuffer(3, 2, 1, np.random.default_rng(0))
+    buffer = ReplayBuffer(3, 2, 1, [np.random.default_rng(0), np.random.default_rng(1)])
     for i in range(5):
-        buffer.add(np.full(2, i), np.full(1, -i), float(i), np.full(2, 10 + i), i % 2 == 0)
-    assert len(buffer) == 3
-    assert sorted(buffer.data[:, -1].tolist()) == [12.0, 13.0, 14.0]  # oldest two overwritten
-    batch = buffer.batch(np.array([0, 1, 2]))
+        buffer.add(ONE, np.full(2, i), np.full(1, -i), float(i), np.full(2, 10 + i), i % 2 == 0)
+    assert buffer.size.tolist() == [3, 0] and buffer.position.tolist() == [2, 0]
+    assert sorted(buffer.data[0, :, -1].tolist()) == [12.0, 13.0, 14.0]  # oldest two overwritten
+    assert not buffer.data[1].any()  # seed 1 never added
+    batch = buffer.as_batch(buffer.data[0, [0, 1, 2]])
     for row in range(3):
         i = int(batch.reward[row])
         assert batch.obs[row].tolist() == [i, i] and batch.action[row].tolist() == [-i]
         assert batch.next_obs[row].tolist() == [10 + i, 10 + i] and batch.terminated[row] == (i % 2 == 0)
-    same = ReplayBuffer(3, 2, 1, np.random.default_rng(7))
-    other = ReplayBuffer(3, 2, 1, np.random.default_rng(7))
-    same.size = other.size = 3
-    assert np.array_equal(same.sample_indices(10), other.sample_indices(10))
+    buffer.add(np.array([0, 1]), np.zeros((2, 2)), np.zeros((2, 1)), np.array([7.0, 8.0]), np.zeros((2, 2)), False)
+    assert buffer.data[1, 0, buffer.columns["reward"]] == 8.0 and buffer.size.tolist() == [3, 1]
+    same = ReplayBuffer(3, 2, 1, [np.random.default_rng(7), np.random.default_rng(8)])
+    other = ReplayBuffer(3, 2, 1, [np.random.default_rng(7), np.random.default_rng(9)])
+    same.size[:] = other.size[:] = 3
+    first = np.array([True, False])
+    assert torch.equal(same.sample(10, first).reward, other.sample(10, first).reward)  # seed 1 draws nothing
+    with pytest.raises(ValueError, match="empty replay buffer"):
+        ReplayBuffer(3, 2, 1, [np.random.default_rng(0)]).sample(4, ACTIVE)
 
 
 def test_truncated_episode_is_stored_as_not_terminated():
@@ -366,7 +373,7 @@ def test_truncated_episode_is_stored_as_not_terminated():
     trainer = SACTrainer(config, 2, seed=0, env_kwargs={"n_time_steps": 3})
     row = trainer.run_episode()
     assert row["episode_length"] == 3 and row["success"] == 0.0  # three steps cannot reach the target here
-    terminated = trainer.buffer.data[: trainer.buffer.size, trainer.buffer._terminated]
+    terminated = trainer.buffer.data[0, : trainer.buffer.size[0], trainer.buffer.columns["terminated"]]
     assert np.all(terminated == 0.0)  # the last transition was truncated, and it will bootstrap
     trainer.close()
 

@@ -41,7 +41,7 @@ from ikrl import resume as common
 from ikrl.env import SeededArms, validate_env_args
 from ikrl.grid import check_seeds
 from ikrl.sac.agent import STATS
-from ikrl.sac.buffer import Batch
+from ikrl.sac.buffer import ReplayBuffer
 from ikrl.sac.checkpoint import plain_data
 from ikrl.sac.config import SACConfig
 from ikrl.sac.learning_curve import LearningCurve, curve_identity
@@ -63,69 +63,6 @@ from ikrl.sac.loop import (
 from ikrl.sac.relabel import Relabeller
 from ikrl.sac.stacked import PopulationAgent
 from ikrl.tracking import MetricsLogger
-
-
-class PopulationBuffer:
-    """S replay buffers (``ikrl.sac.buffer.ReplayBuffer``'s rows and sampling) with a leading seed axis."""
-
-    def __init__(
-        self,
-        n: int,
-        capacity: int,
-        obs_dim: int,
-        action_dim: int,
-        rngs: list[np.random.Generator],
-        relabeller: Relabeller | None = None,
-    ) -> None:
-        self.n, self.capacity, self.obs_dim, self.action_dim = n, int(capacity), int(obs_dim), int(action_dim)
-        self.rngs = rngs
-        self.relabeller = relabeller
-        o, a = self.obs_dim, self.action_dim
-        self.width = 2 * o + a + 2
-        self.data = np.zeros((n, self.capacity, self.width), dtype=np.float32)
-        self.position = np.zeros(n, dtype=np.int64)
-        self.size = np.zeros(n, dtype=np.int64)
-        self._seed_axis = np.arange(n)[:, None]
-
-    def add(self, members: np.ndarray, obs, action, reward, next_obs, terminated) -> None:
-        o, a = self.obs_dim, self.action_dim
-        rows = self.data[members, self.position[members]]
-        rows[:, :o] = obs
-        rows[:, o : o + a] = action
-        rows[:, o + a] = reward
-        rows[:, o + a + 1] = terminated
-        rows[:, o + a + 2 :] = next_obs
-        self.data[members, self.position[members]] = rows
-        if self.relabeller is not None:
-            self.relabeller.index.add(members, self.position[members])
-        self.position[members] = (self.position[members] + 1) % self.capacity
-        self.size[members] = np.minimum(self.size[members] + 1, self.capacity)
-
-    def end_episode(self, members: np.ndarray) -> None:
-        """The running episodes of ``members`` have ended (only relabelling needs to know)."""
-        if self.relabeller is not None and len(members):
-            self.relabeller.index.end_episode(members)
-
-    def sample(self, batch_size: int, active: np.ndarray) -> Batch:
-        """Seed s's minibatch from its own generator where ``active`` (relabelled, with a relabeller,
-        drawing as ``ReplayBuffer.sample`` does); row 0 (unused) elsewhere."""
-        indices = np.zeros((self.n, batch_size), dtype=np.int64)
-        draws = np.ones((self.n, 2, batch_size)) if self.relabeller is not None else None
-        for s in np.flatnonzero(active):
-            indices[s] = self.rngs[s].integers(0, self.size[s], size=batch_size)
-            if draws is not None:
-                draws[s] = self.relabeller.draw(self.rngs[s], batch_size)
-        block = self.data[self._seed_axis, indices]
-        if draws is not None:
-            self.relabeller.relabel(self.data, block, indices, draws, active)
-        o, a = self.obs_dim, self.action_dim
-        return Batch(
-            obs=torch.from_numpy(block[..., :o]),
-            action=torch.from_numpy(block[..., o : o + a]),
-            reward=torch.from_numpy(block[..., o + a]),
-            terminated=torch.from_numpy(block[..., o + a + 1]),
-            next_obs=torch.from_numpy(block[..., o + a + 2 :]),
-        )
 
 
 class EpisodesInProgress:
@@ -192,7 +129,7 @@ class PopulationTrainer:
         relabeller = None
         if config.relabel is not None:
             relabeller = Relabeller(config.relabel, env_config, self.n, config.buffer_size, obs_dim, self.n_joints)
-        self.buffer = PopulationBuffer(self.n, config.buffer_size, obs_dim, self.n_joints, buffer_rngs, relabeller)
+        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, buffer_rngs, relabeller)
 
         self.episode = np.zeros(self.n, dtype=np.int64)  # episodes finished, per seed
         self.env_steps = np.zeros(self.n, dtype=np.int64)
@@ -252,15 +189,10 @@ class PopulationTrainer:
         reads it; its tensors may share memory with the trainer, as torch's ``state_dict`` does.
         """
         self.sync_agents()
-        buffer, arms, e = self.buffer, self.arms, self.episodes
+        arms, e = self.arms, self.episodes
         return {
             "agents": [agent.state_dict() for agent in self.agents],
-            "buffer": {
-                "rows": [torch.from_numpy(buffer.data[s, : buffer.size[s]].copy()) for s in range(self.n)],
-                "position": buffer.position.tolist(),
-                "rngs": [common.rng_state(rng) for rng in buffer.rngs],
-                **({"relabel": buffer.relabeller.index.state_dict(buffer.size)} if buffer.relabeller else {}),
-            },
+            "buffer": self.buffer.state_dict(),
             "rngs": {
                 "random_action": [common.rng_state(rng) for rng in self.random_rngs],
                 "explore": [common.rng_state(rng) for rng in self.explore_rngs],
@@ -290,21 +222,11 @@ class PopulationTrainer:
         for s, (agent, saved) in enumerate(zip(self.agents, state["agents"], strict=True)):
             agent.load_state_dict(saved)
             self.population.read_from(s, agent)
-        buffer, arms, e = self.buffer, self.arms, self.episodes
-        saved = state["buffer"]
-        buffer.data[:] = 0.0
-        for s, rows in enumerate(saved["rows"]):
-            rows = rows.numpy()
-            if rows.ndim != 2 or rows.shape[1] != buffer.width or rows.shape[0] > buffer.capacity:
-                raise ValueError(f"replay rows of shape {tuple(rows.shape)} for seed {self.seeds[s]}")
-            buffer.data[s, : rows.shape[0]] = rows
-            buffer.size[s] = rows.shape[0]
-        buffer.position[:] = saved["position"]
-        if buffer.relabeller is not None:
-            buffer.relabeller.index.load_state_dict(saved["relabel"])
+        arms, e = self.arms, self.episodes
+        self.buffer.load_state_dict(state["buffer"])
         rngs = state["rngs"]
-        for group, saved_states in ((buffer.rngs, saved["rngs"]), (self.random_rngs, rngs["random_action"]),
-                                    (self.explore_rngs, rngs["explore"]), (arms.rngs, rngs["env"])):  # fmt: skip
+        for group, saved_states in ((self.random_rngs, rngs["random_action"]), (self.explore_rngs, rngs["explore"]),
+                                    (arms.rngs, rngs["env"])):  # fmt: skip
             for rng, rng_state in zip(group, saved_states, strict=True):
                 common.set_rng_state(rng, rng_state)
         for generator, generator_state in zip(self.generators, rngs["torch"], strict=True):

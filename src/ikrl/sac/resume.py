@@ -25,7 +25,7 @@ import numpy as np
 
 from ikrl import resume as common
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 """Bump it when a trainer's ``state_dict`` changes shape, so an older file is refused, not misread."""
 
 

@@ -64,6 +64,9 @@ from ikrl.sac.loop import (
 from ikrl.sac.relabel import Relabeller
 from ikrl.tracking import MetricsLogger
 
+ONE = np.zeros(1, dtype=np.int64)  # the run, as the members of its buffer
+ACTIVE = np.ones(1, dtype=bool)
+
 
 class SACTrainer:
     """The state of one training run and its episode step; ``train_sac`` drives it (``ikrl.sac.loop.drive``)."""
@@ -113,7 +116,8 @@ class SACTrainer:
             relabeller = Relabeller(
                 config.relabel, self.env.unwrapped.config, 1, config.buffer_size, obs_dim, self.n_joints
             )
-        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, run.buffer_rng, relabeller)
+        # the buffer of a population, of one seed: this run is its seed 0 (ONE)
+        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, [run.buffer_rng], relabeller)
 
         self.episode = 0  # episodes finished
         self.env_steps = 0
@@ -149,23 +153,17 @@ class SACTrainer:
     def state_dict(self) -> dict[str, Any]:
         """Everything the run goes on from, between two episodes (see ``ikrl.sac.resume``).
 
-        ``agent`` (``SACAgent.state_dict``), ``buffer`` (its filled rows, write position, size and
-        sampling generator), ``relabel`` (the relabeller's episode index, with ``SACConfig.relabel``
-        only), ``rngs`` (random actions, exploration noise, the environment's targets, the torch
-        generator of the policy's sampling noise), ``counters`` (episodes, env steps, updates) and
+        ``agent`` (``SACAgent.state_dict``), ``buffer`` (``ReplayBuffer.state_dict``: its filled rows,
+        write position and sampling generator, the relabeller's episode index), ``rngs`` (random actions,
+        exploration noise, the environment's targets, the torch generator of the policy's sampling
+        noise), ``counters`` (episodes, env steps, updates) and
         the history ``rows``. Plain tensors and containers, so ``torch.load(weights_only=True)``
         reads it. As with torch's ``state_dict`` its tensors may share memory with the trainer:
         save or deep-copy it before the trainer goes on.
         """
-        buffer = self.buffer
-        state = {
+        return {
             "agent": self.agent.state_dict(),
-            "buffer": {
-                "rows": torch.from_numpy(buffer.data[: buffer.size].copy()),  # the unfilled rest is zeros
-                "position": buffer.position,
-                "size": buffer.size,
-                "rng": common.rng_state(buffer.rng),
-            },
+            "buffer": self.buffer.state_dict(),
             "rngs": {
                 "random_action": common.rng_state(self._random_rng),
                 "explore": common.rng_state(self._explore_rng),
@@ -175,28 +173,13 @@ class SACTrainer:
             "counters": {"episode": self.episode, "env_steps": self.env_steps, "updates": self.updates},
             "rows": [dict(row) for row in self.rows],
         }
-        if buffer.relabeller is not None:
-            state["relabel"] = buffer.relabeller.index.state_dict(np.array([buffer.size]))
-        return state
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Put this trainer (of the same run: config, N, seed, actor) into ``state`` (from :meth:`state_dict`).
 
         KeyError, TypeError, ValueError or RuntimeError where ``state`` does not fit this trainer."""
         self.agent.load_state_dict(state["agent"])
-        buffer, saved = self.buffer, state["buffer"]
-        rows = saved["rows"].numpy()
-        size = int(saved["size"])
-        if rows.shape != (size, buffer.data.shape[1]) or size > buffer.capacity:
-            raise ValueError(
-                f"replay buffer rows of shape {tuple(rows.shape)}, expected ({size}, {buffer.data.shape[1]})"
-            )
-        buffer.data[:size] = rows
-        buffer.data[size:] = 0.0
-        buffer.size, buffer.position = size, int(saved["position"])
-        common.set_rng_state(buffer.rng, saved["rng"])
-        if buffer.relabeller is not None:
-            buffer.relabeller.index.load_state_dict(state["relabel"])
+        self.buffer.load_state_dict(state["buffer"])
         rngs = state["rngs"]
         common.set_rng_state(self._random_rng, rngs["random_action"])
         common.set_rng_state(self._explore_rng, rngs["explore"])
@@ -273,19 +256,23 @@ class SACTrainer:
             next_obs, reward, terminated, truncated, info = self.env.step(action)
             if not math.isfinite(reward):
                 raise non_finite_reward("", reward, episode, length + 1)
-            buffer.add(obs, action, reward, next_obs, cuts_bootstrap(config, terminated, truncated))
+            buffer.add(ONE, obs, action, reward, next_obs, cuts_bootstrap(config, terminated, truncated))
             obs = next_obs
             total_reward += reward
             length += 1
             self.env_steps += 1
-            if step_schedule and self.env_steps % config.update_every == 0 and len(buffer) > config.start_buffer_size:
+            if (
+                step_schedule
+                and self.env_steps % config.update_every == 0
+                and buffer.size[0] > config.start_buffer_size
+            ):
                 for _ in range(config.gradient_steps):
                     n_updates += 1
                     self._update(episode, n_updates)
             if terminated or truncated or self.env_steps >= limit:
                 break
-        buffer.end_episode()
-        if not step_schedule and len(buffer) > config.start_buffer_size:
+        buffer.end_episode(ONE)
+        if not step_schedule and buffer.size[0] > config.start_buffer_size:
             for _ in range(config.train_iterations):
                 n_updates += 1
                 self._update(episode, n_updates)
@@ -314,7 +301,7 @@ class SACTrainer:
         return row
 
     def _update(self, episode: int, index: int) -> None:
-        stats = self.agent.update(self.buffer.sample(self.config.batch_size))
+        stats = self.agent.update(self.buffer.sample(self.config.batch_size, ACTIVE).seed(0))
         self.updates += 1
         if not all(math.isfinite(value) for value in stats):
             raise non_finite_update("", stats, episode, index, self.updates)
