@@ -1,8 +1,9 @@
 """The numpy acting path (``ikrl.sac.numpy_acting``) against the torch networks it mirrors.
 
-Every actor type (GaussianActor, LatentActor, SuperActor), single (``Actor.explore``) and stacked
-(``PopulationAgent.act``), every activation and both latent-model feature sets: the numpy action
-and log-density equal the torch ones for the same noise; the numpy views follow the weights.
+Every actor type (GaussianActor, LatentActor, SuperActor), single (``numpy_acting.explore``) and stacked
+(``numpy_acting.act_population`` against ``PopulationAgent.act``), every activation and both latent-model
+feature sets: the numpy action and log-density equal the torch ones for the same noise; the numpy views
+follow the weights; the training loops, not the networks, choose numpy or torch.
 """
 
 from __future__ import annotations
@@ -16,12 +17,13 @@ from torch import nn
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
 from ikrl.latent.models import CVAE, Regressor
-from ikrl.sac import GaussianActor, LatentActor, SACConfig, SuperActor, squashed_gaussian_log_prob
+from ikrl.sac import GaussianActor, LatentActor, SACConfig, SuperActor, numpy_acting, squashed_gaussian_log_prob
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.numpy_acting import NumpyFrozenModel, NumpyMLP, NumpyPolicy, NumpyStackedPolicy
 from ikrl.sac.policies import TwinQ
 from ikrl.sac.population import PopulationTrainer
 from ikrl.sac.stacked import PopulationAgent
+from ikrl.sac.train import SACTrainer
 
 # Equalities between differently batched computations, learning: .ci/run runs these twice.
 pytestmark = pytest.mark.numerics
@@ -76,7 +78,7 @@ def torch_sample(actor, obs: np.ndarray, noise: np.ndarray):
         return actor.env_action(torch.tanh(u), x)[0].numpy(), u, mean, log_std
 
 
-# --------------------------------------------------------------------------- single (Actor.explore)
+# --------------------------------------------------------------------------- single (numpy_acting.explore)
 
 
 @pytest.mark.parametrize("activation", ACTIVATIONS)
@@ -86,7 +88,7 @@ def test_explore_samples_what_forward_samples(kind, features, activation):
     relative features (the numpy path must build the input the model was trained on)."""
     actor = make_actor(kind, activation, features)
     for obs in observations(5, seed=5):
-        action, log_prob = actor.explore(obs, np.random.default_rng(0))
+        action, log_prob = numpy_acting.explore(actor, obs, np.random.default_rng(0))
         noise = np.random.default_rng(0).standard_normal(actor.output_dim, dtype=np.float32)
         expected, u, mean, log_std = torch_sample(actor, obs, noise)
         np.testing.assert_allclose(action, expected, rtol=1e-4, atol=1e-5)
@@ -99,7 +101,7 @@ def test_plain_actor_explores_like_its_torch_forward_to_float32_rounding():
     torch.manual_seed(1)
     actor = GaussianActor(6, 2, (16, 16))
     obs = np.random.default_rng(0).normal(size=6).astype(np.float32)
-    action, log_prob = actor.explore(obs, np.random.default_rng(5))
+    action, log_prob = numpy_acting.explore(actor, obs, np.random.default_rng(5))
     noise = np.random.default_rng(5).standard_normal(2, dtype=np.float32)
     expected, u, mean, log_std = torch_sample(actor, obs, noise)
     np.testing.assert_allclose(action, expected, atol=1e-6)
@@ -115,7 +117,7 @@ def test_numpy_path_follows_updated_and_replaced_weights():
     obs = np.random.default_rng(0).normal(size=6).astype(np.float32)
 
     def numpy_and_torch_actions():
-        explored, _ = actor.explore(obs, np.random.default_rng(5))
+        explored, _ = numpy_acting.explore(actor, obs, np.random.default_rng(5))
         noise = np.random.default_rng(5).standard_normal(2, dtype=np.float32)
         return explored, torch_sample(actor, obs, noise)[0]
 
@@ -135,13 +137,36 @@ def test_numpy_path_follows_the_flat_buffers_of_an_agent():
     """``SACAgent`` moves the actor's parameters into one flat buffer (new memory) and steps it in place."""
     actor = make_actor("latent")
     obs = observations(1, seed=2)[0]
-    actor.explore(obs, np.random.default_rng(0))  # views of the parameters before the agent moves them
+    numpy_acting.explore(actor, obs, np.random.default_rng(0))  # views of the parameters before the agent moves them
     SACAgent(actor, TwinQ(OBS_DIM, N, (16, 16)), SACConfig())  # moves them into its flat buffer
     with torch.no_grad():
         actor.policy.net.layers[0].weight.add_(0.01)  # in place, in the flat buffer
-    action, _ = actor.explore(obs, np.random.default_rng(0))
+    action, _ = numpy_acting.explore(actor, obs, np.random.default_rng(0))
     noise = np.random.default_rng(0).standard_normal(actor.output_dim, dtype=np.float32)
     np.testing.assert_allclose(action, torch_sample(actor, obs, noise)[0], rtol=1e-4, atol=1e-5)
+
+
+class UnmirroredActor(GaussianActor):
+    """An actor type numpy_acting knows nothing of: the loop must act through its torch forward."""
+
+    actor_type = "unmirrored"
+
+
+def test_the_training_loops_choose_numpy_acting_where_it_mirrors_the_actor():
+    config = SACConfig(n_episodes=1, start_buffer_size=10_000, random_steps=0, actor_hidden=(16,))
+    assert SACTrainer(config, N, 0, env_kwargs={"n_time_steps": 5}).acts_in_numpy
+    assert PopulationTrainer(config, N, [0, 1], env_kwargs={"n_time_steps": 5}).acts_in_numpy  # on the CPU
+    unmirrored = SACTrainer(config, N, 0, env_kwargs={"n_time_steps": 5}, make_actor=UnmirroredActor.from_config)
+    assert not numpy_acting.mirrors(unmirrored.agent.actor) and not unmirrored.acts_in_numpy
+    obs = observations(1)[0]
+    state = unmirrored.generator.get_state()
+    action, log_prob = unmirrored.explore(obs)  # torch: the noise from the actor's generator
+    unmirrored.generator.set_state(state)
+    with torch.no_grad():
+        expected, expected_log_prob = unmirrored.agent.actor(torch.from_numpy(obs)[None])
+    np.testing.assert_array_equal(action, expected[0].numpy())
+    assert log_prob == float(expected_log_prob)
+    assert unmirrored.run_episode()["episode_length"] == 5
 
 
 @pytest.mark.parametrize("kind", ["latent", "super"])
@@ -166,7 +191,7 @@ def test_numpy_forms_are_cached_per_network_and_refuse_what_they_cannot_mirror()
         NumpyMLP.from_sequential(nn.Sequential(nn.Linear(2, 3), nn.LeakyReLU(0.2), nn.Linear(3, 1)))
 
 
-# --------------------------------------------------------------------------- stacked (PopulationAgent.act)
+# --------------------------------------------------------------------------- stacked (act_population)
 
 
 def population(kind: str, activation: str = "relu", features: str = "raw", n: int = 3) -> PopulationAgent:
@@ -189,8 +214,8 @@ def test_population_acts_in_numpy_as_in_torch(kind, features, activation, mean):
     obs = observations(3, seed=4)
     noise = rng.standard_normal((3, agent.output_dim)).astype(np.float32)
     for acting in (np.array([0, 1, 2]), np.array([0, 2]), np.array([1])):
-        fast, fast_log_prob = agent.act(obs, noise, acting, mean=mean)
-        torch_path, torch_log_prob = agent.act(obs, noise, acting, mean=mean, numpy_path=False)
+        fast, fast_log_prob = numpy_acting.act_population(agent, obs, noise, acting, mean=mean)
+        torch_path, torch_log_prob = agent.act(obs, noise, acting, mean=mean)
         assert fast.shape == (len(acting), N) and fast_log_prob.shape == (3,)
         np.testing.assert_allclose(torch_path, fast, rtol=1e-4, atol=1e-5)
         np.testing.assert_allclose(torch_log_prob, fast_log_prob, rtol=1e-4, atol=1e-4)
@@ -206,8 +231,8 @@ def test_the_torch_acting_path_equals_the_numpy_path(mean):
     obs = rng.uniform(-1, 1, (3, 4 + 3)).astype(np.float32)
     noise = rng.standard_normal((3, 3)).astype(np.float32)
     acting = np.array([0, 2])
-    fast, fast_log_prob = agent.act(obs, noise, acting, mean=mean)
-    torch_path, torch_log_prob = agent.act(obs, noise, acting, mean=mean, numpy_path=False)
+    fast, fast_log_prob = numpy_acting.act_population(agent, obs, noise, acting, mean=mean)
+    torch_path, torch_log_prob = agent.act(obs, noise, acting, mean=mean)
     np.testing.assert_allclose(torch_path, fast, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(torch_log_prob, fast_log_prob, rtol=1e-4, atol=1e-4)
 
@@ -230,10 +255,10 @@ def test_stacked_numpy_path_follows_the_population_update():
     obs = observations(3, seed=7)
     noise = np.random.default_rng(3).standard_normal((3, N)).astype(np.float32)
     acting = np.arange(3)
-    before, _ = agent.act(obs, noise, acting)
+    before, _ = numpy_acting.act_population(agent, obs, noise, acting)
     with torch.no_grad():
         agent.policy.net.biases[-1].add_(0.5)
-    after, _ = agent.act(obs, noise, acting)
-    torch_path, _ = agent.act(obs, noise, acting, numpy_path=False)
+    after, _ = numpy_acting.act_population(agent, obs, noise, acting)
+    torch_path, _ = agent.act(obs, noise, acting)
     np.testing.assert_allclose(after, torch_path, rtol=1e-5, atol=1e-6)
     assert not np.allclose(after, before)

@@ -49,7 +49,6 @@ from torch import nn
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
 from ikrl.latent.kinds import latent_kind
 from ikrl.latent.models import CVAE, Regressor
-from ikrl.sac import numpy_acting
 from ikrl.sac.config import SACConfig
 from ikrl.sac.policies import Actor, SquashedGaussian, register_actor
 
@@ -135,9 +134,6 @@ class _FrozenModelActor(Actor):
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
         return self.env_action(self.policy.mode(obs), obs)
-
-    def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
-        return numpy_acting.explore(self, obs, rng)
 
     def set_generator(self, generator: torch.Generator | None) -> None:
         self.policy.generator = generator

@@ -16,8 +16,11 @@ this module's; a change of its arithmetic changes them.)
 * :class:`NumpyFrozenModel`: the deterministic map ``g(y, s)`` of a ``LatentActor`` (frozen CVAE
   decoder) or ``SuperActor`` (frozen regressor), for one sample or a batch, built by the model kind's
   ``numpy_form`` (``ikrl.latent.kinds``): :func:`vae_numpy_form`, :func:`regressor_numpy_form`;
-* :func:`explore`: the single-seed loop's action, ``Actor.explore`` of the plain and the
-  frozen-model actors.
+* :func:`explore`: the single-seed loop's action, for the actors :func:`mirrors` says it mirrors;
+* :func:`act_population`: a population's actions (``PopulationAgent.act``'s numbers, in numpy).
+
+The training loops decide whether they act here or in torch (``ikrl.sac.train``: where this module
+mirrors the actor; ``ikrl.sac.population``: on the CPU); the networks do not.
 
 Each class is built from a network by ``of(network)``. Its arrays share memory with the network's
 parameters, so they see every optimiser step without copying. ``of`` caches the object per network
@@ -34,6 +37,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
+import torch
 from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
@@ -43,7 +47,7 @@ from ikrl.latent.models import goal_features, state_features_numpy
 if TYPE_CHECKING:
     from ikrl.latent.models import CVAE, Regressor
     from ikrl.sac.policies import MLP, Actor, SquashedGaussian
-    from ikrl.sac.stacked import StackedPolicy
+    from ikrl.sac.stacked import PopulationAgent, StackedPolicy
 
 # Per sampled dimension, the constant of squashed_gaussian_log_prob: log(2 pi) / 2 + 2 log 2.
 _LOG2 = math.log(2.0)
@@ -261,12 +265,37 @@ def regressor_numpy_form(model: Regressor, scale: float) -> NumpyFrozenModel:
     return NumpyFrozenModel(NumpyMLP.from_sequential(model.net), scale, regressor_input)
 
 
+def mirrors(actor: Actor) -> bool:
+    """Whether :func:`explore` computes what ``actor`` samples: the plain actor ("gaussian"), or an actor
+    whose frozen model has a numpy form (``LatentActor``, ``SuperActor``)."""
+    return actor.actor_type == "gaussian" or NumpyFrozenModel.of(actor) is not None
+
+
 def explore(actor: Actor, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
     """The training loop's action for one observation (obs_dim,): a sample of ``actor``'s policy mapped
     to joint actions (action_dim,) (through its frozen model, if it has one) and the sample's log-density.
 
-    ``actor``: a ``GaussianActor``, ``LatentActor`` or ``SuperActor`` (an actor with a
-    ``SquashedGaussian`` ``policy``)."""
+    ``actor``: one that :func:`mirrors` (an actor with a ``SquashedGaussian`` ``policy``)."""
     y, log_prob = NumpyPolicy.of(actor.policy).sample(obs, rng)
     head = NumpyFrozenModel.of(actor)
     return (y if head is None else head.env_action(y, obs)), log_prob
+
+
+def act_population(
+    agent: PopulationAgent, obs: np.ndarray, noise: np.ndarray, acting: np.ndarray, mean: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """``PopulationAgent.act`` in numpy (on the CPU): one observation per seed (obs (S, o), noise (S, d)) ->
+    the joint actions (len(acting), N) of the seeds ``acting`` (indices) and every seed's log-prob of
+    its sample (S,); ``mean``: act with tanh(mean), still returning the sample's log-prob."""
+    policy = NumpyStackedPolicy.of(agent.policy)
+    y, log_prob = policy.sample(obs, noise)
+    if mean:
+        y, _ = policy.sample(obs, np.zeros_like(noise))
+    y = y[acting]
+    head = NumpyFrozenModel.of(agent.head)  # the frozen model of a latent actor, in numpy
+    if head is not None:
+        y = head.env_action(y, obs[acting])
+    elif agent.head.actor_type != "gaussian":  # an actor type this module does not mirror maps in torch
+        with torch.inference_mode():
+            y = agent.head.env_action(torch.from_numpy(y), torch.from_numpy(obs[acting])).numpy()
+    return y, log_prob

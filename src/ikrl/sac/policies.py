@@ -19,9 +19,9 @@ the frozen model as a submodule with ``requires_grad = False`` (the agent optimi
 parameters; the frozen weights still travel in the checkpoint's state dict), and register
 themselves with :func:`register_actor` so checkpoints can rebuild them.
 
-These are the readable torch networks. The training loops act through the numpy forms of the
-same networks (``ikrl.sac.numpy_acting``, tested against these): ``Actor.explore`` is where an
-actor hands its acting to that module.
+These are the readable torch networks; they do not decide how the training loops act. The loops
+act through the numpy forms of the same networks where those exist (``ikrl.sac.numpy_acting``,
+tested against these), else through ``forward``.
 """
 
 from __future__ import annotations
@@ -35,7 +35,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ikrl.sac import numpy_acting
 from ikrl.sac.config import SACConfig
 from ikrl.sac.critic_features import critic_features
 
@@ -187,18 +186,6 @@ class Actor(nn.Module, abc.ABC):
         with torch.inference_mode():
             return self.deterministic(obs) if deterministic else self(obs)[0]
 
-    def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
-        """The training loop's action for one observation (obs_dim,): a sample (action_dim,) and its log-prob.
-
-        The default runs ``forward`` under inference mode, its noise from the torch generator.
-        An actor may override it with a cheaper path that draws the noise from ``rng``
-        (``GaussianActor`` does: ``ikrl.sac.numpy_acting.explore``); it must sample from the same
-        distribution.
-        """
-        with torch.inference_mode():
-            action, log_prob = self(torch.from_numpy(obs).unsqueeze(0))
-        return action[0].numpy(), float(log_prob)
-
 
 @register_actor
 class GaussianActor(Actor):
@@ -241,9 +228,6 @@ class GaussianActor(Actor):
 
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
         return self.policy.mode(obs)
-
-    def explore(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
-        return numpy_acting.explore(self, obs, rng)
 
     def init_kwargs(self) -> dict[str, Any]:
         return dict(self._kwargs)

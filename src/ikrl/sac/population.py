@@ -40,6 +40,7 @@ import torch
 from ikrl import resume as common
 from ikrl.env import SeededArms, validate_env_args
 from ikrl.grid import check_seeds
+from ikrl.sac import numpy_acting
 from ikrl.sac.agent import STATS
 from ikrl.sac.buffer import ReplayBuffer
 from ikrl.sac.checkpoint import plain_data
@@ -125,6 +126,8 @@ class PopulationTrainer:
         self.agents = [run.agent for run in runs]
         env_seeds, buffer_rngs = [run.env_seed for run in runs], [run.buffer_rng for run in runs]
         self.population = PopulationAgent(self.agents, config, self.generators, config.torch_device())
+        # One observation per seed: on the CPU numpy's cost per op is far below torch's (ikrl.sac.numpy_acting).
+        self.acts_in_numpy = self.population.device.type == "cpu"
         self.arms = SeededArms(env_config, env_seeds)
         relabeller = None
         if config.relabel is not None:
@@ -320,7 +323,7 @@ class PopulationTrainer:
             for s in acting:
                 noise[s] = self.explore_rngs[s].standard_normal(self.population.output_dim, dtype=np.float32)
             # exploration "mean": the thesis code's acting (docs/thesis.md §8.2), for the ablation
-            y, log_prob = self.population.act(self.obs, noise, acting, mean=config.exploration == "mean")
+            y, log_prob = self.act(self.obs, noise, acting, mean=config.exploration == "mean")
             actions[policy] = y
             episodes.log_prob_sum[acting] += log_prob[acting]
             episodes.log_prob_count[acting] += 1
@@ -346,6 +349,14 @@ class PopulationTrainer:
         episodes.distance[members] = distance
         self.env_steps[members] += 1
         return terminated, truncated
+
+    def act(
+        self, obs: np.ndarray, noise: np.ndarray, acting: np.ndarray, mean: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``PopulationAgent.act``, in numpy where ``acts_in_numpy``."""
+        if self.acts_in_numpy:
+            return numpy_acting.act_population(self.population, obs, noise, acting, mean)
+        return self.population.act(obs, noise, acting, mean)
 
     def _update(self, active: np.ndarray) -> None:
         stats = self.population.update(self.buffer.sample(self.config.batch_size, active), active)

@@ -26,7 +26,6 @@ from torch import nn
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
-from ikrl.sac.numpy_acting import NumpyFrozenModel, NumpyStackedPolicy
 from ikrl.sac.optim import _HAS_FUSED_ADAM
 from ikrl.sac.policies import EnsembleMLP, SquashedGaussian, critic_input, squashed_gaussian_log_prob
 
@@ -245,37 +244,21 @@ class PopulationAgent:
     def env_action(self, y: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         return self.head.env_action(y, obs)
 
+    @torch.inference_mode()
     def act(
-        self, obs: np.ndarray, noise: np.ndarray, acting: np.ndarray, mean: bool = False, numpy_path: bool | None = None
+        self, obs: np.ndarray, noise: np.ndarray, acting: np.ndarray, mean: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Acting in the env: one observation per seed (obs (S, o), noise (S, d), numpy) -> the joint
-        actions (len(acting), N) of the seeds ``acting`` (indices) and every seed's log-prob of its
-        sample (S,). ``mean``: act with tanh(mean) (docs/thesis.md §8.2's ablation; the sample's log-prob is
-        still returned). On the CPU in numpy (``ikrl.sac.numpy_acting``: for one observation per seed,
-        torch's cost per op outweighs the arithmetic); on another device in torch there (``numpy_path``
-        forces either)."""
-        if numpy_path is None:
-            numpy_path = self.device.type == "cpu"
-        if not numpy_path:
-            with torch.inference_mode():
-                x = torch.from_numpy(obs).to(self.device)[:, None, :]
-                sample, log_prob = self.policy(x, torch.from_numpy(noise).to(self.device)[:, None, :])
-                y = (self.policy.mode(x) if mean else sample)[:, 0]
-                index = torch.from_numpy(np.asarray(acting)).to(self.device)
-                actions = self.head.env_action(y[index], x[index, 0])
-                return actions.float().cpu().numpy(), log_prob[:, 0].double().cpu().numpy()
-        policy = NumpyStackedPolicy.of(self.policy)
-        y, log_prob = policy.sample(obs, noise)
-        if mean:
-            y, _ = policy.sample(obs, np.zeros_like(noise))
-        y = y[acting]
-        head = NumpyFrozenModel.of(self.head)  # the frozen model of a latent actor, in numpy
-        if head is not None:
-            y = head.env_action(y, obs[acting])
-        elif self.head.actor_type != "gaussian":
-            with torch.inference_mode():
-                y = self.head.env_action(torch.from_numpy(y), torch.from_numpy(obs[acting])).numpy()
-        return y, log_prob
+        """Acting in the env, in torch on the population's device: one observation per seed (obs (S, o),
+        noise (S, d), numpy) -> the joint actions (len(acting), N) of the seeds ``acting`` (indices) and
+        every seed's log-prob of its sample (S,). ``mean``: act with tanh(mean) (docs/thesis.md §8.2's
+        ablation; the sample's log-prob is still returned). On the CPU the training loop acts with
+        ``ikrl.sac.numpy_acting.act_population`` instead, the same numbers in numpy."""
+        x = torch.from_numpy(obs).to(self.device)[:, None, :]
+        sample, log_prob = self.policy(x, torch.from_numpy(noise).to(self.device)[:, None, :])
+        y = (self.policy.mode(x) if mean else sample)[:, 0]
+        index = torch.from_numpy(np.asarray(acting)).to(self.device)
+        actions = self.head.env_action(y[index], x[index, 0])
+        return actions.float().cpu().numpy(), log_prob[:, 0].double().cpu().numpy()
 
     def q_values(self, net: EnsembleMLP, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """Both critics of every seed: obs (S, B, o), action (S, B, N) -> (S, n_critics, B)."""

@@ -20,7 +20,7 @@ end), the means over the episode's updates of ``critic_loss``, ``actor_loss``, `
 
 Reproducibility: the run's seed spawns (numpy ``SeedSequence``) the env's reset seed, the replay
 buffer's generator, the random-action generator, the exploration-noise generator (acting, see
-``Actor.explore``), the network initialisation seed (under ``torch.random.fork_rng``, so the
+``SACTrainer.explore``), the network initialisation seed (under ``torch.random.fork_rng``, so the
 caller's global torch RNG is untouched) and a ``torch.Generator`` for the policy's sampling noise
 in the updates. Same config + seed -> the same history on one machine.
 """
@@ -41,6 +41,7 @@ import torch
 import ikrl
 from ikrl import resume as common
 from ikrl.resume import ResumeInfo
+from ikrl.sac import numpy_acting
 from ikrl.sac.agent import STATS
 from ikrl.sac.buffer import ReplayBuffer
 from ikrl.sac.checkpoint import plain_data
@@ -111,6 +112,7 @@ class SACTrainer:
         run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor, self.env.unwrapped.config)
         self._env_seed, self._random_rng, self._explore_rng = run.env_seed, run.random_rng, run.explore_rng
         self.generator, self.agent = run.generator, run.agent
+        self.acts_in_numpy = numpy_acting.mirrors(self.agent.actor)
         relabeller = None
         if config.relabel is not None:
             relabeller = Relabeller(
@@ -245,7 +247,7 @@ class SACTrainer:
             if self.env_steps < config.random_steps:
                 action = self._random_rng.uniform(-1.0, 1.0, self.n_joints).astype(np.float32)
             else:
-                action, log_prob = actor.explore(obs, self._explore_rng)
+                action, log_prob = self.explore(obs)
                 if config.exploration == "mean":  # the thesis code's acting (docs/thesis.md §8.2), for the ablation
                     with torch.inference_mode():
                         action = actor.deterministic(torch.from_numpy(obs).unsqueeze(0))[0].numpy()
@@ -299,6 +301,16 @@ class SACTrainer:
             row |= self.learning_curve.columns(actor, self.n_joints, self.env_kwargs, previous, self.env_steps)
         self.rows.append(row)
         return row
+
+    def explore(self, obs: np.ndarray) -> tuple[np.ndarray, float]:
+        """The action for ``obs`` (obs_dim,) and its sample's log-prob: in numpy where ``ikrl.sac.numpy_acting``
+        mirrors the actor (far cheaper for one observation; the noise from the exploration stream), else
+        through the actor's torch ``forward`` (the noise from its torch generator)."""
+        if self.acts_in_numpy:
+            return numpy_acting.explore(self.agent.actor, obs, self._explore_rng)
+        with torch.inference_mode():
+            action, log_prob = self.agent.actor(torch.from_numpy(obs).unsqueeze(0))
+        return action[0].numpy(), float(log_prob)
 
     def _update(self, episode: int, index: int) -> None:
         stats = self.agent.update(self.buffer.sample(self.config.batch_size, ACTIVE).seed(0))
