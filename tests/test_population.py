@@ -10,7 +10,7 @@ from ikrl.evaluate import evaluate_policy
 from ikrl.sac import SACConfig, SACTrainer, policy_from_checkpoint
 from ikrl.sac import resume as sac_resume
 from ikrl.sac.population import PopulationTrainer, check_seeds, train_population
-from ikrl.sac.stacked import _to_single
+from ikrl.sac.stacked import single_views
 
 # Equalities between differently batched computations, learning: .ci/run runs these twice.
 pytestmark = pytest.mark.numerics
@@ -140,8 +140,8 @@ def test_stacked_gradients_equal_each_seeds_own_gradients(gamma):
     agent.update(batch, active)
     for s, alone in enumerate(singles):
         alone.agent.update(type(batch)(*(t[s] for t in batch)))
-        actor_grads = _to_single([p.grad for p in agent.actor_optimizer.params], [s], "policy")
-        critic_grads = _to_single([p.grad for p in agent.critic_optimizer.params], [2 * s, 2 * s + 1], "critic")
+        actor_grads = single_views([p.grad for p in agent.actor_optimizer.params], [s], "policy")
+        critic_grads = single_views([p.grad for p in agent.critic_optimizer.params], [2 * s, 2 * s + 1], "critic")
         single_actor = torch.cat([g.reshape(-1) for g in actor_grads])
         single_critic = torch.cat([g.reshape(-1) for g in critic_grads])
         torch.testing.assert_close(single_critic, alone.agent._critic_flat.grad, rtol=1e-4, atol=1e-6)

@@ -1,4 +1,5 @@
-"""Adam on flat parameter buffers, and Adam on one Python float (the temperature).
+"""Adam, written once for both trainers: over parameters with a member axis (:class:`MemberAdam`; a
+flat buffer is its one-member case, :class:`FlatAdam`), and on Python / numpy floats (the temperature).
 
 Why not ``torch.optim.Adam``: SAC's networks here are tiny (tens of thousands of weights) and
 updated with minibatches of 32, so an update is dominated by per-call overhead, not arithmetic,
@@ -22,6 +23,7 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
+import numpy as np
 import torch
 
 
@@ -83,50 +85,115 @@ class FlatParameters:
         self.grad.zero_()
 
 
+class MemberAdam:
+    """Adam (``torch.optim.Adam``'s arithmetic, see the module doc) over parameters with a leading member axis.
+
+    Each member is its own Adam with its own step count, so ``step(members)`` moves only the members
+    named and leaves the others' weights and moments as they are (a population's seeds, each seed's
+    twin critics). One fused kernel call for all (member, tensor) pairs where torch has it.
+    ``grads``: where the gradients accumulate (default: a zero ``.grad`` given to each parameter).
+    """
+
+    def __init__(
+        self,
+        params: list[torch.Tensor],
+        n_members: int,
+        lr: float,
+        betas: tuple[float, float] = (0.9, 0.999),
+        eps: float = 1e-8,
+        grads: list[torch.Tensor] | None = None,
+    ) -> None:
+        self.params, self.n = list(params), int(n_members)
+        self.lr, self.eps = float(lr), float(eps)
+        self.beta1, self.beta2 = float(betas[0]), float(betas[1])
+        for p in self.params:
+            if p.shape[0] != self.n:
+                raise ValueError(
+                    f"a stacked parameter of shape {tuple(p.shape)} has no leading axis of {self.n} members"
+                )
+        if grads is None:
+            for p in self.params:
+                p.grad = torch.zeros_like(p)
+            grads = [p.grad for p in self.params]
+        self.exp_avg = [torch.zeros_like(p) for p in self.params]
+        self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
+        self.steps = torch.zeros(self.n, device=self.params[0].device)  # float32, as the fused kernel wants them
+        self._grads = list(grads)
+        self._views = [
+            ([p.data[m] for p in self.params], [g[m] for g in self._grads],
+             [e[m] for e in self.exp_avg], [e[m] for e in self.exp_avg_sq], [self.steps[m]] * len(self.params))
+            for m in range(self.n)
+        ]  # fmt: skip
+        self._all = self._lists(range(self.n))
+
+    def _lists(self, members: Iterable[int]) -> tuple[list[torch.Tensor], ...]:
+        out: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
+        for m in members:
+            for acc, part in zip(out, self._views[m]):
+                acc.extend(part)
+        return out
+
+    def zero_grad(self) -> None:
+        torch._foreach_zero_(self._grads)
+
+    @torch.no_grad()
+    def step(self, members: np.ndarray | None = None) -> None:
+        """One Adam step of the members whose entries of the bool mask ``members`` are set (None: all)."""
+        if members is None or members.all():
+            self.steps.add_(1.0)
+            lists = self._all
+        else:
+            index = np.flatnonzero(members)
+            self.steps[torch.from_numpy(index).to(self.steps.device)] += 1.0
+            lists = self._lists(index)
+        if _HAS_FUSED_ADAM:
+            params, grads, exp_avgs, exp_avg_sqs, steps = lists
+            torch._fused_adam_(
+                params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False, lr=self.lr, beta1=self.beta1,
+                beta2=self.beta2, weight_decay=0.0, eps=self.eps, maximize=False,
+            )  # fmt: skip
+            return
+        for p, g, m, v, t in zip(*lists):
+            count = float(t)
+            m.lerp_(g, 1.0 - self.beta1)
+            v.mul_(self.beta2).addcmul_(g, g, value=1.0 - self.beta2)
+            denom = (v.sqrt() / math.sqrt(1.0 - self.beta2**count)).add_(self.eps)
+            p.addcdiv_(m, denom, value=-self.lr / (1.0 - self.beta1**count))
+
+
 class FlatAdam:
-    """Adam on a :class:`FlatParameters` buffer (``torch.optim.Adam``'s update, see the module doc)."""
+    """Adam on a :class:`FlatParameters` buffer: a :class:`MemberAdam` of one member, the whole buffer."""
 
     def __init__(self, flat: FlatParameters, lr: float, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8):
         if flat.grad is None:
             raise ValueError("FlatAdam needs FlatParameters with gradients")
         self.flat = flat
-        self.lr, self.eps = float(lr), float(eps)
-        self.beta1, self.beta2 = float(betas[0]), float(betas[1])
-        self.step_count = 0
-        self.exp_avg = torch.zeros_like(flat.data)
-        self.exp_avg_sq = torch.zeros_like(flat.data)
-        self._step_tensor = torch.zeros((), dtype=flat.data.dtype)
+        self.adam = MemberAdam([flat.data[None]], 1, lr, betas, eps, grads=[flat.grad[None]])
+        self.exp_avg, self.exp_avg_sq = self.adam.exp_avg[0][0], self.adam.exp_avg_sq[0][0]  # flat views
+
+    @property
+    def step_count(self) -> int:
+        return int(self.adam.steps[0])
+
+    @step_count.setter
+    def step_count(self, value: int) -> None:
+        self.adam.steps[0] = float(value)
 
     def zero_grad(self) -> None:
         self.flat.zero_grad()
 
-    @torch.no_grad()
     def step(self) -> None:
-        self.step_count += 1
-        if _HAS_FUSED_ADAM:
-            self._step_tensor.fill_(self.step_count)
-            torch._fused_adam_(
-                [self.flat.data], [self.flat.grad], [self.exp_avg], [self.exp_avg_sq], [], [self._step_tensor],
-                amsgrad=False, lr=self.lr, beta1=self.beta1, beta2=self.beta2, weight_decay=0.0, eps=self.eps,
-                maximize=False,
-            )  # fmt: skip
-            return
-        grad = self.flat.grad
-        self.exp_avg.lerp_(grad, 1.0 - self.beta1)
-        self.exp_avg_sq.mul_(self.beta2).addcmul_(grad, grad, value=1.0 - self.beta2)
-        bias_correction1 = 1.0 - self.beta1**self.step_count
-        bias_correction2_sqrt = math.sqrt(1.0 - self.beta2**self.step_count)
-        denom = (self.exp_avg_sq.sqrt() / bias_correction2_sqrt).add_(self.eps)
-        self.flat.data.addcdiv_(self.exp_avg, denom, value=-self.lr / bias_correction1)
+        self.adam.step()
 
     def state_dict(self) -> dict[str, Any]:
+        adam = self.adam
         return {
             "step": self.step_count,
             "exp_avg": self.exp_avg.clone(),
             "exp_avg_sq": self.exp_avg_sq.clone(),
-            "lr": self.lr,
-            "betas": [self.beta1, self.beta2],
-            "eps": self.eps,
+            "lr": adam.lr,
+            "betas": [adam.beta1, adam.beta2],
+            "eps": adam.eps,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -166,3 +233,28 @@ class ScalarAdam:
         self.step_count = int(state["step"])
         self.exp_avg = float(state["exp_avg"])
         self.exp_avg_sq = float(state["exp_avg_sq"])
+
+
+class VectorScalarAdam:
+    """:class:`ScalarAdam` for S floats at once (float64 numpy, per-seed step counts)."""
+
+    def __init__(self, n: int, lr: float, betas=(0.9, 0.999), eps: float = 1e-8) -> None:
+        self.lr, self.eps = float(lr), float(eps)
+        self.beta1, self.beta2 = float(betas[0]), float(betas[1])
+        self.step_count = np.zeros(n, dtype=np.int64)
+        self.exp_avg = np.zeros(n)
+        self.exp_avg_sq = np.zeros(n)
+
+    def step(self, value: np.ndarray, grad: np.ndarray, members: np.ndarray) -> np.ndarray:
+        """``value`` after one Adam step along ``grad`` where ``members`` is set (unchanged elsewhere)."""
+        m = members
+        self.step_count[m] += 1
+        self.exp_avg[m] += (1.0 - self.beta1) * (grad[m] - self.exp_avg[m])
+        self.exp_avg_sq[m] = self.beta2 * self.exp_avg_sq[m] + (1.0 - self.beta2) * grad[m] * grad[m]
+        t = self.step_count[m].astype(np.float64)
+        bias_correction1 = 1.0 - np.power(self.beta1, t)
+        bias_correction2_sqrt = np.sqrt(1.0 - np.power(self.beta2, t))
+        denom = np.sqrt(self.exp_avg_sq[m]) / bias_correction2_sqrt + self.eps
+        out = value.copy()
+        out[m] = value[m] - self.lr / bias_correction1 * self.exp_avg[m] / denom
+        return out

@@ -17,7 +17,6 @@ Built from the S single-seed actors and critics (``from_agents``) and written ba
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 import torch
@@ -26,7 +25,7 @@ from torch import nn
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
-from ikrl.sac.optim import _HAS_FUSED_ADAM
+from ikrl.sac.optim import MemberAdam, VectorScalarAdam
 from ikrl.sac.policies import EnsembleMLP, SquashedGaussian, critic_input, squashed_gaussian_log_prob
 
 
@@ -82,95 +81,6 @@ class StackedPolicy(nn.Module):
             for i, layer in enumerate(policy.net.layers):
                 self.net.weights[i][s].copy_(layer.weight.T)
                 self.net.biases[i][s, 0].copy_(layer.bias)
-
-
-class MemberAdam:
-    """Adam (``torch.optim.Adam``'s arithmetic, as ``ikrl.sac.optim.FlatAdam``) over stacked parameters.
-
-    Every parameter has a leading member axis; each member is its own Adam with its own step
-    count, so ``step(members)`` moves only the members named and leaves the others' weights and
-    moments as they are. One fused kernel call for all (member, tensor) pairs where torch has it.
-    """
-
-    def __init__(self, params: list[nn.Parameter], n_members: int, lr: float, betas=(0.9, 0.999), eps: float = 1e-8):
-        self.params, self.n = list(params), int(n_members)
-        self.lr, self.eps = float(lr), float(eps)
-        self.beta1, self.beta2 = float(betas[0]), float(betas[1])
-        for p in self.params:
-            if p.shape[0] != self.n:
-                raise ValueError(
-                    f"a stacked parameter of shape {tuple(p.shape)} has no leading axis of {self.n} members"
-                )
-            p.grad = torch.zeros_like(p)
-        self.exp_avg = [torch.zeros_like(p) for p in self.params]
-        self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
-        self.steps = torch.zeros(self.n, device=self.params[0].device)  # float32, as the fused kernel wants them
-        self._grads = [p.grad for p in self.params]
-        self._views = [
-            ([p.data[m] for p in self.params], [p.grad[m] for p in self.params],
-             [e[m] for e in self.exp_avg], [e[m] for e in self.exp_avg_sq], [self.steps[m]] * len(self.params))
-            for m in range(self.n)
-        ]  # fmt: skip
-        self._all = self._lists(range(self.n))
-
-    def _lists(self, members) -> tuple[list[torch.Tensor], ...]:
-        out: tuple[list[torch.Tensor], ...] = ([], [], [], [], [])
-        for m in members:
-            for acc, part in zip(out, self._views[m]):
-                acc.extend(part)
-        return out
-
-    def zero_grad(self) -> None:
-        torch._foreach_zero_(self._grads)
-
-    @torch.no_grad()
-    def step(self, members: np.ndarray | None = None) -> None:
-        """One Adam step of the members whose entries of the bool mask ``members`` are set (None: all)."""
-        if members is None or members.all():
-            self.steps.add_(1.0)
-            lists = self._all
-        else:
-            index = np.flatnonzero(members)
-            self.steps[torch.from_numpy(index).to(self.steps.device)] += 1.0
-            lists = self._lists(index)
-        if _HAS_FUSED_ADAM:
-            params, grads, exp_avgs, exp_avg_sqs, steps = lists
-            torch._fused_adam_(
-                params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False, lr=self.lr, beta1=self.beta1,
-                beta2=self.beta2, weight_decay=0.0, eps=self.eps, maximize=False,
-            )  # fmt: skip
-            return
-        for p, g, m, v, t in zip(*lists):
-            count = float(t)
-            m.lerp_(g, 1.0 - self.beta1)
-            v.mul_(self.beta2).addcmul_(g, g, value=1.0 - self.beta2)
-            denom = (v.sqrt() / math.sqrt(1.0 - self.beta2**count)).add_(self.eps)
-            p.addcdiv_(m, denom, value=-self.lr / (1.0 - self.beta1**count))
-
-
-class VectorScalarAdam:
-    """``ikrl.sac.optim.ScalarAdam`` for S floats at once (float64 numpy, per-seed step counts)."""
-
-    def __init__(self, n: int, lr: float, betas=(0.9, 0.999), eps: float = 1e-8) -> None:
-        self.lr, self.eps = float(lr), float(eps)
-        self.beta1, self.beta2 = float(betas[0]), float(betas[1])
-        self.step_count = np.zeros(n, dtype=np.int64)
-        self.exp_avg = np.zeros(n)
-        self.exp_avg_sq = np.zeros(n)
-
-    def step(self, value: np.ndarray, grad: np.ndarray, members: np.ndarray) -> np.ndarray:
-        """``value`` after one Adam step along ``grad`` where ``members`` is set (unchanged elsewhere)."""
-        m = members
-        self.step_count[m] += 1
-        self.exp_avg[m] += (1.0 - self.beta1) * (grad[m] - self.exp_avg[m])
-        self.exp_avg_sq[m] = self.beta2 * self.exp_avg_sq[m] + (1.0 - self.beta2) * grad[m] * grad[m]
-        t = self.step_count[m].astype(np.float64)
-        bias_correction1 = 1.0 - np.power(self.beta1, t)
-        bias_correction2_sqrt = np.sqrt(1.0 - np.power(self.beta2, t))
-        denom = np.sqrt(self.exp_avg_sq[m]) / bias_correction2_sqrt + self.eps
-        out = value.copy()
-        out[m] = value[m] - self.lr / bias_correction1 * self.exp_avg[m] / denom
-        return out
 
 
 def _exp(x: np.ndarray) -> np.ndarray:
@@ -342,41 +252,46 @@ class PopulationAgent:
 
     def write_back(self, s: int, agent: SACAgent) -> None:
         """Put seed s's weights, targets, log alpha and optimiser states into the single-seed ``agent``."""
-        self.policy.write_back(s, agent.actor.policy)
-        rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
-        with torch.no_grad():
-            for i in range(len(self.critic.weights)):
-                agent.critic.net.weights[i].copy_(self.critic.weights[i][rows])
-                agent.critic.net.biases[i].copy_(self.critic.biases[i][rows])
-                agent.critic_target.net.weights[i].copy_(self.critic_target.weights[i][rows])
-                agent.critic_target.net.biases[i].copy_(self.critic_target.biases[i][rows])
-        agent.log_alpha = float(self.log_alpha[s])
-        _write_adam(self.actor_optimizer, [s], agent.actor_optimizer, "policy")
-        _write_adam(self.critic_optimizer, list(range(rows.start, rows.stop)), agent.critic_optimizer, "critic")
-        if self.alpha_optimizer is not None and agent.alpha_optimizer is not None:
-            a, single = self.alpha_optimizer, agent.alpha_optimizer
-            single.step_count = int(a.step_count[s])
-            single.exp_avg, single.exp_avg_sq = float(a.exp_avg[s]), float(a.exp_avg_sq[s])
+        self._exchange(s, agent, to_agent=True)
 
     def read_from(self, s: int, agent: SACAgent) -> None:
         """The inverse of :meth:`write_back`: seed s takes the single agent's state (a resumed run)."""
-        self.policy.read_from(s, agent.actor.policy)
-        rows = slice(s * self.n_critics, (s + 1) * self.n_critics)
-        with torch.no_grad():
-            for i in range(len(self.critic.weights)):
-                self.critic.weights[i][rows].copy_(agent.critic.net.weights[i])
-                self.critic.biases[i][rows].copy_(agent.critic.net.biases[i])
-                self.critic_target.weights[i][rows].copy_(agent.critic_target.net.weights[i])
-                self.critic_target.biases[i][rows].copy_(agent.critic_target.net.biases[i])
-        self.log_alpha[s] = agent.log_alpha
-        _read_adam(self.actor_optimizer, [s], agent.actor_optimizer, "policy")
-        _read_adam(self.critic_optimizer, list(range(rows.start, rows.stop)), agent.critic_optimizer, "critic")
-        if self.alpha_optimizer is not None and agent.alpha_optimizer is not None:
-            a, single = self.alpha_optimizer, agent.alpha_optimizer
-            a.step_count[s], a.exp_avg[s], a.exp_avg_sq[s] = single.step_count, single.exp_avg, single.exp_avg_sq
+        self._exchange(s, agent, to_agent=False)
+
+    @torch.no_grad()
+    def _exchange(self, s: int, agent: SACAgent, to_agent: bool) -> None:
+        critics = list(range(s * self.n_critics, (s + 1) * self.n_critics))
+        pairs = [  # (views of the stacked tensors as the single ones, the single ones)
+            (single_views(self._actor_params, [s], "policy"), list(agent.actor.policy.parameters())),
+            (single_views(self._critic_params, critics, "critic"), list(agent.critic.net.parameters())),
+            (single_views(self._target_params, critics, "critic"), list(agent.critic_target.net.parameters())),
+        ]
+        for stacked, single, members, kind in ((self.actor_optimizer, agent.actor_optimizer, [s], "policy"),
+                                               (self.critic_optimizer, agent.critic_optimizer, critics, "critic")):  # fmt: skip
+            shapes = single_views(stacked.params, members, kind)
+            pairs.append((single_views(stacked.exp_avg, members, kind), split_flat(single.exp_avg, shapes)))
+            pairs.append((single_views(stacked.exp_avg_sq, members, kind), split_flat(single.exp_avg_sq, shapes)))
+            if to_agent:
+                single.step_count = int(stacked.steps[members[0]])
+            else:
+                stacked.steps[members] = float(single.step_count)
+        for stacked_tensors, single_tensors in pairs:
+            for stacked, single in zip(stacked_tensors, single_tensors, strict=True):
+                (single if to_agent else stacked).copy_(stacked if to_agent else single)
+        alpha, single_alpha = self.alpha_optimizer, agent.alpha_optimizer
+        if to_agent:
+            agent.log_alpha = float(self.log_alpha[s])
+            if alpha is not None and single_alpha is not None:
+                single_alpha.step_count = int(alpha.step_count[s])
+                single_alpha.exp_avg, single_alpha.exp_avg_sq = float(alpha.exp_avg[s]), float(alpha.exp_avg_sq[s])
+        else:
+            self.log_alpha[s] = agent.log_alpha
+            if alpha is not None and single_alpha is not None:
+                alpha.step_count[s], alpha.exp_avg[s] = single_alpha.step_count, single_alpha.exp_avg
+                alpha.exp_avg_sq[s] = single_alpha.exp_avg_sq
 
 
-def _to_single(tensors: list[torch.Tensor], members: list[int], kind: str) -> list[torch.Tensor]:
+def single_views(tensors: list[torch.Tensor], members: list[int], kind: str) -> list[torch.Tensor]:
     """Views of stacked tensors (an ensemble's weights..., biases...) as the single network's
     parameters of ``members``, in the order of its flat optimiser buffer. "policy": one member, the
     MLP's (weight (out, in), bias) per layer; "critic": the member pair of one seed, the twin
@@ -390,38 +305,15 @@ def _to_single(tensors: list[torch.Tensor], members: list[int], kind: str) -> li
     return [w[rows] for w in weights] + [b[rows] for b in biases]
 
 
-def _write_adam(stacked: MemberAdam, members: list[int], single, kind: str) -> None:
-    offset = 0
-    for a, m, v in zip(
-        _to_single(stacked.params, members, kind),
-        _to_single(stacked.exp_avg, members, kind),
-        _to_single(stacked.exp_avg_sq, members, kind),
-    ):
-        count = a.numel()
-        single.exp_avg[offset : offset + count].view_as(a).copy_(m)
-        single.exp_avg_sq[offset : offset + count].view_as(a).copy_(v)
-        offset += count
-    if offset != single.exp_avg.numel():
-        raise ValueError(
-            f"the population's optimiser holds {offset} moments per seed, the agent's {single.exp_avg.numel()}"
-        )
-    single.step_count = int(stacked.steps[members[0]])
-
-
-def _read_adam(stacked: MemberAdam, members: list[int], single, kind: str) -> None:
-    offset = 0
-    with torch.no_grad():
-        for a, m, v in zip(
-            _to_single(stacked.params, members, kind),
-            _to_single(stacked.exp_avg, members, kind),
-            _to_single(stacked.exp_avg_sq, members, kind),
-        ):
-            count = a.numel()
-            m.copy_(single.exp_avg[offset : offset + count].view_as(a))
-            v.copy_(single.exp_avg_sq[offset : offset + count].view_as(a))
-            offset += count
-        for member in members:
-            stacked.steps[member] = float(single.step_count)
+def split_flat(flat: torch.Tensor, shapes: list[torch.Tensor]) -> list[torch.Tensor]:
+    """Views of a flat buffer as consecutive tensors of the shapes of ``shapes``, which must fill it."""
+    views, offset = [], 0
+    for like in shapes:
+        views.append(flat[offset : offset + like.numel()].view(like.shape))
+        offset += like.numel()
+    if offset != flat.numel():
+        raise ValueError(f"the population's optimiser holds {offset} moments per seed, the agent's {flat.numel()}")
+    return views
 
 
 def _check_same_frozen_model(actors) -> None:
