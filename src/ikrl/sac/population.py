@@ -165,6 +165,12 @@ class PopulationTrainer:
     def history(self, s: int) -> pd.DataFrame:
         return pd.DataFrame(self.rows[s])
 
+    def result(self, s: int, wall_seconds: float) -> TrainingResult:
+        """Seed s's run as ``train_sac`` returns it (call ``sync_agents`` first)."""
+        return TrainingResult(self.agents[s], self.history(s), self.config, self.n_joints, self.seeds[s],
+                              int(self.episode[s]), int(self.env_steps[s]), int(self.updates[s]), wall_seconds,
+                              self.env_kwargs)  # fmt: skip
+
     def sync_agents(self) -> None:
         """Write every seed's state into its single-seed ``SACAgent`` (``self.agents``), e.g. to save it."""
         for s, agent in enumerate(self.agents):
@@ -443,21 +449,7 @@ def train_population(
               checkpoint_interval=checkpoint_interval, on_resume=on_resume)  # fmt: skip
         trainer.sync_agents()
     wall = time.perf_counter() - start
-    results = [
-        TrainingResult(
-            agent=trainer.agents[s],
-            history=trainer.history(s),
-            config=config,
-            n_joints=trainer.n_joints,
-            seed=seed,
-            episodes=int(trainer.episode[s]),
-            env_steps=int(trainer.env_steps[s]),
-            updates=int(trainer.updates[s]),
-            wall_seconds=wall,
-            env_kwargs=trainer.env_kwargs,
-        )
-        for s, seed in enumerate(trainer.seeds)
-    ]
+    results = [trainer.result(s, wall) for s in range(trainer.n)]
     if checkpoints is not None:
         for result, path in zip(results, checkpoints):
             result.save_checkpoint(path)

@@ -35,11 +35,12 @@ def _ensemble_like(n: int, in_dim: int, hidden: list[int], out_dim: int, activat
         return EnsembleMLP(n, in_dim, hidden, out_dim, activation)
 
 
-class StackedPolicy(nn.Module):
-    """S tanh-squashed Gaussian policies (:class:`ikrl.sac.policies.SquashedGaussian`) as one module."""
+class StackedPolicy(SquashedGaussian):
+    """S tanh-squashed Gaussian policies (:class:`ikrl.sac.policies.SquashedGaussian`) as one module: its
+    ``mean_and_log_std`` and ``mode`` on an ensemble of S members; the noise is given, one seed's each."""
 
     def __init__(self, policies: list[SquashedGaussian]) -> None:
-        super().__init__()
+        nn.Module.__init__(self)
         first = policies[0]
         layers = first.net.layers
         self.n, self.in_dim, self.out_dim = len(policies), first.in_dim, first.out_dim
@@ -54,19 +55,11 @@ class StackedPolicy(nn.Module):
         for s, policy in enumerate(policies):
             self.read_from(s, policy)
 
-    def mean_and_log_std(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        mean, raw = self.net(x).chunk(2, dim=-1)
-        half_range = 0.5 * (self.log_std_max - self.log_std_min)
-        return mean, torch.tanh(raw).mul(half_range).add(self.log_std_min + half_range)
-
     def forward(self, x: torch.Tensor, noise: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """x (S, B, in), noise (S, B, d) -> tanh(mean + std noise) (S, B, d) and its log-density (S, B)."""
         mean, log_std = self.mean_and_log_std(x)
         u = torch.addcmul(mean, log_std.exp(), noise)
         return torch.tanh(u), squashed_gaussian_log_prob(noise, log_std, u)
-
-    def mode(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.mean_and_log_std(x)[0])
 
     def write_back(self, s: int, policy: SquashedGaussian) -> None:
         """Member s's weights into the single policy (an ``nn.Linear`` weight is the transpose)."""
