@@ -6,11 +6,14 @@ Modules, SB3-like in their split and CleanRL-like in their reading:
 * ``policies``   -- the :class:`Actor` interface, :class:`GaussianActor`, :class:`TwinQ` critics;
 * ``critic_features`` -- :class:`NextEndEffector`, what kinematic critics see besides (s, a);
 * ``latent_actors`` -- :class:`LatentActor` (frozen VAE decoder), :class:`SuperActor` (frozen regressor);
-* ``buffer``     -- :class:`ReplayBuffer`, a seeded numpy ring buffer;
+* ``buffer``     -- :class:`ReplayBuffer`, seeded numpy ring buffers with a seed axis (one seed: S = 1);
+* ``optim``      -- Adam over a member axis (one member: a flat buffer), and on the temperature;
 * ``agent``      -- :class:`SACAgent` and its ``update`` (eqs. 3.20-3.27), :class:`NonFiniteError`;
 * ``train``      -- :func:`train_sac` and the episode loop (:class:`SACTrainer`), the readable reference;
 * ``loop``       -- what both trainers share: the history row, the non-finite guard, the driver;
-* ``checkpoint`` -- :func:`save_checkpoint`, :func:`load_checkpoint`, :func:`policy_from_checkpoint`.
+* ``checkpoint`` -- :func:`save_checkpoint`, :func:`load_checkpoint`, :func:`policy_from_checkpoint`;
+* ``stacked``, ``population`` -- S seeds as one batched agent and its trainer (``train_population``);
+* ``numpy_acting`` -- the actors' forward passes in numpy, which the training loops act with.
 
 Typical use::
 
