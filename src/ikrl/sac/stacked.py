@@ -6,12 +6,13 @@ and the twin critics of all seeds are one ensemble of 2 S members (seed s: membe
 The update is ``ikrl.sac.agent.SACAgent.update`` for every seed at once: each seed's losses are
 means over its own minibatch, and the population minimises their sum, so the gradient of seed
 s's weights is the gradient of its own loss (the seeds' weights are disjoint). Adam runs per
-member with its own step count (:class:`MemberAdam`), so a seed that has not started updating
+member with its own step count (``ikrl.sac.optim.MemberAdam``), so a seed that has not started updating
 yet (its buffer still below ``start_buffer_size``) or has finished its run is left exactly as it
 is while the others step: the ``active`` mask of :meth:`PopulationAgent.update`.
 
-Built from the S single-seed actors and critics (``from_agents``) and written back into them
-(``write_back``), so each seed's checkpoint is today's single-seed checkpoint.
+Built from the S single-seed agents and written back into them (``write_back``; ``read_from`` the
+other way), so each seed's checkpoint is the single-seed checkpoint. Acting: ``PopulationAgent.act``
+in torch; on the CPU the training loop acts with ``ikrl.sac.numpy_acting.act_population``.
 """
 
 from __future__ import annotations
