@@ -487,6 +487,29 @@ def test_a_trainer_restored_from_its_state_dict_goes_on_as_if_never_stopped():
         assert mine["log_alpha"] == theirs["log_alpha"]
 
 
+def test_each_trainer_declares_its_resume_format_and_an_older_version_is_refused(tmp_path):
+    from ikrl.sac import resume as sac_resume
+    from ikrl.sac.population import PopulationTrainer
+
+    single = SACTrainer(TINY.replace(n_episodes=2), 2, 0, env_kwargs=TINY_ENV)
+    single.run_episode()
+    population = PopulationTrainer(TINY.replace(n_episodes=2), 2, [0], env_kwargs=TINY_ENV)
+    for trainer, expected in ((single, ("ikrl.sac.resume", 2)), (population, ("ikrl.sac.population.resume", 1))):
+        payload = sac_resume.payload(trainer)
+        assert (payload["format"], payload["format_version"]) == expected
+    older = {**sac_resume.payload(single), "format_version": 1}  # the buffer before it had a seed axis
+    torch.save(older, tmp_path / "resume.pt")
+    with pytest.raises(ValueError, match="has format version 1, this ikrl reads 2"):
+        sac_resume.load(SACTrainer(TINY.replace(n_episodes=2), 2, 0, env_kwargs=TINY_ENV), tmp_path / "resume.pt")
+    sac_resume.save(single, tmp_path / "resume.pt")  # the current version loads
+    assert (
+        sac_resume.load(
+            SACTrainer(TINY.replace(n_episodes=2), 2, 0, env_kwargs=TINY_ENV), tmp_path / "resume.pt"
+        ).completed
+        == 1
+    )
+
+
 def test_a_state_dict_of_another_length_is_refused():
     trainer = SACTrainer(TINY.replace(n_episodes=2), 2, 0, env_kwargs=TINY_ENV)
     trainer.run_episode()

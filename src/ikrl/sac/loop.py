@@ -11,7 +11,8 @@
 * the runtime settings (:func:`runtime`, :func:`torch_threads`), the bootstrap flag the buffer stores
   (:func:`cuts_bootstrap`) and what a finished run returns (:class:`TrainingResult`).
 
-A trainer declares its resume file's format (``RESUME_FORMAT``); ``ikrl.sac.resume`` reads it from there.
+A trainer declares its resume file's format and version (``RESUME_FORMAT``, ``RESUME_FORMAT_VERSION``);
+``ikrl.sac.resume`` reads them from there.
 """
 
 from __future__ import annotations

@@ -93,6 +93,7 @@ class PopulationTrainer:
     (``ikrl.sac.loop.drive``)."""
 
     RESUME_FORMAT = "ikrl.sac.population.resume"
+    RESUME_FORMAT_VERSION = 1
 
     def __init__(
         self,

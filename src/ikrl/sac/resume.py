@@ -1,8 +1,9 @@
 """Resume states of SAC runs (see ``ikrl.resume``): a trainer's state in a file, and back.
 
 A resume file is ``{"format", "format_version", "identity", **trainer.state_dict()}``: the format
-marker says which trainer wrote it (each declares its own, ``RESUME_FORMAT``: ``"ikrl.sac.resume"``
-for :class:`ikrl.sac.train.SACTrainer`, ``"ikrl.sac.population.resume"`` for
+marker and version say which trainer wrote it and in which layout (each trainer declares its own,
+``RESUME_FORMAT`` and ``RESUME_FORMAT_VERSION``: ``"ikrl.sac.resume"`` for
+:class:`ikrl.sac.train.SACTrainer`, ``"ikrl.sac.population.resume"`` for
 :class:`ikrl.sac.population.PopulationTrainer`), the identity
 (``trainer.identity()``: ``SACConfig``, N, seed(s), actor type, environment settings) which run.
 What a state holds is the trainer's business (its ``state_dict`` / ``load_state_dict``): the
@@ -25,14 +26,12 @@ import numpy as np
 
 from ikrl import resume as common
 
-FORMAT_VERSION = 2
-"""Bump it when a trainer's ``state_dict`` changes shape, so an older file is refused, not misread."""
-
 
 class Resumable(Protocol):
     """What a trainer gives to be saved and restored."""
 
     RESUME_FORMAT: ClassVar[str]  # the format marker of its files
+    RESUME_FORMAT_VERSION: ClassVar[int]  # bumped when its state_dict changes shape: an older file is refused
     episode: Any  # episodes finished: an int, or one per seed
 
     def identity(self) -> dict[str, Any]: ...
@@ -46,7 +45,7 @@ def payload(trainer: Resumable) -> dict[str, Any]:
     """What :func:`save` writes: the format marker, the run's identity and the trainer's state."""
     return {
         "format": trainer.RESUME_FORMAT,
-        "format_version": FORMAT_VERSION,
+        "format_version": trainer.RESUME_FORMAT_VERSION,
         "identity": trainer.identity(),
         **trainer.state_dict(),
     }
@@ -62,7 +61,7 @@ def load(trainer: Resumable, path: str | os.PathLike) -> common.ResumeInfo:
 
     ``ResumeInfo.completed``: the episodes done (a population's: those of its slowest seed)."""
     path = Path(path)
-    data = common.load_state(path, trainer.RESUME_FORMAT, FORMAT_VERSION)
+    data = common.load_state(path, trainer.RESUME_FORMAT, trainer.RESUME_FORMAT_VERSION)
     common.check_identity(path, data.get("identity", {}), trainer.identity())
     try:
         trainer.load_state_dict(data)

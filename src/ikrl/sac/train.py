@@ -73,6 +73,7 @@ class SACTrainer:
     """The state of one training run and its episode step; ``train_sac`` drives it (``ikrl.sac.loop.drive``)."""
 
     RESUME_FORMAT = "ikrl.sac.resume"
+    RESUME_FORMAT_VERSION = 2  # 2: the buffer entry is ReplayBuffer.state_dict (lists of one seed)
 
     def __init__(
         self,
