@@ -10,7 +10,7 @@ from ikrl.evaluate import evaluate_policy
 from ikrl.sac import SACConfig, SACTrainer, policy_from_checkpoint
 from ikrl.sac import resume as sac_resume
 from ikrl.sac.population import PopulationTrainer, check_seeds, train_population
-from ikrl.sac.stacked import _to_single
+from ikrl.sac.stacked import single_views
 
 # Equalities between differently batched computations, learning: .ci/run runs these twice.
 pytestmark = pytest.mark.numerics
@@ -58,8 +58,8 @@ def test_each_seed_draws_what_its_single_run_draws():
     for s, seed in enumerate(population.seeds):
         alone = single_run(config, seed, n_joints=3)
         rows = population.buffer.data[s, : population.buffer.size[s]]
-        assert population.buffer.size[s] == alone.buffer.size
-        mine = alone.buffer.data[: alone.buffer.size]
+        assert population.buffer.size[s] == alone.buffer.size[0]
+        mine = alone.buffer.data[0, : alone.buffer.size[0]]
         np.testing.assert_array_equal(rows[:, :2], mine[:, :2])  # the targets, exactly
         np.testing.assert_allclose(rows, mine, rtol=1e-5, atol=1e-5)  # actions and what follows
 
@@ -140,8 +140,8 @@ def test_stacked_gradients_equal_each_seeds_own_gradients(gamma):
     agent.update(batch, active)
     for s, alone in enumerate(singles):
         alone.agent.update(type(batch)(*(t[s] for t in batch)))
-        actor_grads = _to_single([p.grad for p in agent.actor_optimizer.params], [s], "policy")
-        critic_grads = _to_single([p.grad for p in agent.critic_optimizer.params], [2 * s, 2 * s + 1], "critic")
+        actor_grads = single_views([p.grad for p in agent.actor_optimizer.params], [s], "policy")
+        critic_grads = single_views([p.grad for p in agent.critic_optimizer.params], [2 * s, 2 * s + 1], "critic")
         single_actor = torch.cat([g.reshape(-1) for g in actor_grads])
         single_critic = torch.cat([g.reshape(-1) for g in critic_grads])
         torch.testing.assert_close(single_critic, alone.agent._critic_flat.grad, rtol=1e-4, atol=1e-6)

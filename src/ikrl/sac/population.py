@@ -28,156 +28,45 @@ config give the same outputs, run after run.
 from __future__ import annotations
 
 import math
-import sys
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 import pandas as pd
 import torch
 
 from ikrl import resume as common
-from ikrl.env import (
-    PlanarArmConfig,
-    apply_action,
-    compute_reward,
-    end_effector_and_distance,
-    make_observation,
-    sample_reachable_targets,
-    validate_env_args,
-)
+from ikrl.env import SeededArms, validate_env_args
 from ikrl.grid import check_seeds
-from ikrl.resume import write_progress
-from ikrl.sac import resume as sac_resume
-from ikrl.sac.agent import STATS, NonFiniteError
-from ikrl.sac.buffer import Batch
+from ikrl.sac import numpy_acting
+from ikrl.sac.agent import STATS
+from ikrl.sac.buffer import ReplayBuffer
 from ikrl.sac.checkpoint import plain_data
 from ikrl.sac.config import SACConfig
 from ikrl.sac.learning_curve import LearningCurve, curve_identity
-from ikrl.sac.relabel import Relabeller
-from ikrl.sac.stacked import PopulationAgent
-from ikrl.sac.train import (
-    _STAT_LABELS,
-    RUNNING_WINDOW,
+from ikrl.sac.loop import (
     ActorFactory,
-    MetricsLogger,
+    RunningMeans,
     TrainingResult,
-    _check_action_space,
-    _metrics_for_logger,
+    check_action_space,
     cuts_bootstrap,
+    drive,
+    history_row,
+    non_finite_action,
+    non_finite_reward,
+    non_finite_update,
     runtime,
     seeded_run,
     torch_threads,
 )
+from ikrl.sac.relabel import Relabeller
+from ikrl.sac.stacked import PopulationAgent
+from ikrl.tracking import MetricsLogger
 
 
-class SeededArms:
-    """S arms of one task stepped as one numpy batch, each drawing its targets from its own generator.
-
-    The composition of ``ikrl.env``'s pure functions that ``PlanarArmEnv`` and ``PlanarArmVectorEnv``
-    make too; the difference is a generator per arm (seeded like ``PlanarArmEnv.reset(seed=...)``),
-    so arm s's targets are those a single environment seeded the same way draws, and stepping only
-    some arms (``members``).
-    """
-
-    def __init__(self, config: PlanarArmConfig, env_seeds: list[int]) -> None:
-        self.config = config
-        self.n = len(env_seeds)
-        self.rngs = [gymnasium.utils.seeding.np_random(seed)[0] for seed in env_seeds]
-        self.q = np.zeros((self.n, self.config.n_joints))
-        self.target = np.zeros((self.n, 2))
-        self.steps = np.zeros(self.n, dtype=np.int64)
-
-    def reset(self, members: np.ndarray) -> np.ndarray:
-        """Start a new episode for the arms in ``members`` (indices): pose 0, a fresh target each."""
-        for s in members:
-            self.target[s] = sample_reachable_targets(self.rngs[s], (), self.config)
-        self.q[members] = 0.0
-        self.steps[members] = 0
-        ee, _ = end_effector_and_distance(self.q[members], self.target[members], self.config.lengths)
-        return make_observation(self.target[members], ee, self.q[members])
-
-    def step(self, members: np.ndarray, actions: np.ndarray):
-        """Step the arms in ``members`` with ``actions`` (len(members), N); obs, rewards, terminated,
-        truncated, distances of those arms (``PlanarArmEnv.step``'s values)."""
-        q = apply_action(self.q[members], actions, self.config)
-        target = self.target[members]
-        ee, distance = end_effector_and_distance(q, target, self.config.lengths)
-        reward, success = compute_reward(distance, self.config)
-        self.q[members] = q
-        self.steps[members] += 1
-        truncated = self.steps[members] >= self.config.n_time_steps
-        return make_observation(target, ee, q), reward, success, truncated, distance
-
-
-class PopulationBuffer:
-    """S replay buffers (``ikrl.sac.buffer.ReplayBuffer``'s rows and sampling) with a leading seed axis."""
-
-    def __init__(
-        self,
-        n: int,
-        capacity: int,
-        obs_dim: int,
-        action_dim: int,
-        rngs: list[np.random.Generator],
-        relabeller: Relabeller | None = None,
-    ) -> None:
-        self.n, self.capacity, self.obs_dim, self.action_dim = n, int(capacity), int(obs_dim), int(action_dim)
-        self.rngs = rngs
-        self.relabeller = relabeller
-        o, a = self.obs_dim, self.action_dim
-        self.width = 2 * o + a + 2
-        self.data = np.zeros((n, self.capacity, self.width), dtype=np.float32)
-        self.position = np.zeros(n, dtype=np.int64)
-        self.size = np.zeros(n, dtype=np.int64)
-        self._seed_axis = np.arange(n)[:, None]
-
-    def add(self, members: np.ndarray, obs, action, reward, next_obs, terminated) -> None:
-        o, a = self.obs_dim, self.action_dim
-        rows = self.data[members, self.position[members]]
-        rows[:, :o] = obs
-        rows[:, o : o + a] = action
-        rows[:, o + a] = reward
-        rows[:, o + a + 1] = terminated
-        rows[:, o + a + 2 :] = next_obs
-        self.data[members, self.position[members]] = rows
-        if self.relabeller is not None:
-            self.relabeller.index.add(members, self.position[members])
-        self.position[members] = (self.position[members] + 1) % self.capacity
-        self.size[members] = np.minimum(self.size[members] + 1, self.capacity)
-
-    def end_episode(self, members: np.ndarray) -> None:
-        """The running episodes of ``members`` have ended (only relabelling needs to know)."""
-        if self.relabeller is not None and len(members):
-            self.relabeller.index.end_episode(members)
-
-    def sample(self, batch_size: int, active: np.ndarray) -> Batch:
-        """Seed s's minibatch from its own generator where ``active`` (relabelled, with a relabeller,
-        drawing as ``ReplayBuffer.sample`` does); row 0 (unused) elsewhere."""
-        indices = np.zeros((self.n, batch_size), dtype=np.int64)
-        draws = np.ones((self.n, 2, batch_size)) if self.relabeller is not None else None
-        for s in np.flatnonzero(active):
-            indices[s] = self.rngs[s].integers(0, self.size[s], size=batch_size)
-            if draws is not None:
-                draws[s] = self.relabeller.draw(self.rngs[s], batch_size)
-        block = self.data[self._seed_axis, indices]
-        if draws is not None:
-            self.relabeller.relabel(self.data, block, indices, draws, active)
-        o, a = self.obs_dim, self.action_dim
-        return Batch(
-            obs=torch.from_numpy(block[..., :o]),
-            action=torch.from_numpy(block[..., o : o + a]),
-            reward=torch.from_numpy(block[..., o + a]),
-            terminated=torch.from_numpy(block[..., o + a + 1]),
-            next_obs=torch.from_numpy(block[..., o + a + 2 :]),
-        )
-
-
-class _Episodes:
+class EpisodesInProgress:
     """Per-seed accumulators of the episodes in progress."""
 
     FIELDS = ("reward", "length", "log_prob_sum", "log_prob_count", "stats_sum", "n_updates", "terminated", "distance")
@@ -200,7 +89,11 @@ class _Episodes:
 
 
 class PopulationTrainer:
-    """The state of S seeds' SAC runs and the loop that advances them; ``train_population`` drives it."""
+    """The state of S seeds' SAC runs and the loop that advances them; ``train_population`` drives it
+    (``ikrl.sac.loop.drive``)."""
+
+    RESUME_FORMAT = "ikrl.sac.population.resume"
+    RESUME_FORMAT_VERSION = 1
 
     def __init__(
         self,
@@ -223,7 +116,7 @@ class PopulationTrainer:
         self.n = len(self.seeds)
         self.env_kwargs = dict(env_kwargs or {})
         env_config = validate_env_args(self.n_joints, **self.env_kwargs)  # the environment's own checks
-        _check_action_space(env_config.action_space(), self.n_joints)
+        check_action_space(env_config.action_space(), self.n_joints)
         obs_dim = int(env_config.observation_space().shape[0])
         self.obs_dim = obs_dim
         # Each seed's streams and agent, as SACTrainer makes them.
@@ -234,21 +127,22 @@ class PopulationTrainer:
         self.agents = [run.agent for run in runs]
         env_seeds, buffer_rngs = [run.env_seed for run in runs], [run.buffer_rng for run in runs]
         self.population = PopulationAgent(self.agents, config, self.generators, config.torch_device())
+        # One observation per seed: on the CPU numpy's cost per op is far below torch's (ikrl.sac.numpy_acting).
+        self.acts_in_numpy = self.population.device.type == "cpu"
         self.arms = SeededArms(env_config, env_seeds)
         relabeller = None
         if config.relabel is not None:
             relabeller = Relabeller(config.relabel, env_config, self.n, config.buffer_size, obs_dim, self.n_joints)
-        self.buffer = PopulationBuffer(self.n, config.buffer_size, obs_dim, self.n_joints, buffer_rngs, relabeller)
+        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, buffer_rngs, relabeller)
 
         self.episode = np.zeros(self.n, dtype=np.int64)  # episodes finished, per seed
         self.env_steps = np.zeros(self.n, dtype=np.int64)
         self.updates = np.zeros(self.n, dtype=np.int64)
         self.rows: list[list[dict[str, float]]] = [[] for _ in self.seeds]
-        self._recent_score = [deque(maxlen=RUNNING_WINDOW) for _ in self.seeds]
-        self._recent_length = [deque(maxlen=RUNNING_WINDOW) for _ in self.seeds]
+        self.running = [RunningMeans() for _ in self.seeds]
         self.obs = np.zeros((self.n, obs_dim), dtype=np.float32)
         self.playing = np.zeros(self.n, dtype=bool)  # an episode in progress
-        self.episodes = _Episodes(self.n)
+        self.episodes = EpisodesInProgress(self.n)
 
     # ------------------------------------------------------------------ state
 
@@ -262,8 +156,21 @@ class PopulationTrainer:
     def done(self) -> bool:
         return bool(self.done_mask.all())
 
+    @property
+    def completed(self) -> int:
+        return int(self.episode.min())
+
+    def rows_by_seed(self) -> list[list[dict[str, float]]]:
+        return self.rows
+
     def history(self, s: int) -> pd.DataFrame:
         return pd.DataFrame(self.rows[s])
+
+    def result(self, s: int, wall_seconds: float) -> TrainingResult:
+        """Seed s's run as ``train_sac`` returns it (call ``sync_agents`` first)."""
+        return TrainingResult(self.agents[s], self.history(s), self.config, self.n_joints, self.seeds[s],
+                              int(self.episode[s]), int(self.env_steps[s]), int(self.updates[s]), wall_seconds,
+                              self.env_kwargs)  # fmt: skip
 
     def sync_agents(self) -> None:
         """Write every seed's state into its single-seed ``SACAgent`` (``self.agents``), e.g. to save it."""
@@ -292,15 +199,10 @@ class PopulationTrainer:
         reads it; its tensors may share memory with the trainer, as torch's ``state_dict`` does.
         """
         self.sync_agents()
-        buffer, arms, e = self.buffer, self.arms, self.episodes
+        arms, e = self.arms, self.episodes
         return {
             "agents": [agent.state_dict() for agent in self.agents],
-            "buffer": {
-                "rows": [torch.from_numpy(buffer.data[s, : buffer.size[s]].copy()) for s in range(self.n)],
-                "position": buffer.position.tolist(),
-                "rngs": [common.rng_state(rng) for rng in buffer.rngs],
-                **({"relabel": buffer.relabeller.index.state_dict(buffer.size)} if buffer.relabeller else {}),
-            },
+            "buffer": self.buffer.state_dict(),
             "rngs": {
                 "random_action": [common.rng_state(rng) for rng in self.random_rngs],
                 "explore": [common.rng_state(rng) for rng in self.explore_rngs],
@@ -319,7 +221,7 @@ class PopulationTrainer:
                 "q": torch.from_numpy(arms.q.copy()),
                 "target": torch.from_numpy(arms.target.copy()),
                 "steps": arms.steps.tolist(),
-                "episodes": {name: torch.from_numpy(np.array(getattr(e, name))) for name in _Episodes.FIELDS},
+                "episodes": {name: torch.from_numpy(np.array(getattr(e, name))) for name in EpisodesInProgress.FIELDS},
             },
         }
 
@@ -330,21 +232,11 @@ class PopulationTrainer:
         for s, (agent, saved) in enumerate(zip(self.agents, state["agents"], strict=True)):
             agent.load_state_dict(saved)
             self.population.read_from(s, agent)
-        buffer, arms, e = self.buffer, self.arms, self.episodes
-        saved = state["buffer"]
-        buffer.data[:] = 0.0
-        for s, rows in enumerate(saved["rows"]):
-            rows = rows.numpy()
-            if rows.ndim != 2 or rows.shape[1] != buffer.width or rows.shape[0] > buffer.capacity:
-                raise ValueError(f"replay rows of shape {tuple(rows.shape)} for seed {self.seeds[s]}")
-            buffer.data[s, : rows.shape[0]] = rows
-            buffer.size[s] = rows.shape[0]
-        buffer.position[:] = saved["position"]
-        if buffer.relabeller is not None:
-            buffer.relabeller.index.load_state_dict(saved["relabel"])
+        arms, e = self.arms, self.episodes
+        self.buffer.load_state_dict(state["buffer"])
         rngs = state["rngs"]
-        for group, saved_states in ((buffer.rngs, saved["rngs"]), (self.random_rngs, rngs["random_action"]),
-                                    (self.explore_rngs, rngs["explore"]), (arms.rngs, rngs["env"])):  # fmt: skip
+        for group, saved_states in ((self.random_rngs, rngs["random_action"]), (self.explore_rngs, rngs["explore"]),
+                                    (arms.rngs, rngs["env"])):  # fmt: skip
             for rng, rng_state in zip(group, saved_states, strict=True):
                 common.set_rng_state(rng, rng_state)
         for generator, generator_state in zip(self.generators, rngs["torch"], strict=True):
@@ -358,18 +250,14 @@ class PopulationTrainer:
         self.rows = [[dict(row) for row in rows] for rows in state["rows"]]
         if [len(rows) for rows in self.rows] != self.episode.tolist():
             raise ValueError(f"{[len(rows) for rows in self.rows]} history rows for {self.episode.tolist()} episodes")
-        for s, rows in enumerate(self.rows):  # the running means are the means of the last rows
-            self._recent_score[s].clear()
-            self._recent_length[s].clear()
-            for row in rows[-RUNNING_WINDOW:]:
-                self._recent_score[s].append(row["score_per_step"])
-                self._recent_length[s].append(row["episode_length"])
+        for running, rows in zip(self.running, self.rows):
+            running.restore(rows)
         progress = state["in_progress"]
         self.obs[:] = progress["obs"].numpy()
         self.playing[:] = progress["playing"]
         arms.q[:], arms.target[:] = progress["q"].numpy(), progress["target"].numpy()
         arms.steps[:] = progress["steps"]
-        for name in _Episodes.FIELDS:
+        for name in EpisodesInProgress.FIELDS:
             getattr(e, name)[...] = progress["episodes"][name].numpy()
 
     # ------------------------------------------------------------------ the loop
@@ -442,20 +330,22 @@ class PopulationTrainer:
             for s in acting:
                 noise[s] = self.explore_rngs[s].standard_normal(self.population.output_dim, dtype=np.float32)
             # exploration "mean": the thesis code's acting (docs/thesis.md §8.2), for the ablation
-            y, log_prob = self.population.act(self.obs, noise, acting, mean=config.exploration == "mean")
+            y, log_prob = self.act(self.obs, noise, acting, mean=config.exploration == "mean")
             actions[policy] = y
             episodes.log_prob_sum[acting] += log_prob[acting]
             episodes.log_prob_count[acting] += 1
             if not np.isfinite(actions[policy]).all():
-                bad = int(acting[np.flatnonzero(~np.isfinite(actions[policy]).all(axis=1))[0]])
-                raise NonFiniteError(
-                    f"seed {self.seeds[bad]}: non-finite action {actions[int(np.flatnonzero(members == bad)[0])]} from the policy at episode "
-                    f"{self.episode[bad] + 1}, step {episodes.length[bad] + 1} (after {self.updates[bad]} updates)"
-                )
+                i = int(np.flatnonzero(~np.isfinite(actions[policy]).all(axis=1))[0])
+                bad = int(acting[i])
+                step = episodes.length[bad] + 1
+                raise non_finite_action(f"seed {self.seeds[bad]}: ", actions[policy[i]], self.episode[bad] + 1, step,
+                                        self.updates[bad])  # fmt: skip
         next_obs, reward, terminated, truncated, distance = self.arms.step(members, actions)
         if not np.isfinite(reward).all():
-            bad = int(members[np.flatnonzero(~np.isfinite(reward))[0]])
-            raise NonFiniteError(f"seed {self.seeds[bad]}: non-finite reward at episode {self.episode[bad] + 1}")
+            i = int(np.flatnonzero(~np.isfinite(reward))[0])
+            bad = int(members[i])
+            raise non_finite_reward(f"seed {self.seeds[bad]}: ", reward[i], self.episode[bad] + 1,
+                                    episodes.length[bad] + 1)  # fmt: skip
         self.buffer.add(
             members, self.obs[members], actions, reward, next_obs, cuts_bootstrap(config, terminated, truncated)
         )
@@ -467,59 +357,44 @@ class PopulationTrainer:
         self.env_steps[members] += 1
         return terminated, truncated
 
+    def act(
+        self, obs: np.ndarray, noise: np.ndarray, acting: np.ndarray, mean: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``PopulationAgent.act``, in numpy where ``acts_in_numpy``."""
+        if self.acts_in_numpy:
+            return numpy_acting.act_population(self.population, obs, noise, acting, mean)
+        return self.population.act(obs, noise, acting, mean)
+
     def _update(self, active: np.ndarray) -> None:
         stats = self.population.update(self.buffer.sample(self.config.batch_size, active), active)
         self.updates[active] += 1
         self.episodes.n_updates[active] += 1
-        finite = np.isfinite(stats)
-        for s in np.flatnonzero(active & ~finite.all(axis=0)):
-            bad = [f"{_STAT_LABELS[name]} = {stats[i, s]}" for i, name in enumerate(STATS) if not finite[i, s]]
-            first = STATS[int(np.flatnonzero(~finite[:, s])[0])]
-            raise NonFiniteError(
-                f"seed {self.seeds[s]}: non-finite {_STAT_LABELS[first]} at episode {self.episode[s] + 1}, update "
-                f"{self.episodes.n_updates[s]} of the episode (update {self.updates[s]} of the run): {', '.join(bad)}"
-            )
+        for s in np.flatnonzero(active & ~np.isfinite(stats).all(axis=0)):
+            raise non_finite_update(f"seed {self.seeds[s]}: ", stats[:, s].tolist(), self.episode[s] + 1,
+                                    self.episodes.n_updates[s], self.updates[s])  # fmt: skip
         self.episodes.stats_sum[:, active] += stats[:, active]
 
     def _finish(self, s: int) -> dict[str, float]:
         """Close seed s's episode: its history row (``SACTrainer.run_episode``'s columns)."""
         e = self.episodes
         episode = int(self.episode[s]) + 1
-        count = int(e.log_prob_count[s])
-        log_prob = float(e.log_prob_sum[s]) / count if count else math.nan
-        if count and not math.isfinite(log_prob):
-            raise NonFiniteError(f"seed {self.seeds[s]}: non-finite log_prob {log_prob} at episode {episode}")
-        n_updates = int(e.n_updates[s])
-        means = e.stats_sum[:, s] / n_updates if n_updates else np.full(len(STATS), math.nan)
-        stats = dict(zip(STATS, (float(v) for v in means)))
-        alpha = float(self.population.alpha[s])
-        if not math.isfinite(alpha):
-            raise NonFiniteError(f"seed {self.seeds[s]}: non-finite alpha {alpha} at the end of episode {episode}")
-        length = int(e.length[s])
-        score = float(e.reward[s]) / length
-        self._recent_score[s].append(score)
-        self._recent_length[s].append(length)
+        row = history_row(
+            prefix=f"seed {self.seeds[s]}: ",
+            episode=episode,
+            env_steps=int(self.env_steps[s]),
+            updates=int(self.updates[s]),
+            length=int(e.length[s]),
+            total_reward=float(e.reward[s]),
+            terminated=bool(e.terminated[s]),
+            distance=float(e.distance[s]),
+            log_prob_sum=float(e.log_prob_sum[s]),
+            log_prob_count=int(e.log_prob_count[s]),
+            stats_sum=e.stats_sum[:, s],
+            n_updates=int(e.n_updates[s]),
+            alpha=float(self.population.alpha[s]),
+            running=self.running[s],
+        )
         self.episode[s] = episode
-        row = {
-            "episode": episode,
-            "env_steps": int(self.env_steps[s]),
-            "updates": int(self.updates[s]),
-            "episode_length": length,
-            "return": float(e.reward[s]),
-            "score_per_step": score,
-            "success": float(e.terminated[s]),
-            "final_distance": float(e.distance[s]),
-            "log_prob": log_prob,
-            "alpha": alpha,
-            "critic_loss": stats["critic_loss"],
-            "actor_loss": stats["actor_loss"],
-            "alpha_loss": stats["alpha_loss"],
-            "q_value": stats["q_value"],
-            "td_target": stats["td_target"],
-            "n_updates": n_updates,
-            "score_per_step_mean20": float(np.mean(self._recent_score[s])),
-            "episode_length_mean20": float(np.mean(self._recent_length[s])),
-        }
         if self.learning_curve is not None:
             previous = self.rows[s][-1]["env_steps"] if self.rows[s] else 0
             if self.learning_curve.due(previous, row["env_steps"]):
@@ -565,62 +440,17 @@ def train_population(
     for name, values in (("loggers", loggers), ("checkpoints", checkpoints)):
         if values is not None and len(values) != len(seeds):
             raise ValueError(f"{name} has {len(values)} entries for {len(seeds)} seeds")
-    if progress is None:
-        progress = sys.stderr.isatty()
     start = time.perf_counter()
     with torch_threads(config.torch_threads):
         trainer = PopulationTrainer(
             config, n_joints, seeds, env_kwargs=env_kwargs, make_actor=make_actor, learning_curve=learning_curve
         )
-        if resume is not None and Path(resume).exists():
-            info = sac_resume.load(trainer, resume)
-            if on_resume is not None:
-                on_resume(info)
-            for s, rows in enumerate(trainer.rows):
-                for row in rows if loggers is not None and loggers[s] is not None else ():
-                    loggers[s].log_metrics(_metrics_for_logger(row), step=row["episode"])
-        reported = int(trainer.episode.min())
-        saved_mark = reported // checkpoint_interval if checkpoint_interval > 0 else 0
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=config.n_episodes * len(seeds), desc=f"SAC N={n_joints} seeds={seeds}", unit="ep",
-                       file=sys.stderr)  # fmt: skip
-        try:
-            while not trainer.done:
-                for s, row in trainer.advance():
-                    if loggers is not None and loggers[s] is not None:
-                        loggers[s].log_metrics(_metrics_for_logger(row), step=row["episode"])
-                    if bar is not None:
-                        bar.update(1)
-                slowest = int(trainer.episode.min())
-                if resume is not None and checkpoint_interval > 0 and slowest > reported:
-                    if slowest // checkpoint_interval > saved_mark and not trainer.done:
-                        saved_mark = slowest // checkpoint_interval
-                        sac_resume.save(trainer, resume)
-                    write_progress(resume, slowest)
-                    reported = slowest
-        finally:
-            if bar is not None:
-                bar.close()
+        drive(trainer, loggers if loggers is not None else [None] * len(seeds),
+              description=f"SAC N={n_joints} seeds={seeds}", progress=progress, resume=resume,
+              checkpoint_interval=checkpoint_interval, on_resume=on_resume)  # fmt: skip
         trainer.sync_agents()
     wall = time.perf_counter() - start
-    results = [
-        TrainingResult(
-            agent=trainer.agents[s],
-            history=trainer.history(s),
-            config=config,
-            n_joints=trainer.n_joints,
-            seed=seed,
-            episodes=int(trainer.episode[s]),
-            env_steps=int(trainer.env_steps[s]),
-            updates=int(trainer.updates[s]),
-            wall_seconds=wall,
-            env_kwargs=trainer.env_kwargs,
-        )
-        for s, seed in enumerate(trainer.seeds)
-    ]
+    results = [trainer.result(s, wall) for s in range(trainer.n)]
     if checkpoints is not None:
         for result, path in zip(results, checkpoints):
             result.save_checkpoint(path)
