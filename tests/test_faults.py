@@ -274,7 +274,7 @@ def test_dataset_loader_names_damaged_files_and_refuses_pickles(dataset_file, tm
         arrays = dict(npz)
     arrays["q"] = np.array([_RunsCode(marker)], dtype=object)  # an object array is stored as a pickle
     np.savez(evil, **arrays)
-    with pytest.raises(ValueError, match=rf"{evil}: not a readable ikrl dataset .*allow_pickle"):
+    with pytest.raises(ValueError, match=rf"{evil}: not a readable ikrl dataset .*pickled objects, which are refused"):
         load_dataset(evil)
     assert not marker.exists()
 
