@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"{p} {n} {row[f'{p}_{n}_s_per_epoch_per_seed']:.3f}"
                     for p in ("float32", "bfloat16")
                     for n, _, _ in timed
-                ),  # fmt: skip
+                ),
                 flush=True,
             )
             if not args.no_quality:

@@ -291,7 +291,7 @@ def population_table(
                 + "  ".join(
                     f"S={s} {row[f'population_S{s}_{unit}']:8.1f} ({row[f'population_S{s}_vs_single']:.2f}x)"
                     for s in sizes
-                )  # fmt: skip
+                )
                 + (
                     f"  SB3 {row[f'sb3_{unit}']:8.1f} (S={sizes[-1]} vs SB3 {row[f'population_S{sizes[-1]}_vs_sb3']:.1f}x)"
                     if with_sb3
@@ -418,7 +418,7 @@ def main(argv: list[str] | None = None) -> int:
             "quick": args.quick,
             "sb3": not args.no_sb3,
             "sb3_flush_denormal": args.sb3_flush_denormal,
-        },  # fmt: skip
+        },
         "throughput": throughput,
         "thesis_config": thesis,
     }

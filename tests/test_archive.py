@@ -69,7 +69,7 @@ def test_check_archive_names_the_cell_that_differs(smoke_run, tmp_path, capsys):
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and "baseline N = 2" in error
     (folder / archive.PER_SEED).unlink()
-    with pytest.raises(ValueError, match="lacks per_seed.csv"):
+    with pytest.raises(ValueError, match=r"lacks per_seed.csv"):
         archive.check_archive(folder)
 
 
@@ -108,7 +108,7 @@ def test_check_archive_refuses_a_table_cut_short_naming_it(name, tmp_path):
 def test_publish_refuses_a_table_cut_short_before_writing_anything(tmp_path):
     cut = tmp_path / "table_5_2.csv"
     cut.write_text((COMMITTED[0] / "table_5_2.csv").read_text()[:-2])
-    with pytest.raises(ValueError, match="table_5_2.csv is unreadable or incomplete: its last line has no newline"):
+    with pytest.raises(ValueError, match=r"table_5_2.csv is unreadable or incomplete: its last line has no newline"):
         archive.publish(tmp_path / "out", config_name="x", tables=[COMMITTED[0] / "table_6_1.csv", cut], evaluations=[cut],
                         stats={"confidence": 0.95, "n_resamples": 1000, "seed": 0})  # fmt: skip
     assert sorted(path.name for path in tmp_path.iterdir()) == ["table_5_2.csv"]  # no archive, no staging folder
@@ -118,9 +118,9 @@ def test_publish_refuses_an_out_that_is_a_file_or_tables_without_table_6_1(tmp_p
     stats = {"confidence": 0.95, "n_resamples": 1000, "seed": 0}
     table = COMMITTED[0] / "table_6_1.csv"
     (tmp_path / "afile").write_text("a file\n")
-    with pytest.raises(ValueError, match="results archive .*afile is a file; the archive is a folder"):
+    with pytest.raises(ValueError, match=r"results archive .*afile is a file; the archive is a folder"):
         archive.publish(tmp_path / "afile", config_name="x", tables=[table], evaluations=[table], stats=stats)
-    with pytest.raises(ValueError, match="table_5_1.csv hold no table_6_1.csv"):  # not ".out.partial lacks ..."
+    with pytest.raises(ValueError, match=r"table_5_1.csv hold no table_6_1.csv"):  # not ".out.partial lacks ..."
         archive.publish(tmp_path / "out", config_name="x", tables=[COMMITTED[0] / "table_5_1.csv"],
                         evaluations=[table], stats=stats)  # fmt: skip
     assert sorted(path.name for path in tmp_path.iterdir()) == ["afile"]
@@ -138,5 +138,5 @@ def test_check_archive_names_a_run_json_it_cannot_use(content, named, tmp_path):
 
 
 def test_check_archive_names_a_folder_that_is_not_there(tmp_path):
-    with pytest.raises(ValueError, match="results archive .*nowhere is no folder"):
+    with pytest.raises(ValueError, match=r"results archive .*nowhere is no folder"):
         archive.check_archive(tmp_path / "nowhere")

@@ -320,7 +320,7 @@ def test_per_n_comparison_refusals(cells, pairs, metric, message):
 
 def test_per_n_comparison_refuses_one_seed_of_the_baseline_naming_variant_and_n():
     cells = {("base", 10): [0.8], ("good", 10): [0.9, 1.0]}
-    with pytest.raises(ValueError, match="^good against base at N = 10: the baseline has 1 seed") as error:
+    with pytest.raises(ValueError, match=r"^good against base at N = 10: the baseline has 1 seed") as error:
         per_n_comparison(per_seed(cells), [("good", "base")])
     assert "\n" not in str(error.value)
 

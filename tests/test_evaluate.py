@@ -413,7 +413,7 @@ def test_origin_of_a_checkpoint_is_its_bytes_budget_and_progress(tmp_path):
     assert origin.as_dict() == {"config_name": "default", "checkpoint_sha256": file_sha256(path),
                                 "training_budget": "1000000 episodes or 45000 env steps", "trained_episodes": 812,
                                 "trained_env_steps": 45_000}  # fmt: skip
-    with pytest.raises(ValueError, match="p.pt does not record the training budget it reached"):
+    with pytest.raises(ValueError, match=r"p.pt does not record the training budget it reached"):
         Origin.of_checkpoint(path, {**metadata, "env_steps": None}, "default")
     assert Origin("default").as_dict() == {"config_name": "default", "checkpoint_sha256": "-",
                                            "training_budget": "-", "trained_episodes": 0, "trained_env_steps": 0}  # fmt: skip

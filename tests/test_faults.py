@@ -135,7 +135,7 @@ def test_sac_refuses_the_resume_state_of_another_run(tmp_path):
             ValueError, match=rf"resume state .*resume.pt belongs to another run \(differs in \['{named}'\]"
         ):
             train_sac(**args, resume=resume, checkpoint_interval=3)
-    with pytest.raises(ValueError, match="differs in .*n_joints"):  # another N: the shapes differ as well
+    with pytest.raises(ValueError, match=r"differs in .*n_joints"):  # another N: the shapes differ as well
         train_sac(SAC, 3, seed=3, env_kwargs=ENV, resume=resume)
 
 

@@ -88,7 +88,7 @@ def test_check_config_names_the_key_and_the_n():
     grid.check_config(_sac_config())
     with pytest.raises(ValueError, match=r"sac.hyperparameters \(N = 5\)"):
         grid.check_config(_sac_config(by_n_joints={5: {"no_such_field": 1}}))
-    with pytest.raises(ValueError, match="sac.n_joints_by_variant names variants not in sac.variants"):
+    with pytest.raises(ValueError, match=r"sac.n_joints_by_variant names variants not in sac.variants"):
         grid.check_config(_sac_config(n_joints_by_variant={"latent_4": [2]}))
     with pytest.raises(ValueError, match="latent_4 at N = 2 acts through the vae model"):
         grid.check_config(_sac_config(variants=["latent_4"]))
@@ -213,7 +213,7 @@ def test_a_reused_selection_that_does_not_fit_is_refused_naming_the_key(reused_p
     monkeypatch.chdir(reused_project)
     config = _reusing(selection_from)
     config["sac"].update(change)
-    with pytest.raises(ValueError, match="^config key latent.selection_from: ") as refused:
+    with pytest.raises(ValueError, match=r"^config key latent.selection_from: ") as refused:
         grid.check_config(config)
     assert named in str(refused.value)
 

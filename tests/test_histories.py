@@ -31,7 +31,7 @@ def test_read_log_probs_keeps_the_keys_and_names_a_history_without_them(tmp_path
     assert list(read_log_probs([good]).columns) == ["variant", "n_joints", "seed", "episode", "log_prob"]
     bad = tmp_path / "bad.csv"
     pd.DataFrame({"episode": [1], "log_prob": [-1.0]}).to_csv(bad, index=False)
-    with pytest.raises(ValueError, match="bad.csv"):
+    with pytest.raises(ValueError, match=r"bad.csv"):
         read_log_probs([good, bad])
 
 
@@ -98,12 +98,12 @@ def test_a_history_of_two_runs_or_no_rows_is_refused(tmp_path):
     path = _history(tmp_path)
     text = path.read_text()
     mixed = _cut(path, text.replace("baseline,2,0,6,", "baseline,2,1,6,"), "mixed.csv")
-    with pytest.raises(ValueError, match="mixed.csv mixes runs"):
+    with pytest.raises(ValueError, match=r"mixed.csv mixes runs"):
         read_log_probs([mixed])
     header = _cut(path, text.splitlines(keepends=True)[0], "header.csv")
-    with pytest.raises(ValueError, match="header.csv has a header and no rows"):
+    with pytest.raises(ValueError, match=r"header.csv has a header and no rows"):
         read_log_probs([header])
-    with pytest.raises(ValueError, match="empty.csv is unreadable or incomplete: it is empty"):
+    with pytest.raises(ValueError, match=r"empty.csv is unreadable or incomplete: it is empty"):
         read_log_probs([_cut(path, "", "empty.csv")])
 
 
@@ -115,7 +115,7 @@ def test_one_run_given_twice_is_refused_not_counted_as_two_seeds(tmp_path):
     for files in ([path, path], [path, copy]):
         with pytest.raises(ValueError, match=r"are of the same run \(variant baseline, n_joints 2, seed 0\)"):
             read_log_probs(files)
-    with pytest.raises(ValueError, match="c.csv are of the same run"):
+    with pytest.raises(ValueError, match=r"c.csv are of the same run"):
         figures.training_curves({"N = 2": [_curves_history(tmp_path), _curves_history(tmp_path, "c.csv")]},
                                 tmp_path / "f.png", "baseline")  # fmt: skip
     assert not (tmp_path / "f.png").exists()

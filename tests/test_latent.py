@@ -211,7 +211,7 @@ def test_config_round_trip_and_refusals():
     assert LatentConfig(n_joints=3, kind="supervised", latent_dim=0).latent_dim is None
     with pytest.raises(ValueError, match="batch_size"):
         LatentConfig(n_joints=3, latent_dim=4, batch_size=0)
-    with pytest.raises(ValueError, match="LatentConfig.features"):
+    with pytest.raises(ValueError, match=r"LatentConfig.features"):
         LatentConfig(n_joints=3, latent_dim=4, features="angles")
     assert LatentConfig(n_joints=3, latent_dim=4, features="relative").build_model().features == "relative"
 
@@ -333,7 +333,7 @@ def test_training_is_reproducible_and_checkpoint_round_trip(data_n2, tmp_path):
             load_latent_model(a.best_checkpoint, **kwargs)
     broken = tmp_path / "broken.pt"
     broken.write_bytes(a.best_checkpoint.read_bytes()[:500])
-    with pytest.raises(ValueError, match="broken.pt"):
+    with pytest.raises(ValueError, match=r"broken.pt"):
         load_latent_model(broken)
 
 
@@ -407,7 +407,7 @@ def test_select_best_reads_metadata_not_file_names(tmp_path):
         select_best([])
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="bad.pt"):
+    with pytest.raises(ValueError, match=r"bad.pt"):
         select_best([*paths, bad])
 
 

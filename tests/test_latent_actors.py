@@ -206,7 +206,7 @@ def test_factory_builds_actors_from_a_checkpoint(tmp_path):
 
 
 def test_factory_refuses_a_missing_or_mismatched_checkpoint_before_training(tmp_path):
-    with pytest.raises(FileNotFoundError, match="nowhere.pt"):
+    with pytest.raises(FileNotFoundError, match=r"nowhere.pt"):
         frozen_model_actor_factory(tmp_path / "nowhere.pt", kind="vae", n_joints=N, latent_dim=4)
     path = _latent_checkpoint(tmp_path, make_vae(latent_dim=4))
     with pytest.raises(ValueError, match=r"vae.pt.*n_joints=3.*n_joints=5"):
@@ -216,7 +216,7 @@ def test_factory_refuses_a_missing_or_mismatched_checkpoint_before_training(tmp_
     with pytest.raises(ValueError, match=r"vae.pt.*kind='vae'.*kind='supervised'"):
         frozen_model_actor_factory(path, kind="supervised", n_joints=N, position_scale=3.0)
     (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="garbage.pt"):
+    with pytest.raises(ValueError, match=r"garbage.pt"):
         frozen_model_actor_factory(tmp_path / "garbage.pt", kind="vae", n_joints=N, latent_dim=4)
 
 
@@ -250,7 +250,7 @@ def test_train_sac_command_fails_before_training_without_its_table_5_1_row(tmp_p
 
 
 def test_actor_refuses_a_model_of_another_arm():
-    with pytest.raises(ValueError, match="N = 3.*N = 5"):
+    with pytest.raises(ValueError, match=r"N = 3.*N = 5"):
         LatentActor(9, 5, make_vae().hparams)
 
 

@@ -276,5 +276,5 @@ def test_a_resume_state_of_another_kind_says_what_it_found(tmp_path):
     ):
         load_state(path, "ikrl.latent.resume", 1)
     torch.save([1, 2], path)
-    with pytest.raises(ValueError, match="no format 'ikrl.latent.resume' marker"):
+    with pytest.raises(ValueError, match=r"no format 'ikrl.latent.resume' marker"):
         load_state(path, "ikrl.latent.resume", 1)

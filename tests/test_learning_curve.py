@@ -160,7 +160,7 @@ def test_the_figure_draws_the_curves_and_names_a_history_without_them(tmp_path):
         figures.solved_ratio_curves({"N = 2": {"baseline": [bad]}}, tmp_path / "g.png", "t")
     empty = pd.read_csv(history(4, True)).assign(grid_solved_ratio=math.nan)
     empty.to_csv(tmp_path / "h4.csv", index=False)
-    with pytest.raises(ValueError, match="h4.csv: no grid evaluations"):
+    with pytest.raises(ValueError, match=r"h4.csv: no grid evaluations"):
         figures.solved_ratio_curves({"N = 2": {"baseline": [str(tmp_path / "h4.csv")]}}, tmp_path / "g.png", "t")
     assert not (tmp_path / "g.png").exists()
 

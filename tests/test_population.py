@@ -375,7 +375,7 @@ def test_cli_refuses_a_bad_population_before_training(tmp_path, monkeypatch, cap
 
 
 def test_device_is_checked_before_training():
-    with pytest.raises(ValueError, match="SACConfig.device must be 'cpu', 'cuda' or 'cuda:<index>'"):
+    with pytest.raises(ValueError, match=r"SACConfig.device must be 'cpu', 'cuda' or 'cuda:<index>'"):
         SACConfig(device="gpu")
     with pytest.raises(ValueError, match="the single-seed trainer runs on the CPU"):
         SACTrainer(small(device="cuda"), 2, 0, env_kwargs=ENV)

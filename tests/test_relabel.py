@@ -240,7 +240,7 @@ def test_variant_overrides_apply_over_the_config():
     assert sac_config("baseline_thesis_done", thesis).bootstrap_mask == "thesis_done"
     assert sac_config("baseline_mean_acting", thesis).exploration == "mean"
     assert POLICY_VARIANTS["latent_4_her"].latent_dim == 4 and POLICY_VARIANTS["latent_4_her"].actor == "latent"
-    with pytest.raises(ValueError, match="SAC variant 'baseline_her': SACConfig.relabel needs bootstrap_mask"):
+    with pytest.raises(ValueError, match=r"SAC variant 'baseline_her': SACConfig.relabel needs bootstrap_mask"):
         sac_config("baseline_her", {"bootstrap_mask": "thesis_done"})
 
 

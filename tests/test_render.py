@@ -91,7 +91,7 @@ def test_a_table_cut_short_is_named_not_rendered(tmp_path):
     table.write_text(table.read_text()[:-2])  # the last number shorter, and no newline
     page = tmp_path / "page.md"
     page.write_text("<!-- render: table-6-1 results/a -->\n<!-- end render -->\n")
-    with pytest.raises(ValueError, match="table_6_1.csv is unreadable or incomplete: its last line has no newline"):
+    with pytest.raises(ValueError, match=r"table_6_1.csv is unreadable or incomplete: its last line has no newline"):
         render.render_pages([page], root=tmp_path, check=True)
 
 

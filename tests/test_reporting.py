@@ -100,9 +100,9 @@ def test_training_figures_draw_every_group(tmp_path):
 def test_figures_name_an_unreadable_input(tmp_path):
     bad = tmp_path / "broken.csv"
     bad.write_bytes(b"\x00\x01garbage")
-    with pytest.raises(ValueError, match="broken.csv"):
+    with pytest.raises(ValueError, match=r"broken.csv"):
         figures.training_curves({"x": [bad]}, tmp_path / "x.png", "x")
-    with pytest.raises(ValueError, match="broken.csv"):
+    with pytest.raises(ValueError, match=r"broken.csv"):
         figures.steps_needed([bad], tmp_path / "y.png")
     assert not (tmp_path / "x.png").exists() and not (tmp_path / "y.png").exists()
 
@@ -265,7 +265,7 @@ def test_figure_batch_checks_every_spec_before_drawing(tmp_path, capsys):
 
 def test_angle_histograms_name_a_bad_angles_file(tmp_path):
     (tmp_path / "bad.npy").write_bytes(b"not numpy")
-    with pytest.raises(ValueError, match="bad.npy"):
+    with pytest.raises(ValueError, match=r"bad.npy"):
         figures.angle_histograms({"x": [tmp_path / "bad.npy"]}, tmp_path / "h.png", "x")
     (tmp_path / "angles.csv").write_text("q_0,q_1\n0.1,0.2\n")  # an evaluation's CSV given for its .npy
     with pytest.raises(ValueError, match=r"angles.csv: neither an .npy nor an .npz file") as refused:

@@ -47,7 +47,7 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
         path.append(node)
         for nxt in sorted(edges[node]):
             if state[nxt] == "open":
-                found.append(path[path.index(nxt) :] + [nxt])
+                found.append([*path[path.index(nxt) :], nxt])
             elif state[nxt] == "new":
                 visit(nxt)
         path.pop()

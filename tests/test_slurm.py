@@ -98,7 +98,7 @@ def test_every_job_went_through_slurm(slurm_run):
     """Every job but the tables and figures (the workflow's `localrules`, run beside Snakemake) went
     through sbatch, each SAC run and its evaluation as one sbatch job (the profile's job group), and
     every stage's rule ran."""
-    project, result, _ = slurm_run
+    _, result, _ = slurm_run
     output = result.stdout + result.stderr
     jobs = scheduled_jobs(output)  # (rule, wildcards) of every job, from its printed command
     local = sum(n for (rule, _), n in jobs.items() if rule.startswith(("table_", "figure_")))

@@ -32,7 +32,7 @@ def _origin(variant, n_joints, seed, config="c", budget="6 episodes", checkpoint
 
 def _evaluation_frame(variant, n_joints, seed, solved, min_distance, **origin):
     """A per-target table as the CLI writes it (ikrl.evaluate.evaluation_table); ``origin``: ``_origin``'s."""
-    size = int(math.isqrt(len(solved)))
+    size = math.isqrt(len(solved))
     assert size * size == len(solved)
     solved = np.asarray(solved, dtype=bool)
     min_distance = np.asarray(min_distance, dtype=float)
@@ -127,14 +127,14 @@ def test_file_mixing_two_runs_raises(tmp_path, column):
 def test_missing_column_raises_naming_the_file(tmp_path, column):
     frame = _evaluation_frame("baseline", 2, 0, *SEED0).drop(columns=[column])
     path = _write(tmp_path, "lacking.csv", frame)
-    with pytest.raises(ValueError, match="lacking.csv"):
+    with pytest.raises(ValueError, match=r"lacking.csv"):
         read_evaluations([path])
 
 
 def test_header_only_file_raises(tmp_path):
     frame = _evaluation_frame("baseline", 2, 0, *SEED0).iloc[:0]
     path = _write(tmp_path, "header.csv", frame)
-    with pytest.raises(ValueError, match="header.csv .* it has a header and no rows"):
+    with pytest.raises(ValueError, match=r"header.csv .* it has a header and no rows"):
         read_evaluations([path])
 
 
@@ -151,12 +151,12 @@ def test_header_only_file_raises(tmp_path):
 def test_garbled_file_raises_naming_the_file(tmp_path, content):
     path = tmp_path / "garbled.csv"
     path.write_bytes(content)
-    with pytest.raises(ValueError, match="garbled.csv"):
+    with pytest.raises(ValueError, match=r"garbled.csv"):
         read_evaluations([path])
 
 
 def test_missing_file_raises_naming_the_file(tmp_path):
-    with pytest.raises(ValueError, match="nowhere.csv"):
+    with pytest.raises(ValueError, match=r"nowhere.csv"):
         read_evaluations([tmp_path / "nowhere.csv"])
 
 
@@ -192,14 +192,14 @@ def _truncated_copy(tmp_path, keep_rows, partial=None):
 def test_truncated_file_raises_naming_the_file(tmp_path, keep_rows, partial):
     # The surviving rows do not form a full grid.
     path = _truncated_copy(tmp_path, keep_rows, partial)
-    with pytest.raises(ValueError, match="truncated.csv"):
+    with pytest.raises(ValueError, match=r"truncated.csv"):
         read_evaluations([path])
 
 
 @pytest.mark.parametrize("keep_rows", [1, 2, 4, 8])
 def test_file_truncated_at_ring_boundary_raises(tmp_path, keep_rows):
     path = _truncated_copy(tmp_path, keep_rows)
-    with pytest.raises(ValueError, match="truncated.csv"):
+    with pytest.raises(ValueError, match=r"truncated.csv"):
         read_evaluations([path])
 
 
@@ -214,7 +214,7 @@ def test_file_truncated_at_ring_boundary_raises(tmp_path, keep_rows):
 )
 def test_file_truncated_mid_row_raises(tmp_path, keep_rows, partial):
     path = _truncated_copy(tmp_path, keep_rows, partial)
-    with pytest.raises(ValueError, match="truncated.csv"):
+    with pytest.raises(ValueError, match=r"truncated.csv"):
         read_evaluations([path])
 
 
@@ -223,14 +223,14 @@ def test_file_cut_inside_its_last_number_raises(tmp_path, cut):
     # "...,0.0512345\n" cut to "...,0.05": every row parses, the grid is full, but the last number is another
     path = _truncated_copy(tmp_path, 16)
     path.write_text(path.read_text()[:-cut])
-    with pytest.raises(ValueError, match="truncated.csv .*no newline at its end: the file was cut short"):
+    with pytest.raises(ValueError, match=r"truncated.csv .*no newline at its end: the file was cut short"):
         read_evaluations([path])
 
 
 def test_file_with_a_short_last_row_raises_naming_the_line(tmp_path):
     path = _truncated_copy(tmp_path, 15, "fields:13")
     path.write_text(path.read_text() + "\n")  # the newline back: only the field count tells
-    with pytest.raises(ValueError, match="truncated.csv .*its line 17 has 14 fields, its header 23: cut short"):
+    with pytest.raises(ValueError, match=r"truncated.csv .*its line 17 has 14 fields, its header 23: cut short"):
         read_evaluations([path])
 
 
@@ -273,7 +273,7 @@ def test_one_row_of_two_training_budgets_is_refused_other_rows_may_differ(tmp_pa
 def test_one_checkpoint_evaluated_as_two_seeds_is_refused(tmp_path):
     a = _write(tmp_path, "a.csv", _evaluation_frame("baseline", 2, 0, *SEED0, checkpoint="p.pt"))
     b = _write(tmp_path, "b.csv", _evaluation_frame("baseline", 2, 1, *SEED1, checkpoint="p.pt"))
-    with pytest.raises(ValueError, match="a.csv and .*b.csv evaluate the same checkpoint .* seed 0 and baseline N = 2 "
+    with pytest.raises(ValueError, match=r"a.csv and .*b.csv evaluate the same checkpoint .* seed 0 and baseline N = 2 "
                        "seed 1"):  # fmt: skip
         read_evaluations([a, b])
 
@@ -301,7 +301,7 @@ def test_a_solver_evaluation_records_no_checkpoint(tmp_path):
     frame = _evaluation_frame("ccd", 2, 0, *SEED0)
     assert frame[list(ORIGIN)].iloc[0].tolist() == ["c", "-", "-", 0, 0]
     path = _write(tmp_path, "ccd.csv", frame.assign(trained_episodes=5))
-    with pytest.raises(ValueError, match="ccd.csv .*a solver's evaluation records a checkpoint or training"):
+    with pytest.raises(ValueError, match=r"ccd.csv .*a solver's evaluation records a checkpoint or training"):
         read_evaluations([path])
 
 
@@ -370,7 +370,7 @@ def test_a_variant_the_thesis_did_not_run_has_no_thesis_comparison():
                 "path": str(s),
             }
             for s in (0, 1)
-        ]  # fmt: skip
+        ]
     )
     row = table_6_1(runs, "cfg").iloc[0]
     assert math.isnan(row["thesis_solved_ratio"]) and row["thesis_within_seed_range"] is None

@@ -190,7 +190,7 @@ def test_inits_at_once_on_a_fresh_project_all_succeed(empty_project: Path):
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
-        )  # fmt: skip
+        )
         for _ in range(3)
     ]
     outputs = [proc.communicate(timeout=120) for proc in procs]

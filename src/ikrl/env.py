@@ -457,7 +457,8 @@ class PlanarArmEnv(gym.Env[np.ndarray, np.ndarray]):
     * v0: Initial version.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+    # gymnasium.Env declares metadata an instance attribute with a class default (no ClassVar)
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}  # noqa: RUF012
 
     def __init__(
         self,
@@ -598,7 +599,7 @@ class PlanarArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray
     whole batch. `render_mode="rgb_array"` renders arm 0 only, as a one-frame tuple.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30, "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
 
     def __init__(self, n_joints: int, num_envs: int = 1, render_mode: str | None = None, **task_args: Any) -> None:
         """``task_args`` are `PlanarArmEnv`'s remaining arguments (segment_length, ..., target_distribution)."""

@@ -133,7 +133,7 @@ def classical(config: Config) -> Family:
             f"{CAPTIONS}/fig_3_11.rst",
             "3 Inverse kinematics",
             {"figure": "Fig. 3.11", "N": str(n)},
-        )  # fmt: skip
+        )
         for n in config["figures"]["trajectory_n_joints"]
     ]
     sweeps = [
@@ -142,7 +142,7 @@ def classical(config: Config) -> Family:
             f"{CAPTIONS}/fig_6_1.rst",
             "3 Inverse kinematics",
             {"figure": "Fig. 3.12 / 6.1", "N": str(n)},
-        )  # fmt: skip
+        )
         for n in ccd_sweep_n_joints(config)
     ]
     seed = int(config["datasets"]["seed"])
@@ -334,7 +334,7 @@ def angles(config: Config) -> Family:
             "6 Evaluation",
             {"figure": "Fig. 6.2", "N": str(n)},
             "Visited joint angles",
-        )  # fmt: skip
+        )
         for n in ns
     ]
     latent = [
@@ -349,7 +349,7 @@ def angles(config: Config) -> Family:
             "5 Experiments",
             {"figure": "Fig. 5.13", "N": str(n)},
             "Visited joint angles",
-        )  # fmt: skip
+        )
         for n in ns
         if len(grid.variants_at(config, n, FIG_5_13_VARIANTS)) >= 2
     ]

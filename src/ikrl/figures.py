@@ -13,15 +13,15 @@ import matplotlib
 
 matplotlib.use("Agg")  # files only; never needs a display
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.colors import LogNorm  # noqa: E402
-from matplotlib.ticker import FuncFormatter  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.colors import LogNorm
+from matplotlib.ticker import FuncFormatter
 
-from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file  # noqa: E402
-from ikrl.io import atomic_output, numpy_load_error, read_table  # noqa: E402
-from ikrl.kinematics import joint_positions  # noqa: E402
+from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file
+from ikrl.io import atomic_output, numpy_load_error, read_table
+from ikrl.kinematics import joint_positions
 
 DPI = 120
 

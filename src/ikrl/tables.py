@@ -193,7 +193,7 @@ def table_6_1(
                     None
                     if np.isnan(thesis[0])
                     else bool(group["solved_ratio"].min() <= thesis[0] <= group["solved_ratio"].max())
-                ),  # fmt: skip
+                ),
                 "config": config_name,
             }
         )

@@ -83,7 +83,7 @@ def save(
                 "val_loss": float(best_val),
                 "epoch": int(best_epoch),
                 "state": None if best_state is None else _clone(best_state),
-            },  # fmt: skip
+            },
         },
     )
 
