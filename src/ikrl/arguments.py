@@ -110,7 +110,7 @@ def _paths(args: argparse.Namespace, dests: Iterable[str], seeds: Sequence[int])
 def check_locations(args: argparse.Namespace, inputs: Iterable[str] = (), outputs: Iterable[str] = ()) -> None:
     """Check the files named by the ``inputs`` and ``outputs`` destinations of ``args`` (see module doc)."""
     if getattr(args, "seeds", None):
-        from ikrl.grid import check_seeds
+        from ikrl.validation import check_seeds
 
         check_seeds(args.seeds)  # a repeated seed first: its paths would collide below
     seeds = getattr(args, "seeds", None) or [s for s in [getattr(args, "seed", None)] if s is not None]

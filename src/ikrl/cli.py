@@ -199,9 +199,9 @@ def _resume_files() -> list[str]:
 def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.training_jobs``):
     per seed its own checkpoint, history and MLflow run nested under the job's."""
-    from ikrl.grid import check_seeds
     from ikrl.sac.learning_curve import LearningCurve
     from ikrl.training_jobs import train_sac_job
+    from ikrl.validation import check_seeds
     from ikrl.variants import sac_config
 
     if (args.seed is None) == (args.seeds is None):
@@ -279,7 +279,7 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     each with its own MLflow run nested under the job's."""
     from ikrl import tracking
     from ikrl.evaluate import check_grid_memory
-    from ikrl.grid import check_seeds
+    from ikrl.validation import check_seeds
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("evaluate-policy needs exactly one of --seed and --seeds")
@@ -361,9 +361,9 @@ def cmd_make_dataset(args: argparse.Namespace, run) -> Path:
 def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.training_jobs``):
     per seed its own best.pt / last.pt (in --out's directory), history and MLflow run nested under the job's."""
-    from ikrl.grid import check_seeds
     from ikrl.latent import LatentConfig
     from ikrl.training_jobs import train_latent_job
+    from ikrl.validation import check_seeds
 
     if (args.seed is None) == (args.seeds is None):
         raise ValueError("train-latent needs exactly one of --seed and --seeds")

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ikrl.latent.kinds import has_latent_dim
+from ikrl.validation import check_seeds  # noqa: F401  (re-exported: the trainers' seeds check)
 
 Config = Mapping[str, Any]
 
@@ -96,22 +97,6 @@ def solver_runs(config: Config) -> list[tuple[str, int, int]]:
     """Every (solver, N, seed) evaluated: classical solvers are deterministic, so one run (seed 0) per (solver, N)."""
     solvers = config["solvers"]
     return [(solver, n, 0) for solver in solvers["variants"] for n in solvers["n_joints"]]
-
-
-def check_seeds(seeds: Sequence[int]) -> list[int]:
-    """The population's seeds as ints; ValueError for none, a non-integer or a duplicate."""
-    seeds = list(seeds)
-    if not seeds:
-        raise ValueError("a population needs at least one seed")
-    out = []
-    for seed in seeds:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seeds must be ints >= 0, got {seed!r}")
-        out.append(int(seed))
-    duplicates = sorted({s for s in out if out.count(s) > 1})
-    if duplicates:
-        raise ValueError(f"a population's seeds must differ; repeated: {duplicates}")
-    return out
 
 
 def sac_seed_groups(config: Config) -> list[list[int]]:

@@ -161,6 +161,22 @@ def _check_finite(config: Any, node: Any, path: list) -> None:
         _check_finite(config, value, [*path, key])
 
 
+def check_seeds(seeds: Sequence[int]) -> list[int]:
+    """The population's seeds as ints; ValueError for none, a non-integer or a duplicate."""
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("a population needs at least one seed")
+    out = []
+    for seed in seeds:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seeds must be ints >= 0, got {seed!r}")
+        out.append(int(seed))
+    duplicates = sorted({s for s in out if out.count(s) > 1})
+    if duplicates:
+        raise ValueError(f"a population's seeds must differ; repeated: {duplicates}")
+    return out
+
+
 def check_workflow_config(config: dict[str, Any], schema: str | Any) -> None:
     """What the workflow checks of its config before any job (the Snakefile runs it): the JSON schema
     ``schema`` (unknown keys, wrong types and limits at any key; its defaults are filled into ``config``, which

@@ -36,7 +36,6 @@ from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
 
 from ikrl import resume as common
-from ikrl.grid import check_seeds
 from ikrl.latent import resume as latent_resume
 from ikrl.latent.checkpoint import checkpoint_metadata, save_checkpoint
 from ikrl.latent.config import LatentConfig
@@ -51,6 +50,7 @@ from ikrl.latent.train import (
     train_latent,
     training_data,
 )
+from ikrl.validation import check_seeds
 
 BATCHINGS = ("stacked", "sequential")
 
