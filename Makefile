@@ -1,7 +1,8 @@
 # Set-up and the two everyday commands. Everything runs inside .venv.
 #   make report   set up, then build reports/table_6_1.csv and the figures (default config)
-#   make test     set up, then lint the code (ruff), run the test suite, then its numerically
-#                 sensitive tests again under another kernel dispatch
+#   make test     set up, then lint the code (ruff) and the workflow (snakefmt, snakemake --lint under every
+#                 config), run the test suite, then its numerically sensitive tests again under another kernel dispatch
+#   make lint     the same checks without the suite
 #   make benchmark set up, then time the environment and the solvers (benchmarks/; the other
 #                 bench_*.py, analyses/ and tools/ run alone: docs/benchmarks.md)
 PYTHON ?= python3
@@ -25,7 +26,9 @@ report: setup
 	snakemake --cores 2 reports/table_6_1.csv --configfile $(CONFIG)
 
 # The tests start with the code's lint and format check (ruff, configured in pyproject.toml):
-# `ruff format .` fixes the format, `ruff check --fix .` what ruff can fix. The suite runs on every
+# `ruff format .` fixes the format, `ruff check --fix .` what ruff can fix; then the workflow's format
+# (snakefmt; `snakefmt Snakefile workflow/rules` fixes it) and `snakemake --lint` under every committed config,
+# an overlay on its base (tests/lint_workflow.py, one process: ~10 CPU-seconds). The suite runs on every
 # core (pytest-xdist; tests/conftest.py keeps each file's tests, and the tests that share the smoke
 # run, on one worker). One worker per core: a spare one was 36 s faster here but starved the in-process
 # learning tests to their time limits. Plain `pytest` runs the suite
@@ -36,15 +39,20 @@ report: setup
 # passes side by side (the second fills the core the first leaves idle) and prints the second's output after.
 HASH := \#
 SECOND_DISPATCH := $(shell sed -n '/$(HASH) ci:/s/[[:space:]]*$(HASH).*//p' tests/dispatch_settings.txt)
+WORKFLOW_FILES := Snakefile workflow/rules
 test: setup
 	ruff check .
 	ruff format --check .
+	snakefmt --check $(WORKFLOW_FILES)
+	python tests/lint_workflow.py
 	tests/run_suite.sh $(SECOND_DISPATCH)
 
+# The checks of `make test` without the suite.
 lint: setup
 	ruff check .
 	ruff format --check .
-	snakemake --lint
+	snakefmt --check $(WORKFLOW_FILES)
+	python tests/lint_workflow.py
 
 benchmark: setup
 	python benchmarks/bench_env.py

@@ -39,7 +39,6 @@ if not workflow.overwrite_configfiles:
     configfile: "config/config.yaml"
 
 
-
 report: "workflow/report/workflow.rst"
 
 
@@ -81,7 +80,6 @@ rule all:
 # One MLflow parent run per workflow invocation that runs jobs; the database and the
 # experiment are created here, once, before jobs fan out (not in dry runs).
 onstart:
-
     from ikrl import tracking
 
     try:
@@ -96,19 +94,19 @@ onstart:
 
 
 onsuccess:
-
     from ikrl import tracking
 
     if tracking.PARENT_RUN_ENV in os.environ:
         try:
             tracking.end_parent_run(os.environ[tracking.PARENT_RUN_ENV], "FINISHED", PROJECT_ROOT)
         except tracking.TrackingServerUnreachable as error:
-            print(f"onsuccess: the parent run stays RUNNING (ikrl mlflow-cleanup ends it): {error}", file=sys.stderr)
+            print(
+                f"onsuccess: the parent run stays RUNNING (ikrl mlflow-cleanup ends it): {error}", file=sys.stderr
+            )
             sys.exit(1)
 
 
 onerror:
-
     from ikrl import tracking
 
     if tracking.PARENT_RUN_ENV in os.environ:

@@ -29,6 +29,7 @@ from workflow_run import (
     job_runs,
     seed_runs,
     snakemake,
+    workflow_env,
 )
 
 from ikrl import grid
@@ -334,11 +335,25 @@ def test_a_bad_population_fails_before_any_job(tmp_path, section, key, value):
     assert not (project / "results").exists()
 
 
-def test_lint_is_clean(tmp_path):
+def test_the_workflow_lint_finds_a_lint_under_each_config(tmp_path):
+    """`make test` lints the workflow under every committed config in one process (tests/lint_workflow.py),
+    before the suite; here that check finds a lint, also in a config linted after the first."""
     project = copy_project(tmp_path / "project")
-    result = snakemake(project, "--lint")
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert "Lints for" not in result.stdout + result.stderr
+    for path in (project / "config").glob("*.yaml"):
+        if path.name not in ("config.yaml", "smoke.yaml", "default_her.yaml"):
+            path.unlink()
+    with open(project / "workflow/rules/analyses.smk", "a") as rules:
+        rules.write('\n\nrule unlogged:\n    output:\n        "unlogged.txt"\n    shell:\n        "touch {output}"\n')
+    result = subprocess.run([sys.executable, str(ROOT / "tests/lint_workflow.py")], cwd=project,
+                            env=workflow_env(), capture_output=True, text=True)  # fmt: skip
+    assert result.returncode == 1, result.stdout + result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.startswith("snakemake --lint")]
+    assert lines == [
+        "snakemake --lint --configfile config/config.yaml: LINTS",
+        "snakemake --lint --configfile config/config.yaml config/default_her.yaml: LINTS",
+        "snakemake --lint --configfile config/smoke.yaml: LINTS",
+    ], result.stdout
+    assert result.stderr.count("Lints for rule unlogged") == 3
 
 
 def test_spawned_jobs_see_the_same_config(tmp_path):

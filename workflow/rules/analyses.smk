@@ -31,13 +31,13 @@ rule arm_extension:
         f"{LOGS}/analyses/arm_extension/{{variant}}_N{{n_joints}}.log",
     wildcard_constraints:
         variant="|".join(SAC_VARIANTS),
+    conda:
+        "../envs/ikrl.yaml"
+    threads: 1
     params:
         run_dir=lambda w: FILES.sac_variant(w.variant),
         flags=ANALYSIS_FLAGS,
         n_time_steps=config["env"]["n_time_steps"],
-    threads: 1
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "python analyses/arm_extension.py {params.run_dir} --n-joints {wildcards.n_joints} {params.flags}"
         " --n-time-steps {params.n_time_steps} --out {output} > {log} 2>&1"
@@ -52,12 +52,12 @@ rule myopic_gap:
         f"{LOGS}/analyses/myopic_gap/{{variant}}_N{{n_joints}}.log",
     wildcard_constraints:
         variant="|".join(SAC_VARIANTS),
+    conda:
+        "../envs/ikrl.yaml"
+    threads: 1
     params:
         run_dir=lambda w: FILES.sac_variant(w.variant),
         flags=ANALYSIS_FLAGS,
-    threads: 1
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "python analyses/myopic_gap.py {params.run_dir} --n-joints {wildcards.n_joints} {params.flags}"
         " --out {output} > {log} 2>&1"

@@ -138,6 +138,7 @@ def table_evaluations():
 
 # The figure families of the report rules (ikrl.figure_catalogue), one rule each.
 
+
 def figure_outputs(family):
     """The rule's outputs: per output name, a report item per figure of the family."""
     return {name: [report(f.path, **f.report) for f in figures] for name, figures in family.items()}
@@ -153,6 +154,7 @@ SUMMARY_FIGURE = figure_catalogue.summary_figure(config)
 
 
 # The on-demand analyses (analyses.smk): what each one reads, and the flags every one takes from the config.
+
 
 def analysis_inputs(w):
     """Every seed's policy of the (variant, N) an analysis reads."""

@@ -8,12 +8,12 @@ rule evaluate_solver:
         f"{LOGS}/evaluate_solver/{{solver}}_N{{n_joints}}_seed{{seed}}.log",
     benchmark:
         f"{BENCH}/evaluate_solver/{{solver}}_N{{n_joints}}_seed{{seed}}.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("evaluate_solver"),
         env=env_args(),
         grid_size=config["evaluation"]["grid_size"],
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl evaluate-solver --solver {wildcards.solver} --n-joints {wildcards.n_joints}"
         " --seed {wildcards.seed} --grid-size {params.grid_size} {params.env}"

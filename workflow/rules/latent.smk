@@ -13,14 +13,14 @@ rule make_dataset:
         f"{BENCH}/make_dataset/{{target_mode}}_N{{n_joints}}_seed{{seed}}.tsv"
     wildcard_constraints:
         target_mode="position|action",
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("make_dataset"),
         sizes=lambda w: " ".join(f"--{split} {size}" for split, size in config["datasets"]["sizes"].items()),
         std=config["datasets"]["std"],
         truncation=config["datasets"]["truncation"],
         segment_length=config["env"]["segment_length"],
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl make-dataset --n-joints {wildcards.n_joints} --mode target_gaussian"
         " --target-mode {wildcards.target_mode} --seed {wildcards.seed} {params.sizes}"
@@ -49,6 +49,9 @@ rule train_latent:
         kind="vae|supervised",
         loss="distance|imitation",
         latent_dim=r"\d+",
+    conda:
+        "../envs/ikrl.yaml"
+    threads: 1
     resources:
         # a thesis-size seed is ~6 min here (5,001 epochs, bfloat16), stacked or one after another: x 4 (docs/cluster.md)
         runtime=30 + 25 * len(config["latent"]["seeds"]),
@@ -61,9 +64,6 @@ rule train_latent:
         batching=config["latent"]["batching"],
         out=lambda w: latent_run_file(w.kind, w.loss, w.n_joints, w.latent_dim, "{seed}", "best.pt"),
         history=lambda w: latent_run_file(w.kind, w.loss, w.n_joints, w.latent_dim, "{seed}", "history.csv"),
-    threads: 1
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl train-latent --kind {wildcards.kind} --n-joints {wildcards.n_joints}"
         " --latent-dim {wildcards.latent_dim} --loss {wildcards.loss} --seeds {params.seeds}"

@@ -35,10 +35,10 @@ rule latest_table_6_1:
         paths.TABLE_6_1,
     log:
         f"{LOGS}/latest_table_6_1.log",
-    params:
-        config_name=CONFIG_NAME,
     conda:
         "../envs/ikrl.yaml"
+    params:
+        config_name=CONFIG_NAME,
     shell:
         "(cp {input} {output}.partial && mv {output}.partial {output}) > {log} 2>&1"
 
@@ -67,6 +67,8 @@ rule table_6_1:
         f"{LOGS}/table_6_1.log",
     benchmark:
         f"{BENCH}/table_6_1.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("table_6_1"),
         config_name=CONFIG_NAME,
@@ -74,8 +76,6 @@ rule table_6_1:
         n_resamples=config["stats"]["n_resamples"],
         seed=config["stats"]["seed"],
         confidence_percent=round(100 * config["stats"]["confidence"]),
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl table-6-1 --evaluations {input.evaluations} --config-name {params.config_name}"
         " --confidence {params.confidence} --n-resamples {params.n_resamples} --seed {params.seed}"
@@ -93,11 +93,11 @@ rule figure_classical:
         f"{LOGS}/figure_classical.log",
     benchmark:
         f"{BENCH}/figure_classical.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("figure_classical"),
         spec_file=lambda w: figure_catalogue.spec_file(CLASSICAL, "classical", config),
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
@@ -111,13 +111,13 @@ rule figure_solver_maps:
         f"{LOGS}/figure_solver_maps/{{solver}}.log",
     benchmark:
         f"{BENCH}/figure_solver_maps/{{solver}}.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("figure_solver_maps"),
         spec_file=lambda w: figure_catalogue.spec_file(
             figure_catalogue.solver_maps(config, w.solver), f"solver_maps_{w.solver}", config
         ),
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
@@ -131,11 +131,11 @@ rule figure_validation_curves:
         f"{LOGS}/figure_validation_curves.log",
     benchmark:
         f"{BENCH}/figure_validation_curves.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("figure_validation_curves"),
         spec_file=lambda w: figure_catalogue.spec_file(VALIDATION_CURVES, "validation_curves", config),
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
@@ -149,11 +149,11 @@ rule figure_training:
         f"{LOGS}/figure_training.log",
     benchmark:
         f"{BENCH}/figure_training.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("figure_training"),
         spec_file=lambda w: figure_catalogue.spec_file(TRAINING, "training", config),
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
@@ -167,11 +167,11 @@ rule figure_angles:
         f"{LOGS}/figure_angles.log",
     benchmark:
         f"{BENCH}/figure_angles.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("figure_angles"),
         spec_file=lambda w: figure_catalogue.spec_file(ANGLES, "angles", config),
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
@@ -185,11 +185,11 @@ rule figure_policy_panels:
         f"{LOGS}/figure_policy_panels.log",
     benchmark:
         f"{BENCH}/figure_policy_panels.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("figure_policy_panels"),
         spec_file=lambda w: figure_catalogue.spec_file(POLICY_PANELS, "policy_panels", config),
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl figure batch --spec-file {params.spec_file:q} --job {params.job:q} > {log} 2>&1"
 
@@ -209,6 +209,8 @@ rule table_5_2:
         f"{LOGS}/table_5_2.log",
     benchmark:
         f"{BENCH}/table_5_2.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("table_5_2"),
         config_name=CONFIG_NAME,
@@ -216,8 +218,6 @@ rule table_5_2:
         confidence=config["stats"]["confidence"],
         n_resamples=config["stats"]["n_resamples"],
         seed=config["stats"]["seed"],
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl table-5-2 --histories {input.histories} --config-name {params.config_name}"
         " --last-episodes {params.last_episodes} --confidence {params.confidence}"
@@ -240,11 +240,11 @@ rule table_5_1:
         f"{LOGS}/table_5_1.log",
     benchmark:
         f"{BENCH}/table_5_1.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("table_5_1"),
         config_name=CONFIG_NAME,
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl table-5-1 --checkpoints {input} --config-name {params.config_name}"
         " --out {output} --job {params.job:q} > {log} 2>&1"
@@ -267,6 +267,8 @@ rule publish:
         directory(f"docs/results/{CONFIG_NAME}"),
     log:
         f"{LOGS}/publish.log",
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("publish"),
         config_name=CONFIG_NAME,
@@ -274,8 +276,6 @@ rule publish:
         confidence=config["stats"]["confidence"],
         n_resamples=config["stats"]["n_resamples"],
         seed=config["stats"]["seed"],
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl publish --config-name {params.config_name} --tables {input.tables} --evaluations {input.evaluations}"
         " --histories {input.histories} --figures {input.figures} --benchmarks {params.benchmarks}"

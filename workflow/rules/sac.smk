@@ -27,6 +27,9 @@ for index, seeds in enumerate(sac_seed_groups()):
             variant="|".join(SAC_VARIANTS),
         group:
             "sac_run"  # on a cluster: the population and its evaluation in one allocation (ignored locally)
+        conda:
+            "../envs/ikrl.yaml"
+        threads: 1
         resources:
             runtime=sac_runtime_minutes(len(seeds)),
             mem_mb=1000 + 300 * len(seeds),
@@ -40,9 +43,6 @@ for index, seeds in enumerate(sac_seed_groups()):
             latent=latent_table_flag,
             out=per_seed(policy_file),
             history=per_seed(history_file),
-        threads: 1
-        conda:
-            "../envs/ikrl.yaml"
         shell:
             "ikrl train-sac --variant {wildcards.variant} --n-joints {wildcards.n_joints} --seeds {params.seeds}"
             " --hyperparameters {params.hyperparameters:q} {params.env} {params.latent}"
@@ -64,10 +64,13 @@ for index, seeds in enumerate(sac_seed_groups()):
             f"{BENCH}/evaluate_policy/{{variant}}_N{{n_joints}}_seeds{tag}.tsv"
         wildcard_constraints:
             variant="|".join(SAC_VARIANTS),
-        group:
-            "sac_run"
         # before the next population starts: a long run's results land as each population finishes
         priority: 1
+        group:
+            "sac_run"
+        conda:
+            "../envs/ikrl.yaml"
+        threads: 1
         resources:
             runtime=5 + 2 * len(seeds),
             mem_mb=1500,
@@ -80,9 +83,6 @@ for index, seeds in enumerate(sac_seed_groups()):
             out=per_seed(evaluation_file),
             angles=per_seed(angles_file),
             trajectory=per_seed(trajectory_file),
-        threads: 1
-        conda:
-            "../envs/ikrl.yaml"
         shell:
             "ikrl evaluate-policy --checkpoint {params.checkpoint:q} --variant {wildcards.variant}"
             " --n-joints {wildcards.n_joints} --seeds {params.seeds} --grid-size {params.grid_size} {params.env}"

@@ -9,14 +9,14 @@ rule solve_grid:
         f"{LOGS}/solve_grid/{{solver}}_N{{n_joints}}.log",
     benchmark:
         f"{BENCH}/solve_grid/{{solver}}_N{{n_joints}}.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("solve_grid"),
         grid_size=config["evaluation"]["grid_size"],
         budget_factor=config["solvers"]["budget_factor"],
         segment_length=config["env"]["segment_length"],
         epsilon=config["env"]["epsilon"],
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl solve-grid --solver {wildcards.solver} --n-joints {wildcards.n_joints}"
         " --grid-size {params.grid_size} --budget-factor {params.budget_factor}"
@@ -31,6 +31,8 @@ rule ccd_runtime:
         f"{LOGS}/ccd_runtime.log",
     benchmark:
         f"{BENCH}/ccd_runtime.tsv"
+    conda:
+        "../envs/ikrl.yaml"
     params:
         job=job("ccd_runtime"),
         n_joints=" ".join(str(n) for n in config["ccd_runtime"]["n_joints"]),
@@ -38,8 +40,6 @@ rule ccd_runtime:
         seed=config["ccd_runtime"]["seed"],
         budget_factor=config["solvers"]["budget_factor"],
         epsilon=config["env"]["epsilon"],
-    conda:
-        "../envs/ikrl.yaml"
     shell:
         "ikrl ccd-runtime --n-joints {params.n_joints} --n-targets {params.n_targets}"
         " --seed {params.seed} --budget-factor {params.budget_factor} --epsilon {params.epsilon}"
