@@ -2,7 +2,7 @@
 #   make report   set up, then build reports/table_6_1.csv and the figures (default config)
 #   make test     set up, then lint the code (ruff) and the workflow (snakefmt, snakemake --lint under every
 #                 config), run the test suite, then its numerically sensitive tests again under another kernel dispatch
-#   make lint     the same checks without the suite
+#   make lint     the same checks without the suite, and the type check (mypy over src/)
 #   make benchmark set up, then time the environment and the solvers (benchmarks/; the other
 #                 bench_*.py, analyses/ and tools/ run alone: docs/benchmarks.md)
 PYTHON ?= python3
@@ -47,12 +47,14 @@ test: setup
 	python tests/lint_workflow.py
 	tests/run_suite.sh $(SECOND_DISPATCH)
 
-# The checks of `make test` without the suite.
+# The checks of `make test` without the suite, and the type check of src/ (mypy, configured in pyproject.toml;
+# ~43 CPU-seconds without a cache, more than the other checks together, so not in `make test`).
 lint: setup
 	ruff check .
 	ruff format --check .
 	snakefmt --check $(WORKFLOW_FILES)
 	python tests/lint_workflow.py
+	mypy
 
 benchmark: setup
 	python benchmarks/bench_env.py

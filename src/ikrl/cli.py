@@ -580,6 +580,7 @@ def _figure_spec_from_flags(args: argparse.Namespace) -> dict[str, Any]:
 
     spec: dict[str, Any] = {"kind": args.figure, "out": args.out}
     for field in KINDS[args.figure].fields:
+        value: Any
         if field == "groups":
             value = _groups(args.group)
         elif field == "panels":

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 import pandas as pd
@@ -257,11 +258,11 @@ def _check_rows(rows: pd.DataFrame, metric: str) -> pd.DataFrame:
 
 
 def _check_pairs(pairs: Iterable[tuple[str, str]], rows: pd.DataFrame) -> list[tuple[str, str]]:
-    pairs = [tuple(pair) for pair in pairs]
-    if not pairs:
+    checked: list[tuple[str, ...]] = [tuple(pair) for pair in pairs]
+    if not checked:
         raise ValueError("no (variant, baseline) pairs to compare")
     present = set(rows["variant"])
-    for pair in pairs:
+    for pair in checked:
         if len(pair) != 2:
             raise ValueError(f"a comparison is a (variant, baseline) pair, got {pair!r}")
         variant, baseline = pair
@@ -270,7 +271,7 @@ def _check_pairs(pairs: Iterable[tuple[str, str]], rows: pd.DataFrame) -> list[t
         for name in pair:
             if name not in present:
                 raise ValueError(f"{name} has no per-seed rows (rows hold {', '.join(sorted(map(str, present)))})")
-    return pairs
+    return cast(list[tuple[str, str]], checked)  # each of length 2, checked above
 
 
 def _cells(rows: pd.DataFrame, variant: str, baseline: str, metric: str) -> list[tuple[int, np.ndarray, np.ndarray]]:
@@ -354,7 +355,7 @@ def across_n_comparison(
         cells = _cells(rows, variant, baseline, metric)
         xs, ys = [v for _, v, _ in cells], [b for _, _, b in cells]
         oriented_x, oriented_y = [direction * v for v in xs], [direction * b for b in ys]
-        settings = {"confidence": confidence, "n_resamples": n_resamples, "seed": seed}
+        settings: dict[str, Any] = {"confidence": confidence, "n_resamples": n_resamples, "seed": seed}
         table.append(
             {
                 "variant": variant,

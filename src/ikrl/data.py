@@ -445,7 +445,8 @@ def save_dataset(path: str | os.PathLike, dataset: IKDataset) -> Path:
     _validate_arrays(dataset.metadata, arrays, where="dataset")
     with atomic_output(path) as tmp:
         with open(tmp, "wb") as handle:
-            np.savez(handle, metadata=np.array(json.dumps(dataset.metadata, sort_keys=True)), **arrays)
+            # numpy's stubs match **arrays against savez's allow_pickle: bool keyword
+            np.savez(handle, metadata=np.array(json.dumps(dataset.metadata, sort_keys=True)), **arrays)  # type: ignore[arg-type]
     return Path(path)
 
 

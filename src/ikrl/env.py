@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar, cast
 
 import gymnasium as gym
 import numpy as np
@@ -24,6 +24,9 @@ from ikrl.kinematics import forward_kinematics, inner_reach, joint_positions, re
 from ikrl.targets import TARGET_DISTRIBUTIONS, sample_targets
 from ikrl.validation import require_bool, require_choice, require_int, require_real
 
+if TYPE_CHECKING:
+    import torch
+
 ACTION_MODES = ("strategic", "one_shot")
 TASK_TYPES = ("ReachGoalTask",)
 
@@ -32,7 +35,7 @@ OBS_TARGET = slice(0, 2)
 OBS_END_EFFECTOR = slice(2, 4)
 OBS_ANGLES = slice(4, None)
 
-ArrayT = TypeVar("ArrayT")  # np.ndarray or torch.Tensor (angles_after)
+ArrayT = TypeVar("ArrayT", np.ndarray, "torch.Tensor")  # angles_after
 
 # float32(2*pi) lies above 2*pi, so it bounds every float32-rounded angle in [0, 2*pi).
 _TWO_PI_F32 = np.float32(2.0 * math.pi)
@@ -158,7 +161,7 @@ def validate_env_args(
         raise ValueError(
             f"segment_length must be a positive number or {n_joints} positive numbers, got {segment_length!r}"
         ) from error
-    n_time_steps = check_rule("n_time_steps", n_time_steps)
+    n_time_steps = cast(int, check_rule("n_time_steps", n_time_steps))
     require_choice("action_mode", action_mode, ACTION_MODES)
     if require_bool("discrete_mode", discrete_mode):
         raise ValueError("discrete_mode=True is not supported: the arm only has continuous actions")
@@ -189,7 +192,7 @@ def validate_env_args(
         task_type=task_type,
         epsilon=epsilon,
         bonus=check_rule("bonus", bonus),
-        normalize=check_rule("normalize", normalize),
+        normalize=cast(bool, check_rule("normalize", normalize)),
         order=require_int("order", order, 1),
         target_distribution=target_distribution,
         reach=reach(lengths),
@@ -351,7 +354,8 @@ class _ArmRenderer:
         canvas = self._fig.canvas
         if not self._human:
             canvas.draw()
-            return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+            # an Agg canvas (not human mode); matplotlib types the figure's canvas as the base class, which lacks it
+            return np.asarray(canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
         if canvas.required_interactive_framework is None:
             canvas.draw()  # headless: nothing to show, and plt.pause would warn
         else:
@@ -549,7 +553,7 @@ class PlanarArmEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._q is None:
             raise ResetNeeded("call reset() before step()")
-        action = validate_action(action, self.action_space.shape)
+        action = validate_action(action, cast(tuple[int, ...], self.action_space.shape))  # a Box's shape
         q, ee, distance, reward, success = arm_transition(self._q, action, self._target, self.config)
         self._q = q
         self._steps += 1
@@ -680,7 +684,7 @@ class PlanarArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if self._q is None:
             raise ResetNeeded("call reset() before step()")
-        actions = validate_action(actions, self.action_space.shape)
+        actions = validate_action(actions, cast(tuple[int, ...], self.action_space.shape))  # a Box's shape
         q = apply_action(self._q, actions, self.config)
         steps = self._steps + 1
         target = self._target
@@ -715,7 +719,9 @@ class PlanarArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray
         if self._renderer is None:
             self._renderer = _ArmRenderer(self.config.lengths, self.config.epsilon, False, self.metadata["render_fps"])
         caption = f"arm 0  step {self._steps[0]}  distance {self._distance[0]:.3f}"
-        return (self._renderer.draw(self._q[0], self._target[0], caption),)
+        frame = self._renderer.draw(self._q[0], self._target[0], caption)
+        assert frame is not None  # an off-screen renderer (not human mode) always returns its frame
+        return (frame,)
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:

@@ -16,8 +16,9 @@ with ``R`` the arm's reach. Targets are ordered radius-major: ``index = i * K + 
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any, SupportsFloat
 
 import gymnasium
 import numpy as np
@@ -280,7 +281,7 @@ def _check_provenance(frame: pd.DataFrame) -> None:
         raise ValueError(f"missing the provenance columns {missing} (written by an older ikrl: rerun its evaluation)")
     row = frame.iloc[0]
     variant, source = str(row["variant"]), str(row["source"])
-    registry = {"policy": POLICY_VARIANTS, "solver": SOLVERS}
+    registry: dict[str, Mapping[str, Any]] = {"policy": POLICY_VARIANTS, "solver": SOLVERS}
     if source not in registry:
         raise ValueError(f"source {source!r} is neither 'policy' nor 'solver'")
     if variant not in registry[source]:
@@ -416,7 +417,7 @@ def evaluate_policy(
         steps = np.full(n_targets, n_time_steps, dtype=int)
         solved = np.zeros(n_targets, dtype=bool)
         running = np.ones(n_targets, dtype=bool)
-        visited = [observation[:, 4:].copy()] if record_angles else None
+        visited = [observation[:, 4:].copy()] if record_angles else []
         for step in range(1, n_time_steps + 1):
             observation, _, terminated, truncated, info = envs.step(policy(observation))
             if record_angles:
@@ -486,7 +487,9 @@ def rollout(
     )
     try:
         observation, info = env.reset(options={"target": np.asarray(target, dtype=float), "angles": np.zeros(n_joints)})
-        states, rewards, distances = [observation], [np.nan], [info["distance"]]
+        states: list[np.ndarray] = [observation]
+        rewards: list[SupportsFloat] = [np.nan]
+        distances = [info["distance"]]
         for _ in range(n_time_steps):
             action = np.asarray(policy(observation[None]))[0]
             observation, reward, terminated, truncated, info = env.step(action)
@@ -497,12 +500,12 @@ def rollout(
                 break
     finally:
         env.close()
-    states = np.asarray(states, dtype=float)
-    frame = pd.DataFrame({"step": np.arange(len(states)), "distance": distances, "reward": rewards})
-    frame["target_x"], frame["target_y"] = states[:, 0], states[:, 1]
-    frame["ee_x"], frame["ee_y"] = states[:, 2], states[:, 3]
+    visited_states = np.asarray(states, dtype=float)
+    frame = pd.DataFrame({"step": np.arange(len(visited_states)), "distance": distances, "reward": rewards})
+    frame["target_x"], frame["target_y"] = visited_states[:, 0], visited_states[:, 1]
+    frame["ee_x"], frame["ee_y"] = visited_states[:, 2], visited_states[:, 3]
     for joint in range(n_joints):
-        frame[f"q_{joint}"] = states[:, 4 + joint]
+        frame[f"q_{joint}"] = visited_states[:, 4 + joint]
     return frame
 
 

@@ -393,7 +393,7 @@ def policy_panels(config: Config) -> Family:
         evaluations = [files.evaluation(v, n, s) for s in seeds]
         trajectory = files.trajectory(v, n, seeds[0])
         title = f"SAC {_label(v)}, N = {n}"
-        fields = {
+        fields: dict[str, dict[str, Any]] = {
             "inference": {"trajectory": trajectory, "segment_length": float(env["segment_length"]),
                           "title": f"{title} (seed {seeds[0]})"},
             "distance": {"trajectory": trajectory, "epsilon": float(env["epsilon"]),

@@ -8,6 +8,7 @@ base. Unsolved cells are grey with a cross.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import matplotlib
 
@@ -17,6 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.colors import LogNorm
+from matplotlib.projections.polar import PolarAxes
 from matplotlib.ticker import FuncFormatter
 
 from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file
@@ -64,7 +66,7 @@ def polar_heatmap(
     theta_edges = _cell_edges(grid.angles, 2 * np.pi)
     radius_edges = _cell_edges(grid.radii, grid.max_radius)
     fig = plt.figure(figsize=(6.4, 5.4))
-    ax = fig.add_subplot(projection="polar")
+    ax = cast(PolarAxes, fig.add_subplot(projection="polar"))
     shown = np.ma.masked_where(unsolved, values) if grey_unsolved else values
     mesh = ax.pcolormesh(theta_edges, radius_edges, shown, cmap=cmap, vmin=vmin, vmax=vmax, shading="flat")
     if unsolved.any():
@@ -221,7 +223,7 @@ def ccd_trajectory(
     ax.plot(path[:, 0], path[:, 1], ".-", color="tab:blue", ms=3, lw=1, label="end effector")
     for pose, style, name in ((positions[0], ":", "start pose"), (positions[-1], "-", "final pose")):
         ax.plot(pose[:, 0], pose[:, 1], style, marker="o", ms=4, color="black", lw=1.5, label=name)
-    ax.add_patch(plt.Circle(target, epsilon, color="tab:red", alpha=0.3))
+    ax.add_patch(plt.Circle((float(target[0]), float(target[1])), epsilon, color="tab:red", alpha=0.3))
     ax.plot(*target, "*", color="tab:red", ms=12, label=f"target ({target[0]:g}, {target[1]:g})")
     ax.set_aspect("equal")
     margin = 0.1 * total

@@ -6,6 +6,7 @@ the key columns come first, so concatenated histories of many runs stay tellable
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -36,7 +37,7 @@ def latent_history(
     return _keyed(history, {"kind": kind, "n_joints": n_joints, "loss": loss, "latent_dim": latent_dim, "seed": seed})
 
 
-def _read_complete(path: str | Path, keys: tuple[str, ...], index: str, columns: Iterable[str]) -> pd.DataFrame:
+def _read_complete(path: str | os.PathLike, keys: tuple[str, ...], index: str, columns: Iterable[str]) -> pd.DataFrame:
     """A history file as its trainer wrote it: every row as long as the header and the last one ended
     (``ikrl.validation.check_complete_csv``: a file cut inside its last row still parses, into a shorter number
     or empty values), the run's ``keys``, ``index`` and ``columns`` present, rows, one run. ValueError naming the
@@ -59,7 +60,7 @@ def _read_complete(path: str | Path, keys: tuple[str, ...], index: str, columns:
     return history
 
 
-def read_sac_history(path: str | Path, columns: Iterable[str] = ()) -> pd.DataFrame:
+def read_sac_history(path: str | os.PathLike, columns: Iterable[str] = ()) -> pd.DataFrame:
     """One SAC run's history as its trainer wrote it, complete; ValueError naming the file otherwise.
 
     Complete: every row as long as the header and the last one ended (a cut inside the last row is refused,

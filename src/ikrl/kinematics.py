@@ -91,9 +91,9 @@ def joint_positions(q: ArrayLike, lengths: float | ArrayLike = 1.0) -> ArrayLike
     if _is_torch(q):
         import torch
 
-        steps = torch.stack((lengths * torch.cos(q), lengths * torch.sin(q)), dim=-1)
-        zero = torch.zeros_like(steps[..., :1, :])
-        return torch.cat((zero, torch.cumsum(steps, dim=-2)), dim=-2)
+        segments = torch.stack((lengths * torch.cos(q), lengths * torch.sin(q)), dim=-1)
+        base = torch.zeros_like(segments[..., :1, :])
+        return torch.cat((base, torch.cumsum(segments, dim=-2)), dim=-2)
     steps = np.stack((lengths * np.cos(q), lengths * np.sin(q)), axis=-1)
     zero = np.zeros_like(steps[..., :1, :])
     return np.concatenate((zero, np.cumsum(steps, axis=-2)), axis=-2)

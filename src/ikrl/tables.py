@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -72,7 +72,7 @@ TABLE_6_1_COLUMNS = (
 )
 
 
-def read_evaluations(paths: Iterable[str | Path]) -> pd.DataFrame:
+def read_evaluations(paths: Iterable[str | os.PathLike]) -> pd.DataFrame:
     """Per-run summaries (one row per evaluation file) from per-target evaluation tables.
 
     Each file carries its variant, n_joints and seed as columns, so the table is built

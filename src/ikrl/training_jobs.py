@@ -54,7 +54,7 @@ def train_sac_job(
 
     _remove_killed_writes(outs)
     resume = resume_path(outs[0].parent)  # beside the outputs, not one of them: survives a rerun
-    common = {"env_kwargs": env_kwargs, "make_actor": make_actor, "resume": resume,
+    common: dict[str, Any] = {"env_kwargs": env_kwargs, "make_actor": make_actor, "resume": resume,
               "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run),
               "learning_curve": learning_curve}  # fmt: skip
     if not population:
@@ -101,7 +101,11 @@ def train_latent_job(
     _remove_killed_writes(outs)
     out_dirs = [out.parent for out in outs]
     resume = resume_path(out_dirs[0])  # the first seed's directory holds a population's state
-    common = {"resume": resume, "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run)}
+    common: dict[str, Any] = {
+        "resume": resume,
+        "checkpoint_interval": checkpoint_interval,
+        "on_resume": report_resume(run),
+    }
     # per job, not per seed: a failed job leaves no seed's checkpoints or history (the resume states stay)
     written = [*(d / name for d in out_dirs for name in ("best.pt", "last.pt")), *histories]
     with all_or_nothing(written):

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Literal, TypeGuard, overload
 
 import numpy as np
 
 
-def is_int(value: Any) -> bool:
+def is_int(value: Any) -> TypeGuard[int]:
     """An integer that is not a bool (Python or numpy)."""
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
@@ -29,6 +29,10 @@ def is_real(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
+@overload
+def require_int(name: str, value: Any, minimum: int | None = None, *, allow_none: Literal[False] = False) -> int: ...
+@overload
+def require_int(name: str, value: Any, minimum: int | None = None, *, allow_none: bool) -> int | None: ...
 def require_int(name: str, value: Any, minimum: int | None = None, *, allow_none: bool = False) -> int | None:
     """``value`` as an int, if it is an integer ``>= minimum`` (or None where ``allow_none``)."""
     if allow_none and value is None:

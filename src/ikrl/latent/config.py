@@ -130,7 +130,9 @@ class LatentConfig:
                   "kl_loss_weight": {"at_least": 0}, "reconstruction_loss_weight": {"at_least": 0},
                   "distance_loss_weight": {"at_least": 0}, "imitation_loss_weight": {"at_least": 0}}  # fmt: skip
         for name, bound in bounds.items():
-            object.__setattr__(self, name, require_real(f"LatentConfig.{name}", getattr(self, name), **bound))
+            value = require_real(f"LatentConfig.{name}", getattr(self, name),
+                                 greater_than=bound.get("greater_than"), at_least=bound.get("at_least"))  # fmt: skip
+            object.__setattr__(self, name, value)
         if not self.action_min < self.action_max:
             raise ValueError(f"LatentConfig.action_min must be < action_max, got {self.action_min}, {self.action_max}")
         for name in ("shuffle", "postprocess"):

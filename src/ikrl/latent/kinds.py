@@ -20,7 +20,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ikrl.latent.models import LatentModel
 
 
 def _resolve(reference: str) -> Any:
@@ -62,7 +65,7 @@ class LatentKind:
         object.__setattr__(self, "thesis_settings", MappingProxyType(dict(self.thesis_settings)))
 
     @cached_property
-    def model_class(self) -> type:
+    def model_class(self) -> type[LatentModel]:
         return _resolve(self.model_class_ref)
 
     @cached_property

@@ -31,7 +31,7 @@ postprocess=...)``; both are differentiable in every input.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numpy as np
 import torch
@@ -162,7 +162,8 @@ class CVAE(nn.Module):
     @classmethod
     def from_config(cls, config: LatentConfig) -> CVAE:
         """A freshly initialised VAE of ``config`` (uses torch's global generator)."""
-        return cls(config.n_joints, config.latent_dim, config.encoder_hidden, config.decoder_hidden,
+        latent_dim = cast(int, config.latent_dim)  # a VAE's config has one (LatentConfig checks it)
+        return cls(config.n_joints, latent_dim, config.encoder_hidden, config.decoder_hidden,
                    **_common_arguments(config))  # fmt: skip
 
     def encode(self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

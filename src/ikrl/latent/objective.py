@@ -159,7 +159,8 @@ def check_finite(terms: Mapping[str, float | torch.Tensor], epoch: int, split: s
     """Raise :class:`NonFiniteLossError` for the first NaN / infinite term (in ``_GUARD_ORDER``)."""
     for k in _GUARD_ORDER:
         if k in terms:
-            value = float(terms[k].detach()) if isinstance(terms[k], torch.Tensor) else float(terms[k])
+            term = terms[k]
+            value = float(term.detach()) if isinstance(term, torch.Tensor) else float(term)
             if not math.isfinite(value):
                 raise NonFiniteLossError(epoch, k, value, split)
 

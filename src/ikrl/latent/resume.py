@@ -38,7 +38,8 @@ def check_batching(path: str | os.PathLike, batching: str) -> None:
     path = Path(path)
     if not path.exists():
         return
-    wrote = {POPULATION_FORMAT: "stacked", FORMAT: "sequential"}.get(common.load_state_any(path).get("format"))
+    writers: dict[Any, str] = {POPULATION_FORMAT: "stacked", FORMAT: "sequential"}
+    wrote = writers.get(common.load_state_any(path).get("format"))
     if wrote is not None and wrote != batching:
         raise ValueError(
             f"{path} is the resume state of a {wrote} latent job (latent.batching: {wrote}), this job trains "

@@ -152,8 +152,9 @@ def train_latent(
             best_val, best_epoch, best_state = loop["best_val"], loop["best_epoch"], loop["best_state"]
             if on_resume is not None:
                 on_resume(info)
-            for row in history if logger is not None else ():  # the new run's metrics cover the whole history
-                logger.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=row["epoch"])
+            if logger is not None:  # the new run's metrics cover the whole history
+                for row in history:
+                    logger.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=row["epoch"])
         bar = tqdm(total=config.num_epochs, initial=start_epoch, disable=not show_progress(progress),
                    file=sys.stderr, desc=f"{config.kind} N={config.n_joints}", mininterval=1.0)  # fmt: skip
         try:

@@ -308,7 +308,8 @@ class BufferedMetrics:
     """Collects per-episode metrics and writes them in batches (one store write per ``every`` rows)."""
 
     def __init__(self, run: Run, every: int = 50) -> None:
-        self.run, self.every, self.rows = run, every, []
+        self.run, self.every = run, every
+        self.rows: list[tuple[int, dict[str, float]]] = []
 
     def log_metrics(self, metrics: Mapping[str, float], step: int | None = None) -> None:
         self.rows.append((step or 0, dict(metrics)))

@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 try:
     import fcntl
 except ImportError:  # Windows
-    fcntl = None
+    fcntl = None  # type: ignore[assignment]  # the module or None: callers test for None
 
 if TYPE_CHECKING:
     from mlflow import MlflowClient
@@ -214,7 +214,7 @@ def _describe(error: object, timeout: float) -> str:
 # -------------------------------------------------------------------------- retry
 
 
-def _is_locked_error(exc: BaseException) -> bool:
+def _is_locked_error(exc: BaseException | str) -> bool:
     return any(marker in str(exc).lower() for marker in _LOCK_MARKERS)
 
 
