@@ -631,8 +631,8 @@ def draw_solved_ratio(table: pd.DataFrame, title: str = "") -> plt.Figure:
         if "thesis_solved_ratio" in rows and rows["thesis_solved_ratio"].notna().any():
             ax.plot(n, rows["thesis_solved_ratio"], "o", mfc="none", color=colour, ms=8, mew=1.0)
     ax.plot([], [], "o", mfc="none", color="grey", ms=8, label="thesis (one seed), same colour")
-    ns = sorted(table["n_joints"].unique())
-    ax.set_xticks(ns, [str(n) for n in ns])
+    ticks = sorted(table["n_joints"].unique())
+    ax.set_xticks(ticks, [str(n) for n in ticks])
     ax.set_ylim(-0.03, 1.03)
     ax.set_xlabel("number of joints N")
     ax.set_ylabel("solved ratio on the polar grid")

@@ -225,6 +225,7 @@ def _check_reused_selection(config: Config) -> None:
     for variant, n in needed:
         try:
             checkpoint = selected_checkpoint(table, variant, n)
+            assert variant.latent_kind is not None  # a variant that uses a latent model names its kind
             frozen_model_actor_factory(checkpoint, kind=variant.latent_kind, n_joints=n, latent_dim=variant.latent_dim,
                                        position_scale=segment_length * n, segment_length=segment_length)  # fmt: skip
         except (ValueError, OSError) as error:

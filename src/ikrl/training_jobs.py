@@ -137,7 +137,8 @@ def train_latent_job(
         run.log_metrics({"population_size": len(seeds),
                          "wall_seconds": sum(seconds) if batching == "sequential" else seconds[0]})  # fmt: skip
     for state in resume_files(resume, out_dirs, batching if population else "stacked"):
-        discard(state)
+        if state is not None:  # never here: the job always has a resume path
+            discard(state)
     return [Path(result.best_checkpoint) for result in results]
 
 

@@ -137,6 +137,7 @@ def objective_terms(
     loss = config.reconstruction_loss_weight * reconstruction
     terms["reconstruction"] = reconstruction
     if mu is not None:
+        assert log_sigma is not None  # a VAE gives both
         mu, log_sigma = mu.float(), log_sigma.float()
         kl = kl_divergence(mu, log_sigma)
         loss = loss + config.kl_loss_weight * kl
