@@ -46,6 +46,9 @@ from ikrl.sac.train import SACTrainer, train_sac
 
 __all__ = [
     "ACTOR_TYPES",
+    "SCHEDULES",
+    "STATS",
+    "THESIS_TARGET_ENTROPY",
     "Actor",
     "Batch",
     "Checkpoint",
@@ -58,11 +61,8 @@ __all__ = [
     "SACAgent",
     "SACConfig",
     "SACTrainer",
-    "SCHEDULES",
-    "STATS",
     "SquashedGaussian",
     "SuperActor",
-    "THESIS_TARGET_ENTROPY",
     "TrainingResult",
     "TwinQ",
     "UpdateStats",

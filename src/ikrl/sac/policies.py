@@ -27,6 +27,7 @@ tested against these), else through ``forward``.
 from __future__ import annotations
 
 import abc
+import itertools
 import math
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -58,7 +59,7 @@ class MLP(nn.Module):
     def __init__(self, in_dim: int, hidden: tuple[int, ...] | list[int], out_dim: int, activation: str = "relu"):
         super().__init__()
         sizes = [int(in_dim), *(int(h) for h in hidden), int(out_dim)]
-        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in itertools.pairwise(sizes))
         self.activation = activation
         self._act = _ACTIVATION_FNS[activation]
 
@@ -254,7 +255,7 @@ class EnsembleMLP(nn.Module):
         sizes = [int(in_dim), *(int(h) for h in hidden), int(out_dim)]
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
-        for a, b in zip(sizes[:-1], sizes[1:]):
+        for a, b in itertools.pairwise(sizes):
             bound = 1.0 / math.sqrt(a)
             self.weights.append(nn.Parameter(torch.empty(self.n, a, b).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(self.n, 1, b).uniform_(-bound, bound)))

@@ -39,7 +39,6 @@ import torch
 
 from ikrl import resume as common
 from ikrl.env import SeededArms, validate_env_args
-from ikrl.grid import check_seeds
 from ikrl.sac import numpy_acting
 from ikrl.sac.agent import STATS
 from ikrl.sac.buffer import ReplayBuffer
@@ -64,6 +63,7 @@ from ikrl.sac.loop import (
 from ikrl.sac.relabel import Relabeller
 from ikrl.sac.stacked import PopulationAgent
 from ikrl.tracking import MetricsLogger
+from ikrl.validation import check_seeds
 
 
 class EpisodesInProgress:
@@ -213,7 +213,7 @@ class PopulationTrainer:
                 "episode": self.episode.tolist(),
                 "env_steps": self.env_steps.tolist(),
                 "updates": self.updates.tolist(),
-            },  # fmt: skip
+            },
             "rows": [[dict(row) for row in rows] for rows in self.rows],
             "in_progress": {
                 "obs": torch.from_numpy(self.obs.copy()),
