@@ -8,20 +8,22 @@ base. Unsolved cells are grey with a cross.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import matplotlib
 
 matplotlib.use("Agg")  # files only; never needs a display
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.colors import LogNorm  # noqa: E402
-from matplotlib.ticker import FuncFormatter  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.colors import LogNorm
+from matplotlib.projections.polar import PolarAxes
+from matplotlib.ticker import FuncFormatter
 
-from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file  # noqa: E402
-from ikrl.io import atomic_output, numpy_load_error, read_table  # noqa: E402
-from ikrl.kinematics import joint_positions  # noqa: E402
+from ikrl.evaluate import Evaluation, PolarGrid, read_evaluation_file
+from ikrl.io import atomic_output, numpy_load_error, read_table
+from ikrl.kinematics import joint_positions
 
 DPI = 120
 
@@ -64,7 +66,7 @@ def polar_heatmap(
     theta_edges = _cell_edges(grid.angles, 2 * np.pi)
     radius_edges = _cell_edges(grid.radii, grid.max_radius)
     fig = plt.figure(figsize=(6.4, 5.4))
-    ax = fig.add_subplot(projection="polar")
+    ax = cast(PolarAxes, fig.add_subplot(projection="polar"))
     shown = np.ma.masked_where(unsolved, values) if grey_unsolved else values
     mesh = ax.pcolormesh(theta_edges, radius_edges, shown, cmap=cmap, vmin=vmin, vmax=vmax, shading="flat")
     if unsolved.any():
@@ -221,7 +223,7 @@ def ccd_trajectory(
     ax.plot(path[:, 0], path[:, 1], ".-", color="tab:blue", ms=3, lw=1, label="end effector")
     for pose, style, name in ((positions[0], ":", "start pose"), (positions[-1], "-", "final pose")):
         ax.plot(pose[:, 0], pose[:, 1], style, marker="o", ms=4, color="black", lw=1.5, label=name)
-    ax.add_patch(plt.Circle(target, epsilon, color="tab:red", alpha=0.3))
+    ax.add_patch(plt.Circle((float(target[0]), float(target[1])), epsilon, color="tab:red", alpha=0.3))
     ax.plot(*target, "*", color="tab:red", ms=12, label=f"target ({target[0]:g}, {target[1]:g})")
     ax.set_aspect("equal")
     margin = 0.1 * total
@@ -629,8 +631,8 @@ def draw_solved_ratio(table: pd.DataFrame, title: str = "") -> plt.Figure:
         if "thesis_solved_ratio" in rows and rows["thesis_solved_ratio"].notna().any():
             ax.plot(n, rows["thesis_solved_ratio"], "o", mfc="none", color=colour, ms=8, mew=1.0)
     ax.plot([], [], "o", mfc="none", color="grey", ms=8, label="thesis (one seed), same colour")
-    ns = sorted(table["n_joints"].unique())
-    ax.set_xticks(ns, [str(n) for n in ns])
+    ticks = sorted(table["n_joints"].unique())
+    ax.set_xticks(ticks, [str(n) for n in ticks])
     ax.set_ylim(-0.03, 1.03)
     ax.set_xlabel("number of joints N")
     ax.set_ylabel("solved ratio on the polar grid")

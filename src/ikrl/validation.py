@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Literal, TypeGuard, overload
 
 import numpy as np
 
 
-def is_int(value: Any) -> bool:
+def is_int(value: Any) -> TypeGuard[int]:
     """An integer that is not a bool (Python or numpy)."""
     return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
@@ -29,6 +29,10 @@ def is_real(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
+@overload
+def require_int(name: str, value: Any, minimum: int | None = None, *, allow_none: Literal[False] = False) -> int: ...
+@overload
+def require_int(name: str, value: Any, minimum: int | None = None, *, allow_none: bool) -> int | None: ...
 def require_int(name: str, value: Any, minimum: int | None = None, *, allow_none: bool = False) -> int | None:
     """``value`` as an int, if it is an integer ``>= minimum`` (or None where ``allow_none``)."""
     if allow_none and value is None:
@@ -159,6 +163,22 @@ def _check_finite(config: Any, node: Any, path: list) -> None:
     items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
     for key, value in items:
         _check_finite(config, value, [*path, key])
+
+
+def check_seeds(seeds: Sequence[int]) -> list[int]:
+    """The population's seeds as ints; ValueError for none, a non-integer or a duplicate."""
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("a population needs at least one seed")
+    out = []
+    for seed in seeds:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seeds must be ints >= 0, got {seed!r}")
+        out.append(int(seed))
+    duplicates = sorted({s for s in out if out.count(s) > 1})
+    if duplicates:
+        raise ValueError(f"a population's seeds must differ; repeated: {duplicates}")
+    return out
 
 
 def check_workflow_config(config: dict[str, Any], schema: str | Any) -> None:

@@ -137,6 +137,7 @@ def objective_terms(
     loss = config.reconstruction_loss_weight * reconstruction
     terms["reconstruction"] = reconstruction
     if mu is not None:
+        assert log_sigma is not None  # a VAE gives both
         mu, log_sigma = mu.float(), log_sigma.float()
         kl = kl_divergence(mu, log_sigma)
         loss = loss + config.kl_loss_weight * kl
@@ -159,7 +160,8 @@ def check_finite(terms: Mapping[str, float | torch.Tensor], epoch: int, split: s
     """Raise :class:`NonFiniteLossError` for the first NaN / infinite term (in ``_GUARD_ORDER``)."""
     for k in _GUARD_ORDER:
         if k in terms:
-            value = float(terms[k].detach()) if isinstance(terms[k], torch.Tensor) else float(terms[k])
+            term = terms[k]
+            value = float(term.detach()) if isinstance(term, torch.Tensor) else float(term)
             if not math.isfinite(value):
                 raise NonFiniteLossError(epoch, k, value, split)
 
