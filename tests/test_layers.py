@@ -20,6 +20,8 @@ import ast
 import functools
 from pathlib import Path
 
+from import_graph import cycles
+
 SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = "ikrl"
 
@@ -104,28 +106,6 @@ def imports(module: str) -> tuple[tuple[str, str], ...]:
 def graph(kinds: set[str]) -> dict[str, set[str]]:
     """Who imports whom, by the imports of the given kinds, leaving out the listed upward calls."""
     return {m: {name for name, kind in imports(m) if kind in kinds and (m, name) not in UPWARD_CALLS} for m in MODULES}
-
-
-def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
-    """One cycle through each back edge a depth-first search finds (empty: the graph is acyclic)."""
-    found: list[list[str]] = []
-    state, path = dict.fromkeys(edges, "new"), []
-
-    def visit(node: str) -> None:
-        state[node] = "open"
-        path.append(node)
-        for nxt in sorted(edges[node]):
-            if state[nxt] == "open":
-                found.append([*path[path.index(nxt) :], nxt])
-            elif state[nxt] == "new":
-                visit(nxt)
-        path.pop()
-        state[node] = "done"
-
-    for node in sorted(edges):
-        if state[node] == "new":
-            visit(node)
-    return found
 
 
 def test_the_cycle_finder_finds_a_cycle():

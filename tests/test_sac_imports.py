@@ -9,6 +9,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+from import_graph import cycles
+
 SAC = Path(__file__).resolve().parents[1] / "src" / "ikrl" / "sac"
 PACKAGE = "ikrl.sac"
 MODULES = {f"{PACKAGE}.{path.stem}" if path.stem != "__init__" else PACKAGE: path for path in SAC.glob("*.py")}
@@ -36,32 +38,6 @@ def imports(module: str) -> list[tuple[str, list[str]]]:
 
 def graph() -> dict[str, set[str]]:
     return {module: {name for name, _ in imports(module) if name in MODULES} - {module} for module in MODULES}
-
-
-def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
-    """One cycle through each back edge a depth-first search finds (empty: the graph is acyclic)."""
-    found, state, path = [], dict.fromkeys(edges, "new"), []
-
-    def visit(node: str) -> None:
-        state[node] = "open"
-        path.append(node)
-        for nxt in sorted(edges[node]):
-            if state[nxt] == "open":
-                found.append([*path[path.index(nxt) :], nxt])
-            elif state[nxt] == "new":
-                visit(nxt)
-        path.pop()
-        state[node] = "done"
-
-    for node in sorted(edges):
-        if state[node] == "new":
-            visit(node)
-    return found
-
-
-def test_the_cycle_finder_finds_a_cycle():
-    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c", "a"]]
-    assert cycles({"a": {"b"}, "b": set(), "c": {"a", "b"}}) == []
 
 
 def test_the_sac_modules_import_each_other_without_cycles():
