@@ -3,11 +3,15 @@
 Trains a config's SAC variant at one N as one population of seeds (``config/config.yaml``'s budget unless another
 config is given), once per setting — ``NAME=JSON``, SACConfig fields over the config's hyperparameters, ``ref={}``
 for the config as it is — and prints each seed's solved ratio on ``--targets`` targets drawn by eq. 4.4 from their
-own generator (seed ``--target-seed``), reached from the stretched zero pose in the env's 400 steps. Nothing is
-written but a JSON of the numbers (default analyses/results/screen_sac_setting.json, not committed).
+own generator (seed ``--target-seed``), reached from the stretched zero pose in the env's 400 steps; with
+``--grid-size G`` on the G x G polar grid instead (``ikrl.evaluate.evaluate_policy``, Table 6.1's protocol). Each
+setting's line also gives the population's training time in wall and CPU seconds (this process's, all threads).
+Nothing is written but a JSON of the numbers (default analyses/results/screen_sac_setting.json, not committed).
 
     python analyses/screen_sac_setting.py --n-joints 10 ref={} critic256='{"critic_hidden": [256, 256]}'
     python analyses/screen_sac_setting.py --config config/smoke.yaml --n-joints 2 --seeds 0 ref={}   # in seconds
+    python analyses/screen_sac_setting.py --variant baseline_her_gamma0 --grid-size 9 --n-joints 20 ref={} \
+        kin='{"critic_features": "kinematic"}' learned='{"critic_features": "learned"}'
 
 It trains through ``ikrl.sac.population.train_population`` and reads the policies back with
 ``ikrl.sac.checkpoint.policy_from_checkpoint``.
@@ -27,6 +31,7 @@ import numpy as np
 import yaml
 
 from ikrl import ENV_ID
+from ikrl.evaluate import evaluate_policy
 from ikrl.grid import sac_hyperparameters
 from ikrl.sac.checkpoint import policy_from_checkpoint
 from ikrl.sac.population import train_population
@@ -63,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--targets", type=int, default=289)
     parser.add_argument("--target-seed", type=int, default=999)
+    parser.add_argument("--grid-size", type=int, default=None, help="score on this polar grid, not eq. 4.4 targets")
     parser.add_argument("--out", type=Path, default=ROOT / "analyses/results/screen_sac_setting.json")
     args = parser.parse_args(argv)
     settings = {}
@@ -80,20 +86,31 @@ def main(argv: list[str] | None = None) -> int:
     results = {}
     for name, overrides in settings.items():
         sac = sac_config(args.variant, {**sac_hyperparameters(config, args.n_joints), **overrides})
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         with tempfile.TemporaryDirectory() as tmp:
             checkpoints = [Path(tmp) / f"seed{s}.pt" for s in args.seeds]
             train_population(sac, args.n_joints, args.seeds, env_kwargs=env_kwargs, checkpoints=checkpoints)
-            seconds = time.perf_counter() - start
-            solved = [solved_ratio(c, args.n_joints, targets, config["env"]["n_time_steps"]) for c in checkpoints]
+            seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - start_cpu
+            if args.grid_size is None:
+                solved = [solved_ratio(c, args.n_joints, targets, config["env"]["n_time_steps"]) for c in checkpoints]
+            else:
+                solved = [evaluate_policy(policy_from_checkpoint(c), args.n_joints, grid_size=args.grid_size,
+                                          n_time_steps=config["env"]["n_time_steps"]).solved_ratio
+                          for c in checkpoints]  # fmt: skip
         results[name] = {
             "overrides": json.dumps(overrides),
             "solved": solved,
             "mean": float(np.mean(solved)),
             "seconds": seconds,
+            "cpu_seconds": cpu_seconds,
         }
+        scored = (
+            f"{args.targets} eq. 4.4 targets"
+            if args.grid_size is None
+            else f"the {args.grid_size} x {args.grid_size} grid"
+        )
         print(f"{name} {json.dumps(overrides)}: solved {np.mean(solved):.3f} ({' '.join(f'{v:.2f}' for v in solved)}) "
-              f"on {args.targets} eq. 4.4 targets; trained in {seconds:.0f} s", flush=True)  # fmt: skip
+              f"on {scored}; trained in {seconds:.0f} s ({cpu_seconds:.0f} CPU s)", flush=True)  # fmt: skip
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results}, indent=2))
     return 0

@@ -103,18 +103,21 @@ def test_perfect_critic_trains_and_evaluates_each_n_and_seed(tmp_path, capsys):
     assert all(0 <= r["solved_ratio"] <= 1 and len(r["solved_ratio_by_quarter"]) == 4 for r in results)
 
 
-def test_screen_sac_setting_trains_each_setting_and_scores_each_seed(tmp_path, capsys):
+@pytest.mark.parametrize("scoring", [["--targets", "4"], ["--grid-size", "2"]], ids=["targets", "grid"])
+def test_screen_sac_setting_trains_each_setting_and_scores_each_seed(tmp_path, capsys, scoring):
     out = tmp_path / "screen.json"
     # the smoke config's budget, cut to two 100-step episodes of small networks
     short = {"n_episodes": 2, "actor_hidden": [16], "critic_hidden": [16]}
     argv = ["--config", str(PROJECT / "config/smoke.yaml"), "--variant", "baseline", "--n-joints", "2",
-            "--seeds", "0", "1", "--targets", "4", f"ref={json.dumps(short)}",
+            "--seeds", "0", "1", *scoring, f"ref={json.dumps(short)}",
             f"batch16={json.dumps({**short, 'batch_size': 16})}", "--out", str(out)]  # fmt: skip
     assert analysis("screen_sac_setting").main(argv) == 0
-    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()] == ["ref", "batch16"]
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == ["ref", "batch16"]
+    assert ("the 2 x 2 grid" if "--grid-size" in scoring else "4 eq. 4.4 targets") in lines[0]
     results = json.loads(out.read_text())["results"]
     assert list(results) == ["ref", "batch16"] and json.loads(results["batch16"]["overrides"])["batch_size"] == 16
-    assert all(len(r["solved"]) == 2 and 0 <= r["mean"] <= 1 for r in results.values())
+    assert all(len(r["solved"]) == 2 and 0 <= r["mean"] <= 1 and r["cpu_seconds"] > 0 for r in results.values())
 
 
 def test_screen_sac_setting_refuses_a_setting_without_json(capsys):

@@ -9,7 +9,14 @@ import torch
 from ikrl.env import PlanarArmEnv, validate_env_args
 from ikrl.sac import SACConfig, TwinQ
 from ikrl.sac.checkpoint import load_checkpoint
-from ikrl.sac.critic_features import NextEndEffector, critic_features
+from ikrl.sac.critic_features import (
+    LearnedNextEndEffector,
+    NextEndEffector,
+    critic_features,
+    features_from_dict,
+    model_target,
+)
+from ikrl.sac.policies import critic_input
 from ikrl.sac.population import train_population
 
 ARMS = [
@@ -117,3 +124,223 @@ def test_a_kinematic_critic_learns_ten_joints_faster(learning_seeds, record_prop
     record_property("measured", solved)
     record_property("bound", "mean >= 0.55")
     assert np.mean(solved) >= 0.55, solved
+
+
+# ---------------------------------------------------------------------- the learned forward model ("learned")
+
+LEARNED_ENV = {"n_time_steps": 30}
+
+
+def learned(**changes) -> SACConfig:
+    settings = {"critic_features": "learned", "actor_hidden": [32], "critic_hidden": [32], "model_hidden": [32],
+                "n_episodes": 5, "start_buffer_size": 50, "train_iterations": 5, "gamma": 0.0,
+                "relabel": {"k": 4}}  # fmt: skip
+    return SACConfig(**{**settings, **changes})
+
+
+def transitions(n_joints: int, count: int, seed: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(obs, action, next_obs) of ``count`` uniformly random actions from random poses (the env's own step)."""
+    env = PlanarArmEnv(n_joints=n_joints, n_time_steps=10**6)
+    rng = np.random.default_rng(seed)
+    rows = []
+    obs, _ = env.reset(seed=seed)
+    for i in range(count):
+        if i % 20 == 0:
+            obs, _ = env.reset(options={"angles": rng.uniform(0, 2 * np.pi, n_joints)})
+        action = rng.uniform(-1, 1, n_joints).astype(np.float32)
+        next_obs, *_ = env.step(action)
+        rows.append((obs, action, next_obs))
+        obs = next_obs
+    return tuple(torch.from_numpy(np.stack(column)) for column in zip(*rows))
+
+
+def test_the_learned_model_fits_the_replay_data_within_sac_updates():
+    """300 SACAgent updates on a fixed buffer of random transitions (N = 3, a [64, 64] model, batches of 64): the
+    model's MSE on held-out transitions falls below 0.15 of where it started and of predicting no move, and the
+    critics' ee' comes within 0.3 (mean, units of the segment length) of the kinematic one. Measured (init seeds
+    0, 1): 0.055 / 0.066 of the start, 0.069 / 0.067 of no move, 0.14 / 0.14 from the kinematic features."""
+    from ikrl.sac.buffer import Batch
+    from ikrl.sac.loop import runtime, seeded_run
+
+    env_config = validate_env_args(3)
+    config = learned(batch_size=64, model_hidden=[64, 64])
+    agent = seeded_run(0, config, 7, 3, env_config=env_config).agent
+    model = agent.model
+    assert model is agent.critic.features is agent.critic_target.features
+    obs, action, next_obs = transitions(3, 2000, seed=1)
+    held_out = transitions(3, 500, seed=2)
+    reward = torch.zeros(len(obs))
+    with torch.no_grad():
+        before = float(model.loss(*held_out))
+    rng = np.random.default_rng(0)
+    with runtime(config):  # one thread: the tiny update pays for more
+        for _ in range(300):
+            i = torch.from_numpy(rng.integers(0, len(obs), 64))
+            agent.update(Batch(obs[i], action[i], reward[i], reward[i], next_obs[i]))
+    with torch.no_grad():
+        after = float(model.loss(*held_out))
+        no_move = float(model_target(held_out[0], held_out[2], model.reach).square().mean())
+        truth = critic_features("kinematic", env_config)(held_out[0], held_out[1])
+        gap = float((model(held_out[0], held_out[1]) - truth).abs().mean())
+    assert after < 0.15 * before and after < 0.15 * no_move and gap < 0.3, (before, after, no_move, gap)
+
+
+def test_the_learned_critics_input_has_the_kinematic_layout():
+    """concat(obs, action, ee', ee' - target), 4 + N + N + 4 wide, with ee' = ee + reach * f's move."""
+    env_config = validate_env_args(4, segment_length=0.5)
+    config = learned()
+    critic = TwinQ.from_config(8, 4, config, env_config)
+    kinematic = TwinQ.from_config(8, 4, config.replace(critic_features="kinematic"), env_config)
+    assert isinstance(critic.features, LearnedNextEndEffector) and critic.features.reach == pytest.approx(2.0)
+    assert critic.net.weights[0].shape == kinematic.net.weights[0].shape == (2, 8 + 4 + 4, 32)
+    obs, action, _ = transitions(4, 6, seed=0)
+    with torch.no_grad():
+        x = critic_input(obs, action, critic.features)
+        ee = obs[:, 2:4] + 2.0 * critic.features.move(obs, action)
+    torch.testing.assert_close(x[:, :12], torch.cat((obs, action), dim=1), rtol=0, atol=0)
+    torch.testing.assert_close(x[:, 12:14], ee)
+    torch.testing.assert_close(x[:, 14:], ee - obs[:, :2])
+
+
+def test_the_actors_gradient_flows_through_the_model_whose_weights_only_its_own_loss_moves():
+    """Through the critics' features the action has f's Jacobian and f's weights no gradient; an update moves
+    f exactly as one Adam step on its own loss does (the critic and actor steps leave it where that puts it)."""
+    import copy
+
+    from ikrl.sac.buffer import Batch
+    from ikrl.sac.loop import seeded_run
+    from ikrl.sac.optim import FlatAdam, FlatParameters
+
+    agent = seeded_run(0, learned(), 7, 3, env_config=validate_env_args(3)).agent
+    model = agent.model
+    obs, action, next_obs = transitions(3, 32, seed=0)
+    action = action.clone().requires_grad_(True)
+    q = agent.critic.min_q(obs, action).sum()
+    q.backward()
+    assert all(p.grad is None or not p.grad.any() for p in model.parameters())
+    jacobian = torch.autograd.functional.jacobian(lambda a: model.move(obs[:1], a)[0], action[:1].detach())[:, 0]
+    features_jacobian = torch.autograd.functional.jacobian(lambda a: model(obs[:1], a)[0, :2], action[:1].detach())
+    torch.testing.assert_close(features_jacobian[:, 0], model.reach * jacobian)
+    assert action.grad.abs().sum() > 0
+
+    alone = copy.deepcopy(model)
+    adam = FlatAdam(FlatParameters(alone.parameters()), agent.config.lr_model)
+    adam.zero_grad()
+    alone.loss(obs, action.detach(), next_obs).backward()
+    adam.step()
+    reward = torch.zeros(32)
+    agent.update(Batch(obs, action.detach(), reward, reward, next_obs))
+    for mine, reference in zip(model.parameters(), alone.parameters()):
+        assert torch.equal(mine, reference)
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("schedule", ["episode", "step"])
+def test_a_learned_population_seed_is_its_single_run_and_independent_of_its_neighbours(schedule):
+    """Per seed the population's history, forward model and its Adam moments are the single-seed run's to float
+    tolerance (the replay rows' targets exactly); a seed alone and beside others: bit for bit."""
+    from ikrl.sac import SACTrainer
+    from ikrl.sac.population import PopulationTrainer
+
+    config = learned(schedule=schedule, update_every=2, gamma=0.98 if schedule == "step" else 0.0)
+    population = PopulationTrainer(config, 3, [0, 3], env_kwargs=LEARNED_ENV)
+    while not population.done:
+        population.advance()
+    population.sync_agents()
+    for s, seed in enumerate(population.seeds):
+        alone = SACTrainer(config, 3, seed, env_kwargs=LEARNED_ENV)
+        while not alone.done:
+            alone.run_episode()
+        counts = ["episode", "env_steps", "updates", "n_updates"]
+        assert population.history(s)[counts].equals(alone.history[counts]) and alone.updates > 0
+        np.testing.assert_array_equal(population.buffer.data[s, :, :2], alone.buffer.data[0, :, :2])
+        values = ["return", "critic_loss", "actor_loss", "q_value"]
+        np.testing.assert_allclose(population.history(s)[values].to_numpy(), alone.history[values].to_numpy(),
+                                   rtol=2e-3, atol=2e-4)  # fmt: skip
+        mine, theirs = population.agents[s], alone.agent
+        for x, y in zip(mine.model.parameters(), theirs.model.parameters()):
+            torch.testing.assert_close(x, y, rtol=1e-3, atol=1e-5)
+        torch.testing.assert_close(mine.model_optimizer.exp_avg_sq, theirs.model_optimizer.exp_avg_sq,
+                                   rtol=1e-2, atol=1e-9)  # fmt: skip
+        assert mine.model_optimizer.step_count == theirs.model_optimizer.step_count == alone.updates
+    beside = train_population(config, 3, [3], env_kwargs=LEARNED_ENV)[0]
+    assert beside.history.equals(population.history(1))
+    for x, y in zip(beside.agent.model.parameters(), population.agents[1].model.parameters()):
+        assert torch.equal(x, y)
+
+
+@pytest.mark.numerics
+def test_learned_runs_resume_bit_identically_and_checkpoints_carry_the_model(tmp_path):
+    """A single run and a population resumed from a state saved mid-run end as uninterrupted ones (histories,
+    the model's weights and Adam state, bit for bit); a population seed's checkpoint rebuilds its model."""
+    from ikrl.sac import SACTrainer, load_checkpoint
+    from ikrl.sac import resume as sac_resume
+
+    config = learned(n_episodes=4)
+
+    def single(resume_after: int | None) -> SACTrainer:
+        trainer = SACTrainer(config, 2, 5, env_kwargs=LEARNED_ENV)
+        for _ in range(resume_after or 0):
+            trainer.run_episode()
+        if resume_after is not None:
+            sac_resume.save(trainer, tmp_path / "single.pt")
+            trainer = SACTrainer(config, 2, 5, env_kwargs=LEARNED_ENV)
+            sac_resume.load(trainer, tmp_path / "single.pt")
+        while not trainer.done:
+            trainer.run_episode()
+        return trainer
+
+    def assert_same_agent(a, b) -> None:
+        for x, y in zip(a.model.parameters(), b.model.parameters(), strict=True):
+            assert torch.equal(x, y)
+        assert a.model_optimizer.state_dict().keys() == b.model_optimizer.state_dict().keys()
+        for key, value in a.model_optimizer.state_dict().items():
+            other = b.model_optimizer.state_dict()[key]
+            assert torch.equal(value, other) if isinstance(value, torch.Tensor) else value == other
+
+    reference, resumed = single(None), single(3)
+    assert resumed.history.equals(reference.history) and reference.agent.model_optimizer.step_count > 0
+    assert_same_agent(resumed.agent, reference.agent)
+
+    class Kill(Exception):
+        pass
+
+    class KillAt:
+        def log_metrics(self, metrics, step=None):
+            if step == 4:
+                raise Kill
+
+    state, checkpoints = tmp_path / "population.pt", [tmp_path / "seed0.pt", tmp_path / "seed1.pt"]
+    uninterrupted = train_population(config, 2, [0, 1], env_kwargs=LEARNED_ENV, checkpoints=checkpoints)
+    with pytest.raises(Kill):
+        train_population(config, 2, [0, 1], env_kwargs=LEARNED_ENV, resume=state, checkpoint_interval=3,
+                         loggers=[KillAt(), None])  # fmt: skip
+    again = train_population(config, 2, [0, 1], env_kwargs=LEARNED_ENV, resume=state, checkpoint_interval=3)
+    for a, b in zip(uninterrupted, again):
+        assert a.history.equals(b.history)
+        assert_same_agent(a.agent, b.agent)
+    loaded = load_checkpoint(checkpoints[1]).agent
+    assert loaded.critic.features.to_dict() == {"kind": "learned", "n_joints": 2, "hidden": [32], "reach": 2.0}
+    assert loaded.critic_target.features is loaded.model
+    assert_same_agent(loaded, uninterrupted[1].agent)
+    obs, action, _ = transitions(2, 5, seed=0)
+    with torch.no_grad():
+        torch.testing.assert_close(loaded.critic(obs, action), uninterrupted[1].agent.critic(obs, action))
+
+
+def test_the_learned_variants_are_the_kinematic_ones_with_the_learned_model():
+    from ikrl.variants import POLICY_VARIANTS, sac_config
+
+    thesis = {"gamma": 0.98, "target_entropy": -40.0, "schedule": "episode"}
+    for row in ("baseline", "latent_4", "super_distance"):
+        config = sac_config(f"{row}_her_gamma0_learned", thesis)
+        assert config == sac_config(f"{row}_her_gamma0_kinematic", thesis).replace(critic_features="learned")
+        assert (config.model_hidden, config.lr_model) == ((128, 128), 1e-3)
+        assert POLICY_VARIANTS[f"{row}_her_gamma0_learned"].actor == POLICY_VARIANTS[row].actor
+    assert SACConfig().critic_features == "none"
+    with pytest.raises(ValueError, match="model_hidden"):
+        SACConfig(model_hidden=[0])
+    with pytest.raises(ValueError, match="lr_model"):
+        SACConfig(lr_model=0.0)
+    with pytest.raises(ValueError, match="kind 'other'"):
+        features_from_dict({"kind": "other"})

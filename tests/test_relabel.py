@@ -247,15 +247,16 @@ def test_variant_overrides_apply_over_the_config():
 @pytest.mark.parametrize("row", ["latent_2", "latent_4", "latent_8", "latent_imitation_4", "super_distance",
                                  "super_imitation"])  # fmt: skip
 def test_each_latent_row_with_the_sound_agent_keeps_its_model_and_takes_the_baselines_settings(row):
-    """<row>_her_gamma0 / <row>_her_gamma0_kinematic: the row's actor and frozen model, the SAC settings of
-    baseline_her_gamma0 / baseline_her_gamma0_kinematic over the thesis's Table 9.3."""
+    """<row>_her_gamma0 / _kinematic / _learned: the row's actor and frozen model, the SAC settings of
+    baseline_her_gamma0 / _kinematic / _learned over the thesis's Table 9.3."""
     from pathlib import Path
 
     import yaml
 
     thesis = yaml.safe_load((Path(__file__).parents[1] / "config/thesis.yaml").read_text())["sac"]["hyperparameters"]
     base = POLICY_VARIANTS[row]
-    for suffix, critic_features in (("her_gamma0", "none"), ("her_gamma0_kinematic", "kinematic")):
+    for suffix, critic_features in (("her_gamma0", "none"), ("her_gamma0_kinematic", "kinematic"),
+                                    ("her_gamma0_learned", "learned")):  # fmt: skip
         variant = POLICY_VARIANTS[f"{row}_{suffix}"]
         assert (variant.actor, variant.latent_kind, variant.loss, variant.latent_dim) == (
             base.actor, base.latent_kind, base.loss, base.latent_dim)  # fmt: skip

@@ -63,10 +63,12 @@ THESIS_LATENT_ROWS = (
     PolicyVariant("super_imitation", "super imitation", "super", "supervised", "imitation"),
 )
 # A sound agent (not in the thesis; docs/findings.md): goal relabelling with a myopic critic, and with the
-# kinematic critic besides. Suffix -> (label suffix, SAC overrides); the baseline and every latent row get each.
+# kinematic critic besides, or with a critic that learns the next end effector from its replay data.
+# Suffix -> (label suffix, SAC overrides); the baseline and every latent row get each.
 SOUND_AGENT = {
     "her_gamma0": ("+ HER, gamma 0", {**HER, "gamma": 0.0}),
     "her_gamma0_kinematic": ("+ HER, gamma 0, kinematic critic", {**HER, "gamma": 0.0, "critic_features": "kinematic"}),
+    "her_gamma0_learned": ("+ HER, gamma 0, learned-model critic", {**HER, "gamma": 0.0, "critic_features": "learned"}),
 }
 
 
@@ -85,8 +87,9 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
         # goal relabelling: not in the thesis
         _BASELINE.with_overrides("baseline_her", "baseline + HER", **HER),
         _LATENT_4.with_overrides("latent_4_her", "latent 4 + HER", **HER),
-        # baseline_her_gamma0 and baseline_her_gamma0_kinematic (the kinematic critic: ikrl.sac.critic_features),
-        # and each latent row with the same agent: the thesis's question asked of a sound agent
+        # baseline_her_gamma0, baseline_her_gamma0_kinematic and baseline_her_gamma0_learned (the kinematic critic
+        # and the learned forward model's: ikrl.sac.critic_features), and each latent row with the same agent:
+        # the thesis's question asked of a sound agent
         *(variant for row in (_BASELINE, *THESIS_LATENT_ROWS) for variant in _sound(row)),
         # candidates for N = 20, where baseline_her_gamma0's critic has not seen the actions it should take (docs/findings.md)
         _BASELINE.with_overrides("baseline_her_gamma05", "baseline + HER, gamma 0.5", **HER, gamma=0.5),

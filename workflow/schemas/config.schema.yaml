@@ -114,9 +114,10 @@ properties:
           Not in the thesis: baseline_her, latent_4_her (goal relabelling), baseline_her_gamma0 /
           baseline_her_gamma05 (and gamma 0 / 0.5), baseline_her_gamma0_entropy_auto (and target
           entropy auto); baseline_her_gamma0_kinematic, baseline_kinematic (critics that also see the end
-          effector the action leads to, SACConfig.critic_features); <row>_her_gamma0 and
-          <row>_her_gamma0_kinematic for each latent and supervised row (the sound agent's settings with that
-          row's frozen model); the ablations of the thesis code's defects baseline_thesis_done,
+          effector the action leads to, SACConfig.critic_features); baseline_her_gamma0_learned (the same with
+          the end effector predicted by a forward model learned from the replay data); <row>_her_gamma0,
+          <row>_her_gamma0_kinematic and <row>_her_gamma0_learned for each latent and supervised row (the sound
+          agent's settings with that row's frozen model); the ablations of the thesis code's defects baseline_thesis_done,
           baseline_mean_acting; baseline_gamma0 / 05 / 09 (gamma 0, 0.5, 0.9); baseline_entropy_auto (target entropy auto). Each sets its SAC
           hyperparameters over sac.hyperparameters (ikrl.variants).
         type: array
@@ -128,7 +129,10 @@ properties:
                  super_distance_her_gamma0, super_imitation_her_gamma0,
                  latent_2_her_gamma0_kinematic, latent_4_her_gamma0_kinematic, latent_8_her_gamma0_kinematic,
                  latent_imitation_4_her_gamma0_kinematic, super_distance_her_gamma0_kinematic,
-                 super_imitation_her_gamma0_kinematic,
+                 super_imitation_her_gamma0_kinematic, baseline_her_gamma0_learned,
+                 latent_2_her_gamma0_learned, latent_4_her_gamma0_learned, latent_8_her_gamma0_learned,
+                 latent_imitation_4_her_gamma0_learned, super_distance_her_gamma0_learned,
+                 super_imitation_her_gamma0_learned,
                  baseline_thesis_done,
                  baseline_mean_acting, baseline_gamma0, baseline_gamma05, baseline_gamma09, baseline_entropy_auto]
         uniqueItems: true

@@ -2,6 +2,8 @@
 
 One update on a minibatch (s, a, r, s', terminated):
 
+0. Forward-model step (``critic_features="learned"`` only, ``ikrl.sac.critic_features``): the MSE of the
+   predicted end effector f(s, a) to the one s' recorded; one Adam step. Steps 1-3 see f after it.
 1. TD target (eq. 3.21), no gradient:
    ``y = r + gamma (1 - terminated) (min_j Q_targ_j(s', a') - alpha log pi(a'|s'))``, ``a' ~ pi(.|s')``.
    ``terminated`` (not ``done``): a truncated transition still bootstraps (docs/thesis.md §8.1).
@@ -28,6 +30,7 @@ import torch
 
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
+from ikrl.sac.critic_features import LearnedNextEndEffector
 from ikrl.sac.optim import FlatAdam, FlatParameters, ScalarAdam
 from ikrl.sac.policies import Actor, TwinQ
 
@@ -64,7 +67,9 @@ class SACAgent:
 
     The critics', the targets' and the actor's trainable parameters each live in one flat buffer
     (``ikrl.sac.optim.FlatParameters``), so zeroing gradients, Adam and the soft target update
-    are whole-buffer ops; log alpha is a Python float with a scalar Adam.
+    are whole-buffer ops; log alpha is a Python float with a scalar Adam. A learned forward model among
+    the critics' features (``model``) has a flat buffer and an Adam of its own, and the target critics
+    share it with the critics (it is no critic weight, so the soft update does not touch it).
     """
 
     def __init__(self, actor: Actor, critic: TwinQ, config: SACConfig) -> None:
@@ -77,16 +82,24 @@ class SACAgent:
         self.actor = actor
         self.critic = critic
         self.critic_target = copy.deepcopy(critic).requires_grad_(False)
+        features = critic.features
+        self.model = features if isinstance(features, LearnedNextEndEffector) else None
+        if self.model is not None:
+            self.critic_target.features = self.model  # the one model, not a frozen copy
         self.log_alpha = math.log(config.init_alpha)
         self.target_entropy = config.resolve_target_entropy(actor.output_dim)
         self.gamma, self.tau = float(config.gamma), float(config.tau)
         self._actor_flat = FlatParameters(p for p in actor.parameters() if p.requires_grad)
-        self._critic_flat = FlatParameters(critic.parameters())
-        self._target_flat = FlatParameters(self.critic_target.parameters(), with_grad=False)
+        self._critic_flat = FlatParameters(critic.net.parameters())
+        self._target_flat = FlatParameters(self.critic_target.net.parameters(), with_grad=False)
         self._actor_params = self._actor_flat.params
         self.critic_optimizer = FlatAdam(self._critic_flat, config.lr_q)
         self.actor_optimizer = FlatAdam(self._actor_flat, config.lr_actor)
         self.alpha_optimizer = ScalarAdam(config.lr_alpha) if config.learn_alpha else None
+        self.model_optimizer = None
+        if self.model is not None:
+            self._model_flat = FlatParameters(self.model.parameters())
+            self.model_optimizer = FlatAdam(self._model_flat, config.lr_model)
 
     @property
     def n_joints(self) -> int:
@@ -119,6 +132,13 @@ class SACAgent:
         obs, action, reward, terminated, next_obs = batch
         n = obs.shape[0]
         alpha = _exp(self.log_alpha)
+
+        # 0. Forward-model step (critic_features "learned"): fit f(s, a) to the end effector s' recorded.
+        if self.model is not None:
+            model_loss = self.model.loss(obs, action, next_obs)
+            self.model_optimizer.zero_grad()
+            model_loss.backward()
+            self.model_optimizer.step()
 
         # One actor pass for s (policy loss, with gradient) and s' (TD target, detached).
         sampled, log_prob = self.actor(torch.cat((obs, next_obs)))
@@ -171,6 +191,8 @@ class SACAgent:
         optimizers = {"critic": self.critic_optimizer.state_dict(), "actor": self.actor_optimizer.state_dict()}
         if self.alpha_optimizer is not None:
             optimizers["alpha"] = self.alpha_optimizer.state_dict()
+        if self.model_optimizer is not None:  # the model's weights are in the critic's state dict
+            optimizers["model"] = self.model_optimizer.state_dict()
         return {
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
@@ -191,3 +213,5 @@ class SACAgent:
             self.actor_optimizer.load_state_dict(optimizers["actor"])
         if self.alpha_optimizer is not None and "alpha" in optimizers:
             self.alpha_optimizer.load_state_dict(optimizers["alpha"])
+        if self.model_optimizer is not None and "model" in optimizers:
+            self.model_optimizer.load_state_dict(optimizers["model"])

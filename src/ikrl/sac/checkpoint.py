@@ -7,10 +7,12 @@ Layout (a dict; every value a tensor, str, int, float, bool, None, list or dict)
     actor_type       e.g. "gaussian"       actor_kwargs    what rebuilds the actor (Actor.init_kwargs)
     n_joints, obs_dim, action_dim, output_dim, target_entropy
     critic           {obs_dim, action_dim, hidden, activation, n_critics, features: None or
-                     NextEndEffector.to_dict() (SACConfig.critic_features "kinematic"; absent in older files)}
+                     NextEndEffector.to_dict() / LearnedNextEndEffector.to_dict() (SACConfig.critic_features
+                     "kinematic" / "learned"; absent in older files)}
     config           SACConfig.to_dict()
     seed, episodes_trained, env_steps, updates, env_kwargs
-    state            {actor, critic, critic_target: state dicts; log_alpha; optimizers: Adam state dicts}
+    state            {actor, critic, critic_target: state dicts (a learned forward model's weights in both, as
+                     features.*); log_alpha; optimizers: Adam state dicts (the model's as "model")}
 
 Writing goes through ``ikrl.io.atomic_output`` (a killed job leaves no complete-looking file).
 Reading refuses, with a ValueError naming the file: an unreadable or truncated file, a file that
@@ -33,7 +35,7 @@ import ikrl
 from ikrl.io import atomic_output, first_non_finite, load_weights_only
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.config import SACConfig
-from ikrl.sac.critic_features import NextEndEffector
+from ikrl.sac.critic_features import features_from_dict
 from ikrl.sac.policies import ACTOR_TYPES, Actor, DeterministicPolicy, TwinQ
 
 FORMAT = "ikrl.sac"
@@ -208,7 +210,7 @@ def load_checkpoint(
             critic_meta["hidden"],
             critic_meta["activation"],
             critic_meta["n_critics"],
-            features=None if features is None else NextEndEffector.from_dict(features),
+            features=None if features is None else features_from_dict(features),
         )
         agent = SACAgent(actor, critic, config)
         agent.load_state_dict(data["state"])

@@ -39,7 +39,7 @@ ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")
 BOOTSTRAP_MASKS = ("terminated", "thesis_done")
 EXPLORATIONS = ("sample", "mean")
 RELABEL_STRATEGIES = ("future",)
-CRITIC_FEATURES = ("none", "kinematic")
+CRITIC_FEATURES = ("none", "kinematic", "learned")
 
 THESIS_TARGET_ENTROPY = -40.0
 
@@ -54,9 +54,11 @@ class SACConfig:
             architecture only, the actor's; the critics mirror it ([128, 128]). Set [256, 256]
             for the usual SAC critics.
         activation: hidden activation of both (Table 9.3: ReLU).
-        critic_features: "none" (the thesis's: the critics see concat(s, a)) or "kinematic" (not in the
-            thesis): they also see the end effector the action puts the arm at and its offset to the target,
-            computed by the arm's forward kinematics (``ikrl.sac.critic_features``); the actor is unchanged.
+        critic_features: "none" (the thesis's: the critics see concat(s, a)), "kinematic" or "learned" (not in
+            the thesis): they also see the end effector the action puts the arm at and its offset to the target,
+            computed by the arm's forward kinematics ("kinematic") or predicted by a forward model learned from
+            the replay data ("learned"; ``ikrl.sac.critic_features``); the actor is unchanged.
+        model_hidden: "learned" only: hidden layer sizes of the forward model's ReLU MLP ([128, 128]).
         log_std_min, log_std_max: bounds of the policy's log standard deviation. The raw
             output is mapped smoothly into them, ``min + (max - min) * (tanh(x) + 1) / 2``
             (no dead gradient as with a hard clamp).
@@ -66,6 +68,7 @@ class SACConfig:
 
     Optimisation (Table 9.3)
         lr_q, lr_actor, lr_alpha: Adam learning rates of the critics, the policy, log alpha.
+        lr_model: Adam learning rate of the forward model (critic_features "learned"; 1e-3).
         init_alpha: initial temperature alpha.
         learn_alpha: learn log alpha toward ``target_entropy`` (eq. 3.24); else alpha stays fixed.
         target_entropy: a number, or "auto" = -(dimension of what the policy samples).
@@ -114,6 +117,7 @@ class SACConfig:
     critic_hidden: tuple[int, ...] = (128, 128)
     activation: str = "relu"
     critic_features: str = "none"
+    model_hidden: tuple[int, ...] = (128, 128)
     log_std_min: float = -5.0
     log_std_max: float = 2.0
     latent_scale: float = 1.0
@@ -121,6 +125,7 @@ class SACConfig:
     lr_q: float = 1e-3
     lr_actor: float = 5e-4
     lr_alpha: float = 1e-3
+    lr_model: float = 1e-3
     init_alpha: float = 0.01
     learn_alpha: bool = True
     target_entropy: float | str = "auto"
@@ -146,7 +151,7 @@ class SACConfig:
     torch_threads: int | None = 1
     flush_denormal: bool = True
 
-    _TUPLE_FIELDS = ("actor_hidden", "critic_hidden")
+    _TUPLE_FIELDS = ("actor_hidden", "critic_hidden", "model_hidden")
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):  # numpy scalars (e.g. from a sweep) become plain Python
@@ -180,7 +185,7 @@ class SACConfig:
             raise ValueError(
                 f"SACConfig.log_std_min must be < log_std_max, got {self.log_std_min} >= {self.log_std_max}"
             )
-        for name in ("latent_scale", "lr_q", "lr_actor", "lr_alpha", "init_alpha"):
+        for name in ("latent_scale", "lr_q", "lr_actor", "lr_alpha", "lr_model", "init_alpha"):
             require_real(f"SACConfig.{name}", getattr(self, name), greater_than=0)
         if not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"SACConfig.gamma must lie in [0, 1], got {self.gamma}")

@@ -287,7 +287,9 @@ class TwinQ(nn.Module):
     Each critic is an MLP (obs_dim + action_dim [+ features.width]) -> hidden -> 1 (default [128, 128]
     ReLU, ``SACConfig.critic_hidden``); both live in one :class:`EnsembleMLP`. ``features``: None (the
     thesis's input), or a module of what else the critics see (``SACConfig.critic_features``,
-    ``ikrl.sac.critic_features``). ``forward`` returns (n_critics, B).
+    ``ikrl.sac.critic_features``). ``forward`` returns (n_critics, B). A learned forward model among the features
+    is a submodule (its weights travel in the state dict) but not one of the critics' trainable parameters:
+    ``net`` holds those, and the agent trains the model by its own loss.
     """
 
     def __init__(
@@ -309,8 +311,8 @@ class TwinQ(nn.Module):
     def from_config(
         cls, obs_dim: int, action_dim: int, config: SACConfig, env_config: PlanarArmConfig | None = None
     ) -> TwinQ:
-        """The critics ``config`` describes; ``env_config`` (the arm) is needed for kinematic features."""
-        features = critic_features(config.critic_features, env_config)
+        """The critics ``config`` describes; ``env_config`` (the arm) is needed for kinematic or learned features."""
+        features = critic_features(config.critic_features, env_config, config.model_hidden)
         return cls(obs_dim, action_dim, config.critic_hidden, config.activation, features=features)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

@@ -26,6 +26,7 @@ from torch import nn
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
+from ikrl.sac.critic_features import LearnedNextEndEffector, model_input, model_target, predicted_features
 from ikrl.sac.optim import MemberAdam, VectorScalarAdam
 from ikrl.sac.policies import EnsembleMLP, SquashedGaussian, critic_input, squashed_gaussian_log_prob
 
@@ -77,6 +78,39 @@ class StackedPolicy(SquashedGaussian):
                 self.net.biases[i][s, 0].copy_(layer.bias)
 
 
+class StackedNextEndEffector(nn.Module):
+    """S learned forward models (:class:`ikrl.sac.critic_features.LearnedNextEndEffector`, one per seed) as one
+    module: an ensemble of S members whose layer l of seed s is the single model's, transposed. Obs (S, B, o),
+    action (S, B, N); ``forward`` the critics' features (S, B, 4) with the weights detached, ``losses`` each
+    seed's MSE (S,). The weights are filled by ``PopulationAgent.read_from``."""
+
+    width = LearnedNextEndEffector.width
+
+    def __init__(self, models: list[LearnedNextEndEffector]) -> None:
+        super().__init__()
+        first = models[0]
+        for model in models:
+            if (model.n_joints, model.hidden, model.reach) != (first.n_joints, first.hidden, first.reach):
+                raise ValueError("a population's forward models must all have one shape")
+        self.reach = first.reach
+        self.net = _ensemble_like(len(models), 2 + 3 * first.n_joints, first.hidden, 2, "relu")
+
+    def move(self, obs: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
+        x = model_input(obs, action, self.reach)
+        weights, biases = self.net._layers
+        for i, (w, b) in enumerate(zip(weights, biases)):
+            x = torch.baddbmm(b.detach(), x, w.detach()) if detach_weights else torch.baddbmm(b, x, w)
+            if i < len(weights) - 1:
+                x = torch.relu(x)
+        return x
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return predicted_features(obs, self.move(obs, action, detach_weights=True), self.reach)
+
+    def losses(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        return (self.move(obs, action) - model_target(obs, next_obs, self.reach)).square().mean((1, 2))
+
+
 def _exp(x: np.ndarray) -> np.ndarray:
     with np.errstate(over="ignore"):
         return np.exp(x)  # an exploding log alpha becomes inf and reaches the non-finite guard
@@ -119,9 +153,16 @@ class PopulationAgent:
         hidden = [int(w.shape[-1]) for w in first.weights[:-1]]
         in_dim = int(first.weights[0].shape[1])
         self.n_critics = critics[0].n_critics
-        # What else the critics see (SACConfig.critic_features): one arm, so one module for every seed.
+        # What else the critics see (SACConfig.critic_features): the kinematics of one arm, one module for every
+        # seed; a learned forward model, one per seed (its weights and Adam state read from each agent below).
         features = critics[0].features
-        self.critic_features = None if features is None else copy.deepcopy(features).to(self.device)
+        self.model_optimizer = None
+        if isinstance(features, LearnedNextEndEffector):
+            self.critic_features = StackedNextEndEffector([agent.model for agent in agents]).to(self.device)
+            self._model_params = list(self.critic_features.parameters())
+            self.model_optimizer = MemberAdam(self._model_params, self.n, config.lr_model)
+        else:
+            self.critic_features = None if features is None else copy.deepcopy(features).to(self.device)
         self.critic = _ensemble_like(self.n * self.n_critics, in_dim, hidden, 1, first.activation).to(self.device)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.output_dim = self.policy.out_dim
@@ -191,6 +232,12 @@ class PopulationAgent:
         alpha = self.alpha
         alpha_t = torch.from_numpy(alpha.astype(np.float32))[:, None].to(self.device)  # (S, 1)
 
+        # 0. Forward-model step (critic_features "learned"): each seed's MSE, the sum over seeds.
+        if self.model_optimizer is not None:
+            self.model_optimizer.zero_grad()
+            self.critic_features.losses(obs, action, next_obs).sum().backward()
+            self.model_optimizer.step(None if all_active else active)
+
         # One policy pass for s (policy loss) and s' (TD target), as the single agent does; s alone when
         # the critic is myopic. The noise for s' is drawn either way, so a seed's stream does not depend on it.
         skip = self.skip_next_state
@@ -245,7 +292,8 @@ class PopulationAgent:
     # ------------------------------------------------------------------ to and from single agents
 
     def write_back(self, s: int, agent: SACAgent) -> None:
-        """Put seed s's weights, targets, log alpha and optimiser states into the single-seed ``agent``."""
+        """Put seed s's weights, targets, log alpha and optimiser states (and forward model) into the single-seed
+        ``agent``."""
         self._exchange(s, agent, to_agent=True)
 
     def read_from(self, s: int, agent: SACAgent) -> None:
@@ -260,8 +308,12 @@ class PopulationAgent:
             (single_views(self._critic_params, critics, "critic"), list(agent.critic.net.parameters())),
             (single_views(self._target_params, critics, "critic"), list(agent.critic_target.net.parameters())),
         ]
-        for stacked, single, members, kind in ((self.actor_optimizer, agent.actor_optimizer, [s], "policy"),
-                                               (self.critic_optimizer, agent.critic_optimizer, critics, "critic")):  # fmt: skip
+        optimizers = [(self.actor_optimizer, agent.actor_optimizer, [s], "policy"),
+                      (self.critic_optimizer, agent.critic_optimizer, critics, "critic")]  # fmt: skip
+        if self.model_optimizer is not None:  # the model's layers are laid out as the policy's
+            pairs.append((single_views(self._model_params, [s], "policy"), list(agent.model.parameters())))
+            optimizers.append((self.model_optimizer, agent.model_optimizer, [s], "policy"))
+        for stacked, single, members, kind in optimizers:
             shapes = single_views(stacked.params, members, kind)
             pairs.append((single_views(stacked.exp_avg, members, kind), split_flat(single.exp_avg, shapes)))
             pairs.append((single_views(stacked.exp_avg_sq, members, kind), split_flat(single.exp_avg_sq, shapes)))
