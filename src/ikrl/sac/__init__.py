@@ -4,7 +4,8 @@ Modules, SB3-like in their split and CleanRL-like in their reading:
 
 * ``config``     -- :class:`SACConfig`, every hyperparameter (Table 9.3 defaults);
 * ``policies``   -- the :class:`Actor` interface, :class:`GaussianActor`, :class:`TwinQ` critics;
-* ``critic_features`` -- :class:`NextEndEffector`, what kinematic critics see besides (s, a);
+* ``critic_features`` -- :class:`NextEndEffector` (the kinematics) and :class:`LearnedNextEndEffector` (a forward
+  model learned from replay): what critics may see besides (s, a), the end effector the action leads to;
 * ``latent_actors`` -- :class:`LatentActor` (frozen VAE decoder), :class:`SuperActor` (frozen regressor);
 * ``buffer``     -- :class:`ReplayBuffer`, seeded numpy ring buffers with a seed axis (one seed: S = 1);
 * ``optim``      -- Adam over a member axis (one member: a flat buffer), and on the temperature;

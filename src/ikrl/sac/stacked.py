@@ -97,7 +97,7 @@ class StackedNextEndEffector(nn.Module):
 
     def move(self, obs: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
         x = model_input(obs, action, self.reach)
-        weights, biases = self.net._layers
+        weights, biases = list(self.net.weights), list(self.net.biases)
         for i, (w, b) in enumerate(zip(weights, biases)):
             x = torch.baddbmm(b.detach(), x, w.detach()) if detach_weights else torch.baddbmm(b, x, w)
             if i < len(weights) - 1:
