@@ -165,7 +165,7 @@ def test_the_learned_model_fits_the_replay_data_within_sac_updates():
     env_config = validate_env_args(3)
     config = learned(batch_size=64, model_hidden=[64, 64])
     agent = seeded_run(0, config, 7, 3, env_config=env_config).agent
-    model = agent.model
+    model = agent.forward_model
     assert model is agent.critic.features is agent.critic_target.features
     obs, action, next_obs = transitions(3, 2000, seed=1)
     held_out = transitions(3, 500, seed=2)
@@ -212,7 +212,7 @@ def test_the_actors_gradient_flows_through_the_model_whose_weights_only_its_own_
     from ikrl.sac.optim import FlatAdam, FlatParameters
 
     agent = seeded_run(0, learned(), 7, 3, env_config=validate_env_args(3)).agent
-    model = agent.model
+    model = agent.forward_model
     obs, action, next_obs = transitions(3, 32, seed=0)
     action = action.clone().requires_grad_(True)
     q = agent.critic.min_q(obs, action).sum()
@@ -258,14 +258,14 @@ def test_a_learned_population_seed_is_its_single_run_and_independent_of_its_neig
         np.testing.assert_allclose(population.history(s)[values].to_numpy(), alone.history[values].to_numpy(),
                                    rtol=2e-3, atol=2e-4)  # fmt: skip
         mine, theirs = population.agents[s], alone.agent
-        for x, y in zip(mine.model.parameters(), theirs.model.parameters()):
+        for x, y in zip(mine.forward_model.parameters(), theirs.forward_model.parameters()):
             torch.testing.assert_close(x, y, rtol=1e-3, atol=1e-5)
-        torch.testing.assert_close(mine.model_optimizer.exp_avg_sq, theirs.model_optimizer.exp_avg_sq,
+        torch.testing.assert_close(mine.forward_model_optimizer.exp_avg_sq, theirs.forward_model_optimizer.exp_avg_sq,
                                    rtol=1e-2, atol=1e-9)  # fmt: skip
-        assert mine.model_optimizer.step_count == theirs.model_optimizer.step_count == alone.updates
+        assert mine.forward_model_optimizer.step_count == theirs.forward_model_optimizer.step_count == alone.updates
     beside = train_population(config, 3, [3], env_kwargs=LEARNED_ENV)[0]
     assert beside.history.equals(population.history(1))
-    for x, y in zip(beside.agent.model.parameters(), population.agents[1].model.parameters()):
+    for x, y in zip(beside.agent.forward_model.parameters(), population.agents[1].forward_model.parameters()):
         assert torch.equal(x, y)
 
 
@@ -291,15 +291,15 @@ def test_learned_runs_resume_bit_identically_and_checkpoints_carry_the_model(tmp
         return trainer
 
     def assert_same_agent(a, b) -> None:
-        for x, y in zip(a.model.parameters(), b.model.parameters(), strict=True):
+        for x, y in zip(a.forward_model.parameters(), b.forward_model.parameters(), strict=True):
             assert torch.equal(x, y)
-        assert a.model_optimizer.state_dict().keys() == b.model_optimizer.state_dict().keys()
-        for key, value in a.model_optimizer.state_dict().items():
-            other = b.model_optimizer.state_dict()[key]
+        assert a.forward_model_optimizer.state_dict().keys() == b.forward_model_optimizer.state_dict().keys()
+        for key, value in a.forward_model_optimizer.state_dict().items():
+            other = b.forward_model_optimizer.state_dict()[key]
             assert torch.equal(value, other) if isinstance(value, torch.Tensor) else value == other
 
     reference, resumed = single(None), single(3)
-    assert resumed.history.equals(reference.history) and reference.agent.model_optimizer.step_count > 0
+    assert resumed.history.equals(reference.history) and reference.agent.forward_model_optimizer.step_count > 0
     assert_same_agent(resumed.agent, reference.agent)
 
     class Kill(Exception):
@@ -321,7 +321,7 @@ def test_learned_runs_resume_bit_identically_and_checkpoints_carry_the_model(tmp
         assert_same_agent(a.agent, b.agent)
     loaded = load_checkpoint(checkpoints[1]).agent
     assert loaded.critic.features.to_dict() == {"kind": "learned", "n_joints": 2, "hidden": [32], "reach": 2.0}
-    assert loaded.critic_target.features is loaded.model
+    assert loaded.critic_target.features is loaded.forward_model
     assert_same_agent(loaded, uninterrupted[1].agent)
     obs, action, _ = transitions(2, 5, seed=0)
     with torch.no_grad():

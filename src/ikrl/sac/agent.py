@@ -68,7 +68,7 @@ class SACAgent:
     The critics', the targets' and the actor's trainable parameters each live in one flat buffer
     (``ikrl.sac.optim.FlatParameters``), so zeroing gradients, Adam and the soft target update
     are whole-buffer ops; log alpha is a Python float with a scalar Adam. A learned forward model among
-    the critics' features (``model``) has a flat buffer and an Adam of its own, and the target critics
+    the critics' features (``forward_model``) has a flat buffer and an Adam of its own, and the target critics
     share it with the critics (it is no critic weight, so the soft update does not touch it).
     """
 
@@ -83,9 +83,9 @@ class SACAgent:
         self.critic = critic
         self.critic_target = copy.deepcopy(critic).requires_grad_(False)
         features = critic.features
-        self.model = features if isinstance(features, LearnedNextEndEffector) else None
-        if self.model is not None:
-            self.critic_target.features = self.model  # the one model, not a frozen copy
+        self.forward_model = features if isinstance(features, LearnedNextEndEffector) else None
+        if self.forward_model is not None:
+            self.critic_target.features = self.forward_model  # the one model, not a frozen copy
         self.log_alpha = math.log(config.init_alpha)
         self.target_entropy = config.resolve_target_entropy(actor.output_dim)
         self.gamma, self.tau = float(config.gamma), float(config.tau)
@@ -96,10 +96,10 @@ class SACAgent:
         self.critic_optimizer = FlatAdam(self._critic_flat, config.lr_q)
         self.actor_optimizer = FlatAdam(self._actor_flat, config.lr_actor)
         self.alpha_optimizer = ScalarAdam(config.lr_alpha) if config.learn_alpha else None
-        self.model_optimizer = None
-        if self.model is not None:
-            self._model_flat = FlatParameters(self.model.parameters())
-            self.model_optimizer = FlatAdam(self._model_flat, config.lr_model)
+        self.forward_model_optimizer = None
+        if self.forward_model is not None:
+            self._forward_model_flat = FlatParameters(self.forward_model.parameters())
+            self.forward_model_optimizer = FlatAdam(self._forward_model_flat, config.lr_model)
 
     @property
     def n_joints(self) -> int:
@@ -134,11 +134,11 @@ class SACAgent:
         alpha = _exp(self.log_alpha)
 
         # 0. Forward-model step (critic_features "learned"): fit f(s, a) to the end effector s' recorded.
-        if self.model is not None:
-            model_loss = self.model.loss(obs, action, next_obs)
-            self.model_optimizer.zero_grad()
+        if self.forward_model is not None:
+            model_loss = self.forward_model.loss(obs, action, next_obs)
+            self.forward_model_optimizer.zero_grad()
             model_loss.backward()
-            self.model_optimizer.step()
+            self.forward_model_optimizer.step()
 
         # One actor pass for s (policy loss, with gradient) and s' (TD target, detached).
         sampled, log_prob = self.actor(torch.cat((obs, next_obs)))
@@ -191,8 +191,8 @@ class SACAgent:
         optimizers = {"critic": self.critic_optimizer.state_dict(), "actor": self.actor_optimizer.state_dict()}
         if self.alpha_optimizer is not None:
             optimizers["alpha"] = self.alpha_optimizer.state_dict()
-        if self.model_optimizer is not None:  # the model's weights are in the critic's state dict
-            optimizers["model"] = self.model_optimizer.state_dict()
+        if self.forward_model_optimizer is not None:  # the model's weights are in the critic's state dict
+            optimizers["forward_model"] = self.forward_model_optimizer.state_dict()
         return {
             "actor": self.actor.state_dict(),
             "critic": self.critic.state_dict(),
@@ -213,5 +213,5 @@ class SACAgent:
             self.actor_optimizer.load_state_dict(optimizers["actor"])
         if self.alpha_optimizer is not None and "alpha" in optimizers:
             self.alpha_optimizer.load_state_dict(optimizers["alpha"])
-        if self.model_optimizer is not None and "model" in optimizers:
-            self.model_optimizer.load_state_dict(optimizers["model"])
+        if self.forward_model_optimizer is not None and "forward_model" in optimizers:
+            self.forward_model_optimizer.load_state_dict(optimizers["forward_model"])

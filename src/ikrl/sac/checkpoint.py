@@ -12,7 +12,7 @@ Layout (a dict; every value a tensor, str, int, float, bool, None, list or dict)
     config           SACConfig.to_dict()
     seed, episodes_trained, env_steps, updates, env_kwargs
     state            {actor, critic, critic_target: state dicts (a learned forward model's weights in both, as
-                     features.*); log_alpha; optimizers: Adam state dicts (the model's as "model")}
+                     features.*); log_alpha; optimizers: Adam state dicts (the forward model's as "forward_model")}
 
 Writing goes through ``ikrl.io.atomic_output`` (a killed job leaves no complete-looking file).
 Reading refuses, with a ValueError naming the file: an unreadable or truncated file, a file that

@@ -156,11 +156,11 @@ class PopulationAgent:
         # What else the critics see (SACConfig.critic_features): the kinematics of one arm, one module for every
         # seed; a learned forward model, one per seed (its weights and Adam state read from each agent below).
         features = critics[0].features
-        self.model_optimizer = None
+        self.forward_model_optimizer = None
         if isinstance(features, LearnedNextEndEffector):
-            self.critic_features = StackedNextEndEffector([agent.model for agent in agents]).to(self.device)
-            self._model_params = list(self.critic_features.parameters())
-            self.model_optimizer = MemberAdam(self._model_params, self.n, config.lr_model)
+            self.critic_features = StackedNextEndEffector([agent.forward_model for agent in agents]).to(self.device)
+            self._forward_model_params = list(self.critic_features.parameters())
+            self.forward_model_optimizer = MemberAdam(self._forward_model_params, self.n, config.lr_model)
         else:
             self.critic_features = None if features is None else copy.deepcopy(features).to(self.device)
         self.critic = _ensemble_like(self.n * self.n_critics, in_dim, hidden, 1, first.activation).to(self.device)
@@ -233,10 +233,10 @@ class PopulationAgent:
         alpha_t = torch.from_numpy(alpha.astype(np.float32))[:, None].to(self.device)  # (S, 1)
 
         # 0. Forward-model step (critic_features "learned"): each seed's MSE, the sum over seeds.
-        if self.model_optimizer is not None:
-            self.model_optimizer.zero_grad()
+        if self.forward_model_optimizer is not None:
+            self.forward_model_optimizer.zero_grad()
             self.critic_features.losses(obs, action, next_obs).sum().backward()
-            self.model_optimizer.step(None if all_active else active)
+            self.forward_model_optimizer.step(None if all_active else active)
 
         # One policy pass for s (policy loss) and s' (TD target), as the single agent does; s alone when
         # the critic is myopic. The noise for s' is drawn either way, so a seed's stream does not depend on it.
@@ -310,9 +310,11 @@ class PopulationAgent:
         ]
         optimizers = [(self.actor_optimizer, agent.actor_optimizer, [s], "policy"),
                       (self.critic_optimizer, agent.critic_optimizer, critics, "critic")]  # fmt: skip
-        if self.model_optimizer is not None:  # the model's layers are laid out as the policy's
-            pairs.append((single_views(self._model_params, [s], "policy"), list(agent.model.parameters())))
-            optimizers.append((self.model_optimizer, agent.model_optimizer, [s], "policy"))
+        if self.forward_model_optimizer is not None:  # the model's layers are laid out as the policy's
+            pairs.append(
+                (single_views(self._forward_model_params, [s], "policy"), list(agent.forward_model.parameters()))
+            )
+            optimizers.append((self.forward_model_optimizer, agent.forward_model_optimizer, [s], "policy"))
         for stacked, single, members, kind in optimizers:
             shapes = single_views(stacked.params, members, kind)
             pairs.append((single_views(stacked.exp_avg, members, kind), split_flat(single.exp_avg, shapes)))
