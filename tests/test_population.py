@@ -253,6 +253,40 @@ def test_population_learns_to_reach_on_two_joints(learning_seeds, record_propert
     assert np.mean(solved) >= 0.8 and min(solved) >= 0.6, solved
 
 
+def test_a_resume_state_without_a_later_sac_field_resumes_at_its_default(tmp_path):
+    """A state written before a SACConfig field existed (its identity lacks the key) resumes when the field is at
+    its default, and gives what an uninterrupted run gives; at another value it is another run."""
+    from ikrl.resume import load_state_any, save_state
+
+    config = small(n_episodes=4)
+    reference = train_population(config, 2, [0, 1], env_kwargs=ENV)
+    state = tmp_path / "resume.pt"
+
+    class Kill(Exception):
+        pass
+
+    class KillAtThirdEpisode:
+        calls = 0
+
+        def log_metrics(self, metrics, step=None):
+            KillAtThirdEpisode.calls += 1
+            if KillAtThirdEpisode.calls == 3:
+                raise Kill
+
+    with pytest.raises(Kill):
+        train_population(config, 2, [0, 1], env_kwargs=ENV, resume=state, checkpoint_interval=1,
+                         loggers=[KillAtThirdEpisode(), None])  # fmt: skip
+    data = load_state_any(state)
+    for key in ("model_hidden", "lr_model"):  # fields added after earlier runs' states were written
+        del data["identity"]["config"][key]
+    save_state(state, data)
+    resumed = train_population(config, 2, [0, 1], env_kwargs=ENV, resume=state)
+    for a, b in zip(reference, resumed):
+        assert a.history.equals(b.history)
+    with pytest.raises(ValueError, match=r"belongs to another run \(differs in \['config'\]"):
+        train_population(config.replace(lr_model=0.01), 2, [0, 1], env_kwargs=ENV, resume=state)
+
+
 @pytest.mark.parametrize("schedule", ["episode", "step"])
 def test_a_killed_population_resumes_bit_identically(tmp_path, schedule):
     """Stop after some episodes (a kill), resume from the last state: same weights and histories

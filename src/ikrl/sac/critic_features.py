@@ -23,6 +23,7 @@ not have, and the actor is unchanged: the policy still sees only the observation
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import torch
@@ -137,7 +138,7 @@ class LearnedNextEndEffector(nn.Module):
         super().__init__()
         self.n_joints, self.hidden, self.reach = int(n_joints), [int(h) for h in hidden], float(reach)
         sizes = [2 + 3 * self.n_joints, *self.hidden, 2]
-        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in itertools.pairwise(sizes))
 
     def move(self, obs: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
         """f's predicted move of the end effector (..., 2), in units of the reach."""

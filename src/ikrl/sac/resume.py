@@ -13,7 +13,9 @@ the same order as an uninterrupted one: same final weights and history, bit for 
 (``tests/test_faults.py``, ``tests/test_population.py`` check it).
 
 :func:`load` refuses a file of another format or format version, or of another run (naming the
-file and what differs), and a state that does not fit the trainer.
+file and what differs), and a state that does not fit the trainer. A ``SACConfig`` field added after a state
+was written counts at its default there: a new field's default keeps the behaviour the older code had
+(CONTRIBUTING, "Adding a SAC hyperparameter"), so a run upgraded mid-way resumes instead of starting over.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from ikrl import resume as common
+from ikrl.sac.config import SACConfig
 
 
 class Resumable(Protocol):
@@ -56,13 +59,25 @@ def save(trainer: Resumable, path: str | os.PathLike) -> Path:
     return common.save_state(path, payload(trainer))
 
 
+def saved_identity(data: dict[str, Any]) -> dict[str, Any]:
+    """A state's identity with its ``SACConfig`` as this code reads it: fields it lacks at their defaults."""
+    identity = dict(data.get("identity", {}))
+    config = identity.get("config")
+    if isinstance(config, dict):
+        try:
+            identity["config"] = SACConfig.from_dict(config).to_dict()
+        except (TypeError, ValueError):  # an unknown key (a newer ikrl's field) or a bad value: compared as saved
+            pass
+    return identity
+
+
 def load(trainer: Resumable, path: str | os.PathLike) -> common.ResumeInfo:
     """Put a freshly built trainer into the state saved at ``path``; refuse another run's state.
 
     ``ResumeInfo.completed``: the episodes done (a population's: those of its slowest seed)."""
     path = Path(path)
     data = common.load_state(path, trainer.RESUME_FORMAT, trainer.RESUME_FORMAT_VERSION)
-    common.check_identity(path, data.get("identity", {}), trainer.identity())
+    common.check_identity(path, saved_identity(data), trainer.identity())
     try:
         trainer.load_state_dict(data)
     except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as error:
