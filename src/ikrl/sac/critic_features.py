@@ -36,6 +36,15 @@ from ikrl.sac.config import CRITIC_FEATURES
 from ikrl.validation import require_choice
 
 
+def _settings_of(kind: str, data: dict[str, Any]) -> dict[str, Any]:
+    """A features module's ``to_dict`` without its ``kind``, which must be ``kind``."""
+    settings = dict(data)
+    found = settings.pop("kind", None)
+    if found != kind:
+        raise ValueError(f"critic features of kind {found!r}; known: {kind!r}")
+    return settings
+
+
 class NextEndEffector(nn.Module):
     """(obs (..., 4 + N), action (..., N)) -> (..., 4): ee' = FK(q + a) and ee' - target.
 
@@ -95,11 +104,7 @@ class NextEndEffector(nn.Module):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> NextEndEffector:
-        data = dict(data)
-        kind = data.pop("kind", None)
-        if kind != "kinematic":
-            raise ValueError(f"critic features of kind {kind!r}; known: 'kinematic'")
-        return cls(**data)
+        return cls(**_settings_of("kinematic", data))
 
 
 def model_input(obs: torch.Tensor, action: torch.Tensor, reach: float) -> torch.Tensor:
@@ -165,11 +170,7 @@ class LearnedNextEndEffector(nn.Module):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> LearnedNextEndEffector:
-        data = dict(data)
-        kind = data.pop("kind", None)
-        if kind != "learned":
-            raise ValueError(f"critic features of kind {kind!r}; known: 'learned'")
-        return cls(**data)
+        return cls(**_settings_of("learned", data))
 
 
 FEATURE_CLASSES: dict[str, type[NextEndEffector] | type[LearnedNextEndEffector]] = {
