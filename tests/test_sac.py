@@ -671,18 +671,20 @@ def test_the_same_agent_saves_to_the_same_bytes_whatever_the_file_name(trained, 
 @pytest.mark.learning
 @pytest.mark.timeout(240)
 def test_sac_learns_to_reach_on_two_joints(learning_seeds, record_property):
-    """N = 2: the deterministic policy must solve >= 75 % of the 9 x 9 evaluation grid (from (2, 0),
-    400-step budget, epsilon 0.1).
+    """N = 2: the deterministic policy must solve >= 60 % of the 9 x 9 evaluation grid within 50 steps (from
+    (2, 0), epsilon 0.1). Within the thesis's 400 steps an untrained actor already solves 0.41-0.47 of this
+    grid by wandering; within 50 it solves 0.14-0.15 (seeds 0, 1), and a trained one as much as within 400.
 
     Settings: the per-step schedule with an update of 128 transitions every 2 env steps once the buffer
     holds 1,000, tau 0.005, a myopic critic (gamma 0, as the default config), [64, 64] networks, 12,000 env
     steps in 100-step training episodes (more targets per step than 400-step ones); otherwise Table 9.3 with
-    target entropy "auto" (-2). Measured on an AMD EPYC (seeds 0-5 as one population): 0.86 / 0.91 / 0.90 /
-    0.89 / 0.89 / 0.85; seed 0 alone 0.91 plain, 0.83 under MKL_CBWR=AVX2 ATEN_CPU_CAPABILITY=avx2, 0.91 under
-    MKL_CBWR=COMPATIBLE and under ATEN_CPU_CAPABILITY=default (tools/learning_margins.py). The six seeds
-    took 45 CPU s; with [128, 128] networks on this schedule 102 CPU s (0.96 / 0.95 / 0.93 / 0.96 / 0.90 /
-    0.88); [64, 64] with an update of 64 every env step 74 CPU s and 0.70 for seed 0. With Table 9.3's gamma
-    it took 25,000 env steps for 0.86-1.00 (0.80 for seed 3 on an Intel CPU).
+    target entropy "auto" (-2). Measured within 50 steps on an AMD EPYC of family 26 (Zen 5): seeds 0-5 0.74 /
+    0.91 / 0.85 / 0.91 / 0.77 / 0.72; under MKL_CBWR=AVX2 ATEN_CPU_CAPABILITY=avx2 seeds 0-3 0.85 / 0.91 / 0.91 /
+    0.93; MKL_CBWR=COMPATIBLE 0.83 / 0.88 / 0.86; ATEN_CPU_CAPABILITY=default 0.91 / 0.94 / 0.85 (~8 CPU s a
+    seed). On the EPYC model the bound was first set on (400 steps, >= 0.75) seed 0 gave 0.91 plain and 0.83
+    under the AVX2 setting: one seed moves by 0.17 across CPU models. With [128, 128] networks on this schedule 102 CPU s for six seeds; [64,
+    64] with an update of 64 every env step 74 CPU s and 0.70 for seed 0. With Table 9.3's gamma it took 25,000
+    env steps for 0.86-1.00 (0.80 for seed 3 on an Intel CPU).
     """
     config = SACConfig(
         schedule="step",
@@ -699,7 +701,7 @@ def test_sac_learns_to_reach_on_two_joints(learning_seeds, record_property):
     )
     (seed,) = learning_seeds(0)
     result = train_sac(config, 2, seed=seed, env_kwargs={"n_time_steps": 100})
-    evaluation = evaluate_policy(result.policy(), 2, grid_size=9)
+    evaluation = evaluate_policy(result.policy(), 2, grid_size=9, n_time_steps=50)
     record_property("measured", evaluation.solved_ratio)
-    record_property("bound", ">= 0.75")
-    assert evaluation.solved_ratio >= 0.75, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))
+    record_property("bound", ">= 0.6 within 50 steps")
+    assert evaluation.solved_ratio >= 0.6, (evaluation.solved_ratio, result.history.tail(5).to_dict("records"))
