@@ -24,7 +24,7 @@ from ikrl.latent.kinds import LATENT_KINDS, has_latent_dim, latent_kind
 from ikrl.sac import SACConfig, frozen_model_actor_factory
 from ikrl.sac.numpy_acting import NumpyFrozenModel
 from ikrl.sac.policies import ACTOR_TYPES
-from ikrl.variants import POLICY_VARIANTS
+from ikrl.variants import POLICY_VARIANTS, matching_baseline
 
 ROOT = Path(__file__).parents[1]
 N = 3
@@ -133,3 +133,13 @@ def test_the_vae_objectives_outputs_are_its_forward_pass():
     ):
         assert torch.equal(ours, theirs)  # the same operations on the same inputs: bit for bit
     assert torch.equal(vae_outputs(model, target, ee, q, None).action, model(target, ee, q, sample=False).action)
+
+
+def test_every_latent_variant_is_judged_against_the_baseline_that_trains_as_it_does():
+    assert matching_baseline("latent_4") == "baseline"
+    assert matching_baseline("latent_4_her") == "baseline_her"
+    assert matching_baseline("super_imitation_her_gamma0_kinematic") == "baseline_her_gamma0_kinematic"
+    assert matching_baseline("baseline_her_gamma0") is None  # a plain actor has no matching baseline
+    for variant in (v for v in POLICY_VARIANTS.values() if v.uses_latent_model):
+        baseline = POLICY_VARIANTS[matching_baseline(variant)]  # every latent row has one
+        assert not baseline.uses_latent_model and baseline.sac_overrides == variant.sac_overrides, variant.name

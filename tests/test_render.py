@@ -72,6 +72,34 @@ def test_a_stale_block_is_named_and_rendering_fixes_it(tmp_path):
     assert render.render_pages([page], root=tmp_path, check=True) == {}
 
 
+def test_each_latent_row_is_rendered_against_its_matching_baseline(tmp_path):
+    """The against-baseline block pairs latent_4 with baseline and latent_4_her_gamma0 with baseline_her_gamma0
+    (the same SAC settings), at the Ns both have, with Welch's interval computed from the per-seed rows."""
+    write_archive(tmp_path / "results" / "a", {
+        ("baseline", 2): [0.5, 0.55, 0.6], ("baseline", 5): [0.2, 0.3, 0.4],
+        ("latent_4", 2): [0.9, 0.85, 0.8], ("latent_4", 5): [0.3, 0.2, 0.4], ("latent_4", 10): [0.1, 0.2, 0.1],
+        ("baseline_her_gamma0", 5): [0.9, 0.9, 1.0], ("latent_4_her_gamma0", 5): [0.5, 0.6, 0.4],
+        ("dls", 5): [1.0],
+    })  # fmt: skip
+    page = tmp_path / "page.md"
+    page.write_text("<!-- render: against-baseline results/a -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    text = page.read_text()
+    # +0.30 with Welch's interval over 3 + 3 seeds of std 0.05: +-t(0.975, 4 df) * sqrt(2 * 0.0025 / 3) = +-0.113
+    assert "| latent_4 | baseline | 2 | 3 / 3 | 0.85 | 0.55 | +0.30 [+0.19, +0.41] | helps |" in text
+    assert "| latent_4 | baseline | 5 | 3 / 3 | 0.30 | 0.30 | +0.00 [-0.23, +0.23] | within noise |" in text
+    assert "| latent_4_her_gamma0 | baseline_her_gamma0 | 5 | 3 / 3 | 0.50 | 0.93 | -0.43" in text
+    assert "| hurts |" in text
+    assert "| latent_4 | baseline | 10 |" not in text  # no baseline at N = 10
+    assert "| latent_4 | baseline | 2 5 | 0.59 | 0.44 |" in text  # IQM over both Ns: the middle 4 of 6 runs
+    assert render.render_pages([page], root=tmp_path, check=True) == {}
+
+    write_archive(tmp_path / "results" / "b", {("baseline", 2): [0.5, 0.6], ("latent_4", 5): [0.3, 0.2]})
+    page.write_text("<!-- render: against-baseline results/b -->\n<!-- end render -->\n")
+    with pytest.raises(ValueError, match="no latent or supervised row beside its matching baseline"):
+        render.render_pages([page], root=tmp_path)
+
+
 def test_the_command_fails_in_one_line_naming_the_page(tmp_path, monkeypatch, capsys):
     page = tmp_path / "page.md"
     page.write_text("x\n<!-- render: table-9-9 results/a -->\n<!-- end render -->\n")

@@ -120,12 +120,79 @@ def compare_6_1(first: Path, second: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def against_baseline(folder: Path) -> str:
+    """Each latent or supervised row of an archive against its matching baseline (``ikrl.variants.matching_baseline``:
+    the same SAC settings, the plain actor), from its ``per_seed.csv``: per N the difference of the solved ratio
+    with its Welch interval and verdict, then across the Ns the interquartile means and the probability of
+    improvement with stratified bootstrap intervals (``ikrl.comparison``; the bootstrap's settings from the
+    archive's ``run.json``)."""
+    from ikrl import comparison
+    from ikrl.variants import POLICY_VARIANTS, matching_baseline
+
+    rows = _read(folder, "per_seed.csv")
+    stats = json.loads((folder / RUN_INFO).read_text())["stats"]
+    ns = rows.groupby("variant")["n_joints"].agg(set)
+    pairs = []
+    for variant in dict.fromkeys(rows["variant"]):  # in the archive's order
+        baseline = matching_baseline(variant) if variant in POLICY_VARIANTS else None
+        if baseline in ns and ns[variant] & ns[baseline]:
+            pairs.append((variant, baseline))
+    if not pairs:
+        raise ValueError(f"{folder / 'per_seed.csv'} has no latent or supervised row beside its matching baseline")
+    rows = _at_common_ns(rows, pairs)
+    per_n = comparison.per_n_comparison(rows, pairs, "solved_ratio", stats["confidence"])
+    across = comparison.across_n_comparison(
+        rows, pairs, "solved_ratio", stats["confidence"], stats["n_resamples"], stats["seed"]
+    )
+    percent = f"{stats['confidence']:.0%}"
+    lines = [
+        f"| variant | baseline | N | seeds | variant | baseline | difference [{percent} Welch interval] | verdict |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in per_n.itertuples():
+        lines.append(f"| {row.variant} | {row.baseline} | {row.n_joints} | {row.variant_seeds} / {row.baseline_seeds} | "
+                     f"{row.variant_mean:.2f} | {row.baseline_mean:.2f} | {row.difference:+.2f} "
+                     f"[{row.ci_low:+.2f}, {row.ci_high:+.2f}] | {row.verdict} |")  # fmt: skip
+    lines += [
+        "",
+        f"| variant | baseline | over N | IQM variant | IQM baseline | IQM difference [{percent}] | "
+        f"P(variant's run > baseline's) [{percent}] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in across.itertuples():
+        lines.append(f"| {row.variant} | {row.baseline} | {row.n_joints} | {row.variant_iqm:.2f} | {row.baseline_iqm:.2f} | "
+                     f"{row.iqm_difference:+.2f} [{row.iqm_difference_ci_low:+.2f}, {row.iqm_difference_ci_high:+.2f}] | "
+                     f"{row.probability_of_improvement:.2f} [{row.probability_of_improvement_ci_low:.2f}, "
+                     f"{row.probability_of_improvement_ci_high:.2f}] |")  # fmt: skip
+    lines += [
+        "",
+        "Solved ratio. Per N: the difference of the means (variant minus baseline) with Welch's t interval; "
+        '"helps" / "hurts" where the interval excludes 0, else "within noise". Across N (each N a task, as '
+        f"rliable defines them): the interquartile mean of all runs and the probability of improvement, with "
+        f"stratified bootstrap intervals ({stats['n_resamples']:,} resamples, seed {stats['seed']}).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _at_common_ns(rows: pd.DataFrame, pairs: list[tuple[str, str]]) -> pd.DataFrame:
+    """Each pair's rows at the Ns both its variant and its baseline have (``ikrl.comparison`` compares a variant
+    at each of its Ns, and refuses one its baseline lacks)."""
+    keep = []
+    for variant, baseline in pairs:
+        common = set(rows.loc[rows["variant"] == variant, "n_joints"]) & set(
+            rows.loc[rows["variant"] == baseline, "n_joints"]
+        )
+        keep.append(rows[rows["variant"].isin([variant, baseline]) & rows["n_joints"].isin(common)])
+    return pd.concat(keep).drop_duplicates(["variant", "n_joints", "seed"])
+
+
 RENDERERS: dict[str, Callable[..., str]] = {
     "table-6-1": table_6_1,
     "table-5-1": table_5_1,
     "table-5-2": table_5_2,
     "cost": cost,
     "compare-6-1": compare_6_1,
+    "against-baseline": against_baseline,
 }
 
 

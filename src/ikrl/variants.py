@@ -119,6 +119,18 @@ def policy_variant(name: str) -> PolicyVariant:
         raise ValueError(f"unknown SAC variant {name!r}; known: {sorted(POLICY_VARIANTS)}") from None
 
 
+def matching_baseline(variant: str | PolicyVariant) -> str | None:
+    """The plain-actor variant that trains exactly as ``variant`` does but moves every joint itself: the
+    baseline a latent or supervised row is judged against (``latent_4`` -> ``baseline``, ``latent_4_her_gamma0``
+    -> ``baseline_her_gamma0``). None for a variant that acts without a latent model, or with no such baseline."""
+    v = variant if isinstance(variant, PolicyVariant) else policy_variant(variant)
+    if not v.uses_latent_model:
+        return None
+    matches = [b.name for b in POLICY_VARIANTS.values()
+               if b.actor == _BASELINE.actor and not b.uses_latent_model and b.sac_overrides == v.sac_overrides]  # fmt: skip
+    return matches[0] if matches else None
+
+
 def sac_config(variant: str | PolicyVariant, hyperparameters: Mapping[str, Any]):
     """The ``SACConfig`` a variant trains with: ``hyperparameters`` (a config's ``sac.hyperparameters``),
     then the variant's own ``sac_overrides`` over them. ValueError naming the variant on a bad value."""
