@@ -137,6 +137,15 @@ def table(*evaluations: str, named: str) -> tuple[list[str], str]:
 
 
 CASES = {
+    # robustness: the checkpoints it reads, checked before any roll-out
+    "robustness-missing-checkpoint": (
+        ["robustness", "--checkpoints", "{made}/policy.pt", "nope.pt", "--out", "r.csv"],
+        "--checkpoints: no such file: nope.pt",
+    ),
+    "robustness-other-arm": (
+        ["robustness", "--checkpoints", "{made}/policy.pt", "--segment-length", "2.0", "--out", "r.csv"],
+        "trained on an arm with segment length 1.0, not 2.0",
+    ),
     # train-sac: outputs, flags, files it reads
     "sac-out-is-a-directory": ([*SAC, "--history", "h.csv", "--out", "adir"], "--out: adir is a directory"),
     "sac-out-under-a-file": ([*SAC, "--history", "h.csv", "--out", "afile/policy.pt"], "afile is a file"),
@@ -584,6 +593,21 @@ def test_a_checkpoint_records_its_variant(made):
     assert evaluation[["source", "segment_length", "epsilon", "n_time_steps"]].drop_duplicates().to_dict("records") == [
         {"source": "policy", "segment_length": 1.0, "epsilon": 0.1, "n_time_steps": 400}
     ]
+
+
+def test_robustness_writes_a_row_per_checkpoint_and_setting_named_by_the_checkpoint(made, tmp_path):
+    from ikrl.evaluate import ROBUSTNESS_SETTINGS
+
+    out = tmp_path / "robustness.csv"
+    assert main(["robustness", "--checkpoints", str(made / "policy.pt"), "--grid-size", "3", "--out", str(out)]) == 0
+    table = pd.read_csv(out)
+    assert table[["variant", "n_joints", "seed"]].drop_duplicates().to_dict("records") == [
+        {"variant": "baseline", "n_joints": 2, "seed": 0}
+    ]
+    assert list(table["setting"]) == list(ROBUSTNESS_SETTINGS)
+    # its grid row is the policy's Table 6.1 evaluation (made with --grid-size 3)
+    evaluation = pd.read_csv(made / "ev.csv")
+    assert table.loc[0, "solved_ratio"] == pytest.approx(evaluation["solved"].mean())
 
 
 def test_an_evaluation_records_its_origin(made):

@@ -14,9 +14,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ikrl.evaluate import Evaluation, PolarGrid, ccd_runtime, evaluate_policy, solve_grid
-from ikrl.kinematics import wrap_to_pi
+from ikrl.evaluate import (
+    ROBUSTNESS_SETTINGS,
+    Evaluation,
+    PolarGrid,
+    ccd_runtime,
+    evaluate_policy,
+    robustness_rows,
+    solve_grid,
+)
+from ikrl.kinematics import forward_kinematics, wrap_to_pi
 from ikrl.solvers import SolverPolicy
+from ikrl.targets import sample_targets
 
 TWO_PI = 2.0 * math.pi
 
@@ -212,6 +221,33 @@ def test_ccd_policy_solves_the_grid():
     # Actions are bounded by 1 rad per joint and step: a far target needs more than one step.
     far = np.argmax(_distance_from((3.0, 0.0), evaluation.grid.targets))
     assert evaluation.steps[far] >= 2
+
+
+def test_robustness_starts_at_table_6_1s_protocol_and_loosens_or_tightens_only_epsilon():
+    policy = SolverPolicy("ccd", 3)
+    rows = robustness_rows(policy, 3, seed=0, grid_size=5, n_time_steps=2)
+    assert [row["setting"] for row in rows] == list(ROBUSTNESS_SETTINGS)
+    grid, half, double, _ = rows
+    reference = evaluate_policy(policy, 3, grid_size=5, n_time_steps=2)
+    assert grid["solved_ratio"] == reference.solved_ratio and grid["min_distance"] == reference.mean_min_distance
+    assert (half["epsilon"], grid["epsilon"], double["epsilon"]) == (0.05, 0.1, 0.2)
+    # the same trajectories until a success: within epsilon / 2 implies within epsilon, within 2 epsilon
+    assert half["solved_ratio"] <= grid["solved_ratio"] < double["solved_ratio"]
+    assert all(row["targets"] == 25 for row in rows)
+
+
+def test_robustness_draws_its_targets_and_start_poses_from_the_policys_seed():
+    """A policy that never moves stays at its random start pose: its closest distance to each eq. 4.4 target is
+    the start pose's, both drawn from a generator seeded by the seed given."""
+    rng = np.random.default_rng(7)
+    targets = sample_targets(rng, 25, 3.0)
+    starts = rng.uniform(0.0, TWO_PI, (25, 3))
+    expected = np.linalg.norm(forward_kinematics(starts) - targets, axis=1)  # the env's angles are absolute
+    drawn = robustness_rows(_zero_policy(3), 3, seed=7, grid_size=5, n_time_steps=3)[-1]
+    assert drawn["min_distance"] == pytest.approx(expected.mean(), rel=1e-9)
+    assert drawn["solved_ratio"] == pytest.approx(np.mean(expected <= 0.1))
+    assert robustness_rows(_zero_policy(3), 3, seed=7, grid_size=5, n_time_steps=3)[-1] == drawn
+    assert robustness_rows(_zero_policy(3), 3, seed=8, grid_size=5, n_time_steps=3)[-1] != drawn
 
 
 # --------------------------------------------------------------------------- Evaluation frames

@@ -100,6 +100,27 @@ def test_each_latent_row_is_rendered_against_its_matching_baseline(tmp_path):
         render.render_pages([page], root=tmp_path)
 
 
+def test_the_robustness_block_shows_each_cell_in_each_setting_table_6_1s_first(tmp_path):
+    from ikrl.evaluate import ROBUSTNESS_SETTINGS
+
+    folder = write_archive(tmp_path / "results" / "a", {("baseline", 2): [0.9, 0.7]})
+    epsilons = (0.1, 0.05, 0.2, 0.1)
+    rows = [{"variant": "baseline", "n_joints": 2, "seed": seed, "setting": setting, "epsilon": eps, "targets": 289,
+             "solved_ratio": solved - 0.1 * i, "min_distance": 0.1}
+            for seed, solved in ((0, 0.9), (1, 0.7)) for i, (setting, eps) in enumerate(zip(ROBUSTNESS_SETTINGS, epsilons))]  # fmt: skip
+    pd.DataFrame(rows).to_csv(folder / "robustness.csv", index=False)
+    page = tmp_path / "page.md"
+    page.write_text("<!-- render: robustness results/a -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    text = page.read_text()
+    assert "| grid, ε = 0.1 | grid, ε = 0.05 | grid, ε = 0.2 | eq. 4.4 targets, random starts, ε = 0.1 |" in text
+    assert "| baseline | 2 | 2 | 0.80 ± 0.14 | 0.70 ± 0.14 | 0.60 ± 0.14 | 0.50 ± 0.14 |" in text
+
+    pd.DataFrame([{**rows[0], "setting": "a new setting"}]).to_csv(folder / "robustness.csv", index=False)
+    with pytest.raises(ValueError, match=r"unknown settings \['a new setting'\]"):
+        render.render_pages([page], root=tmp_path)
+
+
 def test_the_command_fails_in_one_line_naming_the_page(tmp_path, monkeypatch, capsys):
     page = tmp_path / "page.md"
     page.write_text("x\n<!-- render: table-9-9 results/a -->\n<!-- end render -->\n")

@@ -5,6 +5,7 @@
     table_6_1.csv, table_5_1.csv, table_5_2.csv   the tables as ``ikrl`` wrote them
     per_seed.csv                                  a row per (variant, N, seed): every number of Table 6.1
                                                   can be recomputed from it (``check_archive``)
+    robustness.csv                                every policy off Table 6.1's protocol (``ikrl robustness``)
     job_times.csv                                 per rule: jobs, wall and CPU seconds, peak memory
     run.json                                      config, commit, CPU model, torch, the statistics' settings
     figures/*.png                                 the figures its page embeds

@@ -310,6 +310,38 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
     return out
 
 
+def cmd_robustness(args: argparse.Namespace, run) -> Path:
+    """Trained policies under Table 6.1's protocol and three departures from it, no retraining
+    (``ikrl.evaluate.robustness_rows``): a row per (checkpoint, setting), its variant, N and seed read from the
+    checkpoint. Every checkpoint is loaded and checked before any is rolled out."""
+    import pandas as pd
+
+    from ikrl.evaluate import check_grid_memory, robustness_rows
+    from ikrl.sac.checkpoint import load_checkpoint
+    from ikrl.sac.policies import DeterministicPolicy
+
+    missing = [path for path in args.checkpoints if not Path(path).exists()]
+    if missing:
+        raise FileNotFoundError(f"--checkpoints: no such file: {', '.join(missing)}")
+    loaded = [load_checkpoint(path, expected_segment_length=args.segment_length) for path in args.checkpoints]
+    for checkpoint in loaded:
+        check_grid_memory(checkpoint.n_joints, args.grid_size)
+    env_kwargs = {"bonus": args.bonus, "normalize": args.normalize}
+    rows = []
+    for path, checkpoint in zip(args.checkpoints, loaded, strict=True):
+        meta = checkpoint.metadata
+        cell = {"variant": meta["variant"], "n_joints": checkpoint.n_joints, "seed": int(meta["seed"])}
+        settings = robustness_rows(DeterministicPolicy(checkpoint.actor), checkpoint.n_joints, cell["seed"],
+                                   segment_length=args.segment_length, grid_size=args.grid_size,
+                                   n_time_steps=args.n_time_steps, epsilon=args.epsilon, env_kwargs=env_kwargs)  # fmt: skip
+        rows += [{**cell, **row} for row in settings]
+        print(f"{path}: " + ", ".join(f"{row['setting']} {row['solved_ratio']:.2f}" for row in settings), flush=True)
+    with all_or_nothing([args.out]):
+        out = write_csv(pd.DataFrame(rows), args.out)
+    run.log_artifact(out)
+    return out
+
+
 def cmd_table_5_2(args: argparse.Namespace, run) -> Path:
     from ikrl.histories import read_log_probs
     from ikrl.tables import table_5_2
@@ -728,6 +760,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--visited-angles", help="also write the angles of every visited state (.npy)")
     sub.add_argument("--trajectory", help="also write the episode from (N, 0) to (-N/2, N/2) (CSV)")
     sub.add_argument("--config-name", help=CONFIG_NAME_HELP)
+    _add_env_args(sub)
+
+    sub = command("robustness", cmd_robustness,
+                  "trained policies at epsilon / 2 and 2 epsilon, and on eq. 4.4 targets from random start poses")  # fmt: skip
+    sub.set_defaults(inputs=("checkpoints",), outputs=("out",))
+    sub.add_argument("--checkpoints", nargs="+", required=True, help="policy checkpoints (variant, N, seed: their own)")
+    sub.add_argument("--grid-size", type=POSITIVE, default=17)
     _add_env_args(sub)
 
     sub = command("table-5-2", cmd_table_5_2, "policy log-probabilities over the last episodes (Table 5.2)")

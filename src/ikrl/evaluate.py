@@ -397,7 +397,33 @@ def evaluate_policy(
     """
     lengths = segment_lengths(n_joints, segment_length)
     grid = PolarGrid.cell_centres(reach(lengths), grid_size)
-    targets = grid.targets
+    start = np.zeros((grid.targets.shape[0], n_joints))
+    solved, steps, min_distance, final_distance, visited = _roll_out_to_targets(
+        policy, n_joints, grid.targets, start, segment_length, n_time_steps, epsilon, env_kwargs, record_angles
+    )
+    return Evaluation(
+        grid=grid,
+        solved=solved,
+        steps=steps,
+        min_distance=min_distance,
+        final_distance=final_distance,
+        visited_angles=visited,
+    )
+
+
+def _roll_out_to_targets(
+    policy: Policy,
+    n_joints: int,
+    targets: np.ndarray,
+    start_angles: np.ndarray,
+    segment_length: float,
+    n_time_steps: int,
+    epsilon: float,
+    env_kwargs: dict | None,
+    record_angles: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """Each target's arm from its start pose, all in one batched env: solved, steps, closest and final distance,
+    and the visited angles (``record_angles``) or None."""
     n_targets = targets.shape[0]
     envs = gymnasium.make_vec(
         ENV_ID,
@@ -410,7 +436,7 @@ def evaluate_policy(
         **(env_kwargs or {}),
     )
     try:
-        observation, info = envs.reset(options={"target": targets, "angles": np.zeros((n_targets, n_joints))})
+        observation, info = envs.reset(options={"target": targets, "angles": start_angles})
         distance = np.asarray(info["distance"], dtype=float)
         min_distance = distance.copy()
         final_distance = distance.copy()
@@ -433,14 +459,49 @@ def evaluate_policy(
                 break
     finally:
         envs.close()
-    return Evaluation(
-        grid=grid,
-        solved=solved,
-        steps=steps,
-        min_distance=min_distance,
-        final_distance=final_distance,
-        visited_angles=np.concatenate(visited) if record_angles else None,
-    )
+    return solved, steps, min_distance, final_distance, np.concatenate(visited) if record_angles else None
+
+
+# Table 6.1's protocol, then the departures from it that robustness_rows measures with no retraining: a stricter
+# and a looser success radius on the same grid, and targets drawn by eq. 4.4 from random start poses.
+ROBUSTNESS_SETTINGS = ("grid", "grid, half epsilon", "grid, double epsilon", "eq. 4.4 targets, random starts")
+
+
+def robustness_rows(
+    policy: Policy,
+    n_joints: int,
+    seed: int,
+    *,
+    segment_length: float = 1.0,
+    grid_size: int = DEFAULT_GRID_SIZE,
+    n_time_steps: int = 400,
+    epsilon: float = 0.1,
+    env_kwargs: dict | None = None,
+) -> list[dict]:
+    """A row per ``ROBUSTNESS_SETTINGS`` entry: the solved ratio and mean closest distance of ``policy``.
+
+    The grid rows start from the zero pose (as Table 6.1); the last draws as many targets as the grid has by
+    eq. 4.4 and a start pose per target with every angle uniform in [0, 2 pi), both from a generator seeded by
+    ``seed`` (the policy's training seed, so every variant's seed s meets the same targets and poses).
+    """
+    from ikrl.targets import sample_targets
+
+    lengths = segment_lengths(n_joints, segment_length)
+    grid = PolarGrid.cell_centres(reach(lengths), grid_size).targets
+    zero = np.zeros((grid.shape[0], n_joints))
+    rng = np.random.default_rng(seed)
+    drawn = sample_targets(rng, grid.shape[0], reach(lengths))
+    starts = rng.uniform(0.0, 2.0 * np.pi, (grid.shape[0], n_joints))
+    cases = zip(ROBUSTNESS_SETTINGS, (grid, grid, grid, drawn), (zero, zero, zero, starts),
+                (epsilon, epsilon / 2, epsilon * 2, epsilon))  # fmt: skip
+    rows = []
+    for setting, targets, start, eps in cases:
+        solved, _, min_distance, _, _ = _roll_out_to_targets(
+            policy, n_joints, targets, start, segment_length, n_time_steps, eps, env_kwargs, False
+        )
+        rows.append({"setting": setting, "epsilon": eps, "targets": targets.shape[0],
+                     "solved_ratio": float(solved.mean()), "min_distance": float(min_distance.mean())})  # fmt: skip
+    return rows
 
 
 def save_visited_angles(evaluation: Evaluation, path) -> None:

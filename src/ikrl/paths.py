@@ -41,6 +41,11 @@ class ReportFiles:
     def table_6_1(self) -> str:
         return f"{self.root}/table_6_1.csv"
 
+    @property
+    def robustness(self) -> str:
+        """Every trained policy off Table 6.1's protocol (``ikrl robustness``): the results archive carries it."""
+        return f"{self.root}/robustness.csv"
+
     def analysis(self, name, variant, n_joints) -> str:
         """What analysis ``analyses/<name>.py`` found in one (variant, N)'s trained policies (on demand)."""
         return f"{self.root}/analyses/{name}/{variant}_N{n_joints}.csv"

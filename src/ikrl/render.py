@@ -186,6 +186,36 @@ def _at_common_ns(rows: pd.DataFrame, pairs: list[tuple[str, str]]) -> pd.DataFr
     return pd.concat(keep).drop_duplicates(["variant", "n_joints", "seed"])
 
 
+def robustness(folder: Path) -> str:
+    """The archive's policies off Table 6.1's protocol (its ``robustness.csv``, ``ikrl robustness``): per
+    (variant, N) the solved ratio's mean ± std over the seeds in each setting, Table 6.1's first."""
+    from ikrl.evaluate import ROBUSTNESS_SETTINGS
+
+    table = _read(folder, "robustness.csv")
+    unknown = set(table["setting"]) - set(ROBUSTNESS_SETTINGS)
+    if unknown:
+        raise ValueError(f"{folder / 'robustness.csv'}: unknown settings {sorted(unknown)}")
+    epsilon = {row.setting: row.epsilon for row in table.drop_duplicates("setting").itertuples()}
+    where = {s: "grid" if s.startswith("grid") else "eq. 4.4 targets, random starts" for s in ROBUSTNESS_SETTINGS}
+    header = " | ".join(f"{where[setting]}, ε = {epsilon[setting]:g}" for setting in ROBUSTNESS_SETTINGS)
+    lines = [f"| variant | N | seeds | {header} |", "|---|---|---|" + "---|" * len(ROBUSTNESS_SETTINGS)]
+    cells = table.groupby(["variant", "n_joints"], sort=False)
+    for (variant, n_joints), cell in cells:
+        by_setting = cell.groupby("setting")["solved_ratio"]
+        means, stds = by_setting.mean(), by_setting.std()
+        values = " | ".join(
+            f"{means[s]:.2f}" + ("" if pd.isna(stds[s]) else f" ± {stds[s]:.2f}") for s in ROBUSTNESS_SETTINGS
+        )
+        lines.append(f"| {variant} | {n_joints} | {cell['seed'].nunique()} | {values} |")
+    lines += [
+        "",
+        "Solved ratio, mean ± std over the seeds; no policy was retrained. The grid columns roll out from the zero "
+        "pose as Table 6.1 does; the last draws as many targets by eq. 4.4, each from a start pose of uniform "
+        "random angles, both seeded by the policy's training seed.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 RENDERERS: dict[str, Callable[..., str]] = {
     "table-6-1": table_6_1,
     "table-5-1": table_5_1,
@@ -193,6 +223,7 @@ RENDERERS: dict[str, Callable[..., str]] = {
     "cost": cost,
     "compare-6-1": compare_6_1,
     "against-baseline": against_baseline,
+    "robustness": robustness,
 }
 
 

@@ -260,6 +260,7 @@ localrules:
 rule publish:
     input:
         tables=[REPORTS.table_6_1, *figure_catalogue.report_tables(config)],
+        robustness=[REPORTS.robustness] if sac_runs() else [],
         evaluations=table_evaluations(),
         histories=[history_file(v, n, s) for v, n, s in sac_runs()],
         figures=figure_catalogue.published_figures(config),
@@ -277,7 +278,8 @@ rule publish:
         n_resamples=config["stats"]["n_resamples"],
         seed=config["stats"]["seed"],
     shell:
-        "ikrl publish --config-name {params.config_name} --tables {input.tables} --evaluations {input.evaluations}"
+        "ikrl publish --config-name {params.config_name} --tables {input.tables} {input.robustness}"
+        " --evaluations {input.evaluations}"
         " --histories {input.histories} --figures {input.figures} --benchmarks {params.benchmarks}"
         " --confidence {params.confidence} --n-resamples {params.n_resamples} --seed {params.seed}"
         " --out {output} --job {params.job:q} > {log} 2>&1"
