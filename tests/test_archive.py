@@ -13,6 +13,7 @@ import yaml
 from workflow_run import PROJECT, SMOKE, TABLE
 
 from ikrl import archive, cli, figure_catalogue, grid
+from ikrl.evaluate import ROBUSTNESS_SETTINGS
 from ikrl.paths import ResultFiles
 from ikrl.tables import read_evaluations
 
@@ -49,6 +50,14 @@ def test_publish_writes_the_archive_of_the_run(smoke_run):
     info = json.loads((folder / archive.RUN_INFO).read_text())
     assert info["config_name"] == "smoke" and info["stats"]["n_resamples"] == settings["stats"]["n_resamples"]
     assert info["cpu_model"] and info["cpus"] >= 1
+    assert set(info["cpu_isa"]) <= set(archive.CPU_ISA_FLAGS) and "cpu_family" in info  # "AMD EPYC" is many CPUs
+    # every trained policy off Table 6.1's protocol (rule robustness): a row per (policy, setting)
+    robustness = pd.read_csv(folder / "robustness.csv")
+    policies = per_seed[~per_seed["variant"].isin(settings["solvers"]["variants"])]
+    assert len(robustness) == len(policies) * len(ROBUSTNESS_SETTINGS)
+    on_grid = robustness[robustness["setting"] == "grid"].merge(policies, on=["variant", "n_joints", "seed"])
+    assert len(on_grid) == len(policies)
+    assert (on_grid["solved_ratio_x"] == on_grid["solved_ratio_y"]).all()  # the grid row is Table 6.1's
     job_times = pd.read_csv(folder / archive.JOB_TIMES)
     assert {"train_sac", "evaluate_policy", "table_6_1"} <= set(job_times["rule"]) and (job_times["jobs"] > 0).all()
     figures = {path.name for path in (folder / archive.FIGURES).iterdir()}

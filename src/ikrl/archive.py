@@ -179,18 +179,32 @@ def per_seed_summary(
     return summary.astype({"episodes": "Int64", "env_steps": "Int64"})
 
 
+# The instruction-set extensions that pick a CPU's MKL / oneDNN / ATen code paths (docs/reproducibility.md).
+CPU_ISA_FLAGS = ("avx2", "avx512f", "avx512_bf16", "amx_bf16")
+
+
 def machine() -> dict[str, object]:
-    """The CPU model and cores of this machine (``lscpu``'s model name, from /proc/cpuinfo) and the kernel
-    dispatch variables set (``ikrl.kernels.DISPATCH_VARIABLES``)."""
-    model = platform.processor() or platform.machine()
+    """The CPU (``lscpu``'s model name, family and model number, and which of ``CPU_ISA_FLAGS`` it has, from
+    /proc/cpuinfo: two CPUs that share a model name, e.g. "AMD EPYC", can differ in all of them), the cores, and
+    the kernel dispatch variables set (``ikrl.kernels.DISPATCH_VARIABLES``)."""
+    fields = {"model name": platform.processor() or platform.machine(), "cpu family": "", "model": "", "flags": ""}
     try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
+        first_processor = Path("/proc/cpuinfo").read_text().split("\n\n", 1)[0]
     except OSError:
-        pass
-    return {"cpu_model": model, "cpus": os.cpu_count(), "kernel_dispatch": kernels.dispatch()}
+        first_processor = ""
+    for line in first_processor.splitlines():
+        key, _, value = (part.strip() for part in line.partition(":"))
+        if key in fields:
+            fields[key] = value
+    flags = set(fields["flags"].split())
+    return {
+        "cpu_model": fields["model name"],
+        "cpu_family": fields["cpu family"],
+        "cpu_model_number": fields["model"],
+        "cpu_isa": [flag for flag in CPU_ISA_FLAGS if flag in flags],
+        "cpus": os.cpu_count(),
+        "kernel_dispatch": kernels.dispatch(),
+    }
 
 
 def publish(

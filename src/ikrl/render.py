@@ -68,13 +68,21 @@ def table_5_2(folder: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _cpu_kind(info: dict) -> str:
+    """ ", family 26, model 2; avx2 avx512f avx512_bf16" where run.json has them (archives from ikrl.archive.machine;
+    older ones name the model only)."""
+    if not info.get("cpu_family"):
+        return ""
+    return f", family {info['cpu_family']}, model {info['cpu_model_number']}; {' '.join(info['cpu_isa']) or 'no AVX2'}"
+
+
 def cost(folder: Path) -> str:
     """Where the run ran and what it cost: CPU model, cores, torch, commit, job and CPU hours per rule."""
     info = json.loads((folder / RUN_INFO).read_text())
     times = _read(folder, JOB_TIMES)
     dispatch = " ".join(f"{k}={v}" for k, v in info.get("kernel_dispatch", {}).items()) or "the default"
     lines = [
-        f"Ran on {info['cpu_model']} ({info['cpus']} CPUs), torch {info['torch']}, kernel dispatch {dispatch}, "
+        f"Ran on {info['cpu_model']}{_cpu_kind(info)} ({info['cpus']} CPUs), torch {info['torch']}, kernel dispatch {dispatch}, "
         f"commit `{info['commit'][:12]}`.",
         "",
         "| rule | jobs | wall s (sum) | longest job s | CPU s | peak memory MB |",
