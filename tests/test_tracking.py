@@ -165,6 +165,24 @@ def test_git_commit(tmp_path: Path):
     assert git_commit(tmp_path) == f"{head}-dirty"
 
 
+def test_git_commit_leaves_out_what_the_job_replaces(tmp_path: Path):
+    """A committed results archive that `publish` is replacing (Snakemake deletes a directory() output before its
+    job runs) does not make the code dirty; any other change still does."""
+    git = ["git", "-C", str(tmp_path), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "init", "-q"], check=True)
+    (tmp_path / "archive").mkdir()
+    (tmp_path / "archive" / "table.csv").write_text("1")
+    (tmp_path / "code.py").write_text("1")
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-q", "-m", "c"], check=True)
+    head = subprocess.run([*git, "rev-parse", "HEAD"], check=True, capture_output=True, text=True).stdout.strip()
+    (tmp_path / "archive" / "table.csv").unlink()
+    assert git_commit(tmp_path) == f"{head}-dirty"
+    assert git_commit(tmp_path, exclude="archive") == head
+    (tmp_path / "code.py").write_text("2")
+    assert git_commit(tmp_path, exclude="archive") == f"{head}-dirty"
+
+
 # -------------------------------------------------------------------- init, runs
 
 

@@ -496,16 +496,17 @@ def cmd_publish(args: argparse.Namespace, run) -> Path:
     from ikrl import archive
 
     stats = {"confidence": args.confidence, "n_resamples": args.n_resamples, "seed": args.seed}
-    commit = args.commit if args.commit is not None else _commit()
+    # Snakemake deletes a directory() output before its job: the committed archive being replaced is no change
+    commit = args.commit if args.commit is not None else _commit(exclude=args.out)
     return archive.publish(args.out, config_name=args.config_name, tables=args.tables, evaluations=args.evaluations,
                            histories=args.histories, benchmarks=args.benchmarks, figures=args.figures, stats=stats,
                            commit=commit)  # fmt: skip
 
 
-def _commit() -> str:
+def _commit(exclude: str | None = None) -> str:
     from ikrl.tracking import git_commit
 
-    return git_commit(Path.cwd())
+    return git_commit(Path.cwd(), exclude)
 
 
 def cmd_check_archive(args: argparse.Namespace, run) -> None:

@@ -70,8 +70,9 @@ def end_parent_run(
 # --------------------------------------------------------------------------- git
 
 
-def git_commit(project_root: PathLike) -> str:
-    """HEAD's commit hash, with ``-dirty`` if tracked files changed; else ``unknown``."""
+def git_commit(project_root: PathLike, exclude: PathLike | None = None) -> str:
+    """HEAD's commit hash, with ``-dirty`` if tracked files changed (outside ``exclude``, a path under the
+    project: what the calling job itself replaces); else ``unknown``."""
 
     def git(*args: str) -> str:
         return subprocess.run(
@@ -85,7 +86,8 @@ def git_commit(project_root: PathLike) -> str:
     try:
         commit = git("rev-parse", "HEAD")
         # Untracked files (outputs, mlflow.db) do not make the code dirty.
-        dirty = git("status", "--porcelain", "--untracked-files=no")
+        pathspec = [] if exclude is None else ["--", ".", f":(exclude){os.fspath(exclude)}"]
+        dirty = git("status", "--porcelain", "--untracked-files=no", *pathspec)
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return f"{commit}-dirty" if dirty else commit
