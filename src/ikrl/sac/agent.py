@@ -96,7 +96,7 @@ class SACAgent:
         self.critic_optimizer = FlatAdam(self._critic_flat, config.lr_q)
         self.actor_optimizer = FlatAdam(self._actor_flat, config.lr_actor)
         self.alpha_optimizer = ScalarAdam(config.lr_alpha) if config.learn_alpha else None
-        self.forward_model_optimizer = None
+        self.forward_model_optimizer: FlatAdam | None = None
         if self.forward_model is not None:
             self._forward_model_flat = FlatParameters(self.forward_model.parameters())
             self.forward_model_optimizer = FlatAdam(self._forward_model_flat, config.lr_model)
@@ -135,6 +135,7 @@ class SACAgent:
 
         # 0. Forward-model step (critic_features "learned"): fit f(s, a) to the end effector s' recorded.
         if self.forward_model is not None:
+            assert self.forward_model_optimizer is not None  # made with the forward model
             model_loss = self.forward_model.loss(obs, action, next_obs)
             self.forward_model_optimizer.zero_grad()
             model_loss.backward()

@@ -56,7 +56,7 @@ class ReplayBuffer:
         self.rngs = rngs
         self.relabeller = relabeller
         o, a = self.obs_dim, self.action_dim
-        self.columns = {
+        self.columns: dict[str, slice | int] = {
             "obs": slice(0, o),
             "action": slice(o, o + a),
             "reward": o + a,
@@ -95,16 +95,17 @@ class ReplayBuffer:
         """Seed s's minibatch, (S, B, ...), from its own generator where the bool mask ``active`` is set
         (relabelled, with a relabeller); row 0 (unused) elsewhere, drawing nothing."""
         indices = np.zeros((self.n, batch_size), dtype=np.int64)
-        draws = np.ones((self.n, 2, batch_size)) if self.relabeller is not None else None
+        relabeller = self.relabeller
+        draws = np.ones((self.n, 2, batch_size)) if relabeller is not None else None
         for s in np.flatnonzero(active):
             if self.size[s] == 0:
                 raise ValueError("cannot sample from an empty replay buffer")
             indices[s] = self.rngs[s].integers(0, self.size[s], size=batch_size)
-            if draws is not None:
-                draws[s] = self.relabeller.draw(self.rngs[s], batch_size)
+            if relabeller is not None and draws is not None:  # both or neither
+                draws[s] = relabeller.draw(self.rngs[s], batch_size)
         block = self.data[self._seed_axis, indices]
-        if draws is not None:
-            self.relabeller.relabel(self.data, block, indices, draws, active)
+        if relabeller is not None and draws is not None:
+            relabeller.relabel(self.data, block, indices, draws, active)
         return self.as_batch(block)
 
     def as_batch(self, block: np.ndarray) -> Batch:

@@ -20,7 +20,7 @@ remains as the fallback). The arithmetic is ``torch.optim.Adam``'s (no weight de
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -79,6 +79,7 @@ class FlatParameters:
                 offset += n
 
     def zero_grad(self) -> None:
+        assert self.grad is not None, "zero_grad of FlatParameters made without gradients"
         for p, view in zip(self.params, self._grad_views):
             if p.grad is not view:
                 p.grad = view
@@ -96,12 +97,12 @@ class MemberAdam:
 
     def __init__(
         self,
-        params: list[torch.Tensor],
+        params: Sequence[torch.Tensor],
         n_members: int,
         lr: float,
         betas: tuple[float, float] = (0.9, 0.999),
         eps: float = 1e-8,
-        grads: list[torch.Tensor] | None = None,
+        grads: Sequence[torch.Tensor] | None = None,
     ) -> None:
         self.params, self.n = list(params), int(n_members)
         self.lr, self.eps = float(lr), float(eps)
@@ -112,9 +113,9 @@ class MemberAdam:
                     f"a stacked parameter of shape {tuple(p.shape)} has no leading axis of {self.n} members"
                 )
         if grads is None:
-            for p in self.params:
-                p.grad = torch.zeros_like(p)
-            grads = [p.grad for p in self.params]
+            grads = [torch.zeros_like(p) for p in self.params]
+            for p, grad in zip(self.params, grads):
+                p.grad = grad
         self.exp_avg = [torch.zeros_like(p) for p in self.params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
         self.steps = torch.zeros(self.n, device=self.params[0].device)  # float32, as the fused kernel wants them

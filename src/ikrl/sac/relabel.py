@@ -57,8 +57,8 @@ class EpisodeIndex:
     def end_episode(self, members: np.ndarray) -> None:
         """The running episode of each buffer in ``members`` ended with its latest transition."""
         for s in np.atleast_1d(members):
-            last = self.count[s] - 1
-            stored = np.arange(max(self.first[s], last - self.capacity + 1), last + 1)
+            last = int(self.count[s]) - 1  # Python ints: numpy's stubs do not know an element of an array is a scalar
+            stored = np.arange(max(int(self.first[s]), last - self.capacity + 1), last + 1)
             self.last[s, stored % self.capacity] = last
             self.first[s] = self.count[s]
 
