@@ -24,7 +24,8 @@ not have, and the actor is unchanged: the policy still sees only the observation
 from __future__ import annotations
 
 import itertools
-from typing import Any
+from collections.abc import Iterable
+from typing import Any, cast
 
 import torch
 import torch.nn.functional as F
@@ -55,6 +56,7 @@ class NextEndEffector(nn.Module):
     """
 
     width = 4  # ee' (x, y) and ee' - target (x, y)
+    lengths: torch.Tensor  # a buffer (registered in __init__)
 
     def __init__(
         self,
@@ -148,7 +150,7 @@ class LearnedNextEndEffector(nn.Module):
     def move(self, obs: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
         """f's predicted move of the end effector (..., 2), in units of the reach."""
         x = model_input(obs, action, self.reach)
-        for i, layer in enumerate(self.layers):
+        for i, layer in enumerate(cast("Iterable[nn.Linear]", self.layers)):
             weight, bias = (
                 (layer.weight.detach(), layer.bias.detach()) if detach_weights else (layer.weight, layer.bias)
             )
@@ -172,6 +174,9 @@ class LearnedNextEndEffector(nn.Module):
     def from_dict(cls, data: dict[str, Any]) -> LearnedNextEndEffector:
         return cls(**_settings_of("learned", data))
 
+
+CriticFeatures = NextEndEffector | LearnedNextEndEffector
+"""Either kind of the critics' features module (``SACConfig.critic_features`` other than "none")."""
 
 FEATURE_CLASSES: dict[str, type[NextEndEffector] | type[LearnedNextEndEffector]] = {
     "kinematic": NextEndEffector,

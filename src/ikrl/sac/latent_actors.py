@@ -149,6 +149,7 @@ class LatentActor(_FrozenModelActor):
     """
 
     actor_type = "latent"
+    model: CVAE
 
     def __init__(
         self,
@@ -200,6 +201,7 @@ class SuperActor(_FrozenModelActor):
     """
 
     actor_type = "super"
+    model: Regressor
     needs_position_scale = True
 
     def __init__(
@@ -265,7 +267,7 @@ def frozen_model_actor_factory(
     from ikrl.latent.checkpoint import load_latent_model
 
     record = latent_kind(kind)
-    actor_class = record.actor_class
+    actor_class: type[_FrozenModelActor] = record.actor_class  # a kind's actor class is one of these
     if record.has_latent_dim and latent_dim is None:
         raise ValueError(f"a {actor_class.__name__} needs the model's latent_dim")
     if actor_class.needs_position_scale and position_scale is None:

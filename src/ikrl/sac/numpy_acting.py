@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 import weakref
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, cast
 
 import numpy as np
 import torch
@@ -97,7 +97,7 @@ class _CachedPerNetwork:
         return entry[1]
 
 
-def _view(parameter: nn.Parameter) -> np.ndarray:
+def _view(parameter: torch.Tensor) -> np.ndarray:
     """A numpy array sharing ``parameter``'s memory (CPU only)."""
     return parameter.detach().numpy()
 
@@ -119,13 +119,13 @@ class NumpyMLP:
     @classmethod
     def from_mlp(cls, net: MLP) -> NumpyMLP:
         """Views of an ``ikrl.sac.policies.MLP``'s weights."""
-        return cls([(_view(layer.weight), _view(layer.bias)) for layer in net.layers], net.activation)
+        return cls([(_view(layer.weight), _view(layer.bias)) for layer in net.linears], net.activation)
 
     @classmethod
     def from_sequential(cls, net: nn.Sequential) -> NumpyMLP:
         """Views of an ``ikrl.latent.models.mlp``: Linear, activation, ..., Linear, one kind of activation."""
         modules = list(net)
-        linears, activations = modules[0::2], modules[1::2]
+        linears, activations = cast("list[nn.Linear]", modules[0::2]), modules[1::2]  # checked next
         if not all(type(m) is nn.Linear for m in linears) or len(linears) != len(activations) + 1:
             raise TypeError(f"no numpy form for {net!r}: expected Linear layers with an activation between them")
         names = {_activation_name(m) for m in activations}
@@ -231,7 +231,7 @@ class NumpyFrozenModel(_CachedPerNetwork):
         """The numpy form of ``actor``'s frozen model; None for an actor without one of these models."""
         # the submodule itself, not getattr: for an actor without one that would raise and catch on every step
         model = actor._modules.get("model")
-        kind = LATENT_KINDS.get(getattr(model, "kind", None))  # None: no latent model (a plain actor)
+        kind = LATENT_KINDS.get(getattr(model, "kind", ""))  # None: no latent model (a plain actor)
         if kind is None or not isinstance(model, kind.model_class):
             return None
         # keyed by the network it views (not the CVAE's encoder too): the key is read on every step
@@ -276,7 +276,8 @@ def explore(actor: Actor, obs: np.ndarray, rng: np.random.Generator) -> tuple[np
     to joint actions (action_dim,) (through its frozen model, if it has one) and the sample's log-density.
 
     ``actor``: one that :func:`mirrors` (an actor with a ``SquashedGaussian`` ``policy``)."""
-    y, log_prob = NumpyPolicy.of(actor.policy).sample(obs, rng)
+    policy = cast("SquashedGaussian", actor.policy)  # an actor that mirrors has one
+    y, log_prob = NumpyPolicy.of(policy).sample(obs, rng)
     head = NumpyFrozenModel.of(actor)
     return (y if head is None else head.env_action(y, obs)), log_prob
 

@@ -29,7 +29,8 @@ from __future__ import annotations
 import abc
 import itertools
 import math
-from typing import TYPE_CHECKING, Any, ClassVar
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, ClassVar, cast
 
 import numpy as np
 import torch
@@ -37,7 +38,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ikrl.sac.config import SACConfig
-from ikrl.sac.critic_features import critic_features
+from ikrl.sac.critic_features import CriticFeatures, critic_features
 
 if TYPE_CHECKING:
     from ikrl.env import PlanarArmConfig
@@ -45,7 +46,12 @@ if TYPE_CHECKING:
 _LOG2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
-_ACTIVATION_FNS = {"relu": F.relu, "tanh": torch.tanh, "elu": F.elu, "leaky_relu": F.leaky_relu}
+_ACTIVATION_FNS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
+    "relu": F.relu,
+    "tanh": torch.tanh,
+    "elu": F.elu,
+    "leaky_relu": F.leaky_relu,
+}
 
 
 class MLP(nn.Module):
@@ -63,8 +69,13 @@ class MLP(nn.Module):
         self.activation = activation
         self._act = _ACTIVATION_FNS[activation]
 
+    @property
+    def linears(self) -> Sequence[nn.Linear]:
+        """``layers`` as what they are, ``nn.Linear`` modules (a ``ModuleList`` is typed by ``nn.Module``)."""
+        return cast("Sequence[nn.Linear]", self.layers)
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        *hidden, last = self.layers
+        *hidden, last = self.linears
         for layer in hidden:
             x = self._act(F.linear(x, layer.weight, layer.bias))
         return F.linear(x, last.weight, last.bias)
@@ -94,13 +105,38 @@ def squashed_gaussian_log_prob(noise: torch.Tensor, log_std: torch.Tensor, u: to
     return torch.rsub(per_dim_sum, -noise.shape[-1] * (_HALF_LOG_2PI + 2.0 * _LOG2))
 
 
-class SquashedGaussian(nn.Module):
-    """An MLP from an input to a diagonal Gaussian over ``out_dim`` dimensions, squashed by tanh.
+class TanhGaussianHead(nn.Module):
+    """What a tanh-squashed diagonal Gaussian policy does with its network's output, whatever the network:
+    the mean and the bounded log std (``mean_and_log_std``) and the mode. Its subclasses:
+    :class:`SquashedGaussian` (one MLP) and the population's ``ikrl.sac.stacked.StackedPolicy`` (an ensemble,
+    whose ``forward`` takes the noise too).
 
     The log standard deviation is bounded smoothly: ``log_std = min + (max - min)(tanh(x) + 1)/2``
     with the raw output x, so std lies in [e^min, e^max] and the gradient never dies (a hard clamp
-    would cut it). Defaults [-5, 2]: std in [0.0067, 7.4].
+    would cut it).
     """
+
+    net: nn.Module  # input -> (..., 2 out_dim): the mean, then the raw log std
+    out_dim: int
+    log_std_min: float
+    log_std_max: float
+
+    def mean_and_log_std(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, raw = self.net(x).chunk(2, dim=-1)
+        # log_std_min + (log_std_max - log_std_min) * (tanh(raw) + 1) / 2, in two ops
+        half_range = 0.5 * (self.log_std_max - self.log_std_min)
+        return mean, torch.tanh(raw).mul(half_range).add(self.log_std_min + half_range)
+
+    def mode(self, x: torch.Tensor) -> torch.Tensor:
+        """The deterministic output tanh(mean)."""
+        return torch.tanh(self.mean_and_log_std(x)[0])
+
+
+class SquashedGaussian(TanhGaussianHead):
+    """An MLP from an input to a diagonal Gaussian over ``out_dim`` dimensions, squashed by tanh
+    (:class:`TanhGaussianHead`; log std bounds default [-5, 2]: std in [0.0067, 7.4])."""
+
+    net: MLP
 
     def __init__(
         self,
@@ -117,22 +153,12 @@ class SquashedGaussian(nn.Module):
         self.log_std_min, self.log_std_max = float(log_std_min), float(log_std_max)
         self.generator: torch.Generator | None = None  # the noise source; None = torch's global RNG
 
-    def mean_and_log_std(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        mean, raw = self.net(x).chunk(2, dim=-1)
-        # log_std_min + (log_std_max - log_std_min) * (tanh(raw) + 1) / 2, in two ops
-        half_range = 0.5 * (self.log_std_max - self.log_std_min)
-        return mean, torch.tanh(raw).mul(half_range).add(self.log_std_min + half_range)
-
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """A reparameterised sample ``tanh(mean + std * noise)`` (B, out_dim) and its log-density (B,)."""
         mean, log_std = self.mean_and_log_std(x)
         noise = torch.randn(mean.shape, generator=self.generator, dtype=mean.dtype, device=mean.device)
         u = torch.addcmul(mean, log_std.exp(), noise)
         return torch.tanh(u), squashed_gaussian_log_prob(noise, log_std, u)
-
-    def mode(self, x: torch.Tensor) -> torch.Tensor:
-        """The deterministic output tanh(mean)."""
-        return torch.tanh(self.mean_and_log_std(x)[0])
 
 
 ACTOR_TYPES: dict[str, type[Actor]] = {}
@@ -300,11 +326,11 @@ class TwinQ(nn.Module):
         hidden: tuple[int, ...] | list[int] = (128, 128),
         activation: str = "relu",
         n_critics: int = 2,
-        features: nn.Module | None = None,
+        features: CriticFeatures | None = None,
     ) -> None:
         super().__init__()
         self.obs_dim, self.action_dim, self.n_critics = int(obs_dim), int(action_dim), int(n_critics)
-        self.features = features
+        self.features: CriticFeatures | None = features
         width = 0 if features is None else int(features.width)
         self.net = EnsembleMLP(n_critics, obs_dim + action_dim + width, hidden, 1, activation)
 

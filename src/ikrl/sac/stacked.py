@@ -18,6 +18,7 @@ in torch; on the CPU the training loop acts with ``ikrl.sac.numpy_acting.act_pop
 from __future__ import annotations
 
 import copy
+from typing import cast
 
 import numpy as np
 import torch
@@ -26,9 +27,22 @@ from torch import nn
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
-from ikrl.sac.critic_features import LearnedNextEndEffector, model_input, model_target, predicted_features
+from ikrl.sac.critic_features import (
+    LearnedNextEndEffector,
+    NextEndEffector,
+    model_input,
+    model_target,
+    predicted_features,
+)
 from ikrl.sac.optim import MemberAdam, VectorScalarAdam
-from ikrl.sac.policies import EnsembleMLP, SquashedGaussian, critic_input, squashed_gaussian_log_prob
+from ikrl.sac.policies import (
+    Actor,
+    EnsembleMLP,
+    SquashedGaussian,
+    TanhGaussianHead,
+    critic_input,
+    squashed_gaussian_log_prob,
+)
 
 
 def _ensemble_like(n: int, in_dim: int, hidden: list[int], out_dim: int, activation: str) -> EnsembleMLP:
@@ -37,14 +51,17 @@ def _ensemble_like(n: int, in_dim: int, hidden: list[int], out_dim: int, activat
         return EnsembleMLP(n, in_dim, hidden, out_dim, activation)
 
 
-class StackedPolicy(SquashedGaussian):
-    """S tanh-squashed Gaussian policies (:class:`ikrl.sac.policies.SquashedGaussian`) as one module: its
-    ``mean_and_log_std`` and ``mode`` on an ensemble of S members; the noise is given, one seed's each."""
+class StackedPolicy(TanhGaussianHead):
+    """S tanh-squashed Gaussian policies (:class:`ikrl.sac.policies.SquashedGaussian`) as one module: their
+    ``mean_and_log_std`` and ``mode`` (:class:`~ikrl.sac.policies.TanhGaussianHead`) on an ensemble of S members;
+    the noise is given, one seed's each."""
+
+    net: EnsembleMLP
 
     def __init__(self, policies: list[SquashedGaussian]) -> None:
-        nn.Module.__init__(self)
+        super().__init__()
         first = policies[0]
-        layers = first.net.layers
+        layers = first.net.linears
         self.n, self.in_dim, self.out_dim = len(policies), first.in_dim, first.out_dim
         self.log_std_min, self.log_std_max = first.log_std_min, first.log_std_max
         for p in policies:
@@ -66,14 +83,14 @@ class StackedPolicy(SquashedGaussian):
     def write_back(self, s: int, policy: SquashedGaussian) -> None:
         """Member s's weights into the single policy (an ``nn.Linear`` weight is the transpose)."""
         with torch.no_grad():
-            for i, layer in enumerate(policy.net.layers):
+            for i, layer in enumerate(policy.net.linears):
                 layer.weight.copy_(self.net.weights[i][s].T)
                 layer.bias.copy_(self.net.biases[i][s, 0])
 
     def read_from(self, s: int, policy: SquashedGaussian) -> None:
         """The inverse of :meth:`write_back`: member s takes the single policy's weights."""
         with torch.no_grad():
-            for i, layer in enumerate(policy.net.layers):
+            for i, layer in enumerate(policy.net.linears):
                 self.net.weights[i][s].copy_(layer.weight.T)
                 self.net.biases[i][s, 0].copy_(layer.bias)
 
@@ -138,16 +155,19 @@ class PopulationAgent:
         self.generators = generators
         self.device = torch.device(device)
         actors = [agent.actor for agent in agents]
+        policies = []
         for actor in actors:
-            if not isinstance(getattr(actor, "policy", None), SquashedGaussian):
+            policy = getattr(actor, "policy", None)
+            if not isinstance(policy, SquashedGaussian):
                 raise TypeError(
                     f"a {type(actor).__name__} has no SquashedGaussian policy; population training needs one"
                 )
+            policies.append(policy)
         _check_same_frozen_model(actors)
         # The head maps samples to joint actions (a frozen model's forward): seed 0's actor on the CPU, a
         # copy on another device (the single-seed agents, whose state is saved, stay on the CPU).
         self.head = actors[0] if self.device.type == "cpu" else copy.deepcopy(actors[0]).to(self.device)
-        self.policy = StackedPolicy([actor.policy for actor in actors]).to(self.device)
+        self.policy = StackedPolicy(policies).to(self.device)
         critics = [agent.critic for agent in agents]
         first = critics[0].net
         hidden = [int(w.shape[-1]) for w in first.weights[:-1]]
@@ -156,10 +176,12 @@ class PopulationAgent:
         # What else the critics see (SACConfig.critic_features): the kinematics of one arm, one module for every
         # seed; a learned forward model, one per seed (its weights and Adam state read from each agent below).
         features = critics[0].features
-        self.forward_model_optimizer = None
+        self.critic_features: StackedNextEndEffector | NextEndEffector | None
+        self.forward_model_optimizer: MemberAdam | None = None
         if isinstance(features, LearnedNextEndEffector):
-            self.critic_features = StackedNextEndEffector([agent.forward_model for agent in agents]).to(self.device)
-            self._forward_model_params = list(self.critic_features.parameters())
+            models = cast("list[LearnedNextEndEffector]", [agent.forward_model for agent in agents])  # one config
+            self.critic_features = StackedNextEndEffector(models).to(self.device)
+            self._forward_model_params: list[torch.Tensor] = list(self.critic_features.parameters())
             self.forward_model_optimizer = MemberAdam(self._forward_model_params, self.n, config.lr_model)
         else:
             self.critic_features = None if features is None else copy.deepcopy(features).to(self.device)
@@ -173,9 +195,9 @@ class PopulationAgent:
         # compare with the full computation, which gives the same numbers bit for bit.
         self.skip_next_state = self.gamma == 0.0
         self.log_alpha = np.zeros(self.n)
-        self._actor_params = list(self.policy.parameters())
-        self._critic_params = list(self.critic.parameters())
-        self._target_params = list(self.critic_target.parameters())
+        self._actor_params: list[torch.Tensor] = list(self.policy.parameters())
+        self._critic_params: list[torch.Tensor] = list(self.critic.parameters())
+        self._target_params: list[torch.Tensor] = list(self.critic_target.parameters())
         self.actor_optimizer = MemberAdam(self._actor_params, self.n, config.lr_actor)
         self.critic_optimizer = MemberAdam(self._critic_params, self.n * self.n_critics, config.lr_q)
         self.alpha_optimizer = VectorScalarAdam(self.n, config.lr_alpha) if config.learn_alpha else None
@@ -234,6 +256,7 @@ class PopulationAgent:
 
         # 0. Forward-model step (critic_features "learned"): each seed's MSE, the sum over seeds.
         if self.forward_model_optimizer is not None:
+            assert isinstance(self.critic_features, StackedNextEndEffector)  # the optimiser's model
             self.forward_model_optimizer.zero_grad()
             self.critic_features.losses(obs, action, next_obs).sum().backward()
             self.forward_model_optimizer.step(None if all_active else active)
@@ -303,26 +326,29 @@ class PopulationAgent:
     @torch.no_grad()
     def _exchange(self, s: int, agent: SACAgent, to_agent: bool) -> None:
         critics = list(range(s * self.n_critics, (s + 1) * self.n_critics))
-        pairs = [  # (views of the stacked tensors as the single ones, the single ones)
-            (single_views(self._actor_params, [s], "policy"), list(agent.actor.policy.parameters())),
+        policy = cast(SquashedGaussian, agent.actor.policy)  # __init__ checked each actor has one
+        pairs: list[tuple[list[torch.Tensor], list[torch.Tensor]]] = [  # (views of the stacked ones, the single ones)
+            (single_views(self._actor_params, [s], "policy"), list(policy.parameters())),
             (single_views(self._critic_params, critics, "critic"), list(agent.critic.net.parameters())),
             (single_views(self._target_params, critics, "critic"), list(agent.critic_target.net.parameters())),
         ]
         optimizers = [(self.actor_optimizer, agent.actor_optimizer, [s], "policy"),
                       (self.critic_optimizer, agent.critic_optimizer, critics, "critic")]  # fmt: skip
         if self.forward_model_optimizer is not None:  # the model's layers are laid out as the policy's
+            model, model_optimizer = agent.forward_model, agent.forward_model_optimizer
+            assert model is not None and model_optimizer is not None  # one config: every seed's agent has a model
+            pairs.append((single_views(self._forward_model_params, [s], "policy"), list(model.parameters())))
+            optimizers.append((self.forward_model_optimizer, model_optimizer, [s], "policy"))
+        for stacked_adam, single_adam, members, kind in optimizers:
+            shapes = single_views(stacked_adam.params, members, kind)
+            pairs.append((single_views(stacked_adam.exp_avg, members, kind), split_flat(single_adam.exp_avg, shapes)))
             pairs.append(
-                (single_views(self._forward_model_params, [s], "policy"), list(agent.forward_model.parameters()))
+                (single_views(stacked_adam.exp_avg_sq, members, kind), split_flat(single_adam.exp_avg_sq, shapes))
             )
-            optimizers.append((self.forward_model_optimizer, agent.forward_model_optimizer, [s], "policy"))
-        for stacked, single, members, kind in optimizers:
-            shapes = single_views(stacked.params, members, kind)
-            pairs.append((single_views(stacked.exp_avg, members, kind), split_flat(single.exp_avg, shapes)))
-            pairs.append((single_views(stacked.exp_avg_sq, members, kind), split_flat(single.exp_avg_sq, shapes)))
             if to_agent:
-                single.step_count = int(stacked.steps[members[0]])
+                single_adam.step_count = int(stacked_adam.steps[members[0]])
             else:
-                stacked.steps[members] = float(single.step_count)
+                stacked_adam.steps[members] = float(single_adam.step_count)
         for stacked_tensors, single_tensors in pairs:
             for stacked, single in zip(stacked_tensors, single_tensors, strict=True):
                 (single if to_agent else stacked).copy_(stacked if to_agent else single)
@@ -364,13 +390,14 @@ def split_flat(flat: torch.Tensor, shapes: list[torch.Tensor]) -> list[torch.Ten
     return views
 
 
-def _check_same_frozen_model(actors) -> None:
+def _check_same_frozen_model(actors: list[Actor]) -> None:
     """The seeds of a population act through one frozen model (shared); refuse different ones."""
-    models = [getattr(actor, "model", None) for actor in actors]
+    models: list[nn.Module | None] = [getattr(actor, "model", None) for actor in actors]
     if models[0] is None:
         return
     reference = models[0].state_dict()
     for s, model in enumerate(models[1:], start=1):
+        assert model is not None  # the seeds' actors are of one type
         state = model.state_dict()
         if state.keys() != reference.keys() or any(not torch.equal(state[k], reference[k]) for k in reference):
             raise ValueError(
