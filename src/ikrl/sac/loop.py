@@ -21,7 +21,7 @@ import contextlib
 import math
 import sys
 from collections import deque
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -239,7 +239,7 @@ def history_row(
     distance: float,
     log_prob_sum: float,
     log_prob_count: int,
-    stats_sum: Sequence[float],
+    stats_sum: Iterable[float],
     n_updates: int,
     alpha: float,
     running: RunningMeans,
@@ -326,8 +326,9 @@ def drive(
         if on_resume is not None:
             on_resume(info)
         for logger, rows in zip(loggers, trainer.rows_by_seed(), strict=True):
-            for row in rows if logger is not None else ():
-                logger.log_metrics(metrics_for_logger(row), step=row["episode"])
+            if logger is not None:
+                for row in rows:  # a row's counts are ints (its values are typed float)
+                    logger.log_metrics(metrics_for_logger(row), step=int(row["episode"]))
     reported = trainer.completed
     saved_mark = reported // checkpoint_interval if checkpoint_interval > 0 else 0
     bar = None
@@ -348,8 +349,9 @@ def drive(
                 write_progress(resume, completed)
                 reported = completed
             for s, row in ended:
-                if loggers[s] is not None:
-                    loggers[s].log_metrics(metrics_for_logger(row), step=row["episode"])
+                logger = loggers[s]
+                if logger is not None:
+                    logger.log_metrics(metrics_for_logger(row), step=int(row["episode"]))
                 if bar is not None:
                     bar.update(1)
                     if row["episode"] % 10 == 0:

@@ -31,7 +31,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, cast
 
 import numpy as np
 import pandas as pd
@@ -60,6 +60,7 @@ from ikrl.sac.loop import (
     seeded_run,
     torch_threads,
 )
+from ikrl.sac.policies import SquashedGaussian
 from ikrl.sac.relabel import Relabeller
 from ikrl.sac.stacked import PopulationAgent
 from ikrl.tracking import MetricsLogger
@@ -92,8 +93,8 @@ class PopulationTrainer:
     """The state of S seeds' SAC runs and the loop that advances them; ``train_population`` drives it
     (``ikrl.sac.loop.drive``)."""
 
-    RESUME_FORMAT = "ikrl.sac.population.resume"
-    RESUME_FORMAT_VERSION = 1
+    RESUME_FORMAT: ClassVar[str] = "ikrl.sac.population.resume"
+    RESUME_FORMAT_VERSION: ClassVar[int] = 1
 
     def __init__(
         self,
@@ -321,8 +322,8 @@ class PopulationTrainer:
         config, episodes = self.config, self.episodes
         actions = np.zeros((len(members), self.n_joints), dtype=np.float32)
         random = self.env_steps[members] < config.random_steps
-        for i in np.flatnonzero(random):
-            actions[i] = self.random_rngs[members[i]].uniform(-1.0, 1.0, self.n_joints).astype(np.float32)
+        for r in np.flatnonzero(random):
+            actions[r] = self.random_rngs[members[r]].uniform(-1.0, 1.0, self.n_joints).astype(np.float32)
         policy = np.flatnonzero(~random)
         if len(policy):
             acting = members[policy]
@@ -396,11 +397,13 @@ class PopulationTrainer:
         )
         self.episode[s] = episode
         if self.learning_curve is not None:
-            previous = self.rows[s][-1]["env_steps"] if self.rows[s] else 0
-            if self.learning_curve.due(previous, row["env_steps"]):
-                self.population.policy.write_back(s, self.agents[s].actor.policy)  # seed s's current weights
+            previous = int(self.rows[s][-1]["env_steps"]) if self.rows[s] else 0  # ints in the rows
+            env_steps = int(row["env_steps"])
+            if self.learning_curve.due(previous, env_steps):
+                policy = cast(SquashedGaussian, self.agents[s].actor.policy)  # PopulationAgent checked it has one
+                self.population.policy.write_back(s, policy)  # seed s's current weights
             row |= self.learning_curve.columns(
-                self.agents[s].actor, self.n_joints, self.env_kwargs, previous, row["env_steps"]
+                self.agents[s].actor, self.n_joints, self.env_kwargs, previous, env_steps
             )
         self.rows[s].append(row)
         return row

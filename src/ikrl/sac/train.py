@@ -31,7 +31,7 @@ import math
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, cast
 
 import gymnasium
 import numpy as np
@@ -40,6 +40,7 @@ import torch
 
 import ikrl
 from ikrl import resume as common
+from ikrl.env import PlanarArmEnv
 from ikrl.resume import ResumeInfo
 from ikrl.sac import numpy_acting
 from ikrl.sac.agent import STATS
@@ -72,8 +73,8 @@ ACTIVE = np.ones(1, dtype=bool)
 class SACTrainer:
     """The state of one training run and its episode step; ``train_sac`` drives it (``ikrl.sac.loop.drive``)."""
 
-    RESUME_FORMAT = "ikrl.sac.resume"
-    RESUME_FORMAT_VERSION = 2  # 2: the buffer entry is ReplayBuffer.state_dict (lists of one seed)
+    RESUME_FORMAT: ClassVar[str] = "ikrl.sac.resume"
+    RESUME_FORMAT_VERSION: ClassVar[int] = 2  # 2: the buffer entry is ReplayBuffer.state_dict (lists of one seed)
 
     def __init__(
         self,
@@ -107,18 +108,18 @@ class SACTrainer:
             raise
 
     def _build(self, config: SACConfig, make_actor: ActorFactory | None = None) -> None:
-        check_action_space(self.env.action_space, self.n_joints)
-        obs_dim = int(self.env.observation_space.shape[0])
+        # gymnasium types the wrapped env as any Env: the arm's spaces are Boxes, its config is a PlanarArmConfig
+        check_action_space(cast(gymnasium.spaces.Box, self.env.action_space), self.n_joints)
+        obs_dim = int(cast(tuple[int, ...], self.env.observation_space.shape)[0])
+        env_config = cast(PlanarArmEnv, self.env.unwrapped).config
 
-        run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor, self.env.unwrapped.config)
+        run = seeded_run(self.seed, config, obs_dim, self.n_joints, make_actor, env_config)
         self._env_seed, self._random_rng, self._explore_rng = run.env_seed, run.random_rng, run.explore_rng
         self.generator, self.agent = run.generator, run.agent
         self.acts_in_numpy = numpy_acting.mirrors(self.agent.actor)
         relabeller = None
         if config.relabel is not None:
-            relabeller = Relabeller(
-                config.relabel, self.env.unwrapped.config, 1, config.buffer_size, obs_dim, self.n_joints
-            )
+            relabeller = Relabeller(config.relabel, env_config, 1, config.buffer_size, obs_dim, self.n_joints)
         # the buffer of a population, of one seed: this run is its seed 0 (ONE)
         self.buffer = ReplayBuffer(config.buffer_size, obs_dim, self.n_joints, [run.buffer_rng], relabeller)
 
@@ -257,6 +258,7 @@ class SACTrainer:
                 if not np.isfinite(action).all():
                     raise non_finite_action("", action, episode, length + 1, self.updates)
             next_obs, reward, terminated, truncated, info = self.env.step(action)
+            reward = float(reward)  # PlanarArmEnv's reward is a float already (gymnasium types it SupportsFloat)
             if not math.isfinite(reward):
                 raise non_finite_reward("", reward, episode, length + 1)
             buffer.add(ONE, obs, action, reward, next_obs, cuts_bootstrap(config, terminated, truncated))
@@ -298,7 +300,7 @@ class SACTrainer:
         )
         self.episode = episode
         if self.learning_curve is not None:
-            previous = self.rows[-1]["env_steps"] if self.rows else 0
+            previous = int(self.rows[-1]["env_steps"]) if self.rows else 0  # an int in the row
             row |= self.learning_curve.columns(actor, self.n_joints, self.env_kwargs, previous, self.env_steps)
         self.rows.append(row)
         return row
