@@ -156,6 +156,7 @@ def _actor_factory(args: argparse.Namespace, run):
                 f"SAC variant {variant.name!r} uses no latent model; drop --latent-table/--latent-checkpoint"
             )
         return None
+    assert variant.latent_kind is not None  # what uses_latent_model says
     if bool(args.latent_table) == bool(args.latent_checkpoint):
         raise ValueError(f"SAC variant {variant.name!r} needs exactly one of --latent-table and --latent-checkpoint")
     checkpoint = args.latent_checkpoint or selected_checkpoint(args.latent_table, variant, args.n_joints)
@@ -187,6 +188,11 @@ def _seed_paths(template: str, seeds: list[int], flag: str) -> list[Path]:
     if len(seeds) > 1 and "{seed}" not in template:
         raise ValueError(f"{flag} {template!r} needs a {{seed}} placeholder for --seeds {' '.join(map(str, seeds))}")
     return [Path(template.replace("{seed}", str(seed))) for seed in seeds]
+
+
+def _optional_seed_paths(template: str | None, seeds: list[int], flag: str) -> list[Path | None]:
+    """``_seed_paths`` of an optional flag: None for every seed where it is not given."""
+    return [None] * len(seeds) if template is None else list(_seed_paths(template, seeds, flag))
 
 
 def _resume_files() -> list[str]:
@@ -285,28 +291,21 @@ def cmd_evaluate_policy(args: argparse.Namespace, run) -> Path:
         raise ValueError("evaluate-policy needs exactly one of --seed and --seeds")
     check_grid_memory(args.n_joints, args.grid_size)  # before any checkpoint is loaded
     seeds = check_seeds([args.seed] if args.seeds is None else args.seeds)
-    paths = {
-        "checkpoint": _seed_paths(args.checkpoint, seeds, "--checkpoint"),
-        "out": _seed_paths(args.out, seeds, "--out"),
-    }
-    for name, flag in (("visited_angles", "--visited-angles"), ("trajectory", "--trajectory")):
-        template = getattr(args, name)
-        paths[name] = [None] * len(seeds) if template is None else _seed_paths(template, seeds, flag)
-    missing = [str(p) for p in paths["checkpoint"] if not p.exists()]
+    checkpoints = _seed_paths(args.checkpoint, seeds, "--checkpoint")
+    outs = _seed_paths(args.out, seeds, "--out")
+    visited_angles = _optional_seed_paths(args.visited_angles, seeds, "--visited-angles")
+    trajectories = _optional_seed_paths(args.trajectory, seeds, "--trajectory")
+    missing = [str(p) for p in checkpoints if not p.exists()]
     if missing:
         raise FileNotFoundError(f"--checkpoint: no such file: {', '.join(missing)}")
-    outputs = [path for key in ("out", "visited_angles", "trajectory") for path in paths[key] if path is not None]
+    outputs = [path for paths in (outs, visited_angles, trajectories) for path in paths if path is not None]
     with all_or_nothing(outputs):  # a failed job leaves no seed's files (a later seed's checkpoint may be refused)
         if args.seeds is None:
-            return _evaluate_one(
-                args, seeds[0], *(paths[k][0] for k in ("checkpoint", "out", "visited_angles", "trajectory")), run
-            )
+            return _evaluate_one(args, seeds[0], checkpoints[0], outs[0], visited_angles[0], trajectories[0], run)
         with tracking.seed_runs(run, seeds) as (children, _):
             for i, (seed, child) in enumerate(zip(seeds, children)):
-                child.log_params({"checkpoint": str(paths["checkpoint"][i])})
-                out = _evaluate_one(
-                    args, seed, *(paths[k][i] for k in ("checkpoint", "out", "visited_angles", "trajectory")), child
-                )
+                child.log_params({"checkpoint": str(checkpoints[i])})
+                out = _evaluate_one(args, seed, checkpoints[i], outs[i], visited_angles[i], trajectories[i], child)
     return out
 
 

@@ -224,7 +224,10 @@ def _train_stacked(config, dataset_path, out_dirs, seeds, loggers, progress, res
                         rows = [train.rows(order[index]) for order in orders]
                         label = None if train.label is None else torch.stack([r.label for r in rows])
                         batch = SplitTensors(
-                            *(torch.stack([getattr(r, k) for r in rows]) for k in ("target", "ee", "q")), label
+                            torch.stack([r.target for r in rows]),
+                            torch.stack([r.ee for r in rows]),
+                            torch.stack([r.q for r in rows]),
+                            label,
                         )
                         run = own_batch
                     size = batch.q.shape[-2]
@@ -279,7 +282,7 @@ def _train_stacked(config, dataset_path, out_dirs, seeds, loggers, progress, res
 
             history = histories[s]
             model.load_state_dict(_member_state(params, buffers, s))
-            finish("last", history[-1]["epoch"], history[-1])
+            finish("last", int(history[-1]["epoch"]), history[-1])  # an int in the row
             model.load_state_dict(best_state[s])
             best_metadata = finish("best", best_epoch[s], next(r for r in history if r["epoch"] == best_epoch[s]))
             results.append(

@@ -18,7 +18,7 @@ not objects); the file format is this module's.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -142,7 +142,7 @@ def save_population(
     histories: list[list[dict[str, float]]],
     best_val: list[float],
     best_epoch: list[int],
-    best_state: list[Mapping[str, torch.Tensor] | None],
+    best_state: Sequence[Mapping[str, torch.Tensor] | None],
 ) -> Path:
     """A population's state: the stacked weights, the one Adam over them, each seed's generator,
     history and best-so-far weights."""

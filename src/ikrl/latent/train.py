@@ -142,6 +142,7 @@ def train_latent(
         n_train = len(train)
         starts = range(0, n_train, config.batch_size)
         history: list[dict[str, float]] = []
+        best_state: dict[str, torch.Tensor] | None
         best_val, best_epoch, best_state = math.inf, -1, None
         last_epoch = config.num_epochs - 1
         start_epoch = 0
@@ -155,6 +156,7 @@ def train_latent(
             if logger is not None:  # the new run's metrics cover the whole history
                 for row in history:
                     logger.log_metrics({k: v for k, v in row.items() if k != "epoch"}, step=row["epoch"])
+        saving_to = resume if checkpoint_interval > 0 else None  # where the state is rewritten as the run goes
         bar = tqdm(total=config.num_epochs, initial=start_epoch, disable=not show_progress(progress),
                    file=sys.stderr, desc=f"{config.kind} N={config.n_joints}", mininterval=1.0)  # fmt: skip
         try:
@@ -173,9 +175,8 @@ def train_latent(
                     for k, v in terms.items():
                         sums[k] = sums.get(k, 0.0) + v.detach() * weight
                 bar.update(1)
-                checkpointing = resume is not None and checkpoint_interval > 0
-                if checkpointing:
-                    write_progress(resume, epoch + 1)
+                if saving_to is not None:
+                    write_progress(saving_to, epoch + 1)
                 if epoch % config.val_interval == 0 or epoch == last_epoch:
                     val_terms = evaluate_model(model, val, config, lengths)
                     check_finite(val_terms, epoch, "val")
@@ -188,8 +189,8 @@ def train_latent(
                         best_val, best_epoch = val_terms["loss"], epoch
                         best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
                     bar.set_postfix(val_loss=f"{val_terms['loss']:.4f}", best=f"{best_val:.4f}", refresh=False)
-                if checkpointing and (epoch + 1) % checkpoint_interval == 0 and epoch != last_epoch:
-                    latent_resume.save(resume, run_identity, model=model, optimizer=optimizer, generator=generator,
+                if saving_to is not None and (epoch + 1) % checkpoint_interval == 0 and epoch != last_epoch:
+                    latent_resume.save(saving_to, run_identity, model=model, optimizer=optimizer, generator=generator,
                                        epochs_done=epoch + 1, history=history, best_val=best_val,
                                        best_epoch=best_epoch, best_state=best_state)  # fmt: skip
         finally:
@@ -206,7 +207,8 @@ def train_latent(
             save_checkpoint(out_dir / f"{role}.pt", model, metadata)
             return metadata
 
-        finish("last", last_val["epoch"], last_val)
+        finish("last", int(last_val["epoch"]), last_val)  # an int in the row
+        assert best_state is not None  # the last epoch is always validated, and its loss is finite
         model.load_state_dict(best_state)
         best_metadata = finish("best", best_epoch, next(row for row in history if row["epoch"] == best_epoch))
     finally:
