@@ -140,10 +140,10 @@ def against_baseline(folder: Path) -> str:
     rows = _read(folder, "per_seed.csv")
     stats = json.loads((folder / RUN_INFO).read_text())["stats"]
     ns = rows.groupby("variant")["n_joints"].agg(set)
-    pairs = []
+    pairs: list[tuple[str, str]] = []
     for variant in dict.fromkeys(rows["variant"]):  # in the archive's order
         baseline = matching_baseline(variant) if variant in POLICY_VARIANTS else None
-        if baseline in ns and ns[variant] & ns[baseline]:
+        if baseline is not None and baseline in ns and ns[variant] & ns[baseline]:
             pairs.append((variant, baseline))
     if not pairs:
         raise ValueError(f"{folder / 'per_seed.csv'} has no latent or supervised row beside its matching baseline")
