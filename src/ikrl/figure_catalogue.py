@@ -248,8 +248,7 @@ TRAINING_COMPARISONS = (
                "the thesis code's defects, the discount and the target entropy, against the baseline"),
     Comparison("fig_sac_critic_features", "Critic features", "fig_sac_critic_features.rst",
                ("baseline_her_gamma0", "baseline_her_gamma0_kinematic", "baseline_her_gamma0_learned"),
-               "relabelling and gamma 0 with and without a critic feature: the kinematic and the learned next end "
-               "effector"),
+               "the next end effector as a critic feature"),
 )  # fmt: skip
 
 
