@@ -53,6 +53,10 @@ def made(tmp_path_factory) -> Path:
     metadata = json.loads(str(arrays["metadata"][()]))
     arrays["metadata"] = np.array(json.dumps({**metadata, "segment_lengths": [2.0, 2.0]}))
     np.savez(root / "d_lies.npz", **arrays)
+    # a checkpoint from before checkpoints recorded their variant
+    unnamed = torch.load(root / "policy.pt", weights_only=True)
+    unnamed.pop("variant")
+    torch.save(unnamed, root / "unnamed.pt")
     # metadata whose test split is empty (make-dataset refuses --test 0; a dataset made otherwise may say so)
     sizes = metadata["sizes"]
     keep = sizes["train"] + sizes["val"]
@@ -141,6 +145,10 @@ CASES = {
     "robustness-missing-checkpoint": (
         ["robustness", "--checkpoints", "{made}/policy.pt", "nope.pt", "--out", "r.csv"],
         "--checkpoints: no such file: nope.pt",
+    ),
+    "robustness-unnamed-checkpoint": (
+        ["robustness", "--checkpoints", "{made}/unnamed.pt", "--out", "r.csv"],
+        "unnamed.pt records no variant",
     ),
     "robustness-other-arm": (
         ["robustness", "--checkpoints", "{made}/policy.pt", "--segment-length", "2.0", "--out", "r.csv"],

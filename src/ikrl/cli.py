@@ -323,7 +323,11 @@ def cmd_robustness(args: argparse.Namespace, run) -> Path:
     if missing:
         raise FileNotFoundError(f"--checkpoints: no such file: {', '.join(missing)}")
     loaded = [load_checkpoint(path, expected_segment_length=args.segment_length) for path in args.checkpoints]
-    for checkpoint in loaded:
+    for path, checkpoint in zip(args.checkpoints, loaded, strict=True):
+        if checkpoint.metadata.get("variant") is None:  # the rows are keyed by it: a checkpoint older than the key
+            raise ValueError(
+                f"--checkpoints: {path} records no variant; retrain it, or evaluate it with evaluate-policy"
+            )
         check_grid_memory(checkpoint.n_joints, args.grid_size)
     env_kwargs = {"bonus": args.bonus, "normalize": args.normalize}
     rows = []
