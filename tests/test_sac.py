@@ -681,8 +681,8 @@ def test_sac_learns_to_reach_on_two_joints(learning_seeds, record_property):
     target entropy "auto" (-2). Measured within 50 steps on an AMD EPYC of family 26 (Zen 5): seeds 0-5 0.74 /
     0.91 / 0.85 / 0.91 / 0.77 / 0.72; under MKL_CBWR=AVX2 ATEN_CPU_CAPABILITY=avx2 seeds 0-3 0.85 / 0.91 / 0.91 /
     0.93; MKL_CBWR=COMPATIBLE 0.83 / 0.88 / 0.86; ATEN_CPU_CAPABILITY=default 0.91 / 0.94 / 0.85 (~8 CPU s a
-    seed). On the EPYC model the bound was first set on (400 steps, >= 0.75) seed 0 gave 0.91 plain and 0.83
-    under the AVX2 setting: one seed moves by 0.17 across CPU models. With [128, 128] networks on this schedule 102 CPU s for six seeds; [64,
+    seed). On an earlier EPYC model (within 400 steps) seed 0 gave 0.91 plain and 0.83 under the AVX2
+    setting: one seed moves by 0.17 across CPU models. With [128, 128] networks on this schedule 102 CPU s for six seeds; [64,
     64] with an update of 64 every env step 74 CPU s and 0.70 for seed 0. With Table 9.3's gamma it took 25,000
     env steps for 0.86-1.00 (0.80 for seed 3 on an Intel CPU).
     """
