@@ -9,7 +9,9 @@ with the one-step optimum a* (``myopic_optimum.greedy_action``):
 - the true reward of both: how much the policy gives away per step (r(a*) - r(a_pi), in units of distance);
 - the critic's value of both: if Q(a*) > Q(a_pi) the critic knows a better action that the actor did not find
   (the actor falls short); if Q(a*) <= Q(a_pi) the critic ranks the better action lower (the critic falls short);
-- the critic's error |min_j Q_j - r| at both actions.
+- the critic's error |min_j Q_j - r| at both actions;
+- for a critic with a learned forward model among its features (``critic_features: learned``): the model's error
+  |f(s, a) - FK(q + a)| on the end effector at both actions (two more columns).
 
     python analyses/myopic_gap.py RUN_DIR --n-joints 20 [--seeds 0 1 2] [--steps 20] [--out FILE.csv]
 
@@ -33,11 +35,21 @@ from myopic_optimum import ITERATIONS, STARTS, greedy_action
 from ikrl.env import make_observation
 from ikrl.kinematics import forward_kinematics
 from ikrl.sac.checkpoint import load_checkpoint
+from ikrl.sac.critic_features import LearnedNextEndEffector
 
 
 def reward(q: np.ndarray, action: torch.Tensor, targets: np.ndarray) -> np.ndarray:
     """Eq. 4.2 without bonus (the thesis's 0): the distance after the action over N, negated."""
     return -np.linalg.norm(forward_kinematics(q + action.numpy()) - targets, axis=1) / q.shape[1]
+
+
+def model_error(critic, obs: torch.Tensor, q: np.ndarray, action: torch.Tensor) -> np.ndarray:
+    """|f(s, a) - FK(q + a)|: how far the critic's learned forward model puts the end effector from where the
+    action puts it (distance units); the caller asks only of a critic that has one."""
+    model = critic.features
+    with torch.no_grad():
+        predicted = model(obs, action.float())[..., :2].double().numpy()
+    return np.linalg.norm(predicted - forward_kinematics(q + action.numpy()), axis=1)
 
 
 def seed_gap(
@@ -58,6 +70,7 @@ def seed_gap(
     targets = grid[far]
     q = np.zeros((len(targets), n_joints))
     rows, running = [], np.ones(len(targets), bool)  # the states before a target is reached
+    learned = isinstance(critic.features, LearnedNextEndEffector)
     for _ in range(steps):
         obs = make_observation(targets, forward_kinematics(q), q)
         with torch.no_grad():
@@ -70,13 +83,16 @@ def seed_gap(
             q_pi = critic.min_q(obs_t, a_pi.float()).double().numpy()
             q_star = critic.min_q(obs_t, a_star.float()).double().numpy()
         r_pi, r_star = reward(q, a_pi, targets), reward(q, a_star, targets)
+        f_pi, f_star = (
+            model_error(critic, obs_t, q, a) if learned else np.full(len(q), np.nan) for a in (a_pi, a_star)
+        )
         difference = (a_star - a_pi).abs().mean(1).numpy()
         std = log_std.exp().double().mean(1).numpy()
-        rows.append(np.stack((r_pi, r_star, q_pi, q_star, difference, std))[:, running])
+        rows.append(np.stack((r_pi, r_star, q_pi, q_star, difference, std, f_pi, f_star))[:, running])
         q = np.remainder(q + a_pi.numpy(), 2 * np.pi)
         running &= np.linalg.norm(forward_kinematics(q) - targets, axis=1) > epsilon
-    r_pi, r_star, q_pi, q_star, difference, std = np.concatenate(rows, axis=1)
-    return {
+    r_pi, r_star, q_pi, q_star, difference, std, f_pi, f_star = np.concatenate(rows, axis=1)
+    gap = {
         "states": int(r_pi.size),
         "action_difference": float(difference.mean()),  # mean |a* - a_pi| per joint (rad)
         "policy_std": float(std.mean()),  # the policy's std per joint, before the tanh
@@ -87,6 +103,9 @@ def seed_gap(
         "critic_error_at_optimum": float(np.mean(np.abs(q_star - r_star)) * n_joints),
         "critic_bias_at_optimum": float(np.mean(q_star - r_star) * n_joints),
     }
+    if learned:  # the forward model's error at both actions, distance units
+        gap |= {"model_error_at_policy": float(np.mean(f_pi)), "model_error_at_optimum": float(np.mean(f_star))}
+    return gap
 
 
 def main(argv: list[str] | None = None) -> int:
