@@ -14,7 +14,6 @@ from ikrl.sac.critic_features import (
     NextEndEffector,
     critic_features,
     features_from_dict,
-    model_target,
 )
 from ikrl.sac.policies import critic_input
 from ikrl.sac.population import train_population
@@ -179,10 +178,61 @@ def test_the_learned_model_fits_the_replay_data_within_sac_updates():
             agent.update(Batch(obs[i], action[i], reward[i], reward[i], next_obs[i]))
     with torch.no_grad():
         after = float(model.loss(*held_out))
-        no_move = float(model_target(held_out[0], held_out[2], model.reach).square().mean())
+        no_move = float(model.inputs.target(held_out[0], held_out[2]).square().mean())
         truth = critic_features("kinematic", env_config)(held_out[0], held_out[1])
         gap = float((model(held_out[0], held_out[1]) - truth).abs().mean())
     assert after < 0.15 * before and after < 0.15 * no_move and gap < 0.3, (before, after, no_move, gap)
+
+
+def test_a_model_on_the_next_angles_fits_ten_joints_where_the_pose_and_action_do_not():
+    """The fixed-buffer fit above at N = 10, for both ``model_input`` settings: on cos and sin of the angles after
+    the action (the end effector is linear in them) the critics' ee' comes within 0.35 of the kinematic one,
+    on the pose and the action it stays beyond 0.6. Measured (init seeds 0, 1): 0.22 / 0.23 against 0.79 / 0.78
+    (N = 3: 0.04 against 0.14)."""
+    from ikrl.sac.buffer import Batch
+    from ikrl.sac.loop import runtime, seeded_run
+
+    env_config = validate_env_args(10)
+    obs, action, next_obs = transitions(10, 2000, seed=1)
+    held_out = transitions(10, 500, seed=2)
+    truth = critic_features("kinematic", env_config)(held_out[0], held_out[1])
+    reward = torch.zeros(len(obs))
+    gaps = {}
+    for model_input in ("action", "next_angles"):
+        config = learned(batch_size=64, model_hidden=[64, 64], model_input=model_input)
+        agent = seeded_run(0, config, 14, 10, env_config=env_config).agent
+        rng = np.random.default_rng(0)
+        with runtime(config):
+            for _ in range(300):
+                i = torch.from_numpy(rng.integers(0, len(obs), 64))
+                agent.update(Batch(obs[i], action[i], reward[i], reward[i], next_obs[i]))
+        with torch.no_grad():
+            gaps[model_input] = float((agent.forward_model(held_out[0], held_out[1]) - truth).abs().mean())
+    assert gaps["next_angles"] < 0.35 < 0.6 < gaps["action"], gaps
+
+
+def test_the_next_angle_input_maps_the_action_as_the_environment_does_and_a_checkpoint_keeps_it():
+    """The model's input is cos and sin of the angles the environment moves to (a rescaled arm too), 2 N wide;
+    ``to_dict`` carries the input and the action map and rebuilds the model; a dict without them (written
+    before ``model_input`` existed) is the pose-and-action model."""
+    env = PlanarArmEnv(n_joints=3, rescale_actions=True, action_min=-0.3, action_max=0.6)
+    env_config = validate_env_args(3, rescale_actions=True, action_min=-0.3, action_max=0.6)
+    model = critic_features("learned", env_config, [16], "next_angles")
+    obs, _ = env.reset(seed=0)
+    action = np.array([0.5, -1.0, 0.2], dtype=np.float32)
+    next_obs, *_ = env.step(action)
+    x = model.inputs(torch.from_numpy(obs)[None], torch.from_numpy(action)[None])[0].double().numpy()
+    after = next_obs[4:].astype(np.float64)
+    np.testing.assert_allclose(x, np.concatenate((np.cos(after), np.sin(after))), atol=1e-5)
+    assert model.layers[0].in_features == 6
+    again = features_from_dict(model.to_dict())
+    assert again.inputs == model.inputs and again.to_dict()["action_map"]["action_max"] == 0.6
+    old = features_from_dict({"kind": "learned", "n_joints": 3, "hidden": [16], "reach": 3.0})
+    assert old.inputs.kind == "action" and old.layers[0].in_features == 2 + 3 * 3
+    with pytest.raises(ValueError, match="model_input 'next_angles' needs critic_features 'learned'"):
+        SACConfig(model_input="next_angles")
+    with pytest.raises(ValueError, match="model_input"):
+        SACConfig(critic_features="learned", model_input="angles")
 
 
 def test_the_learned_critics_input_has_the_kinematic_layout():
@@ -235,14 +285,16 @@ def test_the_actors_gradient_flows_through_the_model_whose_weights_only_its_own_
 
 
 @pytest.mark.numerics
-@pytest.mark.parametrize("schedule", ["episode", "step"])
-def test_a_learned_population_seed_is_its_single_run_and_independent_of_its_neighbours(schedule):
+@pytest.mark.parametrize(("schedule", "model_input"), [("episode", "action"), ("step", "action"),
+                                                       ("episode", "next_angles")])  # fmt: skip
+def test_a_learned_population_seed_is_its_single_run_and_independent_of_its_neighbours(schedule, model_input):
     """Per seed the population's history, forward model and its Adam moments are the single-seed run's to float
     tolerance (the replay rows' targets exactly); a seed alone and beside others: bit for bit."""
     from ikrl.sac import SACTrainer
     from ikrl.sac.population import PopulationTrainer
 
-    config = learned(schedule=schedule, update_every=2, gamma=0.98 if schedule == "step" else 0.0)
+    config = learned(schedule=schedule, update_every=2, gamma=0.98 if schedule == "step" else 0.0,
+                     model_input=model_input)  # fmt: skip
     population = PopulationTrainer(config, 3, [0, 3], env_kwargs=LEARNED_ENV)
     while not population.done:
         population.advance()
@@ -344,3 +396,5 @@ def test_the_learned_variants_are_the_kinematic_ones_with_the_learned_model():
         SACConfig(lr_model=0.0)
     with pytest.raises(ValueError, match="kind 'other'"):
         features_from_dict({"kind": "other"})
+    angles = sac_config("baseline_her_gamma0_learned_angles", thesis)
+    assert angles == sac_config("baseline_her_gamma0_learned", thesis).replace(model_input="next_angles")

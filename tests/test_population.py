@@ -277,7 +277,7 @@ def test_a_resume_state_without_a_later_sac_field_resumes_at_its_default(tmp_pat
         train_population(config, 2, [0, 1], env_kwargs=ENV, resume=state, checkpoint_interval=1,
                          loggers=[KillAtThirdEpisode(), None])  # fmt: skip
     data = load_state_any(state)
-    for key in ("model_hidden", "lr_model"):  # fields added after earlier runs' states were written
+    for key in ("model_hidden", "lr_model", "model_input"):  # fields added after earlier runs' states were written
         del data["identity"]["config"][key]
     save_state(state, data)
     resumed = train_population(config, 2, [0, 1], env_kwargs=ENV, resume=state)

@@ -247,7 +247,8 @@ TRAINING_COMPARISONS = (
                 "baseline_gamma09", "baseline_entropy_auto"),
                "the thesis code's defects, the discount and the target entropy, against the baseline"),
     Comparison("fig_sac_critic_features", "Critic features", "fig_sac_critic_features.rst",
-               ("baseline_her_gamma0", "baseline_her_gamma0_kinematic", "baseline_her_gamma0_learned"),
+               ("baseline_her_gamma0", "baseline_her_gamma0_kinematic", "baseline_her_gamma0_learned",
+                "baseline_her_gamma0_learned_angles"),
                "the next end effector as a critic feature"),
 )  # fmt: skip
 

@@ -101,6 +101,15 @@ POLICY_VARIANTS: dict[str, PolicyVariant] = {
             target_entropy="auto",
         ),
         _BASELINE.with_overrides("baseline_kinematic", "baseline, kinematic critic", critic_features="kinematic"),
+        # the learned forward model on cos and sin of the angles after the action (SACConfig.model_input)
+        _BASELINE.with_overrides(
+            "baseline_her_gamma0_learned_angles",
+            "baseline + HER, gamma 0, learned-model critic on the next angles",
+            **HER,
+            gamma=0.0,
+            critic_features="learned",
+            model_input="next_angles",
+        ),
         # ablations at the thesis protocol: what the thesis code did differently (docs/thesis.md §8)
         _BASELINE.with_overrides("baseline_thesis_done", "baseline, thesis done mask", bootstrap_mask="thesis_done"),
         _BASELINE.with_overrides("baseline_mean_acting", "baseline, acting with the mean", exploration="mean"),

@@ -115,7 +115,8 @@ properties:
           baseline_her_gamma05 (and gamma 0 / 0.5), baseline_her_gamma0_entropy_auto (and target
           entropy auto); baseline_her_gamma0_kinematic, baseline_kinematic (critics that also see the end
           effector the action leads to, SACConfig.critic_features); baseline_her_gamma0_learned (the same with
-          the end effector predicted by a forward model learned from the replay data); <row>_her_gamma0,
+          the end effector predicted by a forward model learned from the replay data), baseline_her_gamma0_learned_angles
+          (that model on cos and sin of the angles after the action, SACConfig.model_input); <row>_her_gamma0,
           <row>_her_gamma0_kinematic and <row>_her_gamma0_learned for each latent and supervised row (the sound
           agent's settings with that row's frozen model); the ablations of the thesis code's defects baseline_thesis_done,
           baseline_mean_acting; baseline_gamma0 / 05 / 09 (gamma 0, 0.5, 0.9); baseline_entropy_auto (target entropy auto). Each sets its SAC
@@ -132,7 +133,7 @@ properties:
                  super_imitation_her_gamma0_kinematic, baseline_her_gamma0_learned,
                  latent_2_her_gamma0_learned, latent_4_her_gamma0_learned, latent_8_her_gamma0_learned,
                  latent_imitation_4_her_gamma0_learned, super_distance_her_gamma0_learned,
-                 super_imitation_her_gamma0_learned,
+                 super_imitation_her_gamma0_learned, baseline_her_gamma0_learned_angles,
                  baseline_thesis_done,
                  baseline_mean_acting, baseline_gamma0, baseline_gamma05, baseline_gamma09, baseline_entropy_auto]
         uniqueItems: true

@@ -40,6 +40,7 @@ BOOTSTRAP_MASKS = ("terminated", "thesis_done")
 EXPLORATIONS = ("sample", "mean")
 RELABEL_STRATEGIES = ("future",)
 CRITIC_FEATURES = ("none", "kinematic", "learned")
+MODEL_INPUTS = ("action", "next_angles")
 
 THESIS_TARGET_ENTROPY = -40.0
 
@@ -59,6 +60,9 @@ class SACConfig:
             computed by the arm's forward kinematics ("kinematic") or predicted by a forward model learned from
             the replay data ("learned"; ``ikrl.sac.critic_features``); the actor is unchanged.
         model_hidden: "learned" only: hidden layer sizes of the forward model's ReLU MLP ([128, 128]).
+        model_input: "learned" only: what the forward model sees, "action" (the pose and the action; it predicts
+            the end effector's move) or "next_angles" (cos and sin of the angles after the action, the
+            environment's action map; it predicts the end effector there, a linear function of them).
         log_std_min, log_std_max: bounds of the policy's log standard deviation. The raw
             output is mapped smoothly into them, ``min + (max - min) * (tanh(x) + 1) / 2``
             (no dead gradient as with a hard clamp).
@@ -118,6 +122,7 @@ class SACConfig:
     activation: str = "relu"
     critic_features: str = "none"
     model_hidden: tuple[int, ...] = (128, 128)
+    model_input: str = "action"
     log_std_min: float = -5.0
     log_std_max: float = 2.0
     latent_scale: float = 1.0
@@ -163,8 +168,14 @@ class SACConfig:
         for name in self._TUPLE_FIELDS:
             object.__setattr__(self, name, require_layer_sizes(f"SACConfig.{name}", getattr(self, name)))
         for name, choices in (("activation", ACTIVATIONS), ("bootstrap_mask", BOOTSTRAP_MASKS),
-                              ("exploration", EXPLORATIONS), ("critic_features", CRITIC_FEATURES)):  # fmt: skip
+                              ("exploration", EXPLORATIONS), ("critic_features", CRITIC_FEATURES),
+                              ("model_input", MODEL_INPUTS)):  # fmt: skip
             require_choice(f"SACConfig.{name}", getattr(self, name), choices)
+        if self.model_input != "action" and self.critic_features != "learned":
+            raise ValueError(
+                f"SACConfig.model_input {self.model_input!r} needs critic_features 'learned' (the forward model's "
+                f"input), got critic_features {self.critic_features!r}"
+            )
         if isinstance(self.relabel, Mapping):
             object.__setattr__(self, "relabel", Relabel.from_dict(self.relabel))
         if self.relabel is not None and not isinstance(self.relabel, Relabel):

@@ -339,7 +339,7 @@ class TwinQ(nn.Module):
         cls, obs_dim: int, action_dim: int, config: SACConfig, env_config: PlanarArmConfig | None = None
     ) -> TwinQ:
         """The critics ``config`` describes; ``env_config`` (the arm) is needed for kinematic or learned features."""
-        features = critic_features(config.critic_features, env_config, config.model_hidden)
+        features = critic_features(config.critic_features, env_config, config.model_hidden, config.model_input)
         return cls(obs_dim, action_dim, config.critic_hidden, config.activation, features=features)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

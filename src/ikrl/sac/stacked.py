@@ -27,13 +27,7 @@ from torch import nn
 from ikrl.sac.agent import SACAgent
 from ikrl.sac.buffer import Batch
 from ikrl.sac.config import SACConfig
-from ikrl.sac.critic_features import (
-    LearnedNextEndEffector,
-    NextEndEffector,
-    model_input,
-    model_target,
-    predicted_features,
-)
+from ikrl.sac.critic_features import LearnedNextEndEffector, NextEndEffector
 from ikrl.sac.optim import MemberAdam, VectorScalarAdam
 from ikrl.sac.policies import (
     Actor,
@@ -107,13 +101,13 @@ class StackedNextEndEffector(nn.Module):
         super().__init__()
         first = models[0]
         for model in models:
-            if (model.n_joints, model.hidden, model.reach) != (first.n_joints, first.hidden, first.reach):
+            if (model.n_joints, model.hidden, model.inputs) != (first.n_joints, first.hidden, first.inputs):
                 raise ValueError("a population's forward models must all have one shape")
-        self.reach = first.reach
-        self.net = _ensemble_like(len(models), 2 + 3 * first.n_joints, first.hidden, 2, "relu")
+        self.inputs = first.inputs
+        self.net = _ensemble_like(len(models), self.inputs.width(first.n_joints), first.hidden, 2, "relu")
 
     def move(self, obs: torch.Tensor, action: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
-        x = model_input(obs, action, self.reach)
+        x = self.inputs(obs, action)
         weights, biases = list(self.net.weights), list(self.net.biases)
         for i, (w, b) in enumerate(zip(weights, biases)):
             x = torch.baddbmm(b.detach(), x, w.detach()) if detach_weights else torch.baddbmm(b, x, w)
@@ -122,10 +116,10 @@ class StackedNextEndEffector(nn.Module):
         return x
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return predicted_features(obs, self.move(obs, action, detach_weights=True), self.reach)
+        return self.inputs.features(obs, self.move(obs, action, detach_weights=True))
 
     def losses(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
-        return (self.move(obs, action) - model_target(obs, next_obs, self.reach)).square().mean((1, 2))
+        return (self.move(obs, action) - self.inputs.target(obs, next_obs)).square().mean((1, 2))
 
 
 def _exp(x: np.ndarray) -> np.ndarray:
