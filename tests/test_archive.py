@@ -14,7 +14,7 @@ from workflow_run import PROJECT, SMOKE, TABLE
 
 from ikrl import archive, cli, figure_catalogue, grid
 from ikrl.evaluate import ROBUSTNESS_SETTINGS
-from ikrl.paths import ResultFiles
+from ikrl.paths import ReportFiles, ResultFiles
 from ikrl.tables import read_evaluations
 
 COMMITTED = sorted(path.parent for path in (PROJECT / "docs" / "results").glob(f"*/{archive.RUN_INFO}"))
@@ -62,6 +62,18 @@ def test_publish_writes_the_archive_of_the_run(smoke_run):
     assert {"train_sac", "evaluate_policy", "table_6_1"} <= set(job_times["rule"]) and (job_times["jobs"] > 0).all()
     figures = {path.name for path in (folder / archive.FIGURES).iterdir()}
     assert figures == {Path(path).name for path in figure_catalogue.published_figures(settings)}
+    # the analyses of its policies (rule analyses), as the reports have them
+    analyses = sorted(path.relative_to(folder / archive.ANALYSES_FOLDER) for path in folder.glob("analyses/*/*.csv"))
+    assert analyses == sorted(Path(name, f"{v}_N{n}.csv") for name, v, n in grid.analysis_cells(settings))
+    reports = ReportFiles(settings["name"])
+    for name, v, n in grid.analysis_cells(settings):
+        assert (folder / archive.ANALYSES_FOLDER / name / f"{v}_N{n}.csv").read_bytes() == (
+            project / reports.analysis(name, v, n)
+        ).read_bytes()
+    extension = archive.read_analysis(folder, "arm_extension")
+    assert len(extension) == len(policies) and set(zip(extension["variant"], extension["n_joints"])) == set(
+        grid.sac_cells(settings)
+    )
     archive.check_archive(folder)
 
 
@@ -121,6 +133,18 @@ def test_publish_refuses_a_table_cut_short_before_writing_anything(tmp_path):
         archive.publish(tmp_path / "out", config_name="x", tables=[COMMITTED[0] / "table_6_1.csv", cut], evaluations=[cut],
                         stats={"confidence": 0.95, "n_resamples": 1000, "seed": 0})  # fmt: skip
     assert sorted(path.name for path in tmp_path.iterdir()) == ["table_5_2.csv"]  # no archive, no staging folder
+
+
+def test_publish_refuses_an_analysis_file_out_of_its_place_naming_it(tmp_path):
+    stray = tmp_path / "elsewhere" / "baseline_N2.csv"
+    stray.parent.mkdir()
+    stray.write_text("seed,solved\n0,0.5\n")
+    stats = {"confidence": 0.95, "n_resamples": 200, "seed": 0}
+    table = COMMITTED[0] / "table_6_1.csv"
+    with pytest.raises(ValueError, match=r"elsewhere/baseline_N2.csv: an analysis output is <analysis>/<variant>_N<n>"):
+        archive.publish(tmp_path / "out", config_name="x", tables=[table], evaluations=[table], analyses=[stray],
+                        stats=stats)  # fmt: skip
+    assert not (tmp_path / "out").exists()
 
 
 def test_publish_refuses_an_out_that_is_a_file_or_tables_without_table_6_1(tmp_path):

@@ -121,6 +121,40 @@ def test_the_robustness_block_shows_each_cell_in_each_setting_table_6_1s_first(t
         render.render_pages([page], root=tmp_path)
 
 
+def test_the_analysis_blocks_show_each_cell_over_its_seeds(tmp_path):
+    """myopic-gap and arm-extension: per (variant, N) file of the archive's analyses/, each column's mean ± std over
+    its rows; a column a cell's file lacks (the model error of a critic without a model) is "–"."""
+    folder = write_archive(tmp_path / "results" / "a", {("baseline", 2): [0.9, 0.7]})
+    gap = folder / archive.ANALYSES_FOLDER / "myopic_gap"
+    gap.mkdir(parents=True)
+    common = {"states": 10, "action_difference": 0.1, "policy_std": 0.1, "critic_value_gap": 0.0,
+              "critic_bias_at_optimum": 0.0}  # fmt: skip
+    pd.DataFrame([{"seed": 0, **common, "reward_given_away": 1.0, "critic_prefers_optimum": 0.5,
+                   "critic_error_at_policy": 0.2, "critic_error_at_optimum": 0.8},
+                  {"seed": 1, **common, "reward_given_away": 3.0, "critic_prefers_optimum": 0.7,
+                   "critic_error_at_policy": 0.4, "critic_error_at_optimum": 1.2}]).to_csv(gap / "plain_N20.csv", index=False)  # fmt: skip
+    pd.DataFrame([{"seed": 0, **common, "reward_given_away": 0.5, "critic_prefers_optimum": 0.6,
+                   "critic_error_at_policy": 0.1, "critic_error_at_optimum": 0.3, "model_error_at_policy": 0.25,
+                   "model_error_at_optimum": 0.75}]).to_csv(gap / "learned_N20.csv", index=False)  # fmt: skip
+    page = tmp_path / "page.md"
+    page.write_text("<!-- render: myopic-gap results/a -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    text = page.read_text()
+    assert "| learned | 20 | 1 | 0.50 | 0.60 | 0.10 | 0.30 | 0.25 | 0.75 |" in text
+    assert "| plain | 20 | 2 | 2.00 ± 1.41 | 0.60 ± 0.14 | 0.30 ± 0.14 | 1.00 ± 0.28 | – | – |" in text
+
+    page.write_text("<!-- render: arm-extension results/a -->\n<!-- end render -->\n")
+    with pytest.raises(ValueError, match=r"has no analyses/arm_extension/ \(rule analyses, then publish\)"):
+        render.render_pages([page], root=tmp_path)
+    extension = folder / archive.ANALYSES_FOLDER / "arm_extension"
+    extension.mkdir()
+    pd.DataFrame([{"seed": s, "far_targets": 68, "solved": solved, "closest": 0.3, "target_r": 0.88, "closest_r": 0.86,
+                   "radial_shortfall": 0.4, "off_angle_deg": 0.3} for s, solved in ((0, 0.4), (1, 0.6))]).to_csv(
+        extension / "plain_N20.csv", index=False)  # fmt: skip
+    render.render_pages([page], root=tmp_path)
+    assert "| plain | 20 | 2 | 68 | 0.50 ± 0.14 | 0.30 | 0.88 | 0.86 | 0.40 |" in page.read_text()
+
+
 def test_the_command_fails_in_one_line_naming_the_page(tmp_path, monkeypatch, capsys):
     page = tmp_path / "page.md"
     page.write_text("x\n<!-- render: table-9-9 results/a -->\n<!-- end render -->\n")

@@ -31,11 +31,13 @@ import pandas as pd
 
 from ikrl import kernels
 from ikrl.io import read_table, write_csv
+from ikrl.paths import ANALYSES, ANALYSIS_FILE
 
 PER_SEED = "per_seed.csv"
 JOB_TIMES = "job_times.csv"
 RUN_INFO = "run.json"
 FIGURES = "figures"
+ANALYSES_FOLDER = "analyses"  # analyses/<analysis>/<variant>_N<n>.csv, as reports/<config>/analyses/ has them
 
 # A row per run of Table 6.1, in the order the table read them (its bootstrap resamples in that order).
 PER_SEED_COLUMNS = (
@@ -216,6 +218,7 @@ def publish(
     histories: Iterable[str | os.PathLike] = (),
     benchmarks: str | os.PathLike | None = None,
     figures: Iterable[str | os.PathLike] = (),
+    analyses: Iterable[str | os.PathLike] = (),
     stats: dict[str, object],
     commit: str = "",
 ) -> Path:
@@ -241,6 +244,11 @@ def publish(
             shutil.copyfile(table, staging / Path(table).name)
         for figure in figures:
             shutil.copyfile(figure, staging / FIGURES / Path(figure).name)
+        for path in analyses:
+            name = analysis_name(path)
+            read_table(path, ("seed",), what=f"{name} analysis")
+            (staging / ANALYSES_FOLDER / name).mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, staging / ANALYSES_FOLDER / name / Path(path).name)
         write_csv(per_seed_summary(evaluations, histories, benchmarks), staging / PER_SEED)
         if benchmarks is not None:
             write_csv(job_times(benchmarks), staging / JOB_TIMES)
@@ -255,6 +263,32 @@ def publish(
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return folder
+
+
+def analysis_name(path: str | os.PathLike) -> str:
+    """The analysis an output file is of, from its place ``.../<analysis>/<variant>_N<n>.csv``; ValueError naming
+    the file where it is not there."""
+    path = Path(path)
+    if path.parent.name not in ANALYSES or not re.fullmatch(ANALYSIS_FILE, path.name):
+        raise ValueError(
+            f"{path}: an analysis output is <analysis>/<variant>_N<n>.csv with the analysis one of {', '.join(ANALYSES)}"
+        )
+    return path.parent.name
+
+
+def read_analysis(folder: str | os.PathLike, name: str) -> pd.DataFrame:
+    """Every file of one analysis in an archive as one table: its rows with ``variant`` and ``n_joints`` first, in
+    the order of the files' names (empty where the archive has none)."""
+    tables = []
+    for path in sorted(Path(folder, ANALYSES_FOLDER, name).glob("*.csv")):
+        match = re.fullmatch(ANALYSIS_FILE, path.name)
+        if match is None:
+            raise ValueError(f"{path}: not an analysis output (<variant>_N<n>.csv)")
+        table = read_table(path, ("seed",), what=f"{name} analysis")
+        table.insert(0, "n_joints", int(match["n_joints"]))
+        table.insert(0, "variant", match["variant"])
+        tables.append(table)
+    return pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
 
 
 def read_run_info(folder: str | os.PathLike) -> dict:

@@ -502,8 +502,8 @@ def cmd_publish(args: argparse.Namespace, run) -> Path:
     # Snakemake deletes a directory() output before its job: the committed archive being replaced is no change
     commit = args.commit if args.commit is not None else _commit(exclude=args.out)
     return archive.publish(args.out, config_name=args.config_name, tables=args.tables, evaluations=args.evaluations,
-                           histories=args.histories, benchmarks=args.benchmarks, figures=args.figures, stats=stats,
-                           commit=commit)  # fmt: skip
+                           histories=args.histories, benchmarks=args.benchmarks, figures=args.figures,
+                           analyses=args.analyses, stats=stats, commit=commit)  # fmt: skip
 
 
 def _commit(exclude: str | None = None) -> str:
@@ -841,6 +841,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--histories", nargs="*", default=[], help="the SAC runs' training histories")
     sub.add_argument("--benchmarks", help="the run's benchmark folder (results/<config>/benchmarks)")
     sub.add_argument("--figures", nargs="*", default=[], help="the figures the config's page embeds (PNG)")
+    sub.add_argument("--analyses", nargs="*", default=[],
+                     help="the analyses' CSVs, reports/<config>/analyses/<analysis>/<variant>_N<n>.csv")  # fmt: skip
     sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95, help="as Table 6.1 was made")
     sub.add_argument("--n-resamples", type=RESAMPLES, default=10_000, help="as Table 6.1 was made")
     sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="Table 6.1's bootstrap seed")

@@ -55,6 +55,14 @@ def myopic_cells(config: Config) -> list[tuple[str, int]]:
     return [(v, n) for v, n in sac_cells(config) if sac_config(v, sac_hyperparameters(config, n)).gamma == 0.0]
 
 
+def analysis_cells(config: Config) -> list[tuple[str, str, int]]:
+    """Every (analysis, variant, N) the config's runs support: ``arm_extension`` for every SAC cell,
+    ``myopic_gap`` for the gamma-0 ones."""
+    return [("arm_extension", v, n) for v, n in sac_cells(config)] + [
+        ("myopic_gap", v, n) for v, n in myopic_cells(config)
+    ]
+
+
 def variants_at(config: Config, n_joints: int, variants: Sequence[str] | None = None) -> list[str]:
     """The configured SAC variants (of ``variants``, in their order; None: all) that train at N = n_joints."""
     configured = list(config["sac"]["variants"])

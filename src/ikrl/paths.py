@@ -13,6 +13,10 @@ from dataclasses import dataclass
 REPORTS = "reports"
 # The main target: the Table 6.1 of the config the command built (a copy of its ReportFiles.table_6_1).
 TABLE_6_1 = f"{REPORTS}/table_6_1.csv"
+# The analyses of a config's trained policies (analyses/<name>.py, rule analyses; ReportFiles.analysis), which the
+# results archive carries under analyses/<name>/.
+ANALYSES = ("arm_extension", "myopic_gap")
+ANALYSIS_FILE = r"(?P<variant>\w+)_N(?P<n_joints>\d+)\.csv"
 
 
 @dataclass(frozen=True)

@@ -224,6 +224,72 @@ def robustness(folder: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: str) -> str:
+    """One analysis of an archive's policies (``analyses/<name>/``) per (variant, N): each column's mean ± std over
+    the seeds; "–" for a column a cell's files lack."""
+    from ikrl.archive import ANALYSES_FOLDER, read_analysis
+
+    table = read_analysis(folder, name)
+    if table.empty:
+        raise ValueError(f"results archive {folder} has no {ANALYSES_FOLDER}/{name}/ (rule analyses, then publish)")
+    lines = ["| variant | N | seeds | " + " | ".join(columns.values()) + " |", "|---|---|---|" + "---|" * len(columns)]
+    for (variant, n_joints), cell in table.groupby(["variant", "n_joints"], sort=False):
+        values = []
+        for column in columns:
+            data = cell[column].dropna() if column in cell else pd.Series(dtype=float)
+            if data.empty:
+                values.append("–")
+            elif data.nunique() == 1:  # one seed, or a count every seed shares (the far targets)
+                value = data.iloc[0]
+                values.append(
+                    f"{int(value)}" if float(value).is_integer() and column.endswith("targets") else f"{value:.2f}"
+                )
+            else:
+                values.append(f"{data.mean():.2f} ± {data.std():.2f}")
+        lines.append(f"| {variant} | {n_joints} | {cell['seed'].nunique()} | " + " | ".join(values) + " |")
+    return "\n".join([*lines, "", note]) + "\n"
+
+
+def myopic_gap(folder: Path) -> str:
+    """Where each gamma-0 agent falls short of the one-step optimum (``analyses/myopic_gap.py``)."""
+    columns = {
+        "reward_given_away": "reward given away per step",
+        "critic_prefers_optimum": "critic prefers a*",
+        "critic_error_at_policy": "critic error at a_pi",
+        "critic_error_at_optimum": "critic error at a*",
+        "model_error_at_policy": "model error at a_pi",
+        "model_error_at_optimum": "model error at a*",
+    }
+    note = (
+        "On the far targets of the grid (the outer quarter of the reach), at every state of the first 20 steps of the "
+        "deterministic policy: a* is the action that minimises the distance after one step (projected Adam from 17 "
+        "starts), a_pi the policy's. Reward given away: r(a*) − r(a_pi); critic prefers a*: the share of states where "
+        "min_j Q_j(a*) > min_j Q_j(a_pi); critic error: |min_j Q_j − r|; model error: the learned forward model's "
+        "|f(s, a) − FK(q + a)| (critics with one). Distances in segment lengths (rewards times N), mean ± std over "
+        "the seeds."
+    )
+    return _analysis_table(folder, "myopic_gap", columns, note)
+
+
+def arm_extension(folder: Path) -> str:
+    """How far each policy stretches the arm toward the far targets (``analyses/arm_extension.py``)."""
+    columns = {
+        "far_targets": "far targets",
+        "solved": "solved",
+        "closest": "closest distance",
+        "target_r": "target r/R",
+        "closest_r": "r/R at the closest point",
+        "radial_shortfall": "radial shortfall",
+    }
+    note = (
+        "The policies rolled out deterministically on the far targets of the grid (the outer quarter of the reach R) "
+        "for the episode's 400 steps: the share solved, the closest distance, the targets' radius and the end "
+        "effector's at its closest point (both over R), and how far short of the target's radius it stays there, "
+        "mean ± std over the seeds."
+    )
+    return _analysis_table(folder, "arm_extension", columns, note)
+
+
 RENDERERS: dict[str, Callable[..., str]] = {
     "table-6-1": table_6_1,
     "table-5-1": table_5_1,
@@ -232,6 +298,8 @@ RENDERERS: dict[str, Callable[..., str]] = {
     "compare-6-1": compare_6_1,
     "against-baseline": against_baseline,
     "robustness": robustness,
+    "myopic-gap": myopic_gap,
+    "arm-extension": arm_extension,
 }
 
 

@@ -18,8 +18,7 @@ localrules:
 
 rule analyses:
     input:
-        [REPORTS.analysis("arm_extension", v, n) for v, n in grid.sac_cells(config)],
-        [REPORTS.analysis("myopic_gap", v, n) for v, n in grid.myopic_cells(config)],
+        [REPORTS.analysis(*cell) for cell in grid.analysis_cells(config)],
 
 
 rule arm_extension:

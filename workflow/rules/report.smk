@@ -251,8 +251,8 @@ rule table_5_1:
 
 
 # The results archive (ikrl.archive): `snakemake --cores 2 publish --configfile F` writes
-# docs/results/<config name>/ from this run: its tables, per_seed.csv, job_times.csv, run.json and the
-# figures its page embeds. The folder is committed; `ikrl check-archive` recomputes its Table 6.1.
+# docs/results/<config name>/ from this run: its tables, per_seed.csv, job_times.csv, run.json, the
+# figures its page embeds and the analyses of its policies (rule analyses). The folder is committed; `ikrl check-archive` recomputes its Table 6.1.
 localrules:
     publish,
 
@@ -264,6 +264,7 @@ rule publish:
         evaluations=table_evaluations(),
         histories=[history_file(v, n, s) for v, n, s in sac_runs()],
         figures=figure_catalogue.published_figures(config),
+        analyses=[REPORTS.analysis(*cell) for cell in grid.analysis_cells(config)],
     output:
         directory(f"docs/results/{CONFIG_NAME}"),
     log:
@@ -280,6 +281,7 @@ rule publish:
     shell:
         "ikrl publish --config-name {params.config_name} --tables {input.tables} {input.robustness}"
         " --evaluations {input.evaluations}"
-        " --histories {input.histories} --figures {input.figures} --benchmarks {params.benchmarks}"
+        " --histories {input.histories} --figures {input.figures} --analyses {input.analyses}"
+        " --benchmarks {params.benchmarks}"
         " --confidence {params.confidence} --n-resamples {params.n_resamples} --seed {params.seed}"
         " --out {output} --job {params.job:q} > {log} 2>&1"
