@@ -127,6 +127,29 @@ def test_a_kinematic_critic_learns_ten_joints_faster(learning_seeds, record_prop
 
 # ---------------------------------------------------------------------- the learned forward model ("learned")
 
+
+@pytest.mark.slow
+@pytest.mark.learning
+@pytest.mark.timeout(300)
+def test_a_learned_model_on_the_next_angles_learns_five_joints(learning_seeds, record_property):
+    """baseline_her_gamma0_learned_angles's settings at N = 5 (relabelling, gamma 0, the forward model on the next
+    angles), 3,000 env steps of the default config's step schedule (an update of 128 every 4 steps), seeds 0 and 1 as
+    one population: it solves >= 0.5 of the 9 x 9 grid on average. Measured on an AMD EPYC (family 26), seeds 0-7:
+    0.56 / 0.68 / 0.65 / 0.58 / 0.68 / 0.51 / 0.52 / 0.65 (the lowest two neighbours 0.515); the same without the
+    feature 0.47 / 0.32 / 0.41 / 0.40 / 0.32 / 0.42 / 0.38 / 0.51; about 10 CPU-s."""
+    from ikrl.evaluate import evaluate_policy
+
+    config = SACConfig(
+        schedule="step", update_every=4, batch_size=128, start_buffer_size=1000, n_episodes=10**6, max_env_steps=3000,
+        gamma=0.0, relabel={"strategy": "future", "k": 4}, critic_features="learned", model_input="next_angles",
+    )  # fmt: skip
+    results = train_population(config, 5, learning_seeds(0, 1), env_kwargs={"n_time_steps": 100})
+    solved = [evaluate_policy(r.policy(), 5, grid_size=9).solved_ratio for r in results]
+    record_property("measured", solved)
+    record_property("bound", "mean >= 0.5")
+    assert np.mean(solved) >= 0.5, solved
+
+
 LEARNED_ENV = {"n_time_steps": 30}
 
 
