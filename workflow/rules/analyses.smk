@@ -28,6 +28,8 @@ rule arm_extension:
         REPORTS.analysis("arm_extension", "{variant}", "{n_joints}"),
     log:
         f"{LOGS}/analyses/arm_extension/{{variant}}_N{{n_joints}}.log",
+    benchmark:
+        f"{BENCH}/arm_extension/{{variant}}_N{{n_joints}}.tsv"
     wildcard_constraints:
         variant="|".join(SAC_VARIANTS),
     conda:
@@ -49,6 +51,8 @@ rule myopic_gap:
         REPORTS.analysis("myopic_gap", "{variant}", "{n_joints}"),
     log:
         f"{LOGS}/analyses/myopic_gap/{{variant}}_N{{n_joints}}.log",
+    benchmark:
+        f"{BENCH}/myopic_gap/{{variant}}_N{{n_joints}}.tsv"
     wildcard_constraints:
         variant="|".join(SAC_VARIANTS),
     conda:
