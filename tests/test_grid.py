@@ -112,6 +112,7 @@ OVERLAYS = {
     "thesis_n20_critic256": "thesis",
     "thesis_n20_learned": "thesis",
     "thesis_model_free": "thesis",
+    "thesis_latent_relative": "thesis",
     "thesis_kinematic": "thesis",
     "thesis_rehearsal": "thesis",
     "thesis_sound_agent": "thesis",
