@@ -2,8 +2,9 @@
 policy file in a run directory, the grid's targets in the outer quarter of the reach, and their CSV output.
 
 The outer quarter: the targets of the K x K polar grid (Table 6.1's) farther than 3/4 of the reach from the base,
-where a trained N = 20 policy fails (docs/findings.md, "Why N = 20 stays at half the grid"). The arm has unit
-segments (Table 9.1), as the diagnoses' documented runs had.
+where a trained N = 20 policy fails (docs/findings.md, "Why N = 20 stays at half the grid"). The diagnoses model
+Table 9.1's arm: unit segments, an action added to the joint angles as it is (``MODELLED_ARM``); a policy trained on
+another arm is refused, naming the setting, rather than measured on the wrong one.
 """
 
 from __future__ import annotations
@@ -17,8 +18,12 @@ import pandas as pd
 from ikrl.evaluate import PolarGrid
 from ikrl.io import write_csv
 from ikrl.kinematics import reach, segment_lengths
+from ikrl.sac.checkpoint import load_checkpoint
 
 OUTER_FRACTION = 0.75
+# The environment settings the diagnoses' arithmetic assumes (FK of unit segments, q + a), as a training env records them.
+MODELLED_ARM = {"segment_length": 1.0, "action_mode": "strategic", "rescale_actions": False, "discrete_mode": False,
+                "task_type": "ReachGoalTask"}  # fmt: skip
 
 
 def run_arguments(description: str) -> argparse.ArgumentParser:
@@ -39,6 +44,11 @@ def policy_paths(parser: argparse.ArgumentParser, args: argparse.Namespace) -> l
     for path in paths:
         if not path.is_file():
             parser.error(f"no policy at {path} (RUN_DIR holds N<n>_seed<s>/policy.pt of each --seeds)")
+        env_kwargs = load_checkpoint(path, expected_n_joints=args.n_joints).metadata.get("env_kwargs") or {}
+        other = {key: env_kwargs[key] for key, modelled in MODELLED_ARM.items()
+                 if key in env_kwargs and not np.all(np.asarray(env_kwargs[key]) == modelled)}  # fmt: skip
+        if other:
+            parser.error(f"{path} was trained on an arm with {other}; these diagnoses model {MODELLED_ARM}")
     if args.grid_size < 2:
         parser.error(f"--grid-size must be >= 2 (a grid with an outer quarter), got {args.grid_size}")
     return paths

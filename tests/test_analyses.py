@@ -81,6 +81,21 @@ def test_the_far_target_analyses_name_a_missing_policy(run_dir, capsys):
         assert f"no policy at {run_dir / 'N2_seed7' / 'policy.pt'}" in capsys.readouterr().err.splitlines()[-1]
 
 
+def test_the_far_target_analyses_refuse_a_policy_of_another_arm(tmp_path, capsys):
+    """Their arithmetic models unit segments and joint-angle increments: a policy trained on half-length segments is
+    refused in one line naming the setting, not measured on the wrong arm."""
+    root = tmp_path / "sac" / "baseline_gamma0"
+    tiny = {"n_episodes": 1, "start_buffer_size": 10, "batch_size": 8, "actor_hidden": [8], "critic_hidden": [8]}
+    train_population(sac_config("baseline_gamma0", tiny), N_JOINTS, [0], progress=False,
+                     env_kwargs={"n_time_steps": 20, "segment_length": 0.5},
+                     checkpoints=[root / f"N{N_JOINTS}_seed0" / "policy.pt"])  # fmt: skip
+    for name in ("arm_extension", "myopic_gap"):
+        with pytest.raises(SystemExit) as exit:
+            analysis(name).main([str(root), "--n-joints", str(N_JOINTS), "--seeds", "0"])
+        assert exit.value.code == 2
+        assert "was trained on an arm with {'segment_length': 0.5}" in capsys.readouterr().err.splitlines()[-1]
+
+
 def test_myopic_optimum_solves_a_short_arm_and_writes_its_numbers(tmp_path, capsys):
     out = tmp_path / "optimum.json"
     argv = ["--n-joints", "2", "--grid-size", "5", "--n-time-steps", "3", "--starts", "2", "--iterations", "30",
