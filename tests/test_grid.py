@@ -57,6 +57,17 @@ def test_thesis_grid_sizes():
     assert len(runs) == 10 * sum(len(ns) for ns in by_variant.values())
 
 
+def test_analysis_cells_are_every_sac_cell_and_the_myopic_ones_on_the_arm_they_model():
+    """arm_extension for every SAC cell, myopic_gap for the gamma-0 ones; none on an arm of other segments or a
+    grid without an outer ring (the far-target diagnoses model unit segments)."""
+    config = yaml.safe_load((ROOT / "config/config.yaml").read_text())
+    cells = grid.analysis_cells(config)
+    assert [(v, n) for a, v, n in cells if a == "arm_extension"] == grid.sac_cells(config)
+    assert [(v, n) for a, v, n in cells if a == "myopic_gap"] == grid.myopic_cells(config) != []
+    assert grid.analysis_cells({**config, "env": {**config["env"], "segment_length": 0.5}}) == []
+    assert grid.analysis_cells({**config, "evaluation": {"grid_size": 1}}) == []
+
+
 def test_sac_seed_groups_split_seeds_per_job_in_order():
     config = {"sac": {"variants": ["baseline"], "n_joints": [2, 5], "seeds": [4, 0, 1, 2, 3]}}
     assert grid.sac_seed_groups(config) == [[4, 0, 1, 2, 3]]  # default: all seeds in one job

@@ -57,7 +57,10 @@ def myopic_cells(config: Config) -> list[tuple[str, int]]:
 
 def analysis_cells(config: Config) -> list[tuple[str, str, int]]:
     """Every (analysis, variant, N) the config's runs support: ``arm_extension`` for every SAC cell,
-    ``myopic_gap`` for the gamma-0 ones."""
+    ``myopic_gap`` for the gamma-0 ones; none where the far-target diagnoses do not apply (an arm of other than
+    unit segments, which they do not model, or a grid without an outer ring)."""
+    if float(config["env"]["segment_length"]) != 1.0 or int(config["evaluation"]["grid_size"]) < 2:
+        return []
     return [("arm_extension", v, n) for v, n in sac_cells(config)] + [
         ("myopic_gap", v, n) for v, n in myopic_cells(config)
     ]
