@@ -99,6 +99,18 @@ def test_each_latent_row_is_rendered_against_its_matching_baseline(tmp_path):
     with pytest.raises(ValueError, match="no latent or supervised row beside its matching baseline"):
         render.render_pages([page], root=tmp_path)
 
+    # pairs given in the block: any two variants of the archive, only those
+    page.write_text("<!-- render: against-baseline results/a baseline_her_gamma0:baseline -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    text = page.read_text()
+    assert "| baseline_her_gamma0 | baseline | 5 | 3 / 3 | 0.93 | 0.30 | +0.63" in text and "| latent_4 |" not in text
+    page.write_text("<!-- render: against-baseline results/a latent_8:baseline -->\n<!-- end render -->\n")
+    with pytest.raises(ValueError, match=r"has no rows of latent_8 \(pair 'latent_8:baseline'\)"):
+        render.render_pages([page], root=tmp_path)
+    page.write_text("<!-- render: table-6-1 results/a latent_4:baseline -->\n<!-- end render -->\n")
+    with pytest.raises(ValueError, match="block kind 'table-6-1' takes folders only"):
+        render.render_pages([page], root=tmp_path)
+
 
 def test_the_robustness_block_shows_each_cell_in_each_setting_table_6_1s_first(tmp_path):
     from ikrl.evaluate import ROBUSTNESS_SETTINGS

@@ -128,12 +128,12 @@ def compare_6_1(first: Path, second: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def against_baseline(folder: Path) -> str:
+def against_baseline(folder: Path, *pairs_given: str) -> str:
     """Each latent or supervised row of an archive against its matching baseline (``ikrl.variants.matching_baseline``:
-    the same SAC settings, the plain actor), from its ``per_seed.csv``: per N the difference of the solved ratio
-    with its Welch interval and verdict, then across the Ns the interquartile means and the probability of
-    improvement with stratified bootstrap intervals (``ikrl.comparison``; the bootstrap's settings from the
-    archive's ``run.json``)."""
+    the same SAC settings, the plain actor), or the pairs given as ``VARIANT:BASELINE``, from its ``per_seed.csv``:
+    per N the difference of the solved ratio with its Welch interval and verdict, then across the Ns the
+    interquartile means and the probability of improvement with stratified bootstrap intervals
+    (``ikrl.comparison``; the bootstrap's settings from the archive's ``run.json``)."""
     from ikrl import comparison
     from ikrl.variants import POLICY_VARIANTS, matching_baseline
 
@@ -141,7 +141,14 @@ def against_baseline(folder: Path) -> str:
     stats = json.loads((folder / RUN_INFO).read_text())["stats"]
     ns = rows.groupby("variant")["n_joints"].agg(set)
     pairs: list[tuple[str, str]] = []
-    for variant in dict.fromkeys(rows["variant"]):  # in the archive's order
+    if pairs_given:
+        for given in pairs_given:
+            variant, _, baseline = given.partition(":")
+            missing = [name for name in (variant, baseline) if name not in ns]
+            if missing:
+                raise ValueError(f"{folder / 'per_seed.csv'} has no rows of {', '.join(missing)} (pair {given!r})")
+            pairs.append((variant, baseline))
+    for variant in dict.fromkeys(rows["variant"]) if not pairs_given else ():  # in the archive's order
         baseline = matching_baseline(variant) if variant in POLICY_VARIANTS else None
         if baseline is not None and baseline in ns and ns[variant] & ns[baseline]:
             pairs.append((variant, baseline))
@@ -304,11 +311,15 @@ RENDERERS: dict[str, Callable[..., str]] = {
 
 
 def render_block(spec: str, root: Path) -> str:
-    """The text of one block: ``spec`` is ``KIND FOLDER...``, the folders relative to ``root``."""
-    kind, *folders = spec.split()
+    """The text of one block: ``spec`` is ``KIND FOLDER... [VARIANT:BASELINE...]``, the folders relative to
+    ``root`` (pairs: ``against-baseline`` only)."""
+    kind, *words = spec.split()
     if kind not in RENDERERS:
         raise ValueError(f"unknown block kind {kind!r}; known: {', '.join(RENDERERS)}")
-    return RENDERERS[kind](*(root / folder for folder in folders))
+    pairs = [word for word in words if ":" in word]
+    if pairs and kind != "against-baseline":
+        raise ValueError(f"block kind {kind!r} takes folders only, not {' '.join(pairs)}")
+    return RENDERERS[kind](*(root / word for word in words if ":" not in word), *pairs)
 
 
 def render_page(text: str, root: Path, page: str = "page") -> tuple[str, list[str]]:
