@@ -59,7 +59,13 @@ def analysis_cells(config: Config) -> list[tuple[str, str, int]]:
     """Every (analysis, variant, N) the config's runs support: ``arm_extension`` for every SAC cell,
     ``myopic_gap`` for the gamma-0 ones; none where the far-target diagnoses do not apply (an arm of other than
     unit segments, which they do not model, or a grid without an outer ring)."""
-    if float(config["env"]["segment_length"]) != 1.0 or int(config["evaluation"]["grid_size"]) < 2:
+    from ikrl.env import EnvRules
+    from ikrl.evaluate import DEFAULT_GRID_SIZE
+
+    # a config file as written may leave both to the schema's defaults
+    segment_length = (config.get("env") or {}).get("segment_length", EnvRules.segment_length)
+    grid_size = (config.get("evaluation") or {}).get("grid_size", DEFAULT_GRID_SIZE)
+    if float(segment_length) != 1.0 or int(grid_size) < 2:
         return []
     return [("arm_extension", v, n) for v, n in sac_cells(config)] + [
         ("myopic_gap", v, n) for v, n in myopic_cells(config)
