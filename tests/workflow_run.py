@@ -18,6 +18,8 @@ from pathlib import Path
 from mlflow import MlflowClient
 from polling import poll
 
+from ikrl.paths import ANALYSES
+
 PROJECT = Path(__file__).resolve().parents[1]
 TABLE = "reports/table_6_1.csv"
 PUBLISH = "publish"  # the results archive target: docs/results/<config>/
@@ -126,8 +128,9 @@ def job_key(rule: str, wildcards: dict[str, str]) -> tuple:
     return (rule, tuple(sorted(wildcards.items())))
 
 
-# Rules that are no ikrl command and no MLflow run: reports/table_6_1.csv as a copy of the config's own table.
-UNTRACKED_RULES = ("latest_table_6_1",)
+# Rules that are no ikrl command and no MLflow run: reports/table_6_1.csv as a copy of the config's own table, and
+# the analyses of trained policies (analyses/*.py: their CSV and log are their record; publish asks for them).
+UNTRACKED_RULES = ("latest_table_6_1", *ANALYSES)
 
 
 def untracked_jobs(output: str) -> int:
