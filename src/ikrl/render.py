@@ -143,11 +143,11 @@ def against_baseline(folder: Path, *pairs_given: str) -> str:
     pairs: list[tuple[str, str]] = []
     if pairs_given:
         for given in pairs_given:
-            variant, _, baseline = given.partition(":")
-            missing = [name for name in (variant, baseline) if name not in ns]
+            first, _, second = given.partition(":")
+            missing = [name for name in (first, second) if name not in ns]
             if missing:
                 raise ValueError(f"{folder / 'per_seed.csv'} has no rows of {', '.join(missing)} (pair {given!r})")
-            pairs.append((variant, baseline))
+            pairs.append((first, second))
     for variant in dict.fromkeys(rows["variant"]) if not pairs_given else ():  # in the archive's order
         baseline = matching_baseline(variant) if variant in POLICY_VARIANTS else None
         if baseline is not None and baseline in ns and ns[variant] & ns[baseline]:
