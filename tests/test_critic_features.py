@@ -112,17 +112,24 @@ def test_a_kinematic_critic_learns_ten_joints_faster(learning_seeds, record_prop
     average. Measured (seeds 0-3): kinematic 0.58 / 0.70 / 0.65 / 0.68, the same without it 0.40 / 0.49 / 0.41 /
     0.43; at 10,000 steps (seeds 0-2) 0.68 / 0.72 / 0.69 against 0.49 / 0.49 / 0.47. On an AMD EPYC under every
     dispatch setting of tests/dispatch_settings.txt (tools/learning_margins.py): means 0.65-0.66."""
-    from ikrl.evaluate import evaluate_policy
-
-    config = SACConfig(
-        schedule="step", update_every=4, batch_size=128, start_buffer_size=1000, n_episodes=10**6, max_env_steps=6000,
-        gamma=0.0, relabel={"strategy": "future", "k": 4}, critic_features="kinematic",
-    )  # fmt: skip
-    results = train_population(config, 10, learning_seeds(0, 1), env_kwargs={"n_time_steps": 100})
-    solved = [evaluate_policy(r.policy(), 10, grid_size=9).solved_ratio for r in results]
+    solved = solved_after_default_steps(10, 6000, learning_seeds(0, 1), critic_features="kinematic")
     record_property("measured", solved)
     record_property("bound", "mean >= 0.55")
     assert np.mean(solved) >= 0.55, solved
+
+
+def solved_after_default_steps(n_joints: int, env_steps: int, seeds: list[int], **critic) -> list[float]:
+    """Each seed's solved ratio on the 9 x 9 grid after ``env_steps`` of the default config's step schedule (an
+    update of 128 every 4 steps, 100-step episodes) with relabelling, gamma 0 and the critic settings given, the
+    seeds trained as one population."""
+    from ikrl.evaluate import evaluate_policy
+
+    config = SACConfig(
+        schedule="step", update_every=4, batch_size=128, start_buffer_size=1000, n_episodes=10**6,
+        max_env_steps=env_steps, gamma=0.0, relabel={"strategy": "future", "k": 4}, **critic,
+    )  # fmt: skip
+    results = train_population(config, n_joints, seeds, env_kwargs={"n_time_steps": 100})
+    return [evaluate_policy(r.policy(), n_joints, grid_size=9).solved_ratio for r in results]
 
 
 # ---------------------------------------------------------------------- the learned forward model ("learned")
@@ -137,14 +144,9 @@ def test_a_learned_model_on_the_next_angles_learns_five_joints(learning_seeds, r
     one population: it solves >= 0.5 of the 9 x 9 grid on average. Measured on an AMD EPYC (family 26), seeds 0-7:
     0.56 / 0.68 / 0.65 / 0.58 / 0.68 / 0.51 / 0.52 / 0.65 (the lowest two neighbours 0.515); the same without the
     feature 0.47 / 0.32 / 0.41 / 0.40 / 0.32 / 0.42 / 0.38 / 0.51; about 10 CPU-s."""
-    from ikrl.evaluate import evaluate_policy
-
-    config = SACConfig(
-        schedule="step", update_every=4, batch_size=128, start_buffer_size=1000, n_episodes=10**6, max_env_steps=3000,
-        gamma=0.0, relabel={"strategy": "future", "k": 4}, critic_features="learned", model_input="next_angles",
-    )  # fmt: skip
-    results = train_population(config, 5, learning_seeds(0, 1), env_kwargs={"n_time_steps": 100})
-    solved = [evaluate_policy(r.policy(), 5, grid_size=9).solved_ratio for r in results]
+    solved = solved_after_default_steps(
+        5, 3000, learning_seeds(0, 1), critic_features="learned", model_input="next_angles"
+    )
     record_property("measured", solved)
     record_property("bound", "mean >= 0.5")
     assert np.mean(solved) >= 0.5, solved
