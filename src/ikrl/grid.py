@@ -60,12 +60,11 @@ def analysis_cells(config: Config) -> list[tuple[str, str, int]]:
     ``myopic_gap`` for the gamma-0 ones; none where the far-target diagnoses do not apply (an arm of other than
     unit segments, which they do not model, or a grid without an outer ring)."""
     from ikrl.env import EnvRules
-    from ikrl.evaluate import DEFAULT_GRID_SIZE
 
-    # a config file as written may leave both to the schema's defaults
+    # a config file as written may leave both to the schema's defaults (unit segments, the 17 x 17 grid)
     segment_length = (config.get("env") or {}).get("segment_length", EnvRules.segment_length)
-    grid_size = (config.get("evaluation") or {}).get("grid_size", DEFAULT_GRID_SIZE)
-    if float(segment_length) != 1.0 or int(grid_size) < 2:
+    grid_size = (config.get("evaluation") or {}).get("grid_size")
+    if float(segment_length) != 1.0 or (grid_size is not None and int(grid_size) < 2):
         return []
     return [("arm_extension", v, n) for v, n in sac_cells(config)] + [
         ("myopic_gap", v, n) for v, n in myopic_cells(config)
