@@ -5,7 +5,7 @@
 A base config (``config/config.yaml``, ``smoke.yaml``, ``thesis.yaml``) is linted alone, an overlay (first line
 ``# Overlay on config/BASE.yaml``, as ``tests/test_grid.py`` holds them) on top of its base, as it is run:
 ``--configfile config/BASE.yaml config/OVERLAY.yaml``. A config that reuses another's latent models
-(``latent.selection_from``) is refused until that config's Table 5.1 exists; where it does not, its merged config
+(``latent.selection_from``) is refused until those configs' Tables 5.1 exist; where one does not, its merged config
 is linted without the variants that need it, as ``tests/test_grid.py`` checks it. One process for all: the
 imports (Snakemake's, the package's) are paid once, each further config costs a fraction of a second.
 """
@@ -42,12 +42,10 @@ def without_missing_selection(project: Path, files: list[str], scratch: Path) ->
     config: dict = {}
     for name in files:
         update_config(config, yaml.safe_load((project / name).read_text()))
-    if not config.get("latent", {}).get("selection_from"):
-        return files
-    if (project / grid.latent_selection_table(config)).is_file():
+    if all((project / table).is_file() for table in grid.selection_tables(config)):
         return files
     variants = [v for v in config["sac"]["variants"] if not POLICY_VARIANTS[v].uses_latent_model]
-    by_variant = config["sac"].get("n_joints_by_variant", {})
+    by_variant = config["sac"].get("n_joints_by_variant") or {}
     config["sac"]["variants"] = variants
     config["sac"]["n_joints_by_variant"] = {v: n for v, n in by_variant.items() if v in variants}
     merged = scratch / f"{Path(files[-1]).stem}.yaml"

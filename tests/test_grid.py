@@ -127,6 +127,8 @@ OVERLAYS = {
     "thesis_kinematic": "thesis",
     "thesis_rehearsal": "thesis",
     "thesis_sound_agent": "thesis",
+    "thesis_sound_agent_n20": "thesis",
+    "thesis_sound_agent_kinematic": "thesis",
 }
 
 
@@ -152,9 +154,9 @@ def test_every_config_passes_the_checks_the_workflow_runs_before_any_job(name, t
         assert overlay["name"] == name and overlay["name"] != config["name"]
         update_config(config, overlay)
     validate(config, str(ROOT / "workflow/schemas/config.schema.yaml"))
-    if source := config["latent"].get("selection_from"):
+    if sources := grid.selection_sources(config):
         monkeypatch.chdir(tmp_path)  # a fresh project: no other config's results
-        with pytest.raises(ValueError, match=f"its Table 5.1 reports/{source}/table_5_1.csv does not exist"):
+        with pytest.raises(ValueError, match=f"its Table 5.1 reports/{sources[0]}/table_5_1.csv does not exist"):
             grid.check_config(config)
         config["sac"]["variants"] = [v for v in config["sac"]["variants"] if not POLICY_VARIANTS[v].uses_latent_model]
         by_variant = grid.n_joints_by_variant(config)
@@ -169,7 +171,8 @@ def test_every_config_passes_the_checks_the_workflow_runs_before_any_job(name, t
 @pytest.fixture(scope="module")
 def reused_project(tmp_path_factory):
     """A project holding config "thesis"'s Table 5.1 for latent_2 at N = 2, its checkpoint a tiny VAE of the
-    segment-length-1 arm; and a second table whose checkpoint is of an arm of segment length 2."""
+    segment-length-1 arm; a second table whose checkpoint is of an arm of segment length 2; and config "more"'s
+    table for latent_4 at N = 2 (the segment-length-1 arm)."""
     import json
 
     import pandas as pd
@@ -177,22 +180,22 @@ def reused_project(tmp_path_factory):
     from ikrl.cli import main
 
     project = tmp_path_factory.mktemp("reused")
-    for name, length in (("thesis", "1.0"), ("long_arm", "2.0")):
-        latent = project / f"results/{name}/latent/vae_distance/N2_z2_seed0"
+    for name, length, dim in (("thesis", "1.0", 2), ("long_arm", "2.0", 2), ("more", "1.0", 4)):
+        latent = project / f"results/{name}/latent/vae_distance/N2_z{dim}_seed0"
         assert main(["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "64", "--val", "32", "--test", "16",
                      "--segment-length", length, "--out", str(project / f"{name}.npz")]) == 0  # fmt: skip
-        assert main(["train-latent", "--kind", "vae", "--n-joints", "2", "--latent-dim", "2", "--loss", "distance",
+        assert main(["train-latent", "--kind", "vae", "--n-joints", "2", "--latent-dim", str(dim), "--loss", "distance",
                      "--seed", "0", "--dataset", str(project / f"{name}.npz"), "--hyperparameters",
                      json.dumps({"num_epochs": 2, "batch_size": 32, "val_interval": 1}),
                      "--history", str(latent / "history.csv"), "--out", str(latent / "best.pt")]) == 0  # fmt: skip
         (project / f"reports/{name}").mkdir(parents=True)
-        pd.DataFrame([{"kind": "vae", "loss": "distance", "n_joints": 2, "latent_dim": 2,
+        pd.DataFrame([{"kind": "vae", "loss": "distance", "n_joints": 2, "latent_dim": dim,
                        "checkpoint": str((latent / "best.pt").relative_to(project))}]).to_csv(
             project / f"reports/{name}/table_5_1.csv", index=False)  # fmt: skip
     return project
 
 
-def _reusing(selection_from: str, variants=("baseline", "latent_2")) -> dict:
+def _reusing(selection_from: str | list[str], variants=("baseline", "latent_2")) -> dict:
     """The smoke config as "reuser": latent_2 at N = 2 on another config's selection, no latent models of its own."""
     from snakemake.utils import validate
 
@@ -208,9 +211,23 @@ def test_a_reused_selection_is_that_configs_table_and_is_checked_before_any_job(
     monkeypatch.chdir(reused_project)
     config = _reusing("thesis")
     grid.check_config(config)  # the table, its row and its checkpoint (kind, N, latent dim, arm) all fit
-    assert grid.latent_selection_table(config) == "reports/thesis/table_5_1.csv"
+    assert grid.latent_selection_table(config, "latent_2", 2) == "reports/thesis/table_5_1.csv"
     del config["latent"]["selection_from"]
-    assert grid.latent_selection_table(config) == "reports/reuser/table_5_1.csv"  # its own, without the key
+    assert grid.latent_selection_table(config, "latent_2", 2) == "reports/reuser/table_5_1.csv"  # its own
+
+
+def test_a_list_of_reused_selections_takes_each_model_from_the_first_table_that_has_it(reused_project, monkeypatch):
+    """latent_2 is in "thesis"'s table only, latent_4 in "more"'s only: each job's input is the table that has it."""
+    monkeypatch.chdir(reused_project)
+    config = _reusing(["thesis", "more"], variants=("baseline", "latent_2", "latent_4"))
+    grid.check_config(config)
+    assert grid.selection_tables(config) == ["reports/thesis/table_5_1.csv", "reports/more/table_5_1.csv"]
+    assert grid.latent_selection_table(config, "latent_2", 2) == "reports/thesis/table_5_1.csv"
+    assert grid.latent_selection_table(config, "latent_4", 2) == "reports/more/table_5_1.csv"
+    with pytest.raises(
+        ValueError, match=r"^config key latent.selection_from: \['thesis'\]: latent_4 at N = 2: .*no row"
+    ):
+        grid.check_config(_reusing(["thesis"], variants=("baseline", "latent_2", "latent_4")))
 
 
 @pytest.mark.parametrize(
@@ -219,7 +236,10 @@ def test_a_reused_selection_is_that_configs_table_and_is_checked_before_any_job(
         ("nothing_here", {}, "'nothing_here': its Table 5.1 reports/nothing_here/table_5_1.csv does not exist"),
         ("long_arm", {}, "but the SAC arm has segment length 1.0"),  # a decoder of the arm of segment length 2
         ("thesis", {"n_joints": [2, 5]}, "'thesis': latent_2 at N = 5: reports/thesis/table_5_1.csv has no row"),
-        ("reuser", {}, "'reuser' is this config's own name"),
+        ("reuser", {}, "'reuser' names this config's own name"),
+        (["thesis", "reuser"], {}, "['thesis', 'reuser'] names this config's own name"),
+        (["thesis", "thesis"], {}, "names a config twice"),
+        (["thesis", "nothing_here"], {}, "its Table 5.1 reports/nothing_here/table_5_1.csv does not exist"),
     ],
 )
 def test_a_reused_selection_that_does_not_fit_is_refused_naming_the_key(reused_project, monkeypatch, selection_from,
@@ -236,7 +256,7 @@ def test_a_reused_selection_with_latent_experiments_of_its_own_is_refused(reused
     monkeypatch.chdir(reused_project)
     config = _reusing("thesis")
     config["latent"]["experiments"] = [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]}]
-    with pytest.raises(ValueError, match="reuses that config's latent models, so this config trains none"):
+    with pytest.raises(ValueError, match="reuses those configs' latent models, so this config trains none"):
         grid.check_config(config)
 
 

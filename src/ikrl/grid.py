@@ -191,7 +191,7 @@ def _check_sac(config: Config) -> None:
             raise ValueError(f"config key sac.hyperparameters (N = {n}): {error}") from None
     if unused := sorted(set(n_joints_by_variant(config)) - set(sac["variants"])):
         raise ValueError(f"config key sac.n_joints_by_variant names variants not in sac.variants: {unused}")
-    if config["latent"].get("selection_from") is not None:
+    if selection_sources(config):
         _check_reused_selection(config)
         return
     # A latent variant needs its latent-model group trained at each of its N (Table 5.1 row).
@@ -206,41 +206,66 @@ def _check_sac(config: Config) -> None:
                 )
 
 
-def latent_selection_table(config: Config) -> str:
-    """The Table 5.1 whose selected checkpoints the latent variants freeze: this config's own, or that of the
-    config named by ``latent.selection_from`` (its latent models reused, not retrained)."""
+def selection_sources(config: Config) -> list[str]:
+    """The configs named by ``latent.selection_from`` (one name or a list), in order; empty without the key."""
+    source = config["latent"].get("selection_from")
+    return [] if source is None else [source] if isinstance(source, str) else list(source)
+
+
+def selection_tables(config: Config) -> list[str]:
+    """The Table 5.1 of each config ``latent.selection_from`` names, in order (relative to the project root)."""
     from ikrl.paths import ReportFiles
 
-    return ReportFiles(config["latent"].get("selection_from") or config["name"]).table_5_1
+    return [ReportFiles(source).table_5_1 for source in selection_sources(config)]
+
+
+def latent_selection_table(config: Config, variant: str, n_joints: int) -> str:
+    """The Table 5.1 whose selected checkpoint ``variant`` freezes at N = ``n_joints``: this config's own, or,
+    with ``latent.selection_from``, the first listed config's table that has a row for it (the first listed
+    table where none has: the check then names it)."""
+    from pathlib import Path
+
+    from ikrl.paths import ReportFiles
+    from ikrl.variants import POLICY_VARIANTS, has_selection
+
+    tables = selection_tables(config)
+    if not tables:
+        return ReportFiles(config["name"]).table_5_1
+    for table in tables:
+        if Path(table).is_file() and has_selection(table, POLICY_VARIANTS[variant], n_joints):
+            return table
+    return tables[0]
 
 
 def _check_reused_selection(config: Config) -> None:
-    """``latent.selection_from``: the other config's Table 5.1 exists, has a row for every latent variant at
-    each of its N, and each selected checkpoint exists and is that model for this arm (kind, N, latent dim,
-    segment length: what train-sac checks, here before any job). Relative to the project root, where the
-    workflow runs. ValueError naming the key."""
+    """``latent.selection_from``: each named config's Table 5.1 exists, one of them has a row for every latent
+    variant at each of its N, and each selected checkpoint exists and is that model for this arm (kind, N,
+    latent dim, segment length: what train-sac checks, here before any job). Relative to the project root,
+    where the workflow runs. ValueError naming the key."""
     from pathlib import Path
 
     from ikrl.sac.latent_actors import frozen_model_actor_factory
     from ikrl.variants import POLICY_VARIANTS, selected_checkpoint
 
-    source = config["latent"]["selection_from"]
-    key = f"config key latent.selection_from: {source!r}"
-    if source == config["name"]:
-        raise ValueError(f"{key} is this config's own name; drop the key to use this config's Table 5.1")
+    sources = selection_sources(config)
+    key = f"config key latent.selection_from: {config['latent']['selection_from']!r}"
+    if config["name"] in sources:
+        raise ValueError(f"{key} names this config's own name; drop it to use this config's Table 5.1")
+    if len(set(sources)) < len(sources):
+        raise ValueError(f"{key} names a config twice")
     if config["latent"]["experiments"]:
         raise ValueError(
-            f"{key} reuses that config's latent models, so this config trains none: empty latent.experiments"
+            f"{key} reuses those configs' latent models, so this config trains none: empty latent.experiments"
         )
-    table = latent_selection_table(config)
     needed = [(POLICY_VARIANTS[variant], n) for variant in config["sac"]["variants"]
               for n in sac_n_joints(config, variant) if POLICY_VARIANTS[variant].uses_latent_model]  # fmt: skip
-    if needed and not Path(table).is_file():
-        raise ValueError(f"{key}: its Table 5.1 {table} does not exist (build it with that config first)")
+    missing = [table for table in selection_tables(config) if not Path(table).is_file()]
+    if needed and missing:
+        raise ValueError(f"{key}: its Table 5.1 {missing[0]} does not exist (build it with that config first)")
     segment_length = config["env"]["segment_length"]
     for variant, n in needed:
         try:
-            checkpoint = selected_checkpoint(table, variant, n)
+            checkpoint = selected_checkpoint(latent_selection_table(config, variant.name, n), variant, n)
             assert variant.latent_kind is not None  # a variant that uses a latent model names its kind
             frozen_model_actor_factory(checkpoint, kind=variant.latent_kind, n_joints=n, latent_dim=variant.latent_dim,
                                        position_scale=segment_length * n, segment_length=segment_length)  # fmt: skip

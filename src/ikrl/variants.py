@@ -158,6 +158,21 @@ def selected_checkpoint(table_path: str | os.PathLike, variant: PolicyVariant, n
     ValueError naming the table when it has no row, or more than one, for the variant's
     (kind, loss, N, latent dim).
     """
+    rows = _selection_rows(table_path, variant, n_joints)
+    what = f"kind={variant.latent_kind}, loss={variant.loss}, N={n_joints}, latent_dim={variant.latent_dim}"
+    if len(rows) != 1:
+        found = "no row" if rows.empty else f"{len(rows)} rows"
+        raise ValueError(f"{table_path} has {found} for {what} (needed by SAC variant {variant.name!r})")
+    return str(rows["checkpoint"].iloc[0])
+
+
+def has_selection(table_path: str | os.PathLike, variant: PolicyVariant, n_joints: int) -> bool:
+    """Whether Table 5.1 at ``table_path`` has a row (one or more) for ``variant``'s model at N = ``n_joints``."""
+    return not _selection_rows(table_path, variant, n_joints).empty
+
+
+def _selection_rows(table_path: str | os.PathLike, variant: PolicyVariant, n_joints: int):
+    """Table 5.1's rows for the variant's (kind, loss, N, latent dim)."""
     from ikrl.io import read_table
 
     if not variant.uses_latent_model:
@@ -165,14 +180,9 @@ def selected_checkpoint(table_path: str | os.PathLike, variant: PolicyVariant, n
     table = read_table(table_path, ("kind", "loss", "n_joints", "latent_dim", "checkpoint"), what="Table 5.1")
     dims = table["latent_dim"]
     same_dim = dims.isna() if variant.latent_dim is None else (dims == variant.latent_dim)
-    rows = table[
+    return table[
         (table["kind"] == variant.latent_kind)
         & (table["loss"] == variant.loss)
         & (table["n_joints"] == n_joints)
         & same_dim
     ]
-    what = f"kind={variant.latent_kind}, loss={variant.loss}, N={n_joints}, latent_dim={variant.latent_dim}"
-    if len(rows) != 1:
-        found = "no row" if rows.empty else f"{len(rows)} rows"
-        raise ValueError(f"{table_path} has {found} for {what} (needed by SAC variant {variant.name!r})")
-    return str(rows["checkpoint"].iloc[0])

@@ -28,9 +28,6 @@ SAC_VARIANTS = list(POLICY_VARIANTS)
 VARIANTS = SAC_VARIANTS + SOLVERS
 # Reports too: reports/<config name>/ holds this config's tables and figures, beside other configs'.
 REPORTS = paths.ReportFiles(CONFIG_NAME)
-# The latent actors freeze the checkpoint this table selected for their (kind, loss, N, latent dim): this
-# config's Table 5.1, or another config's (latent.selection_from: its latent models reused).
-TABLE_5_1 = grid.latent_selection_table(config)
 
 
 wildcard_constraints:
@@ -111,9 +108,12 @@ def per_seed(file):
     return lambda wildcards: file(wildcards.variant, wildcards.n_joints, "{seed}")
 
 
-def latent_table_input(variant):
-    """train_sac's input: Table 5.1 for the variants that act through a latent model, else nothing."""
-    return [TABLE_5_1] if POLICY_VARIANTS[variant].uses_latent_model else []
+def latent_table_input(wildcards):
+    """train_sac's input: for a variant that acts through a latent model, the Table 5.1 that selected its
+    checkpoint at this N (this config's, or another's: latent.selection_from), else nothing."""
+    if not POLICY_VARIANTS[wildcards.variant].uses_latent_model:
+        return []
+    return [grid.latent_selection_table(config, wildcards.variant, int(wildcards.n_joints))]
 
 
 def latent_table_flag(wildcards, input):

@@ -15,7 +15,7 @@ for index, seeds in enumerate(sac_seed_groups()):
         name:
             f"train_sac{suffix}"
         input:
-            latent_table=lambda w: latent_table_input(w.variant),
+            latent_table=latent_table_input,
         output:
             checkpoints=[policy_file(*CELL, s) for s in seeds],
             histories=[history_file(*CELL, s) for s in seeds],

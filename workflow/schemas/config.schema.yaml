@@ -260,12 +260,18 @@ properties:
               minItems: 1
       selection_from:
         description: >-
-          Another config's name: the latent variants freeze the latent models that config's Table 5.1
-          (reports/<name>/table_5_1.csv, and the checkpoints it names) selected, reused instead of retrained;
-          this config trains none of its own (latent.experiments empty). Checked before any job: the table
-          exists, has a row for every latent variant and N, and each checkpoint is of that model and this arm.
-        type: [string, "null"]
-        pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+          Another config's name, or a list of names: the latent variants freeze the latent models those
+          configs' Table 5.1 (reports/<name>/table_5_1.csv, and the checkpoints it names) selected, reused
+          instead of retrained; each variant at each N takes its model from the first listed table with a row
+          for it. This config trains none of its own (latent.experiments empty). Checked before any job: the
+          tables exist, one has a row for every latent variant and N, and each checkpoint is of that model
+          and this arm.
+        oneOf:
+          - {type: string, pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}
+          - type: array
+            items: {type: string, pattern: "^[A-Za-z0-9][A-Za-z0-9_.-]*$"}
+            minItems: 1
+          - {type: "null"}
         default: null
       hyperparameters:
         description: >-
