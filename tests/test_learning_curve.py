@@ -31,9 +31,10 @@ def same_weights(a, b) -> None:
 
 
 def check_curve_rows(history: pd.DataFrame, curve: LearningCurve) -> None:
-    """Values exactly in the rows whose episode passed a multiple of ``every``, NaN elsewhere."""
+    """Values exactly in the rows whose episode passed a multiple of ``every`` and in the last, NaN elsewhere."""
     previous = history["env_steps"].shift(fill_value=0)
     due = (history["env_steps"] // curve.every) > (previous // curve.every)
+    due.iloc[-1] = True
     assert due.sum() >= 2
     for column in COLUMNS:
         assert history.loc[due, column].notna().all(), column
@@ -72,6 +73,23 @@ def test_the_point_at_the_end_of_training_is_the_final_policy_s_evaluation():
         final = evaluate_policy(result.policy(), 2, grid_size=7, n_time_steps=50)
         assert last["grid_solved_ratio"] == final.solved_ratio
         assert last["grid_mean_min_distance"] == pytest.approx(final.mean_min_distance)
+
+
+@pytest.mark.parametrize("trainer", ["population", "single seed"])
+def test_a_run_that_never_reaches_every_steps_has_one_point_the_final_policy_s(trainer):
+    """Episodes that end early (a solved target) can keep a whole run under ``every`` env steps: its curve is
+    then the one point at its last episode, the evaluation of the policy it returns."""
+    curve = LearningCurve(every=10**6, grid_size=5, n_time_steps=40)
+    if trainer == "population":
+        results = train_population(small(n_episodes=6), 2, [0, 1], env_kwargs=ENV, learning_curve=curve)
+    else:
+        results = [train_sac(small(n_episodes=6), 2, 1, env_kwargs=ENV, learning_curve=curve)]
+    for result in results:
+        points = result.history.dropna(subset=["grid_solved_ratio"])
+        assert list(points.index) == [len(result.history) - 1]
+        final = evaluate_policy(result.policy(), 2, grid_size=5, n_time_steps=40)
+        assert points["grid_solved_ratio"].iloc[0] == final.solved_ratio
+        assert points["grid_mean_min_distance"].iloc[0] == pytest.approx(final.mean_min_distance)
 
 
 def test_a_killed_population_with_a_curve_resumes_with_the_same_curve(tmp_path):

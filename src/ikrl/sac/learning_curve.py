@@ -3,9 +3,12 @@
 With a :class:`LearningCurve` of ``every = k`` a trainer (``train_sac``, ``train_population``)
 evaluates a seed's deterministic policy on the polar grid -- ``ikrl.evaluate.evaluate_policy``,
 the protocol of Table 6.1 -- at the end of the first episode that passes each multiple of k
-environment steps, after that episode's updates, and writes the result into that episode's history
-row: ``grid_solved_ratio`` and ``grid_mean_min_distance`` (NaN in the other rows). So the curve's
-x is the row's ``env_steps`` (at most one episode past the multiple of k).
+environment steps, after that episode's updates, and at the end of the run's last episode, and
+writes the result into that episode's history row: ``grid_solved_ratio`` and
+``grid_mean_min_distance`` (NaN in the other rows). So the curve's x is the row's ``env_steps`` (at
+most one episode past the multiple of k), and every curve ends at the policy the run returns, even a
+run whose episodes end early and never reach k steps (goal relabelling at N = 2 solves its targets
+in a few steps: 5,000 episodes can stay under 50,000 steps).
 
 Why it can sit inside training without changing it: the evaluation rolls the policy's mean out
 to fixed targets from the zero pose in an environment of its own, so it draws nothing from the
@@ -56,18 +59,20 @@ class LearningCurve:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-    def due(self, previous_env_steps: int, env_steps: int) -> bool:
+    def due(self, previous_env_steps: int, env_steps: int, last: bool = False) -> bool:
         """Whether an episode that ended at ``env_steps`` (the one before at ``previous_env_steps``)
-        passed a multiple of ``every``."""
-        return env_steps // self.every > previous_env_steps // self.every
+        passed a multiple of ``every``, or is the run's ``last``."""
+        return last or env_steps // self.every > previous_env_steps // self.every
 
-    def columns(self, actor, n_joints: int, env_kwargs: Mapping[str, Any], previous: int, env_steps: int):
+    def columns(
+        self, actor, n_joints: int, env_kwargs: Mapping[str, Any], previous: int, env_steps: int, last: bool = False
+    ):
         """The row's curve columns: the grid evaluation of ``actor``'s mean if due, else NaN.
 
         ``actor``: an ``ikrl.sac.policies.Actor`` holding the seed's current weights; its train/eval
         mode is restored afterwards. ``env_kwargs``: the training environment's (its episode length
-        is replaced by ``n_time_steps`` where set)."""
-        if not self.due(previous, env_steps):
+        is replaced by ``n_time_steps`` where set). ``last``: the row is the run's last episode."""
+        if not self.due(previous, env_steps, last):
             return dict.fromkeys(COLUMNS, math.nan)
         training = actor.training
         try:

@@ -399,11 +399,12 @@ class PopulationTrainer:
         if self.learning_curve is not None:
             previous = int(self.rows[s][-1]["env_steps"]) if self.rows[s] else 0  # ints in the rows
             env_steps = int(row["env_steps"])
-            if self.learning_curve.due(previous, env_steps):
+            last = bool(self.done_mask[s])  # seed s's last episode: its curve ends at the policy it returns
+            if self.learning_curve.due(previous, env_steps, last):
                 policy = cast(SquashedGaussian, self.agents[s].actor.policy)  # PopulationAgent checked it has one
                 self.population.policy.write_back(s, policy)  # seed s's current weights
             row |= self.learning_curve.columns(
-                self.agents[s].actor, self.n_joints, self.env_kwargs, previous, env_steps
+                self.agents[s].actor, self.n_joints, self.env_kwargs, previous, env_steps, last
             )
         self.rows[s].append(row)
         return row

@@ -301,7 +301,8 @@ class SACTrainer:
         self.episode = episode
         if self.learning_curve is not None:
             previous = int(self.rows[-1]["env_steps"]) if self.rows else 0  # an int in the row
-            row |= self.learning_curve.columns(actor, self.n_joints, self.env_kwargs, previous, self.env_steps)
+            row |= self.learning_curve.columns(actor, self.n_joints, self.env_kwargs, previous, self.env_steps,
+                                               last=self.done)  # fmt: skip
         self.rows.append(row)
         return row
 
