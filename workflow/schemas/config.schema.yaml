@@ -199,9 +199,9 @@ properties:
         default: 0
       learning_curve:
         description: >-
-          Evaluate each seed's policy on a polar grid while it trains, every `every` environment steps, on a
-          `grid_size` x `grid_size` grid (default: evaluation.grid_size, whose last point is then Table 6.1's
-          value), episodes of env.n_time_steps (ikrl.sac.learning_curve: two more history columns, and a
+          Evaluate each seed's policy on a polar grid while it trains, every `every` environment steps and at
+          its last episode, on a `grid_size` x `grid_size` grid (default: evaluation.grid_size, whose last
+          point is then Table 6.1's value), episodes of env.n_time_steps (ikrl.sac.learning_curve: two more history columns, and a
           solved-ratio-against-env-steps figure per training comparison). It changes nothing of the
           training. null = off.
         type: [object, "null"]
