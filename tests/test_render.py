@@ -166,6 +166,12 @@ def test_the_analysis_blocks_show_each_cell_over_its_seeds(tmp_path):
     render.render_pages([page], root=tmp_path)
     assert "| plain | 20 | 2 | 68 | 0.50 ± 0.14 | 0.30 | 0.88 | 0.86 | 0.40 |" in page.read_text()
 
+    # cells by variant, then by N as a number: N = 5 before N = 20 (the file names sort the other way)
+    pd.read_csv(extension / "plain_N20.csv").to_csv(extension / "plain_N5.csv", index=False)
+    render.render_pages([page], root=tmp_path)
+    rows = [line.split(" | ")[1] for line in page.read_text().splitlines() if line.startswith("| plain |")]
+    assert rows == ["5", "20"]
+
 
 def test_the_command_fails_in_one_line_naming_the_page(tmp_path, monkeypatch, capsys):
     page = tmp_path / "page.md"

@@ -277,16 +277,19 @@ def analysis_name(path: str | os.PathLike) -> str:
 
 
 def read_analysis(folder: str | os.PathLike, name: str) -> pd.DataFrame:
-    """Every file of one analysis in an archive as one table: its rows with ``variant`` and ``n_joints`` first, in
-    the order of the files' names (empty where the archive has none)."""
-    tables = []
-    for path in sorted(Path(folder, ANALYSES_FOLDER, name).glob("*.csv")):
+    """Every file of one analysis in an archive as one table: its rows with ``variant`` and ``n_joints`` first, by
+    variant name and then N as a number (N = 2 before N = 10; empty where the archive has none)."""
+    cells = []
+    for path in Path(folder, ANALYSES_FOLDER, name).glob("*.csv"):
         match = re.fullmatch(ANALYSIS_FILE, path.name)
         if match is None:
             raise ValueError(f"{path}: not an analysis output (<variant>_N<n>.csv)")
+        cells.append((match["variant"], int(match["n_joints"]), path))
+    tables = []
+    for variant, n_joints, path in sorted(cells):
         table = read_table(path, ("seed",), what=f"{name} analysis")
-        table.insert(0, "n_joints", int(match["n_joints"]))
-        table.insert(0, "variant", match["variant"])
+        table.insert(0, "n_joints", n_joints)
+        table.insert(0, "variant", variant)
         tables.append(table)
     return pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
 
