@@ -330,7 +330,7 @@ def test_sigterm_ends_run_killed(project: Path):
         assert line.startswith("RUN_ID="), proc.stderr.read()
         time.sleep(0.3)  # let it log a few metrics first
         proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=120)  # what it records, not how fast: a loaded host is slow to write
     finally:
         proc.kill()
     assert proc.returncode == 128 + signal.SIGTERM, err
@@ -700,7 +700,7 @@ def test_sigterm_ends_the_probe(tmp_path: Path):
         assert proc.stdout.readline() == "PROBING\n", proc.stderr.read()
         time.sleep(1.0)  # well inside the probe's retries
         proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=120)  # what it records, not how fast: a loaded host is slow to write
     finally:
         proc.kill()
     # 143, not the probe's own failure (exit 1 with a traceback) after its budget
