@@ -8,7 +8,7 @@ base. Unsolved cells are grey with a cross.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import matplotlib
 
@@ -441,10 +441,17 @@ def solved_ratio_curves(panels: dict[str, dict[str, list[str | Path]]], out: str
         ax.set_title(panel)
         ax.set_ylim(-0.02, 1.02)
         _label_x(ax, "env_steps")
-        ax.legend(fontsize=7)
     axes[0, 0].set_ylabel("solved ratio on the evaluation grid\n(mean ± std over seeds)")
     fig.suptitle(title)
-    fig.tight_layout()
+    # One legend under the panels: the labels are long, and a panel's own legend would cover its curves.
+    entries: dict[str, Any] = {}
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
+    n_rows = -(-len(entries) // 2)
+    fig.legend(handles=list(entries.values()), labels=list(entries), loc="lower center", ncol=min(2, len(entries)),
+               fontsize=8, frameon=False)  # fmt: skip
+    fig.tight_layout(rect=(0, min(0.4, 0.07 * n_rows), 1, 1))
     return _save(fig, out)
 
 
