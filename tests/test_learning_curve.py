@@ -200,3 +200,20 @@ def test_a_curve_whose_seeds_share_one_evaluation_is_a_point(tmp_path):
     assert line.get_marker() == "o"
     assert [t.get_text() for t in ax.legend().get_texts()] == ["baseline + HER (2 seeds)"]
     plt.close(fig)
+
+
+def test_seeds_with_no_evaluations_in_common_are_their_last_points_at_their_mean_x():
+    """Runs whose episodes end early may each have one evaluation, at its own last episode: no range in common, so
+    the point is their last values at the mean x, not the earlier seed's value carried to the later seed's x."""
+    import matplotlib.pyplot as plt
+
+    from ikrl import figures
+
+    histories = [pd.DataFrame({"env_steps": [100], "grid_solved_ratio": [0.8]}),
+                 pd.DataFrame({"env_steps": [200, 300], "grid_solved_ratio": [0.2, 0.6]})]  # fmt: skip
+    fig, ax = plt.subplots()
+    line = figures._mean_std_band(ax, histories, "grid_solved_ratio", "baseline + HER", "env_steps", color="C0")
+    np.testing.assert_allclose(np.asarray(line.get_xdata(), dtype=float), [200])
+    np.testing.assert_allclose(np.asarray(line.get_ydata(), dtype=float), [0.7])
+    assert line.get_marker() == "o"
+    plt.close(fig)

@@ -310,7 +310,9 @@ def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> 
     ``x="episode"`` aligns seeds by episode number (the thesis's x axis; seeds that stopped
     earlier leave gaps). ``x="env_steps"`` puts every seed on a common grid of environment
     steps (linear interpolation between episode ends), from the latest first point to the
-    earliest last point of the seeds, so the mean always has every seed.
+    earliest last point of the seeds, so the mean always has every seed. Seeds with no range in
+    common (runs whose episodes end early have one evaluation, each at its own last episode) give
+    one x: the mean of their last points' env steps, with each seed's last value.
     """
     if x not in X_AXES:
         raise ValueError(f"x axis must be one of {sorted(X_AXES)}, got {x!r}")
@@ -319,6 +321,9 @@ def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> 
     curves = [h[["env_steps", column]].dropna().sort_values("env_steps") for h in histories]
     start = max(c["env_steps"].iloc[0] for c in curves)
     stop = min(c["env_steps"].iloc[-1] for c in curves)
+    if stop < start:  # interpolating would clamp a seed that ended earlier to its last value at a later x
+        last = np.array([float(np.mean([c["env_steps"].iloc[-1] for c in curves]))])
+        return pd.DataFrame({i: [c[column].iloc[-1]] for i, c in enumerate(curves)}, index=pd.Index(last, name=x))
     grid = np.linspace(start, stop, 200) if stop > start else np.array([start], dtype=float)
     values = {i: np.interp(grid, c["env_steps"], c[column]) for i, c in enumerate(curves)}
     return pd.DataFrame(values, index=pd.Index(grid, name="env_steps"))
