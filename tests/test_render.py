@@ -173,6 +173,35 @@ def test_the_analysis_blocks_show_each_cell_over_its_seeds(tmp_path):
     assert rows == ["5", "20"]
 
 
+def test_the_headline_gives_each_thesis_cell_ours_at_its_settings_and_the_best_documented(tmp_path):
+    """Per cell of the thesis's Table 6.1: the thesis config's own variant (an archive of config name "thesis"), and
+    the best mean over every archive given among the variants acting as that row (any SAC settings), with its
+    config, budget (what all its seeds ran alike: env steps, episodes or both) and seeds; "–" where no archive has
+    the cell."""
+    thesis = write_archive(tmp_path / "results" / "thesis", {("baseline", 2): [0.6, 0.7], ("latent_4", 5): [0.5]})
+    other = write_archive(tmp_path / "results" / "other", {("baseline_her_gamma0", 2): [0.9, 1.0],
+                                                            ("latent_4_her_gamma0", 5): [0.3]})  # fmt: skip
+    for folder, steps in ((thesis, [100, 120, 90]), (other, [50, 50, 50])):
+        runs = pd.read_csv(folder / archive.PER_SEED)
+        runs["episodes"], runs["env_steps"] = [10, 12, 10][: len(runs)], steps[: len(runs)]
+        runs.to_csv(folder / archive.PER_SEED, index=False)
+    page = tmp_path / "page.md"
+    page.write_text("<!-- render: headline results/thesis results/other -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    rows = {tuple(line.split(" | ")[:2]): line for line in page.read_text().splitlines() if line.startswith("| ")}
+    assert rows[("| baseline", "2")].startswith("| baseline | 2 | 0.73 | 0.65 (2) | 0.95 [")
+    assert rows[("| baseline", "2")].endswith("| `baseline_her_gamma0` | `other` | 50 env steps | 2 |")  # a step budget
+    assert rows[("| latent_4", "5")].startswith("| latent_4 | 5 | 0.84 | 0.50 (1) | 0.50 [")
+    assert rows[("| latent_4", "5")].endswith("| `latent_4` | `thesis` | 10 episodes, 90 env steps | 1 |")
+    assert rows[("| baseline", "20")] == "| baseline | 20 | 0.30 | – | – | – | – | – | – |"
+
+    # without the thesis config's archive the column of its own settings is left out
+    page.write_text("<!-- render: headline results/other -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    assert "Table 9.3's settings" not in page.read_text()
+    assert "| baseline | 2 | 0.73 | 0.95 [" in page.read_text()
+
+
 def test_the_command_fails_in_one_line_naming_the_page(tmp_path, monkeypatch, capsys):
     page = tmp_path / "page.md"
     page.write_text("x\n<!-- render: table-9-9 results/a -->\n<!-- end render -->\n")

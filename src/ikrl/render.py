@@ -297,7 +297,70 @@ def arm_extension(folder: Path) -> str:
     return _analysis_table(folder, "arm_extension", columns, note)
 
 
+def _budget(runs: pd.DataFrame) -> str:
+    """A cell's training budget from its seeds' rows of ``per_seed.csv``: what every seed ran alike, the env steps
+    (a step budget, whose episodes vary) or the episodes (an episode budget, whose env steps vary), or both."""
+    alike = [f"{int(runs[column].iloc[0]):,} {unit}" for column, unit in (("episodes", "episodes"),
+             ("env_steps", "env steps")) if runs[column].nunique() == 1]  # fmt: skip
+    return ", ".join(alike) or "–"
+
+
+def headline(*folders: Path) -> str:
+    """Per cell of the thesis's Table 6.1: its value; ours at Table 9.3's settings, where the thesis config's
+    archive (run.json's config name ``thesis``) is among ``folders``; and the best documented setting, the highest
+    mean solved ratio at that N over every archive given, among the variants that act as the thesis's row does
+    (the same actor and latent model, any SAC settings: ``ikrl.variants.thesis_row``), with its config, budget
+    and seeds."""
+    from ikrl.archive import read_run_info
+    from ikrl.tables import THESIS_TABLE_6_1
+    from ikrl.variants import POLICY_VARIANTS, thesis_row
+
+    if not folders:
+        raise ValueError("block kind 'headline' needs one or more archive folders")
+    tables, protocol = [], None
+    for folder in folders:
+        name = read_run_info(folder)["config_name"]
+        table = _read(folder, "table_6_1.csv")
+        table = table[table["variant"].isin(list(POLICY_VARIANTS))].copy()
+        table["row"] = table["variant"].map(thesis_row)
+        table["archive"], table["folder"] = name, str(folder)
+        tables.append(table)
+        if name == "thesis":
+            protocol = table
+    cells = pd.concat(tables, ignore_index=True)
+    per_seed = {str(folder): _read(folder, "per_seed.csv") for folder in folders}
+
+    header = ["thesis row", "N", "thesis (one seed)"]
+    header += ["ours, Table 9.3's settings"] if protocol is not None else []
+    header += ["best documented: solved ratio [95 % CI]", "variant", "config", "budget", "seeds"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (row, n_joints), (thesis, _) in THESIS_TABLE_6_1.items():
+        values = [row, str(n_joints), f"{thesis:.2f}"]
+        if protocol is not None:
+            own = protocol[(protocol["variant"] == row) & (protocol["n_joints"] == n_joints)]
+            values.append("–" if own.empty else f"{own['solved_ratio_mean'].iloc[0]:.2f} ({own['n_seeds'].iloc[0]})")
+        candidates = cells[(cells["row"] == row) & (cells["n_joints"] == n_joints)]
+        if candidates.empty:
+            values += ["–"] * 5
+        else:
+            best = candidates.loc[candidates["solved_ratio_mean"].idxmax()]
+            runs = per_seed[best["folder"]]
+            runs = runs[(runs["variant"] == best["variant"]) & (runs["n_joints"] == n_joints)]
+            values += [f"{best['solved_ratio_mean']:.2f} [{_number(best['solved_ratio_ci_low'])}, "
+                       f"{_number(best['solved_ratio_ci_high'])}]", f"`{best['variant']}`", f"`{best['archive']}`",
+                       _budget(runs), str(int(best["n_seeds"]))]  # fmt: skip
+        lines.append("| " + " | ".join(values) + " |")
+    names = ", ".join(f"`{table['archive'].iloc[0]}`" for table in tables if not table.empty)
+    lines += ["", f"Solved ratio, Table 6.1's protocol. Best documented: the highest mean over the archives {names} "
+              "among the variants that act as the thesis's row does (its actor and latent model, any SAC settings; "
+              "`_kinematic`: a critic handed the arm's forward kinematics)."]  # fmt: skip
+    if protocol is not None:
+        lines[-1] += " Table 9.3's settings: the thesis config's own variant (seeds in brackets)."
+    return "\n".join(lines) + "\n"
+
+
 RENDERERS: dict[str, Callable[..., str]] = {
+    "headline": headline,
     "table-6-1": table_6_1,
     "table-5-1": table_5_1,
     "table-5-2": table_5_2,

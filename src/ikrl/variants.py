@@ -140,6 +140,16 @@ def matching_baseline(variant: str | PolicyVariant) -> str | None:
     return matches[0] if matches else None
 
 
+def thesis_row(variant: str | PolicyVariant) -> str:
+    """The thesis's Table 6.1 row that ``variant`` acts as: the row with the same actor and latent model, whatever
+    the SAC settings (``latent_4_her_gamma0`` -> ``latent_4``, ``baseline_her_gamma0_kinematic`` -> ``baseline``)."""
+    v = variant if isinstance(variant, PolicyVariant) else policy_variant(variant)
+    for row in (_BASELINE, *THESIS_LATENT_ROWS):
+        if (row.actor, row.latent_kind, row.loss, row.latent_dim) == (v.actor, v.latent_kind, v.loss, v.latent_dim):
+            return row.name
+    raise ValueError(f"SAC variant {v.name!r} acts as no row of the thesis's Table 6.1")
+
+
 def sac_config(variant: str | PolicyVariant, hyperparameters: Mapping[str, Any]):
     """The ``SACConfig`` a variant trains with: ``hyperparameters`` (a config's ``sac.hyperparameters``),
     then the variant's own ``sac_overrides`` over them. ValueError naming the variant on a bad value."""
