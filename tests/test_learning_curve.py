@@ -183,37 +183,28 @@ def test_the_figure_draws_the_curves_and_names_a_history_without_them(tmp_path):
     assert not (tmp_path / "g.png").exists()
 
 
-def test_a_curve_whose_seeds_share_one_evaluation_is_a_point(tmp_path):
-    """Relabelled runs at N = 2 end after ~100k env steps: with an evaluation every 50k, seeds may share only
-    the first; the curve is then drawn as a point with its error bar, not as a line of no length."""
+@pytest.mark.parametrize(
+    ("steps", "solved", "x"),
+    [
+        # Relabelled runs at N = 2 end after ~100k env steps: with an evaluation every 50k, seeds may share only
+        # the first (seed 0 evaluated at 50 env steps only, seed 1 at 50 and 120): the point at the shared x.
+        (([50], [50, 120]), ([0.8], [0.6, 1.0]), 50),
+        # Runs whose episodes end early may each have one evaluation, at its own last episode: no range in common,
+        # so the point is their last values at the mean x, not the earlier seed's value carried to the later's x.
+        (([100], [200, 300]), ([0.8], [0.2, 0.6]), 200),
+    ],
+)
+def test_a_curve_with_one_x_for_its_seeds_is_a_point_with_its_error_bar(steps, solved, x):
+    """Not a line of no length: a point with an error bar, its label counting the seeds."""
     import matplotlib.pyplot as plt
 
     from ikrl import figures
 
-    # seed 0 is evaluated at 50 env steps only, seed 1 at 50 and 120: they share x = 50
-    histories = [pd.DataFrame({"env_steps": [50], "grid_solved_ratio": [0.8]}),
-                 pd.DataFrame({"env_steps": [50, 120], "grid_solved_ratio": [0.6, 1.0]})]  # fmt: skip
+    histories = [pd.DataFrame({"env_steps": s, "grid_solved_ratio": r}) for s, r in zip(steps, solved, strict=True)]
     fig, ax = plt.subplots()
     line = figures._mean_std_band(ax, histories, "grid_solved_ratio", "baseline + HER", "env_steps", color="C0")
-    np.testing.assert_allclose(np.asarray(line.get_xdata(), dtype=float), [50])
+    np.testing.assert_allclose(np.asarray(line.get_xdata(), dtype=float), [x])
     np.testing.assert_allclose(np.asarray(line.get_ydata(), dtype=float), [0.7])
     assert line.get_marker() == "o"
     assert [t.get_text() for t in ax.legend().get_texts()] == ["baseline + HER (2 seeds)"]
-    plt.close(fig)
-
-
-def test_seeds_with_no_evaluations_in_common_are_their_last_points_at_their_mean_x():
-    """Runs whose episodes end early may each have one evaluation, at its own last episode: no range in common, so
-    the point is their last values at the mean x, not the earlier seed's value carried to the later seed's x."""
-    import matplotlib.pyplot as plt
-
-    from ikrl import figures
-
-    histories = [pd.DataFrame({"env_steps": [100], "grid_solved_ratio": [0.8]}),
-                 pd.DataFrame({"env_steps": [200, 300], "grid_solved_ratio": [0.2, 0.6]})]  # fmt: skip
-    fig, ax = plt.subplots()
-    line = figures._mean_std_band(ax, histories, "grid_solved_ratio", "baseline + HER", "env_steps", color="C0")
-    np.testing.assert_allclose(np.asarray(line.get_xdata(), dtype=float), [200])
-    np.testing.assert_allclose(np.asarray(line.get_ydata(), dtype=float), [0.7])
-    assert line.get_marker() == "o"
     plt.close(fig)
