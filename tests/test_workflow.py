@@ -302,6 +302,39 @@ def test_dry_run_of_every_config(tmp_path, config):
     assert counts.get("myopic_gap", 0) == len(grid.myopic_cells(settings))
 
 
+def test_each_reused_latent_model_comes_from_the_first_listed_table_that_has_it(tmp_path):
+    """latent.selection_from: [thesis, more]: latent_2 at N = 2 is in "thesis"'s Table 5.1 only, latent_4 in
+    "more"'s only; each train_sac job gets the table that selected its model as input and flag."""
+    import json
+
+    from ikrl.cli import main
+
+    project = copy_project(tmp_path / "project")
+    for name, dim in (("thesis", 2), ("more", 4)):
+        latent = f"results/{name}/latent/vae_distance/N2_z{dim}_seed0"
+        assert main(["make-dataset", "--n-joints", "2", "--seed", "0", "--train", "64", "--val", "32", "--test", "16",
+                     "--out", str(project / f"{name}.npz")]) == 0  # fmt: skip
+        assert main(["train-latent", "--kind", "vae", "--n-joints", "2", "--latent-dim", str(dim), "--loss",
+                     "distance", "--seed", "0", "--dataset", str(project / f"{name}.npz"), "--hyperparameters",
+                     json.dumps({"num_epochs": 2, "batch_size": 32, "val_interval": 1}),
+                     "--history", str(project / latent / "history.csv"),
+                     "--out", str(project / latent / "best.pt")]) == 0  # fmt: skip
+        (project / f"reports/{name}").mkdir(parents=True)
+        pd.DataFrame([{"kind": "vae", "loss": "distance", "n_joints": 2, "latent_dim": dim,
+                       "checkpoint": f"{latent}/best.pt"}]).to_csv(project / f"reports/{name}/table_5_1.csv",
+                                                                   index=False)  # fmt: skip
+    (project / "config/reuser.yaml").write_text(yaml.safe_dump({
+        "name": "reuser", "sac": {"variants": ["latent_2", "latent_4"], "n_joints": [2], "n_joints_by_variant": None},
+        "latent": {"experiments": [], "selection_from": ["thesis", "more"]}}))  # fmt: skip
+    outputs = [f"results/reuser/sac/{variant}/N2_seed0/policy.pt" for variant in ("latent_2", "latent_4")]
+    result = snakemake(project, "-n", "-p", *outputs, "--configfile", SMOKE, "config/reuser.yaml")
+    assert result.returncode == 0, result.stderr[-3000:]
+    commands = {v: line for line in result.stdout.splitlines() for v in ("latent_2", "latent_4")
+                if f"ikrl train-sac --variant {v} " in line}  # fmt: skip
+    assert "--latent-table reports/thesis/table_5_1.csv" in commands["latent_2"]
+    assert "--latent-table reports/more/table_5_1.csv" in commands["latent_4"]
+
+
 def test_seeds_per_job_splits_the_populations(tmp_path):
     """sac.seeds_per_job = 2 of 3 seeds: two train_sac jobs per (variant, N), seeds [0, 1] and [2]."""
     project = copy_project(tmp_path / "project")
