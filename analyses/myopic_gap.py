@@ -16,8 +16,8 @@ with the one-step optimum a* (``myopic_optimum.greedy_action``):
     python analyses/myopic_gap.py RUN_DIR --n-joints 20 [--seeds 0 1 2] [--steps 20] [--out FILE.csv]
 
 RUN_DIR holds ``N<n>_seed<s>/policy.pt`` of a gamma-0 variant (e.g. ``results/thesis_her/sac/baseline_her_gamma0``).
-Prints each number's mean and its value per seed; ``--out`` writes them as CSV (a row per seed). ``--starts`` and
-``--iterations`` size the argmax (``myopic_optimum.py``). Rule ``myopic_gap`` (workflow/rules/analyses.smk) runs it
+Prints each number's mean and its value per seed; ``--out`` writes them as CSV (a row per seed, with the
+``steps``, ``starts`` and ``iterations`` it ran with). ``--starts`` and ``--iterations`` size the argmax (``myopic_optimum.py``). Rule ``myopic_gap`` (workflow/rules/analyses.smk) runs it
 on a config's trained gamma-0 policies. It reads the checkpoint's critic and the actor's policy network
 (``ikrl.sac.checkpoint.load_checkpoint``: ``agent.critic.min_q``, ``actor.policy.mean_and_log_std``).
 """
@@ -125,7 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     for key in results[0]:
         values = [r[key] for r in results]
         print(f"{key:26s} mean {np.mean(values):8.3f}   per seed " + " ".join(f"{v:.3f}" for v in values))
-    write_rows(results, args.seeds, args.out)
+    # the settings travel with the numbers, so a table of them states what they were measured with
+    settings = {"steps": args.steps, "starts": args.starts, "iterations": args.iterations}
+    write_rows([{**row, **settings} for row in results], args.seeds, args.out)
     return 0
 
 

@@ -67,9 +67,10 @@ def test_myopic_gap_prints_each_number_per_seed_and_writes_their_rows(run_dir, t
     lines = capsys.readouterr().out.splitlines()
     rows = pd.read_csv(out)
     assert rows["seed"].tolist() == list(SEEDS)
-    assert [line.split()[0] for line in lines] == list(rows.columns[1:])
+    assert [line.split()[0] for line in lines] == list(rows.columns[1:-3])  # the numbers; then the settings
     assert all(re.fullmatch(r"\S+ +mean +-?[\d.]+ +per seed -?[\d.]+ -?[\d.]+", line) for line in lines), lines
     assert (rows["states"] >= 3).all()  # at least the first step's 3 far targets
+    assert rows[["steps", "starts", "iterations"]].drop_duplicates().values.tolist() == [[2, 2, 3]]
     assert rows["critic_prefers_optimum"].between(0, 1).all()
 
 

@@ -154,6 +154,17 @@ def test_the_analysis_blocks_show_each_cell_over_its_seeds(tmp_path):
     text = page.read_text()
     assert "| learned | 20 | 1 | 0.50 | 0.60 | 0.10 | 0.30 | 0.25 | 0.75 |" in text
     assert "| plain | 20 | 2 | 2.00 ± 1.41 | 0.60 ± 0.14 | 0.30 ± 0.14 | 1.00 ± 0.28 | – | – |" in text
+    assert "first steps (the defaults of `analyses/myopic_gap.py`)" in text  # files without their settings
+    # files with their settings: the note states them; settings that differ between cells are refused
+    for name, steps in (("plain_N20.csv", 20), ("learned_N20.csv", 20)):
+        rows = pd.read_csv(gap / name).assign(steps=steps, starts=17, iterations=50)
+        rows.to_csv(gap / name, index=False)
+    render.render_pages([page], root=tmp_path)
+    assert "first 20 steps (the argmax from 17 starts, 50 Adam steps each)" in page.read_text()
+    pd.read_csv(gap / "plain_N20.csv").assign(steps=5).to_csv(gap / "plain_N20.csv", index=False)
+    with pytest.raises(ValueError, match="the myopic-gap files were measured with different settings"):
+        render.render_pages([page], root=tmp_path)
+    pd.read_csv(gap / "plain_N20.csv").assign(steps=20).to_csv(gap / "plain_N20.csv", index=False)
 
     page.write_text("<!-- render: arm-extension results/a -->\n<!-- end render -->\n")
     with pytest.raises(ValueError, match=r"has no analyses/arm_extension/ \(rule analyses, then publish\)"):

@@ -257,6 +257,24 @@ def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: str)
     return "\n".join([*lines, "", note]) + "\n"
 
 
+def _gap_settings(folder: Path) -> str:
+    """What the myopic-gap files of an archive were measured with, from their ``steps`` / ``starts`` /
+    ``iterations`` columns: one setting for every cell, else ValueError naming the settings found. Files without
+    the columns came from the workflow's rule, which passes none: the script's defaults."""
+    from ikrl.archive import read_analysis
+
+    table = read_analysis(folder, "myopic_gap")
+    columns = ["steps", "starts", "iterations"]
+    if table.empty or not set(columns) <= set(table):
+        return "first steps (the defaults of `analyses/myopic_gap.py`)"
+    found = table[columns].drop_duplicates()
+    if len(found) != 1 or found.isna().any(axis=None):
+        raise ValueError(f"{folder}: the myopic-gap files were measured with different settings: "
+                         f"{found.to_dict('records')}")  # fmt: skip
+    steps, starts, iterations = (int(found[c].iloc[0]) for c in columns)
+    return f"first {steps} steps (the argmax from {starts} starts, {iterations} Adam steps each)"
+
+
 def myopic_gap(folder: Path) -> str:
     """Where each gamma-0 agent falls short of the one-step optimum (``analyses/myopic_gap.py``)."""
     columns = {
@@ -268,9 +286,9 @@ def myopic_gap(folder: Path) -> str:
         "model_error_at_optimum": "model error at a*",
     }
     note = (
-        "On the far targets of the grid (the outer quarter of the reach), at every state of the first 20 steps of the "
-        "deterministic policy: a* is the action that minimises the distance after one step (projected Adam from 17 "
-        "starts), a_pi the policy's. Reward given away: r(a*) − r(a_pi); critic prefers a*: the share of states where "
+        f"On the far targets of the grid (the outer quarter of the reach), at every state of the {_gap_settings(folder)}"
+        " of the deterministic policy: a* is the action that minimises the distance after one step (projected Adam "
+        "from random starting actions), a_pi the policy's. Reward given away: r(a*) − r(a_pi); critic prefers a*: the share of states where "
         "min_j Q_j(a*) > min_j Q_j(a_pi); critic error: |min_j Q_j − r|; model error: the learned forward model's "
         "|f(s, a) − FK(q + a)| (critics with one). Distances in segment lengths (rewards times N), mean ± std over "
         "the seeds."
