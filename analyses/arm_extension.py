@@ -94,8 +94,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"mean of {len(rows)} seeds: solved {mean['solved']:.2f}, closest {mean['closest']:.2f}, at the closest point "
           f"r/R {mean['closest_r']:.2f} (shortfall {mean['radial_shortfall']:.2f}), {mean['off_angle_deg']:.1f} deg off; "
           f"r/R after step {trace}")  # fmt: skip
-    flat = [{**{k: v for k, v in r.items() if k != "r_after"}, **{f"r_after_{k}": v for k, v in r["r_after"].items()}}
-            for r in rows]  # fmt: skip
+    # the episode length travels with the numbers, so a table of them states what they were measured with
+    flat = [
+        {
+            **{k: v for k, v in r.items() if k != "r_after"},
+            **{f"r_after_{k}": v for k, v in r["r_after"].items()},
+            "n_time_steps": args.n_time_steps,
+        }
+        for r in rows
+    ]
     write_rows(flat, args.seeds, args.out)
     return 0
 

@@ -56,6 +56,7 @@ def test_arm_extension_prints_a_line_per_seed_and_writes_their_rows(run_dir, tmp
     assert rows["seed"].tolist() == list(SEEDS)
     assert {"solved", "closest", "radial_shortfall", "off_angle_deg", "r_after_5", "r_after_20"} <= set(rows)
     assert "r_after_50" not in rows  # the trace stops at the episode's end
+    assert rows["n_time_steps"].tolist() == [20, 20]
     assert rows["far_targets"].tolist() == [3, 3]  # the 3 x 3 grid's outer ring (radius 5/6 of the reach)
     assert rows["solved"].between(0, 1).all() and (rows["closest"] > 0).all()
 

@@ -162,7 +162,7 @@ def test_the_analysis_blocks_show_each_cell_over_its_seeds(tmp_path):
     render.render_pages([page], root=tmp_path)
     assert "first 20 steps (the argmax from 17 starts, 50 Adam steps each)" in page.read_text()
     pd.read_csv(gap / "plain_N20.csv").assign(steps=5).to_csv(gap / "plain_N20.csv", index=False)
-    with pytest.raises(ValueError, match="the myopic-gap files were measured with different settings"):
+    with pytest.raises(ValueError, match="the myopic_gap files were measured with different settings"):
         render.render_pages([page], root=tmp_path)
     pd.read_csv(gap / "plain_N20.csv").assign(steps=20).to_csv(gap / "plain_N20.csv", index=False)
 
@@ -176,6 +176,10 @@ def test_the_analysis_blocks_show_each_cell_over_its_seeds(tmp_path):
         extension / "plain_N20.csv", index=False)  # fmt: skip
     render.render_pages([page], root=tmp_path)
     assert "| plain | 20 | 2 | 68 | 0.50 ± 0.14 | 0.30 | 0.88 | 0.86 | 0.40 |" in page.read_text()
+    assert "for the config's episode length:" in page.read_text()  # a file without its setting
+    pd.read_csv(extension / "plain_N20.csv").assign(n_time_steps=400).to_csv(extension / "plain_N20.csv", index=False)
+    render.render_pages([page], root=tmp_path)
+    assert "for the episode's 400 steps:" in page.read_text()
 
     # cells by variant, then by N as a number: N = 5 before N = 20 (the file names sort the other way)
     pd.read_csv(extension / "plain_N20.csv").to_csv(extension / "plain_N5.csv", index=False)

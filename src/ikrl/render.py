@@ -257,22 +257,29 @@ def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: str)
     return "\n".join([*lines, "", note]) + "\n"
 
 
-def _gap_settings(folder: Path) -> str:
-    """What the myopic-gap files of an archive were measured with, from their ``steps`` / ``starts`` /
-    ``iterations`` columns: one setting for every cell, else ValueError naming the settings found. Files without
-    the columns came from the workflow's rule, which passes none: the script's defaults."""
+def _recorded_settings(folder: Path, name: str, columns: list[str]) -> dict[str, int] | None:
+    """The settings an archive's ``name`` analysis files record in ``columns``: one setting for every cell, else
+    ValueError naming the settings found; None where the files predate recording them."""
     from ikrl.archive import read_analysis
 
-    table = read_analysis(folder, "myopic_gap")
-    columns = ["steps", "starts", "iterations"]
+    table = read_analysis(folder, name)
     if table.empty or not set(columns) <= set(table):
-        return "first steps (the defaults of `analyses/myopic_gap.py`)"
+        return None
     found = table[columns].drop_duplicates()
     if len(found) != 1 or found.isna().any(axis=None):
-        raise ValueError(f"{folder}: the myopic-gap files were measured with different settings: "
+        raise ValueError(f"{folder}: the {name} files were measured with different settings: "
                          f"{found.to_dict('records')}")  # fmt: skip
-    steps, starts, iterations = (int(found[c].iloc[0]) for c in columns)
-    return f"first {steps} steps (the argmax from {starts} starts, {iterations} Adam steps each)"
+    return {column: int(found[column].iloc[0]) for column in columns}
+
+
+def _gap_settings(folder: Path) -> str:
+    """What the myopic-gap files were measured with; files without their settings came from the workflow's rule,
+    which passes none: the script's defaults."""
+    settings = _recorded_settings(folder, "myopic_gap", ["steps", "starts", "iterations"])
+    if settings is None:
+        return "first steps (the defaults of `analyses/myopic_gap.py`)"
+    return (f"first {settings['steps']} steps (the argmax from {settings['starts']} starts, "
+            f"{settings['iterations']} Adam steps each)")  # fmt: skip
 
 
 def myopic_gap(folder: Path) -> str:
@@ -296,6 +303,13 @@ def myopic_gap(folder: Path) -> str:
     return _analysis_table(folder, "myopic_gap", columns, note)
 
 
+def _episode_length(folder: Path) -> str:
+    """The episode length the arm-extension files rolled out for; files without it came from the workflow's rule,
+    which passes the config's."""
+    settings = _recorded_settings(folder, "arm_extension", ["n_time_steps"])
+    return "the config's episode length" if settings is None else f"the episode's {settings['n_time_steps']} steps"
+
+
 def arm_extension(folder: Path) -> str:
     """How far each policy stretches the arm toward the far targets (``analyses/arm_extension.py``)."""
     columns = {
@@ -308,7 +322,7 @@ def arm_extension(folder: Path) -> str:
     }
     note = (
         "The policies rolled out deterministically on the far targets of the grid (the outer quarter of the reach R) "
-        "for the episode's 400 steps: the share solved, the closest distance, the targets' radius and the end "
+        f"for {_episode_length(folder)}: the share solved, the closest distance, the targets' radius and the end "
         "effector's at its closest point (both over R), and how far short of the target's radius it stays there, "
         "mean ± std over the seeds."
     )
