@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -25,6 +27,22 @@ def test_every_page_shows_what_its_data_renders_to(monkeypatch):
     pages = tracked_pages()
     assert "README.md" in pages
     assert render.render_pages(pages, check=True) == {}
+
+
+# A measured value as the blocks render it (a solved ratio, a distance: two decimals), typed into a results page's
+# prose instead; a setting written so (Table 9.3's gamma 0.98) is not one.
+TYPED_MEASUREMENT = re.compile(r"(?<!gamma )(?<![\w.])\d\.\d\d(?![\w.])")
+
+
+def test_the_results_pages_type_no_measured_number_outside_their_blocks(monkeypatch):
+    """What the pages report comes from their archives: outside the render blocks a results page names no
+    two-decimal value (the prose points at the tables instead)."""
+    monkeypatch.chdir(PROJECT)
+    typed = []
+    for page in sorted(Path("docs/results").glob("*.md")):
+        prose = render.BLOCK.sub("", page.read_text(encoding="utf-8"))
+        typed += [f"{page}: {line.strip()[:80]}" for line in prose.splitlines() if TYPED_MEASUREMENT.search(line)]
+    assert typed == []
 
 
 def write_archive(folder, solved: dict[tuple[str, int], list[float]]):
