@@ -231,7 +231,7 @@ def robustness(folder: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: str) -> str:
+def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: Callable[[pd.DataFrame], str]) -> str:
     """One analysis of an archive's policies (``analyses/<name>/``) per (variant, N): each column's mean ± std over
     the seeds; "–" for a column a cell's files lack."""
     from ikrl.archive import ANALYSES_FOLDER, read_analysis
@@ -254,16 +254,14 @@ def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: str)
             else:
                 values.append(f"{data.mean():.2f} ± {data.std():.2f}")
         lines.append(f"| {variant} | {n_joints} | {cell['seed'].nunique()} | " + " | ".join(values) + " |")
-    return "\n".join([*lines, "", note]) + "\n"
+    return "\n".join([*lines, "", note(table)]) + "\n"
 
 
-def _recorded_settings(folder: Path, name: str, columns: list[str]) -> dict[str, int] | None:
-    """The settings an archive's ``name`` analysis files record in ``columns``: one setting for every cell, else
-    ValueError naming the settings found; None where the files predate recording them."""
-    from ikrl.archive import read_analysis
-
-    table = read_analysis(folder, name)
-    if table.empty or not set(columns) <= set(table):
+def _recorded_settings(table: pd.DataFrame, folder: Path, name: str, columns: list[str]) -> dict[str, int] | None:
+    """The settings an archive's ``name`` analysis files (``table``: ``archive.read_analysis``) record in
+    ``columns``: one setting for every cell, else ValueError naming the settings found; None where the files
+    predate recording them."""
+    if not set(columns) <= set(table):
         return None
     found = table[columns].drop_duplicates()
     if len(found) != 1 or found.isna().any(axis=None):
@@ -272,10 +270,10 @@ def _recorded_settings(folder: Path, name: str, columns: list[str]) -> dict[str,
     return {column: int(found[column].iloc[0]) for column in columns}
 
 
-def _gap_settings(folder: Path) -> str:
+def _gap_settings(table: pd.DataFrame, folder: Path) -> str:
     """What the myopic-gap files were measured with; files without their settings came from the workflow's rule,
     which passes none: the script's defaults."""
-    settings = _recorded_settings(folder, "myopic_gap", ["steps", "starts", "iterations"])
+    settings = _recorded_settings(table, folder, "myopic_gap", ["steps", "starts", "iterations"])
     if settings is None:
         return "first steps (the defaults of `analyses/myopic_gap.py`)"
     return (f"first {settings['steps']} steps (the argmax from {settings['starts']} starts, "
@@ -292,21 +290,24 @@ def myopic_gap(folder: Path) -> str:
         "model_error_at_policy": "model error at a_pi",
         "model_error_at_optimum": "model error at a*",
     }
-    note = (
-        f"On the far targets of the grid (the outer quarter of the reach), at every state of the {_gap_settings(folder)}"
-        " of the deterministic policy: a* is the action that minimises the distance after one step (projected Adam "
-        "from random starting actions), a_pi the policy's. Reward given away: r(a*) − r(a_pi); critic prefers a*: the share of states where "
-        "min_j Q_j(a*) > min_j Q_j(a_pi); critic error: |min_j Q_j − r|; model error: the learned forward model's "
-        "|f(s, a) − FK(q + a)| (critics with one). Distances in segment lengths (rewards times N), mean ± std over "
-        "the seeds."
-    )
+
+    def note(table: pd.DataFrame) -> str:
+        return (
+            f"On the far targets of the grid (the outer quarter of the reach), at every state of the "
+            f"{_gap_settings(table, folder)} of the deterministic policy: a* is the action that minimises the distance "
+            "after one step (projected Adam from random starting actions), a_pi the policy's. Reward given away: "
+            "r(a*) − r(a_pi); critic prefers a*: the share of states where min_j Q_j(a*) > min_j Q_j(a_pi); critic "
+            "error: |min_j Q_j − r|; model error: the learned forward model's |f(s, a) − FK(q + a)| (critics with one). "
+            "Distances in segment lengths (rewards times N), mean ± std over the seeds."
+        )
+
     return _analysis_table(folder, "myopic_gap", columns, note)
 
 
-def _episode_length(folder: Path) -> str:
+def _episode_length(table: pd.DataFrame, folder: Path) -> str:
     """The episode length the arm-extension files rolled out for; files without it came from the workflow's rule,
     which passes the config's."""
-    settings = _recorded_settings(folder, "arm_extension", ["n_time_steps"])
+    settings = _recorded_settings(table, folder, "arm_extension", ["n_time_steps"])
     return "the config's episode length" if settings is None else f"the episode's {settings['n_time_steps']} steps"
 
 
@@ -320,12 +321,15 @@ def arm_extension(folder: Path) -> str:
         "closest_r": "r/R at the closest point",
         "radial_shortfall": "radial shortfall",
     }
-    note = (
-        "The policies rolled out deterministically on the far targets of the grid (the outer quarter of the reach R) "
-        f"for {_episode_length(folder)}: the share solved, the closest distance, the targets' radius and the end "
-        "effector's at its closest point (both over R), and how far short of the target's radius it stays there, "
-        "mean ± std over the seeds."
-    )
+
+    def note(table: pd.DataFrame) -> str:
+        return (
+            "The policies rolled out deterministically on the far targets of the grid (the outer quarter of the reach R) "
+            f"for {_episode_length(table, folder)}: the share solved, the closest distance, the targets' radius and the end "
+            "effector's at its closest point (both over R), and how far short of the target's radius it stays there, "
+            "mean ± std over the seeds."
+        )
+
     return _analysis_table(folder, "arm_extension", columns, note)
 
 
