@@ -74,7 +74,28 @@ def test_publish_writes_the_archive_of_the_run(smoke_run):
     assert len(extension) == len(policies) and set(zip(extension["variant"], extension["n_joints"])) == set(
         grid.sac_cells(settings)
     )
+    # every latent model of every seed, and Table 5.1's selection among them
+    latent = pd.read_csv(folder / archive.LATENT_RUNS)
+    assert tuple(latent.columns) == archive.LATENT_RUNS_COLUMNS
+    assert len(latent) == len(grid.latent_groups(settings)) * len(settings["latent"]["seeds"])
+    assert latent["selected"].sum() == len(grid.latent_groups(settings)) == len(pd.read_csv(folder / "table_5_1.csv"))
     archive.check_archive(folder)
+
+
+def test_check_archive_refuses_a_table_5_1_that_is_not_the_latent_runs_selection(smoke_run, tmp_path):
+    folder = shutil.copytree(smoke_archive(smoke_run[0]), tmp_path / "smoke")
+    latent = pd.read_csv(folder / archive.LATENT_RUNS)
+    keys = ["kind", "loss", "n_joints", "latent_dim"]
+    first = latent[keys].fillna(0).iloc[0]
+    group = latent[(latent[keys].fillna(0) == first).all(axis=1)]
+    assert len(group) > 1, "the smoke config trains each latent group with more than one seed"
+    chosen = group.index[group["selected"]][0]
+    latent.loc[group.index, "val_loss"] = latent.loc[chosen, "val_loss"] + 1.0  # another seed now has the lowest
+    latent.loc[chosen, "val_loss"] += 2.0
+    latent.to_csv(folder / archive.LATENT_RUNS, index=False)
+    with pytest.raises(ValueError, match=rf"Table 5.1's {first['kind']} {first['loss']} N = {first['n_joints']} .*"
+                                         r"lists seed \d+, latent_runs.csv has its lowest validation loss at seed \d+"):  # fmt: skip
+        archive.check_archive(folder)
 
 
 def test_check_archive_names_the_cell_that_differs(smoke_run, tmp_path, capsys):

@@ -37,8 +37,18 @@ LAYERS = [
     {"latent", "sac"},
     # what a config asks for: the variants registry and the runs of the grid
     {"variants", "grid"},
-    # results to tables, figures, archive and docs; one training job; the commands' argument checks
-    {"tables", "figures", "figure_specs", "figure_catalogue", "archive", "render", "training_jobs", "arguments"},
+    # results to tables, figures, archive (also of a run part-way) and docs; one training job; the commands' argument checks
+    {
+        "tables",
+        "figures",
+        "figure_specs",
+        "figure_catalogue",
+        "archive",
+        "progress",
+        "render",
+        "training_jobs",
+        "arguments",
+    },
     # the command line
     {"cli", "__main__"},
 ]

@@ -9,6 +9,10 @@
     job_times.csv                                 per rule: jobs, wall and CPU seconds, peak memory
     run.json                                      config, commit, CPU model, torch, the statistics' settings
     figures/*.png                                 the figures its page embeds
+    latent_runs.csv                               a row per latent model (every seed of every group): its best
+                                                  epoch and losses, and whether Table 5.1 selected it
+    status.csv                                    (a run published while it runs, ``ikrl.progress``) every cell
+                                                  of the config's grid and whether it is measured
 
 Small files only: the folder is committed. ``check_archive`` recomputes Table 6.1 from ``per_seed.csv`` with
 the settings in ``run.json`` and refuses a table that differs, naming the cell.
@@ -36,6 +40,10 @@ from ikrl.paths import ANALYSES, ANALYSIS_FILE
 PER_SEED = "per_seed.csv"
 JOB_TIMES = "job_times.csv"
 RUN_INFO = "run.json"
+STATUS = "status.csv"
+LATENT_RUNS = "latent_runs.csv"
+# A row per latent model trained (its best.pt's metadata, ikrl.latent.select.checkpoint_summary), by group and seed.
+LATENT_RUNS_COLUMNS = ("kind", "loss", "n_joints", "latent_dim", "seed", "epoch", "val_loss", "test_loss", "selected")
 FIGURES = "figures"
 ANALYSES_FOLDER = "analyses"  # analyses/<analysis>/<variant>_N<n>.csv, as reports/<config>/analyses/ has them
 
@@ -219,13 +227,17 @@ def publish(
     benchmarks: str | os.PathLike | None = None,
     figures: Iterable[str | os.PathLike] = (),
     analyses: Iterable[str | os.PathLike] = (),
+    latent_checkpoints: Iterable[str | os.PathLike] = (),
     stats: dict[str, object],
     commit: str = "",
+    status: pd.DataFrame | None = None,
 ) -> Path:
     """Write the archive of one config's run to ``out`` (replacing what was there) and check it.
 
     ``stats``: the settings Table 6.1 was made with (confidence, n_resamples, seed), recorded in run.json
-    so that ``check_archive`` recomputes the same intervals."""
+    so that ``check_archive`` recomputes the same intervals. ``latent_checkpoints``: every latent model's
+    ``best.pt``, summarised in ``latent_runs.csv``. ``status``: for a run not yet finished, its grid's
+    cells and which are measured (``ikrl.progress.cell_status``), written as ``status.csv``."""
     folder = Path(out)
     tables = list(tables)
     if folder.exists() and not folder.is_dir():
@@ -252,6 +264,11 @@ def publish(
         write_csv(per_seed_summary(evaluations, histories, benchmarks), staging / PER_SEED)
         if benchmarks is not None:
             write_csv(job_times(benchmarks), staging / JOB_TIMES)
+        latent_checkpoints = list(latent_checkpoints)
+        if latent_checkpoints:
+            write_csv(latent_runs(latent_checkpoints), staging / LATENT_RUNS)
+        if status is not None:
+            write_csv(status, staging / STATUS)
         import torch  # its version only; late, so that a bad table is refused without the import
 
         info = {"config_name": config_name, "commit": commit, **machine(), "torch": torch.__version__,
@@ -263,6 +280,21 @@ def publish(
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return folder
+
+
+def latent_runs(checkpoints: Iterable[str | os.PathLike]) -> pd.DataFrame:
+    """``latent_runs.csv``: a row per latent model (``LATENT_RUNS_COLUMNS``) from its checkpoint's metadata, by
+    group and seed, ``selected`` where Table 5.1's selection (``ikrl.latent.select_best``) picked it."""
+    from ikrl.latent.select import checkpoint_summary, select_best
+
+    checkpoints = [str(path) for path in checkpoints]
+    chosen = set(select_best(checkpoints)["checkpoint"])
+    rows = [checkpoint_summary(path) for path in checkpoints]
+    table = pd.DataFrame(rows)
+    table["selected"] = table["checkpoint"].isin(chosen)
+    table["latent_dim"] = pd.array([row["latent_dim"] for row in rows], dtype="Int64")
+    table = table.sort_values(["kind", "loss", "n_joints", "latent_dim", "seed"], na_position="first")
+    return table[list(LATENT_RUNS_COLUMNS)].reset_index(drop=True)
 
 
 def analysis_name(path: str | os.PathLike) -> str:
@@ -352,6 +384,17 @@ def check_archive(folder: str | os.PathLike) -> None:
             f"results archive {folder}: table_6_1.csv has the cells {cells(published)}, "
             f"per_seed.csv gives {cells(recomputed)}"
         )
+    if (folder / STATUS).is_file():  # a run published while it runs: Table 6.1 holds its measured cells, no others
+        status = read_table(folder / STATUS, ("stage", "row", "n_joints", "measured"), what="status table")
+        measured = status[status["measured"].astype(bool) & status["stage"].isin(["sac", "solver"])]
+        expected = set(zip(measured["row"], measured["n_joints"].astype(int)))
+        if set(cells(published)) != expected:
+            raise ValueError(
+                f"results archive {folder}: table_6_1.csv has the cells {sorted(cells(published))}, "
+                f"{STATUS} marks {sorted(expected)} measured"
+            )
+    if (folder / LATENT_RUNS).is_file():  # Table 5.1 is the selection the per-model rows give
+        _check_selection(folder)
     for column in _RECOMPUTED:
         mine, theirs = published[column].to_numpy(float), recomputed[column].to_numpy(float)
         same = np.isclose(mine, theirs, rtol=1e-12, atol=0.0, equal_nan=True)
@@ -360,4 +403,27 @@ def check_archive(folder: str | os.PathLike) -> None:
             raise ValueError(
                 f"results archive {folder}: table_6_1.csv's {column} of {published['variant'][i]} "
                 f"N = {published['n_joints'][i]} is {mine[i]!r}, per_seed.csv gives {theirs[i]!r}"
+            )
+
+
+def _check_selection(folder: Path) -> None:
+    """Refuse a ``latent_runs.csv`` whose lowest validation loss per group is not the model Table 5.1 lists."""
+    runs = read_table(folder / LATENT_RUNS, LATENT_RUNS_COLUMNS, what="latent runs")
+    table = read_table(folder / "table_5_1.csv", ("kind", "loss", "n_joints", "latent_dim", "seed", "val_loss"),
+                       what="Table 5.1")  # fmt: skip
+    keys = ["kind", "loss", "n_joints", "latent_dim"]
+    for frame in (runs, table):
+        frame["latent_dim"] = frame["latent_dim"].fillna(0).astype(int)
+    best = runs.loc[runs.groupby(keys)["val_loss"].idxmin()]
+    selected = runs[runs["selected"].astype(bool)]
+    for what, rows in (("has its lowest validation loss at", best), ("marks selected", selected)):
+        merged = table.merge(rows, on=keys, how="outer", suffixes=("", "_run"), indicator=True)
+        wrong = merged[(merged["_merge"] != "both") | (merged["seed"] != merged["seed_run"])]
+        if len(wrong):
+            row = wrong.iloc[0]
+            listed = "none" if pd.isna(row["seed"]) else f"seed {int(row['seed'])}"
+            runs_seed = "none" if pd.isna(row["seed_run"]) else f"seed {int(row['seed_run'])}"
+            raise ValueError(
+                f"results archive {folder}: Table 5.1's {row['kind']} {row['loss']} N = {int(row['n_joints'])} "
+                f"latent dim {int(row['latent_dim'])} lists {listed}, {LATENT_RUNS} {what} {runs_seed}"
             )

@@ -503,7 +503,8 @@ def cmd_publish(args: argparse.Namespace, run) -> Path:
     commit = args.commit if args.commit is not None else _commit(exclude=args.out)
     return archive.publish(args.out, config_name=args.config_name, tables=args.tables, evaluations=args.evaluations,
                            histories=args.histories, benchmarks=args.benchmarks, figures=args.figures,
-                           analyses=args.analyses, stats=stats, commit=commit)  # fmt: skip
+                           analyses=args.analyses, latent_checkpoints=args.latent_checkpoints, stats=stats,
+                           commit=commit)  # fmt: skip
 
 
 def _commit(exclude: str | None = None) -> str:
@@ -834,7 +835,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--markdown", help="also write the table as Markdown (e.g. for a README)")
 
     sub = command("publish", cmd_publish, "write a run's results archive (docs/results/<config>/)")
-    sub.set_defaults(inputs=("tables", "evaluations", "histories", "figures"), outputs=())
+    sub.set_defaults(inputs=("tables", "evaluations", "histories", "figures", "latent_checkpoints"), outputs=())
     sub.add_argument("--config-name", required=True)
     sub.add_argument("--tables", nargs="+", required=True, help="the run's table CSVs, copied as they are")
     sub.add_argument("--evaluations", nargs="+", required=True, help="Table 6.1's per-run evaluation CSVs")
@@ -843,6 +844,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_argument("--figures", nargs="*", default=[], help="the figures the config's page embeds (PNG)")
     sub.add_argument("--analyses", nargs="*", default=[],
                      help="the analyses' CSVs, reports/<config>/analyses/<analysis>/<variant>_N<n>.csv")  # fmt: skip
+    sub.add_argument("--latent-checkpoints", nargs="*", default=[],
+                     help="every latent model's best.pt: latent_runs.csv, a row per model")  # fmt: skip
     sub.add_argument("--confidence", type=real_in(0.0, 1.0), default=0.95, help="as Table 6.1 was made")
     sub.add_argument("--n-resamples", type=RESAMPLES, default=10_000, help="as Table 6.1 was made")
     sub.add_argument("--seed", type=NON_NEGATIVE, default=0, help="Table 6.1's bootstrap seed")
@@ -898,6 +901,17 @@ def build_parser() -> argparse.ArgumentParser:
                                           "the project root.")  # fmt: skip
     sub.add_argument("files", nargs="+", help="config files, e.g. config/thesis.yaml config/thesis_n5.yaml")
     sub.set_defaults(handler=cmd_check_config, job=None)
+    sub = commands.add_parser("publish-progress", help="write the results archive of a run's cells measured so far",
+                              description="Write the results archive (docs/results/<config>/) of the cells a "
+                                          "config's run has measured so far, beside the workflow while it runs: "
+                                          "Tables 6.1, 5.1 and 5.2 over them, per_seed.csv, the job times, and "
+                                          "status.csv, every cell of the grid and whether it is measured "
+                                          "(ikrl.progress). Run from the project root; snakemake publish writes "
+                                          "the whole archive once the run ends.")  # fmt: skip
+    sub.add_argument("--configfile", nargs="+", required=True, help="the run's config files, as it was given them")
+    sub.add_argument("--out", help="the archive folder (default: docs/results/<config name>)")
+    sub.add_argument("--commit", help="the commit that ran it (default: this working tree's)")
+    sub.set_defaults(handler=cmd_publish_progress, job=None)
 
     # operations tools: read what a run left behind, print for a person (no --out, no MLflow run)
     sub = commands.add_parser(
@@ -932,14 +946,15 @@ def _version() -> str:
 CONFIG_SCHEMA = "workflow/schemas/config.schema.yaml"  # from the project root, as the Snakefile reads it
 
 
-def cmd_check_config(args: argparse.Namespace, run) -> None:
+def _workflow_config(files: list[str]) -> dict[str, Any]:
     """The files as ``snakemake --configfile FILE...`` reads them (each merged onto those before it), checked as
-    the Snakefile checks its config before any job (``ikrl.validation.check_workflow_config``): the YAML's
-    syntax (file and line), then unknown keys, wrong types and values at any key. Run from the project root."""
+    the Snakefile checks its config before any job (``ikrl.validation.check_workflow_config``, which fills in the
+    schema's defaults): the YAML's syntax (file and line), then unknown keys, wrong types and values at any key.
+    From the project root."""
     from ikrl.io import load_yaml
 
-    loaded = [load_yaml(path) for path in args.files]  # every file's syntax before Snakemake's slow import
-    for path, content in zip(args.files, loaded):
+    loaded = [load_yaml(path) for path in files]  # every file's syntax before Snakemake's slow import
+    for path, content in zip(files, loaded):
         if not isinstance(content, dict):
             raise ValueError(f"config file {path}: not a mapping of keys at its top level")
     from snakemake.utils import update_config
@@ -950,12 +965,31 @@ def cmd_check_config(args: argparse.Namespace, run) -> None:
     for content in loaded:
         update_config(config, content)
     if not Path(CONFIG_SCHEMA).is_file():
-        raise ValueError(f"no {CONFIG_SCHEMA} here: run ikrl check-config from the project root")
+        raise ValueError(f"no {CONFIG_SCHEMA} here: run ikrl from the project root")
     try:
         check_workflow_config(config, CONFIG_SCHEMA)
     except ValueError as error:
-        raise ValueError(f"{' '.join(args.files)}: {error}") from None
+        raise ValueError(f"{' '.join(files)}: {error}") from None
+    return config
+
+
+def cmd_check_config(args: argparse.Namespace, run) -> None:
+    """Check config files as the workflow does before any job (:func:`_workflow_config`)."""
+    _workflow_config(args.files)
     print(f"{len(args.files)} config file(s) valid: {' '.join(args.files)}")
+
+
+def cmd_publish_progress(args: argparse.Namespace, run) -> None:
+    from ikrl.progress import cell_status, publish_progress
+
+    config = _workflow_config(args.configfile)
+    out = args.out or f"docs/results/{config['name']}"
+    commit = args.commit if args.commit is not None else _commit(exclude=out)
+    folder = publish_progress(config, out, commit=commit)
+    status = cell_status(config)
+    counts = ", ".join(f"{stage} {int(cells['measured'].sum())} of {len(cells)}"
+                       for stage, cells in status.groupby("stage", sort=False))  # fmt: skip
+    print(f"{folder}: the cells of {config['name']} measured so far ({counts})")
 
 
 def cmd_job_times(args: argparse.Namespace, run) -> None:

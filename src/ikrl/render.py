@@ -68,6 +68,25 @@ def table_5_2(folder: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def latent_runs(folder: Path) -> str:
+    """Every seed's latent model per group (``latent_runs.csv``): the validation loss of the one Table 5.1 selects,
+    the seeds' median and worst, and the epochs at which the seeds reached their best (a best epoch among the first
+    few dozen is a model that stopped improving there)."""
+    table = _read(folder, "latent_runs.csv")
+    lines = ["| kind | loss | N | latent dim | seeds | validation loss: selected / median / worst | best epoch (seeds' range) |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for (kind, loss, n_joints, dim), runs in table.groupby(["kind", "loss", "n_joints", "latent_dim"], sort=False,
+                                                            dropna=False):  # fmt: skip
+        selected = runs.loc[runs["selected"].astype(bool), "val_loss"].iloc[0]
+        losses = " / ".join(
+            _number(value, 4) for value in (selected, runs["val_loss"].median(), runs["val_loss"].max())
+        )
+        dim = "–" if pd.isna(dim) else str(int(dim))
+        epochs = f"{int(runs['epoch'].min()):,}-{int(runs['epoch'].max()):,}"
+        lines.append(f"| {kind} | {loss} | {n_joints} | {dim} | {len(runs)} | {losses} | {epochs} |")
+    return "\n".join(lines) + "\n"
+
+
 def _cpu_kind(info: dict) -> str:
     """ ", family 26, model 2; avx2 avx512f avx512_bf16" where run.json has them (archives from ikrl.archive.machine;
     older ones name the model only)."""
@@ -391,14 +410,41 @@ def headline(*folders: Path) -> str:
               "among the variants that act as the thesis's row does (its actor and latent model, any SAC settings; "
               "`_kinematic`: a critic handed the arm's forward kinematics)."]  # fmt: skip
     if protocol is not None:
-        lines[-1] += " Table 9.3's settings: the thesis config's own variant (seeds in brackets)."
+        lines[-1] += " Table 9.3's settings: the thesis config's own variant (seeds in brackets"
+        status_file = Path(protocol["folder"].iloc[0], "status.csv")
+        if status_file.is_file():  # published while its run goes on (ikrl.progress)
+            cells = _read(status_file.parent, "status.csv")
+            sac = cells[cells["stage"] == "sac"]
+            lines[-1] += f"; {int(sac['measured'].astype(bool).sum())} of its {len(sac)} cells measured, `–` the others"
+        lines[-1] += ")."
+    return "\n".join(lines) + "\n"
+
+
+def status(folder: Path) -> str:
+    """What an archive published while its run goes on holds (its ``status.csv``, ``ikrl.progress``): per row of
+    the config's grid, the Ns measured with all their seeds and those not yet."""
+    table = _read(folder, "status.csv")
+    stages = {"sac": "SAC", "solver": "solver", "latent": "latent model"}
+    lines = ["| stage | row | seeds per cell | measured at N | not yet at N |", "|---|---|---|---|---|"]
+    keys = ["stage", "row", "latent_dim"]
+    for (stage, row, dim), cells in table.groupby(keys, sort=False, dropna=False):
+        name = f"`{row}`" if stage != "latent" else row.replace("_", " ", 1) + ("" if pd.isna(dim) or int(dim) == 0
+                                                                             else f", latent dim {int(dim)}")  # fmt: skip
+        done = cells["measured"].astype(bool)
+        ns = [", ".join(str(n) for n in cells.loc[mask, "n_joints"]) or "–" for mask in (done, ~done)]
+        lines.append(f"| {stages[stage]} | {name} | {int(cells['seeds'].iloc[0])} | {ns[0]} | {ns[1]} |")
+    measured = table[table["measured"].astype(bool)]
+    lines += ["", f"{len(measured)} of the config's {len(table)} cells measured: a cell counts once the outputs of "
+              "all its seeds exist (a policy's or a solver's evaluation, a latent model's `best.pt`)."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
 RENDERERS: dict[str, Callable[..., str]] = {
     "headline": headline,
+    "status": status,
     "table-6-1": table_6_1,
     "table-5-1": table_5_1,
+    "latent-runs": latent_runs,
     "table-5-2": table_5_2,
     "cost": cost,
     "compare-6-1": compare_6_1,

@@ -265,6 +265,7 @@ rule publish:
         histories=[history_file(v, n, s) for v, n, s in sac_runs()],
         figures=figure_catalogue.published_figures(config),
         analyses=[REPORTS.analysis(*cell) for cell in grid.analysis_cells(config)],
+        latent=latent_best_checkpoints(),
     output:
         directory(f"docs/results/{CONFIG_NAME}"),
     log:
@@ -282,6 +283,7 @@ rule publish:
         "ikrl publish --config-name {params.config_name} --tables {input.tables} {input.robustness}"
         " --evaluations {input.evaluations}"
         " --histories {input.histories} --figures {input.figures} --analyses {input.analyses}"
+        " --latent-checkpoints {input.latent}"
         " --benchmarks {params.benchmarks}"
         " --confidence {params.confidence} --n-resamples {params.n_resamples} --seed {params.seed}"
         " --out {output} --job {params.job:q} > {log} 2>&1"

@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 from collections.abc import Iterable, Iterator, Mapping
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ikrl.process import GONE, HOST_TAG, PID_TAG, hostname, process_state
@@ -83,6 +84,8 @@ def git_commit(project_root: PathLike, exclude: PathLike | None = None) -> str:
             timeout=10,
         ).stdout.strip()
 
+    if exclude is not None and not Path(os.path.abspath(exclude)).is_relative_to(os.path.abspath(project_root)):
+        exclude = None  # outside the project (git refuses such a pathspec): nothing of it is tracked here
     try:
         commit = git("rev-parse", "HEAD")
         # Untracked files (outputs, mlflow.db) do not make the code dirty.
