@@ -5,9 +5,10 @@ cell the config asks for, each SAC (variant, N), solver (solver, N) and latent g
 with how many of its seeds' outputs exist; a cell is measured when all of them do. The jobs write those files
 atomically and a failed job leaves none (``ikrl.io.all_or_nothing``), so a file that exists is complete.
 :func:`publish_progress` writes the results archive (``ikrl.archive``) of the measured cells: Table 6.1 over them,
-Table 5.1 over the measured latent groups, Table 5.2 over the measured SAC cells, ``per_seed.csv``, ``latent_runs.csv``, the job
-times so far and ``status.csv``, the whole grid with what is measured. It only reads the run's files, so it runs
-beside the workflow; ``snakemake publish`` writes the whole archive, figures included, once the run ends.
+Table 5.1 over the measured latent groups, Table 5.2 over the measured SAC cells, ``per_seed.csv``,
+``latent_runs.csv``, the job times so far and ``status.csv``, the whole grid with what is measured. It only reads
+the run's files, so it runs beside the workflow; ``snakemake publish`` writes the whole archive, figures included,
+once the run ends.
 """
 
 from __future__ import annotations
