@@ -273,3 +273,25 @@ def test_a_page_that_does_not_exist_is_named(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert cli.main(["render-docs", "--check", "nowhere.md"]) == 2
     assert capsys.readouterr().err == "ikrl render-docs: error: page nowhere.md: No such file or directory\n"
+
+
+def test_the_cells_at_one_n_compare_every_archive_with_the_reference_at_their_cost(tmp_path):
+    """``at-n N VARIANT FOLDER...``: each archive's policies at N, the difference from the first folder's VARIANT
+    with its Welch interval and verdict, the budget and the CPU-hours of the population jobs."""
+    base = write_archive(tmp_path / "results" / "base", {("baseline", 20): [0.5, 0.6], ("baseline", 5): [0.9, 0.9]})
+    more = write_archive(tmp_path / "results" / "more", {("baseline", 20): [0.9, 0.95], ("ccd", 20): [1.0]})
+    for folder, cpu in ((base, 1800.0), (more, 5400.0)):
+        runs = pd.read_csv(folder / archive.PER_SEED)
+        runs["episodes"] = [5000 if v != "ccd" else None for v in runs["variant"]]  # a solver trains nothing
+        runs["env_steps"] = range(100, 100 + len(runs))  # an episode budget: each seed its own env steps
+        runs["train_cpu_seconds"], runs["population_seeds"] = cpu, "0-1"
+        runs.to_csv(folder / archive.PER_SEED, index=False)
+    body = render.render_block("at-n 20 baseline results/base results/more", tmp_path)
+    rows = [line for line in body.splitlines() if line.startswith("| `")]
+    assert rows[0] == "| `base` | `baseline` | 2 | 0.55 ± 0.07 | 0.50-0.60 | (reference) | 5,000 episodes | 0.50 |"
+    assert rows[1].startswith("| `more` | `baseline` | 2 | 0.93 ± 0.04 | 0.90-0.95 | +0.38 [")
+    assert rows[1].endswith("| 5,000 episodes | 1.50 |") and len(rows) == 2  # N = 5 and the solver left out
+    with pytest.raises(ValueError, match=r"has no rows of latent_4 at N = 20"):
+        render.render_block("at-n 20 latent_4 results/base", tmp_path)
+    with pytest.raises(ValueError, match=r"takes N, the reference variant and archive folders"):
+        render.render_block("at-n twenty baseline results/base", tmp_path)

@@ -439,8 +439,50 @@ def status(folder: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def at_n(n_joints: str, reference: str, *folders: Path) -> str:
+    """Every archive's cells at one N side by side (``at-n N VARIANT FOLDER...``): per (config, variant) its solved
+    ratio over the seeds, the difference from ``VARIANT`` of the first folder with its Welch interval, the budget
+    its seeds ran and its training job's CPU-hours (one population job; several where the seeds were split), so a
+    setting that spends more compute is seen at its cost."""
+    from ikrl.archive import read_run_info
+    from ikrl.comparison import verdict, welch_interval
+
+    if not n_joints.isdigit() or not folders:
+        raise ValueError(f"block kind 'at-n' takes N, the reference variant and archive folders, got {n_joints!r}")
+    n = int(n_joints)
+    cells = []
+    for folder in folders:
+        runs = _read(folder, "per_seed.csv")
+        runs = runs[runs["n_joints"] == n]
+        cells += [(read_run_info(folder)["config_name"], variant, rows) for variant, rows in runs.groupby("variant", sort=False)
+                  if rows["episodes"].notna().any()]  # fmt: skip
+    first = read_run_info(folders[0])["config_name"]
+    base = [rows for name, variant, rows in cells if name == first and variant == reference]
+    if not base:
+        raise ValueError(f"{folders[0] / 'per_seed.csv'} has no rows of {reference} at N = {n}")
+    confidence = float(read_run_info(folders[0])["stats"]["confidence"])
+    percent = f"{confidence:.0%}"
+    lines = [f"| config | variant | seeds | solved ratio mean ± std | seed range | difference from `{reference}` "
+             f"(`{first}`) [{percent} Welch interval] | budget | training CPU-hours |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name, variant, rows in cells:
+        ratio = rows["solved_ratio"]
+        if name == first and variant == reference:
+            difference = "(reference)"
+        else:
+            interval = welch_interval(ratio.to_numpy(), base[0]["solved_ratio"].to_numpy(), confidence)
+            difference = (f"{interval.difference:+.2f} [{interval.ci_low:+.2f}, {interval.ci_high:+.2f}] "
+                          f"{verdict(interval.ci_low, interval.ci_high)}")  # fmt: skip
+        cpu = rows.drop_duplicates("population_seeds")["train_cpu_seconds"].sum() / 3600
+        lines.append(f"| `{name}` | `{variant}` | {len(rows)} | {ratio.mean():.2f} ± {ratio.std(ddof=1):.2f} | "
+                     f"{ratio.min():.2f}-{ratio.max():.2f} | {difference} | {_budget(rows)} | {_number(cpu, 2)} |")  # fmt: skip
+    lines += ["", f"Solved ratio at N = {n}, Table 6.1's protocol. CPU-hours: the training jobs' `benchmark:` files, "
+              "the last attempt of a job resumed after an interruption."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 RENDERERS: dict[str, Callable[..., str]] = {
     "headline": headline,
+    "at-n": at_n,
     "status": status,
     "table-6-1": table_6_1,
     "table-5-1": table_5_1,
@@ -461,6 +503,8 @@ def render_block(spec: str, root: Path) -> str:
     kind, *words = spec.split()
     if kind not in RENDERERS:
         raise ValueError(f"unknown block kind {kind!r}; known: {', '.join(RENDERERS)}")
+    if kind == "at-n":  # N and a variant before its folders
+        return at_n(*words[:2], *(root / word for word in words[2:]))
     pairs = [word for word in words if ":" in word]
     if pairs and kind != "against-baseline":
         raise ValueError(f"block kind {kind!r} takes folders only, not {' '.join(pairs)}")
