@@ -504,7 +504,9 @@ def render_block(spec: str, root: Path) -> str:
     if kind not in RENDERERS:
         raise ValueError(f"unknown block kind {kind!r}; known: {', '.join(RENDERERS)}")
     if kind == "at-n":  # N and a variant before its folders
-        return at_n(*words[:2], *(root / word for word in words[2:]))
+        if len(words) < 3:
+            raise ValueError(f"block kind 'at-n' takes N, the reference variant and archive folders, got {spec!r}")
+        return at_n(words[0], words[1], *(root / word for word in words[2:]))
     pairs = [word for word in words if ":" in word]
     if pairs and kind != "against-baseline":
         raise ValueError(f"block kind {kind!r} takes folders only, not {' '.join(pairs)}")
