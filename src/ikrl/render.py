@@ -114,7 +114,8 @@ def cost(folder: Path) -> str:
                  f"{times['cpu_seconds'].sum():,.0f} | |")  # fmt: skip
     lines.append("")
     lines.append(f"{times['cpu_seconds'].sum() / 3600:.2f} CPU-hours in all. A job's wall time includes waiting for a "
-                 "core (two jobs ran at a time); its CPU time does not.")  # fmt: skip
+                 "core (two jobs ran at a time); its CPU time does not. Both are its last attempt's (Snakemake's "
+                 "`benchmark:` file): a job resumed after an interruption leaves out the attempts before.")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
