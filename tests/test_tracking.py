@@ -179,6 +179,9 @@ def test_git_commit_leaves_out_what_the_job_replaces(tmp_path: Path):
     (tmp_path / "archive" / "table.csv").unlink()
     assert git_commit(tmp_path) == f"{head}-dirty"
     assert git_commit(tmp_path, exclude="archive") == head
+    assert git_commit(tmp_path, exclude=tmp_path / "archive") == head
+    # an output outside the project (ikrl publish-progress --out /elsewhere): nothing of it is tracked here
+    assert git_commit(tmp_path, exclude=tmp_path.parent / "elsewhere") == f"{head}-dirty"
     (tmp_path / "code.py").write_text("2")
     assert git_commit(tmp_path, exclude="archive") == f"{head}-dirty"
 

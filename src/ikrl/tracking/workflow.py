@@ -84,7 +84,8 @@ def git_commit(project_root: PathLike, exclude: PathLike | None = None) -> str:
             timeout=10,
         ).stdout.strip()
 
-    if exclude is not None and not Path(os.path.abspath(exclude)).is_relative_to(os.path.abspath(project_root)):
+    root = Path(os.path.abspath(project_root))
+    if exclude is not None and not Path(os.path.abspath(root / exclude)).is_relative_to(root):
         exclude = None  # outside the project (git refuses such a pathspec): nothing of it is tracked here
     try:
         commit = git("rev-parse", "HEAD")
