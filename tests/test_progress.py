@@ -62,6 +62,11 @@ def test_a_run_part_way_publishes_its_measured_cells_only(smoke_config, tmp_path
     per_seed = pd.read_csv(folder / archive.PER_SEED)
     assert not ((per_seed["variant"] == variant) & (per_seed["n_joints"] == n_joints)).any()
     archive.check_archive(folder)
+    # every seed of each measured latent group, the group taken away left out
+    latent = pd.read_csv(folder / archive.LATENT_RUNS)
+    assert len(latent) == (len(grid.latent_groups(config)) - 1) * len(config["latent"]["seeds"])
+    groups = [line for line in render.latent_runs(folder).splitlines()[2:] if line.startswith("| ")]
+    assert len(groups) == len(grid.latent_groups(config)) - 1
     # the page's status block names what is not yet measured
     block = render.status(folder)
     assert f"| SAC | `{variant}` |" in block and f"of the config's {len(status)} cells measured" in block
