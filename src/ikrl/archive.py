@@ -285,11 +285,10 @@ def publish(
 def latent_runs(checkpoints: Iterable[str | os.PathLike]) -> pd.DataFrame:
     """``latent_runs.csv``: a row per latent model (``LATENT_RUNS_COLUMNS``) from its checkpoint's metadata, by
     group and seed, ``selected`` where Table 5.1's selection (``ikrl.latent.select_best``) picked it."""
-    from ikrl.latent.select import checkpoint_summary, select_best
+    from ikrl.latent.select import best_of, checkpoint_summary
 
-    checkpoints = [str(path) for path in checkpoints]
-    chosen = set(select_best(checkpoints)["checkpoint"])
-    rows = [checkpoint_summary(path) for path in checkpoints]
+    rows = [checkpoint_summary(path) for path in sorted({str(Path(path)) for path in checkpoints})]
+    chosen = {row["checkpoint"] for row in best_of(rows)}
     table = pd.DataFrame(rows)
     table["selected"] = table["checkpoint"].isin(chosen)
     table["latent_dim"] = pd.array([row["latent_dim"] for row in rows], dtype="Int64")

@@ -37,7 +37,7 @@ from threadpoolctl import threadpool_limits
 
 from ikrl.arguments import UsageError, check_files_beside, check_locations, int_at_least, real_in
 from ikrl.env import EnvRules
-from ikrl.io import all_or_nothing, write_csv
+from ikrl.io import all_or_nothing, read_table, write_csv
 from ikrl.latent.kinds import LATENT_KINDS
 from ikrl.solvers import SOLVERS
 from ikrl.stats import MIN_RESAMPLES
@@ -539,7 +539,6 @@ def cmd_compare(args: argparse.Namespace, run) -> Path:
     interval and verdict (``--out``), and with ``--across-n`` the IQM and probability of improvement over N
     (``ikrl.comparison``). Both tables are computed before either is written."""
     from ikrl import comparison
-    from ikrl.io import read_table
 
     def pair(text: str) -> tuple[str, str]:
         variant, colon, baseline = text.partition(":")
@@ -980,13 +979,14 @@ def cmd_check_config(args: argparse.Namespace, run) -> None:
 
 
 def cmd_publish_progress(args: argparse.Namespace, run) -> None:
-    from ikrl.progress import cell_status, publish_progress
+    from ikrl.archive import STATUS
+    from ikrl.progress import publish_progress
 
     config = _workflow_config(args.configfile)
     out = args.out or f"docs/results/{config['name']}"
     commit = args.commit if args.commit is not None else _commit(exclude=out)
     folder = publish_progress(config, out, commit=commit)
-    status = cell_status(config)
+    status = read_table(folder / STATUS, what="status table")
     counts = ", ".join(f"{stage} {int(cells['measured'].sum())} of {len(cells)}"
                        for stage, cells in status.groupby("stage", sort=False))  # fmt: skip
     print(f"{folder}: the cells of {config['name']} measured so far ({counts})")

@@ -73,10 +73,11 @@ def publish_progress(
 
     name, root = config["name"], Path(root)
     files, stats = ResultFiles(name), config["stats"]
+    status = cell_status(config, root)
     measured: dict[str, list[Path]] = {"sac": [], "solver": [], "latent": []}
     histories = []
-    for stage, row, n_joints, _, paths in _cells(config):
-        if all((root / path).is_file() for path in paths):
+    for (stage, row, n_joints, _, paths), done in zip(_cells(config), status["measured"]):
+        if done:
             measured[stage] += [root / path for path in paths]
             if stage == "sac":
                 histories += [root / files.history(row, n_joints, s) for s in config["sac"]["seeds"]]
@@ -99,4 +100,4 @@ def publish_progress(
         return archive.publish(out, config_name=name, tables=tables, evaluations=evaluations, histories=histories,
                                benchmarks=benchmarks if benchmarks.is_dir() else None,
                                latent_checkpoints=measured["latent"], stats=settings, commit=commit,
-                               status=cell_status(config, root))  # fmt: skip
+                               status=status)  # fmt: skip

@@ -451,17 +451,18 @@ def at_n(n_joints: str, reference: str, *folders: Path) -> str:
     if not n_joints.isdigit() or not folders:
         raise ValueError(f"block kind 'at-n' takes N, the reference variant and archive folders, got {n_joints!r}")
     n = int(n_joints)
+    infos = [read_run_info(folder) for folder in folders]
     cells = []
-    for folder in folders:
+    for folder, info in zip(folders, infos):
         runs = _read(folder, "per_seed.csv")
         runs = runs[runs["n_joints"] == n]
-        cells += [(read_run_info(folder)["config_name"], variant, rows) for variant, rows in runs.groupby("variant", sort=False)
+        cells += [(info["config_name"], variant, rows) for variant, rows in runs.groupby("variant", sort=False)
                   if rows["episodes"].notna().any()]  # fmt: skip
-    first = read_run_info(folders[0])["config_name"]
+    first = infos[0]["config_name"]
     base = [rows for name, variant, rows in cells if name == first and variant == reference]
     if not base:
         raise ValueError(f"{folders[0] / 'per_seed.csv'} has no rows of {reference} at N = {n}")
-    confidence = float(read_run_info(folders[0])["stats"]["confidence"])
+    confidence = float(infos[0]["stats"]["confidence"])
     percent = f"{confidence:.0%}"
     lines = [f"| config | variant | seeds | solved ratio mean ± std | seed range | difference from `{reference}` "
              f"(`{first}`) [{percent} Welch interval] | budget | training CPU-hours |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -498,16 +499,21 @@ RENDERERS: dict[str, Callable[..., str]] = {
 }
 
 
+# Kinds whose first words are no folders: at-n's N and reference variant.
+LEADING_WORDS = {"at-n": 2}
+
+
 def render_block(spec: str, root: Path) -> str:
     """The text of one block: ``spec`` is ``KIND FOLDER... [VARIANT:BASELINE...]``, the folders relative to
     ``root`` (pairs: ``against-baseline`` only)."""
     kind, *words = spec.split()
     if kind not in RENDERERS:
         raise ValueError(f"unknown block kind {kind!r}; known: {', '.join(RENDERERS)}")
-    if kind == "at-n":  # N and a variant before its folders
-        if len(words) < 3:
-            raise ValueError(f"block kind 'at-n' takes N, the reference variant and archive folders, got {spec!r}")
-        return at_n(words[0], words[1], *(root / word for word in words[2:]))
+    leading = LEADING_WORDS.get(kind, 0)  # the words a kind takes before its folders
+    if len(words) <= leading:
+        raise ValueError(f"block kind {kind!r} takes {leading} word(s) before its archive folders, got {spec!r}")
+    if leading:
+        return RENDERERS[kind](*words[:leading], *(root / word for word in words[leading:]))
     pairs = [word for word in words if ":" in word]
     if pairs and kind != "against-baseline":
         raise ValueError(f"block kind {kind!r} takes folders only, not {' '.join(pairs)}")

@@ -32,6 +32,18 @@ def checkpoint_summary(path: str | os.PathLike) -> dict:
     return row
 
 
+def best_of(summaries: Iterable[dict]) -> list[dict]:
+    """Per group (:data:`GROUP`), the :func:`checkpoint_summary` row with the lowest validation loss; ties go to a
+    "best" over a "last" checkpoint, then to the lower seed, then to the path."""
+    best: dict[tuple, tuple] = {}
+    for row in summaries:
+        key = tuple(row[k] for k in GROUP)
+        rank = (row["val_loss"], row["role"] != "best", row["seed"], row["checkpoint"])
+        if key not in best or rank < best[key][0]:
+            best[key] = (rank, row)
+    return [row for _, row in best.values()]
+
+
 def select_best(checkpoint_paths: Iterable[str | os.PathLike]):
     """Per (kind, n_joints, latent_dim, loss), the checkpoint with the lowest validation loss.
 
@@ -45,14 +57,8 @@ def select_best(checkpoint_paths: Iterable[str | os.PathLike]):
     paths = sorted({str(Path(p)) for p in checkpoint_paths})
     if not paths:
         raise ValueError("select_best needs at least one checkpoint")
-    best: dict[tuple, dict] = {}
-    for path in paths:
-        row = checkpoint_summary(path)
-        key = tuple(row[k] for k in GROUP)
-        rank = (row["val_loss"], row["role"] != "best", row["seed"], row["checkpoint"])
-        if key not in best or rank < best[key]["_rank"]:
-            best[key] = {**row, "_rank": rank}
-    rows = sorted(best.values(), key=lambda r: (r["kind"], r["n_joints"], r["latent_dim"] or 0, r["loss"]))
+    best = best_of([checkpoint_summary(path) for path in paths])
+    rows = sorted(best, key=lambda r: (r["kind"], r["n_joints"], r["latent_dim"] or 0, r["loss"]))
     frame = pd.DataFrame([{k: r[k] for k in COLUMNS} for r in rows], columns=COLUMNS)
     frame["latent_dim"] = pd.array([r["latent_dim"] for r in rows], dtype="Int64")
     frame["test_loss"] = pd.to_numeric(frame["test_loss"], errors="raise").astype(float)
