@@ -32,6 +32,7 @@ from workflow_run import (
     wait_for,
 )
 
+from ikrl import archive, attempts
 from ikrl.data import generate_dataset, load_dataset, save_dataset
 from ikrl.latent import LatentConfig, train_latent
 from ikrl.latent.checkpoint import load_checkpoint as load_latent_checkpoint
@@ -450,6 +451,14 @@ def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, faults_sche
     assert seed_run.info.status == "FINISHED" and seed_run.data.tags["population.seed"] == "0"
     steps = [m.step for m in faults_client(project).get_metric_history(seed_run.info.run_id, "score_per_step")]
     assert sorted(steps) == list(range(1, N_EPISODES + 1))
+    # the job's times count its three attempts: the two killed ones from the ledger beside its benchmark
+    benchmark = project / "results/faults/benchmarks/train_sac/baseline_N2_seeds0.tsv"
+    earlier = attempts.earlier_cost(benchmark)
+    assert earlier.attempts == 2 and not earlier.unrecorded and earlier.cpu_seconds > 0
+    times = archive.job_times(benchmark.parent.parent).set_index("rule").loc["train_sac"]
+    assert times["resumed_jobs"] == 1 and times["unrecorded_jobs"] == 0
+    assert times["cpu_seconds"] == pytest.approx(archive.read_benchmark(benchmark)["cpu_time"], abs=0.01)
+    assert times["cpu_seconds"] > float(pd.read_csv(benchmark, sep="\t")["cpu_time"].iloc[0])
     print(f"SIGTERM after episode {killed_at}: resumed from {resumed_from}, {redone} episode(s) redone")
 
 

@@ -28,7 +28,7 @@ PACKAGE = "ikrl"
 # Bottom to top; a unit imports from its own layer or the layers below it.
 LAYERS = [
     # foundations: plain checks, files, arm geometry, statistics, the file layout
-    {"ikrl", "kinematics", "targets", "validation", "io", "kernels", "process", "stats", "paths", "resume"},
+    {"ikrl", "kinematics", "targets", "validation", "io", "kernels", "process", "stats", "paths", "resume", "attempts"},
     # the arm and what works on it; MLflow
     {"env", "solvers", "data", "histories", "tracking", "comparison"},
     # the evaluation protocol (the SAC learning curve evaluates inside training)

@@ -6,7 +6,7 @@
     per_seed.csv                                  a row per (variant, N, seed): every number of Table 6.1
                                                   can be recomputed from it (``check_archive``)
     robustness.csv                                every policy off Table 6.1's protocol (``ikrl robustness``)
-    job_times.csv                                 per rule: jobs, wall and CPU seconds, peak memory
+    job_times.csv                                 per rule: jobs, wall and CPU seconds (every attempt), peak memory, jobs resumed
     run.json                                      config, commit, CPU model, torch, the statistics' settings
     figures/*.png                                 the figures its page embeds
     latent_runs.csv                               a row per latent model (every seed of every group): its best
@@ -60,7 +60,10 @@ PER_SEED_COLUMNS = (
     "train_cpu_seconds",  # CPU time of that job
     "population_seeds",  # the seeds that job trained together ("0-1-2")
 )
-JOB_TIMES_COLUMNS = ("rule", "jobs", "wall_seconds", "max_wall_seconds", "cpu_seconds", "max_rss_mb")
+# resumed_jobs: jobs that took several attempts (their times count every attempt, ikrl.attempts);
+# unrecorded_jobs: those of them with attempts that kept no ledger (their times count the recorded ones only)
+JOB_TIMES_COLUMNS = ("rule", "jobs", "wall_seconds", "max_wall_seconds", "cpu_seconds", "max_rss_mb", "resumed_jobs",
+                     "unrecorded_jobs")  # fmt: skip
 
 # Population jobs' benchmark files: <rule>/<variant>_N<n>_seeds<0-1-2>.tsv (workflow/rules/sac.smk).
 _POPULATION_BENCHMARK = re.compile(r"(?P<variant>.+)_N(?P<n_joints>\d+)_seeds(?P<seeds>\d+(?:-\d+)*)\.tsv")
@@ -73,8 +76,12 @@ _RECOMPUTED = (
 
 
 def read_benchmark(path: str | os.PathLike) -> dict[str, float]:
-    """One Snakemake benchmark TSV's first row: wall seconds ``s``, ``cpu_time`` and ``max_rss`` (MB);
-    NaN where Snakemake could not measure ("NA")."""
+    """One job's wall seconds ``s``, ``cpu_time`` and peak memory ``max_rss`` (MB) over its attempts: its Snakemake
+    benchmark TSV's first row (the last attempt; NaN where Snakemake could not measure, "NA") plus the attempts
+    before it that the ledger beside it records (``ikrl.attempts``); ``attempts``, and ``unrecorded`` (0 or 1):
+    whether some of them kept no ledger."""
+    from ikrl.attempts import earlier_cost
+
     with open(path, newline="") as handle:
         rows = list(csv.DictReader(handle, delimiter="\t"))
     if not rows:
@@ -89,13 +96,16 @@ def read_benchmark(path: str | os.PathLike) -> dict[str, float]:
     seconds = number("s")
     if math.isnan(seconds):
         raise ValueError(f"benchmark file {path} has no wall time (column 's')")
-    return {"s": seconds, "cpu_time": number("cpu_time"), "max_rss": number("max_rss")}
+    earlier = earlier_cost(path)
+    return {"s": seconds + earlier.wall_seconds, "cpu_time": number("cpu_time") + earlier.cpu_seconds,
+            "max_rss": number("max_rss"), "attempts": earlier.attempts + 1,
+            "unrecorded": float(earlier.unrecorded)}  # fmt: skip
 
 
 def job_times(benchmarks: str | os.PathLike) -> pd.DataFrame:
     """Per rule (the first folder under ``benchmarks``, or the file's stem): jobs, total and longest wall
-    seconds, total CPU seconds, peak memory (MB). Snakemake measures a job's last attempt: a job resumed after an interruption
-    counts from its resume."""
+    seconds, total CPU seconds, peak memory (MB), each job over its attempts (``read_benchmark``); the jobs that
+    took several attempts, and those of them whose earlier attempts kept no ledger."""
     root = Path(benchmarks)
     files = sorted(root.rglob("*.tsv"))
     if not files:
@@ -114,6 +124,8 @@ def job_times(benchmarks: str | os.PathLike) -> pd.DataFrame:
             "max_rss_mb": round(float(np.nanmax([row["max_rss"] for row in found])), 1)
             if any(not math.isnan(row["max_rss"]) for row in found)
             else math.nan,
+            "resumed_jobs": sum(row["attempts"] > 1 for row in found),
+            "unrecorded_jobs": int(sum(row["unrecorded"] for row in found)),
         }
         for rule, found in sorted(by_rule.items())
     ]

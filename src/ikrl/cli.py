@@ -202,6 +202,20 @@ def _resume_files() -> list[str]:
     return [RESUME_FILENAME, progress_path(RESUME_FILENAME).name]
 
 
+def _attempts_ledger(job: str | None) -> Path | None:
+    """Where a workflow training job (``--job``) records its attempts: beside its benchmark file (``ikrl.attempts``)."""
+    from ikrl.attempts import ledger_path
+    from ikrl.paths import TRAINING_BENCHMARKS, ResultFiles
+
+    if not job:
+        return None
+    described = json.loads(job)  # already read by the job's MLflow run, which refuses a malformed one
+    if described.get("rule") not in TRAINING_BENCHMARKS:
+        return None
+    files = ResultFiles(described["config_name"])
+    return ledger_path(files.training_benchmark(described["rule"], **described.get("wildcards", {})))
+
+
 def cmd_train_sac(args: argparse.Namespace, run) -> Path:
     """One seed (``--seed``), or every seed of ``--seeds`` as one population (``ikrl.training_jobs``):
     per seed its own checkpoint, history and MLflow run nested under the job's."""
@@ -229,7 +243,7 @@ def cmd_train_sac(args: argparse.Namespace, run) -> Path:
         config, args.n_joints, seeds, variant=args.variant, outs=outs, histories=histories, run=run,
         env_kwargs=_env_kwargs(args), make_actor=make_actor, checkpoint_interval=args.checkpoint_interval,
         population=args.seeds is not None,  # --seeds, even of one seed: the population trainer
-        learning_curve=curve,
+        learning_curve=curve, attempts_ledger=_attempts_ledger(args.job),
     )[-1]  # fmt: skip
 
 
@@ -415,6 +429,7 @@ def cmd_train_latent(args: argparse.Namespace, run) -> Path:
     return train_latent_job(
         config, args.dataset, seeds, outs=outs, histories=histories, run=run,
         checkpoint_interval=args.checkpoint_interval, population=args.seeds is not None, batching=args.batching,
+        attempts_ledger=_attempts_ledger(args.job),
     )[-1]  # fmt: skip
 
 

@@ -17,6 +17,12 @@ TABLE_6_1 = f"{REPORTS}/table_6_1.csv"
 # results archive carries under analyses/<name>/.
 ANALYSES = ("arm_extension", "myopic_gap")
 ANALYSIS_FILE = r"(?P<variant>\w+)_N(?P<n_joints>\d+)\.csv"
+# The training jobs' benchmark files under results/<config>/benchmarks/, named by the job's wildcards: the rules
+# declare them, a workflow training job keeps the ledger of its attempts beside its own (ikrl.attempts).
+TRAINING_BENCHMARKS = {
+    "train_sac": "train_sac/{variant}_N{n_joints}_seeds{seeds}.tsv",
+    "train_latent": "train_latent/{kind}_{loss}_N{n_joints}_z{latent_dim}.tsv",
+}
 
 
 @dataclass(frozen=True)
@@ -104,3 +110,12 @@ class ResultFiles:
 
     def ccd_runtime(self) -> str:
         return f"{self.root}/solvers/ccd/runtime.csv"
+
+    @property
+    def benchmarks(self) -> str:
+        """Snakemake's ``benchmark:`` files, ``<rule>/<job>.tsv`` (``ikrl.archive.job_times``)."""
+        return f"{self.root}/benchmarks"
+
+    def training_benchmark(self, rule: str, **wildcards) -> str:
+        """A training job's benchmark file (``TRAINING_BENCHMARKS``; its wildcards name it, others are ignored)."""
+        return f"{self.benchmarks}/{TRAINING_BENCHMARKS[rule].format(**wildcards)}"

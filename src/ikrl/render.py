@@ -114,9 +114,22 @@ def cost(folder: Path) -> str:
                  f"{times['cpu_seconds'].sum():,.0f} | |")  # fmt: skip
     lines.append("")
     lines.append(f"{times['cpu_seconds'].sum() / 3600:.2f} CPU-hours in all. A job's wall time includes waiting for a "
-                 "core (two jobs ran at a time); its CPU time does not. Both are its last attempt's (Snakemake's "
-                 "`benchmark:` file): a job resumed after an interruption leaves out the attempts before.")  # fmt: skip
+                 f"core (two jobs ran at a time); its CPU time does not. {_attempts_note(times)}")  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _attempts_note(times: pd.DataFrame) -> str:
+    """What the times count of a job resumed after an interruption (archives before ikrl.attempts: its last attempt)."""
+    if "resumed_jobs" not in times:
+        return ("Both are its last attempt's (Snakemake's `benchmark:` file): a job resumed after an interruption "
+                "leaves out the attempts before.")  # fmt: skip
+    resumed, unrecorded = int(times["resumed_jobs"].sum()), int(times["unrecorded_jobs"].sum())
+    note = (f"Both count every attempt of a job resumed after an interruption ({resumed} of {times['jobs'].sum()} "
+            "jobs), its redone episodes included")  # fmt: skip
+    if unrecorded:
+        return (f"{note}, except the first attempts of {unrecorded} of them, which ran before the ledger of "
+                "attempts: their CPU and wall times are lower bounds.")  # fmt: skip
+    return note + "."
 
 
 def compare_6_1(first: Path, second: Path) -> str:

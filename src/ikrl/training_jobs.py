@@ -21,7 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ikrl import tracking
+from ikrl import attempts, tracking
 from ikrl.histories import latent_history, sac_history
 from ikrl.io import all_or_nothing, remove_partial_files, write_csv
 from ikrl.resume import discard, resume_path
@@ -43,12 +43,14 @@ def train_sac_job(
     checkpoint_interval: int = 0,
     population: bool = True,
     learning_curve=None,
+    attempts_ledger: Path | None = None,
 ) -> list[Path]:
     """Train SAC ``variant`` (its ``SACConfig``: ``config``) at ``n_joints`` for ``seeds``; write seed i's
     checkpoint to ``outs[i]`` and history to ``histories[i]``; return the checkpoints. ``population=False``
     (one seed only) trains with ``train_sac`` in the job's own run, else every seed (one too) is a member
     of one ``PopulationTrainer`` with a run of its own: the workflow's trainer, whatever its seed count.
-    ``learning_curve``: an ``ikrl.sac.learning_curve.LearningCurve`` (grid evaluations in the histories)."""
+    ``learning_curve``: an ``ikrl.sac.learning_curve.LearningCurve`` (grid evaluations in the histories).
+    ``attempts_ledger``: where the job records this attempt's cost (``ikrl.attempts``; None: nowhere)."""
     from ikrl.sac import train_sac
     from ikrl.sac.population import train_population
 
@@ -57,24 +59,25 @@ def train_sac_job(
     common: dict[str, Any] = {"env_kwargs": env_kwargs, "make_actor": make_actor, "resume": resume,
               "checkpoint_interval": checkpoint_interval, "on_resume": report_resume(run),
               "learning_curve": learning_curve}  # fmt: skip
-    if not population:
-        _one_seed(seeds)
-        metrics = tracking.BufferedMetrics(run)
-        try:
-            results = [train_sac(config, n_joints, seeds[0], logger=metrics, **common)]
-        finally:
-            metrics.flush()  # what was learnt before a failure stays visible in MLflow
-        with all_or_nothing([histories[0], outs[0]]):
-            _sac_outputs(results[0], variant, n_joints, histories[0], outs[0], run)
-    else:
-        with tracking.seed_runs(run, seeds) as (children, loggers):
-            results = train_population(config, n_joints, seeds, loggers=loggers, **common)
-            for logger in loggers:
-                logger.flush()
-            with all_or_nothing([*histories, *outs]):  # per job: a failed job leaves no seed's files
-                for result, child, history, out in zip(results, children, histories, outs):
-                    _sac_outputs(result, variant, n_joints, history, out, child)
-        run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].wall_seconds})
+    with attempts.recorded(attempts_ledger, resumed=resume.exists()):
+        if not population:
+            _one_seed(seeds)
+            metrics = tracking.BufferedMetrics(run)
+            try:
+                results = [train_sac(config, n_joints, seeds[0], logger=metrics, **common)]
+            finally:
+                metrics.flush()  # what was learnt before a failure stays visible in MLflow
+            with all_or_nothing([histories[0], outs[0]]):
+                _sac_outputs(results[0], variant, n_joints, histories[0], outs[0], run)
+        else:
+            with tracking.seed_runs(run, seeds) as (children, loggers):
+                results = train_population(config, n_joints, seeds, loggers=loggers, **common)
+                for logger in loggers:
+                    logger.flush()
+                with all_or_nothing([*histories, *outs]):  # per job: a failed job leaves no seed's files
+                    for result, child, history, out in zip(results, children, histories, outs):
+                        _sac_outputs(result, variant, n_joints, history, out, child)
+            run.log_metrics({"population_size": len(seeds), "wall_seconds": results[0].wall_seconds})
     discard(resume)
     return outs
 
@@ -90,11 +93,13 @@ def train_latent_job(
     checkpoint_interval: int = 0,
     population: bool = True,
     batching: str = "stacked",
+    attempts_ledger: Path | None = None,
 ) -> list[Path]:
     """Train the latent model of ``config`` (a ``LatentConfig``) on ``dataset`` for ``seeds``; seed i's
     checkpoints go to ``outs[i]``'s directory, its history to ``histories[i]``; return the best checkpoints.
     ``population`` as for ``train_sac_job``; ``batching`` how a population trains
-    (``ikrl.latent.population``: stacked, or sequential seed after seed)."""
+    (``ikrl.latent.population``: stacked, or sequential seed after seed). ``attempts_ledger`` as for
+    ``train_sac_job``."""
     from ikrl.latent import train_latent
     from ikrl.latent.population import resume_files, train_latent_population
 
@@ -108,37 +113,38 @@ def train_latent_job(
     }
     # per job, not per seed: a failed job leaves no seed's checkpoints or history (the resume states stay)
     written = [*(d / name for d in out_dirs for name in ("best.pt", "last.pt")), *histories]
-    with all_or_nothing(written):
-        if not population:
-            _one_seed(seeds)
-            metrics = tracking.BufferedMetrics(run)
-            try:
-                results = [train_latent(config, dataset, out_dirs[0], seed=seeds[0], logger=metrics, **common)]
-            finally:
-                metrics.flush()
-            _latent_outputs(results[0], config, seeds[0], histories[0], run)
-        else:
-            with tracking.seed_runs(run, seeds) as (children, loggers):
-                results = train_latent_population(
-                    config,
-                    dataset,
-                    out_dirs,
-                    seeds=seeds,
-                    loggers=loggers,
-                    batching=batching,
-                    **{**common, "on_resume": [report_resume(child, job_run=run) for child in children]},
-                )
-                for logger in loggers:
-                    logger.flush()
-                for seed, result, child, history in zip(seeds, results, children, histories):
-                    _latent_outputs(result, config, seed, history, child)
-        # a stacked population's results share one clock; a sequential one's each time their own seed
-        seconds = [r.elapsed_seconds for r in results]
-        run.log_metrics({"population_size": len(seeds),
-                         "wall_seconds": sum(seconds) if batching == "sequential" else seconds[0]})  # fmt: skip
-    for state in resume_files(resume, out_dirs, batching if population else "stacked"):
-        if state is not None:  # never here: the job always has a resume path
-            discard(state)
+    states = [state for state in resume_files(resume, out_dirs, batching if population else "stacked") if state]
+    with attempts.recorded(attempts_ledger, resumed=any(state.exists() for state in states)):
+        with all_or_nothing(written):
+            if not population:
+                _one_seed(seeds)
+                metrics = tracking.BufferedMetrics(run)
+                try:
+                    results = [train_latent(config, dataset, out_dirs[0], seed=seeds[0], logger=metrics, **common)]
+                finally:
+                    metrics.flush()
+                _latent_outputs(results[0], config, seeds[0], histories[0], run)
+            else:
+                with tracking.seed_runs(run, seeds) as (children, loggers):
+                    results = train_latent_population(
+                        config,
+                        dataset,
+                        out_dirs,
+                        seeds=seeds,
+                        loggers=loggers,
+                        batching=batching,
+                        **{**common, "on_resume": [report_resume(child, job_run=run) for child in children]},
+                    )
+                    for logger in loggers:
+                        logger.flush()
+                    for seed, result, child, history in zip(seeds, results, children, histories):
+                        _latent_outputs(result, config, seed, history, child)
+            # a stacked population's results share one clock; a sequential one's each time their own seed
+            seconds = [r.elapsed_seconds for r in results]
+            run.log_metrics({"population_size": len(seeds),
+                             "wall_seconds": sum(seconds) if batching == "sequential" else seconds[0]})  # fmt: skip
+    for state in states:
+        discard(state)
     return [Path(result.best_checkpoint) for result in results]
 
 

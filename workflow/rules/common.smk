@@ -20,7 +20,7 @@ PROJECT_ROOT = str(Path.cwd())
 FILES = paths.ResultFiles(CONFIG_NAME)
 RESULTS = FILES.root
 LOGS = f"logs/{CONFIG_NAME}"
-BENCH = f"{RESULTS}/benchmarks"
+BENCH = FILES.benchmarks
 
 SOLVERS = list(SOLVER_REGISTRY)  # ikrl.solvers
 # Every SAC variant (src/ikrl/variants.py); a config trains the ones in `sac.variants`.

@@ -44,7 +44,9 @@ rule train_latent:
     log:
         f"{LOGS}/train_latent/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}.log",
     benchmark:
-        f"{BENCH}/train_latent/{{kind}}_{{loss}}_N{{n_joints}}_z{{latent_dim}}.tsv"
+        FILES.training_benchmark(
+            "train_latent", kind="{kind}", loss="{loss}", n_joints="{n_joints}", latent_dim="{latent_dim}"
+        )
     wildcard_constraints:
         kind="vae|supervised",
         loss="distance|imitation",

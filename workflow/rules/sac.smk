@@ -22,7 +22,7 @@ for index, seeds in enumerate(sac_seed_groups()):
         log:
             f"{LOGS}/train_sac/{{variant}}_N{{n_joints}}_seeds{tag}.log",
         benchmark:
-            f"{BENCH}/train_sac/{{variant}}_N{{n_joints}}_seeds{tag}.tsv"
+            FILES.training_benchmark("train_sac", variant="{variant}", n_joints="{n_joints}", seeds=tag)
         wildcard_constraints:
             variant="|".join(SAC_VARIANTS),
         group:
