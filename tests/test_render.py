@@ -269,6 +269,19 @@ def test_a_run_json_without_what_the_cost_block_shows_is_named(tmp_path):
         render.render_pages([page], root=tmp_path, check=True)
 
 
+def test_the_cost_block_says_what_a_resumed_jobs_times_count(tmp_path):
+    folder = write_archive(tmp_path / "results" / "a", {("baseline", 2): [0.9, 0.8, 0.7]})
+    assert "Both are its last attempt's" in render.cost(folder)  # an archive from before the ledger of attempts
+    times = pd.read_csv(folder / archive.JOB_TIMES).assign(resumed_jobs=1, unrecorded_jobs=0)
+    times.to_csv(folder / archive.JOB_TIMES, index=False)
+    assert "count every attempt of a job resumed after an interruption (1 of 2 jobs)" in render.cost(folder)
+    assert "lower bounds" not in render.cost(folder)
+    times.assign(unrecorded_jobs=1).to_csv(folder / archive.JOB_TIMES, index=False)
+    assert "1 of them resumed from attempts that kept no ledger, so their times are lower bounds." in render.cost(
+        folder
+    )
+
+
 def test_a_page_that_does_not_exist_is_named(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert cli.main(["render-docs", "--check", "nowhere.md"]) == 2

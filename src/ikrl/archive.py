@@ -142,8 +142,11 @@ def job_times_markdown(table: pd.DataFrame) -> str:
                      f"{row.cpu_seconds:.0f} | {rss} |")  # fmt: skip
     lines.append(f"| **all** | {table['jobs'].sum()} | | | {table['cpu_seconds'].sum():.0f} | |")
     lines.append("")
+    resumed, unrecorded = table["resumed_jobs"].sum(), table["unrecorded_jobs"].sum()
+    counted = f", every attempt of the {resumed} jobs resumed after an interruption counted" if resumed else ""
+    lower = f" ({unrecorded} of them from attempts that kept no ledger: lower bounds)" if unrecorded else ""
     lines.append(f"{table['jobs'].sum()} jobs, {table['wall_seconds'].sum():,.0f} job-seconds, "
-                 f"{table['cpu_seconds'].sum():,.0f} CPU-seconds in total.")  # fmt: skip
+                 f"{table['cpu_seconds'].sum():,.0f} CPU-seconds in total{counted}{lower}.")  # fmt: skip
     return "\n".join(lines)
 
 

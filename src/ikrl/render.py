@@ -127,8 +127,8 @@ def _attempts_note(times: pd.DataFrame) -> str:
     note = (f"Both count every attempt of a job resumed after an interruption ({resumed} of {times['jobs'].sum()} "
             "jobs), its redone episodes included")  # fmt: skip
     if unrecorded:
-        return (f"{note}, except the first attempts of {unrecorded} of them, which ran before the ledger of "
-                "attempts: their CPU and wall times are lower bounds.")  # fmt: skip
+        return (f"{note}; {unrecorded} of them resumed from attempts that kept no ledger, so their times are lower "
+                "bounds.")  # fmt: skip
     return note + "."
 
 
