@@ -490,8 +490,9 @@ def at_n(n_joints: str, reference: str, *folders: Path) -> str:
         cpu = rows.drop_duplicates("population_seeds")["train_cpu_seconds"].sum() / 3600
         lines.append(f"| `{name}` | `{variant}` | {len(rows)} | {ratio.mean():.2f} ± {ratio.std(ddof=1):.2f} | "
                      f"{ratio.min():.2f}-{ratio.max():.2f} | {difference} | {_budget(rows)} | {_number(cpu, 2)} |")  # fmt: skip
-    lines += ["", f"Solved ratio at N = {n}, Table 6.1's protocol. CPU-hours: the training jobs' `benchmark:` files, "
-              "the last attempt of a job resumed after an interruption."]  # fmt: skip
+    lines += ["", f"Solved ratio at N = {n}, Table 6.1's protocol. CPU-hours: the training job's `benchmark:` file "
+              "and, for a job resumed after an interruption, the earlier attempts its ledger recorded "
+              "([faults](../faults.md); an archive from before the ledger: the last attempt only)."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
