@@ -288,6 +288,29 @@ def test_a_page_that_does_not_exist_is_named(tmp_path, monkeypatch, capsys):
     assert capsys.readouterr().err == "ikrl render-docs: error: page nowhere.md: No such file or directory\n"
 
 
+def test_by_n_takes_each_cell_from_the_first_archive_that_has_it_beside_the_thesis(tmp_path):
+    """``by-n VARIANT,... FOLDER...``: a row per variant over the Ns, each cell from the first archive listed that
+    has it (named with its budget), under the thesis's row of the variants."""
+    first = write_archive(
+        tmp_path / "results" / "first", {("baseline", 2): [0.5, 0.7], ("baseline_her", 5): [0.9, 0.9]}
+    )
+    second = write_archive(tmp_path / "results" / "second", {("baseline", 2): [0.1, 0.1], ("baseline", 20): [0.2, 0.4]})
+    for folder in (first, second):
+        runs = pd.read_csv(folder / archive.PER_SEED).assign(episodes=5000, env_steps=range(4))
+        runs.to_csv(folder / archive.PER_SEED, index=False)
+    body = render.render_block("by-n baseline,baseline_her results/first results/second", tmp_path)
+    lines = body.splitlines()
+    assert lines[0] == "| variant | N = 2 | N = 5 | N = 10 | N = 15 | N = 20 | archive (budget): N |"
+    assert lines[2] == "| thesis, `baseline` (one seed) | 0.73 | 0.83 | 0.57 | 0.42 | 0.30 | the thesis's Table 6.1 |"
+    assert lines[3].startswith("| `baseline` | 0.60 [") and " | – | – | – | 0.30 [" in lines[3]
+    assert lines[3].endswith("(2) | `first` (5,000 episodes): 2; `second` (5,000 episodes): 20 |")
+    assert lines[4].startswith("| `baseline_her` | – | 0.90 [0.90, 0.90] (2) | – |")
+    with pytest.raises(ValueError, match=r"unknown: nobody$"):
+        render.render_block("by-n baseline,nobody results/first", tmp_path)
+    with pytest.raises(ValueError, match=r"has a cell of latent_4$"):
+        render.render_block("by-n latent_4 results/first results/second", tmp_path)
+
+
 def test_the_cells_at_one_n_compare_every_archive_with_the_reference_at_their_cost(tmp_path):
     """``at-n N VARIANT FOLDER...``: each archive's policies at N, the difference from the first folder's VARIANT
     with its Welch interval and verdict, the budget and the CPU-hours of the population jobs."""

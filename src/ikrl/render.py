@@ -496,9 +496,61 @@ def at_n(n_joints: str, reference: str, *folders: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def by_n(variants: str, *folders: Path) -> str:
+    """Each listed variant's solved ratio at every N (``by-n VARIANT,VARIANT... FOLDER...``), beside the thesis's
+    value of the Table 6.1 row it acts as (``ikrl.variants.thesis_row``): per N the cell of the first archive listed
+    that has it, with its interval and seeds, and per row which archive each N comes from at what budget. An
+    overlay may train a variant under its own name with other settings, so the archive is named with the cell."""
+    from ikrl.archive import read_run_info
+    from ikrl.tables import THESIS_TABLE_6_1
+    from ikrl.variants import POLICY_VARIANTS, thesis_row
+
+    names = [name for name in variants.split(",") if name]
+    if unknown := [name for name in names if name not in POLICY_VARIANTS]:
+        raise ValueError(f"block kind 'by-n' takes SAC variants, comma-separated; unknown: {', '.join(unknown)}")
+    if not names or not folders:
+        raise ValueError(
+            f"block kind 'by-n' takes a comma-separated list of variants and archive folders, got {variants!r}"
+        )
+    cells: dict[tuple[str, int], tuple[str, pd.Series, pd.DataFrame]] = {}
+    for folder in folders:
+        config = read_run_info(folder)["config_name"]
+        table, runs = _read(folder, "table_6_1.csv"), _read(folder, "per_seed.csv")
+        for _, cell in table[table["variant"].isin(names)].iterrows():
+            key = (cell["variant"], int(cell["n_joints"]))
+            if key not in cells:
+                seeds = runs[(runs["variant"] == key[0]) & (runs["n_joints"] == key[1])]
+                cells[key] = (config, cell, seeds)
+    if missing := [name for name in names if not any(variant == name for variant, _ in cells)]:
+        raise ValueError(f"no archive of {', '.join(map(str, folders))} has a cell of {', '.join(missing)}")
+    rows = list(dict.fromkeys(thesis_row(name) for name in names))
+    ns = sorted({n for _, n in cells} | {n for row, n in THESIS_TABLE_6_1 if row in rows})
+    lines = ["| variant | " + " | ".join(f"N = {n}" for n in ns) + " | archive (budget): N |",
+             "|---|" + "---|" * (len(ns) + 1)]  # fmt: skip
+    for row in rows:
+        values = [f"{THESIS_TABLE_6_1[(row, n)][0]:.2f}" if (row, n) in THESIS_TABLE_6_1 else "–" for n in ns]
+        lines.append(f"| thesis, `{row}` (one seed) | " + " | ".join(values) + " | the thesis's Table 6.1 |")
+    for name in names:
+        values, sources = [], {}
+        for n in ns:
+            if (name, n) not in cells:
+                values.append("–")
+                continue
+            config, cell, seeds = cells[(name, n)]
+            values.append(f"{cell['solved_ratio_mean']:.2f} [{_number(cell['solved_ratio_ci_low'])}, "
+                          f"{_number(cell['solved_ratio_ci_high'])}] ({int(cell['n_seeds'])})")  # fmt: skip
+            sources.setdefault((config, _budget(seeds)), []).append(str(n))
+        where = "; ".join(f"`{config}` ({budget}): {', '.join(found)}" for (config, budget), found in sources.items())
+        lines.append(f"| `{name}` | " + " | ".join(values) + f" | {where} |")
+    lines += ["", "Solved ratio, Table 6.1's protocol: mean [95 % bootstrap interval] (seeds); `–`: not in the "
+              "archives given. Each cell from the first archive listed that has it."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 RENDERERS: dict[str, Callable[..., str]] = {
     "headline": headline,
     "at-n": at_n,
+    "by-n": by_n,
     "status": status,
     "table-6-1": table_6_1,
     "table-5-1": table_5_1,
@@ -511,10 +563,10 @@ RENDERERS: dict[str, Callable[..., str]] = {
     "myopic-gap": myopic_gap,
     "arm-extension": arm_extension,
 }
-
+# Kinds whose first words are no folders: at-n's N and reference variant, by-n's variants.
 
 # Kinds whose first words are no folders: at-n's N and reference variant.
-LEADING_WORDS = {"at-n": 2}
+LEADING_WORDS = {"at-n": 2, "by-n": 1}
 
 
 def render_block(spec: str, root: Path) -> str:
