@@ -7,28 +7,30 @@ pose, 400 steps, success at distance <= epsilon) on the K x K polar grid, the ar
 Adam over the action from several random starts, the best kept). If it solves a target, a myopic critic's
 objective does not stand in the way there: a gamma-0 agent that misses it has not learned its own optimum.
 
-    python analyses/myopic_optimum.py [--n-joints 5 10 15 20] [--grid-size 17] [--starts 16] [--out FILE.json]
+    python analyses/myopic_optimum.py [--n-joints 5 10 15 20] [--grid-size 17] [--starts 16] [--out FILE.csv]
 
 Prints, per N, the solved ratio over the grid and by the target's distance from the base (quarters of the reach),
 the mean steps to success, and the end effector's radius (fraction of the reach) after 1, 2, 3, 5 steps on the
-outer quarter's targets; writes the same as JSON (default analyses/results/myopic_optimum.json, not committed).
+outer quarter's targets. ``--out`` (one N) writes the same as a CSV row with the seed and the settings it ran with:
+rule ``myopic_optimum`` (workflow/rules/analyses.smk) writes it for each N where a config trains a gamma-0 agent,
+and the results archive carries it (render block ``myopic-optimum``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import torch
 
 from ikrl.evaluate import PolarGrid
+from ikrl.io import write_csv
 from ikrl.kinematics import forward_kinematics, reach, segment_lengths
 
-ROOT = Path(__file__).resolve().parents[1]
 TRACE_STEPS = (1, 2, 3, 5)
 STARTS, ITERATIONS = 16, 150  # the argmax: random starting actions (besides a = 0) and Adam steps per env step
 
@@ -90,6 +92,16 @@ def roll_out(n_joints: int, grid_size: int, epsilon: float, n_time_steps: int, s
     }
 
 
+def csv_row(result: dict) -> dict:
+    """One N's result as flat columns: the solved ratio over the grid and per quarter of the reach (``solved_q1``:
+    the nearest), the closest distance, the steps to success, the outer quarter's radius after each traced step."""
+    row = {"solved": result["solved_ratio"], "closest": result["mean_closest_distance"],
+           "mean_steps": result["mean_steps_to_success"], "max_steps": result["max_steps_to_success"]}  # fmt: skip
+    row.update({f"solved_q{k + 1}": v for k, v in enumerate(result["solved_ratio_by_quarter"])})
+    row.update({f"outer_r_after_{step}": v for step, v in result["outer_quarter_radius_fraction_after_steps"].items()})
+    return row
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--n-joints", type=int, nargs="+", default=[5, 10, 15, 20])
@@ -99,23 +111,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--starts", type=int, default=STARTS, help="random starting actions of the argmax per step")
     parser.add_argument("--iterations", type=int, default=ITERATIONS, help="Adam steps of the argmax per env step")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=ROOT / "analyses/results/myopic_optimum.json")
+    parser.add_argument("--out", type=Path, help="write the numbers as a CSV row (one --n-joints)")
     args = parser.parse_args(argv)
+    if args.out is not None and len(args.n_joints) != 1:
+        parser.error(f"--out writes one N's row; got --n-joints {' '.join(map(str, args.n_joints))}")
     torch.set_num_threads(1)
-    results = []
     for n in args.n_joints:
         start = time.perf_counter()
         result = roll_out(n, args.grid_size, args.epsilon, args.n_time_steps, args.starts, args.iterations, args.seed)
-        result["seconds"] = time.perf_counter() - start
-        results.append(result)
         quarters = " / ".join(f"{v:.2f}" for v in result["solved_ratio_by_quarter"])
         trace = " / ".join(f"{v:.2f}" for v in result["outer_quarter_radius_fraction_after_steps"].values())
         print(f"N = {n}: solved {result['solved_ratio']:.2f} (by quarter of the reach {quarters}), closest "
               f"{result['mean_closest_distance']:.3f}, steps to success mean {result['mean_steps_to_success']} max "
               f"{result['max_steps_to_success']}; outer quarter's radius after {TRACE_STEPS} steps {trace} "
-              f"({result['seconds']:.0f} s)", flush=True)  # fmt: skip
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results}, indent=2))
+              f"({time.perf_counter() - start:.0f} s)", flush=True)  # fmt: skip
+    if args.out is not None:
+        settings = {key: getattr(args, key) for key in ("grid_size", "epsilon", "n_time_steps", "starts", "iterations")}
+        write_csv(pd.DataFrame([{"seed": args.seed, **csv_row(result), **settings}]), args.out)
     return 0
 
 

@@ -11,29 +11,31 @@ of those states per env step of all arms. Then it evaluates the actor on the 17 
 If this actor solves the grid where SAC's does not (`baseline_her_gamma0`, the same actor and objective with a
 learned critic), the learned critic is what limits SAC there, not the actor network or the myopic objective.
 
-    python analyses/perfect_critic.py [--n-joints 10 20] [--updates 100000] [--seeds 0] [--out FILE.json]
+    python analyses/perfect_critic.py [--n-joints 10 20] [--updates 100000] [--seeds 0] [--out FILE.csv]
 
 Prints, per N and seed, the grid's solved ratio (overall and by quarter of the reach), the mean closest distance
-and the share of training episodes solved; writes the same as JSON (default analyses/results/perfect_critic.json,
-not committed). It builds SAC's actor from ``ikrl.sac.policies`` (``GaussianActor``, ``DeterministicPolicy``).
+and the share of training episodes solved. ``--out`` (one N) writes them as CSV, a row per seed with the settings
+it ran with: rule ``perfect_critic`` (workflow/rules/analyses.smk) writes it for each N where a config trains a
+gamma-0 agent on Alg. 1's schedule, with that config's actor and budget (``ikrl.grid.perfect_critic_settings``),
+and the results archive carries it (render block ``perfect-critic``). It builds SAC's actor from
+``ikrl.sac.policies`` (``GaussianActor``, ``DeterministicPolicy``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import torch
 
 from ikrl.evaluate import PolarGrid, evaluate_policy
+from ikrl.io import write_csv
 from ikrl.kinematics import forward_kinematics, reach, segment_lengths
 from ikrl.sac.policies import DeterministicPolicy, GaussianActor
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def observation(targets: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
@@ -41,10 +43,11 @@ def observation(targets: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
     return torch.cat((targets, forward_kinematics(q), q), dim=-1).float()
 
 
-def train(n_joints: int, updates: int, arms: int, batch_size: int, episode_length: int, lr: float, seed: int):
+def train(n_joints: int, updates: int, arms: int, batch_size: int, episode_length: int, lr: float, seed: int,
+          hidden: tuple[int, ...] = (128, 128)):  # fmt: skip
     generator = torch.Generator().manual_seed(seed)
     torch.manual_seed(seed)
-    actor = GaussianActor(4 + n_joints, n_joints)
+    actor = GaussianActor(4 + n_joints, n_joints, hidden=hidden)
     optimizer = torch.optim.Adam(actor.parameters(), lr=lr)
     max_radius = float(reach(segment_lengths(n_joints, 1.0)))
 
@@ -87,32 +90,39 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episode-length", type=int, default=100)
     parser.add_argument("--grid-size", type=int, default=17)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "analyses/results/perfect_critic.json")
+    parser.add_argument("--actor-hidden", type=int, nargs="+", default=[128, 128], help="Table 9.3's actor widths")
+    parser.add_argument("--epsilon", type=float, default=0.1, help="the grid's success radius (Table 9.1)")
+    parser.add_argument("--n-time-steps", type=int, default=400, help="the grid's episode length (Table 9.1)")
+    parser.add_argument("--out", type=Path, help="write a row per seed as CSV (one --n-joints)")
     args = parser.parse_args(argv)
+    if args.out is not None and len(args.n_joints) != 1:
+        parser.error(f"--out writes one N's rows; got --n-joints {' '.join(map(str, args.n_joints))}")
     torch.set_num_threads(1)
-    results = []
+    rows = []
     for n in args.n_joints:
         for seed in args.seeds:
             start = time.perf_counter()
             actor, train_success = train(n, args.updates, args.arms, args.batch_size, args.episode_length, args.lr,
-                                         seed)  # fmt: skip
-            evaluation = evaluate_policy(DeterministicPolicy(actor.eval()), n, grid_size=args.grid_size)
+                                         seed, tuple(args.actor_hidden))  # fmt: skip
+            evaluation = evaluate_policy(DeterministicPolicy(actor.eval()), n, grid_size=args.grid_size,
+                                         epsilon=args.epsilon, n_time_steps=args.n_time_steps)  # fmt: skip
             radius = np.linalg.norm(PolarGrid.cell_centres(n, args.grid_size).targets, axis=1) / n
             quarter = np.minimum((radius * 4).astype(int), 3)
             by_quarter = [float(evaluation.solved[quarter == k].mean()) for k in range(4)]
-            result = {"n_joints": n, "seed": seed, "solved_ratio": float(evaluation.solved.mean()),
-                      "solved_ratio_by_quarter": by_quarter, "min_distance": float(evaluation.min_distance.mean()),
-                      "training_success": train_success, "seconds": time.perf_counter() - start}  # fmt: skip
-            results.append(result)
+            solved, closest = float(evaluation.solved.mean()), float(evaluation.min_distance.mean())
+            rows.append({"seed": seed, "solved": solved, **{f"solved_q{k + 1}": v for k, v in enumerate(by_quarter)},
+                         "closest": closest, "training_success": train_success, "updates": args.updates,
+                         "batch_size": args.batch_size, "lr": args.lr,
+                         "actor_hidden": "-".join(map(str, args.actor_hidden))})  # fmt: skip
             print(
-                f"N = {n} seed {seed}: grid solved {result['solved_ratio']:.2f} (by quarter of the reach "
+                f"N = {n} seed {seed}: grid solved {solved:.2f} (by quarter of the reach "
                 + " / ".join(f"{v:.2f}" for v in by_quarter)
-                + f"), closest {result['min_distance']:.3f}; "
-                f"training episodes solved {train_success:.2f}; {result['seconds']:.0f} s",
+                + f"), closest {closest:.3f}; "
+                f"training episodes solved {train_success:.2f}; {time.perf_counter() - start:.0f} s",
                 flush=True,
             )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results}, indent=2))
+    if args.out is not None:
+        write_csv(pd.DataFrame(rows), args.out)
     return 0
 
 

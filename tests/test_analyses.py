@@ -99,25 +99,38 @@ def test_the_far_target_analyses_refuse_a_policy_of_another_arm(tmp_path, capsys
 
 
 def test_myopic_optimum_solves_a_short_arm_and_writes_its_numbers(tmp_path, capsys):
-    out = tmp_path / "optimum.json"
+    out = tmp_path / "N2.csv"
     argv = ["--n-joints", "2", "--grid-size", "5", "--n-time-steps", "3", "--starts", "2", "--iterations", "30",
             "--out", str(out)]  # fmt: skip
     assert analysis("myopic_optimum").main(argv) == 0
     assert capsys.readouterr().out.startswith("N = 2: solved ")
-    (result,) = json.loads(out.read_text())["results"]
-    assert result["n_joints"] == 2 and len(result["solved_ratio_by_quarter"]) == 4
-    assert result["solved_ratio"] > 0.5  # one step of at most 1 rad a joint reaches most of a 2-joint arm's grid
+    (row,) = pd.read_csv(out).to_dict("records")
+    assert row["seed"] == 0 and (row["grid_size"], row["n_time_steps"], row["starts"], row["iterations"]) == (
+        5,
+        3,
+        2,
+        30,
+    )
+    assert row["solved"] > 0.5  # one step of at most 1 rad a joint reaches most of a 2-joint arm's grid
+    assert all(0 <= row[f"solved_q{k}"] <= 1 for k in range(1, 5)) and row["mean_steps"] <= row["max_steps"] <= 3
+    with pytest.raises(SystemExit):  # a file holds one N's numbers
+        analysis("myopic_optimum").main(["--n-joints", "2", "5", "--out", str(out)])
+    assert "--out writes one N's row" in capsys.readouterr().err
 
 
-def test_perfect_critic_trains_and_evaluates_each_n_and_seed(tmp_path, capsys):
-    out = tmp_path / "perfect.json"
+def test_perfect_critic_trains_and_evaluates_each_seed(tmp_path, capsys):
+    out = tmp_path / "N2.csv"
     argv = ["--n-joints", "2", "--seeds", "0", "1", "--updates", "3", "--arms", "4", "--batch-size", "4",
-            "--grid-size", "5", "--out", str(out)]  # fmt: skip
+            "--actor-hidden", "8", "--grid-size", "5", "--n-time-steps", "5", "--out", str(out)]  # fmt: skip
     assert analysis("perfect_critic").main(argv) == 0
     assert [line.split(":")[0] for line in capsys.readouterr().out.splitlines()] == ["N = 2 seed 0", "N = 2 seed 1"]
-    results = json.loads(out.read_text())["results"]
-    assert [(r["n_joints"], r["seed"]) for r in results] == [(2, 0), (2, 1)]
-    assert all(0 <= r["solved_ratio"] <= 1 and len(r["solved_ratio_by_quarter"]) == 4 for r in results)
+    rows = pd.read_csv(out)
+    assert (
+        rows["seed"].tolist() == [0, 1]
+        and (rows["updates"] == 3).all()
+        and (rows["actor_hidden"].astype(str) == "8").all()
+    )
+    assert rows[["solved", "solved_q1", "solved_q4", "training_success"]].apply(lambda c: c.between(0, 1)).all().all()
 
 
 @pytest.mark.parametrize("scoring", [["--targets", "4"], ["--grid-size", "2"]], ids=["targets", "grid"])
@@ -162,17 +175,22 @@ def test_the_analysis_rules_run_the_scripts_on_a_configs_policies(run_dir, tmp_p
     config = yaml.safe_load((project / "config/smoke.yaml").read_text())
     config["name"] = "tiny"
     config["sac"].update(variants=["baseline_gamma0"], n_joints=[N_JOINTS], seeds=list(SEEDS))
+    config["sac"]["hyperparameters"].update(schedule="episode", train_iterations=2)  # perfect_critic: 8 updates
     (project / "config/tiny.yaml").write_text(yaml.safe_dump(config))
     shutil.copytree(run_dir, project / "results/tiny/sac/baseline_gamma0")  # as train_sac leaves them
     dry = snakemake(project, "-n", "-p", "analyses", "--configfile", "config/tiny.yaml")
     assert dry.returncode == 0, dry.stderr[-3000:]
     commands = [line.split("Shell command: ", 1)[1] for line in dry.stdout.splitlines() if "python analyses/" in line]
-    assert sorted(shlex.split(c)[1] for c in commands) == ["analyses/arm_extension.py", "analyses/myopic_gap.py"]
-    # the policies are where train_sac leaves them: the two analyses are all that runs
+    scripts = ["arm_extension", "myopic_gap", "myopic_optimum", "perfect_critic"]
+    assert sorted(shlex.split(c)[1] for c in commands) == [f"analyses/{name}.py" for name in scripts]
+    # the policies are where train_sac leaves them: the four analyses are all that runs
     stats = dry.stdout.split("Job stats:", 1)[1].split("total", 1)[0]
-    assert re.findall(r"^(\w+) +\d+$", stats, flags=re.M) == ["arm_extension", "myopic_gap", "analyses"]
+    assert sorted(re.findall(r"^(\w+) +\d+$", stats, flags=re.M)) == sorted([*scripts, "analyses"])
+    (critic,) = [c for c in commands if "perfect_critic" in c]  # the config's actor and budget: 4 episodes x 2
+    assert "--updates 8 --batch-size" in critic and f"--seeds {' '.join(map(str, SEEDS))}" in critic
     monkeypatch.chdir(project)
-    shorter = {"myopic_gap": ["--steps", "2", "--starts", "2", "--iterations", "3"]}  # its argmax at full size: s
+    shorter = {"myopic_gap": ["--steps", "2", "--starts", "2", "--iterations", "3"],  # its argmax at full size: s
+               "myopic_optimum": ["--starts", "2", "--iterations", "3"]}  # fmt: skip
     for command in commands:
         argv = shlex.split(command.split(" > ", 1)[0])  # the job's own stdout goes to its log
         name = Path(argv[1]).stem
@@ -180,3 +198,7 @@ def test_the_analysis_rules_run_the_scripts_on_a_configs_policies(run_dir, tmp_p
     for name in ("arm_extension", "myopic_gap"):
         rows = pd.read_csv(project / f"reports/tiny/analyses/{name}/baseline_gamma0_N{N_JOINTS}.csv")
         assert rows["seed"].tolist() == list(SEEDS)
+    assert pd.read_csv(project / f"reports/tiny/analyses/perfect_critic/N{N_JOINTS}.csv")["seed"].tolist() == list(
+        SEEDS
+    )
+    assert pd.read_csv(project / f"reports/tiny/analyses/myopic_optimum/N{N_JOINTS}.csv")["seed"].tolist() == [0]

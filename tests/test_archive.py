@@ -64,10 +64,11 @@ def test_publish_writes_the_archive_of_the_run(smoke_run):
     assert figures == {Path(path).name for path in figure_catalogue.published_figures(settings)}
     # the analyses of its policies (rule analyses), as the reports have them
     analyses = sorted(path.relative_to(folder / archive.ANALYSES_FOLDER) for path in folder.glob("analyses/*/*.csv"))
-    assert analyses == sorted(Path(name, f"{v}_N{n}.csv") for name, v, n in grid.analysis_cells(settings))
     reports = ReportFiles(settings["name"])
-    for name, v, n in grid.analysis_cells(settings):
-        assert (folder / archive.ANALYSES_FOLDER / name / f"{v}_N{n}.csv").read_bytes() == (
+    cells = grid.analysis_cells(settings)
+    assert analyses == sorted(Path(name, Path(reports.analysis(name, v, n)).name) for name, v, n in cells)
+    for name, v, n in cells:
+        assert (folder / archive.ANALYSES_FOLDER / name / Path(reports.analysis(name, v, n)).name).read_bytes() == (
             project / reports.analysis(name, v, n)
         ).read_bytes()
     extension = archive.read_analysis(folder, "arm_extension")

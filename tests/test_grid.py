@@ -68,6 +68,18 @@ def test_analysis_cells_are_every_sac_cell_and_the_myopic_ones_on_the_arm_they_m
     assert grid.analysis_cells({**config, "evaluation": {"grid_size": 1}}) == []
 
 
+def test_the_perfect_critic_trains_the_configs_actor_with_its_budget_on_alg_1s_schedule_only():
+    thesis = yaml.safe_load((ROOT / "config/thesis.yaml").read_text())
+    assert grid.perfect_critic_settings(thesis, 20) == {"updates": 100_000, "batch_size": 32, "lr": 5e-4,
+                                                        "actor_hidden": [128, 128], "seeds": list(range(10))}  # fmt: skip
+    assert grid.perfect_critic_settings(yaml.safe_load((ROOT / "config/config.yaml").read_text()), 10) is None
+    # the task's analyses at each N of a gamma-0 cell: the myopic optimum everywhere, the perfect critic on Alg. 1's
+    gamma0 = {**thesis, "sac": {**thesis["sac"], "variants": ["baseline", "baseline_gamma0"], "n_joints": [5, 10],
+                                 "n_joints_by_variant": {"baseline_gamma0": [10]}}}  # fmt: skip
+    task = [(name, n) for name, variant, n in grid.analysis_cells(gamma0) if variant is None]
+    assert task == [("myopic_optimum", 10), ("perfect_critic", 10)]
+
+
 def test_sac_seed_groups_split_seeds_per_job_in_order():
     config = {"sac": {"variants": ["baseline"], "n_joints": [2, 5], "seeds": [4, 0, 1, 2, 3]}}
     assert grid.sac_seed_groups(config) == [[4, 0, 1, 2, 3]]  # default: all seeds in one job

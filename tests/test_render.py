@@ -269,6 +269,35 @@ def test_a_run_json_without_what_the_cost_block_shows_is_named(tmp_path):
         render.render_pages([page], root=tmp_path, check=True)
 
 
+def test_the_task_analyses_render_per_n_and_their_files_name_no_variant(tmp_path):
+    """myopic-optimum and perfect-critic: a file per N (``N<n>.csv``) of the analyses of the task, each column's mean
+    ± std over the seeds, the settings they ran with in the note; a file named as a policy's is refused."""
+    folder = write_archive(tmp_path / "results" / "a", {("baseline", 20): [0.5, 0.6]})
+    optimum, critic = (folder / archive.ANALYSES_FOLDER / name for name in ("myopic_optimum", "perfect_critic"))
+    optimum.mkdir(parents=True)
+    critic.mkdir()
+    pd.DataFrame([{"seed": 0, "solved": 1.0, "closest": 0.03, "mean_steps": 2.1, "max_steps": 4, "solved_q1": 1.0,
+                   "solved_q4": 1.0, "outer_r_after_1": 0.8, "outer_r_after_2": 0.86, "outer_r_after_3": 0.88,
+                   "grid_size": 17, "epsilon": 0.1, "n_time_steps": 400, "starts": 16, "iterations": 150}]
+                 ).to_csv(optimum / "N20.csv", index=False)  # fmt: skip
+    pd.DataFrame([{"seed": s, "solved": v, "solved_q4": v - 0.02, "closest": 0.05, "training_success": 0.9,
+                   "updates": 100000, "batch_size": 32, "lr": 5e-4, "actor_hidden": "128-128"}
+                  for s, v in ((0, 0.99), (1, 1.0))]).to_csv(critic / "N20.csv", index=False)  # fmt: skip
+    text = render.render_block("myopic-optimum results/a", tmp_path)
+    assert text.startswith("| N | seeds | solved | outer quarter solved |")
+    assert "| 20 | 1 | 1.00 | 1.00 | 0.03 | 2.10 | 4.00 | 0.80 | 0.86 | 0.88 |" in text
+    assert "from 16 random starting actions and a = 0, 150 steps each" in text and "17 × 17 grid" in text
+    text = render.render_block("perfect-critic results/a", tmp_path)
+    assert "| 20 | 2 | 0.99 ± 0.01 | 0.97 ± 0.01 | 0.05 | 0.90 |" in text
+    assert "([128, 128])" in text and "100,000 updates of batch 32" in text
+    (critic / "N20.csv").rename(critic / "baseline_N20.csv")
+    with pytest.raises(ValueError, match=r"baseline_N20.csv: not an analysis output \(N<n>.csv\)"):
+        render.render_block("perfect-critic results/a", tmp_path)
+    with pytest.raises(ValueError, match=r"<analysis>/N<n>.csv for myopic_optimum, perfect_critic"):
+        archive.analysis_name(critic / "baseline_N20.csv")
+    assert archive.analysis_name(optimum / "N20.csv") == "myopic_optimum"
+
+
 def test_the_cost_block_says_what_a_resumed_jobs_times_count(tmp_path):
     folder = write_archive(tmp_path / "results" / "a", {("baseline", 2): [0.9, 0.8, 0.7]})
     assert "Both are its last attempt's" in render.cost(folder)  # an archive from before the ledger of attempts

@@ -300,6 +300,9 @@ def test_dry_run_of_every_config(tmp_path, config):
     # the on-demand analyses (rule `analyses`, asked for beside the table): one job per (variant, N) and script
     assert counts["arm_extension"] == len(grid.sac_cells(settings))
     assert counts.get("myopic_gap", 0) == len(grid.myopic_cells(settings))
+    task = [(name, n) for name, variant, n in grid.analysis_cells(settings) if variant is None]  # one job per N each
+    assert counts.get("myopic_optimum", 0) == len({n for _, n in grid.myopic_cells(settings)})
+    assert counts.get("perfect_critic", 0) == len([n for name, n in task if name == "perfect_critic"])
 
 
 def test_each_reused_latent_model_comes_from_the_first_listed_table_that_has_it(tmp_path):

@@ -35,7 +35,7 @@ import pandas as pd
 
 from ikrl import kernels
 from ikrl.io import read_table, write_csv
-from ikrl.paths import ANALYSES, ANALYSIS_FILE
+from ikrl.paths import ANALYSES, ANALYSIS_FILE, TASK_ANALYSES
 
 PER_SEED = "per_seed.csv"
 JOB_TIMES = "job_times.csv"
@@ -312,30 +312,39 @@ def latent_runs(checkpoints: Iterable[str | os.PathLike]) -> pd.DataFrame:
 
 
 def analysis_name(path: str | os.PathLike) -> str:
-    """The analysis an output file is of, from its place ``.../<analysis>/<variant>_N<n>.csv``; ValueError naming
-    the file where it is not there."""
+    """The analysis an output file is of, from its place ``.../<analysis>/<variant>_N<n>.csv`` (``.../<analysis>/
+    N<n>.csv`` for an analysis of the task, ``TASK_ANALYSES``); ValueError naming the file where it is not there."""
     path = Path(path)
-    if path.parent.name not in ANALYSES or not re.fullmatch(ANALYSIS_FILE, path.name):
+    match = re.fullmatch(ANALYSIS_FILE, path.name)
+    if (
+        path.parent.name not in ANALYSES
+        or match is None
+        or (match["variant"] is None) != (path.parent.name in TASK_ANALYSES)
+    ):
         raise ValueError(
-            f"{path}: an analysis output is <analysis>/<variant>_N<n>.csv with the analysis one of {', '.join(ANALYSES)}"
+            f"{path}: an analysis output is <analysis>/<variant>_N<n>.csv, or <analysis>/N<n>.csv for "
+            f"{', '.join(TASK_ANALYSES)}, with the analysis one of {', '.join(ANALYSES)}"
         )
     return path.parent.name
 
 
 def read_analysis(folder: str | os.PathLike, name: str) -> pd.DataFrame:
-    """Every file of one analysis in an archive as one table: its rows with ``variant`` and ``n_joints`` first, by
-    variant name and then N as a number (N = 2 before N = 10; empty where the archive has none)."""
+    """Every file of one analysis in an archive as one table: its rows with ``variant`` (of an analysis of the task:
+    none) and ``n_joints`` first, by variant name and then N as a number (N = 2 before N = 10; empty where the
+    archive has none)."""
+    task = name in TASK_ANALYSES
     cells = []
     for path in Path(folder, ANALYSES_FOLDER, name).glob("*.csv"):
         match = re.fullmatch(ANALYSIS_FILE, path.name)
-        if match is None:
-            raise ValueError(f"{path}: not an analysis output (<variant>_N<n>.csv)")
-        cells.append((match["variant"], int(match["n_joints"]), path))
+        if match is None or (match["variant"] is None) != task:
+            raise ValueError(f"{path}: not an analysis output ({'N<n>' if task else '<variant>_N<n>'}.csv)")
+        cells.append((match["variant"] or "", int(match["n_joints"]), path))
     tables = []
     for variant, n_joints, path in sorted(cells):
         table = read_table(path, ("seed",), what=f"{name} analysis")
         table.insert(0, "n_joints", n_joints)
-        table.insert(0, "variant", variant)
+        if not task:
+            table.insert(0, "variant", variant)
         tables.append(table)
     return pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
 

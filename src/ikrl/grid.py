@@ -55,9 +55,10 @@ def myopic_cells(config: Config) -> list[tuple[str, int]]:
     return [(v, n) for v, n in sac_cells(config) if sac_config(v, sac_hyperparameters(config, n)).gamma == 0.0]
 
 
-def analysis_cells(config: Config) -> list[tuple[str, str, int]]:
+def analysis_cells(config: Config) -> list[tuple[str, str | None, int]]:
     """Every (analysis, variant, N) the config's runs support: ``arm_extension`` for every SAC cell,
-    ``myopic_gap`` for the gamma-0 ones; none where the far-target diagnoses do not apply (an arm of other than
+    ``myopic_gap`` for the gamma-0 ones, and at each N of those the task's (variant None): ``myopic_optimum``, and
+    ``perfect_critic`` where the config trains on Alg. 1's schedule (``perfect_critic_settings``); none where the far-target diagnoses do not apply (an arm of other than
     unit segments, which they do not model, or a grid without an outer ring)."""
     from ikrl.env import EnvRules
 
@@ -66,9 +67,24 @@ def analysis_cells(config: Config) -> list[tuple[str, str, int]]:
     grid_size = (config.get("evaluation") or {}).get("grid_size")
     if float(segment_length) != 1.0 or (grid_size is not None and int(grid_size) < 2):
         return []
-    return [("arm_extension", v, n) for v, n in sac_cells(config)] + [
-        ("myopic_gap", v, n) for v, n in myopic_cells(config)
-    ]
+    myopic_ns = sorted({n for _, n in myopic_cells(config)})
+    cells: list[tuple[str, str | None, int]] = [("arm_extension", v, n) for v, n in sac_cells(config)]
+    cells += [("myopic_gap", v, n) for v, n in myopic_cells(config)]
+    cells += [("myopic_optimum", None, n) for n in myopic_ns]
+    return cells + [("perfect_critic", None, n) for n in myopic_ns if perfect_critic_settings(config, n) is not None]
+
+
+def perfect_critic_settings(config: Config, n_joints: int) -> dict[str, Any] | None:
+    """What ``analyses/perfect_critic.py`` trains the config's actor with at N: the plain actor's widths and
+    learning rate, the batch and the updates of the config's SAC settings there (``sac.hyperparameters`` with its
+    ``by_n_joints``), its seeds; None on the step schedule, whose number of updates the episodes' lengths decide."""
+    from ikrl.variants import sac_config
+
+    sac = sac_config("baseline", sac_hyperparameters(config, n_joints))
+    if sac.schedule != "episode":
+        return None
+    return {"updates": sac.n_episodes * sac.train_iterations, "batch_size": sac.batch_size, "lr": sac.lr_actor,
+            "actor_hidden": list(sac.actor_hidden), "seeds": list(config["sac"]["seeds"])}  # fmt: skip
 
 
 def variants_at(config: Config, n_joints: int, variants: Sequence[str] | None = None) -> list[str]:

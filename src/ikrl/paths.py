@@ -13,10 +13,13 @@ from dataclasses import dataclass
 REPORTS = "reports"
 # The main target: the Table 6.1 of the config the command built (a copy of its ReportFiles.table_6_1).
 TABLE_6_1 = f"{REPORTS}/table_6_1.csv"
-# The analyses of a config's trained policies (analyses/<name>.py, rule analyses; ReportFiles.analysis), which the
-# results archive carries under analyses/<name>/.
-ANALYSES = ("arm_extension", "myopic_gap")
-ANALYSIS_FILE = r"(?P<variant>\w+)_N(?P<n_joints>\d+)\.csv"
+# The analyses of a config's runs (analyses/<name>.py, rule analyses; ReportFiles.analysis), which the results
+# archive carries under analyses/<name>/: of its trained policies, a file per (variant, N), and of the task its
+# gamma-0 agents learn (the myopic optimum; the config's actor trained against the true reward), a file per N.
+POLICY_ANALYSES = ("arm_extension", "myopic_gap")
+TASK_ANALYSES = ("myopic_optimum", "perfect_critic")
+ANALYSES = (*POLICY_ANALYSES, *TASK_ANALYSES)
+ANALYSIS_FILE = r"(?:(?P<variant>\w+)_)?N(?P<n_joints>\d+)\.csv"
 # The training jobs' benchmark files under results/<config>/benchmarks/, named by the job's wildcards: the rules
 # declare them, a workflow training job keeps the ledger of its attempts beside its own (ikrl.attempts).
 TRAINING_BENCHMARKS = {
@@ -57,8 +60,10 @@ class ReportFiles:
         return f"{self.root}/robustness.csv"
 
     def analysis(self, name, variant, n_joints) -> str:
-        """What analysis ``analyses/<name>.py`` found in one (variant, N)'s trained policies (on demand)."""
-        return f"{self.root}/analyses/{name}/{variant}_N{n_joints}.csv"
+        """What analysis ``analyses/<name>.py`` found in one (variant, N)'s trained policies, or at one N of the task
+        (``variant`` None, the ``TASK_ANALYSES``); on demand."""
+        cell = f"N{n_joints}" if variant is None else f"{variant}_N{n_joints}"
+        return f"{self.root}/analyses/{name}/{cell}.csv"
 
 
 @dataclass(frozen=True)

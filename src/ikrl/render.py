@@ -265,15 +265,17 @@ def robustness(folder: Path) -> str:
 
 
 def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: Callable[[pd.DataFrame], str]) -> str:
-    """One analysis of an archive's policies (``analyses/<name>/``) per (variant, N): each column's mean ± std over
-    the seeds; "–" for a column a cell's files lack."""
+    """One analysis of an archive (``analyses/<name>/``) per (variant, N), or per N for an analysis of the task: each
+    column's mean ± std over the seeds; "–" for a column a cell's files lack."""
     from ikrl.archive import ANALYSES_FOLDER, read_analysis
 
     table = read_analysis(folder, name)
     if table.empty:
         raise ValueError(f"results archive {folder} has no {ANALYSES_FOLDER}/{name}/ (rule analyses, then publish)")
-    lines = ["| variant | N | seeds | " + " | ".join(columns.values()) + " |", "|---|---|---|" + "---|" * len(columns)]
-    for (variant, n_joints), cell in table.groupby(["variant", "n_joints"], sort=False):
+    keys = ["variant", "n_joints"] if "variant" in table else ["n_joints"]  # an analysis of the task: per N
+    header = ["variant", "N", "seeds"] if "variant" in table else ["N", "seeds"]
+    lines = ["| " + " | ".join([*header, *columns.values()]) + " |", "|" + "---|" * (len(header) + len(columns))]
+    for key, cell in table.groupby(keys, sort=False):
         values = []
         for column in columns:
             data = cell[column].dropna() if column in cell else pd.Series(dtype=float)
@@ -286,7 +288,7 @@ def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: Call
                 )
             else:
                 values.append(f"{data.mean():.2f} ± {data.std():.2f}")
-        lines.append(f"| {variant} | {n_joints} | {cell['seed'].nunique()} | " + " | ".join(values) + " |")
+        lines.append("| " + " | ".join([*map(str, key), str(cell["seed"].nunique()), *values]) + " |")
     return "\n".join([*lines, "", note(table)]) + "\n"
 
 
@@ -364,6 +366,47 @@ def arm_extension(folder: Path) -> str:
         )
 
     return _analysis_table(folder, "arm_extension", columns, note)
+
+
+def myopic_optimum(folder: Path) -> str:
+    """The task's one-step optimum rolled out on the grid (``analyses/myopic_optimum.py``), at each N an archive's
+    gamma-0 agents train."""
+    columns = {"solved": "solved", "solved_q4": "outer quarter solved", "closest": "closest distance",
+               "mean_steps": "steps to success (mean)", "max_steps": "(most)", "outer_r_after_1": "outer r/R after 1 step",
+               "outer_r_after_2": "2", "outer_r_after_3": "3"}  # fmt: skip
+
+    def note(table: pd.DataFrame) -> str:
+        settings = _recorded_settings(table, folder, "myopic_optimum", ["grid_size", "n_time_steps", "starts",
+                                                                         "iterations"])  # fmt: skip
+        assert settings is not None  # the script records them in every file
+        return (f"The policy a perfect gamma-0 critic acts by: at every step the action in [−1, 1]^N that brings the "
+                f"end effector closest to the target (projected Adam from {settings['starts']} random starting "
+                f"actions and a = 0, {settings['iterations']} steps each), rolled out from the zero pose to every "
+                f"target of the {settings['grid_size']} × {settings['grid_size']} grid for at most "
+                f"{settings['n_time_steps']} steps: the share solved, on the outer quarter of the reach R too, the "
+                "closest distance, the steps it took, and the outer quarter's mean end-effector radius (over R) "
+                "after the first steps, while the arm folds and unfolds.")  # fmt: skip
+
+    return _analysis_table(folder, "myopic_optimum", columns, note)
+
+
+def perfect_critic(folder: Path) -> str:
+    """The config's actor trained against the true one-step reward in place of a learned critic
+    (``analyses/perfect_critic.py``), at each N an archive's gamma-0 agents train on Alg. 1's schedule."""
+    columns = {"solved": "solved", "solved_q4": "outer quarter solved", "closest": "closest distance",
+               "training_success": "training episodes solved"}  # fmt: skip
+
+    def note(table: pd.DataFrame) -> str:
+        settings = _recorded_settings(table, folder, "perfect_critic", ["updates", "batch_size"])
+        assert settings is not None  # the script records them in every file
+        hidden = ", ".join(sorted(set(table["actor_hidden"].astype(str)))).replace("-", ", ")
+        return (f"SAC's plain actor ([{hidden}]) trained by gradient ascent on the true one-step reward through the "
+                f"forward kinematics, SAC's policy step with its learned critic replaced by what a gamma-0 critic "
+                f"should learn, on the states of its own roll-outs to eq. 4.4's targets: {settings['updates']:,} "
+                f"updates of batch {settings['batch_size']} at the config's actor learning rate, the config's budget; "
+                "then its deterministic policy on Table 6.1's grid. Mean ± std over the seeds.")  # fmt: skip
+
+    return _analysis_table(folder, "perfect_critic", columns, note)
 
 
 def _budget(runs: pd.DataFrame) -> str:
@@ -528,10 +571,11 @@ def by_n(variants: str, *folders: Path) -> str:
     lines = ["| variant | " + " | ".join(f"N = {n}" for n in ns) + " | archive (budget): N |",
              "|---|" + "---|" * (len(ns) + 1)]  # fmt: skip
     for row in rows:
-        values = [f"{THESIS_TABLE_6_1[(row, n)][0]:.2f}" if (row, n) in THESIS_TABLE_6_1 else "–" for n in ns]
-        lines.append(f"| thesis, `{row}` (one seed) | " + " | ".join(values) + " | the thesis's Table 6.1 |")
+        published = [f"{THESIS_TABLE_6_1[(row, n)][0]:.2f}" if (row, n) in THESIS_TABLE_6_1 else "–" for n in ns]
+        lines.append(f"| thesis, `{row}` (one seed) | " + " | ".join(published) + " | the thesis's Table 6.1 |")
     for name in names:
-        values, sources = [], {}
+        values: list[str] = []
+        sources: dict[tuple[str, str], list[str]] = {}
         for n in ns:
             if (name, n) not in cells:
                 values.append("–")
@@ -562,6 +606,8 @@ RENDERERS: dict[str, Callable[..., str]] = {
     "robustness": robustness,
     "myopic-gap": myopic_gap,
     "arm-extension": arm_extension,
+    "myopic-optimum": myopic_optimum,
+    "perfect-critic": perfect_critic,
 }
 # Kinds whose first words are no folders: at-n's N and reference variant, by-n's variants.
 

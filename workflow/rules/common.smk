@@ -161,6 +161,16 @@ def analysis_inputs(w):
     return [policy_file(w.variant, w.n_joints, seed) for seed in config["sac"]["seeds"]]
 
 
+def perfect_critic_flags(n_joints):
+    """analyses/perfect_critic.py's flags at N: the config's actor and budget (ikrl.grid.perfect_critic_settings)."""
+    settings = grid.perfect_critic_settings(config, int(n_joints))
+    return (
+        f"--updates {settings['updates']} --batch-size {settings['batch_size']} --lr {settings['lr']}"
+        f" --actor-hidden {' '.join(map(str, settings['actor_hidden']))}"
+        f" --seeds {' '.join(map(str, settings['seeds']))}"
+    )
+
+
 ANALYSIS_FLAGS = (
     f"--seeds {' '.join(map(str, config['sac']['seeds']))} --grid-size {config['evaluation']['grid_size']}"
     f" --epsilon {config['env']['epsilon']}"
