@@ -130,6 +130,34 @@ def test_each_latent_row_is_rendered_against_its_matching_baseline(tmp_path):
         render.render_pages([page], root=tmp_path)
 
 
+def test_against_baseline_names_the_pairs_a_run_in_progress_has_not_measured(tmp_path):
+    """In an archive published while its run goes on (status.csv), a given pair whose variant is in the grid but
+    has no rows yet, or none at a N its baseline has, is named below the table; a variant outside the grid is
+    still refused, and with no pair measured the block says only that."""
+    folder = write_archive(tmp_path / "results" / "a", {
+        ("baseline", 5): [0.2, 0.3, 0.4], ("baseline_gamma0", 5): [0.9, 0.8, 0.85], ("baseline_her", 10): [0.5, 0.6],
+    })  # fmt: skip
+    status = [("sac", v, n, "", 3, 3 if (v, n) in {("baseline", 5), ("baseline_gamma0", 5), ("baseline_her", 10)}
+               else 0) for v in ("baseline", "baseline_gamma0", "baseline_her", "baseline_thesis_done") for n in (5, 10)]  # fmt: skip
+    pd.DataFrame([(*row, row[5] == row[4]) for row in status],
+                 columns=["stage", "row", "n_joints", "latent_dim", "seeds", "measured_seeds", "measured"]
+                 ).to_csv(folder / archive.STATUS, index=False)  # fmt: skip
+    page = tmp_path / "page.md"
+    block = "against-baseline results/a baseline_gamma0:baseline baseline_her:baseline baseline_thesis_done:baseline"
+    page.write_text(f"<!-- render: {block} -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    text = page.read_text()
+    assert "| baseline_gamma0 | baseline | 5 | 3 / 3 | 0.85 | 0.30 | +0.55" in text and "| baseline_her |" not in text
+    assert ("Not measured yet at a common N: `baseline_her` against `baseline`, `baseline_thesis_done` against "
+            "`baseline`.") in text  # fmt: skip
+    page.write_text("<!-- render: against-baseline results/a baseline_thesis_done:baseline -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    assert "| variant |" not in page.read_text() and "`baseline_thesis_done` against `baseline`" in page.read_text()
+    page.write_text("<!-- render: against-baseline results/a latent_8:baseline -->\n<!-- end render -->\n")
+    with pytest.raises(ValueError, match=r"has no rows of latent_8 \(pair 'latent_8:baseline'\)"):
+        render.render_pages([page], root=tmp_path)
+
+
 def test_the_robustness_block_shows_each_cell_in_each_setting_table_6_1s_first(tmp_path):
     from ikrl.evaluate import ROBUSTNESS_SETTINGS
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ikrl.archive import JOB_TIMES, RUN_INFO
+from ikrl.archive import JOB_TIMES, RUN_INFO, STATUS
 from ikrl.tables import format_number as _number
 
 BLOCK = re.compile(r"(<!-- render: (?P<spec>[^>]*?) -->\n)(?P<body>.*?)(<!-- end render -->)", re.S)
@@ -173,18 +173,31 @@ def against_baseline(folder: Path, *pairs_given: str) -> str:
     rows = _read(folder, "per_seed.csv")
     stats = json.loads((folder / RUN_INFO).read_text())["stats"]
     ns = rows.groupby("variant")["n_joints"].agg(set)
+    # An archive published while its run goes on (status.csv) lacks the pairs not measured yet: named, not refused.
+    in_grid = set(_read(folder, STATUS).query("stage == 'sac'")["row"]) if (folder / STATUS).is_file() else set()
     pairs: list[tuple[str, str]] = []
+    waiting: list[str] = []
     if pairs_given:
         for given in pairs_given:
             first, _, second = given.partition(":")
             missing = [name for name in (first, second) if name not in ns]
-            if missing:
+            if missing and set(missing) <= in_grid:
+                waiting.append(f"`{first}` against `{second}`")
+            elif missing:
                 raise ValueError(f"{folder / 'per_seed.csv'} has no rows of {', '.join(missing)} (pair {given!r})")
-            pairs.append((first, second))
+            elif ns[first] & ns[second]:
+                pairs.append((first, second))
+            elif in_grid:
+                waiting.append(f"`{first}` against `{second}`")
+            else:
+                raise ValueError(f"{folder / 'per_seed.csv'} has no N with rows of both (pair {given!r})")
     for variant in dict.fromkeys(rows["variant"]) if not pairs_given else ():  # in the archive's order
         baseline = matching_baseline(variant) if variant in POLICY_VARIANTS else None
         if baseline is not None and baseline in ns and ns[variant] & ns[baseline]:
             pairs.append((variant, baseline))
+    not_yet = f"Not measured yet at a common N: {', '.join(waiting)}." if waiting else ""
+    if not pairs and waiting:
+        return not_yet + "\n"
     if not pairs:
         raise ValueError(f"{folder / 'per_seed.csv'} has no latent or supervised row beside its matching baseline")
     rows = _at_common_ns(rows, pairs)
@@ -217,7 +230,8 @@ def against_baseline(folder: Path, *pairs_given: str) -> str:
         "Solved ratio. Per N: the difference of the means (variant minus baseline) with Welch's t interval; "
         '"helps" / "hurts" where the interval excludes 0, else "within noise". Across N (each N a task, as '
         f"rliable defines them): the interquartile mean of all runs and the probability of improvement, with "
-        f"stratified bootstrap intervals ({stats['n_resamples']:,} resamples, seed {stats['seed']}).",
+        f"stratified bootstrap intervals ({stats['n_resamples']:,} resamples, seed {stats['seed']})."
+        + (f" {not_yet}" if not_yet else ""),
     ]
     return "\n".join(lines) + "\n"
 
