@@ -370,6 +370,16 @@ def assert_no_declared_output(project: Path, *, partial_files: bool = False) -> 
         assert not list((project / SAC_DIR).glob(".*.partial*"))
 
 
+def resume_points(killed_at: int) -> set[tuple[int, int]]:
+    """(episode resumed from, episodes redone) a rerun may report after a kill when the progress file showed
+    ``killed_at``: the last resume state before it; or, where the next episode completed a state and the kill
+    came before its progress mark (``ikrl.sac.loop`` writes the state first), that state with nothing redone."""
+    points = {(INTERVAL * (killed_at // INTERVAL), killed_at % INTERVAL)}
+    if (killed_at + 1) % INTERVAL == 0:
+        points.add((killed_at + 1, 0))
+    return points
+
+
 def resumed_at(project: Path) -> tuple[int, int]:
     """(episode resumed from, episodes redone) as the last attempt's job log reports them."""
     log = (project / "logs/faults/train_sac/baseline_N2_seeds0.log").read_text()
@@ -424,12 +434,13 @@ def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, faults_sche
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-    assert resumed_at(project) == (INTERVAL * (killed_at // INTERVAL), killed_at % INTERVAL)
+    resumed_from, redone = resumed_at(project)
+    assert (resumed_from, redone) in resume_points(killed_at)
     assert not killed_write.exists()  # the rerun removed the killed write's temporary file
     assert_no_declared_output(project)
     second = runs_of(project, "train_sac")[-1]
     assert second.info.status == "KILLED" and "SIGTERM" in second.data.tags["error"]
-    assert second.data.params["resumed_from_episode"] == str(INTERVAL * (killed_at // INTERVAL))
+    assert second.data.params["resumed_from_episode"] == str(resumed_from)
 
     # 3. The last rerun resumes again and completes; the state is gone afterwards.
     killed_at = read_progress(resume)
@@ -437,7 +448,7 @@ def test_killed_sac_job_sigkill_then_sigterm_reruns_resume(tmp_path, faults_sche
     rerun = run_faults(project)
     assert rerun.returncode == 0, rerun.stdout[-3000:] + rerun.stderr[-3000:]
     resumed_from, redone = resumed_at(project)
-    assert (resumed_from, redone) == (INTERVAL * (killed_at // INTERVAL), killed_at % INTERVAL)
+    assert (resumed_from, redone) in resume_points(killed_at)
     history = pd.read_csv(project / SAC_DIR / "history.csv")
     assert history["episode"].tolist() == list(range(1, N_EPISODES + 1))
     assert not resume.exists() and not progress_path(resume).exists()

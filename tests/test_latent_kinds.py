@@ -39,7 +39,7 @@ def test_the_schema_the_rules_and_the_cli_list_exactly_the_registered_kinds():
     assert list(hyperparameters["properties"]) == list(LATENT_KINDS)
     assert list(hyperparameters["default"]) == list(LATENT_KINDS)
 
-    constraint = re.search(r'kind="([^"]*)"', (ROOT / "workflow/rules/latent.smk").read_text())
+    constraint = re.search(r'kind="([a-z_|]+)"', (ROOT / "workflow/rules/latent.smk").read_text())  # the constraint
     assert constraint is not None and constraint.group(1).split("|") == list(LATENT_KINDS)
 
     commands = next(a for a in build_parser()._actions if a.dest == "command").choices
