@@ -39,11 +39,10 @@ rule arm_extension:
     threads: 1
     params:
         run_dir=lambda w: FILES.sac_variant(w.variant),
-        flags=ANALYSIS_FLAGS,
-        n_time_steps=config["env"]["n_time_steps"],
+        flags=f"{SEED_FLAGS} {TASK_FLAGS}",
     shell:
         "python analyses/arm_extension.py {params.run_dir} --n-joints {wildcards.n_joints} {params.flags}"
-        " --n-time-steps {params.n_time_steps} --out {output} > {log} 2>&1"
+        " --out {output} > {log} 2>&1"
 
 
 rule myopic_gap:
@@ -62,7 +61,7 @@ rule myopic_gap:
     threads: 1
     params:
         run_dir=lambda w: FILES.sac_variant(w.variant),
-        flags=ANALYSIS_FLAGS,
+        flags=f"{SEED_FLAGS} {GRID_FLAGS}",
     shell:
         "python analyses/myopic_gap.py {params.run_dir} --n-joints {wildcards.n_joints} {params.flags}"
         " --out {output} > {log} 2>&1"
@@ -83,12 +82,9 @@ rule myopic_optimum:
         "../envs/ikrl.yaml"
     threads: 1
     params:
-        grid_size=config["evaluation"]["grid_size"],
-        epsilon=config["env"]["epsilon"],
-        n_time_steps=config["env"]["n_time_steps"],
+        flags=TASK_FLAGS,
     shell:
-        "python analyses/myopic_optimum.py --n-joints {wildcards.n_joints} --grid-size {params.grid_size}"
-        " --epsilon {params.epsilon} --n-time-steps {params.n_time_steps} --out {output} > {log} 2>&1"
+        "python analyses/myopic_optimum.py --n-joints {wildcards.n_joints} {params.flags} --out {output} > {log} 2>&1"
 
 
 rule perfect_critic:
@@ -102,11 +98,6 @@ rule perfect_critic:
         "../envs/ikrl.yaml"
     threads: 1
     params:
-        flags=lambda w: perfect_critic_flags(w.n_joints),
-        grid_size=config["evaluation"]["grid_size"],
-        epsilon=config["env"]["epsilon"],
-        n_time_steps=config["env"]["n_time_steps"],
+        flags=lambda w: f"{perfect_critic_flags(w.n_joints)} {TASK_FLAGS}",
     shell:
-        "python analyses/perfect_critic.py --n-joints {wildcards.n_joints} {params.flags}"
-        " --grid-size {params.grid_size} --epsilon {params.epsilon} --n-time-steps {params.n_time_steps}"
-        " --out {output} > {log} 2>&1"
+        "python analyses/perfect_critic.py --n-joints {wildcards.n_joints} {params.flags} --out {output} > {log} 2>&1"

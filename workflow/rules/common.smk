@@ -171,7 +171,8 @@ def perfect_critic_flags(n_joints):
     )
 
 
-ANALYSIS_FLAGS = (
-    f"--seeds {' '.join(map(str, config['sac']['seeds']))} --grid-size {config['evaluation']['grid_size']}"
-    f" --epsilon {config['env']['epsilon']}"
-)
+# The analyses' shared flags: the config's seeds, and the evaluation task (the grid, the success radius and, for the
+# analyses that roll out, the episode budget), so that each analysis measures the task its config's tables do.
+SEED_FLAGS = f"--seeds {' '.join(map(str, config['sac']['seeds']))}"
+GRID_FLAGS = f"--grid-size {config['evaluation']['grid_size']} --epsilon {config['env']['epsilon']}"
+TASK_FLAGS = f"{GRID_FLAGS} --n-time-steps {config['env']['n_time_steps']}"
