@@ -10,7 +10,7 @@ import pytest
 from workflow_run import SMOKE, TABLE, copy_project
 
 from ikrl import archive, cli, grid, render
-from ikrl.paths import ResultFiles
+from ikrl.paths import ReportFiles, ResultFiles
 from ikrl.progress import cell_status, publish_progress
 
 
@@ -35,6 +35,13 @@ def test_a_finished_run_is_measured_whole_and_gives_the_workflows_tables(smoke_c
     for name in ("table_5_1.csv", "table_5_2.csv", archive.PER_SEED, archive.LATENT_RUNS):
         assert (folder / name).read_bytes() == (published / name).read_bytes(), name
     assert pd.read_csv(folder / archive.STATUS)["measured"].all()
+    # the analyses the run made, as `snakemake publish` archives them
+    analyses = sorted(path.relative_to(published) for path in (published / archive.ANALYSES_FOLDER).rglob("*.csv"))
+    assert analyses and analyses == sorted(
+        p.relative_to(folder) for p in (folder / archive.ANALYSES_FOLDER).rglob("*.csv")
+    )
+    for path in analyses:
+        assert (folder / path).read_bytes() == (published / path).read_bytes(), path
     archive.check_archive(folder)
 
 
@@ -43,6 +50,8 @@ def test_a_run_part_way_publishes_its_measured_cells_only(smoke_config, tmp_path
     root = tmp_path / "project"
     files = ResultFiles(config["name"])
     shutil.copytree(project / files.root, root / files.root)
+    reports = f"{ReportFiles(config['name']).root}/{archive.ANALYSES_FOLDER}"  # the analyses the run made
+    shutil.copytree(project / reports, root / reports)
     variant, n_joints = grid.sac_cells(config)[-1]
     (root / files.evaluation(variant, n_joints, config["sac"]["seeds"][-1])).unlink()  # one seed of one cell
     kind, loss, latent_n, dim = grid.latent_groups(config)[0]
@@ -61,6 +70,11 @@ def test_a_run_part_way_publishes_its_measured_cells_only(smoke_config, tmp_path
     assert len(selection) == len(grid.latent_groups(config)) - 1
     per_seed = pd.read_csv(folder / archive.PER_SEED)
     assert not ((per_seed["variant"] == variant) & (per_seed["n_joints"] == n_joints)).any()
+    # the analyses of its policies, but not of the cell taken away
+    archived = folder / archive.ANALYSES_FOLDER
+    analyses = {path.relative_to(archived).as_posix() for path in archived.rglob("*.csv")}
+    made = {path.relative_to(project / reports).as_posix() for path in (project / reports).rglob("*.csv")}
+    assert analyses == {path for path in made if not path.endswith(f"/{variant}_N{n_joints}.csv")} != made
     archive.check_archive(folder)
     # every seed of each measured latent group, the group taken away left out
     latent = pd.read_csv(folder / archive.LATENT_RUNS)

@@ -198,8 +198,27 @@ def test_the_analysis_blocks_show_each_cell_over_its_seeds(tmp_path):
     page.write_text("<!-- render: myopic-gap results/a -->\n<!-- end render -->\n")
     render.render_pages([page], root=tmp_path)
     text = page.read_text()
-    assert "| learned | 20 | 1 | 0.50 | 0.60 | 0.10 | 0.30 | 0.25 | 0.75 |" in text
-    assert "| plain | 20 | 2 | 2.00 ± 1.41 | 0.60 ± 0.14 | 0.30 ± 0.14 | 1.00 ± 0.28 | – | – |" in text
+    assert "| learned | 20 | 1 | 0.10 | 0.10 | 0.50 | 0.60 | 0.10 | 0.30 | 0.25 | 0.75 |" in text
+    assert "| plain | 20 | 2 | 0.10 | 0.10 | 2.00 ± 1.41 | 0.60 ± 0.14 | 0.30 ± 0.14 | 1.00 ± 0.28 | – | – |" in text
+    # one variant of several archives: each cell from the first that has it, named; no column that no cell has
+    other = write_archive(tmp_path / "results" / "b", {("baseline", 2): [0.5]})
+    (other / archive.ANALYSES_FOLDER / "myopic_gap").mkdir(parents=True)
+    for cell in ("plain_N20.csv", "plain_N5.csv"):
+        pd.read_csv(gap / "plain_N20.csv").assign(reward_given_away=9.0).to_csv(
+            other / archive.ANALYSES_FOLDER / "myopic_gap" / cell, index=False
+        )
+    page.write_text("<!-- render: myopic-gap results/a results/b variants=plain -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    rows = [line for line in page.read_text().splitlines() if line.startswith("| ")]
+    assert rows[0].startswith("| variant | N | seeds | archive |") and "model error" not in rows[0]
+    assert rows[1:] == ["| plain | 5 | 2 | `b` | 0.10 | 0.10 | 9.00 | 0.60 ± 0.14 | 0.30 ± 0.14 | 1.00 ± 0.28 |",
+                        "| plain | 20 | 2 | `a` | 0.10 | 0.10 | 2.00 ± 1.41 | 0.60 ± 0.14 | 0.30 ± 0.14 | 1.00 ± 0.28 |"]  # fmt: skip
+    for spec, message in (("myopic-gap results/a variants=nothing", "has a myopic_gap file of nothing"),
+                          ("table-6-1 results/a variants=plain", "block kind 'table-6-1' takes no variants=plain")):  # fmt: skip
+        page.write_text(f"<!-- render: {spec} -->\n<!-- end render -->\n")
+        with pytest.raises(ValueError, match=message):
+            render.render_pages([page], root=tmp_path)
+    page.write_text("<!-- render: myopic-gap results/a -->\n<!-- end render -->\n")
     assert "first steps (the defaults of `analyses/myopic_gap.py`)" in text  # files without their settings
     # files with their settings: the note states them; settings that differ between cells are refused
     for name, steps in (("plain_N20.csv", 20), ("learned_N20.csv", 20)):

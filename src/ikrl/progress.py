@@ -6,7 +6,9 @@ with how many of its seeds' outputs exist; a cell is measured when all of them d
 atomically and a failed job leaves none (``ikrl.io.all_or_nothing``), so a file that exists is complete.
 :func:`publish_progress` writes the results archive (``ikrl.archive``) of the measured cells: Table 6.1 over them,
 Table 5.1 over the measured latent groups, Table 5.2 over the measured SAC cells, ``per_seed.csv``,
-``latent_runs.csv``, the job times so far and ``status.csv``, the whole grid with what is measured. It only reads
+``latent_runs.csv``, the job times so far, the analyses made so far (``snakemake analyses``, or one of their
+files: of the task, and of the measured cells' policies) and ``status.csv``, the whole grid with what is measured.
+It only reads
 the run's files, so it runs beside the workflow; ``snakemake publish`` writes the whole archive, figures included,
 once the run ends.
 """
@@ -23,7 +25,7 @@ import pandas as pd
 
 from ikrl import grid
 from ikrl.io import write_csv
-from ikrl.paths import ResultFiles
+from ikrl.paths import ReportFiles, ResultFiles
 
 STATUS_COLUMNS = (
     "stage",  # sac, solver or latent
@@ -100,4 +102,16 @@ def publish_progress(
         return archive.publish(out, config_name=name, tables=tables, evaluations=evaluations, histories=histories,
                                benchmarks=benchmarks if benchmarks.is_dir() else None,
                                latent_checkpoints=measured["latent"], stats=settings, commit=commit,
-                               status=status)  # fmt: skip
+                               status=status, analyses=_analyses(config, root, status))  # fmt: skip
+
+
+def _analyses(config: Mapping[str, Any], root: Path, status: pd.DataFrame) -> list[Path]:
+    """The analysis outputs of the run so far (``reports/<config>/analyses/``): of the task at each N, and of the
+    policies of each measured SAC cell."""
+    reports = ReportFiles(config["name"])
+    sac = status[status["stage"] == "sac"]
+    measured = set(zip(sac["row"][sac["measured"]], sac["n_joints"][sac["measured"]]))
+    cells = [(name, variant, n) for name, variant, n in grid.analysis_cells(config)
+             if variant is None or (variant, n) in measured]  # fmt: skip
+    paths = [root / reports.analysis(name, variant, n) for name, variant, n in cells]
+    return [path for path in paths if path.is_file()]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import pandas as pd
@@ -278,16 +278,45 @@ def robustness(folder: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: Callable[[pd.DataFrame], str]) -> str:
-    """One analysis of an archive (``analyses/<name>/``) per (variant, N), or per N for an analysis of the task: each
-    column's mean ± std over the seeds; "–" for a column a cell's files lack."""
-    from ikrl.archive import ANALYSES_FOLDER, read_analysis
+def _analysis_table(
+    folders: Sequence[Path],
+    name: str,
+    columns: dict[str, str],
+    note: Callable[[pd.DataFrame], str],
+    variants: Sequence[str] | None = None,
+) -> str:
+    """One analysis (``analyses/<name>/``) per (variant, N), or per N for an analysis of the task, over one or more
+    archives: each cell from the first archive listed that has it (named in a column when several are given), each
+    column's mean ± std over the seeds; "–" for a column a cell's files lack, and no column where no cell has it.
+    ``variants``: only these, in this order (else every variant, by name)."""
+    from ikrl.archive import ANALYSES_FOLDER, read_analysis, read_run_info
 
-    table = read_analysis(folder, name)
-    if table.empty:
-        raise ValueError(f"results archive {folder} has no {ANALYSES_FOLDER}/{name}/ (rule analyses, then publish)")
-    keys = ["variant", "n_joints"] if "variant" in table else ["n_joints"]  # an analysis of the task: per N
-    header = ["variant", "N", "seeds"] if "variant" in table else ["N", "seeds"]
+    tables = []
+    for source, folder in enumerate(folders):
+        table = read_analysis(folder, name)
+        if table.empty:
+            raise ValueError(f"results archive {folder} has no {ANALYSES_FOLDER}/{name}/ (rule analyses, then publish)")
+        tables.append(table.assign(archive=read_run_info(folder)["config_name"], source=source))
+    task = "variant" not in tables[0]
+    keys = ["n_joints"] if task else ["variant", "n_joints"]  # an analysis of the task: per N
+    table = pd.concat(tables, ignore_index=True)
+    first = table.drop_duplicates(keys)[[*keys, "source"]]  # the first archive that has each cell
+    table = table.merge(first, on=[*keys, "source"])
+    if variants is not None:
+        if task:
+            raise ValueError(f"the {name} analysis is of the task (per N): it takes no variants")
+        if unknown := [v for v in variants if v not in set(table["variant"])]:
+            raise ValueError(f"no archive of {', '.join(map(str, folders))} has a {name} file of {', '.join(unknown)}")
+        table = table[table["variant"].isin(variants)]
+        table = table.sort_values(["variant", "n_joints"], key=lambda c: c.map(list(variants).index)
+                                  if c.name == "variant" else c, kind="stable")  # fmt: skip
+    else:
+        table = table.sort_values(keys, kind="stable")
+    # a column no cell has (a learned model's error where no critic has one) is left out
+    columns = {column: title for column, title in columns.items() if column in table and table[column].notna().any()}
+    several = len(folders) > 1
+    header = ["N", "seeds"] if task else ["variant", "N", "seeds"]
+    header += ["archive"] if several else []
     lines = ["| " + " | ".join([*header, *columns.values()]) + " |", "|" + "---|" * (len(header) + len(columns))]
     for key, cell in table.groupby(keys, sort=False):
         values = []
@@ -302,7 +331,8 @@ def _analysis_table(folder: Path, name: str, columns: dict[str, str], note: Call
                 )
             else:
                 values.append(f"{data.mean():.2f} ± {data.std():.2f}")
-        lines.append("| " + " | ".join([*map(str, key), str(cell["seed"].nunique()), *values]) + " |")
+        archive = [f"`{cell['archive'].iloc[0]}`"] if several else []
+        lines.append("| " + " | ".join([*map(str, key), str(cell["seed"].nunique()), *archive, *values]) + " |")
     return "\n".join([*lines, "", note(table)]) + "\n"
 
 
@@ -329,9 +359,11 @@ def _gap_settings(table: pd.DataFrame, folder: Path) -> str:
             f"{settings['iterations']} Adam steps each)")  # fmt: skip
 
 
-def myopic_gap(folder: Path) -> str:
+def myopic_gap(*folders: Path, variants: Sequence[str] | None = None) -> str:
     """Where each gamma-0 agent falls short of the one-step optimum (``analyses/myopic_gap.py``)."""
     columns = {
+        "action_difference": "mean \\|a* − a_pi\\| a joint",
+        "policy_std": "policy's std",
         "reward_given_away": "reward given away per step",
         "critic_prefers_optimum": "critic prefers a*",
         "critic_error_at_policy": "critic error at a_pi",
@@ -343,14 +375,16 @@ def myopic_gap(folder: Path) -> str:
     def note(table: pd.DataFrame) -> str:
         return (
             f"On the far targets of the grid (the outer quarter of the reach), at every state of the "
-            f"{_gap_settings(table, folder)} of the deterministic policy: a* is the action that minimises the distance "
-            "after one step (projected Adam from random starting actions), a_pi the policy's. Reward given away: "
+            f"{_gap_settings(table, folders[0])} of the deterministic policy: a* is the action that minimises the "
+            "distance after one step (projected Adam from random starting actions), a_pi the policy's; their mean "
+            "difference a joint in radians, and the policy's standard deviation a joint (before its tanh). Reward "
+            "given away: "
             "r(a*) − r(a_pi); critic prefers a*: the share of states where min_j Q_j(a*) > min_j Q_j(a_pi); critic "
             "error: |min_j Q_j − r|; model error: the learned forward model's |f(s, a) − FK(q + a)| (critics with one). "
             "Distances in segment lengths (rewards times N), mean ± std over the seeds."
         )
 
-    return _analysis_table(folder, "myopic_gap", columns, note)
+    return _analysis_table(folders, "myopic_gap", columns, note, variants)
 
 
 def _episode_length(table: pd.DataFrame, folder: Path) -> str:
@@ -360,7 +394,7 @@ def _episode_length(table: pd.DataFrame, folder: Path) -> str:
     return "the config's episode length" if settings is None else f"the episode's {settings['n_time_steps']} steps"
 
 
-def arm_extension(folder: Path) -> str:
+def arm_extension(*folders: Path, variants: Sequence[str] | None = None) -> str:
     """How far each policy stretches the arm toward the far targets (``analyses/arm_extension.py``)."""
     columns = {
         "far_targets": "far targets",
@@ -369,20 +403,24 @@ def arm_extension(folder: Path) -> str:
         "target_r": "target r/R",
         "closest_r": "r/R at the closest point",
         "radial_shortfall": "radial shortfall",
+        "r_after_5": "r/R after 5 steps",
+        "r_after_20": "20",
+        "r_after_400": "400",
     }
 
     def note(table: pd.DataFrame) -> str:
         return (
             "The policies rolled out deterministically on the far targets of the grid (the outer quarter of the reach R) "
-            f"for {_episode_length(table, folder)}: the share solved, the closest distance, the targets' radius and the end "
-            "effector's at its closest point (both over R), and how far short of the target's radius it stays there, "
-            "mean ± std over the seeds."
+            f"for {_episode_length(table, folders[0])}: the share solved, the closest distance, the targets' radius and the end "
+            "effector's at its closest point (both over R), how far short of the target's radius it stays there, and "
+            "the end effector's mean radius (over R) after 5, 20 and 400 steps (an arm that has ended counts where it "
+            "ended), mean ± std over the seeds."
         )
 
-    return _analysis_table(folder, "arm_extension", columns, note)
+    return _analysis_table(folders, "arm_extension", columns, note, variants)
 
 
-def myopic_optimum(folder: Path) -> str:
+def myopic_optimum(*folders: Path) -> str:
     """The task's one-step optimum rolled out on the grid (``analyses/myopic_optimum.py``), at each N an archive's
     gamma-0 agents train."""
     columns = {"solved": "solved", "solved_q4": "outer quarter solved", "closest": "closest distance",
@@ -390,7 +428,7 @@ def myopic_optimum(folder: Path) -> str:
                "outer_r_after_2": "2", "outer_r_after_3": "3"}  # fmt: skip
 
     def note(table: pd.DataFrame) -> str:
-        settings = _recorded_settings(table, folder, "myopic_optimum", ["grid_size", "n_time_steps", "starts",
+        settings = _recorded_settings(table, folders[0], "myopic_optimum", ["grid_size", "n_time_steps", "starts",
                                                                          "iterations"])  # fmt: skip
         assert settings is not None  # the script records them in every file
         return (f"The policy a perfect gamma-0 critic acts by: at every step the action in [−1, 1]^N that brings the "
@@ -401,17 +439,17 @@ def myopic_optimum(folder: Path) -> str:
                 "closest distance, the steps it took, and the outer quarter's mean end-effector radius (over R) "
                 "after the first steps, while the arm folds and unfolds.")  # fmt: skip
 
-    return _analysis_table(folder, "myopic_optimum", columns, note)
+    return _analysis_table(folders, "myopic_optimum", columns, note)
 
 
-def perfect_critic(folder: Path) -> str:
+def perfect_critic(*folders: Path) -> str:
     """The config's actor trained against the true one-step reward in place of a learned critic
     (``analyses/perfect_critic.py``), at each N an archive's gamma-0 agents train on Alg. 1's schedule."""
     columns = {"solved": "solved", "solved_q4": "outer quarter solved", "closest": "closest distance",
                "training_success": "training episodes solved"}  # fmt: skip
 
     def note(table: pd.DataFrame) -> str:
-        settings = _recorded_settings(table, folder, "perfect_critic", ["updates", "batch_size"])
+        settings = _recorded_settings(table, folders[0], "perfect_critic", ["updates", "batch_size"])
         assert settings is not None  # the script records them in every file
         hidden = ", ".join(sorted(set(table["actor_hidden"].astype(str)))).replace("-", ", ")
         return (f"SAC's plain actor ([{hidden}]) trained by gradient ascent on the true one-step reward through the "
@@ -420,7 +458,7 @@ def perfect_critic(folder: Path) -> str:
                 f"updates of batch {settings['batch_size']} at the config's actor learning rate, the config's budget; "
                 "then its deterministic policy on Table 6.1's grid. Mean ± std over the seeds.")  # fmt: skip
 
-    return _analysis_table(folder, "perfect_critic", columns, note)
+    return _analysis_table(folders, "perfect_critic", columns, note)
 
 
 def _budget(runs: pd.DataFrame) -> str:
@@ -624,17 +662,27 @@ RENDERERS: dict[str, Callable[..., str]] = {
     "perfect-critic": perfect_critic,
 }
 # Kinds whose first words are no folders: at-n's N and reference variant, by-n's variants.
-
-# Kinds whose first words are no folders: at-n's N and reference variant.
 LEADING_WORDS = {"at-n": 2, "by-n": 1}
 
 
+# Kinds that take ``variants=NAME,NAME``: only those variants' cells, in that order.
+VARIANT_FILTERS = {"myopic-gap", "arm-extension"}
+
+
 def render_block(spec: str, root: Path) -> str:
-    """The text of one block: ``spec`` is ``KIND FOLDER... [VARIANT:BASELINE...]``, the folders relative to
-    ``root`` (pairs: ``against-baseline`` only)."""
+    """The text of one block: ``spec`` is ``KIND FOLDER... [VARIANT:BASELINE...] [variants=NAME,...]``, the folders
+    relative to ``root`` (pairs: ``against-baseline`` only; ``variants=``: the kinds of ``VARIANT_FILTERS``)."""
     kind, *words = spec.split()
     if kind not in RENDERERS:
         raise ValueError(f"unknown block kind {kind!r}; known: {', '.join(RENDERERS)}")
+    filters = [word for word in words if word.startswith("variants=")]
+    if filters:
+        if kind not in VARIANT_FILTERS or len(filters) > 1:
+            raise ValueError(f"block kind {kind!r} takes no {' '.join(filters)} (variants=: "
+                             f"{', '.join(sorted(VARIANT_FILTERS))}, once)")  # fmt: skip
+        words.remove(filters[0])
+        names = [name for name in filters[0].removeprefix("variants=").split(",") if name]
+        return RENDERERS[kind](*(root / word for word in words), variants=names)
     leading = LEADING_WORDS.get(kind, 0)  # the words a kind takes before its folders
     if len(words) <= leading:
         raise ValueError(f"block kind {kind!r} takes {leading} word(s) before its archive folders, got {spec!r}")
