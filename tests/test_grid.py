@@ -276,3 +276,13 @@ def test_without_latent_variants_a_missing_reused_selection_is_no_error(tmp_path
     """The config's plain variants can run before the other config has its Table 5.1."""
     monkeypatch.chdir(tmp_path)
     grid.check_config(_reusing("thesis", variants=("baseline", "baseline_her_gamma0")))
+
+
+def test_a_run_read_before_its_reused_models_exist_checks_only_the_names(reused_project, monkeypatch):
+    """``reused_models=False`` (``ikrl publish-progress``: a run whose latent rows wait for another config's Table
+    5.1): the models are not looked for, the names still are."""
+    monkeypatch.chdir(reused_project)
+    grid.check_config(_reusing("nothing_here"), reused_models=False)
+    grid.check_config(_reusing("long_arm"), reused_models=False)
+    with pytest.raises(ValueError, match="names this config's own name"):
+        grid.check_config(_reusing("reuser"), reused_models=False)

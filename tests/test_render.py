@@ -332,7 +332,7 @@ def test_the_task_analyses_render_per_n_and_their_files_name_no_variant(tmp_path
                   for s, v in ((0, 0.99), (1, 1.0))]).to_csv(critic / "N20.csv", index=False)  # fmt: skip
     text = render.render_block("myopic-optimum results/a", tmp_path)
     assert text.startswith("| N | seeds | solved | outer quarter solved |")
-    assert "| 20 | 1 | 1.00 | 1.00 | 0.03 | 2.10 | 4.00 | 0.80 | 0.86 | 0.88 |" in text
+    assert "| 20 | 1 | 1.00 | 1.00 | 0.03 | 2.10 | 4 | 0.80 | 0.86 | 0.88 |" in text
     assert "from 16 random starting actions and a = 0, 150 steps each" in text and "17 × 17 grid" in text
     text = render.render_block("perfect-critic results/a", tmp_path)
     assert "| 20 | 2 | 0.99 ± 0.01 | 0.97 ± 0.01 | 0.05 | 0.90 |" in text

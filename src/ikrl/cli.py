@@ -960,11 +960,12 @@ def _version() -> str:
 CONFIG_SCHEMA = "workflow/schemas/config.schema.yaml"  # from the project root, as the Snakefile reads it
 
 
-def _workflow_config(files: list[str]) -> dict[str, Any]:
+def _workflow_config(files: list[str], *, reused_models: bool = True) -> dict[str, Any]:
     """The files as ``snakemake --configfile FILE...`` reads them (each merged onto those before it), checked as
     the Snakefile checks its config before any job (``ikrl.validation.check_workflow_config``, which fills in the
-    schema's defaults): the YAML's syntax (file and line), then unknown keys, wrong types and values at any key.
-    From the project root."""
+    schema's defaults): the YAML's syntax (file and line), then unknown keys, wrong types and values at any key;
+    with ``reused_models`` False, not whether the latent models it reuses from another config exist yet. From the
+    project root."""
     from ikrl.io import load_yaml
 
     loaded = [load_yaml(path) for path in files]  # every file's syntax before Snakemake's slow import
@@ -981,7 +982,7 @@ def _workflow_config(files: list[str]) -> dict[str, Any]:
     if not Path(CONFIG_SCHEMA).is_file():
         raise ValueError(f"no {CONFIG_SCHEMA} here: run ikrl from the project root")
     try:
-        check_workflow_config(config, CONFIG_SCHEMA)
+        check_workflow_config(config, CONFIG_SCHEMA, reused_models=reused_models)
     except ValueError as error:
         raise ValueError(f"{' '.join(files)}: {error}") from None
     return config
@@ -997,7 +998,8 @@ def cmd_publish_progress(args: argparse.Namespace, run) -> None:
     from ikrl.archive import STATUS
     from ikrl.progress import publish_progress
 
-    config = _workflow_config(args.configfile)
+    # a run whose latent rows wait for another config's Table 5.1 is read too: those rows are not measured yet
+    config = _workflow_config(args.configfile, reused_models=False)
     out = args.out or f"docs/results/{config['name']}"
     commit = args.commit if args.commit is not None else _commit(exclude=out)
     folder = publish_progress(config, out, commit=commit)

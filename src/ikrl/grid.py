@@ -169,15 +169,17 @@ def latent_kinds_and_losses(config: Config) -> list[tuple[str, str]]:
     return sorted({(kind, loss) for kind, loss, _, _ in latent_groups(config)})
 
 
-def check_config(config: Config) -> None:
+def check_config(config: Config, *, reused_models: bool = True) -> None:
     """Refuse, before any job, what the JSON schema cannot check: a VAE experiment without latent sizes
     (:func:`check_experiments`), keys that select nothing (:func:`check_selections`), SAC hyperparameters
     that are no ``SACConfig`` fields at some N (with each variant's own overrides, ``ikrl.variants``), a
-    latent variant whose latent model no experiment trains, latent hyperparameters that are no
-    ``LatentConfig`` fields, and a dataset truncation that keeps almost no draws. ValueError naming the config key."""
+    latent variant whose latent model no experiment trains (or, with ``latent.selection_from``, whose reused
+    model is not there: unless ``reused_models`` is False, for reading a run whose latent rows wait for
+    another config's Table 5.1), latent hyperparameters that are no ``LatentConfig`` fields, and a dataset
+    truncation that keeps almost no draws. ValueError naming the config key."""
     check_experiments(config)
     check_selections(config)
-    _check_sac(config)
+    _check_sac(config, reused_models=reused_models)
     _check_latent(config)
     _check_datasets(config)
 
@@ -192,7 +194,7 @@ def _check_datasets(config: Config) -> None:
         raise ValueError(f"config key datasets.truncation: {error}") from None
 
 
-def _check_sac(config: Config) -> None:
+def _check_sac(config: Config, *, reused_models: bool = True) -> None:
     from ikrl.sac.config import SACConfig
     from ikrl.variants import POLICY_VARIANTS, sac_config
 
@@ -208,7 +210,7 @@ def _check_sac(config: Config) -> None:
     if unused := sorted(set(n_joints_by_variant(config)) - set(sac["variants"])):
         raise ValueError(f"config key sac.n_joints_by_variant names variants not in sac.variants: {unused}")
     if selection_sources(config):
-        _check_reused_selection(config)
+        _check_reused_selection(config, models=reused_models)
         return
     # A latent variant needs its latent-model group trained at each of its N (Table 5.1 row).
     groups = set(latent_groups(config))
@@ -253,11 +255,11 @@ def latent_selection_table(config: Config, variant: str, n_joints: int) -> str:
     return tables[0]
 
 
-def _check_reused_selection(config: Config) -> None:
-    """``latent.selection_from``: each named config's Table 5.1 exists, one of them has a row for every latent
-    variant at each of its N, and each selected checkpoint exists and is that model for this arm (kind, N,
-    latent dim, segment length: what train-sac checks, here before any job). Relative to the project root,
-    where the workflow runs. ValueError naming the key."""
+def _check_reused_selection(config: Config, *, models: bool = True) -> None:
+    """``latent.selection_from``: it names other configs, once each; and (``models``) each named config's Table
+    5.1 exists, one of them has a row for every latent variant at each of its N, and each selected checkpoint
+    exists and is that model for this arm (kind, N, latent dim, segment length: what train-sac checks, here before
+    any job). Relative to the project root, where the workflow runs. ValueError naming the key."""
     from pathlib import Path
 
     from ikrl.sac.latent_actors import frozen_model_actor_factory
@@ -273,6 +275,8 @@ def _check_reused_selection(config: Config) -> None:
         raise ValueError(
             f"{key} reuses those configs' latent models, so this config trains none: empty latent.experiments"
         )
+    if not models:
+        return
     needed = [(POLICY_VARIANTS[variant], n) for variant in config["sac"]["variants"]
               for n in sac_n_joints(config, variant) if POLICY_VARIANTS[variant].uses_latent_model]  # fmt: skip
     missing = [table for table in selection_tables(config) if not Path(table).is_file()]

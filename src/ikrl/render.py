@@ -278,6 +278,10 @@ def robustness(folder: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+# Analysis columns that count (targets, steps): whole numbers shown as such.
+COUNT_COLUMNS = {"far_targets", "max_steps"}
+
+
 def _analysis_table(
     folders: Sequence[Path],
     name: str,
@@ -327,7 +331,7 @@ def _analysis_table(
             elif data.nunique() == 1:  # one seed, or a count every seed shares (the far targets)
                 value = data.iloc[0]
                 values.append(
-                    f"{int(value)}" if float(value).is_integer() and column.endswith("targets") else f"{value:.2f}"
+                    f"{int(value)}" if float(value).is_integer() and column in COUNT_COLUMNS else f"{value:.2f}"
                 )
             else:
                 values.append(f"{data.mean():.2f} ± {data.std():.2f}")

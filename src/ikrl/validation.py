@@ -181,11 +181,12 @@ def check_seeds(seeds: Sequence[int]) -> list[int]:
     return out
 
 
-def check_workflow_config(config: dict[str, Any], schema: str | Any) -> None:
+def check_workflow_config(config: dict[str, Any], schema: str | Any, *, reused_models: bool = True) -> None:
     """What the workflow checks of its config before any job (the Snakefile runs it): the JSON schema
     ``schema`` (unknown keys, wrong types and limits at any key; its defaults are filled into ``config``, which
-    the rules read), then ``ikrl.grid.check_config`` (what the schema cannot say). ValueError of one line
-    naming the dotted key, e.g. ``config key latent.experiments[0].kind: 5 is not one of ['vae', ...]``."""
+    the rules read), then ``ikrl.grid.check_config`` (what the schema cannot say; ``reused_models``: its check
+    that the latent models ``latent.selection_from`` reuses exist). ValueError of one line naming the dotted
+    key, e.g. ``config key latent.experiments[0].kind: 5 is not one of ['vae', ...]``."""
     from snakemake.exceptions import WorkflowError
     from snakemake.utils import validate
 
@@ -200,4 +201,4 @@ def check_workflow_config(config: dict[str, Any], schema: str | Any) -> None:
             raise ValueError(f"config: {' '.join(str(error).split())}") from None
         message = " ".join(cause.message.split())
         raise ValueError(f"config key {config_key(config, list(cause.absolute_path))}: {message}") from None
-    grid.check_config(config)
+    grid.check_config(config, reused_models=reused_models)
