@@ -275,6 +275,16 @@ def test_the_headline_gives_each_thesis_cell_ours_at_its_settings_and_the_best_d
     assert rows[("| latent_4", "5")].endswith("| `latent_4` | `thesis` | 10 episodes, 90 env steps | 1 |")
     assert rows[("| baseline", "20")] == "| baseline | 20 | 0.30 | – | – | – | – | – | – |"
 
+    # protocol=: the thesis's own rows from the first of those archives that has each (here an overlay's beside it)
+    overlay = write_archive(tmp_path / "results" / "overlay", {("baseline", 2): [0.1], ("baseline", 5): [0.4, 0.6]})
+    page.write_text("<!-- render: headline results/thesis results/other protocol=results/thesis,results/overlay -->\n"
+                    "<!-- end render -->\n")  # fmt: skip
+    render.render_pages([page], root=tmp_path)
+    rows = {tuple(line.split(" | ")[:2]): line for line in page.read_text().splitlines() if line.startswith("| ")}
+    assert rows[("| baseline", "2")].startswith("| baseline | 2 | 0.73 | 0.65 (2) |")  # the thesis archive's first
+    assert rows[("| baseline", "5")].startswith("| baseline | 5 | 0.83 | 0.50 (2) | – |")  # the overlay's
+    assert "from the first of `thesis`, `overlay` that has it" in page.read_text()
+
     # without the thesis config's archive the column of its own settings is left out
     page.write_text("<!-- render: headline results/other -->\n<!-- end render -->\n")
     render.render_pages([page], root=tmp_path)

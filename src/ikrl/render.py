@@ -473,40 +473,47 @@ def _budget(runs: pd.DataFrame) -> str:
     return ", ".join(alike) or "–"
 
 
-def headline(*folders: Path) -> str:
-    """Per cell of the thesis's Table 6.1: its value; ours at Table 9.3's settings, where the thesis config's
-    archive (run.json's config name ``thesis``) is among ``folders``; and the best documented setting, the highest
-    mean solved ratio at that N over every archive given, among the variants that act as the thesis's row does
-    (the same actor and latent model, any SAC settings: ``ikrl.variants.thesis_row``), with its config, budget
-    and seeds."""
+def headline(*folders: Path, protocol: Sequence[Path] | None = None) -> str:
+    """Per cell of the thesis's Table 6.1: its value; ours at Table 9.3's settings, the thesis's own row (its
+    variant name) from the first of the ``protocol`` archives that has it (default: the thesis config's archive,
+    run.json's config name ``thesis``, where it is among ``folders``; given, archives of runs at the thesis's own
+    settings for that row, e.g. an overlay that adds variants beside it); and the best documented setting, the
+    highest mean solved ratio at that N over every archive given, among the variants that act as the thesis's row
+    does (the same actor and latent model, any SAC settings: ``ikrl.variants.thesis_row``), with its config,
+    budget and seeds."""
     from ikrl.archive import read_run_info
     from ikrl.tables import THESIS_TABLE_6_1
     from ikrl.variants import POLICY_VARIANTS, thesis_row
 
     if not folders:
         raise ValueError("block kind 'headline' needs one or more archive folders")
-    tables, protocol = [], None
-    for folder in folders:
-        name = read_run_info(folder)["config_name"]
+
+    def cells_of(folder: Path) -> pd.DataFrame:
         table = _read(folder, "table_6_1.csv")
         table = table[table["variant"].isin(list(POLICY_VARIANTS))].copy()
         table["row"] = table["variant"].map(thesis_row)
-        table["archive"], table["folder"] = name, str(folder)
-        tables.append(table)
-        if name == "thesis":
-            protocol = table
+        table["archive"], table["folder"] = read_run_info(folder)["config_name"], str(folder)
+        return table
+
+    tables = [cells_of(folder) for folder in folders]
+    if protocol is None:
+        protocol_tables = [table for table in tables if not table.empty and table["archive"].iloc[0] == "thesis"]
+    else:
+        protocol_tables = [cells_of(folder) for folder in protocol]
+    own = pd.concat(protocol_tables, ignore_index=True).drop_duplicates(["variant", "n_joints"]) if protocol_tables \
+        else None  # fmt: skip
     cells = pd.concat(tables, ignore_index=True)
     per_seed = {str(folder): _read(folder, "per_seed.csv") for folder in folders}
 
     header = ["thesis row", "N", "thesis (one seed)"]
-    header += ["ours, Table 9.3's settings"] if protocol is not None else []
+    header += ["ours, Table 9.3's settings"] if own is not None else []
     header += ["best documented: solved ratio [95 % CI]", "variant", "config", "budget", "seeds"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for (row, n_joints), (thesis, _) in THESIS_TABLE_6_1.items():
         values = [row, str(n_joints), f"{thesis:.2f}"]
-        if protocol is not None:
-            own = protocol[(protocol["variant"] == row) & (protocol["n_joints"] == n_joints)]
-            values.append("–" if own.empty else f"{own['solved_ratio_mean'].iloc[0]:.2f} ({own['n_seeds'].iloc[0]})")
+        if own is not None:
+            cell = own[(own["variant"] == row) & (own["n_joints"] == n_joints)]
+            values.append("–" if cell.empty else f"{cell['solved_ratio_mean'].iloc[0]:.2f} ({cell['n_seeds'].iloc[0]})")
         candidates = cells[(cells["row"] == row) & (cells["n_joints"] == n_joints)]
         if candidates.empty:
             values += ["–"] * 5
@@ -522,14 +529,18 @@ def headline(*folders: Path) -> str:
     lines += ["", f"Solved ratio, Table 6.1's protocol. Best documented: the highest mean over the archives {names} "
               "among the variants that act as the thesis's row does (its actor and latent model, any SAC settings; "
               "`_kinematic`: a critic handed the arm's forward kinematics)."]  # fmt: skip
-    if protocol is not None:
-        lines[-1] += " Table 9.3's settings: the thesis config's own variant (seeds in brackets"
-        status_file = Path(protocol["folder"].iloc[0], "status.csv")
-        if status_file.is_file():  # published while its run goes on (ikrl.progress)
-            cells = _read(status_file.parent, "status.csv")
-            sac = cells[cells["stage"] == "sac"]
-            lines[-1] += f"; {int(sac['measured'].astype(bool).sum())} of its {len(sac)} cells measured, `–` the others"
-        lines[-1] += ")."
+    if own is not None:
+        sources = ", ".join(f"`{table['archive'].iloc[0]}`" for table in protocol_tables if not table.empty)
+        lines[-1] += (f" Table 9.3's settings: the thesis's own row, from the first of {sources} that has it (seeds in "
+                      "brackets")  # fmt: skip
+        for table in protocol_tables:
+            status_file = Path(table["folder"].iloc[0], STATUS) if not table.empty else None
+            if status_file is not None and status_file.is_file():  # published while its run goes on (ikrl.progress)
+                status = _read(status_file.parent, STATUS)
+                sac = status[status["stage"] == "sac"]
+                lines[-1] += (f"; `{table['archive'].iloc[0]}`: {int(sac['measured'].astype(bool).sum())} of its "
+                              f"{len(sac)} cells measured")  # fmt: skip
+        lines[-1] += "; `–`: in none of them)."
     return "\n".join(lines) + "\n"
 
 
@@ -669,24 +680,28 @@ RENDERERS: dict[str, Callable[..., str]] = {
 LEADING_WORDS = {"at-n": 2, "by-n": 1}
 
 
-# Kinds that take ``variants=NAME,NAME``: only those variants' cells, in that order.
-VARIANT_FILTERS = {"myopic-gap", "arm-extension"}
+# The ``KEY=VALUE,VALUE`` words a kind takes: ``variants=`` (only those variants' cells, in that order) and
+# ``protocol=`` (the archives of the thesis's own settings, folders).
+KEYWORDS = {"variants": {"myopic-gap", "arm-extension"}, "protocol": {"headline"}}
 
 
 def render_block(spec: str, root: Path) -> str:
-    """The text of one block: ``spec`` is ``KIND FOLDER... [VARIANT:BASELINE...] [variants=NAME,...]``, the folders
-    relative to ``root`` (pairs: ``against-baseline`` only; ``variants=``: the kinds of ``VARIANT_FILTERS``)."""
+    """The text of one block: ``spec`` is ``KIND FOLDER... [VARIANT:BASELINE...] [KEY=VALUE,...]``, the folders
+    relative to ``root`` (pairs: ``against-baseline`` only; ``KEY=``: the kinds ``KEYWORDS`` gives it)."""
     kind, *words = spec.split()
     if kind not in RENDERERS:
         raise ValueError(f"unknown block kind {kind!r}; known: {', '.join(RENDERERS)}")
-    filters = [word for word in words if word.startswith("variants=")]
-    if filters:
-        if kind not in VARIANT_FILTERS or len(filters) > 1:
-            raise ValueError(f"block kind {kind!r} takes no {' '.join(filters)} (variants=: "
-                             f"{', '.join(sorted(VARIANT_FILTERS))}, once)")  # fmt: skip
-        words.remove(filters[0])
-        names = [name for name in filters[0].removeprefix("variants=").split(",") if name]
-        return RENDERERS[kind](*(root / word for word in words), variants=names)
+    options: dict[str, list] = {}
+    for word in [word for word in words if "=" in word]:
+        key, _, value = word.partition("=")
+        if kind not in KEYWORDS.get(key, ()) or key in options:
+            allowed = "; ".join(f"{k}=: {', '.join(sorted(kinds))}" for k, kinds in KEYWORDS.items())
+            raise ValueError(f"block kind {kind!r} takes no {word} (once each, {allowed})")
+        names = [name for name in value.split(",") if name]
+        options[key] = [root / name for name in names] if key == "protocol" else names
+        words.remove(word)
+    if options:
+        return RENDERERS[kind](*(root / word for word in words), **options)
     leading = LEADING_WORDS.get(kind, 0)  # the words a kind takes before its folders
     if len(words) <= leading:
         raise ValueError(f"block kind {kind!r} takes {leading} word(s) before its archive folders, got {spec!r}")
