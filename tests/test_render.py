@@ -276,7 +276,7 @@ def test_the_headline_gives_each_thesis_cell_ours_at_its_settings_and_the_best_d
     assert rows[("| baseline", "20")] == "| baseline | 20 | 0.30 | – | – | – | – | – | – |"
 
     # protocol=: the thesis's own rows from the first of those archives that has each (here an overlay's beside it)
-    overlay = write_archive(tmp_path / "results" / "overlay", {("baseline", 2): [0.1], ("baseline", 5): [0.4, 0.6]})
+    write_archive(tmp_path / "results" / "overlay", {("baseline", 2): [0.1], ("baseline", 5): [0.4, 0.6]})
     page.write_text("<!-- render: headline results/thesis results/other protocol=results/thesis,results/overlay -->\n"
                     "<!-- end render -->\n")  # fmt: skip
     render.render_pages([page], root=tmp_path)
