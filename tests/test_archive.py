@@ -46,6 +46,14 @@ def test_publish_writes_the_archive_of_the_run(smoke_run):
     assert row.train_wall_seconds > 0 and row.population_seeds == "-".join(map(str, settings["sac"]["seeds"]))
     solvers = per_seed[per_seed["variant"].isin(settings["solvers"]["variants"])]
     assert solvers[["env_steps", "train_wall_seconds"]].isna().all().all()
+    # how often each run's training episodes reached the target, per tenth of its episodes: every episode once
+    training = pd.read_csv(folder / archive.TRAINING)
+    assert set(zip(training["variant"], training["n_joints"], training["seed"])) == set(grid.sac_runs(settings))
+    run = training.query("variant == @variant and n_joints == @n_joints and seed == @seed")
+    assert run["episodes_from"].iloc[0] == 1 and run["episodes_to"].iloc[-1] == len(history)
+    assert (run["episodes_from"].to_numpy()[1:] == run["episodes_to"].to_numpy()[:-1] + 1).all()
+    sizes = run["episodes_to"] - run["episodes_from"] + 1
+    assert (run["success"] * sizes).sum() == pytest.approx(history["success"].sum())
     # where it ran and how the intervals were made; the cost per rule; the figures the page embeds
     info = json.loads((folder / archive.RUN_INFO).read_text())
     assert info["config_name"] == "smoke" and info["stats"]["n_resamples"] == settings["stats"]["n_resamples"]

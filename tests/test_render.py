@@ -253,6 +253,37 @@ def test_the_analysis_blocks_show_each_cell_over_its_seeds(tmp_path):
     assert rows == ["5", "20"]
 
 
+def test_the_training_block_gives_each_cells_training_success_per_tenth_over_its_seeds(tmp_path):
+    """training-success: per (variant, N) of training.csv, each tenth's success mean over the seeds, the cell from
+    the first archive listed that has it; check_archive refuses training of a run the archive did not evaluate."""
+    first = write_archive(tmp_path / "results" / "a", {("baseline", 2): [0.9, 0.7], ("baseline_her", 2): [0.9]})
+    second = write_archive(tmp_path / "results" / "b", {("baseline", 2): [0.5], ("baseline", 5): [0.5]})
+    rows = lambda variant, n, seed, success: [  # noqa: E731
+        {"variant": variant, "n_joints": n, "seed": seed, "tenth": t, "episodes_from": 10 * t - 9,
+         "episodes_to": 10 * t, "success": success * t / 10} for t in range(1, 11)]  # fmt: skip
+    pd.DataFrame(rows("baseline", 2, 0, 0.5) + rows("baseline", 2, 1, 1.0) + rows("baseline_her", 2, 0, 1.0)).to_csv(
+        first / archive.TRAINING, index=False
+    )
+    pd.DataFrame(rows("baseline", 2, 0, 0.1) + rows("baseline", 5, 0, 0.2)).to_csv(
+        second / archive.TRAINING, index=False
+    )
+    per_seed = pd.read_csv(first / archive.PER_SEED).reindex(columns=list(archive.PER_SEED_COLUMNS))
+    per_seed.to_csv(first / archive.PER_SEED, index=False)  # the whole per-seed table, as check_archive reads it
+    archive.check_archive(first)
+    page = tmp_path / "page.md"
+    page.write_text("<!-- render: training-success results/a results/b variants=baseline -->\n<!-- end render -->\n")
+    render.render_pages([page], root=tmp_path)
+    lines = [line for line in page.read_text().splitlines() if line.startswith("| ")]
+    assert lines[0] == "| variant | N | seeds | archive | 1 | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10 |"
+    means = " | ".join(f"{(0.5 * t / 10 + 1.0 * t / 10) / 2:.2f}" for t in range(1, 11))  # seeds 0 and 1
+    assert lines[1] == f"| baseline | 2 | 2 | `a` | {means} |"
+    assert lines[2].startswith("| baseline | 5 | 1 | `b` | 0.02 | 0.04 |") and len(lines) == 3
+
+    pd.DataFrame(rows("latent_2", 2, 0, 1.0)).to_csv(first / archive.TRAINING, index=False)
+    with pytest.raises(ValueError, match=r"training.csv has runs that per_seed.csv lacks: \[\('latent_2', 2, 0\)\]"):
+        archive.check_archive(first)
+
+
 def test_the_headline_gives_each_thesis_cell_ours_at_its_settings_and_the_best_documented(tmp_path):
     """Per cell of the thesis's Table 6.1: the thesis config's own variant (an archive of config name "thesis"), and
     the best mean over every archive given among the variants acting as that row (any SAC settings), with its

@@ -21,6 +21,7 @@ the settings in ``run.json`` and refuses a table that differs, naming the cell.
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 import os
@@ -45,6 +46,11 @@ LATENT_RUNS = "latent_runs.csv"
 # A row per latent model trained (its best.pt's metadata, ikrl.latent.select.checkpoint_summary), by group and seed.
 LATENT_RUNS_COLUMNS = ("kind", "loss", "n_joints", "latent_dim", "seed", "epoch", "val_loss", "test_loss", "selected")
 FIGURES = "figures"
+# A row per SAC run and tenth of its training episodes: the share of its episodes (targets drawn by eq. 4.4, the
+# exploring policy) that reached the target, from its history; whether training had converged.
+TRAINING = "training.csv"
+TRAINING_COLUMNS = ("variant", "n_joints", "seed", "tenth", "episodes_from", "episodes_to", "success")
+TENTHS = 10
 ANALYSES_FOLDER = "analyses"  # analyses/<analysis>/<variant>_N<n>.csv, as reports/<config>/analyses/ has them
 
 # A row per run of Table 6.1, in the order the table read them (its bootstrap resamples in that order).
@@ -204,6 +210,24 @@ def per_seed_summary(
     return summary.astype({"episodes": "Int64", "env_steps": "Int64"})
 
 
+def training_success(histories: Iterable[str | os.PathLike]) -> pd.DataFrame:
+    """``training.csv``: per SAC run (its history) and tenth of its episodes (``TRAINING_COLUMNS``), the share of
+    those episodes that ended at the target; a run of fewer than ten episodes has a row per episode."""
+    from ikrl.histories import SAC_KEYS, read_sac_history
+
+    rows = []
+    for path in histories:
+        history = read_sac_history(path, ["success"])
+        keys = {key: history[key].iloc[0] for key in SAC_KEYS}
+        success = pd.to_numeric(history["success"], errors="raise").to_numpy(float)
+        edges = np.linspace(0, len(success), TENTHS + 1).round().astype(int)
+        for tenth, (start, end) in enumerate(itertools.pairwise(edges), start=1):
+            if end > start:
+                rows.append({**keys, "tenth": tenth, "episodes_from": int(start) + 1, "episodes_to": int(end),
+                             "success": float(success[start:end].mean())})  # fmt: skip
+    return pd.DataFrame(rows, columns=list(TRAINING_COLUMNS))
+
+
 # The instruction-set extensions that pick a CPU's MKL / oneDNN / ATen code paths (docs/reproducibility.md).
 CPU_ISA_FLAGS = ("avx2", "avx512f", "avx512_bf16", "amx_bf16")
 
@@ -276,7 +300,10 @@ def publish(
             read_table(path, ("seed",), what=f"{name} analysis")
             (staging / ANALYSES_FOLDER / name).mkdir(parents=True, exist_ok=True)
             shutil.copyfile(path, staging / ANALYSES_FOLDER / name / Path(path).name)
+        histories = list(histories)
         write_csv(per_seed_summary(evaluations, histories, benchmarks), staging / PER_SEED)
+        if histories:
+            write_csv(training_success(histories), staging / TRAINING)
         if benchmarks is not None:
             write_csv(job_times(benchmarks), staging / JOB_TIMES)
         latent_checkpoints = list(latent_checkpoints)
@@ -418,6 +445,14 @@ def check_archive(folder: str | os.PathLike) -> None:
             )
     if (folder / LATENT_RUNS).is_file():  # Table 5.1 is the selection the per-model rows give
         _check_selection(folder)
+    if (folder / TRAINING).is_file():  # the training of runs the archive evaluated, no others
+        training = read_table(folder / TRAINING, TRAINING_COLUMNS, what="training table")
+        runs = read_table(folder / PER_SEED, ("variant", "n_joints", "seed"), what="per-seed table")
+        keys = ["variant", "n_joints", "seed"]
+        if unknown := set(map(tuple, training[keys].drop_duplicates().to_numpy())) - set(
+            map(tuple, runs[keys].to_numpy())
+        ):
+            raise ValueError(f"results archive {folder}: {TRAINING} has runs that {PER_SEED} lacks: {sorted(unknown)}")
     for column in _RECOMPUTED:
         mine, theirs = published[column].to_numpy(float), recomputed[column].to_numpy(float)
         same = np.isclose(mine, theirs, rtol=1e-12, atol=0.0, equal_nan=True)

@@ -465,6 +465,41 @@ def perfect_critic(*folders: Path) -> str:
     return _analysis_table(folders, "perfect_critic", columns, note)
 
 
+def training_success(*folders: Path, variants: Sequence[str] | None = None) -> str:
+    """How often each cell's training episodes reached the target, per tenth of its episodes (``training.csv``),
+    over one or more archives: each cell from the first that has it, mean over its seeds."""
+    from ikrl.archive import TENTHS, TRAINING, read_run_info
+
+    tables = []
+    for source, folder in enumerate(folders):
+        if not (folder / TRAINING).is_file():
+            raise ValueError(f"results archive {folder} has no {TRAINING} (publish writes it from the histories)")
+        tables.append(_read(folder, TRAINING).assign(archive=read_run_info(folder)["config_name"], source=source))
+    table = pd.concat(tables, ignore_index=True)
+    keys = ["variant", "n_joints"]
+    table = table.merge(table.drop_duplicates(keys)[[*keys, "source"]], on=[*keys, "source"])
+    if variants is not None:
+        if unknown := [v for v in variants if v not in set(table["variant"])]:
+            raise ValueError(f"no archive of {', '.join(map(str, folders))} has training of {', '.join(unknown)}")
+        table = table[table["variant"].isin(variants)]
+        order = {name: i for i, name in enumerate(variants)}
+        table = table.assign(order=table["variant"].map(order)).sort_values(["order", "n_joints", "seed", "tenth"])
+    else:
+        table = table.sort_values(["variant", "n_joints", "seed", "tenth"])
+    several = len(folders) > 1
+    header = ["variant", "N", "seeds", *(["archive"] if several else []), *map(str, range(1, TENTHS + 1))]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for (variant, n_joints), cell in table.groupby(keys, sort=False):
+        by_tenth = cell.groupby("tenth")["success"].mean().reindex(range(1, TENTHS + 1))
+        values = ["–" if pd.isna(value) else f"{value:.2f}" for value in by_tenth]
+        archive = [f"`{cell['archive'].iloc[0]}`"] if several else []
+        lines.append("| " + " | ".join([variant, str(n_joints), str(cell["seed"].nunique()), *archive, *values]) + " |")
+    lines += ["", "The share of training episodes that reached the target (within ε; targets drawn by eq. 4.4, the "
+              "exploring policy), in each tenth of a run's episodes (1: the first tenth), mean over the seeds; `–`: a "
+              "run of fewer than ten episodes."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 def _budget(runs: pd.DataFrame) -> str:
     """A cell's training budget from its seeds' rows of ``per_seed.csv``: what every seed ran alike, the env steps
     (a step budget, whose episodes vary) or the episodes (an episode budget, whose env steps vary), or both."""
@@ -675,6 +710,7 @@ RENDERERS: dict[str, Callable[..., str]] = {
     "arm-extension": arm_extension,
     "myopic-optimum": myopic_optimum,
     "perfect-critic": perfect_critic,
+    "training-success": training_success,
 }
 # Kinds whose first words are no folders: at-n's N and reference variant, by-n's variants.
 LEADING_WORDS = {"at-n": 2, "by-n": 1}
@@ -682,7 +718,7 @@ LEADING_WORDS = {"at-n": 2, "by-n": 1}
 
 # The ``KEY=VALUE,VALUE`` words a kind takes: ``variants=`` (only those variants' cells, in that order) and
 # ``protocol=`` (the archives of the thesis's own settings, folders).
-KEYWORDS = {"variants": {"myopic-gap", "arm-extension"}, "protocol": {"headline"}}
+KEYWORDS = {"variants": {"myopic-gap", "arm-extension", "training-success"}, "protocol": {"headline"}}
 
 
 def render_block(spec: str, root: Path) -> str:
