@@ -282,6 +282,23 @@ def robustness(folder: Path) -> str:
 COUNT_COLUMNS = {"far_targets", "max_steps"}
 
 
+def _first_cells(
+    tables: list[pd.DataFrame], keys: list[str], what: str, variants: Sequence[str] | None, folders: Sequence[Path]
+) -> pd.DataFrame:
+    """Rows of several archives' tables (each with ``source``, its archive's place in the list): each cell
+    (``keys``) from the first archive that has it, ``variants`` only (in that order, else every variant by name;
+    ValueError naming ``what`` of a variant no archive has), by cell."""
+    table = pd.concat(tables, ignore_index=True)
+    table = table.merge(table.drop_duplicates(keys)[[*keys, "source"]], on=[*keys, "source"])
+    if variants is None:
+        return table.sort_values(keys, kind="stable")
+    if unknown := [v for v in variants if v not in set(table["variant"])]:
+        raise ValueError(f"no archive of {', '.join(map(str, folders))} has {what} of {', '.join(unknown)}")
+    order = {name: i for i, name in enumerate(variants)}
+    table = table[table["variant"].isin(variants)]
+    return table.sort_values(keys, key=lambda c: c.map(order) if c.name == "variant" else c, kind="stable")
+
+
 def _analysis_table(
     folders: Sequence[Path],
     name: str,
@@ -303,19 +320,9 @@ def _analysis_table(
         tables.append(table.assign(archive=read_run_info(folder)["config_name"], source=source))
     task = "variant" not in tables[0]
     keys = ["n_joints"] if task else ["variant", "n_joints"]  # an analysis of the task: per N
-    table = pd.concat(tables, ignore_index=True)
-    first = table.drop_duplicates(keys)[[*keys, "source"]]  # the first archive that has each cell
-    table = table.merge(first, on=[*keys, "source"])
-    if variants is not None:
-        if task:
-            raise ValueError(f"the {name} analysis is of the task (per N): it takes no variants")
-        if unknown := [v for v in variants if v not in set(table["variant"])]:
-            raise ValueError(f"no archive of {', '.join(map(str, folders))} has a {name} file of {', '.join(unknown)}")
-        table = table[table["variant"].isin(variants)]
-        table = table.sort_values(["variant", "n_joints"], key=lambda c: c.map(list(variants).index)
-                                  if c.name == "variant" else c, kind="stable")  # fmt: skip
-    else:
-        table = table.sort_values(keys, kind="stable")
+    if task and variants is not None:
+        raise ValueError(f"the {name} analysis is of the task (per N): it takes no variants")
+    table = _first_cells(tables, keys, f"a {name} file", variants, folders)
     # a column no cell has (a learned model's error where no critic has one) is left out
     columns = {column: title for column, title in columns.items() if column in table and table[column].notna().any()}
     several = len(folders) > 1
@@ -475,17 +482,8 @@ def training_success(*folders: Path, variants: Sequence[str] | None = None) -> s
         if not (folder / TRAINING).is_file():
             raise ValueError(f"results archive {folder} has no {TRAINING} (publish writes it from the histories)")
         tables.append(_read(folder, TRAINING).assign(archive=read_run_info(folder)["config_name"], source=source))
-    table = pd.concat(tables, ignore_index=True)
     keys = ["variant", "n_joints"]
-    table = table.merge(table.drop_duplicates(keys)[[*keys, "source"]], on=[*keys, "source"])
-    if variants is not None:
-        if unknown := [v for v in variants if v not in set(table["variant"])]:
-            raise ValueError(f"no archive of {', '.join(map(str, folders))} has training of {', '.join(unknown)}")
-        table = table[table["variant"].isin(variants)]
-        order = {name: i for i, name in enumerate(variants)}
-        table = table.assign(order=table["variant"].map(order)).sort_values(["order", "n_joints", "seed", "tenth"])
-    else:
-        table = table.sort_values(["variant", "n_joints", "seed", "tenth"])
+    table = _first_cells(tables, keys, "training", variants, folders)
     several = len(folders) > 1
     header = ["variant", "N", "seeds", *(["archive"] if several else []), *map(str, range(1, TENTHS + 1))]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
