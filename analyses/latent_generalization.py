@@ -25,13 +25,14 @@ import torch
 
 from ikrl.data import generate_dataset, save_dataset
 from ikrl.latent.config import LatentConfig
+from ikrl.latent.kinds import LATENT_KINDS, has_latent_dim
 from ikrl.latent.models import FEATURES
 from ikrl.latent.train import train_latent
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--kind", choices=("vae", "supervised"), default="vae")
+    parser.add_argument("--kind", choices=list(LATENT_KINDS), default="vae")
     parser.add_argument("--n-joints", type=int, default=10)
     parser.add_argument("--latent-dim", type=int, default=4)
     parser.add_argument("--epochs", type=int, default=600)
@@ -44,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
 
     config = LatentConfig.thesis(
-        args.kind, args.n_joints, args.latent_dim if args.kind == "vae" else None,
+        args.kind, args.n_joints, args.latent_dim if has_latent_dim(args.kind) else None,
         num_epochs=args.epochs, batch_size=args.batch_size, val_interval=max(1, args.epochs // 20),
         features=args.features,
     )  # fmt: skip
@@ -56,12 +57,12 @@ def main(argv: list[str] | None = None) -> int:
         result = train_latent(config, dataset, Path(tmp) / "run", seed=args.seed, progress=False)
         seconds = time.perf_counter() - start
     history = result.history
-    columns = ["epoch", "train_distance", "val_distance"] + (["val_kl"] if args.kind == "vae" else [])
+    columns = ["epoch", "train_distance", "val_distance"] + (["val_kl"] if has_latent_dim(args.kind) else [])
     print(history[columns].to_string(index=False))
     best = history.loc[history["epoch"] == result.best_epoch].iloc[0]
     last = history.iloc[-1]
     print(
-        f"{args.kind} N={args.n_joints}{f' z={args.latent_dim}' if args.kind == 'vae' else ''} {args.features}"
+        f"{args.kind} N={args.n_joints}{f' z={args.latent_dim}' if has_latent_dim(args.kind) else ''} {args.features}"
         f" batch={args.batch_size}"
         f" train={args.train}: best epoch {result.best_epoch} (train {best['train_distance']:.3f},"
         f" val {best['val_distance']:.3f}); last epoch {int(last['epoch'])} (train {last['train_distance']:.3f},"

@@ -38,6 +38,7 @@ from machine import machine_info
 
 from ikrl.data import DEFAULT_SIZES, generate_dataset, save_dataset
 from ikrl.latent import LatentConfig, train_latent
+from ikrl.latent.kinds import LATENT_KINDS, has_latent_dim
 from ikrl.latent.population import train_latent_population
 
 
@@ -49,7 +50,7 @@ def columns(population: int) -> tuple[tuple[str, int | None, str], ...]:
 
 def config(kind: str, n_joints: int, epochs: int, precision: str, features: str = "raw", **sizes) -> LatentConfig:
     """Table 9.2's settings (``sizes``: another ``batch_size``)."""
-    return LatentConfig.thesis(kind, n_joints, latent_dim=4 if kind == "vae" else None, num_epochs=epochs,
+    return LatentConfig.thesis(kind, n_joints, latent_dim=4 if has_latent_dim(kind) else None, num_epochs=epochs,
                                val_interval=10**6, precision=precision, features=features, **sizes)  # fmt: skip
 
 
@@ -100,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quality-only", action="store_true", help="skip the timing, run the quality check only")
     parser.add_argument("--no-quality", action="store_true", help="the timing only")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/latent.json"))
-    parser.add_argument("--kinds", nargs="+", choices=("vae", "supervised"), default=["vae", "supervised"])
+    parser.add_argument("--kinds", nargs="+", choices=list(LATENT_KINDS), default=list(LATENT_KINDS))
     parser.add_argument("--train", type=int, default=DEFAULT_SIZES["train"], help="training samples (Table 9.2)")
     parser.add_argument("--val", type=int, default=DEFAULT_SIZES["val"], help="validation samples")
     parser.add_argument("--test", type=int, default=DEFAULT_SIZES["test"], help="test samples")

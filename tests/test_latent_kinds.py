@@ -1,14 +1,13 @@
 """The latent-kind registry (``ikrl.latent.kinds``): the one list of kinds, and each record's pieces.
 
-The config schema, the workflow's wildcard constraint and the CLI's ``--kind`` choices state the same
-list as :data:`LATENT_KINDS`; the variants name kinds of it with their actor types. Per kind: a tiny
+The config schema and the CLI's ``--kind`` choices state the same list as :data:`LATENT_KINDS`, and the
+workflow's wildcard constraint is built from it; the variants name kinds of it with their actor types. Per kind: a tiny
 model built from its config, its objective outputs, a checkpoint of it, the actor the factory makes
 of that checkpoint, and the numpy form of that actor's map against its torch ``env_action``.
 """
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -39,8 +38,9 @@ def test_the_schema_the_rules_and_the_cli_list_exactly_the_registered_kinds():
     assert list(hyperparameters["properties"]) == list(LATENT_KINDS)
     assert list(hyperparameters["default"]) == list(LATENT_KINDS)
 
-    constraint = re.search(r'kind="([a-z_|]+)"', (ROOT / "workflow/rules/latent.smk").read_text())  # the constraint
-    assert constraint is not None and constraint.group(1).split("|") == list(LATENT_KINDS)
+    # the rules' kind wildcard: the registry's names, joined in common.smk
+    assert "kind=LATENT_KIND_PATTERN," in (ROOT / "workflow/rules/latent.smk").read_text()
+    assert 'LATENT_KIND_PATTERN = "|".join(LATENT_KINDS)' in (ROOT / "workflow/rules/common.smk").read_text()
 
     commands = next(a for a in build_parser()._actions if a.dest == "command").choices
     kind_flag = next(a for a in commands["train-latent"]._actions if "--kind" in a.option_strings)
@@ -114,7 +114,7 @@ def test_each_kinds_pieces_fit_together(name, tmp_path):
 def test_the_vae_objectives_outputs_are_its_forward_pass():
     """vae_outputs (what the objective trains) writes CVAE.forward's reparameterisation again, without the
     model's own sampling switch: the same noise gives the same action, mu and log sigma, and no noise is mu."""
-    from ikrl.latent.objective import vae_outputs
+    from ikrl.latent.models import vae_outputs
 
     config = LatentConfig.thesis("vae", N, latent_dim=2, encoder_hidden=(8,), decoder_hidden=(8,))
     torch.manual_seed(0)

@@ -113,6 +113,7 @@ def sac_seconds_per_episode(
 def latent_seconds_per_epoch(kind: str, n_joints: int, hyper: dict, epochs: int, tmp: Path) -> float:
     from ikrl.data import generate_dataset, save_dataset
     from ikrl.latent.config import LatentConfig
+    from ikrl.latent.kinds import has_latent_dim
     from ikrl.latent.train import train_latent
 
     target_mode = "position"
@@ -122,7 +123,7 @@ def latent_seconds_per_epoch(kind: str, n_joints: int, hyper: dict, epochs: int,
 
     def run(num_epochs: int) -> float:
         config = LatentConfig.thesis(
-            kind, n_joints, latent_dim=4 if kind == "vae" else None, **{**hyper, "num_epochs": num_epochs}
+            kind, n_joints, latent_dim=4 if has_latent_dim(kind) else None, **{**hyper, "num_epochs": num_epochs}
         )
         start = time.perf_counter()
         train_latent(config, path, tmp / f"{kind}_N{n_joints}", seed=0, progress=False)

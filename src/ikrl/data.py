@@ -326,7 +326,7 @@ def available_memory() -> int | None:
         return None
 
 
-def _bytes(count: float) -> str:
+def format_bytes(count: float) -> str:
     for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
         if count < 1024 or unit == "PiB":
             return f"{count:.3g} {unit}"
@@ -348,7 +348,7 @@ def check_memory(n_joints: int, sizes: Mapping[str, int], labels: Mapping[str, s
     others = ", ".join(f"{labels[name]} {sizes[name]}" for name in sizes if name != largest)
     raise ValueError(
         f"{labels[largest]} {sizes[largest]}{f' (with {others})' if others else ''}: {total} samples at N = {n_joints} "
-        f"need about {_bytes(needed)} of memory to generate, more than the {_bytes(available)} this machine has "
+        f"need about {format_bytes(needed)} of memory to generate, more than the {format_bytes(available)} this machine has "
         "available; generate fewer samples"
     )
 

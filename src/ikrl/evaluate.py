@@ -38,15 +38,15 @@ def check_grid_memory(n_joints: int, grid_size: int, flag: str = "--grid-size") 
     (``ikrl.data.available_memory``): ValueError naming ``flag``, the targets and both amounts. A lower bound
     per target: its polar and Cartesian coordinates and its episode's angles, observation and action, float64
     (a grid of 10^5 x 10^5 otherwise fails in numpy with a MemoryError traceback)."""
-    from ikrl.data import _bytes, available_memory
+    from ikrl.data import available_memory, format_bytes
 
     targets = grid_size * grid_size
     needed = targets * 8 * (3 * n_joints + 12)
     available = available_memory()
     if available is not None and needed > available:
         raise ValueError(
-            f"{flag} {grid_size}: its {targets} targets at N = {n_joints} need at least {_bytes(needed)} of memory, "
-            f"more than the {_bytes(available)} this machine has available; use a smaller grid"
+            f"{flag} {grid_size}: its {targets} targets at N = {n_joints} need at least {format_bytes(needed)} of memory, "
+            f"more than the {format_bytes(available)} this machine has available; use a smaller grid"
         )
 
 

@@ -8,10 +8,13 @@ from pathlib import Path
 
 from ikrl import figure_catalogue, grid, paths
 from ikrl.env import env_flags
+from ikrl.latent.kinds import LATENT_KINDS
 from ikrl.solvers import SOLVERS as SOLVER_REGISTRY
 from ikrl.variants import POLICY_VARIANTS
 
 CONFIG_NAME = config["name"]
+# The latent model kinds' wildcard constraint, from their registry.
+LATENT_KIND_PATTERN = "|".join(LATENT_KINDS)
 EXPERIMENT = config["mlflow"]["experiment"]
 # Jobs run in the working directory; MLflow's default store and artifacts live there.
 PROJECT_ROOT = str(Path.cwd())

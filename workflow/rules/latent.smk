@@ -48,7 +48,7 @@ rule train_latent:
             "train_latent", kind="{kind}", loss="{loss}", n_joints="{n_joints}", latent_dim="{latent_dim}"
         )
     wildcard_constraints:
-        kind="vae|supervised",
+        kind=LATENT_KIND_PATTERN,
         loss="distance|imitation",
         latent_dim=r"\d+",
     conda:

@@ -10,6 +10,9 @@
 * :class:`PostProcessor`: tanh scaled to [min, max] (thesis: [-1, 1], i.e. plain tanh),
   on while the model is trained, switchable off (``enabled=False`` or per call
   ``postprocess=False``) for SAC, whose policy applies its own tanh.
+* :func:`vae_outputs`, :func:`regressor_outputs`: what the training objective (``ikrl.latent.objective``)
+  reads of a model of each kind (:class:`ModelOutputs`), beside the class (each kind's record in
+  ``ikrl.latent.kinds`` names its function).
 
 What the networks see is the model's ``features`` (a constructor argument, stored in its hparams):
 
@@ -30,7 +33,7 @@ postprocess=...)``; both are differentiable in every input.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numpy as np
@@ -249,6 +252,34 @@ class Regressor(nn.Module):
         self, target: torch.Tensor, ee: torch.Tensor, q: torch.Tensor, postprocess: bool | None = None
     ) -> torch.Tensor:
         return self.predict(target, ee, q, postprocess)
+
+
+class ModelOutputs(NamedTuple):
+    """What the objective reads of a model's output on a batch; ``mu`` and ``log_sigma`` None without a latent."""
+
+    action: torch.Tensor
+    mu: torch.Tensor | None
+    log_sigma: torch.Tensor | None
+
+
+NoiseDraw = Callable[[torch.Tensor], torch.Tensor]
+"""``mu -> eps``: the reparameterisation noise for a latent ``mu`` (its shape, dtype and device)."""
+
+
+# ---- each kind's objective outputs (its record in ikrl.latent.kinds names the function)
+
+
+def vae_outputs(model: CVAE, target, ee, q, draw_noise: NoiseDraw | None) -> ModelOutputs:
+    """Encode, ``z = mu + sigma * draw_noise(mu)`` (reparameterised; ``z = mu`` without ``draw_noise``), decode:
+    the arithmetic of ``CVAE.forward``."""
+    mu, log_sigma = model.encode(target, ee, q)
+    z = mu if draw_noise is None else mu + torch.exp(log_sigma) * draw_noise(mu)
+    return ModelOutputs(model.decode(z, ee, q), mu, log_sigma)
+
+
+def regressor_outputs(model: Regressor, target, ee, q, draw_noise: NoiseDraw | None) -> ModelOutputs:
+    """The regressor's action (it draws no noise)."""
+    return ModelOutputs(model(target, ee, q), None, None)
 
 
 LatentModel = CVAE | Regressor

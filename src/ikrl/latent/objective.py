@@ -2,8 +2,6 @@
 
 * :class:`SplitTensors`: one split of an ``ikrl.data.IKDataset`` as float32 tensors (target, ee, q
   and the action label, None without labels); :func:`split_tensors` makes it.
-* :func:`vae_outputs`, :func:`regressor_outputs`: what the objective reads of a model of each kind
-  (:class:`ModelOutputs`; each kind's record in ``ikrl.latent.kinds`` names its function).
 * :func:`objective` (a model on a batch) and :func:`objective_terms` (a model's output on a batch):
   VAE ``w_rec * L_IK + w_kl * KL`` with ``z`` sampled (reparameterised) in training mode and
   ``z = mu`` in eval mode; supervised ``w_rec * L_IK``. ``L_IK = w_dist * L_dist (+ w_imi * L_imi)``,
@@ -18,9 +16,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -29,7 +26,7 @@ from ikrl.data import IKDataset
 from ikrl.latent.config import LatentConfig
 from ikrl.latent.kinds import latent_kind
 from ikrl.latent.losses import ik_loss, kl_divergence
-from ikrl.latent.models import CVAE, LatentModel, Regressor
+from ikrl.latent.models import LatentModel
 
 TERMS = ("loss", "reconstruction", "distance", "imitation", "kl", "log_sigma")
 """Reported quantities, in the order of the history's columns."""
@@ -68,31 +65,6 @@ def split_tensors(dataset: IKDataset) -> SplitTensors:
 
     label = None if dataset.action is None else t(dataset.action)
     return SplitTensors(t(dataset.target), t(dataset.ee), t(dataset.q), label)
-
-
-class ModelOutputs(NamedTuple):
-    """What the objective reads of a model's output on a batch; ``mu`` and ``log_sigma`` None without a latent."""
-
-    action: torch.Tensor
-    mu: torch.Tensor | None
-    log_sigma: torch.Tensor | None
-
-
-NoiseDraw = Callable[[torch.Tensor], torch.Tensor]
-"""``mu -> eps``: the reparameterisation noise for a latent ``mu`` (its shape, dtype and device)."""
-
-
-def vae_outputs(model: CVAE, target, ee, q, draw_noise: NoiseDraw | None) -> ModelOutputs:
-    """Encode, ``z = mu + sigma * draw_noise(mu)`` (reparameterised; ``z = mu`` without ``draw_noise``), decode:
-    the arithmetic of ``CVAE.forward``."""
-    mu, log_sigma = model.encode(target, ee, q)
-    z = mu if draw_noise is None else mu + torch.exp(log_sigma) * draw_noise(mu)
-    return ModelOutputs(model.decode(z, ee, q), mu, log_sigma)
-
-
-def regressor_outputs(model: Regressor, target, ee, q, draw_noise: NoiseDraw | None) -> ModelOutputs:
-    """The regressor's action (it draws no noise)."""
-    return ModelOutputs(model(target, ee, q), None, None)
 
 
 def objective(

@@ -48,8 +48,9 @@ from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
 from ikrl.latent.kinds import latent_kind
-from ikrl.latent.models import CVAE, Regressor
+from ikrl.latent.models import CVAE, Regressor, goal_features, state_features_numpy
 from ikrl.sac.config import SACConfig
+from ikrl.sac.numpy_acting import NumpyFrozenModel, NumpyMLP
 from ikrl.sac.policies import Actor, SquashedGaussian, register_actor
 
 
@@ -245,6 +246,29 @@ class SuperActor(_FrozenModelActor):
 
     def _raw_action(self, scaled: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
         return self.model.predict(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES], postprocess=False)
+
+
+# ---- each kind's numpy form of its actor's map (its record in ikrl.latent.kinds names the function)
+
+
+def vae_numpy_form(model: CVAE, scale: float) -> NumpyFrozenModel:
+    """The CVAE's decoder on ``(z, state features)``, as ``CVAE.decode`` builds its input."""
+    features = model.features
+
+    def decoder_input(z: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.concatenate((z, state_features_numpy(ee, q, features)), axis=-1)
+
+    return NumpyFrozenModel(NumpyMLP.from_sequential(model.decoder), scale, decoder_input)
+
+
+def regressor_numpy_form(model: Regressor, scale: float) -> NumpyFrozenModel:
+    """The regressor's net on ``(goal features, state features)``, as ``Regressor.predict`` builds its input."""
+    features = model.features
+
+    def regressor_input(target: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.concatenate((goal_features(target, ee, features), state_features_numpy(ee, q, features)), axis=-1)
+
+    return NumpyFrozenModel(NumpyMLP.from_sequential(model.net), scale, regressor_input)
 
 
 def frozen_model_actor_factory(

@@ -15,7 +15,7 @@ this module's; a change of its arithmetic changes them.)
   :class:`~ikrl.sac.stacked.StackedPolicy`, one input and one given noise vector per seed;
 * :class:`NumpyFrozenModel`: the deterministic map ``g(y, s)`` of a ``LatentActor`` (frozen CVAE
   decoder) or ``SuperActor`` (frozen regressor), for one sample or a batch, built by the model kind's
-  ``numpy_form`` (``ikrl.latent.kinds``): :func:`vae_numpy_form`, :func:`regressor_numpy_form`;
+  ``numpy_form`` (``ikrl.latent.kinds``; beside its actor in ``ikrl.sac.latent_actors``);
 * :func:`explore`: the single-seed loop's action, for the actors :func:`mirrors` says it mirrors;
 * :func:`act_population`: a population's actions (``PopulationAgent.act``'s numbers, in numpy).
 
@@ -42,10 +42,8 @@ from torch import nn
 
 from ikrl.env import OBS_ANGLES, OBS_END_EFFECTOR
 from ikrl.latent.kinds import LATENT_KINDS
-from ikrl.latent.models import goal_features, state_features_numpy
 
 if TYPE_CHECKING:
-    from ikrl.latent.models import CVAE, Regressor
     from ikrl.sac.policies import MLP, Actor, SquashedGaussian
     from ikrl.sac.stacked import PopulationAgent, StackedPolicy
 
@@ -243,26 +241,6 @@ class NumpyFrozenModel(_CachedPerNetwork):
         scaled = y.astype(np.float32) * self.scale
         x = self.model_input(scaled, obs[..., OBS_END_EFFECTOR], obs[..., OBS_ANGLES])
         return np.tanh(self.net(x))
-
-
-def vae_numpy_form(model: CVAE, scale: float) -> NumpyFrozenModel:
-    """The CVAE's decoder on ``(z, state features)``, as ``CVAE.decode`` builds its input."""
-    features = model.features
-
-    def decoder_input(z: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return np.concatenate((z, state_features_numpy(ee, q, features)), axis=-1)
-
-    return NumpyFrozenModel(NumpyMLP.from_sequential(model.decoder), scale, decoder_input)
-
-
-def regressor_numpy_form(model: Regressor, scale: float) -> NumpyFrozenModel:
-    """The regressor's net on ``(goal features, state features)``, as ``Regressor.predict`` builds its input."""
-    features = model.features
-
-    def regressor_input(target: np.ndarray, ee: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return np.concatenate((goal_features(target, ee, features), state_features_numpy(ee, q, features)), axis=-1)
-
-    return NumpyFrozenModel(NumpyMLP.from_sequential(model.net), scale, regressor_input)
 
 
 def mirrors(actor: Actor) -> bool:
