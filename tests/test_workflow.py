@@ -95,6 +95,31 @@ def test_table_has_every_solver_row(smoke_run):
     assert history["grid_solved_ratio"].notna().sum() >= 2 and history["grid_solved_ratio"].dropna().between(0, 1).all()
 
 
+def test_the_smoke_run_draws_every_figure_of_every_registered_kind(smoke_run):
+    """Every figure the smoke config asks for is drawn (by the workflow's `ikrl figure batch` and Table 6.1's job),
+    and between them they are of every kind of the figure registry (ikrl.figure_specs.KINDS): each kind drawn end
+    to end from a run's results at least once."""
+    from snakemake.utils import validate
+
+    from ikrl import figure_catalogue, figure_specs
+
+    project, _ = smoke_run
+    config = yaml.safe_load((project / SMOKE).read_text())
+    validate(config, str(project / "workflow/schemas/config.schema.yaml"))
+    families = [
+        figure_catalogue.classical(config), figure_catalogue.validation_curves(config), figure_catalogue.training(config),
+        figure_catalogue.angles(config), figure_catalogue.policy_panels(config),
+        *(figure_catalogue.solver_maps(config, solver) for solver in config["solvers"]["variants"]),
+    ]  # fmt: skip
+    figures = [figure for family in families for figure in figure_catalogue.figures_of(family)]
+    kinds = {figure.spec["kind"] for figure in figures} | {"solved-ratio"}  # the summary figure, Table 6.1's job's
+    assert kinds == set(figure_specs.KINDS)
+    assert sorted(figure.path for figure in figures) == sorted(figure_catalogue.all_figures(config))
+    paths = [*figure_catalogue.all_figures(config), figure_catalogue.summary_figure(config)]
+    small = [path for path in paths if (project / path).stat().st_size < 10_000]
+    assert small == []
+
+
 def test_one_finished_mlflow_run_per_job(smoke_run, server):
     project, result = smoke_run
     client = MlflowClient(server)
