@@ -32,7 +32,7 @@ def test_a_finished_run_is_measured_whole_and_gives_the_workflows_tables(smoke_c
     # the same evaluations in the same order as the workflow's rule: its Table 6.1 to the byte
     assert (folder / "table_6_1.csv").read_bytes() == (project / TABLE).read_bytes()
     published = project / "docs" / "results" / "smoke"
-    for name in ("table_5_1.csv", "table_5_2.csv", archive.PER_SEED, archive.LATENT_RUNS):
+    for name in ("table_5_1.csv", "table_5_2.csv", "robustness.csv", archive.PER_SEED, archive.LATENT_RUNS):
         assert (folder / name).read_bytes() == (published / name).read_bytes(), name
     assert pd.read_csv(folder / archive.STATUS)["measured"].all()
     # the analyses the run made, as `snakemake publish` archives them
@@ -52,6 +52,8 @@ def test_a_run_part_way_publishes_its_measured_cells_only(smoke_config, tmp_path
     shutil.copytree(project / files.root, root / files.root)
     reports = f"{ReportFiles(config['name']).root}/{archive.ANALYSES_FOLDER}"  # the analyses the run made
     shutil.copytree(project / reports, root / reports)
+    robustness = ReportFiles(config["name"]).robustness  # every policy's: left out while a cell is missing
+    shutil.copyfile(project / robustness, root / robustness)
     variant, n_joints = grid.sac_cells(config)[-1]
     (root / files.evaluation(variant, n_joints, config["sac"]["seeds"][-1])).unlink()  # one seed of one cell
     kind, loss, latent_n, dim = grid.latent_groups(config)[0]
@@ -68,6 +70,7 @@ def test_a_run_part_way_publishes_its_measured_cells_only(smoke_config, tmp_path
     assert len(table) == len(grid.sac_cells(config)) - 1 + len(grid.solver_runs(config))
     selection = pd.read_csv(folder / "table_5_1.csv")
     assert len(selection) == len(grid.latent_groups(config)) - 1
+    assert not (folder / "robustness.csv").exists()
     per_seed = pd.read_csv(folder / archive.PER_SEED)
     assert not ((per_seed["variant"] == variant) & (per_seed["n_joints"] == n_joints)).any()
     # the analyses of its policies, but not of the cell taken away

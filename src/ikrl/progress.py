@@ -7,7 +7,8 @@ atomically and a failed job leaves none (``ikrl.io.all_or_nothing``), so a file 
 :func:`publish_progress` writes the results archive (``ikrl.archive``) of the measured cells: Table 6.1 over them,
 Table 5.1 over the measured latent groups, Table 5.2 over the measured SAC cells, ``per_seed.csv``,
 ``latent_runs.csv``, the job times so far, the analyses made so far (``snakemake analyses``, or one of their
-files: of the task, and of the measured cells' policies) and ``status.csv``, the whole grid with what is measured.
+files: of the task, and of the measured cells' policies), the robustness table once every SAC cell is measured
+(its one job reads every policy) and ``status.csv``, the whole grid with what is measured.
 It only reads
 the run's files, so it runs beside the workflow; ``snakemake publish`` writes the whole archive, figures included,
 once the run ends.
@@ -98,6 +99,10 @@ def publish_progress(
             last_episodes = int(config["sac"]["log_prob_last_episodes"])
             log_probs = table_5_2(read_log_probs(histories), name, last_episodes, confidence, n_resamples, seed)
             tables.append(write_csv(log_probs, Path(tmp, "table_5_2.csv")))
+        robustness = root / ReportFiles(name).robustness
+        sac = status[status["stage"] == "sac"]
+        if robustness.is_file() and len(sac) and sac["measured"].all():  # its job waits for every SAC cell
+            tables.append(robustness)
         benchmarks = root / files.root / "benchmarks"
         return archive.publish(out, config_name=name, tables=tables, evaluations=evaluations, histories=histories,
                                benchmarks=benchmarks if benchmarks.is_dir() else None,
