@@ -30,7 +30,8 @@ Frozen means: the latent model is a submodule whose parameters have ``requires_g
 travel in the SAC checkpoint's state dict, so a checkpoint is self-contained.
 
 The training loops act through the numpy form of ``g`` (``ikrl.sac.numpy_acting.NumpyFrozenModel``,
-tested against :meth:`_FrozenModelActor.env_action`).
+tested against :meth:`_FrozenModelActor.env_action`), which each kind's function here builds
+(:func:`vae_numpy_form`, :func:`regressor_numpy_form`).
 
 Each latent model kind's record (``ikrl.latent.kinds``) names its actor class here;
 :func:`frozen_model_actor_factory` builds the actor of a checkpoint's kind through
