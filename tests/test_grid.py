@@ -133,6 +133,7 @@ OVERLAYS = {
     "thesis_n20": "thesis",
     "thesis_n20_batch256": "thesis",
     "thesis_n20_critic256": "thesis",
+    "thesis_n20_critic256_batch256": "thesis",
     "thesis_n20_learned": "thesis",
     "thesis_model_free": "thesis",
     "thesis_latent_relative": "thesis",
