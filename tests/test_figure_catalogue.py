@@ -29,23 +29,12 @@ def smoke() -> dict:
     return _config("smoke")
 
 
-def _families(config):
-    return {
-        "classical": catalogue.classical(config),
-        **{f"solver_maps {s}": catalogue.solver_maps(config, s) for s in config["solvers"]["variants"]},
-        "validation": catalogue.validation_curves(config),
-        "training": catalogue.training(config),
-        "angles": catalogue.angles(config),
-        "policy": catalogue.policy_panels(config),
-    }
-
-
 @pytest.mark.parametrize("name", ["smoke", "config", "thesis"])
 def test_every_figure_has_a_valid_spec_and_its_own_path(name):
     config = _config(name)
     paths = catalogue.all_figures(config)
     assert len(paths) == len(set(paths)) and all(p.startswith(f"reports/{config['name']}/figures/") for p in paths)
-    for family in _families(config).values():
+    for family in catalogue.families(config):
         for figure in catalogue.figures_of(family):
             figure_specs.check_spec(figure.spec)
             assert figure.report["caption"].startswith("../report/") and figure.labels["figure"]

@@ -418,9 +418,9 @@ def policy_panels(config: Config) -> Family:
 # ----------------------------------------------------------------------- what is built
 
 
-def all_figures(config: Config) -> list[str]:
-    """Every figure the config asks for except the summary (which is drawn from Table 6.1)."""
-    families = [
+def families(config: Config) -> list[Family]:
+    """Every family of figures the config asks for (each a figure rule's), in the rules' order."""
+    return [
         classical(config),
         *(solver_maps(config, solver) for solver in config["solvers"]["variants"]),
         validation_curves(config),
@@ -428,7 +428,11 @@ def all_figures(config: Config) -> list[str]:
         angles(config),
         policy_panels(config),
     ]
-    return [figure.path for family in families for figure in figures_of(family)]
+
+
+def all_figures(config: Config) -> list[str]:
+    """Every figure the config asks for except the summary (which is drawn from Table 6.1)."""
+    return [figure.path for family in families(config) for figure in figures_of(family)]
 
 
 def published_figures(config: Config) -> list[str]:
