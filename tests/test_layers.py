@@ -158,11 +158,14 @@ def test_module_and_function_level_imports_together_form_no_cycle():
 
 def test_no_private_name_is_imported_from_another_module():
     """A leading underscore means "this module's own": no ikrl module imports such a name from another
-    (dunders such as ``__version__`` are public)."""
-    private = []
+    (dunders such as ``__version__`` are public). Imports are absolute (none relative), so this sees them all."""
+    private, relative = [], []
     for module, path in MODULES.items():
         for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level:
+                relative.append(f"{module}: from {'.' * node.level}{node.module or ''} import ...")
             if isinstance(node, ast.ImportFrom) and not node.level and (node.module or "").startswith(PACKAGE):
                 private += [f"{module} imports {alias.name} from {node.module}" for alias in node.names
                             if alias.name.startswith("_") and not alias.name.startswith("__")]  # fmt: skip
+    assert relative == []
     assert private == []

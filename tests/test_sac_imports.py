@@ -1,4 +1,5 @@
-"""The modules of ikrl.sac import each other without cycles, and no private name crosses a module boundary.
+"""The modules of ikrl.sac import each other without cycles, counting every import (test_layers.py checks the
+layers and the private names of the whole package).
 
 Read from the source with ast (nothing is imported): every import statement counts, also those under
 ``if TYPE_CHECKING:`` and inside functions, since a cycle there is still two modules that need each other.
@@ -44,15 +45,3 @@ def test_the_sac_modules_import_each_other_without_cycles():
     edges = graph()
     assert edges[f"{PACKAGE}.population"] >= {f"{PACKAGE}.loop", f"{PACKAGE}.stacked"}  # the walk sees imports
     assert cycles(edges) == []
-
-
-def test_no_private_name_is_imported_from_another_sac_module():
-    private = [
-        f"{module} imports {name} from {source}"
-        for module in MODULES
-        for source, names in imports(module)
-        if source.startswith(PACKAGE)
-        for name in names
-        if name.startswith("_") and source != module
-    ]
-    assert private == []
