@@ -1,13 +1,12 @@
 """The research analyses (``analyses/*.py``) run on tiny sizes, in this process: each finishes and prints or
-writes what its docstring says, in the shape it says (docs/findings.md and docs/latent-models.md quote their
-numbers at full size). The two that read a training run's outputs get a tiny gamma-0 run of two seeds, trained
+writes what its docstring says, in the shape it says (docs/findings.md and the results pages render their outputs
+at full size from the results archives). The two that read a training run's outputs get a tiny gamma-0 run of two seeds, trained
 here in well under a second; the last test runs the commands their workflow rules plan (``snakemake -n -p``).
 """
 
 from __future__ import annotations
 
 import importlib
-import json
 import re
 import shlex
 import shutil
@@ -19,6 +18,7 @@ import pytest
 import yaml
 from workflow_run import PROJECT, copy_project, snakemake
 
+from ikrl import paths
 from ikrl.sac.population import train_population
 from ikrl.variants import sac_config
 
@@ -133,42 +133,8 @@ def test_perfect_critic_trains_and_evaluates_each_seed(tmp_path, capsys):
     assert rows[["solved", "solved_q1", "solved_q4", "training_success"]].apply(lambda c: c.between(0, 1)).all().all()
 
 
-@pytest.mark.parametrize("scoring", [["--targets", "4"], ["--grid-size", "2"]], ids=["targets", "grid"])
-def test_screen_sac_setting_trains_each_setting_and_scores_each_seed(tmp_path, capsys, scoring):
-    out = tmp_path / "screen.json"
-    # the smoke config's budget, cut to two 100-step episodes of small networks
-    short = {"n_episodes": 2, "actor_hidden": [16], "critic_hidden": [16]}
-    argv = ["--config", str(PROJECT / "config/smoke.yaml"), "--variant", "baseline", "--n-joints", "2",
-            "--seeds", "0", "1", *scoring, f"ref={json.dumps(short)}",
-            f"batch16={json.dumps({**short, 'batch_size': 16})}", "--out", str(out)]  # fmt: skip
-    assert analysis("screen_sac_setting").main(argv) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert [line.split()[0] for line in lines] == ["ref", "batch16"]
-    assert ("the 2 x 2 grid" if "--grid-size" in scoring else "4 eq. 4.4 targets") in lines[0]
-    results = json.loads(out.read_text())["results"]
-    assert list(results) == ["ref", "batch16"] and json.loads(results["batch16"]["overrides"])["batch_size"] == 16
-    assert all(len(r["solved"]) == 2 and 0 <= r["mean"] <= 1 and r["cpu_seconds"] > 0 for r in results.values())
-
-
-def test_screen_sac_setting_refuses_a_setting_without_json(capsys):
-    with pytest.raises(SystemExit) as exit:
-        analysis("screen_sac_setting").main(["--n-joints", "2", "ref"])
-    assert exit.value.code == 2
-    assert "setting 'ref' is not NAME=JSON" in capsys.readouterr().err
-
-
-@pytest.mark.parametrize("kind", ["vae", "supervised"])
-def test_latent_generalization_prints_the_history_and_its_summary(kind, capsys):
-    argv = ["--kind", kind, "--n-joints", "2", "--latent-dim", "2", "--epochs", "2", "--batch-size", "32",
-            "--train", "64", "--val", "16"]  # fmt: skip
-    assert analysis("latent_generalization").main(argv) == 0
-    lines = capsys.readouterr().out.splitlines()
-    assert lines[0].split() == ["epoch", "train_distance", "val_distance"] + (["val_kl"] if kind == "vae" else [])
-    assert re.match(rf"{kind} N=2.* raw batch=32 train=64: best epoch \d+ \(train [\d.]+, val [\d.]+\)", lines[-1])
-
-
 def test_the_analysis_rules_run_the_scripts_on_a_configs_policies(run_dir, tmp_path, monkeypatch, capsys):
-    """``snakemake analyses`` plans one job per script and (variant, N), reading the run's policies where training
+    """Every script of analyses/ is an on-demand rule: ``snakemake analyses`` plans one job per script and (variant, N), reading the run's policies where training
     left them; each planned command, run here (myopic_gap's argmax cut short), writes its rows into the config's
     reports."""
     project = copy_project(tmp_path / "project")
@@ -181,7 +147,9 @@ def test_the_analysis_rules_run_the_scripts_on_a_configs_policies(run_dir, tmp_p
     dry = snakemake(project, "-n", "-p", "analyses", "--configfile", "config/tiny.yaml")
     assert dry.returncode == 0, dry.stderr[-3000:]
     commands = [line.split("Shell command: ", 1)[1] for line in dry.stdout.splitlines() if "python analyses/" in line]
-    scripts = ["arm_extension", "myopic_gap", "myopic_optimum", "perfect_critic"]
+    scripts = sorted(paths.ANALYSES)
+    # every script of analyses/ is a rule's (far_targets.py is what two of them share)
+    assert sorted(path.stem for path in ANALYSES.glob("*.py") if path.stem != "far_targets") == scripts
     assert sorted(shlex.split(c)[1] for c in commands) == [f"analyses/{name}.py" for name in scripts]
     # the policies are where train_sac leaves them: the four analyses are all that runs
     stats = dry.stdout.split("Job stats:", 1)[1].split("total", 1)[0]

@@ -127,6 +127,7 @@ BASE_CONFIGS = ("config", "smoke", "thesis")
 OVERLAYS = {
     "default_her": "config",
     "default_10seeds": "config",
+    "default_raw": "config",
     "thesis_ablations": "thesis",
     "thesis_her": "thesis",
     "thesis_n5": "thesis",

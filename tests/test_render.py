@@ -90,6 +90,23 @@ def test_a_stale_block_is_named_and_rendering_fixes_it(tmp_path):
     assert render.render_pages([page], root=tmp_path, check=True) == {}
 
 
+def test_two_archives_table_5_1_side_by_side_show_each_groups_inputs_loss_and_epoch(tmp_path):
+    """compare-5-1 pairs the groups of two Table 5.1s; a group one archive lacks shows `–` on its side."""
+    columns = ["kind", "n_joints", "latent_dim", "loss", "features", "seed", "epoch", "val_loss", "test_loss"]
+    for name, features, rows in [
+        ("raw", "raw", [("vae", 10, 4, "distance", 0, 5, 0.1634, 0.16), ("supervised", 10, None, "imitation", 0, 95, 0.1571, 0.15)]),
+        ("relative", "relative", [("vae", 10, 4, "distance", 0, 1450, 0.0551, 0.05)]),
+    ]:  # fmt: skip
+        folder = tmp_path / "results" / name
+        folder.mkdir(parents=True)
+        table = pd.DataFrame([(k, n, d, loss, features, seed, epoch, val, test)
+                              for k, n, d, loss, seed, epoch, val, test in rows], columns=columns)  # fmt: skip
+        table.to_csv(folder / "table_5_1.csv", index=False)
+    text = render.render_block("compare-5-1 results/raw results/relative", tmp_path)
+    assert "| supervised | imitation | 10 | – | raw, 0.157 (95) | – |" in text
+    assert "| vae | distance | 10 | 4 | raw, 0.163 (5) | relative, 0.055 (1,450) |" in text
+
+
 def test_each_latent_row_is_rendered_against_its_matching_baseline(tmp_path):
     """The against-baseline block pairs latent_4 with baseline and latent_4_her_gamma0 with baseline_her_gamma0
     (the same SAC settings), at the Ns both have, with Welch's interval computed from the per-seed rows."""

@@ -1,15 +1,18 @@
 """The operations tools: ``ikrl job-times`` (a run's per-rule job times), and the scripts of ``tools/`` run on tiny
-inputs in this process: ``learning_margins.py`` (reads the dispatch settings and the learning tests' JUnit XML) and
-``thesis_estimate.py`` (times a job kind at a tiny size)."""
+inputs in this process: ``learning_margins.py`` (reads the dispatch settings and the learning tests' JUnit XML),
+``thesis_estimate.py`` (times a job kind at a tiny size) and ``screen_sac_setting.py`` (screens two settings of a
+tiny population)."""
 
 from __future__ import annotations
 
 import importlib
 import io
+import json
 import sys
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from ikrl.cli import main
 
@@ -80,3 +83,27 @@ def test_thesis_estimate_times_a_sac_population_and_an_evaluation():
             "actor_hidden": [16], "critic_hidden": [16], "batch_size": 8}  # fmt: skip
     assert estimate.sac_seconds_per_episode("latent", 2, tiny, episodes=1, n_seeds=2) > 0
     assert estimate.evaluation_seconds(2, grid_size=3) > 0
+
+
+@pytest.mark.parametrize("scoring", [["--targets", "4"], ["--grid-size", "2"]], ids=["targets", "grid"])
+def test_screen_sac_setting_trains_each_setting_and_scores_each_seed(tmp_path, capsys, scoring):
+    out = tmp_path / "screen.json"
+    # the smoke config's budget, cut to two 100-step episodes of small networks
+    short = {"n_episodes": 2, "actor_hidden": [16], "critic_hidden": [16]}
+    argv = ["--config", str(PROJECT / "config/smoke.yaml"), "--variant", "baseline", "--n-joints", "2",
+            "--seeds", "0", "1", *scoring, f"ref={json.dumps(short)}",
+            f"batch16={json.dumps({**short, 'batch_size': 16})}", "--out", str(out)]  # fmt: skip
+    assert tool("screen_sac_setting").main(argv) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == ["ref", "batch16"]
+    assert ("the 2 x 2 grid" if "--grid-size" in scoring else "4 eq. 4.4 targets") in lines[0]
+    results = json.loads(out.read_text())["results"]
+    assert list(results) == ["ref", "batch16"] and json.loads(results["batch16"]["overrides"])["batch_size"] == 16
+    assert all(len(r["solved"]) == 2 and 0 <= r["mean"] <= 1 and r["cpu_seconds"] > 0 for r in results.values())
+
+
+def test_screen_sac_setting_refuses_a_setting_without_json(capsys):
+    with pytest.raises(SystemExit) as exit:
+        tool("screen_sac_setting").main(["--n-joints", "2", "ref"])
+    assert exit.value.code == 2
+    assert "setting 'ref' is not NAME=JSON" in capsys.readouterr().err

@@ -106,15 +106,9 @@ def test_the_smoke_run_draws_every_figure_of_every_registered_kind(smoke_run):
     project, _ = smoke_run
     config = yaml.safe_load((project / SMOKE).read_text())
     validate(config, str(project / "workflow/schemas/config.schema.yaml"))
-    families = [
-        figure_catalogue.classical(config), figure_catalogue.validation_curves(config), figure_catalogue.training(config),
-        figure_catalogue.angles(config), figure_catalogue.policy_panels(config),
-        *(figure_catalogue.solver_maps(config, solver) for solver in config["solvers"]["variants"]),
-    ]  # fmt: skip
-    figures = [figure for family in families for figure in figure_catalogue.figures_of(family)]
+    figures = [figure for family in figure_catalogue.families(config) for figure in figure_catalogue.figures_of(family)]
     kinds = {figure.spec["kind"] for figure in figures} | {"solved-ratio"}  # the summary figure, Table 6.1's job's
     assert kinds == set(figure_specs.KINDS)
-    assert sorted(figure.path for figure in figures) == sorted(figure_catalogue.all_figures(config))
     paths = [*figure_catalogue.all_figures(config), figure_catalogue.summary_figure(config)]
     small = [path for path in paths if (project / path).stat().st_size < 10_000]
     assert small == []

@@ -161,6 +161,30 @@ def compare_6_1(first: Path, second: Path) -> str:
     return "\n".join(lines) + "\n"
 
 
+def compare_5_1(first: Path, second: Path) -> str:
+    """Two archives' Table 5.1 group by group: each selected model's inputs (``features``), validation loss and the
+    epoch it was reached at; ``–`` where an archive lacks the group."""
+    keys = ["kind", "loss", "n_joints", "latent_dim"]
+    a, b = _read(first, "table_5_1.csv"), _read(second, "table_5_1.csv")
+    merged = a.merge(b, on=keys, how="outer", suffixes=("_a", "_b"), validate="one_to_one", sort=False)
+    lines = [
+        f"| kind | loss | N | latent dim | {first.name}: inputs, validation loss (epoch) | "
+        f"{second.name}: inputs, validation loss (epoch) |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def cell(row, side: str) -> str:
+        loss = getattr(row, f"val_loss_{side}")
+        if pd.isna(loss):
+            return "–"
+        return f"{getattr(row, f'features_{side}')}, {_number(loss, 3)} ({int(getattr(row, f'epoch_{side}')):,})"
+
+    for row in merged.sort_values(keys, kind="stable").itertuples():
+        dim = "–" if pd.isna(row.latent_dim) else str(int(row.latent_dim))
+        lines.append(f"| {row.kind} | {row.loss} | {row.n_joints} | {dim} | {cell(row, 'a')} | {cell(row, 'b')} |")
+    return "\n".join(lines) + "\n"
+
+
 def against_baseline(folder: Path, *pairs_given: str) -> str:
     """Each latent or supervised row of an archive against its matching baseline (``ikrl.variants.matching_baseline``:
     the same SAC settings, the plain actor), or the pairs given as ``VARIANT:BASELINE``, from its ``per_seed.csv``:
@@ -702,6 +726,7 @@ RENDERERS: dict[str, Callable[..., str]] = {
     "table-5-2": table_5_2,
     "cost": cost,
     "compare-6-1": compare_6_1,
+    "compare-5-1": compare_5_1,
     "against-baseline": against_baseline,
     "robustness": robustness,
     "myopic-gap": myopic_gap,

@@ -6,11 +6,12 @@ for the config as it is — and prints each seed's solved ratio on ``--targets``
 own generator (seed ``--target-seed``), reached from the stretched zero pose in the env's 400 steps; with
 ``--grid-size G`` on the G x G polar grid instead (``ikrl.evaluate.evaluate_policy``, Table 6.1's protocol). Each
 setting's line also gives the population's training time in wall and CPU seconds (this process's, all threads).
-Nothing is written but a JSON of the numbers (default analyses/results/screen_sac_setting.json, not committed).
+Nothing is written but a JSON of the numbers (default tools/results/screen_sac_setting.json, not committed): a
+tuning tool, whose throwaway populations choose what a config then measures; no results page cites a screen.
 
-    python analyses/screen_sac_setting.py --n-joints 10 ref={} critic256='{"critic_hidden": [256, 256]}'
-    python analyses/screen_sac_setting.py --config config/smoke.yaml --n-joints 2 --seeds 0 ref={}   # in seconds
-    python analyses/screen_sac_setting.py --variant baseline_her_gamma0 --grid-size 9 --n-joints 20 ref={} \
+    python tools/screen_sac_setting.py --n-joints 10 ref={} critic256='{"critic_hidden": [256, 256]}'
+    python tools/screen_sac_setting.py --config config/smoke.yaml --n-joints 2 --seeds 0 ref={}   # in seconds
+    python tools/screen_sac_setting.py --variant baseline_her_gamma0 --grid-size 9 --n-joints 20 ref={} \
         kin='{"critic_features": "kinematic"}' learned='{"critic_features": "learned"}'
 
 It trains through ``ikrl.sac.population.train_population`` and reads the policies back with
@@ -69,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--targets", type=int, default=289)
     parser.add_argument("--target-seed", type=int, default=999)
     parser.add_argument("--grid-size", type=int, default=None, help="score on this polar grid, not eq. 4.4 targets")
-    parser.add_argument("--out", type=Path, default=ROOT / "analyses/results/screen_sac_setting.json")
+    parser.add_argument("--out", type=Path, default=ROOT / "tools/results/screen_sac_setting.json")
     args = parser.parse_args(argv)
     settings = {}
     for setting in args.settings:
