@@ -1,7 +1,7 @@
 """The research analyses (``analyses/*.py``) run on tiny sizes, in this process: each finishes and prints or
 writes what its docstring says, in the shape it says (docs/findings.md and the results pages render their outputs
-at full size from the results archives). The two that read a training run's outputs get a tiny gamma-0 run of two seeds, trained
-here in well under a second; the last test runs the commands their workflow rules plan (``snakemake -n -p``).
+at full size from the results archives). The two that read a training run's outputs get a tiny gamma-0 run of two
+seeds, trained here in well under a second; the last test runs the commands their workflow rules plan (``snakemake -n -p``).
 """
 
 from __future__ import annotations
@@ -134,8 +134,8 @@ def test_perfect_critic_trains_and_evaluates_each_seed(tmp_path, capsys):
 
 
 def test_the_analysis_rules_run_the_scripts_on_a_configs_policies(run_dir, tmp_path, monkeypatch, capsys):
-    """Every script of analyses/ is an on-demand rule: ``snakemake analyses`` plans one job per script and (variant, N), reading the run's policies where training
-    left them; each planned command, run here (myopic_gap's argmax cut short), writes its rows into the config's
+    """Every script of analyses/ is an on-demand rule: ``snakemake analyses`` plans one job per script and
+    (variant, N), reading the run's policies where training left them; each planned command, run here (myopic_gap's argmax cut short), writes its rows into the config's
     reports."""
     project = copy_project(tmp_path / "project")
     config = yaml.safe_load((project / "config/smoke.yaml").read_text())

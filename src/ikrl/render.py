@@ -45,13 +45,17 @@ def table_6_1(folder: Path) -> str:
     return table_6_1_markdown(_read(folder, "table_6_1.csv"))
 
 
+def _latent_dim(value) -> str:
+    """A latent group's latent dimension as Table 5.1 shows it: ``–`` for a model without one (supervised)."""
+    return "–" if pd.isna(value) else str(int(value))
+
+
 def table_5_1(folder: Path) -> str:
     """Table 5.1: the selected latent model per group, its seed, epoch and losses."""
     table = _read(folder, "table_5_1.csv")
     lines = ["| kind | loss | N | latent dim | selected seed | epoch | validation loss | test loss |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for row in table.itertuples():
-        dim = "–" if pd.isna(row.latent_dim) else str(int(row.latent_dim))
-        lines.append(f"| {row.kind} | {row.loss} | {row.n_joints} | {dim} | {row.seed} | {row.epoch} | "
+        lines.append(f"| {row.kind} | {row.loss} | {row.n_joints} | {_latent_dim(row.latent_dim)} | {row.seed} | {row.epoch} | "
                      f"{_number(row.val_loss, 4)} | {_number(row.test_loss, 4)} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
@@ -81,9 +85,8 @@ def latent_runs(folder: Path) -> str:
         losses = " / ".join(
             _number(value, 4) for value in (selected, runs["val_loss"].median(), runs["val_loss"].max())
         )
-        dim = "–" if pd.isna(dim) else str(int(dim))
         epochs = f"{int(runs['epoch'].min()):,}-{int(runs['epoch'].max()):,}"
-        lines.append(f"| {kind} | {loss} | {n_joints} | {dim} | {len(runs)} | {losses} | {epochs} |")
+        lines.append(f"| {kind} | {loss} | {n_joints} | {_latent_dim(dim)} | {len(runs)} | {losses} | {epochs} |")
     return "\n".join(lines) + "\n"
 
 
@@ -166,7 +169,7 @@ def compare_5_1(first: Path, second: Path) -> str:
     epoch it was reached at; ``–`` where an archive lacks the group."""
     keys = ["kind", "loss", "n_joints", "latent_dim"]
     a, b = _read(first, "table_5_1.csv"), _read(second, "table_5_1.csv")
-    merged = a.merge(b, on=keys, how="outer", suffixes=("_a", "_b"), validate="one_to_one", sort=False)
+    merged = a.merge(b, on=keys, how="outer", suffixes=("_a", "_b"), validate="one_to_one")
     lines = [
         f"| kind | loss | N | latent dim | {first.name}: inputs, validation loss (epoch) | "
         f"{second.name}: inputs, validation loss (epoch) |",
@@ -180,8 +183,8 @@ def compare_5_1(first: Path, second: Path) -> str:
         return f"{getattr(row, f'features_{side}')}, {_number(loss, 3)} ({int(getattr(row, f'epoch_{side}')):,})"
 
     for row in merged.sort_values(keys, kind="stable").itertuples():
-        dim = "–" if pd.isna(row.latent_dim) else str(int(row.latent_dim))
-        lines.append(f"| {row.kind} | {row.loss} | {row.n_joints} | {dim} | {cell(row, 'a')} | {cell(row, 'b')} |")
+        lines.append(f"| {row.kind} | {row.loss} | {row.n_joints} | {_latent_dim(row.latent_dim)} | {cell(row, 'a')} | "
+                     f"{cell(row, 'b')} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
