@@ -289,7 +289,7 @@ FAULTS = "ikrl-faults"
 SAC_DIR = "results/faults/sac/baseline/N2_seed0"
 POLICY = f"{SAC_DIR}/policy.pt"
 EVALUATION = "results/faults/evaluation/baseline/N2_seed0.csv"
-N_EPISODES, INTERVAL = 30, 3  # the kills come after episodes 5 and 8: the job must not end first on a loaded host
+N_EPISODES, INTERVAL = 30, 3  # the kills come after episodes 5 and 8, inside the training loop (kill_past)
 
 
 @pytest.fixture(scope="module")
@@ -354,9 +354,18 @@ def kill_past(project: Path, proc: subprocess.Popen, episode: int, signum: int) 
         done = read_progress(resume)
         return resume.exists() and done is not None and done >= episode and done
 
-    seen = wait_for(reached, 120, f"episode {episode} with a resume state", proc)
+    wait_for(reached, 120, f"episode {episode} with a resume state", proc)
     (pid,) = ikrl_pids(project, "train-sac")
-    os.kill(pid, signum)
+    # Held still, the job cannot finish between the look at its progress and the signal (a loaded host
+    # may not run this test for seconds); stopped inside its training loop, a SIGTERM must end it KILLED.
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        seen = read_progress(resume)
+        assert seen < N_EPISODES, f"the job ran all {N_EPISODES} episodes before it could be signalled"
+        os.kill(pid, signum)
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # after SIGKILL it may be gone already
+            os.kill(pid, signal.SIGCONT)
     assert proc.wait(timeout=120) != 0  # the job failed, so did the invocation
     return pid, seen
 

@@ -308,6 +308,29 @@ def test_sigterm_handler_is_restored(project: Path):
     assert issubclass(JobKilled, SystemExit) and JobKilled().code == 143
 
 
+def test_sigterm_while_a_finished_run_closes_exits_0(project: Path, monkeypatch):
+    """The job's outputs are written when its run is being closed: a SIGTERM then must not fail the job
+    (Snakemake would delete its outputs beside a FINISHED run); the process ends with exit code 0."""
+    from mlflow import MlflowClient
+
+    init_tracking(EXP, project)
+    close = MlflowClient.set_terminated
+
+    def signalled_close(self, run_id, *args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)  # the guard only takes note while the run closes
+        return close(self, run_id, *args, **kwargs)
+
+    monkeypatch.setattr(MlflowClient, "set_terminated", signalled_close)
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(SystemExit) as exited:
+        with job_run(EXP, project, "done", tags={}, params={}) as run:
+            run_id = run.run_id
+    assert exited.value.code == 0
+    assert signal.getsignal(signal.SIGTERM) is before
+    monkeypatch.undo()
+    assert client_for(project).get_run(run_id).info.status == "FINISHED"
+
+
 SIGTERM_CHILD = textwrap.dedent("""
     import sys, time
     from ikrl.tracking import job_run

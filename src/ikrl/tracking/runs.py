@@ -209,7 +209,8 @@ def job_run(
 
     The run ends FINISHED on normal exit, FAILED on an exception and KILLED on
     SIGTERM or KeyboardInterrupt; for the latter two the ``error`` tag says why
-    and the exception propagates. The experiment must exist
+    and the exception propagates. A SIGTERM that comes while a finished run is
+    being closed ends the process with exit code 0. The experiment must exist
     (``ikrl.tracking.init_tracking``); otherwise ``TrackingNotInitialized`` is raised.
     """
     client = store.open_client(project_root)
@@ -259,6 +260,12 @@ def open_job_run(
     else:
         guard.finishing = True
         store.retry(client.set_terminated, job.run_id, status="FINISHED")
+        if guard.pending is not None:
+            # The job's outputs are written and its run says FINISHED: a SIGTERM now stops the process,
+            # not the job, so it exits 0 (re-delivered, it would fail a finished job and its outputs).
+            _log.warning("SIGTERM after job run %s finished: exiting 0", job.run_id)
+            guard.pending = None
+            raise SystemExit(0)
     finally:
         guard.restore()
 

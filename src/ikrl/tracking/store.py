@@ -392,7 +392,8 @@ class SigtermGuard:
 
     Once the job is finishing (the run is being closed), a SIGTERM is only
     remembered, so the status write is not cut off half-way; it is re-delivered
-    to the previous handler after that handler is back in place.
+    to the previous handler after that handler is back in place, unless the job
+    finished (``ikrl.tracking.runs.open_job_run`` then exits 0).
     """
 
     def __init__(self) -> None:
