@@ -142,8 +142,8 @@ def test_training_comparison_has_a_column_per_n_and_a_curve_per_variant(tmp_path
     assert [ax.get_title() for ax in axes[0]] == ["N = 2", "N = 5"]
     for ax in axes.ravel():
         assert len(ax.get_lines()) == 2  # baseline + latent 4, in every panel and row
-    legend = [t.get_text() for t in axes[0, 0].get_legend().get_texts()]
-    assert legend == ["baseline (2 seeds)", "latent 4 (2 seeds)"]
+    (legend,) = fig.legends  # one legend under the panels
+    assert [t.get_text() for t in legend.get_texts()] == ["baseline (1-2 seeds)", "latent 4 (1-2 seeds)"]
     baseline = axes[0, 0].get_lines()[0]
     assert baseline.get_linestyle() == "--"  # the reference is dashed
     np.testing.assert_allclose(baseline.get_ydata(), -0.05)  # mean of seeds 0 and 1

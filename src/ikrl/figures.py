@@ -7,6 +7,8 @@ base. Unsolved cells are grey with a cross.
 
 from __future__ import annotations
 
+import re
+import textwrap
 from pathlib import Path
 from typing import Any, cast
 
@@ -26,6 +28,46 @@ from ikrl.io import atomic_output, numpy_load_error, read_table
 from ikrl.kinematics import joint_positions
 
 DPI = 120
+PANEL_WIDTH = 4.6  # inches per panel of a figure with a panel per N
+MIN_PANELS_WIDTH = 7.5  # a figure of one or two panels still has room for its title and legend
+
+
+def _panels_figure(n_rows: int, n_panels: int, height: float, **kwargs: Any) -> tuple[plt.Figure, np.ndarray]:
+    """A figure with a panel per N, laid out by matplotlib's constrained layout (room for a legend below)."""
+    width = max(PANEL_WIDTH * n_panels, MIN_PANELS_WIDTH)
+    fig, axes = plt.subplots(n_rows, n_panels, figsize=(width, height), squeeze=False, layout="constrained", **kwargs)
+    return fig, axes
+
+
+def _suptitle(fig: plt.Figure, title: str) -> None:
+    """The figure's title, wrapped to the figure's width (a long title would widen a narrow figure)."""
+    fig.suptitle(textwrap.fill(title, width=max(40, int(fig.get_figwidth() * 10))))
+
+
+def _seeds_range(curve: str, counts: list[int]) -> str:
+    if not counts:
+        return curve
+    low, high = min(counts), max(counts)
+    return f"{curve} ({low} seeds)" if low == high else f"{curve} ({low}-{high} seeds)"
+
+
+def _legend_below(fig: plt.Figure, axes: np.ndarray) -> None:
+    """One legend under the panels for every curve they draw: the labels are long, and a panel's own
+    legend would cover its curves."""
+    handles: dict[str, Any] = {}
+    seeds: dict[str, list[int]] = {}
+    for ax in axes.ravel():
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            # "latent 4 (3 seeds)" in one panel and "(2 seeds)" in another: one entry, "(2-3 seeds)"
+            counted = re.fullmatch(r"(.*) \((\d+) seeds\)", label)
+            curve = counted.group(1) if counted else label
+            handles.setdefault(curve, handle)
+            seeds.setdefault(curve, []).extend([int(counted.group(2))] if counted else [])
+    entries = {_seeds_range(curve, seeds[curve]): handle for curve, handle in handles.items()}
+    longest = max((len(label) for label in entries), default=0)
+    fits_two = fig.get_figwidth() * 14 >= 2 * longest  # ~14 characters an inch at font size 8
+    fig.legend(handles=list(entries.values()), labels=list(entries), loc="outside lower center",
+               ncol=2 if fits_two and len(entries) > 1 else 1, fontsize=8, frameon=False)  # fmt: skip
 
 
 def _save(fig: plt.Figure, out: str | Path) -> Path:
@@ -398,7 +440,7 @@ def draw_training_comparison(
     # Every file read before drawing: a bad one fails with its name and leaves no open figure.
     read = {panel: {label: _read_histories(files, _history_columns(x)) for label, files in curves.items()}
             for panel, curves in panels.items()}  # fmt: skip
-    fig, axes = plt.subplots(2, len(panels), figsize=(4.6 * len(panels), 6.6), squeeze=False, sharex="col")
+    fig, axes = _panels_figure(2, len(panels), 6.6, sharex="col")
     labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
     colours = {label: f"C{i}" for i, label in enumerate(labels)}
     for column, (panel, curves) in enumerate(read.items()):
@@ -409,11 +451,10 @@ def draw_training_comparison(
             _mean_std_band(bottom, histories, "episode_length_mean20", label, x, **style)
         top.set_title(panel)
         _label_x(bottom, x)
-        top.legend(fontsize=7)
     axes[0, 0].set_ylabel("mean reward per step\n(last 20 episodes)")
     axes[1, 0].set_ylabel("episode length\n(last 20 episodes)")
-    fig.suptitle(title)
-    fig.tight_layout()
+    _suptitle(fig, title)
+    _legend_below(fig, axes)
     return fig
 
 
@@ -436,7 +477,7 @@ def solved_ratio_curves(panels: dict[str, dict[str, list[str | Path]]], out: str
             for path, history in zip(panels[panel][label], histories):
                 if history["grid_solved_ratio"].notna().sum() == 0:
                     raise ValueError(f"{path}: no grid evaluations (train with a learning curve: sac.learning_curve)")
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), squeeze=False, sharey=True)
+    fig, axes = _panels_figure(1, len(panels), 4.4, sharey=True)
     labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
     colours = {label: f"C{i}" for i, label in enumerate(labels)}
     for ax, (panel, curves) in zip(axes[0], read.items()):
@@ -447,16 +488,8 @@ def solved_ratio_curves(panels: dict[str, dict[str, list[str | Path]]], out: str
         ax.set_ylim(-0.02, 1.02)
         _label_x(ax, "env_steps")
     axes[0, 0].set_ylabel("solved ratio on the evaluation grid\n(mean ± std over seeds)")
-    fig.suptitle(title)
-    # One legend under the panels: the labels are long, and a panel's own legend would cover its curves.
-    entries: dict[str, Any] = {}
-    for ax in axes[0]:
-        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
-            entries.setdefault(label, handle)
-    n_rows = -(-len(entries) // 2)
-    fig.legend(handles=list(entries.values()), labels=list(entries), loc="lower center", ncol=min(2, len(entries)),
-               fontsize=8, frameon=False)  # fmt: skip
-    fig.tight_layout(rect=(0, min(0.4, 0.07 * n_rows), 1, 1))
+    _suptitle(fig, title)
+    _legend_below(fig, axes)
     return _save(fig, out)
 
 
@@ -569,7 +602,7 @@ def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title
     ``groups`` maps a panel label to ``.npy`` files of visited angles (M, N), one per seed of one
     variant; a panel pools its seeds' states, and its title says how many of each.
     """
-    fig, axes = plt.subplots(1, len(groups), figsize=(4.6 * len(groups), 4.2), squeeze=False)
+    fig, axes = _panels_figure(1, len(groups), 4.2)
     bins = np.linspace(0, 2 * np.pi, 49)
     for ax, (label, files) in zip(axes[0], groups.items()):
         angles = np.concatenate([_load_angles(path) for path in files])
@@ -581,8 +614,7 @@ def angle_histograms(groups: dict[str, list[str | Path]], out: str | Path, title
         ax.set_xlabel("q₀ [rad]")
         ax.set_ylabel("q₁ [rad]")
         ax.set_title(f"{label} ({len(files)} seed{'s' if len(files) > 1 else ''}, {len(angles):,} states)")
-    fig.suptitle(title)
-    fig.tight_layout()
+    _suptitle(fig, title)
     return _save(fig, out)
 
 
