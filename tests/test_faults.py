@@ -349,18 +349,20 @@ def kill_past(project: Path, proc: subprocess.Popen, episode: int, signum: int) 
     Returns the job's pid and the episode its progress file showed just before the signal.
     """
     resume = project / SAC_DIR / "resume.pt"
+    (pid,) = wait_for(lambda: ikrl_pids(project, "train-sac"), 120, "the train_sac job", proc)
 
-    def reached():
+    # The job is held still (SIGSTOP) while its progress is read, and signalled before it goes on: a loaded
+    # host may not run this test for a while, and the signal must land inside the training loop.
+    def stopped_past() -> int | None:
+        os.kill(pid, signal.SIGSTOP)
         done = read_progress(resume)
-        return resume.exists() and done is not None and done >= episode and done
+        if resume.exists() and done is not None and done >= episode:
+            return done
+        os.kill(pid, signal.SIGCONT)
+        return None
 
-    wait_for(reached, 120, f"episode {episode} with a resume state", proc)
-    (pid,) = ikrl_pids(project, "train-sac")
-    # Held still, the job cannot finish between the look at its progress and the signal (a loaded host
-    # may not run this test for seconds); stopped inside its training loop, a SIGTERM must end it KILLED.
-    os.kill(pid, signal.SIGSTOP)
     try:
-        seen = read_progress(resume)
+        seen = wait_for(stopped_past, 120, f"episode {episode} with a resume state", proc)
         assert seen < N_EPISODES, f"the job ran all {N_EPISODES} episodes before it could be signalled"
         os.kill(pid, signum)
     finally:
