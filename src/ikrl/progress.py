@@ -77,6 +77,7 @@ def publish_progress(
     name, root = config["name"], Path(root)
     files, stats = ResultFiles(name), config["stats"]
     status = cell_status(config, root)
+    sac = status[status["stage"] == "sac"]
     measured: dict[str, list[Path]] = {"sac": [], "solver": [], "latent": []}
     histories = []
     for (stage, row, n_joints, _, paths), done in zip(_cells(config), status["measured"]):
@@ -100,21 +101,19 @@ def publish_progress(
             log_probs = table_5_2(read_log_probs(histories), name, last_episodes, confidence, n_resamples, seed)
             tables.append(write_csv(log_probs, Path(tmp, "table_5_2.csv")))
         robustness = root / ReportFiles(name).robustness
-        sac = status[status["stage"] == "sac"]
         if robustness.is_file() and len(sac) and sac["measured"].all():  # its job waits for every SAC cell
             tables.append(robustness)
         benchmarks = root / files.root / "benchmarks"
         return archive.publish(out, config_name=name, tables=tables, evaluations=evaluations, histories=histories,
                                benchmarks=benchmarks if benchmarks.is_dir() else None,
                                latent_checkpoints=measured["latent"], stats=settings, commit=commit,
-                               status=status, analyses=_analyses(config, root, status))  # fmt: skip
+                               status=status, analyses=_analyses(config, root, sac))  # fmt: skip
 
 
-def _analyses(config: Mapping[str, Any], root: Path, status: pd.DataFrame) -> list[Path]:
+def _analyses(config: Mapping[str, Any], root: Path, sac: pd.DataFrame) -> list[Path]:
     """The analysis outputs of the run so far (``reports/<config>/analyses/``): of the task at each N, and of the
-    policies of each measured SAC cell."""
+    policies of each measured SAC cell (``sac``: the SAC rows of :func:`cell_status`)."""
     reports = ReportFiles(config["name"])
-    sac = status[status["stage"] == "sac"]
     measured = set(zip(sac["row"][sac["measured"]], sac["n_joints"][sac["measured"]]))
     cells = [(name, variant, n) for name, variant, n in grid.analysis_cells(config)
              if variant is None or (variant, n) in measured]  # fmt: skip
