@@ -44,13 +44,6 @@ def _suptitle(fig: plt.Figure, title: str) -> None:
     fig.suptitle(textwrap.fill(title, width=max(40, int(fig.get_figwidth() * 10))))
 
 
-def _seeds_range(curve: str, counts: list[int]) -> str:
-    if not counts:
-        return curve
-    low, high = min(counts), max(counts)
-    return f"{curve} ({low} seeds)" if low == high else f"{curve} ({low}-{high} seeds)"
-
-
 def _legend_below(fig: plt.Figure, axes: np.ndarray) -> None:
     """One legend under the panels for every curve they draw: the labels are long, and a panel's own
     legend would cover its curves."""
@@ -63,7 +56,8 @@ def _legend_below(fig: plt.Figure, axes: np.ndarray) -> None:
             curve = counted.group(1) if counted else label
             handles.setdefault(curve, handle)
             seeds.setdefault(curve, []).extend([int(counted.group(2))] if counted else [])
-    entries = {_seeds_range(curve, seeds[curve]): handle for curve, handle in handles.items()}
+    entries = {f"{curve} ({_seeds_label(np.array(seeds[curve]))})" if seeds[curve] else curve: handle
+               for curve, handle in handles.items()}  # fmt: skip
     longest = max((len(label) for label in entries), default=0)
     fits_two = fig.get_figwidth() * 14 >= 2 * longest  # ~14 characters an inch at font size 8
     fig.legend(handles=list(entries.values()), labels=list(entries), loc="outside lower center",
