@@ -445,6 +445,32 @@ def test_retry_rides_out_locked_database(monkeypatch):
         store.retry(broken)
 
 
+def test_a_job_opening_the_store_while_another_holds_its_lock_waits_for_it(project: Path, monkeypatch):
+    """The store's constructor reads the schema outside MLflow's sessions (SQLite's default 5 s busy
+    timeout, then sqlalchemy's OperationalError, not an MlflowException): a job that opened the store
+    while another process wrote for longer used to fail at once (seen with six workflows on one store)."""
+    import sqlite3
+    import threading
+
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    holder = sqlite3.connect(project / "mlflow.db", isolation_level=None, check_same_thread=False)
+    holder.execute("BEGIN EXCLUSIVE")
+    release = threading.Timer(6.0, holder.rollback)  # past the 5 s that one attempt waits
+    release.start()
+    try:
+        start = time.monotonic()
+        client = store.open_client(project)
+        waited = time.monotonic() - start
+    finally:
+        release.cancel()
+        release.join()
+        if holder.in_transaction:
+            holder.rollback()
+        holder.close()
+    assert waited >= 5.0  # it did meet the lock
+    assert client.search_experiments()  # and the store it opened works
+
+
 # ------------------------------------------------------------------ mlflow server
 
 

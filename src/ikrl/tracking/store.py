@@ -9,9 +9,9 @@ about 12 s) instead of MLflow's minutes of silent retries.
 Concurrency: Snakemake runs several jobs at once, all writing to one SQLite
 file. Only :func:`init_tracking` creates the schema and the experiment; jobs
 only look them up. Every write goes through :func:`retry`, which backs off and
-retries when SQLite reports the database as locked (MLflow already sets a 20 s
-``busy_timeout``; the retry covers the cases where SQLite refuses at once to
-avoid a deadlock). Writes are batched (``log_batch``) and no transaction stays
+retries when SQLite reports the database as locked (MLflow sets a 20 s
+``busy_timeout`` in its sessions; the retry covers the cases where SQLite refuses at once to
+avoid a deadlock, and the store's constructor, which reads the schema with SQLite's default 5 s). Writes are batched (``log_batch``) and no transaction stays
 open while the job computes.
 
 SIGTERM: waiting on the store (the probe) and running a job both end at once on it, as :class:`JobKilled`
@@ -244,12 +244,15 @@ def retry(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
     own HTTP retries are spent, raises :class:`TrackingServerLost`.
     """
     from mlflow.exceptions import MlflowException
+    from sqlalchemy.exc import OperationalError
 
     for attempt in range(1, _RETRY_ATTEMPTS + 1):
         try:
             return fn(*args, **kwargs)
-        except MlflowException as exc:
-            if (gone := _unreachable(exc)) is not None:
+        # OperationalError: what the store's constructor raises unwrapped (it reads the schema outside
+        # MLflow's sessions, so without their busy_timeout: SQLite's 5 s, then "database is locked").
+        except (MlflowException, OperationalError) as exc:
+            if isinstance(exc, MlflowException) and (gone := _unreachable(exc)) is not None:
                 raise gone from None
             if attempt == _RETRY_ATTEMPTS or not _is_locked_error(exc):
                 raise
