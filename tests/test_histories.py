@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -252,3 +253,27 @@ def test_the_validation_curves_refuse_a_latent_history_cut_mid_row(tmp_path):
         figures.validation_curves({"N = 2": {"latent 4": [good, cut]}}, out, "t")
     assert not out.exists()
     assert figures.validation_curves({"N = 2": {"latent 4": [good]}}, out, "t").stat().st_size > 0
+
+
+def test_the_validation_curves_draw_a_panel_per_n_and_one_legend_below(tmp_path, monkeypatch):
+    """A curve per latent model in each N's panel, one legend under them saying each curve's seeds."""
+    from ikrl import figures
+
+    def history(seed: int, n_joints: int) -> Path:
+        rows = pd.DataFrame({"epoch": [0, 2, 4, 5], "train_loss": 0.5, "val_loss": 0.4,
+                             "val_distance": [0.3 - 0.01 * seed] * 4})  # fmt: skip
+        return write_csv(
+            latent_history(rows, "vae", n_joints, "distance", 4, seed), tmp_path / f"{n_joints}_{seed}.csv"
+        )
+
+    drawn = []
+    monkeypatch.setattr(figures, "_save", lambda fig, out: drawn.append(fig) or Path(out))
+    panels = {"N = 2": {"latent 4": [history(0, 2), history(1, 2)]}, "N = 5": {"latent 4": [history(0, 5)]}}
+    figures.validation_curves(panels, tmp_path / "curves.png", "validation")
+    (fig,) = drawn
+    assert [ax.get_title() for ax in fig.axes] == ["N = 2", "N = 5"]
+    assert not any(ax.get_legend() for ax in fig.axes)
+    (legend,) = fig.legends
+    assert [t.get_text() for t in legend.get_texts()] == ["latent 4 (1-2 seeds)"]
+    np.testing.assert_allclose(fig.axes[0].get_lines()[0].get_ydata(), 0.295)  # the mean of the two seeds
+    figures.plt.close(fig)

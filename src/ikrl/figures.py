@@ -7,7 +7,6 @@ base. Unsolved cells are grey with a cross.
 
 from __future__ import annotations
 
-import re
 import textwrap
 from pathlib import Path
 from typing import Any, cast
@@ -44,19 +43,18 @@ def _suptitle(fig: plt.Figure, title: str) -> None:
     fig.suptitle(textwrap.fill(title, width=max(40, int(fig.get_figwidth() * 10))))
 
 
-def _legend_below(fig: plt.Figure, axes: np.ndarray) -> None:
+SeedCounts = dict[str, list[int]]  # a curve's label -> its number of seeds in each panel that draws it
+
+
+def _legend_below(fig: plt.Figure, axes: np.ndarray, seeds: SeedCounts) -> None:
     """One legend under the panels for every curve they draw: the labels are long, and a panel's own
-    legend would cover its curves."""
+    legend would cover its curves. A curve drawn with 3 seeds in one panel and 2 in another is one entry,
+    "(2-3 seeds)" (``seeds``: what :func:`_mean_std_band` counted)."""
     handles: dict[str, Any] = {}
-    seeds: dict[str, list[int]] = {}
     for ax in axes.ravel():
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
-            # "latent 4 (3 seeds)" in one panel and "(2 seeds)" in another: one entry, "(2-3 seeds)"
-            counted = re.fullmatch(r"(.*) \((\d+) seeds\)", label)
-            curve = counted.group(1) if counted else label
-            handles.setdefault(curve, handle)
-            seeds.setdefault(curve, []).extend([int(counted.group(2))] if counted else [])
-    entries = {f"{curve} ({_seeds_label(np.array(seeds[curve]))})" if seeds[curve] else curve: handle
+            handles.setdefault(label, handle)
+    entries = {f"{curve} ({_seeds_label(np.array(seeds[curve]))})" if seeds.get(curve) else curve: handle
                for curve, handle in handles.items()}  # fmt: skip
     longest = max((len(label) for label in entries), default=0)
     fits_two = fig.get_figwidth() * 14 >= 2 * longest  # ~14 characters an inch at font size 8
@@ -330,6 +328,7 @@ def _read_histories(files: list[str | Path], columns: tuple[str, ...], index: st
 X_AXES = {
     "episode": "training episode",
     "env_steps": "environment steps",
+    "epoch": "epoch",  # a latent model's validation history
 }
 
 
@@ -344,7 +343,7 @@ def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> 
     """One column of several seeds' histories side by side, one column per seed.
 
     ``x="episode"`` aligns seeds by episode number (the thesis's x axis; seeds that stopped
-    earlier leave gaps). ``x="env_steps"`` puts every seed on a common grid of environment
+    earlier leave gaps), ``x="epoch"`` latent models' validation histories by epoch. ``x="env_steps"`` puts every seed on a common grid of environment
     steps (linear interpolation between episode ends), from the latest first point to the
     earliest last point of the seeds, so the mean always has every seed. Seeds with no range in
     common (runs whose episodes end early have one evaluation, each at its own last episode) give
@@ -352,8 +351,8 @@ def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> 
     """
     if x not in X_AXES:
         raise ValueError(f"x axis must be one of {sorted(X_AXES)}, got {x!r}")
-    if x == "episode":
-        return pd.concat([h.set_index("episode")[column] for h in histories], axis=1)
+    if x in ("episode", "epoch"):
+        return pd.concat([h.set_index(x)[column] for h in histories], axis=1)
     curves = [h[["env_steps", column]].dropna().sort_values("env_steps") for h in histories]
     start = max(c["env_steps"].iloc[0] for c in curves)
     stop = min(c["env_steps"].iloc[-1] for c in curves)
@@ -366,15 +365,26 @@ def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> 
 
 
 def _mean_std_band(
-    ax: plt.Axes, histories: list[pd.DataFrame], column: str, label: str, x: str = "episode", **style
+    ax: plt.Axes,
+    histories: list[pd.DataFrame],
+    column: str,
+    label: str,
+    x: str = "episode",
+    seeds: SeedCounts | None = None,
+    **style,
 ) -> plt.Line2D:
     """Mean ± std over seeds of one per-episode column; returns the mean's line.
 
+    Its label says the number of seeds ("latent 4 (3 seeds)"), or, given ``seeds`` (a figure with one legend
+    for all its panels, :func:`_legend_below`), is the bare label and the number goes into ``seeds``.
     Where the seeds share a single x (by env steps: e.g. learning curves of runs so short that every seed has
     one grid evaluation in common) it is a point with an error bar, not a line of no length."""
     values = _aligned(histories, column, x)
     mean, std = values.mean(axis=1), values.std(axis=1, ddof=1) if values.shape[1] > 1 else 0 * values.mean(axis=1)
-    label = f"{label} ({values.shape[1]} seeds)"
+    if seeds is None:
+        label = f"{label} ({values.shape[1]} seeds)"
+    else:
+        seeds.setdefault(label, []).append(values.shape[1])
     if len(mean) == 1:
         colour = {"color": style["color"]} if "color" in style else {}
         bar = ax.errorbar(mean.index, mean, yerr=std, fmt="o", capsize=3, label=label, **colour)
@@ -437,18 +447,19 @@ def draw_training_comparison(
     fig, axes = _panels_figure(2, len(panels), 6.6, sharex="col")
     labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
     colours = {label: f"C{i}" for i, label in enumerate(labels)}
+    seeds: SeedCounts = {}
     for column, (panel, curves) in enumerate(read.items()):
         top, bottom = axes[0, column], axes[1, column]
         for label, histories in curves.items():
             style = {"color": "black", "ls": "--", "lw": 1.2} if label == REFERENCE_CURVE else {"color": colours[label]}
-            _mean_std_band(top, histories, "score_per_step_mean20", label, x, **style)
-            _mean_std_band(bottom, histories, "episode_length_mean20", label, x, **style)
+            _mean_std_band(top, histories, "score_per_step_mean20", label, x, seeds, **style)
+            _mean_std_band(bottom, histories, "episode_length_mean20", label, x, seeds, **style)
         top.set_title(panel)
         _label_x(bottom, x)
     axes[0, 0].set_ylabel("mean reward per step\n(last 20 episodes)")
     axes[1, 0].set_ylabel("episode length\n(last 20 episodes)")
     _suptitle(fig, title)
-    _legend_below(fig, axes)
+    _legend_below(fig, axes, seeds)
     return fig
 
 
@@ -474,16 +485,17 @@ def solved_ratio_curves(panels: dict[str, dict[str, list[str | Path]]], out: str
     fig, axes = _panels_figure(1, len(panels), 4.4, sharey=True)
     labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
     colours = {label: f"C{i}" for i, label in enumerate(labels)}
+    seeds: SeedCounts = {}
     for ax, (panel, curves) in zip(axes[0], read.items()):
         for label, histories in curves.items():
             style = {"color": "black", "ls": "--", "lw": 1.2} if label == REFERENCE_CURVE else {"color": colours[label]}
-            _mean_std_band(ax, histories, "grid_solved_ratio", label, "env_steps", **style)
+            _mean_std_band(ax, histories, "grid_solved_ratio", label, "env_steps", seeds, **style)
         ax.set_title(panel)
         ax.set_ylim(-0.02, 1.02)
         _label_x(ax, "env_steps")
     axes[0, 0].set_ylabel("solved ratio on the evaluation grid\n(mean ± std over seeds)")
     _suptitle(fig, title)
-    _legend_below(fig, axes)
+    _legend_below(fig, axes, seeds)
     return _save(fig, out)
 
 
@@ -733,25 +745,24 @@ def ccd_angle_pairs(pairs: np.ndarray, out: str | Path, title: str) -> Path:
 def validation_curves(
     panels: dict[str, dict[str, list[str | Path]]], out: str | Path, title: str, column: str = "val_distance"
 ) -> Path:
-    """Fig. 5.1-5.5: a validation loss over epochs, mean ± std over seeds.
+    """Fig. 5.1-5.5: a validation loss over epochs, mean ± std over seeds, a panel per N.
 
     ``panels`` maps a panel title (e.g. "N = 5") to curves: label (e.g. "latent 4") to the
     history CSVs of its seeds.
     """
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.8 * len(panels), 4.0), squeeze=False, sharey=False)
-    for ax, (panel, curves) in zip(axes[0], panels.items()):
-        for label, files in curves.items():
-            histories = _read_histories(files, (column,), index="epoch")
-            values = pd.concat([h.set_index("epoch")[column] for h in histories], axis=1)
-            mean = values.mean(axis=1)
-            std = values.std(axis=1, ddof=1) if values.shape[1] > 1 else 0 * mean
-            (line,) = ax.plot(mean.index, mean, label=f"{label} ({values.shape[1]} seeds)")
-            ax.fill_between(mean.index, mean - std, mean + std, color=line.get_color(), alpha=0.2, linewidth=0)
+    read = {panel: {label: _read_histories(files, (column,), index="epoch") for label, files in curves.items()}
+            for panel, curves in panels.items()}  # fmt: skip
+    fig, axes = _panels_figure(1, len(panels), 4.4)
+    labels = sorted({label for curves in panels.values() for label in curves})
+    colours = {label: f"C{i}" for i, label in enumerate(labels)}
+    seeds: SeedCounts = {}
+    for ax, (panel, curves) in zip(axes[0], read.items()):
+        for label, histories in curves.items():
+            _mean_std_band(ax, histories, column, label, "epoch", seeds, color=colours[label])
         ax.set_yscale("log")
-        ax.set_xlabel("epoch")
-        ax.set_ylabel(column.replace("_", " "))
+        _label_x(ax, "epoch")
         ax.set_title(panel)
-        ax.legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
+    axes[0, 0].set_ylabel(column.replace("_", " "))
+    _suptitle(fig, title)
+    _legend_below(fig, axes, seeds)
     return _save(fig, out)
