@@ -1,11 +1,18 @@
 """Session fixtures for the end-to-end tests: one MLflow server and the smoke runs they share.
 
 Each full smoke run costs about a minute of both cores, so each is made once per session and
-shared: ``smoke_run`` (8 parallel jobs against the server; ``test_slurm.py``'s local reference too)
-and ``sqlite_smoke_run`` (8 parallel jobs of its short-job stages against the default SQLite store).
+shared: ``smoke_run`` (8 parallel jobs against the server; ``test_slurm.py``'s local reference too, from
+another pytest-xdist worker) and ``sqlite_smoke_run`` (8 parallel jobs of its short-job stages against the
+default SQLite store).
 """
 
 from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import subprocess
+from pathlib import Path
 
 import pytest
 from mlflow_server import running_mlflow_server
@@ -15,11 +22,16 @@ from workflow_run import PUBLISH, SMOKE, TABLE, copy_project, snakemake
 PARALLEL_JOBS = "8"
 
 
-# The tests that share the session's smoke run (and test_slurm.py's module fixtures with it): one
-# pytest-xdist worker runs them all, so the run is made once. Every other file is a group of its own
-# (its module fixtures are made once too).
+# The tests that share the session's smoke run: one pytest-xdist worker runs them. test_slurm.py is a group of
+# its own, on another worker beside them (its SLURM run takes as long as the smoke run), and reads the smoke run
+# that worker made (``smoke_run``). Every other file is a group of its own (its module fixtures are made once too).
+SLURM_TESTS = "test_slurm.py"
+
+
 def _xdist_group(item) -> str:
-    return "smoke_run" if "smoke_run" in item.fixturenames or item.path.name == "test_slurm.py" else item.path.name
+    if item.path.name == SLURM_TESTS:
+        return SLURM_TESTS
+    return "smoke_run" if "smoke_run" in item.fixturenames else item.path.name
 
 
 def pytest_addoption(parser):
@@ -48,8 +60,8 @@ def pytest_collection_modifyitems(config, items):
         item.add_marker(pytest.mark.xdist_group(_xdist_group(item)))
         if item.get_closest_marker("learning"):  # a learning test is numerically sensitive too
             item.add_marker(pytest.mark.numerics)
-    rank = {"smoke_run": 0, **{group: 1 for group in slow - {"smoke_run"}}}
-    items.sort(key=lambda item: rank.get(_xdist_group(item), 2))  # stable: file order within a rank
+    rank = {**{group: 2 for group in slow}, "smoke_run": 0, SLURM_TESTS: 1}
+    items.sort(key=lambda item: rank.get(_xdist_group(item), 3))  # stable: file order within a rank
 
 
 @pytest.fixture(scope="session")
@@ -58,13 +70,41 @@ def server(tmp_path_factory):
         yield url
 
 
+@contextlib.contextmanager
+def _locked(path: Path):
+    with path.open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
 @pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory, server):
-    """The smoke workflow run once with 8 parallel jobs, against the server, and its results archive."""
-    project = copy_project(tmp_path_factory.mktemp("project"))
-    result = snakemake(project, "--cores", PARALLEL_JOBS, TABLE, PUBLISH, "--configfile", SMOKE, tracking_uri=server)
-    assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
-    return project, result
+def smoke_run(request, tmp_path_factory, worker_id):
+    """The smoke workflow run once with 8 parallel jobs, against the server, and its results archive.
+
+    Once per ``make test``, not per pytest-xdist worker: the first worker to ask runs it (its ``server``), the
+    others wait for it and read its project (the pattern of pytest-xdist's docs, a lock beside the workers'
+    temporary folders). Only test_slurm.py asks from another worker, and it only reads files."""
+
+    def run() -> tuple[Path, subprocess.CompletedProcess]:
+        server = request.getfixturevalue("server")
+        project = copy_project(tmp_path_factory.mktemp("project"))
+        result = snakemake(
+            project, "--cores", PARALLEL_JOBS, TABLE, PUBLISH, "--configfile", SMOKE, tracking_uri=server
+        )
+        assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
+        return project, result
+
+    if worker_id == "master":
+        return run()
+    shared = tmp_path_factory.getbasetemp().parent / "smoke_run.json"
+    with _locked(shared.with_suffix(".lock")):
+        if shared.is_file():  # made by another worker (one that failed to make it wrote nothing)
+            made = json.loads(shared.read_text())
+            return Path(made["project"]), subprocess.CompletedProcess(made["args"], 0, made["stdout"], made["stderr"])
+        project, result = run()
+        made = {"project": str(project), "args": result.args, "stdout": result.stdout, "stderr": result.stderr}
+        shared.write_text(json.dumps(made))
+        return project, result
 
 
 # The SQLite run covers the latent stage (datasets, 6 latent-model jobs of 2 seeds each with a nested
