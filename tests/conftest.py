@@ -83,7 +83,9 @@ def smoke_run(request, tmp_path_factory, worker_id):
 
     Once per ``make test``, not per pytest-xdist worker: the first worker to ask runs it (its ``server``), the
     others wait for it and read its project (the pattern of pytest-xdist's docs, a lock beside the workers'
-    temporary folders). Only test_slurm.py asks from another worker, and it only reads files."""
+    temporary folders). Only test_slurm.py asks from another worker, and it only reads files; it asks after its
+    own SLURM run, long after the smoke run's worker began it (a test that also reads ``server`` must run on that
+    worker: in the smoke run's group)."""
 
     def run() -> tuple[Path, subprocess.CompletedProcess]:
         server = request.getfixturevalue("server")

@@ -343,7 +343,8 @@ def _aligned(histories: list[pd.DataFrame], column: str, x: str = "episode") -> 
     """One column of several seeds' histories side by side, one column per seed.
 
     ``x="episode"`` aligns seeds by episode number (the thesis's x axis; seeds that stopped
-    earlier leave gaps), ``x="epoch"`` latent models' validation histories by epoch. ``x="env_steps"`` puts every seed on a common grid of environment
+    earlier leave gaps), ``x="epoch"`` latent models' validation histories by epoch.
+    ``x="env_steps"`` puts every seed on a common grid of environment
     steps (linear interpolation between episode ends), from the latest first point to the
     earliest last point of the seeds, so the mean always has every seed. Seeds with no range in
     common (runs whose episodes end early have one evaluation, each at its own last episode) give

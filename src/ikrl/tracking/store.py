@@ -8,11 +8,12 @@ about 12 s) instead of MLflow's minutes of silent retries.
 
 Concurrency: Snakemake runs several jobs at once, all writing to one SQLite
 file. Only :func:`init_tracking` creates the schema and the experiment; jobs
-only look them up. Every write goes through :func:`retry`, which backs off and
-retries when SQLite reports the database as locked (MLflow sets a 20 s
-``busy_timeout`` in its sessions; the retry covers the cases where SQLite refuses at once to
-avoid a deadlock, and the store's constructor, which reads the schema with SQLite's default 5 s). Writes are batched (``log_batch``) and no transaction stays
-open while the job computes.
+only look them up. Opening the store and every write go through :func:`retry`,
+which backs off and retries when SQLite reports the database as locked (MLflow
+sets a 20 s ``busy_timeout`` in its sessions; the retry covers the cases where
+SQLite refuses at once to avoid a deadlock, and the store's constructor, which
+reads the schema outside those sessions, with SQLite's default 5 s). Writes are
+batched (``log_batch``) and no transaction stays open while the job computes.
 
 SIGTERM: waiting on the store (the probe) and running a job both end at once on it, as :class:`JobKilled`
 (:class:`SigtermGuard`).
