@@ -46,9 +46,7 @@ sac:
   # 20 updates per episode: far more sample-efficient, so a laptop budget reaches a table.
   # The 3 seeds of a (variant, N) train as one population (one job, batched), so 24 jobs must fit
   # ~20 minutes of 2 cores: one update of 128 transitions every 4 env steps, 45,000 env steps per
-  # run (~11,000 updates; measured 82-137 s a population job at 7617d22). With 15,000 steps (the budget before
-  # population training) the baseline solved 0.54 / 0.39 / 0.33 at N = 2 / 5 / 10; with 45,000
-  # 0.92 / 0.57 / 0.40 (seeds 0-2, gamma 0.98, docs/findings.md "Goal relabelling"). Training episodes
+  # run (~11,000 updates; measured 82-137 s a population job at 7617d22). Training episodes
   # last 100 steps (more targets per env step); evaluation keeps env.n_time_steps.
   hyperparameters:
     schedule: step
@@ -59,9 +57,8 @@ sac:
     start_buffer_size: 1000
     target_entropy: auto
     # A myopic critic (Table 9.3: 0.98). The reward is the distance after the action, so closing it
-    # now is nearly optimal for reaching, and gamma 0 learns it far faster: at this budget the
-    # baseline solved 0.98 / 0.88 / 0.65 at N = 2 / 5 / 10 with gamma 0, 0.92 / 0.57 / 0.40 with 0.98
-    # (docs/findings.md, "What explains the gap"; config/default_her.yaml compares them).
+    # now is nearly optimal for reaching, and gamma 0 learns it far faster: at this budget it lifts the
+    # baseline at every N (config/default_her.yaml compares them: docs/results/default_her.md).
     gamma: 0.0
     latent_scale: 2.0        # LatentActor: z = 2 tanh(u), +-2 prior std (N = 2: 0.80 of the grid vs 0.72 with 1)
   train_n_time_steps: 100

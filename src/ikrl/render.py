@@ -117,7 +117,7 @@ def cost(folder: Path) -> str:
                  f"{times['cpu_seconds'].sum():,.0f} | |")  # fmt: skip
     lines.append("")
     lines.append(f"{times['cpu_seconds'].sum() / 3600:.2f} CPU-hours in all. A job's wall time includes waiting for a "
-                 f"core (two jobs ran at a time); its CPU time does not. {_attempts_note(times)}")  # fmt: skip
+                 f"core; its CPU time does not. {_attempts_note(times)}")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
