@@ -423,6 +423,13 @@ def training_curves(groups: dict[str, list[str | Path]], out: str | Path, title:
 REFERENCE_CURVE = "baseline"
 
 
+def _curve_colours(panels: dict[str, dict[str, Any]]) -> dict[str, str]:
+    """One colour per curve label across a figure's panels (the same curve the same colour in every panel);
+    the reference curve is drawn black and dashed, so it takes none."""
+    labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
+    return {label: f"C{i}" for i, label in enumerate(labels)}
+
+
 def training_comparison(
     panels: dict[str, dict[str, list[str | Path]]], out: str | Path, title: str, x: str = "episode"
 ) -> Path:
@@ -446,8 +453,7 @@ def draw_training_comparison(
     read = {panel: {label: _read_histories(files, _history_columns(x)) for label, files in curves.items()}
             for panel, curves in panels.items()}  # fmt: skip
     fig, axes = _panels_figure(2, len(panels), 6.6, sharex="col")
-    labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
-    colours = {label: f"C{i}" for i, label in enumerate(labels)}
+    colours = _curve_colours(panels)
     seeds: SeedCounts = {}
     for column, (panel, curves) in enumerate(read.items()):
         top, bottom = axes[0, column], axes[1, column]
@@ -484,8 +490,7 @@ def solved_ratio_curves(panels: dict[str, dict[str, list[str | Path]]], out: str
                 if history["grid_solved_ratio"].notna().sum() == 0:
                     raise ValueError(f"{path}: no grid evaluations (train with a learning curve: sac.learning_curve)")
     fig, axes = _panels_figure(1, len(panels), 4.4, sharey=True)
-    labels = sorted({label for curves in panels.values() for label in curves} - {REFERENCE_CURVE})
-    colours = {label: f"C{i}" for i, label in enumerate(labels)}
+    colours = _curve_colours(panels)
     seeds: SeedCounts = {}
     for ax, (panel, curves) in zip(axes[0], read.items()):
         for label, histories in curves.items():
@@ -754,8 +759,7 @@ def validation_curves(
     read = {panel: {label: _read_histories(files, (column,), index="epoch") for label, files in curves.items()}
             for panel, curves in panels.items()}  # fmt: skip
     fig, axes = _panels_figure(1, len(panels), 4.4)
-    labels = sorted({label for curves in panels.values() for label in curves})
-    colours = {label: f"C{i}" for i, label in enumerate(labels)}
+    colours = _curve_colours(panels)
     seeds: SeedCounts = {}
     for ax, (panel, curves) in zip(axes[0], read.items()):
         for label, histories in curves.items():
