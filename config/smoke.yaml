@@ -24,7 +24,9 @@ figures:
   trajectory_n_joints: [3]
 
 sac:
-  variants: [baseline, latent_2, latent_4, latent_8, latent_imitation_4, super_distance, super_imitation]
+  # one row per actor kind (plain, a VAE decoder, a supervised regressor), one per dataset kind (distance loss:
+  # positions; imitation loss: actions): every stage's code path; the other thesis rows differ in numbers only
+  variants: [baseline, latent_4, super_imitation]
   n_joints: [2]
   seeds: [0, 1]
   hyperparameters:
@@ -40,9 +42,7 @@ datasets:
 latent:
   seeds: [0, 1]
   experiments:
-    - {kind: vae, loss: distance, n_joints: [2], latent_dims: [2, 4, 8]}
-    - {kind: vae, loss: imitation, n_joints: [2], latent_dims: [4]}
-    - {kind: supervised, loss: distance, n_joints: [2]}
+    - {kind: vae, loss: distance, n_joints: [2], latent_dims: [4]}
     - {kind: supervised, loss: imitation, n_joints: [2]}
   hyperparameters:
     vae: {num_epochs: 6, batch_size: 100, val_interval: 2, features: relative}      # as config.yaml

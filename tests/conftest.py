@@ -109,11 +109,17 @@ def smoke_run(request, tmp_path_factory, worker_id):
         return project, result
 
 
-# The SQLite run covers the latent stage (datasets, 6 latent-model jobs of 2 seeds each with a nested
-# run per seed, Table 5.1: 9 jobs, 21 runs), 8 jobs at a time, without paying for a second full smoke
-# run (the full run against the server above is the reference for every other check): many writers at
-# once per CPU-second, each job writing its own run and its seeds' runs.
-SQLITE_TARGETS = ("reports/smoke/table_5_1.csv",)
+# The SQLite run covers the latent stage (datasets, 2 latent-model jobs of 2 seeds each with a nested run per seed,
+# Table 5.1) and the solvers' jobs (3 evaluations, the grid, the runtime), 8 jobs at a time: the datasets and the
+# solvers' 7 jobs start together, then the latent models (10 jobs, 14 runs), without paying for a second full smoke
+# run (the full run against the server above is the reference for every other check): many writers at once per
+# CPU-second, each job writing its own run and the latent jobs their seeds' runs.
+SQLITE_TARGETS = (
+    "reports/smoke/table_5_1.csv",
+    *(f"results/smoke/evaluation/{solver}/N3_seed0.csv" for solver in ("ccd", "fabrik", "dls")),
+    "results/smoke/solvers/ccd/N3_grid.csv",
+    "results/smoke/solvers/ccd/runtime.csv",
+)
 
 
 @pytest.fixture(scope="session")

@@ -35,8 +35,8 @@ pytestmark = [pytest.mark.slurm, pytest.mark.slow]
 PROFILE = "profiles/slurm"
 SLURM_CONFIG = "config/smoke_slurm.yaml"
 # The plain actor and one with a frozen model, the latent-model group it freezes, one solver.
-VARIANTS = ("baseline", "latent_2")
-LATENT_EXPERIMENTS = [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [2]}]
+VARIANTS = ("baseline", "latent_4")
+LATENT_EXPERIMENTS = [{"kind": "vae", "loss": "distance", "n_joints": [2], "latent_dims": [4]}]
 SOLVERS = ("ccd",)
 
 

@@ -46,7 +46,7 @@ def test_table_has_every_solver_row(smoke_run):
     project, _ = smoke_run
     table = pd.read_csv(project / TABLE)
     assert tuple(table.columns) == TABLE_6_1_COLUMNS
-    trained = yaml.safe_load((project / "config/smoke.yaml").read_text())["sac"]["variants"]  # the thesis's seven
+    trained = yaml.safe_load((project / "config/smoke.yaml").read_text())["sac"]["variants"]
     expected = {(solver, 3) for solver in ("ccd", "fabrik", "dls")} | {(variant, 2) for variant in trained}
     assert set(zip(table["variant"], table["n_joints"])) == expected
     assert (table["config"] == "smoke").all()
@@ -60,13 +60,13 @@ def test_table_has_every_solver_row(smoke_run):
         0.73,
         0.09,
     )
-    assert policies.loc["latent_8", "thesis_solved_ratio"] == 0.72
+    assert policies.loc["super_imitation", "thesis_solved_ratio"] == 0.19
     table_5_1 = pd.read_csv(project / "reports/smoke/table_5_1.csv")
     assert table_5_1[["kind", "loss", "n_joints"]].values.tolist() == [
-        ["supervised", "distance", 2], ["supervised", "imitation", 2],
-        ["vae", "distance", 2], ["vae", "distance", 2], ["vae", "distance", 2], ["vae", "imitation", 2],
-    ]  # fmt: skip
-    assert table_5_1["latent_dim"].tolist()[2:] == [2, 4, 8, 4] and table_5_1["latent_dim"].iloc[:2].isna().all()
+        ["supervised", "imitation", 2],
+        ["vae", "distance", 2],
+    ]
+    assert table_5_1["latent_dim"].tolist()[1:] == [4] and table_5_1["latent_dim"].iloc[:1].isna().all()
     for row in table_5_1.itertuples():  # the selected checkpoint is the seed with the lowest validation loss
         run_dir = (project / row.checkpoint).parent
         prefix = run_dir.name.rsplit("_seed", 1)[0]
@@ -84,9 +84,8 @@ def test_table_has_every_solver_row(smoke_run):
         "fig_5_6_training_baseline.png", "fig_5_7_inference_baseline_N2.png", "fig_6_4_steps_baseline_N2.png",
         "fig_6_2_angles_N2.png", "fig_9_1_alpha_loss_baseline_N2.png", "fig_4_4_uniform_end_effectors.png",
         "fig_4_5_ccd_angle_pairs.png", "fig_5_latent_vae_distance.png", "fig_5_latent_supervised_imitation.png",
-        "fig_5_9_sac_vae.png", "fig_5_12_sac_vae_imitation.png", "fig_5_13_angles_N2.png",
-        "fig_5_14_sac_super_distance.png", "fig_5_15_sac_super_imitation.png", "fig_summary_solved_ratio.png",
-        "fig_6_3_min_distance_latent_8_N2.png", "fig_6_4_steps_super_imitation_N2.png", "fig_6_3_min_distance_ccd_N3.png",
+        "fig_5_9_sac_vae.png", "fig_5_13_angles_N2.png", "fig_5_15_sac_super_imitation.png",
+        "fig_summary_solved_ratio.png", "fig_6_3_min_distance_latent_4_N2.png", "fig_6_4_steps_super_imitation_N2.png", "fig_6_3_min_distance_ccd_N3.png",
         "fig_5_9_sac_vae_solved_ratio.png",
     ):  # fmt: skip
         assert (project / "reports/smoke/figures" / figure).stat().st_size > 10_000, figure
