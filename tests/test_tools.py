@@ -1,7 +1,7 @@
 """The operations tools: ``ikrl job-times`` (a run's per-rule job times), and the scripts of ``tools/`` run on tiny
 inputs in this process: ``learning_margins.py`` (reads the dispatch settings and the learning tests' JUnit XML),
-``thesis_estimate.py`` (times a job kind at a tiny size) and ``screen_sac_setting.py`` (screens two settings of a
-tiny population)."""
+``thesis_estimate.py`` (times a job kind at a tiny size), ``screen_sac_setting.py`` (screens two settings of a
+tiny population) and ``suite_timeline.py`` (records a test and sums a timeline)."""
 
 from __future__ import annotations
 
@@ -107,3 +107,32 @@ def test_screen_sac_setting_refuses_a_setting_without_json(capsys):
         tool("screen_sac_setting").main(["--n-joints", "2", "ref"])
     assert exit.value.code == 2
     assert "setting 'ref' is not NAME=JSON" in capsys.readouterr().err
+
+
+def test_suite_timeline_records_each_test_and_sums_them_by_worker_and_file(tmp_path, monkeypatch, capsys):
+    """The plugin's hook writes a line per test (its worker's file); the summary adds them up per file."""
+    timeline = tool("suite_timeline")
+    monkeypatch.setenv("TIMELINE_DIR", str(tmp_path))
+    monkeypatch.setenv("PYTEST_XDIST_WORKER", "gw1")
+
+    class Item:
+        nodeid = "tests/test_a.py::test_one"
+
+    steps = timeline.pytest_runtest_protocol(Item(), None)  # a hookwrapper: a generator around the test
+    next(steps)
+    sum(range(10**5))  # the test's work
+    with pytest.raises(StopIteration):
+        next(steps)
+    ((start, end, cpu, test),) = [line.split("\t") for line in (tmp_path / "gw1.tsv").read_text().splitlines()]
+    assert test == Item.nodeid and float(end) >= float(start) and float(cpu) >= 0
+    (tmp_path / "second.tsv").write_text("100.0\t130.0\t12.5\ttests/test_b.py::test_x\n"
+                                         "130.0\t140.0\t2.5\ttests/test_b.py::test_y\n")  # fmt: skip
+    assert timeline.main([str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "second: 2 tests" in out and "40 s wall      15 CPU-s  tests/test_b.py" in out
+    assert "gw1: 1 tests" in out and "tests/test_a.py" in out
+
+
+def test_suite_timeline_refuses_a_folder_without_a_timeline(tmp_path, capsys):
+    assert tool("suite_timeline").main([str(tmp_path)]) == 2
+    assert "no <worker>.tsv file" in capsys.readouterr().err
