@@ -15,8 +15,9 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import yaml
 from mlflow_server import running_mlflow_server
-from workflow_run import PUBLISH, SMOKE, TABLE, copy_project, snakemake
+from workflow_run import PROJECT, PUBLISH, SMOKE, TABLE, copy_project, snakemake
 
 # More jobs than cores: the point is many processes writing to one store at once.
 PARALLEL_JOBS = "8"
@@ -114,18 +115,24 @@ def smoke_run(request, tmp_path_factory, worker_id):
 # solvers' 7 jobs start together, then the latent models (10 jobs, 14 runs), without paying for a second full smoke
 # run (the full run against the server above is the reference for every other check): many writers at once per
 # CPU-second, each job writing its own run and the latent jobs their seeds' runs.
-SQLITE_TARGETS = (
-    "reports/smoke/table_5_1.csv",
-    *(f"results/smoke/evaluation/{solver}/N3_seed0.csv" for solver in ("ccd", "fabrik", "dls")),
-    "results/smoke/solvers/ccd/N3_grid.csv",
-    "results/smoke/solvers/ccd/runtime.csv",
-)
+def _sqlite_targets() -> tuple[str, ...]:
+    """Table 5.1 and the solvers' outputs of the smoke config, as ``ikrl.paths`` names them."""
+    from ikrl.paths import ReportFiles, ResultFiles
+
+    config = yaml.safe_load((PROJECT / SMOKE).read_text())
+    files, solvers, ns = ResultFiles(config["name"]), config["solvers"]["variants"], config["solvers"]["n_joints"]
+    return (
+        ReportFiles(config["name"]).table_5_1,
+        *(files.evaluation(solver, n, 0) for solver in solvers for n in ns),
+        *(files.solver_grid("ccd", n) for n in ns),
+        files.ccd_runtime(),
+    )
 
 
 @pytest.fixture(scope="session")
 def sqlite_smoke_run(tmp_path_factory):
     """Part of the smoke workflow with 8 parallel jobs, against the default store (the project's mlflow.db)."""
     project = copy_project(tmp_path_factory.mktemp("project-sqlite"))
-    result = snakemake(project, "--cores", PARALLEL_JOBS, *SQLITE_TARGETS, "--configfile", SMOKE)
+    result = snakemake(project, "--cores", PARALLEL_JOBS, *_sqlite_targets(), "--configfile", SMOKE)
     assert result.returncode == 0, result.stdout[-4000:] + result.stderr[-4000:]
     return project, result
